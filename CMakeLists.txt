@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.22)
+project(xins VERSION 0.1.0 LANGUAGES CXX C)
+
+# ---- options --------------------------------------------------------------
+option(XINS_BUILD_TESTS "Build the test suite" ON)
+option(XINS_BUILD_BENCHMARKS "Build Google Benchmark targets" ON)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# ---- dependencies (Debian bookworm packages; see scripts/install-deps.sh) ----
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(absl CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
+
+# Tests use Debian's python3 (which has python3-grpcio), not whatever python3 is first on PATH.
+find_program(XINS_PYTHON3 python3 HINTS /usr/bin NO_DEFAULT_PATH)
+if(NOT XINS_PYTHON3)
+  find_program(XINS_PYTHON3 python3 REQUIRED)
+endif()
+
+if(XINS_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+endif()
+
+# xins_add_test(NAME name SOURCES a.cc b.cc LIBS lib1 lib2 [LABELS l])
+# One GoogleTest executable per test file set, registered with ctest.
+function(xins_add_test)
+  cmake_parse_arguments(T "" "NAME" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  set_target_properties(${T_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_test(NAME ${T_NAME} COMMAND ${T_NAME})
+  if(T_LABELS)
+    set_tests_properties(${T_NAME} PROPERTIES LABELS "${T_LABELS}")
+  endif()
+endfunction()
+
+# ---- modules: engine <- mapstore <- server; clients use proto + engine --------
+add_subdirectory(proto)
+add_subdirectory(engine)
+add_subdirectory(mapstore)
+add_subdirectory(server)
+add_subdirectory(clients)
+if(XINS_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,6 @@
+# xins_engine: the XINS algorithms. Pure C++; links Eigen and nothing else (DESIGN.md
+# dependency rule). No I/O, no threads, no clocks, no global RNG.
+file(GLOB_RECURSE XINS_ENGINE_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+add_library(xins_engine STATIC ${XINS_ENGINE_SRCS})
+target_include_directories(xins_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(xins_engine PUBLIC Eigen3::Eigen)

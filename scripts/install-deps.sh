@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The single list of Debian (bookworm) packages xins needs to build, run and test.
+# Used by `make`, `.ci/run` and docker/Dockerfile. Idempotent: installs only what is missing.
+#   scripts/install-deps.sh            build + test packages
+#   scripts/install-deps.sh --runtime  only what a running xinsd needs (for the Docker runtime stage)
+set -euo pipefail
+
+BUILD_PKGS=(
+  build-essential cmake pkg-config
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  python3 python3-grpcio python3-grpc-tools curl
+)
+RUNTIME_PKGS=(
+  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g ca-certificates curl
+)
+
+pkgs=("${BUILD_PKGS[@]}")
+[[ "${1:-}" == "--runtime" ]] && pkgs=("${RUNTIME_PKGS[@]}")
+
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all ${#pkgs[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then
+  command -v sudo >/dev/null || { echo "install-deps: need root (or sudo) to install: ${missing[*]}" >&2; exit 1; }
+  SUDO=sudo
+fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,23 @@
+# xins_server: gRPC services (thin adapters), HTTP (Boost.Beast), metrics, auth; xinsd main.
+add_library(xins_server STATIC
+  src/admin_core.cc
+  src/admin_service.cc
+  src/auth.cc
+  src/http_server.cc
+  src/http_routes.cc
+  src/locator_service.cc
+  src/log.cc
+  src/metrics.cc
+  src/options.cc
+  src/server.cc
+  src/session_registry.cc
+  src/status.cc
+)
+target_include_directories(xins_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(xins_server
+  PUBLIC xins_proto xins_mapstore xins_engine gRPC::grpc++ gRPC::grpc++_reflection
+         absl::status absl::statusor absl::strings Boost::headers Threads::Threads)
+target_compile_definitions(xins_server PRIVATE XINS_VERSION="${PROJECT_VERSION}")
+
+add_executable(xinsd src/xinsd_main.cc)
+target_link_libraries(xinsd PRIVATE xins_server)

@@ -1,0 +1,57 @@
+// xins.v1.MapAdmin over gRPC: a thin adapter. It checks the bearer token, then runs the call's
+// AdminCore method on the worker pool (SQLite may block) and finishes the reactor from there.
+// Methods this build does not serve yet answer UNIMPLEMENTED (the generated default).
+#ifndef XINS_SERVER_ADMIN_SERVICE_H_
+#define XINS_SERVER_ADMIN_SERVICE_H_
+
+#include <boost/asio/thread_pool.hpp>
+
+#include "xins/server/admin_core.h"
+#include "xins/server/auth.h"
+#include "xins/server/metrics.h"
+#include "xins/v1/admin.grpc.pb.h"
+
+namespace xins::server {
+
+class AdminService final : public v1::MapAdmin::CallbackService {
+ public:
+  AdminService(AdminCore* core, const AdminAuth* auth, MetricsRegistry* metrics,
+               boost::asio::thread_pool* pool)
+      : core_(core), auth_(auth), metrics_(metrics), pool_(pool) {}
+
+  grpc::ServerUnaryReactor* CreateVenue(grpc::CallbackServerContext* ctx,
+                                        const v1::CreateVenueRequest* req,
+                                        v1::Venue* resp) override;
+  grpc::ServerUnaryReactor* GetVenue(grpc::CallbackServerContext* ctx,
+                                     const v1::GetVenueRequest* req, v1::Venue* resp) override;
+  grpc::ServerUnaryReactor* ListVenues(grpc::CallbackServerContext* ctx,
+                                       const v1::ListVenuesRequest* req,
+                                       v1::ListVenuesResponse* resp) override;
+  grpc::ServerUnaryReactor* UpdateVenue(grpc::CallbackServerContext* ctx,
+                                        const v1::UpdateVenueRequest* req,
+                                        v1::Venue* resp) override;
+  grpc::ServerUnaryReactor* DeleteVenue(grpc::CallbackServerContext* ctx,
+                                        const v1::DeleteVenueRequest* req,
+                                        v1::DeleteVenueResponse* resp) override;
+  grpc::ServerUnaryReactor* Publish(grpc::CallbackServerContext* ctx,
+                                    const v1::PublishRequest* req,
+                                    v1::MapVersion* resp) override;
+  grpc::ServerUnaryReactor* ListVersions(grpc::CallbackServerContext* ctx,
+                                         const v1::ListVersionsRequest* req,
+                                         v1::ListVersionsResponse* resp) override;
+
+ private:
+  template <typename Req, typename Resp>
+  grpc::ServerUnaryReactor* Run(grpc::CallbackServerContext* ctx, const char* method,
+                                const Req* req, Resp* resp,
+                                absl::StatusOr<Resp> (AdminCore::*fn)(const Req&));
+
+  AdminCore* core_;
+  const AdminAuth* auth_;
+  MetricsRegistry* metrics_;
+  boost::asio::thread_pool* pool_;
+};
+
+}  // namespace xins::server
+
+#endif  // XINS_SERVER_ADMIN_SERVICE_H_

@@ -1,0 +1,72 @@
+// A small HTTP/1.1 server on Boost.Beast, running on a Boost.Asio io_context.
+//
+// Each connection reads requests (header limit 16 KiB, body limit 8 MiB, 30 s per request, so
+// a slow client cannot hold a connection open) and answers each with the router's response,
+// keeping the connection alive when the client asks. Malformed requests get 400 with a JSON
+// body. The router runs on the io_context thread: it must not block for long.
+#ifndef XINS_SERVER_HTTP_SERVER_H_
+#define XINS_SERVER_HTTP_SERVER_H_
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+
+#include "absl/status/statusor.h"
+
+namespace xins::server {
+
+struct HttpRequest {
+  std::string method;  // "GET", "POST", ...
+  std::string target;  // path and query, as sent
+  std::string path;    // target without the query
+  std::string query;
+  std::map<std::string, std::string> headers;  // lower-case names
+  std::string body;
+
+  std::string Header(const std::string& lower_name) const;
+};
+
+struct HttpResponse {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::map<std::string, std::string> headers;
+};
+
+using HttpRouter = std::function<HttpResponse(const HttpRequest&)>;
+
+class HttpServer {
+ public:
+  struct Limits {
+    size_t header_bytes = 16 * 1024;
+    size_t body_bytes = 8 * 1024 * 1024;
+    int request_timeout_s = 30;
+  };
+
+  HttpServer(boost::asio::io_context* io, HttpRouter router, Limits limits);
+  HttpServer(boost::asio::io_context* io, HttpRouter router)
+      : HttpServer(io, std::move(router), Limits{}) {}
+  ~HttpServer();
+
+  // Binds and starts accepting. Returns the bound port (useful with port 0).
+  absl::StatusOr<int> Listen(const std::string& host, int port);
+
+  // Stops accepting; open connections finish their current request and close.
+  void Stop();
+
+ private:
+  void Accept();
+
+  boost::asio::io_context* io_;
+  HttpRouter router_;
+  Limits limits_;
+  std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor_;
+};
+
+}  // namespace xins::server
+
+#endif  // XINS_SERVER_HTTP_SERVER_H_

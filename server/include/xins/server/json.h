@@ -1,0 +1,16 @@
+// Small JSON helpers for hand-written bodies (log lines, error bodies). Message bodies of the
+// API use protobuf's own JSON mapping instead (google/protobuf/util/json_util.h).
+#ifndef XINS_SERVER_JSON_H_
+#define XINS_SERVER_JSON_H_
+
+#include <string>
+#include <string_view>
+
+namespace xins::server {
+
+// `s` as a JSON string literal, quotes included; control characters escaped (RFC 8259).
+std::string JsonQuote(std::string_view s);
+
+}  // namespace xins::server
+
+#endif  // XINS_SERVER_JSON_H_

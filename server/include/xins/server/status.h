@@ -1,0 +1,27 @@
+// The one place where absl::Status codes become gRPC status codes and HTTP status codes.
+#ifndef XINS_SERVER_STATUS_H_
+#define XINS_SERVER_STATUS_H_
+
+#include <string>
+
+#include <grpcpp/support/status.h>
+
+#include "absl/status/status.h"
+
+namespace xins::server {
+
+// absl and gRPC share the canonical code numbering; this keeps the message.
+grpc::Status ToGrpcStatus(const absl::Status& status);
+
+// HTTP status for a canonical code (Google API "HTTP mapping" of google.rpc.Code).
+int ToHttpStatus(absl::StatusCode code);
+
+// Canonical name of a gRPC code, e.g. "NOT_FOUND" (as Prometheus labels and JSON errors use).
+std::string GrpcCodeName(grpc::StatusCode code);
+
+// JSON error body {"error": {"code": HTTP, "status": "NOT_FOUND", "message": "..."}}.
+std::string JsonErrorBody(const absl::Status& status);
+
+}  // namespace xins::server
+
+#endif  // XINS_SERVER_STATUS_H_

@@ -1,0 +1,86 @@
+#include "xins/server/auth.h"
+
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+
+namespace xins::server {
+
+bool ConstantTimeEquals(std::string_view a, std::string_view b) {
+  if (a.size() != b.size()) return false;
+  volatile unsigned char diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    diff = diff | (static_cast<unsigned char>(a[i]) ^ static_cast<unsigned char>(b[i]));
+  }
+  return diff == 0;
+}
+
+absl::StatusOr<std::string> AdminAuth::ReadToken(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "cannot read admin token file '", path,
+        "'; create one, e.g. `head -c 32 /dev/urandom | base64 > ", path,
+        " && chmod 600 ", path, "` (make run does this for var/admin-token)"));
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string token(absl::StripAsciiWhitespace(ss.str()));
+  if (token.size() < kMinTokenBytes) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("admin token in '", path, "' is shorter than ", kMinTokenBytes,
+                     " bytes; write a longer random token there"));
+  }
+  for (unsigned char c : token) {
+    if (c < 0x21 || c > 0x7e) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "admin token in '", path, "' must be printable ASCII without spaces"));
+    }
+  }
+  return token;
+}
+
+absl::StatusOr<std::unique_ptr<AdminAuth>> AdminAuth::FromFile(std::string path) {
+  auto token = ReadToken(path);
+  if (!token.ok()) return token.status();
+  std::unique_ptr<AdminAuth> auth(new AdminAuth(std::move(path)));
+  auth->token_ = *std::move(token);
+  return auth;
+}
+
+absl::Status AdminAuth::Reload() {
+  auto token = ReadToken(path_);
+  if (!token.ok()) return token.status();
+  std::lock_guard<std::mutex> lock(mu_);
+  token_ = *std::move(token);
+  return absl::OkStatus();
+}
+
+absl::Status AdminAuth::Check(std::string_view authorization) const {
+  if (authorization.empty()) {
+    return absl::UnauthenticatedError(
+        "admin call without credentials: send metadata 'authorization: Bearer <token>' with the "
+        "token from xinsd's --admin-token-file");
+  }
+  constexpr std::string_view kScheme = "Bearer ";
+  // Debian's Abseil has its own string_view type: convert explicitly.
+  auto absl_view = [](std::string_view v) { return absl::string_view(v.data(), v.size()); };
+  if (authorization.size() <= kScheme.size() ||
+      !absl::EqualsIgnoreCase(absl_view(authorization.substr(0, kScheme.size())),
+                              absl_view(kScheme))) {
+    return absl::UnauthenticatedError(
+        "authorization must use the Bearer scheme: 'authorization: Bearer <token>'");
+  }
+  absl::string_view presented =
+      absl::StripAsciiWhitespace(absl_view(authorization.substr(kScheme.size())));
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!ConstantTimeEquals(std::string_view(presented.data(), presented.size()), token_)) {
+    return absl::UnauthenticatedError("invalid admin token");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace xins::server

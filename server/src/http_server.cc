@@ -1,0 +1,171 @@
+#include "xins/server/http_server.h"
+
+#include <optional>
+
+#include <boost/asio/ip/address.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/version.hpp>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "xins/server/json.h"
+
+namespace xins::server {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+using tcp = boost::asio::ip::tcp;
+
+std::string HttpRequest::Header(const std::string& lower_name) const {
+  auto it = headers.find(lower_name);
+  return it == headers.end() ? std::string() : it->second;
+}
+
+namespace {
+
+std::string ErrorBody(int code, const std::string& status, const std::string& message) {
+  return absl::StrCat("{\"error\":{\"code\":", code, ",\"status\":\"", status,
+                      "\",\"message\":", JsonQuote(message), "}}\n");
+}
+
+class Connection : public std::enable_shared_from_this<Connection> {
+ public:
+  Connection(tcp::socket socket, const HttpRouter* router, HttpServer::Limits limits)
+      : stream_(std::move(socket)), router_(router), limits_(limits) {}
+
+  void Start() { Read(); }
+
+ private:
+  void Read() {
+    parser_.emplace();
+    parser_->header_limit(static_cast<std::uint32_t>(limits_.header_bytes));
+    parser_->body_limit(limits_.body_bytes);
+    stream_.expires_after(std::chrono::seconds(limits_.request_timeout_s));
+    http::async_read(stream_, buffer_, *parser_,
+                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                       self->OnRead(ec);
+                     });
+  }
+
+  void OnRead(beast::error_code ec) {
+    if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
+        ec == boost::asio::error::operation_aborted || ec == boost::asio::error::connection_reset ||
+        ec == boost::asio::error::eof) {
+      Close();
+      return;
+    }
+    if (ec) {
+      // A request we could not parse: answer 4xx with a JSON body, then close.
+      const bool too_big = ec == http::error::body_limit || ec == http::error::header_limit ||
+                           ec == http::error::buffer_overflow;
+      const int code = too_big ? 413 : 400;
+      HttpResponse r;
+      r.status = code;
+      r.body = ErrorBody(code, too_big ? "RESOURCE_EXHAUSTED" : "INVALID_ARGUMENT",
+                         absl::StrCat("bad HTTP request: ", ec.message()));
+      Write(r, /*keep_alive=*/false, /*version=*/11);
+      return;
+    }
+    const auto& msg = parser_->get();
+    HttpRequest req;
+    req.method = std::string(msg.method_string());
+    req.target = std::string(msg.target());
+    const auto q = req.target.find('?');
+    req.path = req.target.substr(0, q);
+    if (q != std::string::npos) req.query = req.target.substr(q + 1);
+    for (const auto& field : msg) {
+      req.headers[absl::AsciiStrToLower(std::string(field.name_string()))] =
+          std::string(field.value());
+    }
+    req.body = msg.body();
+    HttpResponse r = (*router_)(req);
+    Write(r, msg.keep_alive(), msg.version());
+  }
+
+  void Write(const HttpResponse& r, bool keep_alive, unsigned version) {
+    auto res = std::make_shared<http::response<http::string_body>>(
+        static_cast<http::status>(r.status), version);
+    res->set(http::field::server, "xinsd");
+    res->set(http::field::content_type, r.content_type);
+    for (const auto& [k, v] : r.headers) res->set(k, v);
+    res->keep_alive(keep_alive);
+    res->body() = r.body;
+    res->prepare_payload();
+    stream_.expires_after(std::chrono::seconds(limits_.request_timeout_s));
+    http::async_write(stream_, *res,
+                      [self = shared_from_this(), res, keep_alive](beast::error_code ec,
+                                                                   std::size_t) {
+                        if (ec || !keep_alive) {
+                          self->Close();
+                          return;
+                        }
+                        self->Read();
+                      });
+  }
+
+  void Close() {
+    beast::error_code ignored;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ignored);
+    stream_.socket().close(ignored);
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  const HttpRouter* router_;
+  HttpServer::Limits limits_;
+};
+
+}  // namespace
+
+HttpServer::HttpServer(boost::asio::io_context* io, HttpRouter router, Limits limits)
+    : io_(io), router_(std::move(router)), limits_(limits) {}
+
+HttpServer::~HttpServer() = default;
+
+absl::StatusOr<int> HttpServer::Listen(const std::string& host, int port) {
+  boost::system::error_code ec;
+  tcp::resolver resolver(*io_);
+  auto results = resolver.resolve(host, std::to_string(port), ec);
+  if (ec || results.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot resolve HTTP listen host '", host, "': ", ec.message()));
+  }
+  const tcp::endpoint endpoint = results.begin()->endpoint();
+  auto acceptor = std::make_unique<tcp::acceptor>(*io_);
+  acceptor->open(endpoint.protocol(), ec);
+  if (!ec) acceptor->set_option(boost::asio::socket_base::reuse_address(true), ec);
+  if (!ec) acceptor->bind(endpoint, ec);
+  if (!ec) acceptor->listen(boost::asio::socket_base::max_listen_connections, ec);
+  if (ec) {
+    return absl::UnavailableError(absl::StrCat("cannot listen for HTTP on ", host, ":", port,
+                                               ": ", ec.message(),
+                                               " (is another xinsd running? pick another "
+                                               "--http-listen port)"));
+  }
+  const int bound = acceptor->local_endpoint().port();
+  acceptor_ = std::move(acceptor);
+  Accept();
+  return bound;
+}
+
+void HttpServer::Accept() {
+  acceptor_->async_accept([this](beast::error_code ec, tcp::socket socket) {
+    if (ec == boost::asio::error::operation_aborted || !acceptor_->is_open()) return;
+    if (!ec) {
+      std::make_shared<Connection>(std::move(socket), &router_, limits_)->Start();
+    }
+    Accept();
+  });
+}
+
+void HttpServer::Stop() {
+  if (!acceptor_) return;
+  boost::asio::post(*io_, [this] {
+    boost::system::error_code ignored;
+    acceptor_->close(ignored);
+  });
+}
+
+}  // namespace xins::server

@@ -1,0 +1,112 @@
+#include "xins/server/options.h"
+
+#include <functional>
+#include <map>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+
+namespace xins::server {
+
+std::string ServerUsage() {
+  return "usage: xinsd [flags]\n"
+         "  --db FILE                 SQLite map store (default var/xins.db; created if missing)\n"
+         "  --grpc-listen HOST:PORT   gRPC address (default 127.0.0.1:50051; port 0 = any)\n"
+         "  --http-listen HOST:PORT   HTTP address for /healthz, /metrics, /v1 (default "
+         "127.0.0.1:8080)\n"
+         "  --admin-token-file FILE   bearer token for MapAdmin (default var/admin-token)\n"
+         "  --worker-threads N        session/admin worker threads (default: cores)\n"
+         "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
+         "  --log-level LEVEL         debug|info|warning|error (default info)\n"
+         "Signals: SIGTERM/SIGINT drain and exit 0; SIGHUP re-reads the admin token file.\n";
+}
+
+absl::StatusOr<HostPort> ParseHostPort(const std::string& s) {
+  const auto colon = s.rfind(':');
+  if (colon == std::string::npos || colon == 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("'", s, "' is not HOST:PORT (e.g. 127.0.0.1:50051, [::1]:0)"));
+  }
+  HostPort hp;
+  hp.host = s.substr(0, colon);
+  if (hp.host.size() >= 2 && hp.host.front() == '[' && hp.host.back() == ']') {
+    hp.host = hp.host.substr(1, hp.host.size() - 2);
+  }
+  if (!absl::SimpleAtoi(s.substr(colon + 1), &hp.port) || hp.port < 0 || hp.port > 65535) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("'", s, "': port must be a number from 0 to 65535"));
+  }
+  return hp;
+}
+
+bool ServerOptions::IsValid(std::string* why) const {
+  auto fail = [&](std::string m) {
+    if (why) *why = std::move(m);
+    return false;
+  };
+  if (db_path.empty()) return fail("--db must not be empty");
+  if (admin_token_file.empty()) return fail("--admin-token-file must not be empty");
+  for (const auto* addr : {&grpc_listen, &http_listen}) {
+    auto hp = ParseHostPort(*addr);
+    if (!hp.ok()) return fail(std::string(hp.status().message()));
+  }
+  if (worker_threads < 0 || worker_threads > 256) return fail("--worker-threads must be 0..256");
+  if (shutdown_grace_s < 0 || shutdown_grace_s > 600) return fail("--shutdown-grace-s must be 0..600");
+  if (log_level != "debug" && log_level != "info" && log_level != "warning" &&
+      log_level != "error") {
+    return fail("--log-level must be debug, info, warning or error");
+  }
+  return true;
+}
+
+absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& args) {
+  ServerOptions o;
+  auto int_flag = [](int* out) {
+    return [out](const std::string& v) { return absl::SimpleAtoi(v, out); };
+  };
+  auto str_flag = [](std::string* out) {
+    return [out](const std::string& v) {
+      *out = v;
+      return true;
+    };
+  };
+  const std::map<std::string, std::function<bool(const std::string&)>> flags = {
+      {"--db", str_flag(&o.db_path)},
+      {"--grpc-listen", str_flag(&o.grpc_listen)},
+      {"--http-listen", str_flag(&o.http_listen)},
+      {"--admin-token-file", str_flag(&o.admin_token_file)},
+      {"--worker-threads", int_flag(&o.worker_threads)},
+      {"--shutdown-grace-s", int_flag(&o.shutdown_grace_s)},
+      {"--log-level", str_flag(&o.log_level)},
+  };
+  for (size_t i = 0; i < args.size(); ++i) {
+    std::string name = args[i], value;
+    if (name == "--help" || name == "-h") return absl::NotFoundError(ServerUsage());
+    const auto eq = name.find('=');
+    bool has_value = false;
+    if (eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+      has_value = true;
+    }
+    auto it = flags.find(name);
+    if (it == flags.end()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown flag '", name, "'\n", ServerUsage()));
+    }
+    if (!has_value) {
+      if (i + 1 >= args.size()) {
+        return absl::InvalidArgumentError(absl::StrCat("flag ", name, " needs a value"));
+      }
+      value = args[++i];
+    }
+    if (!it->second(value)) {
+      return absl::InvalidArgumentError(absl::StrCat("bad value '", value, "' for ", name));
+    }
+  }
+  std::string why;
+  if (!o.IsValid(&why)) return absl::InvalidArgumentError(why);
+  return o;
+}
+
+}  // namespace xins::server

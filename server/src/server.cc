@@ -1,0 +1,206 @@
+#include "xins/server/server.h"
+
+#include <atomic>
+#include <filesystem>
+#include <optional>
+#include <mutex>
+#include <thread>
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/support/server_interceptor.h>
+
+#include "absl/strings/str_cat.h"
+#include "xins/mapstore/store.h"
+#include "xins/server/admin_core.h"
+#include "xins/server/admin_service.h"
+#include "xins/server/auth.h"
+#include "xins/server/http_routes.h"
+#include "xins/server/http_server.h"
+#include "xins/server/locator_service.h"
+#include "xins/server/log.h"
+#include "xins/server/metrics.h"
+#include "xins/server/session_registry.h"
+#include "xins/server/status.h"
+
+#ifndef XINS_VERSION
+#define XINS_VERSION "dev"
+#endif
+
+namespace xins::server {
+namespace {
+
+// Counts every finished RPC by method and status code (xins_rpcs_total).
+class RpcMetricsInterceptor : public grpc::experimental::Interceptor {
+ public:
+  RpcMetricsInterceptor(grpc::experimental::ServerRpcInfo* info, MetricsRegistry* metrics)
+      : method_(info->method()), metrics_(metrics) {
+    if (!method_.empty() && method_[0] == '/') method_.erase(0, 1);
+  }
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    if (methods->QueryInterceptionHookPoint(
+            grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS)) {
+      metrics_->Add(metric::kRpcs,
+                    {{"method", method_}, {"code", GrpcCodeName(methods->GetSendStatus().error_code())}});
+    }
+    methods->Proceed();
+  }
+
+ private:
+  std::string method_;
+  MetricsRegistry* metrics_;
+};
+
+class RpcMetricsFactory : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  explicit RpcMetricsFactory(MetricsRegistry* metrics) : metrics_(metrics) {}
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo* info) override {
+    return new RpcMetricsInterceptor(info, metrics_);
+  }
+
+ private:
+  MetricsRegistry* metrics_;
+};
+
+std::string GrpcAddress(const HostPort& hp) {
+  return hp.host.find(':') != std::string::npos ? absl::StrCat("[", hp.host, "]:", hp.port)
+                                                : absl::StrCat(hp.host, ":", hp.port);
+}
+
+}  // namespace
+
+struct Server::Impl {
+  ServerOptions options;
+  MetricsRegistry metrics;
+  std::unique_ptr<mapstore::Store> store;
+  std::unique_ptr<AdminAuth> auth;
+  SessionRegistry sessions;
+  std::unique_ptr<boost::asio::thread_pool> pool;
+  std::unique_ptr<AdminCore> admin_core;
+  std::unique_ptr<AdminService> admin_service;
+  std::unique_ptr<LocatorService> locator_service;
+  std::unique_ptr<grpc::Server> grpc_server;
+  int grpc_port = 0;
+
+  boost::asio::io_context io;
+  std::optional<boost::asio::executor_work_guard<boost::asio::io_context::executor_type>> io_work;
+  std::unique_ptr<HttpServer> http;
+  std::thread io_thread;
+  int http_port = 0;
+
+  std::atomic<bool> ready{false};
+  std::mutex shutdown_mu;
+  bool shut_down = false;
+};
+
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Server::~Server() { Shutdown(); }
+
+int Server::grpc_port() const { return impl_->grpc_port; }
+int Server::http_port() const { return impl_->http_port; }
+
+absl::Status Server::ReloadAdminToken() { return impl_->auth->Reload(); }
+
+absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return absl::InvalidArgumentError(why);
+  auto impl = std::make_unique<Impl>();
+  Impl& s = *impl;
+  s.options = options;
+  DeclareServerMetrics(&s.metrics, XINS_VERSION);
+
+  auto auth = AdminAuth::FromFile(options.admin_token_file);
+  if (!auth.ok()) return auth.status();
+  s.auth = *std::move(auth);
+
+  const std::filesystem::path db_dir = std::filesystem::path(options.db_path).parent_path();
+  if (!db_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(db_dir, ec);
+    if (ec) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "cannot create the database directory '", db_dir.string(), "': ", ec.message()));
+    }
+  }
+  auto store = mapstore::Store::Open(options.db_path);
+  if (!store.ok()) return store.status();
+  s.store = *std::move(store);
+
+  const int threads = options.worker_threads > 0
+                          ? options.worker_threads
+                          : std::max(1u, std::thread::hardware_concurrency());
+  s.pool = std::make_unique<boost::asio::thread_pool>(threads);
+  s.admin_core = std::make_unique<AdminCore>(s.store.get(), &s.sessions);
+  s.admin_service =
+      std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
+  s.locator_service =
+      std::make_unique<LocatorService>(s.store.get(), &s.sessions, &s.metrics, s.pool.get());
+
+  auto grpc_hp = ParseHostPort(options.grpc_listen);
+  if (!grpc_hp.ok()) return grpc_hp.status();
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(GrpcAddress(*grpc_hp), grpc::InsecureServerCredentials(),
+                           &s.grpc_port);
+  builder.RegisterService(s.locator_service.get());
+  builder.RegisterService(s.admin_service.get());
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> factories;
+  factories.push_back(std::make_unique<RpcMetricsFactory>(&s.metrics));
+  builder.experimental().SetInterceptorCreators(std::move(factories));
+  s.grpc_server = builder.BuildAndStart();
+  if (!s.grpc_server || s.grpc_port == 0) {
+    return absl::UnavailableError(absl::StrCat(
+        "cannot listen for gRPC on ", options.grpc_listen,
+        " (is another xinsd running? pick another --grpc-listen port)"));
+  }
+
+  auto http_hp = ParseHostPort(options.http_listen);
+  if (!http_hp.ok()) return http_hp.status();
+  s.http = std::make_unique<HttpServer>(
+      &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get()}));
+  auto http_port = s.http->Listen(http_hp->host, http_hp->port);
+  if (!http_port.ok()) {
+    s.grpc_server->Shutdown();
+    return http_port.status();
+  }
+  s.http_port = *http_port;
+  s.io_work.emplace(s.io.get_executor());
+  s.io_thread = std::thread([&io = s.io] { io.run(); });
+
+  s.ready = true;
+  Log(LogLevel::kInfo, "listening",
+      {{"grpc", GrpcAddress({grpc_hp->host, s.grpc_port})},
+       {"http", absl::StrCat(http_hp->host, ":", s.http_port)},
+       {"db", options.db_path},
+       {"version", XINS_VERSION}});
+  return std::unique_ptr<Server>(new Server(std::move(impl)));
+}
+
+void Server::Shutdown() {
+  Impl& s = *impl_;
+  std::lock_guard<std::mutex> lock(s.shutdown_mu);
+  if (s.shut_down) return;
+  s.shut_down = true;
+  s.ready = false;
+  Log(LogLevel::kInfo, "shutting down",
+      {{"sessions", std::to_string(s.sessions.size())},
+       {"grace_s", std::to_string(s.options.shutdown_grace_s)}});
+  s.locator_service->BeginShutdown();
+  s.sessions.TerminateAll(
+      absl::UnavailableError("server is shutting down; reconnect to another instance or retry"));
+  s.grpc_server->Shutdown(std::chrono::system_clock::now() +
+                          std::chrono::seconds(s.options.shutdown_grace_s));
+  s.http->Stop();
+  s.io_work.reset();
+  s.io.stop();
+  if (s.io_thread.joinable()) s.io_thread.join();
+  s.pool->join();
+  Log(LogLevel::kInfo, "stopped");
+}
+
+}  // namespace xins::server

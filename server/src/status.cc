@@ -1,0 +1,43 @@
+#include "xins/server/status.h"
+
+#include "absl/strings/str_cat.h"
+#include "xins/server/json.h"
+
+namespace xins::server {
+
+grpc::Status ToGrpcStatus(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+int ToHttpStatus(absl::StatusCode code) {
+  switch (code) {
+    case absl::StatusCode::kOk: return 200;
+    case absl::StatusCode::kCancelled: return 499;
+    case absl::StatusCode::kInvalidArgument: return 400;
+    case absl::StatusCode::kOutOfRange: return 400;
+    case absl::StatusCode::kFailedPrecondition: return 400;
+    case absl::StatusCode::kDeadlineExceeded: return 504;
+    case absl::StatusCode::kNotFound: return 404;
+    case absl::StatusCode::kAlreadyExists: return 409;
+    case absl::StatusCode::kAborted: return 409;
+    case absl::StatusCode::kPermissionDenied: return 403;
+    case absl::StatusCode::kUnauthenticated: return 401;
+    case absl::StatusCode::kResourceExhausted: return 429;
+    case absl::StatusCode::kUnimplemented: return 501;
+    case absl::StatusCode::kUnavailable: return 503;
+    default: return 500;
+  }
+}
+
+std::string GrpcCodeName(grpc::StatusCode code) {
+  return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));
+}
+
+std::string JsonErrorBody(const absl::Status& status) {
+  return absl::StrCat("{\"error\":{\"code\":", ToHttpStatus(status.code()), ",\"status\":\"",
+                      absl::StatusCodeToString(status.code()), "\",\"message\":",
+                      JsonQuote(std::string(status.message())), "}}\n");
+}
+
+}  // namespace xins::server

@@ -1,0 +1,4 @@
+add_subdirectory(engine)
+add_subdirectory(mapstore)
+add_subdirectory(server)
+add_subdirectory(integration)

@@ -1,0 +1,349 @@
+#!/usr/bin/env python3
+"""Integration test: the real xinsd binary on port 0, driven by third-party clients.
+
+gRPC goes through Debian's python3-grpcio with stubs generated from proto/ at test time by
+python3-grpc-tools; HTTP goes through curl. Run by ctest (tests/integration/CMakeLists.txt):
+
+    xinsd_test.py --xinsd build/bin/xinsd --proto-dir proto
+"""
+import argparse
+import json
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+
+ARGS = None
+pb = {}  # generated modules, filled in by generate_stubs()
+
+
+def generate_stubs(proto_dir, out_dir):
+    from grpc_tools import protoc  # python3-grpc-tools
+    import grpc_tools
+    include = os.path.join(os.path.dirname(grpc_tools.__file__), "_proto")
+    protos = [os.path.join("xins/v1", p) for p in ("common.proto", "locator.proto", "admin.proto")]
+    rc = protoc.main(["protoc", f"-I{proto_dir}", f"-I{include}", f"--python_out={out_dir}",
+                      f"--grpc_python_out={out_dir}"] + protos)
+    if rc != 0:
+        raise RuntimeError(f"grpc_tools.protoc failed with {rc}")
+    sys.path.insert(0, out_dir)
+    import importlib
+    for name in ("common_pb2", "locator_pb2", "locator_pb2_grpc", "admin_pb2", "admin_pb2_grpc"):
+        pb[name] = importlib.import_module(f"xins.v1.{name}")
+
+
+class Xinsd:
+    """One xinsd process on free ports, with its stderr (JSON lines) collected."""
+
+    def __init__(self, workdir, db=None, token_file=None, extra=()):
+        self.workdir = workdir
+        self.db = db or os.path.join(workdir, "var", "xins.db")
+        self.token_file = token_file or os.path.join(workdir, "token")
+        self.extra = list(extra)
+        self.proc = None
+        self.lines = []
+        self._events = queue.Queue()
+
+    def start(self, expect_ready=True):
+        cmd = [ARGS.xinsd, "--db", self.db, "--admin-token-file", self.token_file,
+               "--grpc-listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0",
+               "--shutdown-grace-s", "3"] + self.extra
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True)
+        threading.Thread(target=self._drain, daemon=True).start()
+        if not expect_ready:
+            return self
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            try:
+                line = self._events.get(timeout=0.5)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    raise AssertionError(f"xinsd exited early: {''.join(self.lines)}")
+                continue
+            try:
+                event = json.loads(line)
+            except ValueError:
+                continue
+            if event.get("msg") == "listening":
+                self.grpc = event["grpc"]
+                self.http = "http://" + event["http"]
+                return self
+        raise AssertionError("xinsd did not report listening within 30 s")
+
+    def _drain(self):
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            self._events.put(line)
+
+    def stop(self, sig=signal.SIGTERM, timeout=20):
+        if self.proc and self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            self.proc.wait(timeout=timeout)
+        return self.proc.returncode
+
+    def log(self):
+        return "".join(self.lines)
+
+
+def curl(url, token=None, method="GET"):
+    """Returns (status, body) using the curl binary."""
+    cmd = ["curl", "-sS", "-X", method, "-o", "-", "-w", "\n%{http_code}", url]
+    if token:
+        cmd[1:1] = ["-H", f"authorization: Bearer {token}"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=30, check=True).stdout
+    body, _, code = out.rpartition("\n")
+    return int(code), body
+
+
+class XinsdTest(unittest.TestCase):
+    def setUp(self):
+        import grpc
+        self.grpc = grpc
+        self.dir = tempfile.mkdtemp(prefix="xinsd_test_")
+        self.token = "itest-" + os.urandom(16).hex()
+        with open(os.path.join(self.dir, "token"), "w") as f:
+            f.write(self.token + "\n")
+        self.server = Xinsd(self.dir).start()
+        self.connect()
+
+    def connect(self):
+        self.channel = self.grpc.insecure_channel(self.server.grpc)
+        self.admin = pb["admin_pb2_grpc"].MapAdminStub(self.channel)
+        self.locator = pb["locator_pb2_grpc"].LocatorStub(self.channel)
+
+    def tearDown(self):
+        self.channel.close()
+        self.server.stop(signal.SIGKILL)
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def auth(self):
+        return (("authorization", f"Bearer {self.token}"),)
+
+    def create_venue(self, vid, publish=False):
+        a = pb["admin_pb2"]
+        v = self.admin.CreateVenue(a.CreateVenueRequest(venue=a.Venue(id=vid, name=vid.title())),
+                                   metadata=self.auth(), timeout=10)
+        if publish:
+            self.admin.Publish(a.PublishRequest(venue_id=vid, note="test"), metadata=self.auth(),
+                               timeout=10)
+        return v
+
+    def start_msg(self, venue):
+        l = pb["locator_pb2"]
+        return l.TrackRequest(start=l.TrackStart(venue_id=venue, device_id="py-device",
+                                                 device_model="Python grpcio"))
+
+    # --- HTTP ---------------------------------------------------------------------------
+    def test_healthz_and_metrics_over_http(self):
+        code, body = curl(self.server.http + "/healthz")
+        self.assertEqual(code, 200)
+        self.assertEqual(json.loads(body)["status"], "ok")
+        with self.assertRaises(self.grpc.RpcError):
+            self.admin.ListVenues(pb["admin_pb2"].ListVenuesRequest(), timeout=10)
+        code, text = curl(self.server.http + "/metrics")
+        self.assertEqual(code, 200)
+        self.assertIn('xins_build_info{version="', text)
+        self.assertIn("# TYPE xins_sessions gauge", text)
+        self.assertIn('xins_rpcs_total{method="xins.v1.MapAdmin/ListVenues",code="UNAUTHENTICATED"} 1',
+                      text)
+        self.assertIn('xins_auth_failures_total{method="ListVenues"} 1', text)
+
+    def test_http_venue_json_needs_the_token(self):
+        self.create_venue("http-mall")
+        code, body = curl(self.server.http + "/v1/venues")
+        self.assertEqual(code, 401)
+        self.assertEqual(json.loads(body)["error"]["status"], "UNAUTHENTICATED")
+        code, body = curl(self.server.http + "/v1/venues", token=self.token)
+        self.assertEqual(code, 200)
+        self.assertEqual([v["id"] for v in json.loads(body)["venues"]], ["http-mall"])
+        code, body = curl(self.server.http + "/v1/venues/http-mall", token=self.token)
+        self.assertEqual(code, 200)
+        self.assertEqual(json.loads(body)["name"], "Http-Mall")
+        code, body = curl(self.server.http + "/v1/venues/nowhere", token=self.token)
+        self.assertEqual(code, 404)
+        self.assertIn("nowhere", json.loads(body)["error"]["message"])
+        code, body = curl(self.server.http + "/no/such/route")
+        self.assertEqual(code, 404)
+        self.assertIn("error", json.loads(body))
+
+    def test_malformed_http_gets_a_json_400_and_the_server_lives_on(self):
+        import socket
+        host, port = self.server.http[len("http://"):].rsplit(":", 1)
+        with socket.create_connection((host, int(port)), timeout=10) as s:
+            s.sendall(b"THIS IS NOT HTTP\r\n\r\n")
+            reply = s.recv(4096).decode(errors="replace")
+        self.assertTrue(reply.startswith("HTTP/1.1 400"), reply)
+        self.assertIn('"INVALID_ARGUMENT"', reply)
+        self.assertEqual(curl(self.server.http + "/healthz")[0], 200)
+
+    # --- gRPC admin ----------------------------------------------------------------------
+    def test_list_venues_with_and_without_the_token(self):
+        a = pb["admin_pb2"]
+        for md in (None, (("authorization", "Bearer wrong-token-000000000000"),),
+                   (("authorization", self.token),)):
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.admin.ListVenues(a.ListVenuesRequest(), metadata=md, timeout=10)
+            self.assertEqual(err.exception.code(), self.grpc.StatusCode.UNAUTHENTICATED)
+            self.assertTrue(err.exception.details())
+        self.create_venue("mall-a")
+        self.create_venue("mall-b")
+        resp = self.admin.ListVenues(a.ListVenuesRequest(page_size=1), metadata=self.auth(),
+                                     timeout=10)
+        self.assertEqual([v.id for v in resp.venues], ["mall-a"])
+        resp = self.admin.ListVenues(a.ListVenuesRequest(page_token=resp.next_page_token),
+                                     metadata=self.auth(), timeout=10)
+        self.assertEqual([v.id for v in resp.venues], ["mall-b"])
+        self.assertEqual(resp.next_page_token, "")
+
+    def test_bad_venue_ids_are_invalid_argument(self):
+        for bad in ("", "UPPER", "has/slash", "..", "x" * 200):
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.create_venue(bad)
+            self.assertEqual(err.exception.code(), self.grpc.StatusCode.INVALID_ARGUMENT, bad)
+
+    def test_reflection_lists_the_services(self):
+        # grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with
+        # ServerReflectionRequest{list_services: "*"} (field 7), sent as raw wire bytes.
+        call = self.channel.stream_stream(
+            "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+            request_serializer=lambda b: b, response_deserializer=lambda b: b)
+        replies = list(call(iter([b"\x3a\x01*"]), timeout=10))
+        self.assertEqual(len(replies), 1)
+        self.assertIn(b"xins.v1.Locator", replies[0])
+        self.assertIn(b"xins.v1.MapAdmin", replies[0])
+
+    # --- gRPC Track --------------------------------------------------------------------
+    def track(self, requests):
+        """Sends requests, returns (responses, code, details)."""
+        responses = []
+        try:
+            for r in self.locator.Track(iter(requests), timeout=15):
+                responses.append(r)
+            return responses, self.grpc.StatusCode.OK, ""
+        except self.grpc.RpcError as e:
+            return responses, e.code(), e.details()
+
+    def test_track_errors_are_statuses_with_messages(self):
+        l = pb["locator_pb2"]
+        self.create_venue("draft")
+        cases = [
+            ("batch before start", [l.TrackRequest(batch=l.SensorBatch(seq=1))],
+             self.grpc.StatusCode.FAILED_PRECONDITION),
+            ("unknown venue", [self.start_msg("nowhere")], self.grpc.StatusCode.NOT_FOUND),
+            ("unpublished venue", [self.start_msg("draft")],
+             self.grpc.StatusCode.FAILED_PRECONDITION),
+        ]
+        for name, reqs, want in cases:
+            _, code, details = self.track(reqs)
+            self.assertEqual(code, want, name)
+            self.assertTrue(details, name)
+
+    def test_track_start_then_batch_is_unimplemented_not_faked(self):
+        l = pb["locator_pb2"]
+        self.create_venue("mall", publish=True)
+        responses, code, details = self.track([self.start_msg("mall"),
+                                               l.TrackRequest(batch=l.SensorBatch(seq=1))])
+        self.assertEqual(code, self.grpc.StatusCode.UNIMPLEMENTED)
+        self.assertTrue(responses and responses[0].HasField("started"))
+        self.assertEqual(responses[0].started.map_version, 1)
+        self.assertFalse(any(r.HasField("estimate") for r in responses))
+
+    # --- lifecycle ---------------------------------------------------------------------
+    def test_sigterm_ends_streams_exits_zero_and_venues_survive_restart(self):
+        self.create_venue("persist", publish=True)
+        requests = queue.Queue()
+        requests.put(self.start_msg("persist"))
+        stream = self.locator.Track(iter(requests.get, None), timeout=30)
+        self.assertTrue(next(stream).HasField("started"))
+        code, text = curl(self.server.http + "/metrics")
+        self.assertIn("xins_sessions 1", text)
+
+        self.assertEqual(self.server.stop(signal.SIGTERM), 0, self.server.log())
+        with self.assertRaises(self.grpc.RpcError) as err:
+            next(stream)
+        self.assertEqual(err.exception.code(), self.grpc.StatusCode.UNAVAILABLE)
+        requests.put(None)
+        self.assertNotIn(self.token, self.server.log())
+
+        self.channel.close()
+        self.server = Xinsd(self.dir).start()
+        self.connect()
+        resp = self.admin.ListVenues(pb["admin_pb2"].ListVenuesRequest(), metadata=self.auth(),
+                                     timeout=10)
+        self.assertEqual([(v.id, v.published_version) for v in resp.venues], [("persist", 1)])
+
+    def test_sighup_rereads_the_token(self):
+        a = pb["admin_pb2"]
+        new_token = "rotated-" + os.urandom(16).hex()
+        with open(self.server.token_file, "w") as f:
+            f.write(new_token)
+        self.server.proc.send_signal(signal.SIGHUP)
+        deadline = time.time() + 10
+        while "admin token reload" not in self.server.log() and time.time() < deadline:
+            time.sleep(0.05)
+        with self.assertRaises(self.grpc.RpcError) as err:
+            self.admin.ListVenues(a.ListVenuesRequest(), metadata=self.auth(), timeout=10)
+        self.assertEqual(err.exception.code(), self.grpc.StatusCode.UNAUTHENTICATED)
+        self.admin.ListVenues(a.ListVenuesRequest(),
+                              metadata=(("authorization", f"Bearer {new_token}"),), timeout=10)
+
+
+class XinsdStartupTest(unittest.TestCase):
+    def setUp(self):
+        self.dir = tempfile.mkdtemp(prefix="xinsd_startup_")
+
+    def tearDown(self):
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def run_xinsd(self, **kw):
+        s = Xinsd(self.dir, **kw).start(expect_ready=False)
+        s.proc.wait(timeout=30)
+        time.sleep(0.1)
+        return s.proc.returncode, s.log()
+
+    def test_missing_token_file_is_a_clear_error(self):
+        code, log = self.run_xinsd(token_file=os.path.join(self.dir, "absent-token"))
+        self.assertNotEqual(code, 0)
+        self.assertIn("absent-token", log)
+
+    def test_corrupt_database_is_refused(self):
+        with open(os.path.join(self.dir, "token"), "w") as f:
+            f.write("startup-token-0123456789")
+        db = os.path.join(self.dir, "garbage.db")
+        with open(db, "wb") as f:
+            f.write(os.urandom(8192))
+        code, log = self.run_xinsd(db=db)
+        self.assertNotEqual(code, 0)
+        self.assertIn("garbage.db", log)
+
+    def test_bad_flag_exits_2_with_usage(self):
+        s = Xinsd(self.dir, extra=["--no-such-flag"]).start(expect_ready=False)
+        s.proc.wait(timeout=30)
+        time.sleep(0.1)
+        self.assertEqual(s.proc.returncode, 2)
+        self.assertIn("usage: xinsd", s.log())
+
+
+def main():
+    global ARGS
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--xinsd", required=True)
+    parser.add_argument("--proto-dir", required=True)
+    ARGS, rest = parser.parse_known_args()
+    out = tempfile.mkdtemp(prefix="xins_stubs_")
+    try:
+        generate_stubs(ARGS.proto_dir, out)
+        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+#include "xins/server/options.h"
+
+#include <gtest/gtest.h>
+
+namespace xins::server {
+namespace {
+
+TEST(ServerFlagsTest, DefaultsAreTheContract) {
+  auto o = ParseServerFlags({});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->db_path, "var/xins.db");
+  EXPECT_EQ(o->grpc_listen, "127.0.0.1:50051");
+  EXPECT_EQ(o->http_listen, "127.0.0.1:8080");
+  EXPECT_EQ(o->admin_token_file, "var/admin-token");
+}
+
+TEST(ServerFlagsTest, ParsesBothSpellings) {
+  auto o = ParseServerFlags({"--db", "/tmp/x.db", "--grpc-listen=0.0.0.0:0", "--http-listen",
+                             "[::1]:9000", "--admin-token-file=/tmp/t", "--worker-threads", "3"});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->db_path, "/tmp/x.db");
+  EXPECT_EQ(o->grpc_listen, "0.0.0.0:0");
+  EXPECT_EQ(o->http_listen, "[::1]:9000");
+  EXPECT_EQ(o->admin_token_file, "/tmp/t");
+  EXPECT_EQ(o->worker_threads, 3);
+}
+
+TEST(ServerFlagsTest, RejectsBadInputWithAReason) {
+  EXPECT_EQ(ParseServerFlags({"--nope"}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseServerFlags({"--db"}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseServerFlags({"--grpc-listen", "noport"}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseServerFlags({"--http-listen", "h:70000"}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseServerFlags({"--worker-threads", "x"}).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ParseServerFlags({"--help"}).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(HostPortTest, SplitsHostAndPort) {
+  auto hp = ParseHostPort("[::1]:123");
+  ASSERT_TRUE(hp.ok());
+  EXPECT_EQ(hp->host, "::1");
+  EXPECT_EQ(hp->port, 123);
+  hp = ParseHostPort("localhost:0");
+  ASSERT_TRUE(hp.ok());
+  EXPECT_EQ(hp->host, "localhost");
+  EXPECT_EQ(hp->port, 0);
+  EXPECT_FALSE(ParseHostPort(":80").ok());
+  EXPECT_FALSE(ParseHostPort("host:-1").ok());
+}
+
+}  // namespace
+}  // namespace xins::server
