@@ -24,6 +24,7 @@ find_package(absl CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Boost 1.74 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
 # Tests use Debian's python3 (which has python3-grpcio), not whatever python3 is first on PATH.
@@ -31,6 +32,9 @@ find_program(XINS_PYTHON3 python3 HINTS /usr/bin NO_DEFAULT_PATH)
 if(NOT XINS_PYTHON3)
   find_program(XINS_PYTHON3 python3 REQUIRED)
 endif()
+
+# The team's shared data (recorded walks, floor plans): ../shared beside the checkout.
+set(XINS_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared CACHE PATH "Shared data directory")
 
 if(XINS_BUILD_TESTS)
   enable_testing()
@@ -44,10 +48,22 @@ function(xins_add_test)
   add_executable(${T_NAME} ${T_SOURCES})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
   set_target_properties(${T_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  # Tests find real data under XINS_SHARED_DIR (e.g. XINS_SHARED_DIR "/data/ilc20/site2").
+  target_compile_definitions(${T_NAME} PRIVATE XINS_SHARED_DIR="${XINS_SHARED_DIR}")
   add_test(NAME ${T_NAME} COMMAND ${T_NAME})
   if(T_LABELS)
     set_tests_properties(${T_NAME} PROPERTIES LABELS "${T_LABELS}")
   endif()
+endfunction()
+
+# xins_add_tests_in(DIR LIBS lib1 lib2): one test per DIR/**/*_test.cc, named after the file.
+function(xins_add_tests_in)
+  cmake_parse_arguments(T "" "DIR" "LIBS" ${ARGN})
+  file(GLOB_RECURSE files CONFIGURE_DEPENDS ${T_DIR}/*_test.cc)
+  foreach(f ${files})
+    get_filename_component(name ${f} NAME_WE)
+    xins_add_test(NAME ${name} SOURCES ${f} LIBS ${T_LIBS})
+  endforeach()
 endfunction()
 
 # ---- modules: engine <- mapstore <- server; clients use proto + engine --------

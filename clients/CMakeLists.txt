@@ -1,12 +1,35 @@
-# xins_client: client library (typed stubs, the ILC trace reader) and the tools
-# xins-replay, xins-survey, xins-calib, xins-sim. Clients may use proto, gRPC and the engine.
-file(GLOB XINS_CLIENT_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
-if(XINS_CLIENT_SRCS)
-  add_library(xins_client STATIC ${XINS_CLIENT_SRCS})
-  target_include_directories(xins_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-  target_link_libraries(xins_client PUBLIC xins_proto xins_engine gRPC::grpc++ ZLIB::ZLIB
-                        absl::status absl::statusor absl::strings)
-endif()
+# Clients: the client library, the simulator and the tools. Clients may use proto, gRPC and the
+# engine; the simulator library uses the engine only.
 
-add_executable(xins-admin tools/xins_admin.cc)
-target_link_libraries(xins-admin PRIVATE xins_proto gRPC::grpc++ absl::status)
+# xins_add_lib_or_interface(NAME SOURCES...): a static library, or an interface one while the
+# module has no sources yet.
+macro(xins_client_lib name)
+  if(${ARGC} GREATER 1)
+    add_library(${name} STATIC ${ARGN})
+    set(${name}_scope PUBLIC)
+  else()
+    add_library(${name} INTERFACE)
+    set(${name}_scope INTERFACE)
+  endif()
+  target_include_directories(${name} ${${name}_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
+endmacro()
+
+# xins_sim: the simulator (synthetic venue, walker, sensors, ILC 2.0 writer). Pure C++.
+file(GLOB XINS_SIM_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cc)
+xins_client_lib(xins_sim ${XINS_SIM_SRCS})
+target_link_libraries(xins_sim ${xins_sim_scope} xins_engine)
+
+# xins_client: typed stubs, reconnect-and-resume, the ILC 2.0 trace reader.
+file(GLOB XINS_CLIENT_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+xins_client_lib(xins_client ${XINS_CLIENT_SRCS})
+target_link_libraries(xins_client ${xins_client_scope} xins_proto xins_engine gRPC::grpc++
+                      ZLIB::ZLIB absl::status absl::statusor absl::strings)
+
+# Tools: clients/tools/foo_bar.cc becomes build/bin/xins-foo-bar.
+file(GLOB XINS_TOOLS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc)
+foreach(tool ${XINS_TOOLS})
+  get_filename_component(name ${tool} NAME_WE)
+  string(REPLACE "_" "-" name "xins-${name}")
+  add_executable(${name} ${tool})
+  target_link_libraries(${name} PRIVATE xins_client xins_sim)
+endforeach()

@@ -1,4 +1,5 @@
 add_subdirectory(engine)
 add_subdirectory(mapstore)
 add_subdirectory(server)
+add_subdirectory(clients)
 add_subdirectory(integration)

@@ -6,6 +6,7 @@
 foreach(probe engine_link_rule_probe engine_link_rule_control)
   add_executable(${probe} EXCLUDE_FROM_ALL link_rule_probe.cc)
   target_link_libraries(${probe} PRIVATE xins_engine GTest::gtest)
+  set_target_properties(${probe} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   # The headers are on the system include path either way; only the link line differs.
 endforeach()
 target_link_libraries(engine_link_rule_control PRIVATE gRPC::grpc++)
@@ -18,4 +19,5 @@ set_tests_properties(EngineLinkRule.EngineAloneCannotLinkGrpc EngineLinkRule.Con
   PROPERTIES RESOURCE_LOCK cmake_build)
 
 # ---- engine unit tests ----
-xins_add_test(NAME calibration_test SOURCES ins/calibration_test.cc LIBS xins_engine)
+# Every tests/engine/**/*_test.cc is a test of its own.
+xins_add_tests_in(DIR ${CMAKE_CURRENT_SOURCE_DIR} LIBS xins_engine)
