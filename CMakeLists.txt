@@ -33,8 +33,15 @@ if(NOT XINS_PYTHON3)
   find_program(XINS_PYTHON3 python3 REQUIRED)
 endif()
 
-# The team's shared data (recorded walks, floor plans): ../shared beside the checkout.
-set(XINS_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared CACHE PATH "Shared data directory")
+# The team's shared data (recorded walks, floor plans): ../shared beside the checkout, else
+# /work/shared (a clone elsewhere on a team machine). Tests that need it say so when it is absent.
+set(_xins_shared ${PROJECT_SOURCE_DIR}/../shared)
+if(NOT EXISTS ${_xins_shared}/data AND EXISTS /work/shared/data)
+  set(_xins_shared /work/shared)
+endif()
+get_filename_component(_xins_shared ${_xins_shared} ABSOLUTE)
+set(XINS_SHARED_DIR ${_xins_shared} CACHE PATH "Shared data directory (data/ilc20, tools)")
+message(STATUS "xins: shared data in ${XINS_SHARED_DIR}")
 
 if(XINS_BUILD_TESTS)
   enable_testing()
