@@ -1,0 +1,217 @@
+// The XINS particle filter (XINS "Fusion Using Particle Filters", eqs. (4)-(6),
+// Algorithm 3, KLD-sampling).
+//
+// State of particle i: (x_i, y_i, floor_i, offset_i, scale_i, landmark_i).
+//   - (x, y): meters in the floor frame (x east, y north); floor_i indexes the
+//     venue's floors.
+//   - offset_i: walking direction minus the attitude yaw (rad). The paper's
+//     theta_t = theta_{t-1} + delta theta' (eq. 4) integrates heading changes;
+//     we take the changes from the attitude yaw, so theta_t = yaw_t + offset_i
+//     with offset_i a slow random walk. Carrying the offset per particle
+//     (instead of theta) lets the filter learn how the phone is held relative
+//     to the walking direction (0 for a phone held flat in front, anything for
+//     a pocket) and carries VEM's 180-degree ambiguity: particles whose offset
+//     points the wrong way walk into walls or away from the WiFi evidence and
+//     die (the paper's Fig. 8).
+//   - scale_i: the walker's step-length scale, refined by the filter because
+//     the INS step-length model is only right up to a per-walker factor.
+//   - landmark_i: the landmark the particle is in (-1: none), XINS state.
+//
+// Propagation per detected step (eqs. 4-6, with the compass convention of
+// this codebase: heading h clockwise from north, so x += l sin h,
+// y += l cos h; the paper's cos/sin are for an angle from the x axis):
+//   offset_i += N(0, sigma_offset)        (eq. 4: the heading random walk)
+//   l_i = l * scale_i * (1 + N(0, sigma_length_frac))
+//   theta_i = yaw + offset_i + N(0, sigma_heading)
+//   B = A + l_i (sin theta_i, cos theta_i)   (eqs. 5, 6)
+// Correction (Algorithm 3): w_i *= p_wall * p_vem, where
+//   p_wall = GetCrossPossibility(A, B) of the particle's floor plan (0 for a
+//            solid wall: the particle dies; 0.5 through a table), and
+//   p_vem  = exp(kappa (cos 2 (theta_i - alpha) - 1)), a von Mises factor on
+//            the VEM walking axis alpha (mod 180 deg), when VEM is confident:
+//            VEM is the second heading source, and it is axial, so it cannot
+//            choose between theta and theta + 180 (the map and WiFi do).
+// X signals (WiFi scans, iBeacons, GPS and peer fixes) multiply the weights by
+// their likelihood at B (the paper's p_wifi = GetWiFiTransitPossibility).
+//
+// Resampling: KLD-sampling (Fox, "Adapting the sample size in particle filters
+// through KLD-sampling", IJRR 2003): draw particles from the weighted set until
+// n >= (k - 1) / (2 eps) * (1 - 2 / (9 (k - 1)) + sqrt(2 / (9 (k - 1))) z)^3,
+// k = the number of histogram bins (bin_size_m x bin_size_m x bin_heading x
+// floor) with support, clamped to [min_particles, max_particles]. A converged
+// posterior needs few particles; a spread one (start-up, ambiguity) many.
+//
+// Lifecycle: Initialize from position hypotheses (WiFi), spread over the
+// walkable area; when every particle dies (a wall-step collapse or an X signal
+// far from all particles) the filter recovers by re-seeding from the
+// hypotheses the caller gives (Recover) or, with none, by keeping the
+// pre-step particles.
+//
+// Deterministic given the seed: one std::mt19937_64, no global state.
+#ifndef XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
+#define XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "xins/engine/map/floor_plan.h"
+
+namespace xins::engine {
+
+// A position likelihood from an X signal: log p(z | floor, p) up to a constant.
+// WiFi scans, iBeacons, GPS and peer fixes all take this form.
+class PositionObservation {
+ public:
+  virtual ~PositionObservation() = default;
+  // May return -infinity (impossible). Called once per particle: keep it fast.
+  virtual double LogLikelihood(int floor, const Vec2& p) const = 0;
+};
+
+// A Gaussian blob where the user may be (e.g. a WiFi fix), for initialisation
+// and recovery.
+struct PositionHypothesis {
+  int floor = 0;
+  Vec2 position = Vec2::Zero();
+  double sigma_m = 5.0;  // 1-sigma radius of the blob; > 0.
+  double weight = 1.0;   // relative; > 0.
+};
+
+struct StepInput {
+  int64_t t_us = 0;
+  double length_m = 0.7;  // from the INS step-length model.
+  double yaw_rad = 0.0;   // attitude yaw, clockwise from north.
+  // VEM walking axis (rad, clockwise from north, mod pi) and its confidence
+  // in [0, 1]; confidence 0 disables the VEM factor.
+  double vem_axis_rad = 0.0;
+  double vem_confidence = 0.0;
+};
+
+struct ParticleFilterOptions {
+  int min_particles = 200;
+  int max_particles = 5000;
+  int initial_particles = 3000;
+  // Fixed particle count instead of KLD-sampling (for ablations).
+  bool fixed_count = false;
+  // KLD-sampling: error bound eps and the upper (1 - delta) normal quantile z.
+  double kld_epsilon = 0.05;
+  double kld_z = 2.326;  // delta = 0.01
+  double bin_size_m = 1.0;
+  double bin_heading_rad = 0.5236;  // 30 degrees
+  // Resample when the effective sample size falls below this fraction.
+  double resample_ess_fraction = 0.5;
+
+  // Propagation noise.
+  double sigma_length_frac = 0.10;
+  double sigma_heading_rad = 0.10;    // per step
+  double sigma_offset_rad = 0.02;     // per step, random walk of offset_i
+  double sigma_scale = 0.005;         // per step, random walk of scale_i
+  double initial_scale_sigma = 0.12;  // spread of scale_i at start
+  double min_scale = 0.6;
+  double max_scale = 1.5;
+  // The phone-to-walking offset at start: when `offset_known`, particles
+  // start at initial_offset_rad +- initial_offset_sigma_rad; otherwise
+  // uniform on the circle (an unknown placement).
+  bool offset_known = false;
+  double initial_offset_rad = 0.0;
+  double initial_offset_sigma_rad = 0.3;
+  // VEM factor concentration (see file comment); 0 disables VEM.
+  double vem_kappa = 2.0;
+  // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
+  bool use_walls = true;
+  // Weight floor for a particle that crosses a solid wall, instead of 0; 0
+  // kills it (the paper). A tiny value keeps the filter alive on bad maps.
+  double wall_crossing_floor = 0.0;
+
+  bool IsValid(std::string* why) const;
+};
+
+// The filter's output at one time.
+struct FilterEstimate {
+  bool valid = false;
+  int floor = 0;
+  double floor_probability = 0.0;
+  Vec2 position = Vec2::Zero();
+  double heading_rad = 0.0;  // walking direction, clockwise from north
+  // sqrt of the trace of the position covariance on the chosen floor (m):
+  // the RMS distance of the particles from the estimate.
+  double uncertainty_m = 0.0;
+  int particles = 0;
+  double mean_scale = 1.0;
+};
+
+class ParticleFilter {
+ public:
+  // `floors` must outlive the filter (the venue snapshot owns them).
+  ParticleFilter(const std::vector<const FloorPlan*>& floors,
+                 const ParticleFilterOptions& options, uint64_t seed);
+
+  bool initialized() const { return !x_.empty(); }
+  int size() const { return static_cast<int>(x_.size()); }
+
+  // Draws options.initial_particles particles from the hypotheses (mixture of
+  // Gaussians, rejected until walkable; projected onto the walkable area
+  // where sampling fails). Returns false if no hypothesis is usable.
+  bool Initialize(const std::vector<PositionHypothesis>& hypotheses);
+
+  // Propagation and correction for one detected step (Algorithm 3). If every
+  // particle dies, the step is undone (particles keep their positions) and
+  // `collapsed()` turns true until the next successful update.
+  void Step(const StepInput& step);
+
+  // Multiplies weights by exp(tempering * LogLikelihood). If the weights
+  // collapse (the observation is far from every particle) and `recovery` is
+  // not empty, a fraction `recovery_fraction` of the particles is re-seeded
+  // from the hypotheses before weighting.
+  void Observe(const PositionObservation& observation, double tempering,
+               const std::vector<PositionHypothesis>& recovery = {},
+               double recovery_fraction = 0.3);
+
+  // Moves every particle `delta` floors (a detected floor change). Particles
+  // whose new floor does not exist stay; positions are projected onto the new
+  // floor's walkable area.
+  void ChangeFloor(const std::vector<int>& floor_ordinals, int delta);
+
+  // Weighted mean on the most probable floor, with its spread.
+  FilterEstimate Estimate() const;
+
+  // Effective sample size 1 / sum(w^2) of the normalised weights.
+  double EffectiveSampleSize() const;
+
+  bool collapsed() const { return collapsed_; }
+
+  // Read-only views (tests, plots).
+  const std::vector<double>& x() const { return x_; }
+  const std::vector<double>& y() const { return y_; }
+  const std::vector<double>& weights() const { return w_; }
+  const std::vector<int>& floors() const { return floor_; }
+
+ private:
+  void Normalize();
+  void MaybeResample();
+  void Resample();
+  int KldTarget(int bins) const;
+  bool SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
+                            double total_weight, int* floor, Vec2* p);
+  double Gaussian() { return normal_(rng_); }
+  double Uniform() { return uniform_(rng_); }
+
+  std::vector<const FloorPlan*> floors_;
+  ParticleFilterOptions options_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+
+  // Structure of arrays; w_ normalised to sum 1 after every update.
+  std::vector<double> x_, y_, offset_, scale_, w_;
+  std::vector<int> floor_, landmark_;
+  double last_yaw_ = 0.0;
+  bool collapsed_ = false;
+  // Scratch buffers reused across steps (no allocation in the steady state).
+  std::vector<double> scratch_x_, scratch_y_, scratch_w_;
+};
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_FUSION_PARTICLE_FILTER_H_

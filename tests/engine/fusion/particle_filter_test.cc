@@ -1,0 +1,285 @@
+// ParticleFilter on the paper's routine: laps of a corridor around a
+// 5.35 m x 13.35 m block, with simulated INS steps and a noisy position fix
+// standing in for WiFi. Truth is known exactly.
+#include "xins/engine/fusion/particle_filter.h"
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kCorridor = 2.0;
+constexpr double kBlockW = 5.35, kBlockH = 13.35;
+
+FloorPlan CorridorPlan() {
+  FloorPlanSpec spec;
+  const double w = kBlockW + 2 * kCorridor, h = kBlockH + 2 * kCorridor;
+  Polygon outline;
+  outline.outer = {Vec2(0, 0), Vec2(w, 0), Vec2(w, h), Vec2(0, h)};
+  spec.outline.push_back(outline);
+  MapFeature block;
+  Polygon b;
+  b.outer = {Vec2(kCorridor, kCorridor), Vec2(kCorridor + kBlockW, kCorridor),
+             Vec2(kCorridor + kBlockW, kCorridor + kBlockH), Vec2(kCorridor, kCorridor + kBlockH)};
+  block.polygons.push_back(b);
+  spec.features.push_back(block);
+  FloorPlan plan;
+  std::string why;
+  EXPECT_TRUE(FloorPlan::Build(spec, FloorPlanOptions(), &plan, &why)) << why;
+  return plan;
+}
+
+// A walker on the corridor centreline, clockwise seen from above (north up):
+// start at the south-west corner going north.
+struct Walker {
+  std::vector<Vec2> corners;
+  double step = 0.7;
+  Walker() {
+    const double c = kCorridor / 2, w = kBlockW + 2 * kCorridor, h = kBlockH + 2 * kCorridor;
+    corners = {Vec2(c, c), Vec2(c, h - c), Vec2(w - c, h - c), Vec2(w - c, c)};
+  }
+  // Truth positions and headings (compass, rad) for `laps` laps.
+  void Path(int laps, std::vector<Vec2>* pos, std::vector<double>* heading) const {
+    Vec2 p = corners[0];
+    pos->push_back(p);
+    for (int lap = 0; lap < laps; ++lap) {
+      for (int k = 0; k < 4; ++k) {
+        const Vec2 target = corners[(k + 1) % 4];
+        while ((target - p).norm() > 1e-9) {
+          Vec2 d = target - p;
+          const double len = std::min(step, d.norm());
+          const double h = std::atan2(d.x(), d.y());
+          p += len * Vec2(std::sin(h), std::cos(h));
+          pos->push_back(p);
+          heading->push_back(h);
+        }
+      }
+    }
+  }
+};
+
+class GaussianFix : public PositionObservation {
+ public:
+  GaussianFix(Vec2 c, double sigma) : c_(c), sigma_(sigma) {}
+  double LogLikelihood(int floor, const Vec2& p) const override {
+    return -0.5 * (p - c_).squaredNorm() / (sigma_ * sigma_);
+  }
+
+ private:
+  Vec2 c_;
+  double sigma_;
+};
+
+struct RunResult {
+  double rms_error = 0;
+  double final_heading_error_deg = 0;
+  double fix_rms_error = 0;
+  int final_particles = 0;
+  int max_particles_seen = 0;
+  bool all_walkable = true;
+  std::vector<Vec2> estimates;
+};
+
+// Runs laps with INS noise: yaw = truth + yaw_bias + noise; length noise; a
+// fix every `fix_every` steps with `fix_sigma` error.
+RunResult RunLaps(const FloorPlan& plan, ParticleFilterOptions options, uint64_t seed, int laps,
+              double phone_offset, int fix_every = 4, double fix_sigma = 4.0) {
+  std::vector<const FloorPlan*> floors = {&plan};
+  ParticleFilter pf(floors, options, seed);
+  Walker walker;
+  std::vector<Vec2> truth;
+  std::vector<double> heading;
+  walker.Path(laps, &truth, &heading);
+  std::mt19937_64 rng(seed + 1000);
+  std::normal_distribution<double> n01(0, 1);
+  EXPECT_TRUE(pf.Initialize({{0, truth[0] + Vec2(1.5, -1.0), 4.0, 1.0}}));
+  RunResult r;
+  double se = 0, fse = 0;
+  int fixes = 0;
+  for (size_t k = 0; k < heading.size(); ++k) {
+    StepInput s;
+    s.length_m = walker.step * 1.08 * (1 + 0.05 * n01(rng));  // the INS model is 8% long
+    // The phone points `phone_offset` away from the walking direction.
+    s.yaw_rad = heading[k] - phone_offset + 0.05 * n01(rng);
+    s.vem_axis_rad = std::fmod(heading[k] + 0.08 * n01(rng) + 2 * kPi, kPi);
+    s.vem_confidence = 1.0;
+    pf.Step(s);
+    if (k % fix_every == 0) {
+      const Vec2 fix = truth[k + 1] + fix_sigma * Vec2(n01(rng), n01(rng));
+      fse += (fix - truth[k + 1]).squaredNorm();
+      ++fixes;
+      pf.Observe(GaussianFix(fix, fix_sigma), 1.0, {{0, fix, fix_sigma, 1.0}});
+    }
+    const FilterEstimate e = pf.Estimate();
+    EXPECT_TRUE(e.valid);
+    r.estimates.push_back(e.position);
+    se += (e.position - truth[k + 1]).squaredNorm();
+    r.max_particles_seen = std::max(r.max_particles_seen, pf.size());
+    for (int i = 0; i < pf.size(); ++i) {
+      if (!plan.IsWalkable(Vec2(pf.x()[i], pf.y()[i]))) r.all_walkable = false;
+    }
+    double dh = std::fabs(std::remainder(e.heading_rad - heading[k], 2 * kPi));
+    r.final_heading_error_deg = dh * 180 / kPi;
+  }
+  r.rms_error = std::sqrt(se / heading.size());
+  r.fix_rms_error = std::sqrt(fse / fixes);
+  r.final_particles = pf.size();
+  return r;
+}
+
+TEST(ParticleFilterTest, TracksTheCorridorLapsBetterThanTheFixes) {
+  const FloorPlan plan = CorridorPlan();
+  for (uint64_t seed : {1, 2, 3}) {
+    ParticleFilterOptions o;
+    o.offset_known = true;  // phone held flat, pointing where the user walks
+    const RunResult r = RunLaps(plan, o, seed, 3, 0.0);
+    std::printf("seed %d: filter RMS %.2f m, fixes RMS %.2f m, %d particles at the end\n",
+                static_cast<int>(seed), r.rms_error, r.fix_rms_error, r.final_particles);
+    EXPECT_LT(r.rms_error, 0.5 * r.fix_rms_error) << "seed " << seed;
+    EXPECT_LT(r.rms_error, 1.5) << "seed " << seed;
+    EXPECT_TRUE(r.all_walkable) << "a particle is inside the block or outside the outline";
+  }
+}
+
+TEST(ParticleFilterTest, LearnsAnUnknownPhoneOffsetAndResolvesVemAmbiguity) {
+  const FloorPlan plan = CorridorPlan();
+  for (double offset_deg : {0.0, 90.0, 180.0, -60.0}) {
+    ParticleFilterOptions o;
+    o.offset_known = false;
+    const RunResult r = RunLaps(plan, o, 7, 3, offset_deg * kPi / 180);
+    std::printf("offset %.0f deg: RMS %.2f m, final heading error %.1f deg\n", offset_deg,
+                r.rms_error, r.final_heading_error_deg);
+    EXPECT_LT(r.final_heading_error_deg, 20.0) << "offset " << offset_deg;
+    EXPECT_LT(r.rms_error, 2.5) << "offset " << offset_deg;
+  }
+}
+
+TEST(ParticleFilterTest, WallsHelp) {
+  const FloorPlan plan = CorridorPlan();
+  double with = 0, without = 0;
+  for (uint64_t seed : {11, 12, 13, 14}) {
+    ParticleFilterOptions o;
+    o.offset_known = true;
+    with += RunLaps(plan, o, seed, 2, 0.0, 8, 6.0).rms_error;
+    o.use_walls = false;
+    without += RunLaps(plan, o, seed, 2, 0.0, 8, 6.0).rms_error;
+  }
+  EXPECT_LT(with, without);
+}
+
+TEST(ParticleFilterTest, KldAdaptsTheParticleCountWithinBounds) {
+  const FloorPlan plan = CorridorPlan();
+  ParticleFilterOptions o;
+  o.offset_known = true;
+  o.min_particles = 100;
+  o.initial_particles = 4000;
+  o.max_particles = 4000;
+  const RunResult kld = RunLaps(plan, o, 5, 2, 0.0);
+  EXPECT_LT(kld.final_particles, 4000);
+  EXPECT_GE(kld.final_particles, 100);
+  EXPECT_LE(kld.max_particles_seen, 4000);
+  o.fixed_count = true;
+  o.initial_particles = 1000;
+  const RunResult fixed = RunLaps(plan, o, 5, 2, 0.0);
+  EXPECT_EQ(fixed.final_particles, 1000);
+}
+
+TEST(ParticleFilterTest, DeterministicGivenTheSeed) {
+  const FloorPlan plan = CorridorPlan();
+  ParticleFilterOptions o;
+  const RunResult a = RunLaps(plan, o, 42, 1, 0.0);
+  const RunResult b = RunLaps(plan, o, 42, 1, 0.0);
+  const RunResult c = RunLaps(plan, o, 43, 1, 0.0);
+  ASSERT_EQ(a.estimates.size(), b.estimates.size());
+  bool differs = false;
+  for (size_t i = 0; i < a.estimates.size(); ++i) {
+    EXPECT_EQ(a.estimates[i], b.estimates[i]);
+    differs |= a.estimates[i] != c.estimates[i];
+  }
+  EXPECT_TRUE(differs);
+}
+
+TEST(ParticleFilterTest, AStepIntoAWallForEveryParticleIsUndone) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  ParticleFilterOptions o;
+  o.offset_known = true;
+  o.initial_offset_sigma_rad = 0;
+  o.sigma_heading_rad = 0;
+  ParticleFilter pf(floors, o, 1);
+  // All particles at the west corridor's centre; a 3 m step east crosses the block wall.
+  ASSERT_TRUE(pf.Initialize({{0, Vec2(1.0, 8.0), 0.05, 1.0}}));
+  const std::vector<double> x0 = pf.x();
+  StepInput s;
+  s.length_m = 3.0;
+  s.yaw_rad = kPi / 2;
+  pf.Step(s);
+  EXPECT_TRUE(pf.collapsed());
+  EXPECT_EQ(pf.x(), x0);
+  s.yaw_rad = 0;  // north, along the corridor: fine again
+  s.length_m = 0.7;
+  pf.Step(s);
+  EXPECT_FALSE(pf.collapsed());
+}
+
+TEST(ParticleFilterTest, RecoversWhenInitialisedInTheWrongPlace) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  ParticleFilterOptions o;
+  o.offset_known = true;
+  ParticleFilter pf(floors, o, 3);
+  const Vec2 truth(1.0, 8.0);
+  ASSERT_TRUE(pf.Initialize({{0, Vec2(8.3, 16.3), 0.5, 1.0}}));  // the opposite corner
+  for (int k = 0; k < 5; ++k) pf.Observe(GaussianFix(truth, 2.0), 1.0, {{0, truth, 2.0, 1.0}});
+  EXPECT_LT((pf.Estimate().position - truth).norm(), 2.0);
+}
+
+TEST(ParticleFilterTest, ChangeFloorMovesParticlesToTheNextOrdinal) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan, &plan};
+  ParticleFilter pf(floors, ParticleFilterOptions(), 3);
+  ASSERT_TRUE(pf.Initialize({{0, Vec2(1.0, 8.0), 0.5, 1.0}}));
+  EXPECT_EQ(pf.Estimate().floor, 0);
+  pf.ChangeFloor({-1, 0}, +1);  // floor 0 is B1, floor 1 is F1
+  EXPECT_EQ(pf.Estimate().floor, 1);
+  pf.ChangeFloor({-1, 0}, +1);  // no F2: particles stay
+  EXPECT_EQ(pf.Estimate().floor, 1);
+}
+
+TEST(ParticleFilterTest, IgnoresNonFiniteInput) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  ParticleFilter pf(floors, ParticleFilterOptions(), 3);
+  EXPECT_FALSE(pf.Initialize({{0, Vec2(NAN, 1), 1.0, 1.0}}));
+  ASSERT_TRUE(pf.Initialize({{0, Vec2(1.0, 8.0), 0.5, 1.0}}));
+  StepInput s;
+  s.length_m = NAN;
+  pf.Step(s);
+  s.length_m = 0.7;
+  s.yaw_rad = INFINITY;
+  pf.Step(s);
+  const FilterEstimate e = pf.Estimate();
+  EXPECT_TRUE(std::isfinite(e.position.x()) && std::isfinite(e.position.y()));
+}
+
+TEST(ParticleFilterOptionsTest, RejectsBadSettings) {
+  std::string why;
+  ParticleFilterOptions o;
+  EXPECT_TRUE(o.IsValid(&why)) << why;
+  o.max_particles = o.min_particles - 1;
+  EXPECT_FALSE(o.IsValid(&why));
+  o = ParticleFilterOptions();
+  o.kld_epsilon = 0;
+  EXPECT_FALSE(o.IsValid(&why));
+  o = ParticleFilterOptions();
+  o.sigma_heading_rad = NAN;
+  EXPECT_FALSE(o.IsValid(&why));
+}
+
+}  // namespace
+}  // namespace xins::engine
