@@ -38,6 +38,25 @@ struct ImuSample {
   Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();     // rad/s.
 };
 
+// Android TYPE_ROTATION_VECTOR: the unit quaternion (x, y, z, w) rotating
+// phone-frame vectors into east-north-up (ENU, z up). Android may omit w
+// (values[3]); then w = 0 here and consumers compute
+// w = sqrt(max(0, 1 - x^2 - y^2 - z^2)). See RotationVectorToQuaternion
+// (attitude.h).
+struct RotationVectorSample {
+  int64_t t_us = 0;
+  double x = 0.0;
+  double y = 0.0;
+  double z = 0.0;
+  double w = 0.0;
+};
+
+// Barometer reading, hPa (Android TYPE_PRESSURE).
+struct PressureSample {
+  int64_t t_us = 0;
+  double hpa = 0.0;
+};
+
 }  // namespace xins::engine
 
 #endif  // XINS_ENGINE_INS_SENSOR_DATA_H_
