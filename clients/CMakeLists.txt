@@ -23,7 +23,7 @@ target_link_libraries(xins_sim ${xins_sim_scope} xins_engine)
 file(GLOB XINS_CLIENT_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 xins_client_lib(xins_client ${XINS_CLIENT_SRCS})
 target_link_libraries(xins_client ${xins_client_scope} xins_proto xins_engine gRPC::grpc++
-                      ZLIB::ZLIB absl::status absl::statusor absl::strings)
+                      ZLIB::ZLIB absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json)
 
 # Tools: clients/tools/foo_bar.cc becomes build/bin/xins-foo-bar.
 file(GLOB XINS_TOOLS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc)

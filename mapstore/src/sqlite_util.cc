@@ -77,6 +77,23 @@ absl::Status Statement::BindText(int index, absl::string_view value) {
   return SqliteError(rc, db_, absl::StrCat("binding parameter ", index));
 }
 
+absl::Status Statement::BindBlob(int index, absl::string_view value) {
+  // sqlite3_bind_blob64 with a null pointer binds NULL: use a valid pointer
+  // for an empty blob.
+  static const char kEmpty = 0;
+  int rc =
+      sqlite3_bind_blob64(stmt_, index, value.empty() ? &kEmpty : value.data(),
+                          value.size(), SQLITE_TRANSIENT);
+  if (rc == SQLITE_OK) return absl::OkStatus();
+  return SqliteError(rc, db_, absl::StrCat("binding parameter ", index));
+}
+
+absl::Status Statement::BindDouble(int index, double value) {
+  int rc = sqlite3_bind_double(stmt_, index, value);
+  if (rc == SQLITE_OK) return absl::OkStatus();
+  return SqliteError(rc, db_, absl::StrCat("binding parameter ", index));
+}
+
 absl::Status Statement::BindInt64(int index, int64_t value) {
   int rc = sqlite3_bind_int64(stmt_, index, value);
   if (rc == SQLITE_OK) return absl::OkStatus();
@@ -99,12 +116,29 @@ absl::Status Statement::Run() {
   }
 }
 
+void Statement::Reset() {
+  // sqlite3_reset repeats the error of the last step, already reported.
+  sqlite3_reset(stmt_);
+  sqlite3_clear_bindings(stmt_);
+}
+
 std::string Statement::ColumnText(int index) const {
   const unsigned char* text = sqlite3_column_text(stmt_, index);
   int size = sqlite3_column_bytes(stmt_, index);
   if (text == nullptr) return std::string();
   return std::string(reinterpret_cast<const char*>(text),
                      static_cast<size_t>(size));
+}
+
+std::string Statement::ColumnBlob(int index) const {
+  const void* data = sqlite3_column_blob(stmt_, index);
+  int size = sqlite3_column_bytes(stmt_, index);
+  if (data == nullptr) return std::string();
+  return std::string(static_cast<const char*>(data), static_cast<size_t>(size));
+}
+
+double Statement::ColumnDouble(int index) const {
+  return sqlite3_column_double(stmt_, index);
 }
 
 int64_t Statement::ColumnInt64(int index) const {
@@ -118,6 +152,13 @@ int Statement::ColumnType(int index) const {
 absl::StatusOr<std::unique_ptr<Transaction>> Transaction::BeginImmediate(
     sqlite3* db) {
   absl::Status status = Exec(db, "BEGIN IMMEDIATE");
+  if (!status.ok()) return status;
+  return std::unique_ptr<Transaction>(new Transaction(db));
+}
+
+absl::StatusOr<std::unique_ptr<Transaction>> Transaction::BeginRead(
+    sqlite3* db) {
+  absl::Status status = Exec(db, "BEGIN");
   if (!status.ok()) return status;
   return std::unique_ptr<Transaction>(new Transaction(db));
 }

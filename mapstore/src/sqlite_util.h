@@ -60,16 +60,24 @@ class Statement {
   // Parameter indexes are 1-based, as in sqlite3_bind_*. Text is copied
   // (SQLITE_TRANSIENT).
   absl::Status BindText(int index, absl::string_view value);
+  // Binds `value` as a BLOB (copied), not as text.
+  absl::Status BindBlob(int index, absl::string_view value);
   absl::Status BindInt64(int index, int64_t value);
+  absl::Status BindDouble(int index, double value);
 
   // Steps once: true if a row is available, false when the statement is done.
   absl::StatusOr<bool> Step();
   // Steps until done, ignoring any rows.
   absl::Status Run();
+  // Resets the statement to run again and clears its bindings.
+  void Reset();
 
   // Column indexes are 0-based, as in sqlite3_column_*.
   std::string ColumnText(int index) const;
+  // The bytes of a BLOB (or TEXT) column; empty for NULL.
+  std::string ColumnBlob(int index) const;
   int64_t ColumnInt64(int index) const;
+  double ColumnDouble(int index) const;
   int ColumnType(int index) const;
 
  private:
@@ -82,10 +90,15 @@ class Statement {
 // BEGIN IMMEDIATE ... COMMIT. The destructor rolls back if Commit() was not
 // reached (or failed), so an early `return status;` leaves the database
 // unchanged.
+//
+// BeginRead() starts a deferred transaction (plain BEGIN) for a group of
+// reads that must see one snapshot; it takes no write lock, and its
+// destructor simply ends it (a rollback of a read-only transaction).
 class Transaction {
  public:
   static absl::StatusOr<std::unique_ptr<Transaction>> BeginImmediate(
       sqlite3* db);
+  static absl::StatusOr<std::unique_ptr<Transaction>> BeginRead(sqlite3* db);
   Transaction(const Transaction&) = delete;
   Transaction& operator=(const Transaction&) = delete;
   ~Transaction();

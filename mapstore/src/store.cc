@@ -14,6 +14,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
 #include "sqlite_util.h"
+#include "store_internal.h"
 
 namespace xins::mapstore {
 namespace {
@@ -24,22 +25,7 @@ using internal::Exec;
 using internal::SqliteError;
 using internal::Statement;
 using internal::Transaction;
-
-// Early-return helpers (absl has no public ASSIGN_OR_RETURN).
-#define XINS_RETURN_IF_ERROR(expr)               \
-  do {                                           \
-    absl::Status xins_status_ = (expr);          \
-    if (!xins_status_.ok()) return xins_status_; \
-  } while (false)
-
-#define XINS_CONCAT_INNER(a, b) a##b
-#define XINS_CONCAT(a, b) XINS_CONCAT_INNER(a, b)
-#define XINS_ASSIGN_OR_RETURN(lhs, expr) \
-  XINS_ASSIGN_OR_RETURN_IMPL(XINS_CONCAT(xins_statusor_, __LINE__), lhs, expr)
-#define XINS_ASSIGN_OR_RETURN_IMPL(tmp, lhs, expr) \
-  auto tmp = (expr);                               \
-  if (!tmp.ok()) return tmp.status();              \
-  lhs = std::move(*tmp)
+using internal::ValidateText;
 
 constexpr char kPageTokenPrefix[] = "venues-after:";
 constexpr char kMemoryPath[] = ":memory:";
@@ -68,6 +54,62 @@ constexpr Migration kMigrations[] = {
      "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
      "    version INTEGER NOT NULL, created_unix_ms INTEGER NOT NULL,"
      "    note TEXT NOT NULL DEFAULT '', PRIMARY KEY(venue_id, version));"},
+    {3, 2,
+     "ALTER TABLE map_versions ADD COLUMN floors INTEGER NOT NULL DEFAULT 0;"
+     "ALTER TABLE map_versions ADD COLUMN fingerprints INTEGER NOT NULL "
+     "DEFAULT 0;"
+     "CREATE TABLE floors("
+     "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
+     "    name TEXT NOT NULL, ordinal INTEGER NOT NULL, geojson TEXT NOT NULL,"
+     "    width_m REAL NOT NULL DEFAULT 0, height_m REAL NOT NULL DEFAULT 0,"
+     "    wall_segments INTEGER NOT NULL DEFAULT 0,"
+     "    walkable_area_m2 REAL NOT NULL DEFAULT 0,"
+     "    updated_unix_ms INTEGER NOT NULL, PRIMARY KEY(venue_id, name));"
+     "CREATE TABLE landmarks("
+     "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
+     "    id TEXT NOT NULL, floor TEXT NOT NULL, kind INTEGER NOT NULL,"
+     "    geojson TEXT NOT NULL, name TEXT NOT NULL DEFAULT '',"
+     "    connects TEXT NOT NULL DEFAULT '', PRIMARY KEY(venue_id, id));"
+     "CREATE TABLE fingerprints("
+     "    id INTEGER PRIMARY KEY,"
+     "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
+     "    floor TEXT NOT NULL, x_m REAL, y_m REAL, sigma_m REAL, t_us INTEGER,"
+     "    device_model TEXT, source TEXT, entries BLOB NOT NULL);"
+     "CREATE INDEX fingerprints_by_floor ON fingerprints(venue_id, floor);"
+     "CREATE TABLE version_floors("
+     "    venue_id TEXT NOT NULL, version INTEGER NOT NULL,"
+     "    name TEXT NOT NULL, ordinal INTEGER NOT NULL, geojson TEXT NOT NULL,"
+     "    width_m REAL NOT NULL DEFAULT 0, height_m REAL NOT NULL DEFAULT 0,"
+     "    wall_segments INTEGER NOT NULL DEFAULT 0,"
+     "    walkable_area_m2 REAL NOT NULL DEFAULT 0,"
+     "    updated_unix_ms INTEGER NOT NULL,"
+     "    fingerprints INTEGER NOT NULL DEFAULT 0,"
+     "    PRIMARY KEY(venue_id, version, name),"
+     "    FOREIGN KEY(venue_id, version) REFERENCES map_versions(venue_id,"
+     "        version) ON DELETE CASCADE);"
+     "CREATE TABLE version_landmarks("
+     "    venue_id TEXT NOT NULL, version INTEGER NOT NULL,"
+     "    id TEXT NOT NULL, floor TEXT NOT NULL, kind INTEGER NOT NULL,"
+     "    geojson TEXT NOT NULL, name TEXT NOT NULL DEFAULT '',"
+     "    connects TEXT NOT NULL DEFAULT '',"
+     "    PRIMARY KEY(venue_id, version, id),"
+     "    FOREIGN KEY(venue_id, version) REFERENCES map_versions(venue_id,"
+     "        version) ON DELETE CASCADE);"
+     "CREATE TABLE version_models("
+     "    venue_id TEXT NOT NULL, version INTEGER NOT NULL,"
+     "    kind TEXT NOT NULL, blob BLOB NOT NULL,"
+     "    PRIMARY KEY(venue_id, version, kind),"
+     "    FOREIGN KEY(venue_id, version) REFERENCES map_versions(venue_id,"
+     "        version) ON DELETE CASCADE);"
+     "CREATE TABLE device_calibrations("
+     "    device_id TEXT PRIMARY KEY,"
+     "    bias_x REAL NOT NULL, bias_y REAL NOT NULL, bias_z REAL NOT NULL,"
+     "    scale_x REAL NOT NULL, scale_y REAL NOT NULL, scale_z REAL NOT NULL,"
+     "    static_sets INTEGER NOT NULL, residual REAL NOT NULL,"
+     "    updated_unix_ms INTEGER NOT NULL);"
+     "CREATE TABLE device_models("
+     "    model TEXT PRIMARY KEY, rssi_offset_db REAL NOT NULL,"
+     "    weight REAL NOT NULL, updated_unix_ms INTEGER NOT NULL);"},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
                   Store::kCurrentSchemaVersion,
@@ -91,69 +133,12 @@ Venue ReadVenue(const Statement& stmt) {
   return venue;
 }
 
-bool IsValidUtf8(absl::string_view s) {
-  size_t i = 0;
-  while (i < s.size()) {
-    unsigned char c = static_cast<unsigned char>(s[i]);
-    size_t extra;
-    uint32_t code;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    } else if ((c & 0xE0) == 0xC0) {
-      extra = 1;
-      code = c & 0x1F;
-    } else if ((c & 0xF0) == 0xE0) {
-      extra = 2;
-      code = c & 0x0F;
-    } else if ((c & 0xF8) == 0xF0) {
-      extra = 3;
-      code = c & 0x07;
-    } else {
-      return false;
-    }
-    if (i + extra >= s.size()) return false;  // Truncated sequence.
-    for (size_t k = 1; k <= extra; ++k) {
-      unsigned char cc = static_cast<unsigned char>(s[i + k]);
-      if ((cc & 0xC0) != 0x80) return false;
-      code = (code << 6) | (cc & 0x3F);
-    }
-    // Reject overlong forms, surrogates and code points beyond U+10FFFF.
-    if ((extra == 1 && code < 0x80) || (extra == 2 && code < 0x800) ||
-        (extra == 3 && code < 0x10000) || code > 0x10FFFF ||
-        (code >= 0xD800 && code <= 0xDFFF)) {
-      return false;
-    }
-    i += extra + 1;
-  }
-  return true;
-}
-
-absl::Status ValidateText(absl::string_view field, absl::string_view value,
-                          size_t max_bytes) {
-  if (value.size() > max_bytes) {
-    return absl::InvalidArgumentError(absl::StrCat(field, " is ", value.size(),
-                                                   " bytes long; the limit is ",
-                                                   max_bytes, " bytes"));
-  }
-  if (value.find('\0') != absl::string_view::npos || !IsValidUtf8(value)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(field, " must be valid UTF-8 text without NUL bytes"));
-  }
-  return absl::OkStatus();
-}
-
 absl::Status ValidateVenueFields(const Venue& venue) {
   XINS_RETURN_IF_ERROR(ValidateVenueId(venue.id));
   XINS_RETURN_IF_ERROR(
       ValidateText("venue name", venue.name, kMaxVenueNameBytes));
   return ValidateText("venue description", venue.description,
                       kMaxVenueDescriptionBytes);
-}
-
-absl::Status NotFound(absl::string_view id) {
-  return absl::NotFoundError(absl::StrCat(
-      "no venue with id '", id, "'; list the venues to see which exist"));
 }
 
 std::string EncodePageToken(absl::string_view last_id) {
@@ -365,6 +350,79 @@ absl::StatusOr<std::string> QueryPragmaText(sqlite3* db, const char* sql) {
 
 }  // namespace
 
+namespace internal {
+
+bool IsValidUtf8(absl::string_view s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    unsigned char c = static_cast<unsigned char>(s[i]);
+    size_t extra;
+    uint32_t code;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xE0) == 0xC0) {
+      extra = 1;
+      code = c & 0x1F;
+    } else if ((c & 0xF0) == 0xE0) {
+      extra = 2;
+      code = c & 0x0F;
+    } else if ((c & 0xF8) == 0xF0) {
+      extra = 3;
+      code = c & 0x07;
+    } else {
+      return false;
+    }
+    if (i + extra >= s.size()) return false;  // Truncated sequence.
+    for (size_t k = 1; k <= extra; ++k) {
+      unsigned char cc = static_cast<unsigned char>(s[i + k]);
+      if ((cc & 0xC0) != 0x80) return false;
+      code = (code << 6) | (cc & 0x3F);
+    }
+    // Reject overlong forms, surrogates and code points beyond U+10FFFF.
+    if ((extra == 1 && code < 0x80) || (extra == 2 && code < 0x800) ||
+        (extra == 3 && code < 0x10000) || code > 0x10FFFF ||
+        (code >= 0xD800 && code <= 0xDFFF)) {
+      return false;
+    }
+    i += extra + 1;
+  }
+  return true;
+}
+
+absl::Status ValidateText(absl::string_view field, absl::string_view value,
+                          size_t max_bytes) {
+  if (value.size() > max_bytes) {
+    return absl::InvalidArgumentError(absl::StrCat(field, " is ", value.size(),
+                                                   " bytes long; the limit is ",
+                                                   max_bytes, " bytes"));
+  }
+  if (value.find('\0') != absl::string_view::npos || !IsValidUtf8(value)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, " must be valid UTF-8 text without NUL bytes"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status VenueNotFound(absl::string_view id) {
+  return absl::NotFoundError(absl::StrCat(
+      "no venue with id '", id, "'; list the venues to see which exist"));
+}
+
+absl::StatusOr<Venue> ReadVenueById(sqlite3* db, std::string_view id) {
+  XINS_RETURN_IF_ERROR(ValidateVenueId(id));
+  XINS_ASSIGN_OR_RETURN(
+      Statement stmt,
+      Statement::Prepare(db, absl::StrCat("SELECT ", kVenueColumns,
+                                          " FROM venues WHERE id = ?1")));
+  XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(id)));
+  XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
+  if (!row) return VenueNotFound(AbslView(id));
+  return ReadVenue(stmt);
+}
+
+}  // namespace internal
+
 absl::Status ValidateVenueId(std::string_view id) {
   auto allowed_first = [](char c) {
     return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9');
@@ -452,18 +510,47 @@ absl::StatusOr<std::unique_ptr<Store>> Store::Open(
         mode, "'); put the file on a local file system that supports it"));
   }
   XINS_ASSIGN_OR_RETURN(int version, Migrate(db.get(), path));
+
+  // The read connection (see "Thread-safety" in store.h), opened after the
+  // migration so that it never sees an older schema.
+  DbHandle read_db;
+  if (!in_memory) {
+    raw = nullptr;
+    rc = sqlite3_open_v2(path.c_str(), &raw,
+                         SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
+    read_db.reset(raw);
+    if (rc != SQLITE_OK) {
+      return SqliteError(
+          rc, read_db.get(),
+          absl::StrCat("cannot open the read connection to map store '", path,
+                       "'"));
+    }
+    rc = sqlite3_busy_timeout(read_db.get(), options.busy_timeout_ms);
+    if (rc != SQLITE_OK) {
+      return SqliteError(rc, read_db.get(), "setting the busy timeout");
+    }
+    XINS_RETURN_IF_ERROR(Exec(read_db.get(), "PRAGMA query_only = ON"));
+  }
+  sqlite3* read = read_db != nullptr ? read_db.release() : db.get();
   return std::unique_ptr<Store>(
-      new Store(path, options, db.release(), version));
+      new Store(path, options, db.release(), read, version));
 }
 
 Store::Store(std::string path, StoreOptions options, sqlite3* db,
-             int schema_version)
+             sqlite3* read_db, int schema_version)
     : path_(std::move(path)),
       options_(std::move(options)),
       db_(db),
+      read_mu_(read_db == db ? &mu_ : &own_read_mu_),
+      read_db_(read_db),
       schema_version_(schema_version) {}
 
-Store::~Store() { internal::DbCloser()(db_); }
+Store::~Store() {
+  // The write connection closes last: as the last connection to the file, it
+  // checkpoints the WAL and removes it.
+  if (read_db_ != db_) internal::DbCloser()(read_db_);
+  internal::DbCloser()(db_);
+}
 
 int Store::schema_version() const { return schema_version_; }
 
@@ -525,21 +612,9 @@ absl::StatusOr<Venue> Store::CreateVenue(const Venue& venue) {
   return stored;
 }
 
-absl::StatusOr<Venue> Store::GetVenueLocked(std::string_view id) const {
-  XINS_RETURN_IF_ERROR(ValidateVenueId(id));
-  XINS_ASSIGN_OR_RETURN(
-      Statement stmt,
-      Statement::Prepare(db_, absl::StrCat("SELECT ", kVenueColumns,
-                                           " FROM venues WHERE id = ?1")));
-  XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(id)));
-  XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
-  if (!row) return NotFound(AbslView(id));
-  return ReadVenue(stmt);
-}
-
 absl::StatusOr<Venue> Store::GetVenue(std::string_view id) const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return GetVenueLocked(id);
+  std::lock_guard<std::mutex> lock(*read_mu_);
+  return internal::ReadVenueById(read_db_, id);
 }
 
 absl::StatusOr<VenuePage> Store::ListVenues(int page_size,
@@ -549,12 +624,12 @@ absl::StatusOr<VenuePage> Store::ListVenues(int page_size,
   XINS_ASSIGN_OR_RETURN(std::string after,
                         DecodePageToken(AbslView(page_token)));
 
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(*read_mu_);
   XINS_ASSIGN_OR_RETURN(
       Statement stmt,
-      Statement::Prepare(db_, absl::StrCat("SELECT ", kVenueColumns,
-                                           " FROM venues WHERE id > ?1 "
-                                           "ORDER BY id LIMIT ?2")));
+      Statement::Prepare(read_db_, absl::StrCat("SELECT ", kVenueColumns,
+                                                " FROM venues WHERE id > ?1 "
+                                                "ORDER BY id LIMIT ?2")));
   XINS_RETURN_IF_ERROR(stmt.BindText(1, after));
   // One extra row tells whether there is a next page.
   XINS_RETURN_IF_ERROR(stmt.BindInt64(2, page_size + 1));
@@ -588,8 +663,8 @@ absl::StatusOr<Venue> Store::UpdateVenue(const Venue& venue) {
   XINS_RETURN_IF_ERROR(stmt.BindText(3, venue.description));
   XINS_RETURN_IF_ERROR(stmt.BindInt64(4, now));
   XINS_RETURN_IF_ERROR(stmt.Run());
-  if (sqlite3_changes(db_) == 0) return NotFound(venue.id);
-  return GetVenueLocked(venue.id);
+  if (sqlite3_changes(db_) == 0) return internal::VenueNotFound(venue.id);
+  return internal::ReadVenueById(db_, venue.id);
 }
 
 absl::Status Store::DeleteVenue(std::string_view id) {
@@ -600,95 +675,38 @@ absl::Status Store::DeleteVenue(std::string_view id) {
       Statement::Prepare(db_, "DELETE FROM venues WHERE id = ?1"));
   XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(id)));
   XINS_RETURN_IF_ERROR(stmt.Run());
-  if (sqlite3_changes(db_) == 0) return NotFound(AbslView(id));
+  if (sqlite3_changes(db_) == 0) return internal::VenueNotFound(AbslView(id));
   return absl::OkStatus();
-}
-
-absl::StatusOr<MapVersion> Store::Publish(std::string_view venue_id,
-                                          std::string_view note) {
-  XINS_RETURN_IF_ERROR(ValidateVenueId(venue_id));
-  XINS_RETURN_IF_ERROR(
-      ValidateText("version note", AbslView(note), kMaxVersionNoteBytes));
-  const int64_t now = NowUnixMs();
-
-  std::lock_guard<std::mutex> lock(mu_);
-  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
-                        Transaction::BeginImmediate(db_));
-  XINS_ASSIGN_OR_RETURN(Venue venue, GetVenueLocked(venue_id));
-
-  XINS_ASSIGN_OR_RETURN(
-      Statement next,
-      Statement::Prepare(db_,
-                         "SELECT coalesce(max(version), 0) + 1 FROM "
-                         "map_versions WHERE venue_id = ?1"));
-  XINS_RETURN_IF_ERROR(next.BindText(1, AbslView(venue_id)));
-  XINS_ASSIGN_OR_RETURN(bool row, next.Step());
-  if (!row) return absl::InternalError("max(version) returned no row");
-
-  MapVersion version;
-  version.venue_id = std::string(venue_id);
-  version.version = std::max(next.ColumnInt64(0), venue.published_version + 1);
-  version.created_unix_ms = now;
-  version.note = std::string(note);
-
-  XINS_ASSIGN_OR_RETURN(
-      Statement insert,
-      Statement::Prepare(db_,
-                         "INSERT INTO map_versions(venue_id, version, "
-                         "created_unix_ms, note) VALUES (?1, ?2, ?3, ?4)"));
-  XINS_RETURN_IF_ERROR(insert.BindText(1, version.venue_id));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(2, version.version));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(3, version.created_unix_ms));
-  XINS_RETURN_IF_ERROR(insert.BindText(4, version.note));
-  XINS_RETURN_IF_ERROR(insert.Run());
-
-  XINS_ASSIGN_OR_RETURN(
-      Statement update,
-      Statement::Prepare(
-          db_,
-          "UPDATE venues SET published_version = ?2, "
-          "updated_unix_ms = max(?3, created_unix_ms) WHERE id = ?1"));
-  XINS_RETURN_IF_ERROR(update.BindText(1, AbslView(venue_id)));
-  XINS_RETURN_IF_ERROR(update.BindInt64(2, version.version));
-  XINS_RETURN_IF_ERROR(update.BindInt64(3, now));
-  XINS_RETURN_IF_ERROR(update.Run());
-
-  XINS_RETURN_IF_ERROR(transaction->Commit());
-  return version;
 }
 
 absl::StatusOr<std::vector<MapVersion>> Store::ListVersions(
     std::string_view venue_id) const {
-  std::lock_guard<std::mutex> lock(mu_);
+  std::lock_guard<std::mutex> lock(*read_mu_);
   // Both reads in one transaction, so the venue cannot vanish between them.
-  XINS_RETURN_IF_ERROR(Exec(db_, "BEGIN"));
-  absl::StatusOr<std::vector<MapVersion>> result =
-      [&]() -> absl::StatusOr<std::vector<MapVersion>> {
-    XINS_RETURN_IF_ERROR(GetVenueLocked(venue_id).status());
-    XINS_ASSIGN_OR_RETURN(
-        Statement stmt,
-        Statement::Prepare(db_,
-                           "SELECT venue_id, version, created_unix_ms, note "
-                           "FROM map_versions WHERE venue_id = ?1 "
-                           "ORDER BY version"));
-    XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(venue_id)));
-    std::vector<MapVersion> versions;
-    while (true) {
-      XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
-      if (!row) break;
-      MapVersion version;
-      version.venue_id = stmt.ColumnText(0);
-      version.version = stmt.ColumnInt64(1);
-      version.created_unix_ms = stmt.ColumnInt64(2);
-      version.note = stmt.ColumnText(3);
-      versions.push_back(std::move(version));
-    }
-    return versions;
-  }();
-  if (sqlite3_exec(db_, "COMMIT", nullptr, nullptr, nullptr) != SQLITE_OK) {
-    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> snapshot,
+                        Transaction::BeginRead(read_db_));
+  XINS_RETURN_IF_ERROR(internal::ReadVenueById(read_db_, venue_id).status());
+  XINS_ASSIGN_OR_RETURN(
+      Statement stmt,
+      Statement::Prepare(read_db_,
+                         "SELECT venue_id, version, created_unix_ms, note, "
+                         "floors, fingerprints FROM map_versions "
+                         "WHERE venue_id = ?1 ORDER BY version"));
+  XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(venue_id)));
+  std::vector<MapVersion> versions;
+  while (true) {
+    XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
+    if (!row) break;
+    MapVersion version;
+    version.venue_id = stmt.ColumnText(0);
+    version.version = stmt.ColumnInt64(1);
+    version.created_unix_ms = stmt.ColumnInt64(2);
+    version.note = stmt.ColumnText(3);
+    version.floors = static_cast<int32_t>(stmt.ColumnInt64(4));
+    version.fingerprints = stmt.ColumnInt64(5);
+    versions.push_back(std::move(version));
   }
-  return result;
+  return versions;
 }
 
 }  // namespace xins::mapstore

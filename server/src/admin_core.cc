@@ -76,7 +76,7 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
 }
 
 absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req) {
-  auto version = store_->Publish(req.venue_id(), req.note());
+  auto version = store_->Publish(req.venue_id(), req.note(), {});
   if (!version.ok()) return version.status();
   v1::MapVersion out;
   out.set_venue_id(version->venue_id);

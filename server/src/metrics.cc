@@ -145,6 +145,10 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
              std::chrono::system_clock::now().time_since_epoch())
              .count());
   r->Declare(metric::kSessions, T::kGauge, "Open Locator.Track sessions.");
+  r->Declare(metric::kBatches, T::kCounter, "Sensor batches processed by session engines.");
+  r->Declare(metric::kBatchSeconds, T::kHistogram,
+             "Time a session engine spent on one batch, seconds.",
+             {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1});
   r->Declare(metric::kRpcs, T::kCounter, "Finished gRPC calls by method and status code.");
   r->Declare(metric::kAuthFailures, T::kCounter,
              "Admin calls refused for a missing or wrong bearer token, by method.");

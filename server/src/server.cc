@@ -138,8 +138,13 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   s.admin_core = std::make_unique<AdminCore>(s.store.get(), &s.sessions);
   s.admin_service =
       std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
-  s.locator_service =
-      std::make_unique<LocatorService>(s.store.get(), &s.sessions, &s.metrics, s.pool.get());
+  // Until the store holds floors, a published version is a venue without floors.
+  VenueLoader venues = [](const std::string& id, int64_t version)
+      -> absl::StatusOr<std::shared_ptr<const engine::Venue>> {
+    return std::make_shared<const engine::Venue>(id, version, std::vector<engine::Floor>{});
+  };
+  s.locator_service = std::make_unique<LocatorService>(s.store.get(), std::move(venues),
+                                                       &s.sessions, &s.metrics, s.pool.get());
 
   auto grpc_hp = ParseHostPort(options.grpc_listen);
   if (!grpc_hp.ok()) return grpc_hp.status();

@@ -245,15 +245,27 @@ class XinsdTest(unittest.TestCase):
             self.assertEqual(code, want, name)
             self.assertTrue(details, name)
 
-    def test_track_start_then_batch_is_unimplemented_not_faked(self):
+    def test_track_without_a_map_never_fakes_estimates(self):
         l = pb["locator_pb2"]
-        self.create_venue("mall", publish=True)
+        self.create_venue("mall", publish=True)  # published, but no floors and no survey
+        c = pb["common_pb2"]
+        batch = l.SensorBatch(seq=1, accelerometer=[
+            c.Vector3Sample(t_us=i * 20000, z=9.81) for i in range(10)])
         responses, code, details = self.track([self.start_msg("mall"),
-                                               l.TrackRequest(batch=l.SensorBatch(seq=1))])
-        self.assertEqual(code, self.grpc.StatusCode.UNIMPLEMENTED)
+                                               l.TrackRequest(batch=batch)])
+        self.assertEqual(code, self.grpc.StatusCode.OK, details)
         self.assertTrue(responses and responses[0].HasField("started"))
         self.assertEqual(responses[0].started.map_version, 1)
         self.assertFalse(any(r.HasField("estimate") for r in responses))
+
+    def test_oversized_batch_is_resource_exhausted(self):
+        l = pb["locator_pb2"]
+        c = pb["common_pb2"]
+        self.create_venue("mall", publish=True)
+        big = l.SensorBatch(seq=1, gyroscope=[c.Vector3Sample(t_us=i) for i in range(5000)])
+        _, code, details = self.track([self.start_msg("mall"), l.TrackRequest(batch=big)])
+        self.assertEqual(code, self.grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("gyroscope", details)
 
     # --- lifecycle ---------------------------------------------------------------------
     def test_sigterm_ends_streams_exits_zero_and_venues_survive_restart(self):

@@ -238,7 +238,7 @@ TEST_F(StoreTest, UnknownVenueIsNotFound) {
   EXPECT_EQ(store_->UpdateVenue(MakeVenue("nope")).status().code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ(store_->DeleteVenue("nope").code(), absl::StatusCode::kNotFound);
-  EXPECT_EQ(store_->Publish("nope", "").status().code(),
+  EXPECT_EQ(store_->Publish("nope", "", {}).status().code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ(store_->ListVersions("nope").status().code(),
             absl::StatusCode::kNotFound);
@@ -264,7 +264,7 @@ TEST_F(StoreTest, InvalidIdsAreRejected) {
               absl::StatusCode::kInvalidArgument);
     EXPECT_EQ(store_->DeleteVenue(id).code(),
               absl::StatusCode::kInvalidArgument);
-    EXPECT_EQ(store_->Publish(id, "").status().code(),
+    EXPECT_EQ(store_->Publish(id, "", {}).status().code(),
               absl::StatusCode::kInvalidArgument);
     EXPECT_EQ(store_->ListVersions(id).status().code(),
               absl::StatusCode::kInvalidArgument);
@@ -322,7 +322,7 @@ TEST_F(StoreTest, NameAndDescriptionLimits) {
                 .status()
                 .code(),
             absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(store_->Publish("utf8", std::string(4001, 'n')).status().code(),
+  EXPECT_EQ(store_->Publish("utf8", std::string(4001, 'n'), {}).status().code(),
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(store_->GetVenue("bad1").status().code(),
             absl::StatusCode::kNotFound);
@@ -433,7 +433,7 @@ TEST_F(StoreTest, BadPageTokenIsInvalidArgument) {
 TEST_F(StoreTest, UpdateVenueChangesNameAndDescription) {
   now_ms_ = 1000;
   ASSERT_TRUE(store_->CreateVenue(MakeVenue("v", "old", "old text")).ok());
-  ASSERT_TRUE(store_->Publish("v", "first").ok());
+  ASSERT_TRUE(store_->Publish("v", "first", {}).ok());
   now_ms_ = 5000;
   Venue update = MakeVenue("v", "new", "new text");
   update.created_unix_ms = 1;     // ignored
@@ -486,7 +486,7 @@ TEST_F(StoreTest, PublishNumbersVersionsFromOne) {
   for (int i = 1; i <= 3; ++i) {
     now_ms_ = 1000 * i;
     absl::StatusOr<MapVersion> published =
-        store_->Publish("v", absl::StrCat("note ", i));
+        store_->Publish("v", absl::StrCat("note ", i), {});
     ASSERT_TRUE(published.ok()) << published.status();
     EXPECT_EQ(published->venue_id, "v");
     EXPECT_EQ(published->version, i);
@@ -498,7 +498,7 @@ TEST_F(StoreTest, PublishNumbersVersionsFromOne) {
     EXPECT_EQ(venue->updated_unix_ms, 1000 * i);
   }
   // Versions are per venue.
-  absl::StatusOr<MapVersion> other = store_->Publish("other", "");
+  absl::StatusOr<MapVersion> other = store_->Publish("other", "", {});
   ASSERT_TRUE(other.ok()) << other.status();
   EXPECT_EQ(other->version, 1);
 
@@ -516,9 +516,9 @@ TEST_F(StoreTest, PublishNumbersVersionsFromOne) {
 TEST_F(StoreTest, DeleteCascadesToVersions) {
   ASSERT_TRUE(store_->CreateVenue(MakeVenue("v")).ok());
   ASSERT_TRUE(store_->CreateVenue(MakeVenue("w")).ok());
-  ASSERT_TRUE(store_->Publish("v", "a").ok());
-  ASSERT_TRUE(store_->Publish("v", "b").ok());
-  ASSERT_TRUE(store_->Publish("w", "c").ok());
+  ASSERT_TRUE(store_->Publish("v", "a", {}).ok());
+  ASSERT_TRUE(store_->Publish("v", "b", {}).ok());
+  ASSERT_TRUE(store_->Publish("w", "c", {}).ok());
   {
     RawDb raw(path_);
     ASSERT_EQ(raw.QueryText("SELECT count(*) FROM map_versions"), "3");
@@ -540,7 +540,7 @@ TEST_F(StoreTest, DeleteCascadesToVersions) {
   absl::StatusOr<std::vector<MapVersion>> versions = store_->ListVersions("v");
   ASSERT_TRUE(versions.ok()) << versions.status();
   EXPECT_TRUE(versions->empty());
-  absl::StatusOr<MapVersion> published = store_->Publish("v", "");
+  absl::StatusOr<MapVersion> published = store_->Publish("v", "", {});
   ASSERT_TRUE(published.ok()) << published.status();
   EXPECT_EQ(published->version, 1);
 }
@@ -548,8 +548,8 @@ TEST_F(StoreTest, DeleteCascadesToVersions) {
 TEST_F(StoreTest, DataSurvivesReopen) {
   now_ms_ = 777;
   ASSERT_TRUE(store_->CreateVenue(MakeVenue("v", "Name", "Desc")).ok());
-  ASSERT_TRUE(store_->Publish("v", "first").ok());
-  ASSERT_TRUE(store_->Publish("v", "second").ok());
+  ASSERT_TRUE(store_->Publish("v", "first", {}).ok());
+  ASSERT_TRUE(store_->Publish("v", "second", {}).ok());
   store_.reset();
   EXPECT_FALSE(FileExists(path_ + "-wal"))
       << "closing the last connection checkpoints and removes the WAL";
@@ -566,7 +566,7 @@ TEST_F(StoreTest, DataSurvivesReopen) {
   ASSERT_TRUE(versions.ok()) << versions.status();
   ASSERT_EQ(versions->size(), 2u);
   EXPECT_EQ((*versions)[1].note, "second");
-  absl::StatusOr<MapVersion> third = store_->Publish("v", "third");
+  absl::StatusOr<MapVersion> third = store_->Publish("v", "third", {});
   ASSERT_TRUE(third.ok()) << third.status();
   EXPECT_EQ(third->version, 3);
 }
@@ -622,7 +622,7 @@ TEST_F(StoreTest, ConcurrentUseFromSeveralThreads) {
       for (int i = 0; i < kPerThread; ++i) {
         std::string id = absl::StrCat("t", t, "-", i);
         if (!store_->CreateVenue(MakeVenue(id)).ok()) ++failures;
-        if (!store_->Publish(id, "").ok()) ++failures;
+        if (!store_->Publish(id, "", {}).ok()) ++failures;
         if (!store_->ListVenues(5, "").ok()) ++failures;
       }
     });
@@ -646,7 +646,7 @@ TEST_F(StoreTest, ConcurrentPublishesGetDistinctVersions) {
   for (int t = 0; t < kThreads; ++t) {
     threads.emplace_back([&, t] {
       for (int i = 0; i < kPerThread; ++i) {
-        absl::StatusOr<MapVersion> version = store_->Publish("v", "");
+        absl::StatusOr<MapVersion> version = store_->Publish("v", "", {});
         got[t].push_back(version.ok() ? version->version : -1);
       }
     });
@@ -815,7 +815,7 @@ TEST_F(StoreMigrationTest, UpgradesV1File) {
   WriteV1File();
   std::unique_ptr<Store> store = OpenOrDie(path_, FakeClockOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 2);
+  EXPECT_EQ(store->schema_version(), 3);
 
   absl::StatusOr<Venue> venue = store->GetVenue("old-mall");
   ASSERT_TRUE(venue.ok()) << venue.status();
@@ -825,13 +825,14 @@ TEST_F(StoreMigrationTest, UpgradesV1File) {
   EXPECT_EQ(venue->updated_unix_ms, 222);
   EXPECT_EQ(venue->published_version, 0);
 
-  absl::StatusOr<MapVersion> published = store->Publish("old-mall", "first");
+  absl::StatusOr<MapVersion> published =
+      store->Publish("old-mall", "first", {});
   ASSERT_TRUE(published.ok()) << published.status();
   EXPECT_EQ(published->version, 1);
   EXPECT_EQ(store->GetVenue("old-mall")->published_version, 1);
 
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "2");
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3");
   EXPECT_EQ(raw.QueryText(
                 "SELECT value FROM meta WHERE key = 'last_compatible_version'"),
             "2");
@@ -846,7 +847,7 @@ TEST_F(StoreMigrationTest, UpgradedFileReopensWithoutMigrating) {
   ASSERT_NE(OpenOrDie(path_, StoreOptions()), nullptr);
   std::unique_ptr<Store> store = OpenOrDie(path_, StoreOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 2);
+  EXPECT_EQ(store->schema_version(), 3);
   EXPECT_TRUE(store->GetVenue("old-mall").ok());
 }
 
@@ -874,7 +875,7 @@ TEST_F(StoreMigrationTest, FailedStepRollsBackCompletely) {
 }
 
 TEST_F(StoreMigrationTest, NewerIncompatibleFileIsRefused) {
-  WriteFileWithVersions(3, 3);
+  WriteFileWithVersions(4, 4);
   absl::StatusOr<std::unique_ptr<Store>> store = Store::Open(path_);
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.status().code(), absl::StatusCode::kFailedPrecondition)
@@ -885,19 +886,97 @@ TEST_F(StoreMigrationTest, NewerIncompatibleFileIsRefused) {
               HasSubstr("upgrade xinsd"));
   EXPECT_THAT(std::string(store.status().message()), HasSubstr(path_));
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3");
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "4");
 }
 
 TEST_F(StoreMigrationTest, NewerCompatibleFileOpensUnchanged) {
-  WriteFileWithVersions(3, Store::kCurrentSchemaVersion);
+  WriteFileWithVersions(4, Store::kCurrentSchemaVersion);
   std::unique_ptr<Store> store = OpenOrDie(path_, StoreOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), 4);
   EXPECT_TRUE(store->GetVenue("v").ok());
-  EXPECT_TRUE(store->Publish("v", "").ok());
+  EXPECT_TRUE(store->Publish("v", "", {}).ok());
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3")
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "4")
       << "a newer file is never downgraded";
+}
+
+// The exact v2 schema (v1 plus migration 2), written by hand.
+constexpr char kV2Additions[] =
+    "ALTER TABLE venues ADD COLUMN published_version INTEGER NOT NULL "
+    "DEFAULT 0;"
+    "CREATE TABLE map_versions("
+    "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
+    "    version INTEGER NOT NULL, created_unix_ms INTEGER NOT NULL,"
+    "    note TEXT NOT NULL DEFAULT '', PRIMARY KEY(venue_id, version));";
+
+TEST_F(StoreMigrationTest, UpgradesV2FileKeepingItsData) {
+  {
+    RawDb raw(path_);
+    ASSERT_EQ(raw.Exec(kV1Schema), SQLITE_OK) << raw.last_error();
+    ASSERT_EQ(raw.Exec(kV2Additions), SQLITE_OK) << raw.last_error();
+    ASSERT_EQ(raw.Exec("INSERT INTO meta VALUES ('version', 2), "
+                       "('last_compatible_version', 2);"
+                       "INSERT INTO venues VALUES "
+                       "('old-mall', 'Old Mall', 'from v2', 111, 333, 2);"
+                       "INSERT INTO map_versions VALUES "
+                       "('old-mall', 1, 200, 'first'), "
+                       "('old-mall', 2, 300, 'second');"),
+              SQLITE_OK)
+        << raw.last_error();
+  }
+  std::unique_ptr<Store> store = OpenOrDie(path_, FakeClockOptions());
+  ASSERT_NE(store, nullptr);
+  EXPECT_EQ(store->schema_version(), 3);
+
+  absl::StatusOr<Venue> venue = store->GetVenue("old-mall");
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  EXPECT_EQ(venue->name, "Old Mall");
+  EXPECT_EQ(venue->description, "from v2");
+  EXPECT_EQ(venue->created_unix_ms, 111);
+  EXPECT_EQ(venue->updated_unix_ms, 333);
+  EXPECT_EQ(venue->published_version, 2);
+
+  absl::StatusOr<std::vector<MapVersion>> versions =
+      store->ListVersions("old-mall");
+  ASSERT_TRUE(versions.ok()) << versions.status();
+  ASSERT_EQ(versions->size(), 2u);
+  EXPECT_EQ((*versions)[0].note, "first");
+  EXPECT_EQ((*versions)[0].created_unix_ms, 200);
+  EXPECT_EQ((*versions)[1].version, 2);
+  EXPECT_EQ((*versions)[1].note, "second");
+  EXPECT_EQ((*versions)[1].floors, 0);
+  EXPECT_EQ((*versions)[1].fingerprints, 0);
+
+  // A v2 version has no content; it loads as an empty version.
+  absl::StatusOr<MapContent> loaded = store->LoadVersion("old-mall", 2);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_TRUE(loaded->floors.empty());
+  EXPECT_TRUE(loaded->models.empty());
+
+  // The new tables work on the upgraded file.
+  FloorRecord floor;
+  floor.venue_id = "old-mall";
+  floor.name = "F1";
+  floor.geojson = "{\"type\":\"FeatureCollection\",\"features\":[]}";
+  ASSERT_TRUE(store->PutFloor(floor).ok());
+  absl::StatusOr<MapVersion> third = store->Publish("old-mall", "third", {});
+  ASSERT_TRUE(third.ok()) << third.status();
+  EXPECT_EQ(third->version, 3);
+  EXPECT_EQ(third->floors, 1);
+
+  RawDb raw(path_);
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3");
+  EXPECT_EQ(raw.QueryText(
+                "SELECT value FROM meta WHERE key = 'last_compatible_version'"),
+            "2");
+  EXPECT_EQ(raw.QueryText("SELECT count(*) FROM sqlite_schema WHERE name IN "
+                          "('floors', 'landmarks', 'fingerprints', "
+                          "'version_floors', 'version_landmarks', "
+                          "'version_models', 'device_calibrations', "
+                          "'device_models', 'fingerprints_by_floor')"),
+            "9");
+  EXPECT_EQ(raw.QueryText("PRAGMA foreign_key_check"), "<no row>");
 }
 
 TEST_F(StoreMigrationTest, MalformedMetaIsRefused) {

@@ -163,7 +163,7 @@ TEST_F(ServerTest, TrackRefusesBadStarts) {
   }
 }
 
-TEST_F(ServerTest, TrackStartsPinsTheVersionAndRefusesBatchesHonestly) {
+TEST_F(ServerTest, TrackStartsPinsTheVersionAndNeverFakesEstimates) {
   ASSERT_TRUE(CreateVenue("mall", true).ok());
   grpc::ClientContext ctx;
   auto stream = locator_->Track(&ctx);
@@ -177,13 +177,39 @@ TEST_F(ServerTest, TrackStartsPinsTheVersionAndRefusesBatchesHonestly) {
   EXPECT_EQ(resp.started().map_version(), 1);
   EXPECT_EQ(resp.started().mode(), v1::TRACK_MODE_FULL);
 
-  v1::TrackRequest batch;
-  batch.mutable_batch()->set_seq(1);
-  ASSERT_TRUE(stream->Write(batch));
+  // The venue has no floors and no survey: batches are consumed, nothing can be estimated.
+  for (int seq = 1; seq <= 3; ++seq) {
+    v1::TrackRequest batch;
+    batch.mutable_batch()->set_seq(seq);
+    for (int i = 0; i < 10; ++i) {
+      auto* a = batch.mutable_batch()->add_accelerometer();
+      a->set_t_us(seq * 200000 + i * 20000);
+      a->set_z(9.81f);
+    }
+    ASSERT_TRUE(stream->Write(batch));
+  }
+  stream->WritesDone();
   while (stream->Read(&resp)) {
     EXPECT_FALSE(resp.has_estimate()) << "no estimate may be faked";
   }
-  EXPECT_EQ(stream->Finish().error_code(), grpc::UNIMPLEMENTED);
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(ServerTest, OversizedBatchIsResourceExhausted) {
+  ASSERT_TRUE(CreateVenue("mall", true).ok());
+  grpc::ClientContext ctx;
+  auto stream = locator_->Track(&ctx);
+  ASSERT_TRUE(stream->Write(Start("mall")));
+  v1::TrackResponse resp;
+  ASSERT_TRUE(stream->Read(&resp));
+  v1::TrackRequest batch;
+  for (int i = 0; i < 5000; ++i) batch.mutable_batch()->add_gyroscope()->set_t_us(i);
+  ASSERT_TRUE(stream->Write(batch));
+  while (stream->Read(&resp)) {
+  }
+  const grpc::Status st = stream->Finish();
+  EXPECT_EQ(st.error_code(), grpc::RESOURCE_EXHAUSTED);
+  EXPECT_NE(st.error_message().find("gyroscope"), std::string::npos) << st.error_message();
 }
 
 TEST_F(ServerTest, SecondStartIsRefused) {

@@ -156,7 +156,7 @@ void ParticleFilter::Step(const StepInput& step) {
   MaybeResample();
 }
 
-void ParticleFilter::Observe(const PositionObservation& observation, double tempering,
+void ParticleFilter::Observe(const XSignalLikelihood& observation, double tempering,
                              const std::vector<PositionHypothesis>& recovery,
                              double recovery_fraction) {
   if (!initialized()) return;
@@ -165,7 +165,7 @@ void ParticleFilter::Observe(const PositionObservation& observation, double temp
   ll.resize(n);
   double best = -std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < n; ++i) {
-    ll[i] = tempering * observation.LogLikelihood(floor_[i], Vec2(x_[i], y_[i]));
+    ll[i] = tempering * observation.LogLikelihood(floor_[i], x_[i], y_[i]);
     if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
     best = std::max(best, ll[i]);
   }
@@ -173,7 +173,7 @@ void ParticleFilter::Observe(const PositionObservation& observation, double temp
   double best_hyp = -std::numeric_limits<double>::infinity();
   for (const auto& h : recovery) {
     if (h.floor >= 0 && h.floor < static_cast<int>(floors_.size())) {
-      best_hyp = std::max(best_hyp, tempering * observation.LogLikelihood(h.floor, h.position));
+      best_hyp = std::max(best_hyp, tempering * observation.LogLikelihood(h.floor, h.position.x(), h.position.y()));
     }
   }
   const bool lost = !std::isfinite(best) || (std::isfinite(best_hyp) && best < best_hyp - 3.0);
@@ -190,7 +190,7 @@ void ParticleFilter::Observe(const PositionObservation& observation, double temp
       y_[i] = p.y();
       floor_[i] = floor;
       w_[i] = 1.0 / n;
-      ll[i] = tempering * observation.LogLikelihood(floor, p);
+      ll[i] = tempering * observation.LogLikelihood(floor, p.x(), p.y());
       if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
       best = std::max(best, ll[i]);
     }

@@ -63,11 +63,11 @@ struct Walker {
   }
 };
 
-class GaussianFix : public PositionObservation {
+class GaussianFix : public XSignalLikelihood {
  public:
   GaussianFix(Vec2 c, double sigma) : c_(c), sigma_(sigma) {}
-  double LogLikelihood(int floor, const Vec2& p) const override {
-    return -0.5 * (p - c_).squaredNorm() / (sigma_ * sigma_);
+  double LogLikelihood(int floor, double x, double y) const override {
+    return -0.5 * (Vec2(x, y) - c_).squaredNorm() / (sigma_ * sigma_);
   }
 
  private:

@@ -56,6 +56,8 @@ class MetricsRegistry {
 namespace metric {
 inline constexpr char kBuildInfo[] = "xins_build_info";
 inline constexpr char kSessions[] = "xins_sessions";
+inline constexpr char kBatches[] = "xins_batches_total";
+inline constexpr char kBatchSeconds[] = "xins_batch_processing_seconds";
 inline constexpr char kRpcs[] = "xins_rpcs_total";
 inline constexpr char kAuthFailures[] = "xins_auth_failures_total";
 inline constexpr char kHttpRequests[] = "xins_http_requests_total";

@@ -57,17 +57,9 @@
 #include <vector>
 
 #include "xins/engine/map/floor_plan.h"
+#include "xins/engine/x/x_signal.h"
 
 namespace xins::engine {
-
-// A position likelihood from an X signal: log p(z | floor, p) up to a constant.
-// WiFi scans, iBeacons, GPS and peer fixes all take this form.
-class PositionObservation {
- public:
-  virtual ~PositionObservation() = default;
-  // May return -infinity (impossible). Called once per particle: keep it fast.
-  virtual double LogLikelihood(int floor, const Vec2& p) const = 0;
-};
 
 // A Gaussian blob where the user may be (e.g. a WiFi fix), for initialisation
 // and recovery.
@@ -160,11 +152,12 @@ class ParticleFilter {
   // `collapsed()` turns true until the next successful update.
   void Step(const StepInput& step);
 
-  // Multiplies weights by exp(tempering * LogLikelihood). If the weights
+  // Multiplies weights by exp(tempering * LogLikelihood) of an X signal (WiFi
+  // scan, iBeacons, GPS or peer fix; x/x_signal.h). If the weights
   // collapse (the observation is far from every particle) and `recovery` is
   // not empty, a fraction `recovery_fraction` of the particles is re-seeded
   // from the hypotheses before weighting.
-  void Observe(const PositionObservation& observation, double tempering,
+  void Observe(const XSignalLikelihood& observation, double tempering,
                const std::vector<PositionHypothesis>& recovery = {},
                double recovery_fraction = 0.3);
 

@@ -1,0 +1,388 @@
+// xins-replay: replays recorded ILC 2.0 traces through a live xinsd, one Track session per
+// trace, and scores the estimates against the traces' waypoints (DESIGN.md contract).
+//
+//   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
+//               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
+//               [--seed N] [--duration S] [--obey-scan-hints] TRACE...
+//
+// Never sends TYPE_WAYPOINT lines or the header's floor. --out writes one JSON object per
+// estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
+// to stderr; the metric (when the traces have waypoints) and a JSON summary to stdout, the
+// summary last: {"sessions":..,"failed":..,"batches":..,"latency_ms":{"p50":..,...},...}.
+//
+// --obey-scan-hints drops the WiFi scans the server did not ask for: a scan is sent only when
+// at least next_wifi_scan_delay_ms (from the latest estimate) has passed since the last scan
+// sent. Energy: XINS "Discussion on the energy consumption" quotes Zhuang et al.'s measured
+// X-signal invocation, a 4-5 s locking period at about 400 mW followed by a 10-12 s sensing
+// period at about 600 mW, and says WiFi follows the same pattern; we charge each scan the
+// midpoints, 4.5 s * 0.4 W + 11 s * 0.6 W = 8.4 J (kJoulesPerScan).
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+
+#include "absl/status/status.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "xins/client/ilc_trace.h"
+#include "xins/client/metric.h"
+#include "xins/client/trace_batches.h"
+#include "xins/v1/locator.grpc.pb.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+namespace v1 = xins::v1;
+namespace xc = xins::client;
+
+constexpr double kJoulesPerScan = 4.5 * 0.4 + 11.0 * 0.6;
+
+constexpr char kUsage[] =
+    "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
+    "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
+    "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
+    "                   [--obey-scan-hints] TRACE...\n";
+
+struct Flags {
+  std::string server = "127.0.0.1:50051";
+  std::string venue;
+  int concurrency = 1;
+  double speed = 0;  // 0 = max
+  int batch_ms = 200;
+  std::string out;
+  v1::TrackMode mode = v1::TRACK_MODE_FULL;
+  uint64_t seed = 1;
+  double duration_s = 0;
+  bool obey_scan_hints = false;
+  std::vector<std::string> traces;
+};
+
+struct SessionResult {
+  std::string trace_id;
+  bool ok = false;
+  std::string error;
+  int64_t batches = 0;
+  int64_t scans_total = 0, scans_sent = 0;
+  std::vector<double> latencies_ms;
+  xc::WaypointScores scores;
+  bool has_waypoints = false;
+};
+
+std::string JsonEscape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) continue;
+    out += c;
+  }
+  return out;
+}
+
+class Output {
+ public:
+  explicit Output(const std::string& path) {
+    if (!path.empty()) file_.open(path, std::ios::trunc);
+  }
+  bool ok() const { return !file_.fail(); }
+  void Write(const std::string& line) {
+    if (!file_.is_open()) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    file_ << line << '\n';
+  }
+
+ private:
+  std::mutex mu_;
+  std::ofstream file_;
+};
+
+SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator::Stub* stub,
+                        Output* out, std::atomic<int64_t>* batches_counter) {
+  SessionResult r;
+  r.trace_id = xc::TraceIdFromPath(path);
+  auto trace = xc::ReadTrace(path);
+  if (!trace.ok()) {
+    r.error = std::string(trace.status().message());
+    return r;
+  }
+  const std::string truth_floor = xc::TruthFloor(path, *trace);
+  xc::BatchOptions bo;
+  bo.batch_ms = flags.batch_ms;
+  std::vector<v1::SensorBatch> batches = xc::BatchesFromTrace(*trace, bo);
+
+  grpc::ClientContext ctx;
+  auto stream = stub->Track(&ctx);
+  v1::TrackRequest start;
+  start.mutable_start()->set_venue_id(flags.venue);
+  start.mutable_start()->set_device_id("replay-" + r.trace_id);
+  start.mutable_start()->set_device_model(trace->header.model.empty() ? "unknown"
+                                                                      : trace->header.model);
+  start.mutable_start()->mutable_options()->set_mode(flags.mode);
+  start.mutable_start()->mutable_options()->set_seed(flags.seed);
+  if (!stream->Write(start)) {
+    r.error = absl::StrCat("cannot open a Track stream: ", stream->Finish().error_message());
+    return r;
+  }
+
+  std::mutex mu;
+  std::map<uint64_t, Clock::time_point> sent_at;
+  std::vector<xc::TimedEstimate> estimates;
+  std::atomic<int> hint_ms{0};
+  std::thread reader([&] {
+    v1::TrackResponse resp;
+    while (stream->Read(&resp)) {
+      if (!resp.has_estimate()) continue;
+      const v1::Estimate& e = resp.estimate().estimate();
+      hint_ms = e.next_wifi_scan_delay_ms();
+      const auto now = Clock::now();
+      xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        auto it = sent_at.find(resp.estimate().batch_seq());
+        if (it != sent_at.end()) {
+          r.latencies_ms.push_back(std::chrono::duration<double, std::milli>(now - it->second).count());
+          sent_at.erase(it);
+        }
+        estimates.push_back(te);
+      }
+      out->Write(absl::StrFormat(
+          "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
+          "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
+          JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
+          e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
+          resp.estimate().batch_seq()));
+    }
+  });
+
+  const Clock::time_point wall0 = Clock::now();
+  const int64_t trace0 = batches.empty() ? 0 : xc::BatchEndMs(batches.front());
+  int64_t last_scan_sent_ms = -1;
+  bool write_failed = false;
+  for (v1::SensorBatch& b : batches) {
+    r.scans_total += b.wifi_size();
+    if (flags.obey_scan_hints && b.wifi_size() > 0) {
+      auto* scans = b.mutable_wifi();
+      for (int i = 0; i < scans->size();) {
+        const int64_t t = scans->Get(i).t_us() / 1000;
+        if (last_scan_sent_ms < 0 || t - last_scan_sent_ms >= hint_ms.load()) {
+          last_scan_sent_ms = t;
+          ++i;
+        } else {
+          scans->DeleteSubrange(i, 1);
+        }
+      }
+    }
+    r.scans_sent += b.wifi_size();
+    if (flags.speed > 0) {
+      const double offset_ms = (xc::BatchEndMs(b) - trace0) / flags.speed;
+      std::this_thread::sleep_until(wall0 + std::chrono::microseconds(
+                                                static_cast<int64_t>(offset_ms * 1000)));
+    }
+    v1::TrackRequest req;
+    *req.mutable_batch() = std::move(b);
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      sent_at[req.batch().seq()] = Clock::now();
+    }
+    if (!stream->Write(req)) {
+      write_failed = true;
+      break;
+    }
+    ++r.batches;
+    ++*batches_counter;
+  }
+  if (!write_failed) stream->WritesDone();
+  reader.join();
+  const grpc::Status st = stream->Finish();
+  if (!st.ok()) {
+    r.error = absl::StrCat(absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())),
+                           ": ", st.error_message());
+  }
+  r.ok = st.ok();
+  std::stable_sort(estimates.begin(), estimates.end(),
+                   [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
+  r.has_waypoints = !trace->waypoints.empty();
+  r.scores = xc::ScoreTrace(estimates, trace->waypoints, truth_floor);
+  return r;
+}
+
+bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::optional<std::string> {
+      if (i + 1 >= argc) return std::nullopt;
+      return std::string(argv[++i]);
+    };
+    if (a == "--obey-scan-hints") {
+      f->obey_scan_hints = true;
+    } else if (a == "--help" || a == "-h") {
+      *why = "";
+      return false;
+    } else if (a.rfind("--", 0) == 0) {
+      auto v = value();
+      if (!v) {
+        *why = absl::StrCat(a, " needs a value");
+        return false;
+      }
+      bool ok = true;
+      if (a == "--server") f->server = *v;
+      else if (a == "--venue") f->venue = *v;
+      else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
+      else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
+      else if (a == "--out") f->out = *v;
+      else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);
+      else if (a == "--duration") ok = absl::SimpleAtod(*v, &f->duration_s) && f->duration_s >= 0;
+      else if (a == "--speed") {
+        if (*v == "max") f->speed = 0;
+        else if (*v == "realtime") f->speed = 1;
+        else ok = absl::SimpleAtod(*v, &f->speed) && f->speed > 0;
+      } else if (a == "--mode") {
+        if (*v == "full") f->mode = v1::TRACK_MODE_FULL;
+        else if (*v == "pdr_wifi") f->mode = v1::TRACK_MODE_PDR_WIFI;
+        else if (*v == "wifi_only") f->mode = v1::TRACK_MODE_WIFI_ONLY;
+        else if (*v == "pdr_only") f->mode = v1::TRACK_MODE_PDR_ONLY;
+        else ok = false;
+      } else {
+        *why = absl::StrCat("unknown flag ", a);
+        return false;
+      }
+      if (!ok) {
+        *why = absl::StrCat("bad value '", *v, "' for ", a);
+        return false;
+      }
+    } else {
+      f->traces.push_back(a);
+    }
+  }
+  if (f->venue.empty()) *why = "--venue is required";
+  else if (f->traces.empty()) *why = "give at least one TRACE file";
+  return why->empty();
+}
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * v.size()))];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Flags flags;
+  std::string why;
+  if (!ParseFlags(argc, argv, &flags, &why)) {
+    if (why.empty()) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    std::fprintf(stderr, "xins-replay: %s\n%s", why.c_str(), kUsage);
+    return 2;
+  }
+  Output out(flags.out);
+  if (!flags.out.empty() && !out.ok()) {
+    std::fprintf(stderr, "xins-replay: cannot write %s\n", flags.out.c_str());
+    return 2;
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(16 << 20);
+  auto channel = grpc::CreateCustomChannel(flags.server, grpc::InsecureChannelCredentials(), args);
+  auto stub = v1::Locator::NewStub(channel);
+
+  std::mutex mu;
+  std::vector<SessionResult> results;
+  std::atomic<size_t> next{0};
+  std::atomic<int64_t> batches{0};
+  std::atomic<int> done{0}, failed{0};
+  const Clock::time_point t0 = Clock::now();
+  auto time_left = [&] {
+    return flags.duration_s > 0 &&
+           std::chrono::duration<double>(Clock::now() - t0).count() < flags.duration_s;
+  };
+  std::vector<std::thread> workers;
+  for (int w = 0; w < flags.concurrency; ++w) {
+    workers.emplace_back([&] {
+      while (true) {
+        const size_t i = next++;
+        if (i >= flags.traces.size() && !time_left()) break;
+        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], stub.get(),
+                                    &out, &batches);
+        ++done;
+        if (!r.ok) {
+          ++failed;
+          std::fprintf(stderr, "\nxins-replay: %s failed: %s\n", r.trace_id.c_str(),
+                       r.error.c_str());
+        }
+        std::lock_guard<std::mutex> lock(mu);
+        results.push_back(std::move(r));
+      }
+    });
+  }
+  // Progress on stderr: a live line on a terminal, a line every 10 s otherwise.
+  const bool tty = isatty(2);
+  std::atomic<bool> finished{false};
+  std::thread progress([&] {
+    auto last_line = Clock::now();
+    while (!finished) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      const size_t total = flags.traces.size();
+      const std::string line = absl::StrFormat(
+          "replay: %d/%d sessions done, %d failed, %d batches, %.0f s", done.load(),
+          flags.duration_s > 0 ? std::max<int>(done.load(), total) : total, failed.load(),
+          batches.load(), std::chrono::duration<double>(Clock::now() - t0).count());
+      if (tty) {
+        std::fprintf(stderr, "\r%s", line.c_str());
+      } else if (Clock::now() - last_line > std::chrono::seconds(10)) {
+        std::fprintf(stderr, "%s\n", line.c_str());
+        last_line = Clock::now();
+      }
+    }
+    if (tty) std::fprintf(stderr, "\n");
+  });
+  for (auto& w : workers) w.join();
+  finished = true;
+  progress.join();
+
+  xc::WaypointScores scores;
+  std::vector<double> latencies;
+  int64_t scans_total = 0, scans_sent = 0;
+  bool any_waypoints = false;
+  for (const auto& r : results) {
+    scores.Append(r.scores);
+    latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
+    scans_total += r.scans_total;
+    scans_sent += r.scans_sent;
+    any_waypoints |= r.has_waypoints;
+  }
+  std::string metric_json;
+  if (any_waypoints) {
+    const xc::MetricSummary m = xc::Summarize(scores);
+    std::printf("waypoints=%d mean_error_m=%.2f median_m=%.2f p75_m=%.2f floor_accuracy=%.3f "
+                "metric=%.2f\n",
+                m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy,
+                m.metric);
+    metric_json = absl::StrFormat(
+        ",\"waypoints\":%d,\"mean_error_m\":%.3f,\"median_error_m\":%.3f,\"p75_error_m\":%.3f,"
+        "\"floor_accuracy\":%.4f,\"metric\":%.3f",
+        m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy, m.metric);
+  }
+  std::printf(
+      "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,"
+      "\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},\"scans_total\":%d,\"scans_sent\":%d,"
+      "\"scan_energy_j\":%.1f%s,\"wall_s\":%.2f}\n",
+      static_cast<int>(results.size()), failed.load(), batches.load(), Percentile(latencies, 0.5),
+      Percentile(latencies, 0.9), Percentile(latencies, 0.99), Percentile(latencies, 1.0),
+      static_cast<int>(latencies.size()), scans_total, scans_sent, scans_sent * kJoulesPerScan,
+      metric_json, std::chrono::duration<double>(Clock::now() - t0).count());
+  return failed.load() == 0 ? 0 : 1;
+}

@@ -1,0 +1,413 @@
+// xins-wifi-eval: WiFi-only evaluation of the engine's heat-map model
+// (engine/x) on ILC 2.0 data.
+//
+//   xins-wifi-eval [--data DIR] [--site site2] [--mode test|cv] [--folds 5]
+//                  [--bandwidth M] [--cell M] [--effective-aps N]
+//                  [--floor-score max|mean] [--beacons 0|1] [--min-fp N]
+//                  [--coarse M] [--max-age MS] [--timing 0|1]
+//
+// Model: built from the `survey` role traces of DIR/split.tsv. Each scan's
+// position is interpolated LINEARLY IN TIME between the two waypoints around
+// it (scans outside the first..last waypoint times are not used), with a
+// position sigma of 1.5 m. Entry age = scan time - last_seen.
+// With --beacons 1, iBeacon readings within +-1 s of a scan join it as
+// entries keyed by BeaconId(uuid, major, minor).
+//
+// --mode test: scores the `test` role traces: for each waypoint, the newest
+// scan at or before its time (the first scan if none is; as the kNN
+// baseline in DIR/../../tools/wifi-knn-baseline does) is located with
+// engine::Locate (floor not given). Prints mean / median / p75 error, floor
+// accuracy and the ILC metric (error + 15 * |floor ordinal difference|).
+// --mode cv: the same on the survey traces only, K-fold by trace (for
+// tuning without touching the test role).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "xins/client/ilc_trace.h"
+#include "xins/engine/x/wifi_likelihood.h"
+#include "xins/engine/x/wifi_locate.h"
+#include "xins/engine/x/wifi_model.h"
+#include "xins/engine/x/wifi_types.h"
+
+namespace {
+
+namespace eng = xins::engine;
+namespace cl = xins::client;
+
+struct Args {
+  std::string data = "/work/shared/data/ilc20";
+  std::string site = "site2";
+  std::string mode = "test";
+  int folds = 5;
+  double bandwidth = 3.0;
+  double cell = 1.0;
+  double effective_aps = 8.0;
+  std::string floor_score = "max";
+  int beacons = 0;
+  int min_fp = 3;
+  double coarse = 3.0;
+  int max_age = 5000;
+  int timing = 1;
+};
+
+int FloorOrdinal(const std::string& name) {
+  if (name.size() >= 2 && name[0] == 'B') return -std::atoi(name.c_str() + 1);
+  if (name.size() >= 2 && name[0] == 'F')
+    return std::atoi(name.c_str() + 1) - 1;
+  return 0;
+}
+
+bool ReadExtent(const std::string& path, double* w, double* h) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string s = ss.str();
+  auto num = [&](const std::string& key, double* out) {
+    const size_t k = s.find("\"" + key + "\"");
+    if (k == std::string::npos) return false;
+    const size_t c = s.find(':', k);
+    if (c == std::string::npos) return false;
+    *out = std::strtod(s.c_str() + c + 1, nullptr);
+    return *out > 0;
+  };
+  return num("width", w) && num("height", h);
+}
+
+struct TraceData {
+  std::string id;
+  int floor = 0;                     // Model floor index.
+  std::vector<eng::WifiScan> scans;  // Sorted by time.
+  std::vector<cl::TraceWaypoint> waypoints;
+};
+
+eng::WifiScan ToEngineScan(const cl::WifiScan& s,
+                           const std::vector<cl::BeaconReading>& beacons,
+                           bool use_beacons) {
+  eng::WifiScan out;
+  out.t_us = s.t_us();
+  for (const cl::WifiEntry& e : s.entries) {
+    eng::WifiEntry x;
+    if (!eng::ParseMac(e.bssid, &x.id)) continue;
+    x.rssi_dbm = static_cast<float>(e.rssi_dbm);
+    x.frequency_mhz = e.frequency_mhz;
+    x.age_ms = static_cast<int32_t>(
+        std::clamp<int64_t>(s.t_ms - e.last_seen_ms, 0, 1 << 30));
+    out.entries.push_back(x);
+  }
+  if (use_beacons) {
+    std::map<eng::ApId, float> best;
+    for (const cl::BeaconReading& b : beacons) {
+      if (b.t_ms < s.t_ms - 1000 || b.t_ms > s.t_ms + 1000) continue;
+      const eng::ApId id = eng::BeaconId(b.uuid, b.major, b.minor);
+      auto it = best.find(id);
+      if (it == best.end() || it->second < b.rssi_dbm) best[id] = b.rssi_dbm;
+    }
+    for (const auto& kv : best)
+      out.entries.push_back({kv.first, kv.second, 0, 0});
+  }
+  return out;
+}
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t k =
+      std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
+  return v[k];
+}
+
+struct Score {
+  std::vector<double> errors;
+  int floor_right = 0;
+  double metric_sum = 0.0;
+  void Print(const char* label) const {
+    double mean = 0.0;
+    for (double e : errors) mean += e;
+    mean /= std::max<size_t>(1, errors.size());
+    std::printf(
+        "%s: waypoints=%zu mean_error_m=%.2f median_m=%.2f p75_m=%.2f "
+        "floor_accuracy=%.3f metric=%.2f\n",
+        label, errors.size(), mean, Percentile(errors, 0.5),
+        Percentile(errors, 0.75),
+        static_cast<double>(floor_right) / std::max<size_t>(1, errors.size()),
+        metric_sum / std::max<size_t>(1, errors.size()));
+  }
+};
+
+void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
+              const Args& args, Score* score) {
+  eng::WifiLikelihoodOptions lo;
+  lo.effective_aps = args.effective_aps;
+  lo.max_age_ms = args.max_age;
+  lo.fresh_age_ms = std::min(2000, args.max_age - 1);
+  const eng::WifiLikelihood lik(&model, lo);
+  eng::WifiLocateOptions so;
+  so.coarse_step_m = args.coarse;
+  so.floor_score = args.floor_score == "mean"
+                       ? eng::WifiLocateOptions::FloorScore::kLogMeanExp
+                       : eng::WifiLocateOptions::FloorScore::kMax;
+  for (const TraceData& t : tests) {
+    if (t.scans.empty()) continue;
+    std::map<size_t, eng::WifiFix> cache;
+    for (const cl::TraceWaypoint& wp : t.waypoints) {
+      size_t k = 0;
+      for (size_t s = 0; s < t.scans.size(); ++s) {
+        if (t.scans[s].t_us <= wp.t_us()) k = s;
+      }
+      auto it = cache.find(k);
+      if (it == cache.end()) {
+        it = cache.emplace(k, eng::Locate(lik, t.scans[k], 0.0, so)).first;
+      }
+      const eng::WifiFix& fix = it->second;
+      int floor = fix.valid ? fix.floor : 0;
+      const double x =
+          fix.valid ? fix.x_m : model.floor_spec(floor).width_m / 2;
+      const double y =
+          fix.valid ? fix.y_m : model.floor_spec(floor).height_m / 2;
+      const double e = std::hypot(x - wp.x, y - wp.y);
+      const int df = std::abs(model.floor_spec(floor).ordinal -
+                              model.floor_spec(t.floor).ordinal);
+      score->errors.push_back(e);
+      score->floor_right += df == 0;
+      score->metric_sum += e + 15.0 * df;
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  Args args;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i], v = argv[i + 1];
+    if (k == "--data")
+      args.data = v;
+    else if (k == "--site")
+      args.site = v;
+    else if (k == "--mode")
+      args.mode = v;
+    else if (k == "--folds")
+      args.folds = std::atoi(v.c_str());
+    else if (k == "--bandwidth")
+      args.bandwidth = std::atof(v.c_str());
+    else if (k == "--cell")
+      args.cell = std::atof(v.c_str());
+    else if (k == "--effective-aps")
+      args.effective_aps = std::atof(v.c_str());
+    else if (k == "--floor-score")
+      args.floor_score = v;
+    else if (k == "--beacons")
+      args.beacons = std::atoi(v.c_str());
+    else if (k == "--min-fp")
+      args.min_fp = std::atoi(v.c_str());
+    else if (k == "--coarse")
+      args.coarse = std::atof(v.c_str());
+    else if (k == "--max-age")
+      args.max_age = std::atoi(v.c_str());
+    else if (k == "--timing")
+      args.timing = std::atoi(v.c_str());
+    else {
+      std::fprintf(stderr, "unknown flag %s\n", k.c_str());
+      return 2;
+    }
+  }
+  if (args.mode != "test" && args.mode != "cv") {
+    std::fprintf(stderr, "--mode must be test or cv\n");
+    return 2;
+  }
+  // Split and floors.
+  std::ifstream split(args.data + "/split.tsv");
+  if (!split) {
+    std::fprintf(stderr, "cannot read %s/split.tsv\n", args.data.c_str());
+    return 1;
+  }
+  struct Row {
+    std::string floor, trace, role;
+  };
+  std::vector<Row> rows;
+  std::string line;
+  std::getline(split, line);
+  while (std::getline(split, line)) {
+    std::stringstream ss(line);
+    std::string site;
+    Row r;
+    std::getline(ss, site, '\t');
+    std::getline(ss, r.floor, '\t');
+    std::getline(ss, r.trace, '\t');
+    std::getline(ss, r.role, '\t');
+    if (site == args.site) rows.push_back(r);
+  }
+  std::vector<eng::WifiFloorSpec> floors;
+  std::map<std::string, int> floor_index;
+  for (const Row& r : rows) {
+    if (floor_index.count(r.floor)) continue;
+    eng::WifiFloorSpec f;
+    f.name = r.floor;
+    f.ordinal = FloorOrdinal(r.floor);
+    if (!ReadExtent(
+            args.data + "/" + args.site + "/" + r.floor + "/floor_info.json",
+            &f.width_m, &f.height_m)) {
+      std::fprintf(stderr, "no extent for floor %s\n", r.floor.c_str());
+      return 1;
+    }
+    floor_index[r.floor] = static_cast<int>(floors.size());
+    floors.push_back(f);
+  }
+  // Traces.
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<TraceData> survey, test;
+  for (const Row& r : rows) {
+    const std::string path = args.data + "/" + args.site + "/" + r.floor +
+                             "/traces/" + r.trace + ".txt.gz";
+    cl::ReadOptions ro;
+    ro.strict = false;
+    auto trace = cl::ReadTrace(path, ro);
+    if (!trace.ok()) {
+      std::fprintf(stderr, "%s\n",
+                   std::string(trace.status().message()).c_str());
+      continue;
+    }
+    TraceData d;
+    d.id = r.trace;
+    d.floor = floor_index[r.floor];
+    d.waypoints = trace->waypoints;
+    for (const cl::WifiScan& s : trace->wifi) {
+      d.scans.push_back(ToEngineScan(s, trace->beacons, args.beacons != 0));
+    }
+    std::sort(d.scans.begin(), d.scans.end(),
+              [](const eng::WifiScan& a, const eng::WifiScan& b) {
+                return a.t_us < b.t_us;
+              });
+    (r.role == "survey" ? survey : test).push_back(std::move(d));
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  std::printf("read %zu survey and %zu test traces in %.1f s\n", survey.size(),
+              test.size(), std::chrono::duration<double>(t1 - t0).count());
+
+  auto fingerprints_of = [&](const std::vector<const TraceData*>& traces) {
+    std::vector<eng::Fingerprint> fps;
+    for (const TraceData* t : traces) {
+      const auto& w = t->waypoints;
+      if (w.size() < 2) continue;
+      for (const eng::WifiScan& s : t->scans) {
+        const int64_t ts = s.t_us / 1000;
+        if (ts < w.front().t_ms || ts > w.back().t_ms) continue;
+        size_t k = 1;
+        while (k + 1 < w.size() && w[k].t_ms < ts) ++k;
+        const double span = static_cast<double>(w[k].t_ms - w[k - 1].t_ms);
+        const double a = span > 0 ? (ts - w[k - 1].t_ms) / span : 0.0;
+        eng::Fingerprint fp;
+        fp.floor_index = t->floor;
+        fp.x_m = w[k - 1].x + a * (w[k].x - w[k - 1].x);
+        fp.y_m = w[k - 1].y + a * (w[k].y - w[k - 1].y);
+        fp.position_sigma_m = 1.5;
+        fp.scan = s;
+        fps.push_back(std::move(fp));
+      }
+    }
+    return fps;
+  };
+  eng::WifiModelOptions mo;
+  mo.bandwidth_m = args.bandwidth;
+  mo.cell_size_m = args.cell;
+  mo.min_fingerprints_per_ap = args.min_fp;
+  mo.max_age_ms = args.max_age;
+  mo.fresh_age_ms = std::min(2000, args.max_age - 1);
+  auto build = [&](const std::vector<const TraceData*>& traces,
+                   eng::WifiModel* m, bool report) {
+    const auto b0 = std::chrono::steady_clock::now();
+    const std::vector<eng::Fingerprint> fps = fingerprints_of(traces);
+    std::string why;
+    if (!eng::WifiModel::Build(floors, fps, mo, m, &why)) {
+      std::fprintf(stderr, "build failed: %s\n", why.c_str());
+      return false;
+    }
+    const auto b1 = std::chrono::steady_clock::now();
+    if (report) {
+      int aps = 0;
+      for (int f = 0; f < m->num_floors(); ++f) aps += m->num_aps(f);
+      const std::string blob = m->Serialize();
+      std::printf(
+          "model: fingerprints=%zu floor_aps=%d known_ids=%d cells=%zu "
+          "memory=%.1f MB blob=%.1f MB build=%.2f s\n",
+          fps.size(), aps, m->num_known_aps(), m->NumStoredCells(),
+          m->MemoryBytes() / 1e6, blob.size() / 1e6,
+          std::chrono::duration<double>(b1 - b0).count());
+    }
+    return true;
+  };
+
+  if (args.mode == "cv") {
+    Score score;
+    for (int fold = 0; fold < args.folds; ++fold) {
+      std::vector<const TraceData*> train;
+      std::vector<TraceData> held;
+      for (size_t k = 0; k < survey.size(); ++k) {
+        if (static_cast<int>(k % args.folds) == fold) {
+          held.push_back(survey[k]);
+        } else {
+          train.push_back(&survey[k]);
+        }
+      }
+      eng::WifiModel m;
+      if (!build(train, &m, fold == 0)) return 1;
+      Evaluate(m, held, args, &score);
+    }
+    score.Print("cv(survey)");
+    return 0;
+  }
+
+  std::vector<const TraceData*> train;
+  for (const TraceData& t : survey) train.push_back(&t);
+  eng::WifiModel model;
+  if (!build(train, &model, true)) return 1;
+  if (args.timing) {
+    // ns per LogProbabilityAt on real scans at particle-like positions.
+    const eng::WifiLikelihood lik(&model);
+    double evals = 0, sink = 0, heard = 0;
+    const auto c0 = std::chrono::steady_clock::now();
+    for (const TraceData& t : test) {
+      for (const eng::WifiScan& s : t.scans) {
+        const eng::PreparedScan p = lik.Prepare(s, t.floor, 0.0);
+        heard += p.heard.size();
+        for (int k = 0; k < 200; ++k) {
+          const double x = 20 + (k * 37 % 180), y = 20 + (k * 53 % 170);
+          sink += lik.LogProbabilityAt(p, x, y);
+          ++evals;
+        }
+      }
+    }
+    const auto c1 = std::chrono::steady_clock::now();
+    double scans = 0;
+    for (const TraceData& t : test) scans += t.scans.size();
+    std::printf(
+        "likelihood: %.0f ns per particle per scan (%.0f evals, %.1f heard "
+        "APs/scan in model)%s\n",
+        std::chrono::duration<double, std::nano>(c1 - c0).count() / evals,
+        evals, heard / std::max(1.0, scans), sink == 0.123 ? "." : "");
+    // Locate time.
+    const auto l0 = std::chrono::steady_clock::now();
+    int n = 0;
+    for (const TraceData& t : test) {
+      for (size_t k = 0; k < t.scans.size() && k < 3; ++k, ++n)
+        eng::Locate(lik, t.scans[k], 0.0);
+    }
+    const auto l1 = std::chrono::steady_clock::now();
+    std::printf("locate: %.1f ms per scan (all floors)\n",
+                std::chrono::duration<double, std::milli>(l1 - l0).count() /
+                    std::max(1, n));
+  }
+  Score score;
+  Evaluate(model, test, args, &score);
+  score.Print("test");
+  return 0;
+}

@@ -1,0 +1,116 @@
+// One tracking session: everything between the sensor samples of a phone and
+// its position estimates (DESIGN.md "fusion/session"). The server keeps one
+// SessionEngine per Track stream; xins-eval runs the same class in-process, so
+// the same trace and seed give the same estimates through both.
+//
+// Process(batch) consumes one batch of samples. Samples are merged across
+// streams in timestamp order; samples older than what was already consumed
+// are dropped with a kOutOfOrder warning. The pipeline per sample:
+//   accelerometer (calibrated by eq. (1) when a device calibration is known,
+//   and collecting quasi-static sets to refine it) -> attitude -> VEM and
+//   smooth-spike steps -> ParticleFilter::Step per detected step;
+//   floor-change events -> ParticleFilter::ChangeFloor;
+//   WiFi scans (and iBeacons, GPS and peer fixes) -> ParticleFilter::Observe.
+// The filter starts at the first WiFi scan that localises (WiFi fix on the
+// floor the scan classifies) or from options.initial_position.
+//
+// Estimates are emitted for every detected step, for every X signal, and at
+// the end of every batch that advanced time (so at least once per batch).
+// Each carries the recommended delay before the next WiFi scan (XINS
+// contribution 4): short while the posterior is wide, long while it is tight.
+#ifndef XINS_ENGINE_FUSION_SESSION_H_
+#define XINS_ENGINE_FUSION_SESSION_H_
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "xins/engine/fusion/particle_filter.h"
+#include "xins/engine/ins/calibration.h"
+#include "xins/engine/ins/sensor_data.h"
+#include "xins/engine/ins/warnings.h"
+#include "xins/engine/map/venue.h"
+#include "xins/engine/x/wifi_types.h"
+
+namespace xins::engine {
+
+enum class TrackMode : int {
+  kFull = 1,      // INS + X signals + map constraints
+  kPdrWifi = 2,   // INS + X signals, no walls
+  kWifiOnly = 3,  // X signals only (each scan localised on its own)
+  kPdrOnly = 4,   // INS only, from initial_position
+};
+
+// Engine-side mirror of xins.v1.SensorBatch (the server converts).
+struct SensorBatchInput {
+  uint64_t seq = 0;
+  std::vector<Vector3Sample> accelerometer, gyroscope, magnetometer;
+  bool accelerometer_uncalibrated = false;
+  std::vector<RotationVectorSample> rotation_vector;
+  std::vector<PressureSample> pressure;
+  // WiFi scans and iBeacon sightings (beacons as WifiEntry with BeaconId ids).
+  std::vector<WifiScan> wifi;
+};
+
+struct InitialPosition {
+  int floor = 0;  // index into the venue's floors
+  Vec2 position = Vec2::Zero();
+  double sigma_m = 2.0;
+  std::optional<double> heading_rad;
+};
+
+struct SessionOptions {
+  TrackMode mode = TrackMode::kFull;
+  uint64_t seed = 1;
+  ParticleFilterOptions filter;
+  std::optional<InitialPosition> initial_position;
+  // Accelerometer calibration of this device from earlier sessions, if any.
+  std::optional<AccelCalibration> calibration;
+  // RSSI offset (dB) of this device model from earlier sessions.
+  double rssi_offset_db = 0.0;
+
+  bool IsValid(std::string* why) const;
+};
+
+enum class CalibrationStateKind : int { kUncalibrated = 1, kCollecting = 2, kCalibrated = 3 };
+
+struct SessionEstimate {
+  int64_t t_us = 0;
+  int floor = 0;  // index into the venue's floors
+  double floor_probability = 0.0;
+  Vec2 position = Vec2::Zero();
+  double heading_rad = 0.0;
+  double uncertainty_m = 0.0;
+  int landmark = -1;
+  int next_wifi_scan_delay_ms = 0;
+  int particles = 0;
+  CalibrationStateKind calibration = CalibrationStateKind::kUncalibrated;
+  int calibration_sets = 0;
+};
+
+class SessionEngine {
+ public:
+  // `venue` is the pinned snapshot; it must hold a WiFi model for the X modes.
+  SessionEngine(std::shared_ptr<const Venue> venue, const SessionOptions& options);
+  ~SessionEngine();
+
+  void Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
+               std::vector<Warning>* warnings);
+
+  const Venue& venue() const { return *venue_; }
+  // The calibration in use (refined in this session), for the store.
+  std::optional<AccelCalibration> calibration() const;
+  double rssi_offset_db() const;
+  int64_t steps() const;
+
+ private:
+  struct Impl;
+  std::shared_ptr<const Venue> venue_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_FUSION_SESSION_H_

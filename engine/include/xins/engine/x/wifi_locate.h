@@ -1,0 +1,75 @@
+// WiFi-only floor classification and position (issue 4: "Floor
+// classification", "WiFi-only mode"; used to initialise and recover the
+// particle filter, and by the Locate RPC).
+//
+// Floor. For each floor f, the scan is prepared against f and the tempered
+// log-likelihood log L_t(P) (wifi_likelihood.h) evaluated on a coarse grid
+// (coarse_step_m) over the surveyed cells (survey kernel weight W(P) >=
+// min_coverage). Every floor sees the same heard-AP terms (APs modelled on f
+// or known elsewhere only), so the scores are comparable. The floor score
+// is
+//   kMax:        S_f = max_P log L_t(P)
+//   kLogMeanExp: S_f = log mean_P exp(log L_t(P))   (uniform prior over P)
+// and P(f | scan) = softmax_f(S_f / temperature). Floors without surveyed
+// cells get probability 0 (all floors 0 and valid = false when nothing is
+// known).
+//
+// Position (coarse to fine). On the chosen floor: the top_k_coarse coarse
+// cells; around each, a fine grid (fine_step_m) within refine_radius_m;
+// the estimate is the likelihood-weighted mean of the top_k_fine fine
+// points, w_i = exp(log L_t(P_i) - max), and
+//   sigma = sqrt(min_sigma_m^2 + sum_i w_i |P_i - mean|^2 / sum_i w_i).
+#ifndef XINS_ENGINE_X_WIFI_LOCATE_H_
+#define XINS_ENGINE_X_WIFI_LOCATE_H_
+
+#include <string>
+#include <vector>
+
+#include "xins/engine/x/wifi_likelihood.h"
+#include "xins/engine/x/wifi_types.h"
+
+namespace xins::engine {
+
+struct WifiLocateOptions {
+  enum class FloorScore { kMax, kLogMeanExp };
+  FloorScore floor_score = FloorScore::kMax;
+  double floor_temperature = 1.0;
+  double coarse_step_m = 3.0;
+  double min_coverage = 0.2;  // Kernel-weight units (~ scans within h).
+  int top_k_coarse = 6;
+  double fine_step_m = 1.0;
+  double refine_radius_m = 4.0;
+  int top_k_fine = 8;
+  double min_sigma_m = 1.0;
+
+  bool IsValid(std::string* why) const;
+};
+
+struct WifiFix {
+  bool valid = false;
+  int floor = -1;  // Index in the model.
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double sigma_m = 0.0;
+  double log_likelihood = 0.0;              // Tempered, at the best fine point.
+  int n_terms = 0;                          // Heard APs used.
+  std::vector<double> floor_probabilities;  // Per floor index.
+};
+
+// P(floor | scan) per floor index (sums to 1, or all 0 if uninformative).
+std::vector<double> ClassifyFloor(const WifiLikelihood& likelihood,
+                                  const WifiScan& scan, double offset_db,
+                                  const WifiLocateOptions& options = {});
+
+// Position on a given floor.
+WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
+                      int floor, double offset_db,
+                      const WifiLocateOptions& options = {});
+
+// Floor (most probable) and position.
+WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
+               double offset_db, const WifiLocateOptions& options = {});
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_X_WIFI_LOCATE_H_

@@ -1,0 +1,211 @@
+// WiFi / iBeacon heat-map model (XINS "X Signals and Landmark Detection":
+// "We employ a slightly revised signal heat map approach").
+//
+// Built once per published map version from survey fingerprints; immutable
+// afterwards and safe to share between sessions (all methods const).
+//
+// Grid. Per floor, a regular grid of square cells of side c
+// (options.cell_size_m, default 1 m) covering [0, W] x [0, H]; cell (i, j)
+// has its centre at ((i + 1/2) c, (j + 1/2) c), nx = ceil(W / c),
+// ny = ceil(H / c).
+//
+// Kernel. Each fingerprint k at p_k with position sigma s_k spreads over the
+// grid with a Gaussian kernel
+//   K_k(q) = exp(-|q - p_k|^2 / (2 h_k^2)),  h_k^2 = h^2 + s_k^2,
+// h = options.bandwidth_m (default 3 m: about the spacing of scans on a walk
+// at ~1 m/s and a scan every ~2 s, and the 2-4 m scale of indoor shadowing),
+// truncated at options.cutoff_sigmas * h_k.
+//
+// Staleness. An entry of age a (scan time - last seen) gets the weight
+//   s(a) = 1 for a <= fresh_age_ms, falling linearly to 0 at max_age_ms,
+// and 0 beyond. A fingerprint with weight s for AP a counts s towards "heard
+// a" and (1 - s) towards "not heard": Android returns an AP that the last
+// scan did not see with its old last-seen time, so a stale entry mostly
+// means "not heard here" (and its RSSI was measured elsewhere on the walk).
+//
+// Per floor and AP a, at cell q (Nadaraya-Watson kernel regression):
+//   W(q)   = sum_k K_k(q)                      all fingerprints of the floor
+//   Wh(q)  = sum_k s_ka K_k(q)                 those that heard a
+//   p_heard(q) = (Wh + alpha p0) / (W + alpha)          (prior p0, weight
+//   alpha) mean(q)    = (sum_k s K r_k + beta m0) / (Wh + beta) (prior m0,
+//   weight beta) var(q)     = (sum_k s K (r_k - mean)^2 + gamma s0^2) / (Wh +
+//   gamma) sigma(q)   = max(min_sigma_db, sqrt(var))
+// (the weighted residual variance shrunk towards the prior spread s0 with
+// gamma pseudo-observations, so that a cell backed by one scan is not given
+// a spread of 0).
+//
+// Support and memory. An AP is kept on a floor only if at least
+// min_fingerprints_per_ap fingerprints of that floor heard it (s > 0). Its
+// grid is stored only over its support: the bounding box of those
+// fingerprints grown by support_margin_m (default: the kernel cutoff radius)
+// and clipped to the floor. Within the box, only the 8 x 8-cell tiles
+// (aligned to the floor's tile grid) where Wh > 0 somewhere are stored. Where
+// Wh = 0 the formulas above reduce to
+//   p_heard(q) = alpha p0 / (W(q) + alpha),  mean = m0,  sigma = s0,
+// which is what Lookup returns outside the stored tiles (no loss).
+// A cell is packed into 32 bits: mean in 0.5 dB steps over [-128, -0.5] dBm
+// (8 bits), sigma in 0.25 dB steps (8 bits), p_heard in 1/65535 steps
+// (16 bits). The per-floor coverage W(q) is stored as uint16 in 1/256 steps.
+// MemoryBytes() reports the total.
+//
+// Serialisation. Serialize() writes a little-endian blob: magic "XWFM",
+// format version, the build options, the floors and their AP grids, and a
+// trailing FNV-1a 64 checksum. Deserialize() validates everything (magic,
+// version, checksum, every size against the bytes left, every quantised
+// value against its range, ids sorted and unique, boxes inside the grid) and
+// refuses a bad blob with a reason; it never crashes or over-allocates.
+#ifndef XINS_ENGINE_X_WIFI_MODEL_H_
+#define XINS_ENGINE_X_WIFI_MODEL_H_
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "xins/engine/x/wifi_types.h"
+
+namespace xins::engine {
+
+struct WifiFloorSpec {
+  int32_t ordinal = 0;  // B1 = -1, F1 = 0, ...
+  std::string name;     // "F1"; at most 255 bytes.
+  double width_m = 0.0;
+  double height_m = 0.0;
+};
+
+struct WifiModelOptions {
+  double cell_size_m = 1.0;    // c, in (0, 1] ("1 m or finer").
+  double bandwidth_m = 3.0;    // h.
+  double cutoff_sigmas = 3.0;  // Kernel truncation, in units of h_k.
+  // Support box margin; < 0 means cutoff_sigmas * bandwidth_m.
+  double support_margin_m = -1.0;
+  int32_t min_fingerprints_per_ap = 3;
+  int32_t fresh_age_ms = 2000;
+  int32_t max_age_ms = 5000;
+  double prior_p_heard = 0.05;      // p0.
+  double prior_p_weight = 0.5;      // alpha (kernel-weight units).
+  double prior_mean_dbm = -95.0;    // m0.
+  double prior_mean_weight = 0.05;  // beta.
+  double prior_sigma_db = 8.0;      // s0.
+  double prior_sigma_weight = 1.0;  // gamma.
+  double min_sigma_db = 3.0;
+  // Refuse floors bigger than this many cells (memory guard).
+  int64_t max_cells_per_floor = int64_t{16} << 20;
+
+  bool IsValid(std::string* why) const;
+};
+
+class WifiModel {
+ public:
+  // Decoded values of one cell.
+  struct Cell {
+    float mean_dbm = 0.0f;
+    float sigma_db = 0.0f;
+    float p_heard = 0.0f;
+  };
+
+  WifiModel() = default;
+
+  // Builds the model. Fingerprints refer to floors by index into `floors`.
+  // Refuses (false + why) invalid options or floors, fingerprints with a
+  // floor index out of range, non-finite values, or positions more than
+  // 1 m outside their floor's [0, W] x [0, H].
+  static bool Build(const std::vector<WifiFloorSpec>& floors,
+                    const std::vector<Fingerprint>& fingerprints,
+                    const WifiModelOptions& options, WifiModel* model,
+                    std::string* why);
+
+  std::string Serialize() const;
+  static bool Deserialize(const std::string& blob, WifiModel* model,
+                          std::string* why);
+
+  const WifiModelOptions& options() const { return options_; }
+  int num_floors() const { return static_cast<int>(floors_.size()); }
+  const WifiFloorSpec& floor_spec(int floor) const {
+    return floors_[floor].spec;
+  }
+  // Index of the floor with that ordinal / name, or -1.
+  int FloorIndexOfOrdinal(int32_t ordinal) const;
+  int FloorIndexOfName(const std::string& name) const;
+
+  int grid_nx(int floor) const { return floors_[floor].nx; }
+  int grid_ny(int floor) const { return floors_[floor].ny; }
+  double cell_size(int floor) const { return floors_[floor].cell; }
+
+  int num_aps(int floor) const {
+    return static_cast<int>(floors_[floor].aps.size());
+  }
+  ApId ap_id(int floor, int ap) const { return floors_[floor].aps[ap].id; }
+  int ap_fingerprints(int floor, int ap) const {
+    return floors_[floor].aps[ap].n_fingerprints;
+  }
+  // Index of AP `id` on `floor`, or -1.
+  int FindAp(int floor, ApId id) const;
+  // Whether any floor models `id`.
+  bool IsKnownAp(ApId id) const;
+  int num_known_aps() const { return static_cast<int>(all_ids_.size()); }
+
+  // Value of AP `ap` of `floor` at (x, y) (nearest cell, or bilinear between
+  // the four nearest cell centres). Returns whether (x, y) lies in the AP's
+  // support; outside it *cell holds the outside-support values above.
+  bool Lookup(int floor, int ap, double x, double y, bool bilinear,
+              Cell* cell) const;
+  // Survey kernel weight W(q) at (x, y) (nearest cell; 0 off the grid).
+  double CoverageAt(int floor, double x, double y) const;
+  // p_heard outside any support, alpha p0 / (W + alpha), at (x, y).
+  double OutsideSupportPHeard(int floor, double x, double y) const;
+
+  // APs of `floor` that are "strong" somewhere in the tile holding (x, y)
+  // (tiles of kTileCells x kTileCells cells): p_heard >= kStrongPHeard and
+  // mean >= kStrongMeanDbm in at least one of its cells. These are the
+  // candidates for the likelihood's missed-AP terms. Empty off the grid.
+  const std::vector<int32_t>& StrongApsNear(int floor, double x,
+                                            double y) const;
+  static constexpr int kTileCells = 8;
+  static constexpr float kStrongPHeard = 0.3f;
+  static constexpr float kStrongMeanDbm = -85.0f;
+
+  // Bytes held (grids, coverage, indexes).
+  size_t MemoryBytes() const;
+  size_t NumStoredCells() const;
+
+  bool operator==(const WifiModel& other) const;
+  bool operator!=(const WifiModel& other) const { return !(*this == other); }
+
+ private:
+  struct ApGrid {
+    ApId id = 0;
+    int32_t i0 = 0, j0 = 0, nx = 0, ny = 0;  // Support box, in cells.
+    int32_t n_fingerprints = 0;
+    // Tile box covering the cell box, in tiles of the floor's tile grid.
+    int32_t t0 = 0, u0 = 0, tnx = 0, tny = 0;
+    // Per tile of the tile box: offset of its 64 cells in `cells`, or -1.
+    std::vector<int32_t> tile_offset;
+    // Stored tiles, kTileCells^2 packed cells each, row-major in the tile.
+    std::vector<uint32_t> cells;
+  };
+  struct Floor {
+    WifiFloorSpec spec;
+    double cell = 1.0;
+    int32_t nx = 0, ny = 0;
+    std::vector<uint16_t> coverage;  // W in 1/256 steps.
+    std::vector<ApGrid> aps;         // Sorted by id, unique.
+    // Derived (not serialised).
+    int32_t tiles_x = 0, tiles_y = 0;
+    std::vector<std::vector<int32_t>> strong_tile_aps;
+  };
+
+  void BuildIndexes();
+  Cell Decode(uint32_t packed) const;
+  // Packed value of absolute cell (i, j) of `ap` if stored (caller checks
+  // that (i, j) is in the AP's cell box).
+  static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value);
+
+  WifiModelOptions options_;
+  std::vector<Floor> floors_;
+  std::vector<ApId> all_ids_;  // Sorted union over floors (derived).
+};
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_X_WIFI_MODEL_H_

@@ -1,0 +1,108 @@
+// X signals behind one interface (XINS "X Signals and Landmark Detection":
+// "X signals can be GPS and WiFi"; issue 4: GPS fixes and peer fixes as
+// likelihoods behind the same interface as WiFi).
+//
+// An XSignalLikelihood answers log p(z | floor, x, y) for one observation z,
+// up to a constant; the particle filter adds it to a particle's log-weight.
+//
+// GPS. A venue georeference maps WGS-84 (lat, lon) to the floor frame:
+// local east/north by an equirectangular projection about the origin
+// (error < 1 cm over a few hundred meters),
+//   e = R (lon - lon0) cos(lat0),  n = R (lat - lat0),  R = 6371008.8 m,
+// then the floor frame is rotated by rotation_rad (counter-clockwise from
+// east to the floor's x axis) and shifted by (origin_x_m, origin_y_m), the
+// floor-frame position of (lat0, lon0):
+//   x = origin_x + cos(t) e + sin(t) n,  y = origin_y - sin(t) e + cos(t) n.
+// The fix's reported accuracy a (Android: 68 % radius) is taken as an
+// isotropic 1-sigma, floored at min_sigma_m:
+//   log p = -|P - z|^2 / (2 s^2) - log(2 pi s^2),  s = max(a, min_sigma_m).
+// GPS carries no floor: the same value on every floor.
+//
+// Peer fix. Another device at (floor_p, x_p, y_p) with sigma s_p reports
+// being at distance d (sigma s_d) from us (e.g. a BLE range; d = 0 for
+// "same place"). With s^2 = s_p^2 + s_d^2 + own_sigma^2:
+//   log p = -(|P - P_p| - d)^2 / (2 s^2) - log(sqrt(2 pi) s)
+//           + (floor == floor_p ? 0 : log p_other_floor).
+#ifndef XINS_ENGINE_X_X_SIGNAL_H_
+#define XINS_ENGINE_X_X_SIGNAL_H_
+
+#include "xins/engine/x/wifi_likelihood.h"
+
+namespace xins::engine {
+
+class XSignalLikelihood {
+ public:
+  virtual ~XSignalLikelihood() = default;
+  // Log-likelihood at a position (floor index, floor-frame meters). Finite.
+  virtual double LogLikelihood(int floor, double x, double y) const = 0;
+};
+
+struct Georeference {
+  double origin_lat_deg = 0.0;
+  double origin_lon_deg = 0.0;
+  double origin_x_m = 0.0;
+  double origin_y_m = 0.0;
+  double rotation_rad = 0.0;
+  bool IsValid(std::string* why) const;
+  // WGS-84 to floor frame (see the file comment).
+  void ToLocal(double lat_deg, double lon_deg, double* x, double* y) const;
+};
+
+struct GpsFix {
+  double lat_deg = 0.0;
+  double lon_deg = 0.0;
+  double accuracy_m = 0.0;
+};
+
+class GpsFixLikelihood : public XSignalLikelihood {
+ public:
+  GpsFixLikelihood(const Georeference& geo, const GpsFix& fix,
+                   double min_sigma_m = 3.0);
+  double LogLikelihood(int floor, double x, double y) const override;
+  double x() const { return x_; }
+  double y() const { return y_; }
+  double sigma() const { return sigma_; }
+
+ private:
+  double x_ = 0.0, y_ = 0.0, sigma_ = 1.0;
+};
+
+struct PeerFix {
+  int floor = 0;  // Index in the venue.
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double sigma_m = 1.0;     // The peer's own uncertainty.
+  double distance_m = 0.0;  // Reported range to the peer.
+  double distance_sigma_m = 1.0;
+};
+
+class PeerFixLikelihood : public XSignalLikelihood {
+ public:
+  PeerFixLikelihood(const PeerFix& fix, double own_sigma_m = 0.0,
+                    double p_other_floor = 0.01);
+  double LogLikelihood(int floor, double x, double y) const override;
+
+ private:
+  PeerFix fix_;
+  double sigma_ = 1.0;
+  double log_other_floor_ = 0.0;
+};
+
+// A WiFi scan as an X signal: the tempered log GetWiFiProbabilityAt, with
+// the scan prepared once against every floor (the heard-AP terms are the
+// same set on every floor, so values compare across floors).
+class WifiScanLikelihood : public XSignalLikelihood {
+ public:
+  // `likelihood` must outlive this object.
+  WifiScanLikelihood(const WifiLikelihood* likelihood, const WifiScan& scan,
+                     double offset_db);
+  double LogLikelihood(int floor, double x, double y) const override;
+
+ private:
+  const WifiLikelihood* likelihood_;
+  std::vector<PreparedScan> prepared_;  // Per floor.
+};
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_X_X_SIGNAL_H_

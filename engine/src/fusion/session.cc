@@ -1,0 +1,280 @@
+#include "xins/engine/fusion/session.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "xins/engine/ins/ins_pipeline.h"
+#include "xins/engine/x/rssi_offset.h"
+#include "xins/engine/x/wifi_likelihood.h"
+#include "xins/engine/x/wifi_locate.h"
+#include "xins/engine/x/x_signal.h"
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegToRad = kPi / 180.0;
+
+// Scan-hint model (XINS contribution 4): the posterior's radius grows by about
+// kGrowthMps per second of walking without X signals; the next scan is due when
+// it would reach kTargetUncertaintyM. Clamped to [kMinDelayMs, kMaxDelayMs].
+constexpr double kTargetUncertaintyM = 6.0;
+constexpr double kGrowthMps = 0.25;
+constexpr int kMinDelayMs = 2000;
+constexpr int kMaxDelayMs = 30000;
+
+int NextScanDelayMs(bool initialized, double uncertainty_m) {
+  if (!initialized) return 0;
+  const double s = (kTargetUncertaintyM - uncertainty_m) / kGrowthMps;
+  return static_cast<int>(std::clamp(s * 1000.0, double{kMinDelayMs}, double{kMaxDelayMs}));
+}
+
+}  // namespace
+
+bool SessionOptions::IsValid(std::string* why) const {
+  if (!filter.IsValid(why)) return false;
+  if (mode == TrackMode::kPdrOnly && !initial_position) {
+    if (why) *why = "mode pdr_only needs an initial position";
+    return false;
+  }
+  if (initial_position && (!initial_position->position.allFinite() ||
+                           !(initial_position->sigma_m > 0))) {
+    if (why) *why = "initial position must be finite with sigma_m > 0";
+    return false;
+  }
+  if (!std::isfinite(rssi_offset_db) || std::fabs(rssi_offset_db) > 40) {
+    if (why) *why = "rssi_offset_db must be finite, within +-40 dB";
+    return false;
+  }
+  return true;
+}
+
+struct SessionEngine::Impl {
+  Impl(const Venue& venue, const SessionOptions& o)
+      : options(o),
+        floor_ptrs(FloorPointers(venue)),
+        filter(floor_ptrs, FilterOptions(o), o.seed) {
+    InsPipelineOptions ins_options;
+    if (o.calibration) ins_options.accel_calibration = *o.calibration;
+    ins = std::make_unique<InsPipeline>(ins_options);
+    for (const Floor& f : venue.floors()) ordinals.push_back(f.ordinal);
+    if (venue.wifi_model() && venue.wifi_model()->num_floors() == static_cast<int>(floor_ptrs.size())) {
+      likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model());
+    }
+    RssiOffsetOptions ro;
+    ro.prior_offset_db = o.rssi_offset_db;
+    rssi = RssiOffsetEstimator(ro);
+  }
+
+  static std::vector<const FloorPlan*> FloorPointers(const Venue& venue) {
+    std::vector<const FloorPlan*> out;
+    for (const Floor& f : venue.floors()) out.push_back(&f.plan);
+    return out;
+  }
+
+  static ParticleFilterOptions FilterOptions(const SessionOptions& o) {
+    ParticleFilterOptions f = o.filter;
+    if (o.mode == TrackMode::kPdrWifi) f.use_walls = false;
+    if (o.initial_position && o.initial_position->heading_rad) f.offset_known = true;
+    return f;
+  }
+
+  bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
+  bool UsesX() const { return options.mode != TrackMode::kPdrOnly && likelihood != nullptr; }
+
+  void Emit(int64_t t_us, std::vector<SessionEstimate>* out) {
+    SessionEstimate e;
+    e.t_us = t_us;
+    e.calibration = options.calibration ? CalibrationStateKind::kCalibrated
+                                        : CalibrationStateKind::kUncalibrated;
+    if (options.mode == TrackMode::kWifiOnly) {
+      if (!last_fix.valid) return;
+      e.floor = last_fix.floor;
+      e.floor_probability =
+          last_fix.floor < static_cast<int>(last_fix.floor_probabilities.size())
+              ? last_fix.floor_probabilities[last_fix.floor]
+              : 1.0;
+      e.position = Vec2(last_fix.x_m, last_fix.y_m);
+      e.uncertainty_m = last_fix.sigma_m;
+      e.next_wifi_scan_delay_ms = 0;  // WiFi is all there is
+    } else {
+      const FilterEstimate f = filter.Estimate();
+      if (!f.valid) return;
+      e.floor = f.floor;
+      e.floor_probability = f.floor_probability;
+      e.position = f.position;
+      e.heading_rad = f.heading_rad;
+      e.uncertainty_m = f.uncertainty_m;
+      e.particles = f.particles;
+      e.next_wifi_scan_delay_ms = NextScanDelayMs(true, f.uncertainty_m);
+    }
+    out->push_back(e);
+  }
+
+  void ApplyInsOutput(std::vector<SessionEstimate>* estimates, std::vector<Warning>* warnings) {
+    ins->TakeOutput(&ins_out);
+    for (const Warning& w : ins_out.warnings) warnings->push_back(w);
+    if (!UsesInertial()) return;
+    for (const FloorChangeEvent& fc : ins_out.floor_changes) {
+      filter.ChangeFloor(ordinals, fc.direction);
+    }
+    for (const InsStep& s : ins_out.steps) {
+      ++steps;
+      if (!filter.initialized()) continue;
+      StepInput in;
+      in.t_us = s.t_us;
+      in.length_m = s.length_m;
+      if (s.attitude_yaw_valid) {
+        in.yaw_rad = s.attitude_yaw_deg * kDegToRad;
+      } else if (s.vem_valid) {
+        in.yaw_rad = s.vem_heading_deg[0] * kDegToRad;
+      } else {
+        continue;  // no direction at all: skip the step
+      }
+      if (s.vem_valid) {
+        in.vem_axis_rad = std::fmod(s.vem_heading_deg[0] * kDegToRad, kPi);
+        in.vem_confidence = std::clamp(s.vem_linearity, 0.0, 1.0);
+      }
+      filter.Step(in);
+      Emit(s.t_us, estimates);
+    }
+  }
+
+  void InitializeFromWifi(const WifiScan& scan) {
+    std::vector<PositionHypothesis> hyps = Hypotheses(scan);
+    if (!hyps.empty()) filter.Initialize(hyps);
+  }
+
+  // WiFi fixes on every floor the scan makes plausible, weighted by floor.
+  std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
+    std::vector<PositionHypothesis> out;
+    const std::vector<double> floors = ClassifyFloor(*likelihood, scan, rssi.offset_db());
+    for (size_t f = 0; f < floors.size(); ++f) {
+      if (floors[f] < 0.05) continue;
+      const WifiFix fix =
+          LocateOnFloor(*likelihood, scan, static_cast<int>(f), rssi.offset_db());
+      if (!fix.valid) continue;
+      out.push_back({static_cast<int>(f), Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
+                     floors[f]});
+    }
+    return out;
+  }
+
+  void ApplyScan(const WifiScan& scan, std::vector<SessionEstimate>* estimates) {
+    if (!UsesX()) return;
+    if (options.mode == TrackMode::kWifiOnly) {
+      WifiFix fix = Locate(*likelihood, scan, rssi.offset_db());
+      if (fix.valid) last_fix = fix;
+      Emit(scan.t_us, estimates);
+      return;
+    }
+    if (!filter.initialized()) {
+      InitializeFromWifi(scan);
+      if (filter.initialized()) Emit(scan.t_us, estimates);
+      return;
+    }
+    const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db());
+    filter.Observe(obs, 1.0, Hypotheses(scan));
+    const FilterEstimate f = filter.Estimate();
+    if (f.valid && f.uncertainty_m < 5.0) {
+      rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
+    }
+    Emit(scan.t_us, estimates);
+  }
+
+  const WifiModel* venue_wifi() const { return &likelihood->model(); }
+
+  SessionOptions options;
+  std::vector<const FloorPlan*> floor_ptrs;
+  std::vector<int> ordinals;
+  ParticleFilter filter;
+  std::unique_ptr<InsPipeline> ins;
+  InsOutput ins_out;
+  std::unique_ptr<WifiLikelihood> likelihood;
+  RssiOffsetEstimator rssi;
+  WifiFix last_fix;
+  int64_t last_t_us = 0;
+  int64_t last_scan_us = -1;
+  int64_t steps = 0;
+  bool pdr_initialized = false;
+};
+
+SessionEngine::SessionEngine(std::shared_ptr<const Venue> venue, const SessionOptions& options)
+    : venue_(std::move(venue)), impl_(std::make_unique<Impl>(*venue_, options)) {
+  if (options.initial_position && options.initial_position->floor >= 0 &&
+      options.initial_position->floor < static_cast<int>(venue_->floors().size())) {
+    const InitialPosition& p = *options.initial_position;
+    impl_->filter.Initialize({{p.floor, p.position, p.sigma_m, 1.0}});
+  }
+}
+
+SessionEngine::~SessionEngine() = default;
+
+std::optional<AccelCalibration> SessionEngine::calibration() const {
+  return impl_->options.calibration;
+}
+double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
+int64_t SessionEngine::steps() const { return impl_->steps; }
+
+void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
+                            std::vector<Warning>* warnings) {
+  Impl& s = *impl_;
+  // Merge the streams in time order: (time, stream, index), stable within a stream.
+  enum Kind { kAccel, kGyro, kMag, kRot, kPressure, kWifi };
+  struct Item {
+    int64_t t;
+    int kind;
+    size_t i;
+  };
+  std::vector<Item> items;
+  items.reserve(batch.accelerometer.size() + batch.gyroscope.size() + batch.magnetometer.size() +
+                batch.rotation_vector.size() + batch.pressure.size() + batch.wifi.size());
+  auto add = [&](const auto& v, int kind) {
+    for (size_t i = 0; i < v.size(); ++i) items.push_back({v[i].t_us, kind, i});
+  };
+  add(batch.accelerometer, kAccel);
+  add(batch.gyroscope, kGyro);
+  add(batch.magnetometer, kMag);
+  add(batch.rotation_vector, kRot);
+  add(batch.pressure, kPressure);
+  add(batch.wifi, kWifi);
+  std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+    return a.t != b.t ? a.t < b.t : a.kind < b.kind;
+  });
+  int stale_scans = 0;
+  const size_t estimates_before = estimates->size();
+  for (const Item& it : items) {
+    switch (it.kind) {
+      case kAccel: s.ins->AddAccelerometer(batch.accelerometer[it.i]); break;
+      case kGyro: s.ins->AddGyroscope(batch.gyroscope[it.i]); break;
+      case kMag: s.ins->AddMagnetometer(batch.magnetometer[it.i]); break;
+      case kRot: s.ins->AddRotationVector(batch.rotation_vector[it.i]); break;
+      case kPressure: s.ins->AddPressure(batch.pressure[it.i]); break;
+      case kWifi: {
+        const WifiScan& scan = batch.wifi[it.i];
+        if (scan.t_us <= s.last_scan_us) {
+          ++stale_scans;
+          break;
+        }
+        s.last_scan_us = scan.t_us;
+        s.ApplyInsOutput(estimates, warnings);  // steps up to the scan come first
+        s.ApplyScan(scan, estimates);
+        break;
+      }
+    }
+    s.last_t_us = std::max(s.last_t_us, it.t);
+  }
+  s.ApplyInsOutput(estimates, warnings);
+  if (stale_scans > 0) {
+    Warning w;
+    w.reason = WarningReason::kOutOfOrder;
+    w.stream = SensorStream::kWifi;
+    w.count = stale_scans;
+    w.message = "WiFi scans not newer than the previous scan were dropped";
+    warnings->push_back(w);
+  }
+  // At least one estimate per batch that advanced time.
+  if (estimates->size() == estimates_before && !items.empty()) s.Emit(s.last_t_us, estimates);
+}
+
+}  // namespace xins::engine

@@ -1,0 +1,762 @@
+#include "xins/engine/map/floor_plan.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+namespace xins::engine {
+
+namespace {
+
+// Margin (in cells) by which a wall is inflated when listed in cells, so
+// that rounding in the DDA can never miss a wall's cell.
+constexpr double kRasterEpsCells = 1e-6;
+// Passable walls de-duplicated on the stack per query; beyond this many
+// distinct passable crossings a query falls back to the brute-force scan.
+constexpr int kMaxCounted = 16;
+
+bool Finite(const Vec2& p) {
+  return std::isfinite(p.x()) && std::isfinite(p.y());
+}
+
+bool ValidCross(double c) { return std::isfinite(c) && c >= 0.0 && c <= 1.0; }
+
+bool CheckPolygon(const Polygon& polygon, const std::string& where,
+                  std::string* why) {
+  std::string reason;
+  if (!IsUsableRing(polygon.outer, &reason)) {
+    if (why) *why = where + ", outer ring: " + reason;
+    return false;
+  }
+  for (size_t h = 0; h < polygon.holes.size(); ++h) {
+    if (!IsUsableRing(polygon.holes[h], &reason)) {
+      if (why) *why = where + ", hole " + std::to_string(h) + ": " + reason;
+      return false;
+    }
+  }
+  return true;
+}
+
+template <typename F>
+void ForEachRing(const Polygon& polygon, F&& f) {
+  f(polygon.outer);
+  for (const Ring& hole : polygon.holes) f(hole);
+}
+
+bool InsideAny(const Vec2& p, const std::vector<Polygon>& polygons) {
+  for (const Polygon& polygon : polygons) {
+    if (PointInPolygon(p, polygon)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+bool FloorPlanOptions::IsValid(std::string* why) const {
+  auto fail = [why](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!std::isfinite(cell_size_m) || cell_size_m < 0.05 || cell_size_m > 100.0)
+    return fail("cell_size_m must be in [0.05, 100]");
+  if (max_cells < 1 || max_cells > (int64_t{1} << 28))
+    return fail("max_cells must be in [1, 2^28]");
+  if (max_wall_segments < 1 || max_wall_segments > (int64_t{1} << 26))
+    return fail("max_wall_segments must be in [1, 2^26]");
+  if (max_index_entries < 1 || max_index_entries > (int64_t{1} << 30))
+    return fail("max_index_entries must be in [1, 2^30]");
+  if (area_subsamples < 1 || area_subsamples > 64)
+    return fail("area_subsamples must be in [1, 64]");
+  return true;
+}
+
+bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
+                      FloorPlan* out, std::string* why) {
+  auto fail = [why](std::string m) {
+    if (why) *why = std::move(m);
+    return false;
+  };
+  std::string reason;
+  if (!options.IsValid(&reason)) return fail("options: " + reason);
+  if (spec.outline.empty()) return fail("the floor outline has no polygon");
+  if (!ValidCross(spec.outline_cross_possibility))
+    return fail("outline crossing possibility must be in [0, 1]");
+  for (size_t i = 0; i < spec.outline.size(); ++i) {
+    if (!CheckPolygon(spec.outline[i], "outline polygon " + std::to_string(i),
+                      why))
+      return false;
+  }
+  for (size_t f = 0; f < spec.features.size(); ++f) {
+    const MapFeature& feature = spec.features[f];
+    const std::string where = "feature " + std::to_string(f) + " (source " +
+                              std::to_string(feature.source_index) + ")";
+    if (!ValidCross(feature.cross_possibility))
+      return fail(where + ": crossing possibility must be in [0, 1]");
+    if (feature.polygons.empty()) return fail(where + ": no polygon");
+    for (size_t i = 0; i < feature.polygons.size(); ++i) {
+      if (!CheckPolygon(feature.polygons[i],
+                        where + ", polygon " + std::to_string(i), why))
+        return false;
+    }
+  }
+  for (size_t l = 0; l < spec.lines.size(); ++l) {
+    const WallLine& line = spec.lines[l];
+    const std::string where = "line " + std::to_string(l);
+    if (!ValidCross(line.cross_possibility))
+      return fail(where + ": crossing possibility must be in [0, 1]");
+    if (line.points.size() < 2) return fail(where + ": needs >= 2 points");
+    for (const Vec2& p : line.points) {
+      if (!Finite(p)) return fail(where + ": non-finite point");
+    }
+  }
+
+  FloorPlan plan;
+  // ---- walls ----
+  int64_t total = 0;
+  auto count_ring = [&total](const Ring& r) { total += r.size(); };
+  for (const Polygon& p : spec.outline) ForEachRing(p, count_ring);
+  for (const MapFeature& f : spec.features)
+    for (const Polygon& p : f.polygons) ForEachRing(p, count_ring);
+  for (const WallLine& l : spec.lines) total += l.points.size() - 1;
+  if (total > options.max_wall_segments)
+    return fail("too many wall segments: " + std::to_string(total) + " > " +
+                std::to_string(options.max_wall_segments));
+  plan.walls_.reserve(total);
+  auto add_wall = [&plan](const Vec2& a, const Vec2& b, double c, int f) {
+    if (a == b) return;  // Zero-length edges never cross anything.
+    plan.walls_.push_back(WallSegment{a, b, c, f});
+  };
+  auto add_ring = [&](const Ring& r, double c, int f) {
+    for (size_t i = 0; i < r.size(); ++i)
+      add_wall(r[i], r[(i + 1) % r.size()], c, f);
+  };
+  for (const Polygon& p : spec.outline)
+    ForEachRing(p, [&](const Ring& r) {
+      add_ring(r, spec.outline_cross_possibility, WallSegment::kOutline);
+    });
+  for (size_t f = 0; f < spec.features.size(); ++f)
+    for (const Polygon& p : spec.features[f].polygons)
+      ForEachRing(p, [&](const Ring& r) {
+        add_ring(r, spec.features[f].cross_possibility, static_cast<int>(f));
+      });
+  for (size_t l = 0; l < spec.lines.size(); ++l) {
+    const WallLine& line = spec.lines[l];
+    for (size_t i = 0; i + 1 < line.points.size(); ++i)
+      add_wall(line.points[i], line.points[i + 1], line.cross_possibility,
+               WallSegment::LineFeature(static_cast<int>(l)));
+  }
+  plan.segs_.reserve(plan.walls_.size());
+  for (const WallSegment& w : plan.walls_) {
+    plan.segs_.push_back(
+        Seg{w.a.x(), w.a.y(), w.b.x(), w.b.y(), w.cross_possibility});
+    plan.bounds_.Extend(w.a);
+    plan.bounds_.Extend(w.b);
+  }
+  for (const Polygon& p : spec.outline)
+    plan.bounds_.Extend(RingBounds(p.outer));
+
+  // ---- grid ----
+  double cell = options.cell_size_m;
+  const double w = plan.bounds_.Width();
+  const double h = plan.bounds_.Height();
+  if (!std::isfinite(w) || !std::isfinite(h))
+    return fail("the plan's extent is not finite");
+  for (;;) {
+    const double cx = std::ceil(w / cell) + 2.0;
+    const double cy = std::ceil(h / cell) + 2.0;
+    if (cx * cy <= static_cast<double>(options.max_cells) && cx < 1 << 30 &&
+        cy < 1 << 30)
+      break;
+    cell *= 1.25;
+  }
+  plan.cell_ = cell;
+  plan.inv_cell_ = 1.0 / cell;
+  plan.nx_ = static_cast<int>(std::ceil(w / cell)) + 2;
+  plan.ny_ = static_cast<int>(std::ceil(h / cell)) + 2;
+  plan.origin_ = plan.bounds_.min - Vec2(cell, cell);
+  const int nx = plan.nx_;
+  const int ny = plan.ny_;
+  const size_t num_cells = static_cast<size_t>(nx) * ny;
+
+  // Index size estimate first (each wall touches about |dx| + |dy| + 2
+  // cells), so that hostile input fails fast instead of filling memory.
+  {
+    double entries = 0.0;
+    for (const Seg& g : plan.segs_)
+      entries +=
+          (std::abs(g.bx - g.ax) + std::abs(g.by - g.ay)) * plan.inv_cell_ +
+          3.0;
+    if (entries > static_cast<double>(options.max_index_entries))
+      return fail("the floor plan is too complex for the index (about " +
+                  std::to_string(static_cast<int64_t>(entries)) +
+                  " cell entries, the limit is " +
+                  std::to_string(options.max_index_entries) + ")");
+  }
+  // Lists the cells whose eps-inflated box the segment touches, column by
+  // column (cost proportional to the cells touched).
+  auto raster = [&plan, nx, ny](const Seg& s, auto&& emit) {
+    const double eps = kRasterEpsCells;
+    double ax = (s.ax - plan.origin_.x()) * plan.inv_cell_;
+    double ay = (s.ay - plan.origin_.y()) * plan.inv_cell_;
+    double bx = (s.bx - plan.origin_.x()) * plan.inv_cell_;
+    double by = (s.by - plan.origin_.y()) * plan.inv_cell_;
+    if (ax > bx) {
+      std::swap(ax, bx);
+      std::swap(ay, by);
+    }
+    const double dx = bx - ax;
+    const double dy = by - ay;
+    const int x0 =
+        std::clamp(static_cast<int>(std::floor(ax - eps)), 0, nx - 1);
+    const int x1 =
+        std::clamp(static_cast<int>(std::floor(bx + eps)), 0, nx - 1);
+    for (int x = x0; x <= x1; ++x) {
+      // The part of the segment over column [x - eps, x + 1 + eps].
+      const double lo = std::max(ax, x - eps);
+      const double hi = std::min(bx, x + 1 + eps);
+      double ylo, yhi;
+      if (dx <= 0.0 || lo > hi) {
+        ylo = std::min(ay, by);
+        yhi = std::max(ay, by);
+      } else {
+        const double y_at_lo = ay + dy * ((lo - ax) / dx);
+        const double y_at_hi = ay + dy * ((hi - ax) / dx);
+        ylo = std::min(y_at_lo, y_at_hi);
+        yhi = std::max(y_at_lo, y_at_hi);
+      }
+      const int y0 =
+          std::clamp(static_cast<int>(std::floor(ylo - eps)), 0, ny - 1);
+      const int y1 =
+          std::clamp(static_cast<int>(std::floor(yhi + eps)), 0, ny - 1);
+      for (int y = y0; y <= y1; ++y) emit(static_cast<uint32_t>(y * nx + x));
+    }
+  };
+  {
+    std::vector<std::pair<uint32_t, uint32_t>> pairs;  // (cell, seg)
+    pairs.reserve(plan.segs_.size() * 3);
+    for (uint32_t i = 0; i < plan.segs_.size(); ++i)
+      raster(plan.segs_[i], [&](uint32_t c) { pairs.emplace_back(c, i); });
+    if (pairs.size() > (size_t{1} << 31))
+      return fail("the wall index would be too large");
+    std::sort(pairs.begin(), pairs.end());
+    plan.cell_begin_.assign(num_cells + 1, 0);
+    plan.cell_segs_.resize(pairs.size());
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      plan.cell_begin_[pairs[k].first + 1]++;
+      plan.cell_segs_[k] = pairs[k].second;
+    }
+    for (size_t c = 0; c < num_cells; ++c)
+      plan.cell_begin_[c + 1] += plan.cell_begin_[c];
+  }
+
+  // ---- walkability ----
+  // Walkability features: the outline (-1) and solid features.
+  std::vector<int> solid;
+  for (size_t f = 0; f < spec.features.size(); ++f)
+    if (spec.features[f].cross_possibility == 0.0)
+      solid.push_back(static_cast<int>(f));
+  auto polygons_of = [&spec](int f) -> const std::vector<Polygon>& {
+    return f < 0 ? spec.outline : spec.features[f].polygons;
+  };
+  // (cell, feature, seg) triples for walkability edges.
+  struct Triple {
+    uint32_t cell;
+    int32_t feature;
+    uint32_t seg;
+  };
+  std::vector<Triple> triples;
+  for (uint32_t i = 0; i < plan.walls_.size(); ++i) {
+    const WallSegment& wall = plan.walls_[i];
+    const bool relevant =
+        wall.feature == WallSegment::kOutline ||
+        (wall.feature >= 0 &&
+         spec.features[wall.feature].cross_possibility == 0.0);
+    if (!relevant) continue;
+    raster(plan.segs_[i], [&](uint32_t c) {
+      triples.push_back({c, wall.feature, i});
+    });
+  }
+  std::sort(triples.begin(), triples.end(),
+            [](const Triple& l, const Triple& r) {
+              if (l.cell != r.cell) return l.cell < r.cell;
+              if (l.feature != r.feature) return l.feature < r.feature;
+              return l.seg < r.seg;
+            });
+
+  // Per cell, at its centre: inside the outline? how many solid features
+  // contain it? (Valid for the whole cell for features with no edge in it.)
+  auto center = [&plan, nx](size_t c, double fx, double fy) {
+    const int x = static_cast<int>(c % nx);
+    const int y = static_cast<int>(c / nx);
+    return Vec2(plan.origin_.x() + (x + fx) * plan.cell_,
+                plan.origin_.y() + (y + fy) * plan.cell_);
+  };
+  // Reference offsets within a cell; "generic" so that they rarely fall on
+  // axis-aligned walls.
+  static constexpr double kRefOffsets[][2] = {
+      {0.5137, 0.4871}, {0.3119, 0.7243}, {0.7331, 0.2617},
+      {0.2053, 0.2291}, {0.8219, 0.8087}, {0.4447, 0.9011}};
+  std::vector<Vec2> ref(num_cells);
+  std::vector<uint8_t> has_entries(num_cells, 0);
+  for (const Triple& t : triples) has_entries[t.cell] = 1;
+  {
+    size_t k = 0;
+    for (size_t c = 0; c < num_cells; ++c) {
+      ref[c] = center(c, kRefOffsets[0][0], kRefOffsets[0][1]);
+      if (!has_entries[c]) continue;
+      while (k < triples.size() && triples[k].cell < c) ++k;
+      size_t end = k;
+      while (end < triples.size() && triples[end].cell == c) ++end;
+      // The first offset at least 1e-6 cells from every edge in the cell.
+      double best_d = -1.0;
+      for (const auto& off : kRefOffsets) {
+        const Vec2 r = center(c, off[0], off[1]);
+        double d = 1e300;
+        for (size_t j = k; j < end; ++j) {
+          const WallSegment& wall = plan.walls_[triples[j].seg];
+          d = std::min(d,
+                       (ClosestPointOnSegment(r, wall.a, wall.b) - r).norm());
+        }
+        if (d > best_d) {
+          best_d = d;
+          ref[c] = r;
+        }
+        if (d > 1e-6 * plan.cell_) break;
+      }
+      k = end;
+    }
+  }
+  // Containment of each cell's default point (offset kRefOffsets[0]) by the
+  // outline and by solid features, by scanline: per feature and cell row,
+  // the x where its edges cross the row's y (half-open rule in y), sorted;
+  // a cell is inside when an odd number of them lie left of its point. Row
+  // ranges are filled through difference arrays, so the cost is the number
+  // of (edge, row) crossings plus the grid size, whatever the features'
+  // sizes. Features with no edge in a cell contain all of it or none.
+  const double row_offset = kRefOffsets[0][1];
+  const double col_offset = kRefOffsets[0][0];
+  auto row_y = [&plan, row_offset](int row) {
+    return plan.origin_.y() + (row + row_offset) * plan.cell_;
+  };
+  auto col_x = [&plan, col_offset](int col) {
+    return plan.origin_.x() + (col + col_offset) * plan.cell_;
+  };
+  // Appends (row, x) for every row whose y the edge a-b crosses.
+  auto edge_rows = [&](const Vec2& a, const Vec2& b,
+                       std::vector<std::pair<int, double>>* out) {
+    if (a.y() == b.y()) return;
+    const double ylo = std::min(a.y(), b.y());
+    const double yhi = std::max(a.y(), b.y());
+    int r0 = static_cast<int>(std::floor(
+                 (ylo - plan.origin_.y()) * plan.inv_cell_ - row_offset)) -
+             1;
+    int r1 = static_cast<int>(std::floor(
+                 (yhi - plan.origin_.y()) * plan.inv_cell_ - row_offset)) +
+             1;
+    r0 = std::max(r0, 0);
+    r1 = std::min(r1, ny - 1);
+    for (int r = r0; r <= r1; ++r) {
+      const double y = row_y(r);
+      if ((a.y() > y) != (b.y() > y)) {
+        out->emplace_back(
+            r, a.x() + (y - a.y()) * (b.x() - a.x()) / (b.y() - a.y()));
+      }
+    }
+  };
+  // First column whose point lies strictly right of x.
+  auto first_col_right_of = [&](double x) {
+    int c = static_cast<int>(
+        std::floor((x - plan.origin_.x()) * plan.inv_cell_ - col_offset));
+    c = std::clamp(c, 0, nx);
+    while (c > 0 && col_x(c - 1) > x) --c;
+    while (c < nx && !(col_x(c) > x)) ++c;
+    return c;
+  };
+  // diff[row * (nx + 1) + col] accumulates +1/-1 for one "layer".
+  std::vector<int32_t> outline_diff(static_cast<size_t>(ny) * (nx + 1), 0);
+  std::vector<int32_t> solid_diff(static_cast<size_t>(ny) * (nx + 1), 0);
+  // For cells with walkability edges: which (cell, solid feature) pairs the
+  // scanline counted as inside at the default point.
+  std::vector<std::pair<uint32_t, int32_t>> entry_cell_inside;
+  std::vector<std::pair<int, double>> crossings;
+  auto fill = [&](const std::vector<Polygon>& polygons, int feature,
+                  std::vector<int32_t>* diff) {
+    crossings.clear();
+    for (const Polygon& p : polygons)
+      ForEachRing(p, [&](const Ring& r) {
+        for (size_t i = 0; i < r.size(); ++i)
+          edge_rows(r[i], r[(i + 1) % r.size()], &crossings);
+      });
+    std::sort(crossings.begin(), crossings.end());
+    for (size_t k = 0; k + 1 < crossings.size();) {
+      const int row = crossings[k].first;
+      size_t end = k;
+      while (end < crossings.size() && crossings[end].first == row) ++end;
+      for (size_t j = k; j + 1 < end; j += 2) {
+        const int lo = first_col_right_of(crossings[j].second);
+        const int hi = first_col_right_of(crossings[j + 1].second);
+        if (lo >= hi) continue;
+        (*diff)[static_cast<size_t>(row) * (nx + 1) + lo] += 1;
+        (*diff)[static_cast<size_t>(row) * (nx + 1) + hi] -= 1;
+        if (feature >= 0) {
+          for (int col = lo; col < hi; ++col) {
+            const uint32_t c = static_cast<uint32_t>(row * nx + col);
+            if (has_entries[c]) entry_cell_inside.emplace_back(c, feature);
+          }
+        }
+      }
+      k = end;
+    }
+  };
+  fill(spec.outline, -1, &outline_diff);
+  for (int f : solid) fill(spec.features[f].polygons, f, &solid_diff);
+  std::sort(entry_cell_inside.begin(), entry_cell_inside.end());
+  std::vector<uint8_t> outline_inside(num_cells, 0);
+  std::vector<int32_t> solid_count(num_cells, 0);
+  for (int row = 0; row < ny; ++row) {
+    int32_t o = 0, sc = 0;
+    for (int col = 0; col < nx; ++col) {
+      o += outline_diff[static_cast<size_t>(row) * (nx + 1) + col];
+      sc += solid_diff[static_cast<size_t>(row) * (nx + 1) + col];
+      outline_inside[static_cast<size_t>(row) * nx + col] = (o % 2) != 0;
+      solid_count[static_cast<size_t>(row) * nx + col] = sc;
+    }
+  }
+  outline_diff = {};
+  solid_diff = {};
+  plan.cell_walk_index_.assign(num_cells, -1);
+  plan.cell_base_walkable_.assign(num_cells, 0);
+  for (size_t k = 0; k < triples.size();) {
+    const uint32_t c = triples[k].cell;
+    CellWalk cw;
+    cw.ref = ref[c];
+    cw.entry_begin = static_cast<uint32_t>(plan.walk_entries_.size());
+    bool outline_local = false;
+    // Local solid features the scanline counted at the default point.
+    int local_solid_counted = 0;
+    while (k < triples.size() && triples[k].cell == c) {
+      const int32_t f = triples[k].feature;
+      WalkEntry e;
+      e.feature = f;
+      e.ref_inside = InsideAny(cw.ref, polygons_of(f));
+      e.seg_begin = static_cast<uint32_t>(plan.walk_segs_.size());
+      while (k < triples.size() && triples[k].cell == c &&
+             triples[k].feature == f) {
+        plan.walk_segs_.push_back(plan.segs_[triples[k].seg]);
+        ++k;
+      }
+      e.seg_end = static_cast<uint32_t>(plan.walk_segs_.size());
+      if (f < 0) outline_local = true;
+      if (f >= 0 &&
+          std::binary_search(entry_cell_inside.begin(), entry_cell_inside.end(),
+                             std::make_pair(c, f)))
+        ++local_solid_counted;
+      plan.walk_entries_.push_back(e);
+    }
+    cw.entry_end = static_cast<uint32_t>(plan.walk_entries_.size());
+    plan.cell_walk_index_[c] = static_cast<int32_t>(plan.cell_walk_.size());
+    plan.cell_walk_.push_back(cw);
+    plan.cell_base_walkable_[c] = (outline_local || outline_inside[c]) &&
+                                  solid_count[c] - local_solid_counted == 0;
+  }
+  for (size_t c = 0; c < num_cells; ++c) {
+    if (plan.cell_walk_index_[c] < 0)
+      plan.cell_base_walkable_[c] = outline_inside[c] && solid_count[c] == 0;
+  }
+
+  // ---- area and sampler cells ----
+  int m = options.area_subsamples;
+  while (m > 1 && static_cast<double>(plan.cell_walk_.size()) * m * m > 64e6)
+    --m;
+  double area = 0.0;
+  for (size_t c = 0; c < num_cells; ++c) {
+    if (!plan.cell_base_walkable_[c]) continue;
+    plan.sample_cells_.push_back(static_cast<int32_t>(c));
+    if (plan.cell_walk_index_[c] < 0) {
+      area += cell * cell;
+      continue;
+    }
+    int hits = 0;
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j)
+        hits += plan.CellWalkable(static_cast<int>(c),
+                                  center(c, (i + 0.5) / m, (j + 0.5) / m));
+    area += cell * cell * hits / (m * m);
+  }
+  plan.walkable_area_m2_ = area;
+  plan.spec_ = std::move(spec);
+  *out = std::move(plan);
+  return true;
+}
+
+int FloorPlan::CellIndexClamped(double x, double y) const {
+  const int cx = std::clamp(
+      static_cast<int>(std::floor((x - origin_.x()) * inv_cell_)), 0, nx_ - 1);
+  const int cy = std::clamp(
+      static_cast<int>(std::floor((y - origin_.y()) * inv_cell_)), 0, ny_ - 1);
+  return cy * nx_ + cx;
+}
+
+namespace {
+
+inline bool SegCross(double ax, double ay, double bx, double by, double px,
+                     double py, double qx, double qy) {
+  const double ux = bx - ax, uy = by - ay;
+  const bool sp = ux * (py - ay) - uy * (px - ax) > 0.0;
+  const bool sq = ux * (qy - ay) - uy * (qx - ax) > 0.0;
+  if (sp == sq) return false;
+  const double vx = qx - px, vy = qy - py;
+  const bool sa = vx * (ay - py) - vy * (ax - px) > 0.0;
+  const bool sb = vx * (by - py) - vy * (bx - px) > 0.0;
+  return sa != sb;
+}
+
+}  // namespace
+
+bool FloorPlan::CellWalkable(int cell, const Vec2& p) const {
+  const int32_t idx = cell_walk_index_[cell];
+  if (idx < 0 || !cell_base_walkable_[cell]) return cell_base_walkable_[cell];
+  const CellWalk& cw = cell_walk_[idx];
+  for (uint32_t e = cw.entry_begin; e < cw.entry_end; ++e) {
+    const WalkEntry& entry = walk_entries_[e];
+    bool inside = entry.ref_inside;
+    for (uint32_t s = entry.seg_begin; s < entry.seg_end; ++s) {
+      const Seg& g = walk_segs_[s];
+      if (SegCross(cw.ref.x(), cw.ref.y(), p.x(), p.y(), g.ax, g.ay, g.bx,
+                   g.by))
+        inside = !inside;
+    }
+    if (entry.feature < 0 ? !inside : inside) return false;
+  }
+  return true;
+}
+
+bool FloorPlan::IsWalkable(const Vec2& p) const {
+  if (!Finite(p) || nx_ == 0) return false;
+  const double fx = (p.x() - origin_.x()) * inv_cell_;
+  const double fy = (p.y() - origin_.y()) * inv_cell_;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < nx_ && fy < ny_)) return false;
+  const int cell = static_cast<int>(fy) * nx_ + static_cast<int>(fx);
+  return CellWalkable(cell, p);
+}
+
+bool FloorPlan::IsWalkableBruteForce(const Vec2& p) const {
+  if (!Finite(p)) return false;
+  if (!InsideAny(p, spec_.outline)) return false;
+  for (const MapFeature& f : spec_.features) {
+    if (f.cross_possibility == 0.0 && InsideAny(p, f.polygons)) return false;
+  }
+  return true;
+}
+
+double FloorPlan::GetCrossPossibilityBruteForce(const Vec2& a,
+                                                const Vec2& b) const {
+  if (!Finite(a) || !Finite(b)) return 0.0;
+  double product = 1.0;
+  for (const Seg& s : segs_) {
+    if (SegCross(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by))
+      product *= s.cross;
+  }
+  return product;
+}
+
+inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
+                                    double* product, uint32_t* counted,
+                                    int* num_counted, bool* overflow) const {
+  const uint32_t end = cell_begin_[cell + 1];
+  for (uint32_t k = cell_begin_[cell]; k < end; ++k) {
+    const uint32_t id = cell_segs_[k];
+    const Seg& s = segs_[id];
+    if (!SegCross(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by)) continue;
+    if (s.cross == 0.0) {
+      *product = 0.0;
+      return false;
+    }
+    bool seen = false;
+    for (int i = 0; i < *num_counted; ++i) {
+      if (counted[i] == id) {
+        seen = true;
+        break;
+      }
+    }
+    if (seen) continue;
+    if (*num_counted == kMaxCounted) {
+      *overflow = true;
+      return false;
+    }
+    counted[(*num_counted)++] = id;
+    *product *= s.cross;
+  }
+  return true;
+}
+
+double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
+  if (!Finite(a) || !Finite(b)) return 0.0;
+  if (nx_ == 0 || a == b) return 1.0;
+  const double x0 = (a.x() - origin_.x()) * inv_cell_;
+  const double y0 = (a.y() - origin_.y()) * inv_cell_;
+  const double x1 = (b.x() - origin_.x()) * inv_cell_;
+  const double y1 = (b.y() - origin_.y()) * inv_cell_;
+  double product = 1.0;
+  uint32_t counted[kMaxCounted];
+  int num_counted = 0;
+  bool overflow = false;
+  auto visit = [&](int cx, int cy) {
+    return TryVisitCell(cy * nx_ + cx, a, b, &product, counted, &num_counted,
+                        &overflow);
+  };
+  // Fast path, the particle filter's usual case: a step inside the grid
+  // spanning at most 2 x 2 cells. Scanning the cells of its bounding box
+  // (a superset of the cells it touches) is exact: every wall that the
+  // step crosses is listed in a cell the step touches.
+  if (x0 >= 0.0 && y0 >= 0.0 && x1 >= 0.0 && y1 >= 0.0 && x0 < nx_ &&
+      x1 < nx_ && y0 < ny_ && y1 < ny_) {
+    const int ax = static_cast<int>(x0), ay = static_cast<int>(y0);
+    const int bx = static_cast<int>(x1), by = static_cast<int>(y1);
+    const int cx0 = std::min(ax, bx), cx1 = std::max(ax, bx);
+    const int cy0 = std::min(ay, by), cy1 = std::max(ay, by);
+    if (cx1 - cx0 <= 1 && cy1 - cy0 <= 1) {
+      for (int cy = cy0; cy <= cy1; ++cy) {
+        for (int cx = cx0; cx <= cx1; ++cx) {
+          if (!visit(cx, cy))
+            return overflow ? GetCrossPossibilityBruteForce(a, b) : 0.0;
+        }
+      }
+      return product;
+    }
+  }
+  // General case: clip the line to the grid [0,nx] x [0,ny] (Liang-Barsky;
+  // no wall lies outside it), then walk its cells (Amanatides-Woo DDA).
+  const double dx = x1 - x0;
+  const double dy = y1 - y0;
+  double t0 = 0.0, t1 = 1.0;
+  auto clip = [&t0, &t1](double p, double q) {
+    // p * t <= q
+    if (p == 0.0) return q >= 0.0;
+    const double r = q / p;
+    if (p < 0.0) {
+      if (r > t1) return false;
+      if (r > t0) t0 = r;
+    } else {
+      if (r < t0) return false;
+      if (r < t1) t1 = r;
+    }
+    return true;
+  };
+  if (!clip(-dx, x0) || !clip(dx, nx_ - x0) || !clip(-dy, y0) ||
+      !clip(dy, ny_ - y0))
+    return 1.0;
+  int ix = std::clamp(static_cast<int>(std::floor(x0 + t0 * dx)), 0, nx_ - 1);
+  int iy = std::clamp(static_cast<int>(std::floor(y0 + t0 * dy)), 0, ny_ - 1);
+  const int ex =
+      std::clamp(static_cast<int>(std::floor(x0 + t1 * dx)), 0, nx_ - 1);
+  const int ey =
+      std::clamp(static_cast<int>(std::floor(y0 + t1 * dy)), 0, ny_ - 1);
+
+  if (ix == ex && iy == ey) {
+    if (!visit(ix, iy))
+      return overflow ? GetCrossPossibilityBruteForce(a, b) : 0.0;
+    return product;
+  }
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const int step_x = dx > 0.0 ? 1 : -1;
+  const int step_y = dy > 0.0 ? 1 : -1;
+  double tmax_x = dx != 0.0 ? ((ix + (dx > 0.0)) - x0) / dx : kInf;
+  double tmax_y = dy != 0.0 ? ((iy + (dy > 0.0)) - y0) / dy : kInf;
+  const double tdelta_x = dx != 0.0 ? std::abs(1.0 / dx) : kInf;
+  const double tdelta_y = dy != 0.0 ? std::abs(1.0 / dy) : kInf;
+  int budget = std::abs(ex - ix) + std::abs(ey - iy) + 2;
+  bool reached_end = false;
+  while (budget-- > 0) {
+    if (!visit(ix, iy))
+      return overflow ? GetCrossPossibilityBruteForce(a, b) : 0.0;
+    if (ix == ex && iy == ey) {
+      reached_end = true;
+      break;
+    }
+    if (tmax_x < tmax_y) {
+      ix += step_x;
+      tmax_x += tdelta_x;
+    } else {
+      iy += step_y;
+      tmax_y += tdelta_y;
+    }
+    if (ix < 0 || iy < 0 || ix >= nx_ || iy >= ny_) break;
+  }
+  if (!reached_end && !visit(ex, ey))
+    return overflow ? GetCrossPossibilityBruteForce(a, b) : 0.0;
+  return product;
+}
+
+bool FloorPlan::ProjectToWalkable(const Vec2& p, double max_distance_m,
+                                  Vec2* out) const {
+  if (!Finite(p) || nx_ == 0 || !(max_distance_m >= 0.0)) return false;
+  if (IsWalkable(p)) {
+    *out = p;
+    return true;
+  }
+  struct Candidate {
+    double d;
+    Vec2 q;
+    uint32_t seg;
+  };
+  std::vector<Candidate> candidates;
+  const double r = std::min(max_distance_m, 1e6);
+  const int x0 = std::clamp(
+      static_cast<int>(std::floor((p.x() - r - origin_.x()) * inv_cell_)), 0,
+      nx_ - 1);
+  const int x1 = std::clamp(
+      static_cast<int>(std::floor((p.x() + r - origin_.x()) * inv_cell_)), 0,
+      nx_ - 1);
+  const int y0 = std::clamp(
+      static_cast<int>(std::floor((p.y() - r - origin_.y()) * inv_cell_)), 0,
+      ny_ - 1);
+  const int y1 = std::clamp(
+      static_cast<int>(std::floor((p.y() + r - origin_.y()) * inv_cell_)), 0,
+      ny_ - 1);
+  auto consider = [&](uint32_t id) {
+    const WallSegment& w = walls_[id];
+    const Vec2 q = ClosestPointOnSegment(p, w.a, w.b);
+    const double d = (q - p).norm();
+    if (d <= r) candidates.push_back({d, q, id});
+  };
+  const int64_t box_cells = int64_t{x1 - x0 + 1} * (y1 - y0 + 1);
+  if (box_cells > static_cast<int64_t>(walls_.size())) {
+    for (uint32_t id = 0; id < walls_.size(); ++id) consider(id);
+  } else {
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const int c = y * nx_ + x;
+        for (uint32_t k = cell_begin_[c]; k < cell_begin_[c + 1]; ++k)
+          consider(cell_segs_[k]);
+      }
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& l, const Candidate& r) {
+              return l.d < r.d || (l.d == r.d && l.seg < r.seg);
+            });
+  static constexpr double kNudges[] = {0.01, 0.03, 0.05};
+  uint32_t last = UINT32_MAX;
+  for (const Candidate& c : candidates) {
+    if (c.seg == last) continue;
+    last = c.seg;
+    const WallSegment& w = walls_[c.seg];
+    Vec2 along = c.q - p;
+    const Vec2 t = (w.b - w.a).normalized();
+    const Vec2 normal(-t.y(), t.x());
+    if (along.norm() > 0.0) along.normalize();
+    for (double nudge : kNudges) {
+      for (const Vec2& dir : {along, normal, Vec2(-normal)}) {
+        if (dir.squaredNorm() == 0.0) continue;
+        const Vec2 q = c.q + nudge * dir;
+        if (IsWalkable(q)) {
+          *out = q;
+          return true;
+        }
+      }
+    }
+  }
+  return false;
+}
+
+}  // namespace xins::engine

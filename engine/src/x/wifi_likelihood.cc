@@ -1,0 +1,203 @@
+#include "xins/engine/x/wifi_likelihood.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
+bool Prob(double v) { return std::isfinite(v) && v > 0.0 && v < 1.0; }
+
+}  // namespace
+
+bool WifiLikelihoodOptions::IsValid(std::string* why) const {
+  if (!Positive(student_nu)) return Fail(why, "student_nu must be positive");
+  if (fresh_age_ms < 0 || max_age_ms <= fresh_age_ms) {
+    return Fail(why, "need 0 <= fresh_age_ms < max_age_ms");
+  }
+  if (!Prob(min_p_heard) || !Prob(p_absent_floor) || !Prob(missed_min_prob)) {
+    return Fail(why, "min_p_heard, p_absent_floor, missed_min_prob in (0, 1)");
+  }
+  if (!std::isfinite(min_term_log) || min_term_log >= 0.0) {
+    return Fail(why, "min_term_log must be finite and negative");
+  }
+  if (!std::isfinite(missed_min_p_heard) || missed_min_p_heard < 0.0 ||
+      missed_min_p_heard > 1.0 || !std::isfinite(missed_min_mean_dbm)) {
+    return Fail(why, "bad missed-AP thresholds");
+  }
+  if (!Positive(exponent) || exponent > 1.0) {
+    return Fail(why, "exponent must be in (0, 1]");
+  }
+  if (!Positive(effective_aps)) {
+    return Fail(why, "effective_aps must be positive");
+  }
+  return true;
+}
+
+WifiLikelihood::WifiLikelihood(const WifiModel* model,
+                               const WifiLikelihoodOptions& options)
+    : model_(model), options_(options) {
+  if (!options_.IsValid(nullptr)) options_ = WifiLikelihoodOptions();
+  const double nu = options_.student_nu;
+  t_norm_ = std::lgamma(0.5 * (nu + 1.0)) - std::lgamma(0.5 * nu) -
+            0.5 * std::log(nu * kPi);
+}
+
+double WifiLikelihood::EntryWeight(int32_t age_ms) const {
+  if (age_ms <= options_.fresh_age_ms) return 1.0;
+  if (age_ms >= options_.max_age_ms) return 0.0;
+  return static_cast<double>(options_.max_age_ms - age_ms) /
+         static_cast<double>(options_.max_age_ms - options_.fresh_age_ms);
+}
+
+double WifiLikelihood::HeardTerm(double residual, double sigma) const {
+  const double z = residual / sigma;
+  double lp;
+  if (options_.density == WifiLikelihoodOptions::Density::kGaussian) {
+    lp = -0.5 * std::log(2.0 * kPi) - std::log(sigma) - 0.5 * z * z;
+  } else {
+    const double nu = options_.student_nu;
+    lp = t_norm_ - std::log(sigma) - 0.5 * (nu + 1.0) * std::log1p(z * z / nu);
+  }
+  return lp;
+}
+
+PreparedScan WifiLikelihood::Prepare(const WifiScan& scan, int floor,
+                                     double offset_db) const {
+  PreparedScan out;
+  Prepare(scan, floor, offset_db, &out);
+  return out;
+}
+
+void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
+                             PreparedScan* out) const {
+  out->floor = floor;
+  out->offset_db = std::isfinite(offset_db) ? offset_db : 0.0;
+  out->heard.clear();
+  out->absent_log = 0.0;
+  out->n_terms = 0;
+  out->scale = 1.0;
+  if (floor < 0 || floor >= model_->num_floors()) {
+    out->heard_mask.clear();
+    out->floor = -1;
+    return;
+  }
+  out->heard_mask.assign(model_->num_aps(floor), 0);
+  const double absent_rssi_term_sigma = model_->options().prior_sigma_db;
+  const double m0 = model_->options().prior_mean_dbm;
+  for (const WifiEntry& e : scan.entries) {
+    if (!std::isfinite(e.rssi_dbm)) continue;
+    const double w = EntryWeight(std::max(0, e.age_ms));
+    if (w <= 0.0) continue;
+    const int ap = model_->FindAp(floor, e.id);
+    const double r = e.rssi_dbm - out->offset_db;
+    if (ap >= 0) {
+      if (out->heard_mask[ap]) continue;  // Duplicate entry: first wins.
+      out->heard_mask[ap] = 1;
+      out->heard.push_back({ap, static_cast<float>(r), static_cast<float>(w)});
+      ++out->n_terms;
+    } else if (model_->IsKnownAp(e.id)) {
+      const double t = std::log(options_.p_absent_floor) +
+                       HeardTerm(r - m0, absent_rssi_term_sigma);
+      out->absent_log += w * std::max(t, options_.min_term_log);
+      ++out->n_terms;
+    }
+  }
+  double k = 1.0;
+  if (options_.normalize_by_ap_count && out->n_terms > 0) {
+    k = options_.effective_aps /
+        std::max(options_.effective_aps, static_cast<double>(out->n_terms));
+  }
+  out->scale = options_.exponent * k;
+}
+
+double WifiLikelihood::RawLogProbabilityAt(const PreparedScan& scan, double x,
+                                           double y) const {
+  if (scan.floor < 0 || scan.n_terms == 0) return 0.0;
+  if (!std::isfinite(x) || !std::isfinite(y))
+    return options_.min_term_log * scan.n_terms;
+  const bool bilinear = options_.bilinear;
+  double sum = scan.absent_log;
+  WifiModel::Cell cell;
+  const double log_min_p = std::log(options_.min_p_heard);
+  for (const PreparedScan::Heard& h : scan.heard) {
+    model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
+    const double lp = cell.p_heard > options_.min_p_heard
+                          ? std::log(static_cast<double>(cell.p_heard))
+                          : log_min_p;
+    const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+    sum += h.weight * std::max(t, options_.min_term_log);
+  }
+  if (options_.use_missed_aps) {
+    const double log_qmin = std::log(options_.missed_min_prob);
+    for (int32_t ap : model_->StrongApsNear(scan.floor, x, y)) {
+      if (scan.heard_mask[ap]) continue;
+      if (!model_->Lookup(scan.floor, ap, x, y, bilinear, &cell)) continue;
+      if (cell.p_heard < options_.missed_min_p_heard ||
+          cell.mean_dbm < options_.missed_min_mean_dbm) {
+        continue;
+      }
+      const double q = 1.0 - static_cast<double>(cell.p_heard);
+      sum += q > options_.missed_min_prob ? std::log(q) : log_qmin;
+    }
+  }
+  return sum;
+}
+
+double WifiLikelihood::LogProbabilityAt(const PreparedScan& scan, double x,
+                                        double y) const {
+  return scan.scale * RawLogProbabilityAt(scan, x, y);
+}
+
+double WifiLikelihood::UpperBound(const PreparedScan& scan) const {
+  if (scan.floor < 0 || scan.n_terms == 0) return 0.0;
+  const double best = std::max(HeardTerm(0.0, model_->options().min_sigma_db),
+                               options_.min_term_log);
+  double sum = scan.absent_log;
+  for (const PreparedScan::Heard& h : scan.heard) sum += h.weight * best;
+  return scan.scale * sum;
+}
+
+double WifiLikelihood::GetWiFiProbabilityAt(int floor, double x, double y,
+                                            const WifiScan& scan,
+                                            double offset_db) const {
+  const PreparedScan p = Prepare(scan, floor, offset_db);
+  return std::exp(LogProbabilityAt(p, x, y));
+}
+
+double WifiLikelihood::LogWiFiTransitPossibility(double ax, double ay,
+                                                 const PreparedScan* scan_a,
+                                                 bool a_in_landmark, double bx,
+                                                 double by,
+                                                 const PreparedScan* scan_b,
+                                                 bool b_in_landmark) const {
+  double log_p = 0.0;  // p_A, p_B <- 100%.
+  if (!a_in_landmark && scan_a != nullptr) {
+    log_p += LogProbabilityAt(*scan_a, ax, ay);
+  }
+  if (!b_in_landmark && scan_b != nullptr) {
+    log_p += LogProbabilityAt(*scan_b, bx, by);
+  }
+  return log_p;  // log(p_A * p_B).
+}
+
+double WifiLikelihood::GetWiFiTransitPossibility(double ax, double ay,
+                                                 const PreparedScan* scan_a,
+                                                 bool a_in_landmark, double bx,
+                                                 double by,
+                                                 const PreparedScan* scan_b,
+                                                 bool b_in_landmark) const {
+  return std::exp(LogWiFiTransitPossibility(ax, ay, scan_a, a_in_landmark, bx,
+                                            by, scan_b, b_in_landmark));
+}
+
+}  // namespace xins::engine

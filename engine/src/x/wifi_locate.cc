@@ -1,0 +1,259 @@
+#include "xins/engine/x/wifi_locate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <unordered_set>
+#include <utility>
+#include <vector>
+
+namespace xins::engine {
+namespace {
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
+
+struct Scored {
+  double x, y, ll;
+};
+
+// Tempered log-likelihood on the coarse grid of surveyed cells of a floor.
+std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
+                                 const PreparedScan& prepared,
+                                 const WifiLocateOptions& o) {
+  std::vector<Scored> out;
+  const WifiModel& model = lik.model();
+  const int floor = prepared.floor;
+  if (floor < 0) return out;
+  const WifiFloorSpec& spec = model.floor_spec(floor);
+  const int nx = std::max(1, static_cast<int>(spec.width_m / o.coarse_step_m));
+  const int ny = std::max(1, static_cast<int>(spec.height_m / o.coarse_step_m));
+  for (int j = 0; j < ny; ++j) {
+    const double y = (j + 0.5) * o.coarse_step_m;
+    for (int i = 0; i < nx; ++i) {
+      const double x = (i + 0.5) * o.coarse_step_m;
+      if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
+      out.push_back({x, y, lik.LogProbabilityAt(prepared, x, y)});
+    }
+  }
+  return out;
+}
+
+double FloorScore(const std::vector<Scored>& s, const WifiLocateOptions& o) {
+  double mx = -std::numeric_limits<double>::infinity();
+  for (const Scored& c : s) mx = std::max(mx, c.ll);
+  if (s.empty() || o.floor_score == WifiLocateOptions::FloorScore::kMax) {
+    return mx;
+  }
+  double sum = 0.0;
+  for (const Scored& c : s) sum += std::exp(c.ll - mx);
+  return mx + std::log(sum / static_cast<double>(s.size()));
+}
+
+std::vector<double> Softmax(const std::vector<double>& scores, double temp) {
+  std::vector<double> p(scores.size(), 0.0);
+  double mx = -std::numeric_limits<double>::infinity();
+  for (double s : scores) mx = std::max(mx, s);
+  if (!std::isfinite(mx)) return p;
+  double sum = 0.0;
+  for (size_t f = 0; f < scores.size(); ++f) {
+    if (!std::isfinite(scores[f])) continue;
+    p[f] = std::exp((scores[f] - mx) / temp);
+    sum += p[f];
+  }
+  for (double& v : p) v /= sum;
+  return p;
+}
+
+WifiFix Refine(const WifiLikelihood& lik, const PreparedScan& prepared,
+               std::vector<Scored> coarse, const WifiLocateOptions& o) {
+  WifiFix fix;
+  fix.floor = prepared.floor;
+  fix.n_terms = prepared.n_terms;
+  if (coarse.empty() || prepared.n_terms == 0) return fix;
+  const WifiModel& model = lik.model();
+  const int k = std::min<int>(o.top_k_coarse, static_cast<int>(coarse.size()));
+  std::partial_sort(
+      coarse.begin(), coarse.begin() + k, coarse.end(),
+      [](const Scored& a, const Scored& b) { return a.ll > b.ll; });
+  const WifiFloorSpec& spec = model.floor_spec(prepared.floor);
+  const double step = o.fine_step_m;
+  const int r = static_cast<int>(std::ceil(o.refine_radius_m / step));
+  std::unordered_set<int64_t> seen;
+  std::vector<Scored> fine;
+  for (int c = 0; c < k; ++c) {
+    const int ci = static_cast<int>(std::floor(coarse[c].x / step));
+    const int cj = static_cast<int>(std::floor(coarse[c].y / step));
+    for (int dj = -r; dj <= r; ++dj) {
+      for (int di = -r; di <= r; ++di) {
+        if ((di * di + dj * dj) * step * step >
+            o.refine_radius_m * o.refine_radius_m + 1e-9) {
+          continue;
+        }
+        const int i = ci + di, j = cj + dj;
+        const double x = (i + 0.5) * step, y = (j + 0.5) * step;
+        if (x < 0.0 || y < 0.0 || x > spec.width_m || y > spec.height_m) {
+          continue;
+        }
+        if (!seen.insert((int64_t{j} << 32) ^ static_cast<uint32_t>(i))
+                 .second) {
+          continue;
+        }
+        if (model.CoverageAt(prepared.floor, x, y) < o.min_coverage) continue;
+        fine.push_back({x, y, lik.LogProbabilityAt(prepared, x, y)});
+      }
+    }
+  }
+  for (int c = 0; c < k; ++c) fine.push_back(coarse[c]);
+  const int kf = std::min<int>(o.top_k_fine, static_cast<int>(fine.size()));
+  std::partial_sort(
+      fine.begin(), fine.begin() + kf, fine.end(),
+      [](const Scored& a, const Scored& b) { return a.ll > b.ll; });
+  const double mx = fine[0].ll;
+  double sw = 0.0, sx = 0.0, sy = 0.0;
+  for (int i = 0; i < kf; ++i) {
+    const double w = std::exp(fine[i].ll - mx);
+    sw += w;
+    sx += w * fine[i].x;
+    sy += w * fine[i].y;
+  }
+  fix.x_m = sx / sw;
+  fix.y_m = sy / sw;
+  double var = 0.0;
+  for (int i = 0; i < kf; ++i) {
+    const double w = std::exp(fine[i].ll - mx);
+    const double dx = fine[i].x - fix.x_m, dy = fine[i].y - fix.y_m;
+    var += w * (dx * dx + dy * dy);
+  }
+  fix.sigma_m = std::sqrt(o.min_sigma_m * o.min_sigma_m + var / sw);
+  fix.log_likelihood = mx;
+  fix.valid = true;
+  return fix;
+}
+
+// Scores every floor (coarse grid), best upper bound first; a floor whose
+// upper bound is below the best score so far by more than prune_margin
+// keeps its bound as score (its probability is then at most
+// exp(-prune_margin) relative) and is not searched.
+bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
+                 double offset_db, const WifiLocateOptions& o,
+                 std::vector<PreparedScan>* prepared,
+                 std::vector<std::vector<Scored>>* coarse,
+                 std::vector<double>* scores) {
+  constexpr double kPruneMargin = 10.0;
+  const int n = lik.model().num_floors();
+  prepared->assign(n, PreparedScan());
+  coarse->assign(n, {});
+  scores->assign(n, -std::numeric_limits<double>::infinity());
+  std::vector<std::pair<double, int>> order;
+  for (int f = 0; f < n; ++f) {
+    lik.Prepare(scan, f, offset_db, &(*prepared)[f]);
+    if ((*prepared)[f].n_terms == 0) continue;
+    order.emplace_back(lik.UpperBound((*prepared)[f]), f);
+  }
+  if (order.empty()) return false;
+  std::sort(order.begin(), order.end(),
+            [](const auto& a, const auto& b) { return a.first > b.first; });
+  double best = -std::numeric_limits<double>::infinity();
+  for (const auto& [bound, f] : order) {
+    if (bound < best - kPruneMargin) {
+      (*scores)[f] = bound;
+      continue;
+    }
+    (*coarse)[f] = CoarseScores(lik, (*prepared)[f], o);
+    if ((*coarse)[f].empty()) continue;
+    (*scores)[f] = FloorScore((*coarse)[f], o);
+    best = std::max(best, (*scores)[f]);
+  }
+  return true;
+}
+
+WifiLocateOptions Checked(const WifiLocateOptions& o) {
+  return o.IsValid(nullptr) ? o : WifiLocateOptions();
+}
+
+}  // namespace
+
+bool WifiLocateOptions::IsValid(std::string* why) const {
+  if (!Positive(floor_temperature)) return Fail(why, "bad floor_temperature");
+  if (!Positive(coarse_step_m) || coarse_step_m < 0.25) {
+    return Fail(why, "coarse_step_m must be >= 0.25");
+  }
+  if (!Positive(fine_step_m) || fine_step_m < 0.1) {
+    return Fail(why, "fine_step_m must be >= 0.1");
+  }
+  if (!std::isfinite(refine_radius_m) || refine_radius_m < 0.0 ||
+      refine_radius_m > 50.0) {
+    return Fail(why, "refine_radius_m must be in [0, 50]");
+  }
+  if (!std::isfinite(min_coverage) || min_coverage < 0.0) {
+    return Fail(why, "min_coverage must be >= 0");
+  }
+  if (top_k_coarse < 1 || top_k_fine < 1)
+    return Fail(why, "top_k must be >= 1");
+  if (!std::isfinite(min_sigma_m) || min_sigma_m < 0.0) {
+    return Fail(why, "min_sigma_m must be >= 0");
+  }
+  return true;
+}
+
+std::vector<double> ClassifyFloor(const WifiLikelihood& likelihood,
+                                  const WifiScan& scan, double offset_db,
+                                  const WifiLocateOptions& options) {
+  const WifiLocateOptions o = Checked(options);
+  std::vector<PreparedScan> prepared;
+  std::vector<std::vector<Scored>> coarse;
+  std::vector<double> scores;
+  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
+                   &scores)) {
+    return std::vector<double>(likelihood.model().num_floors(), 0.0);
+  }
+  return Softmax(scores, o.floor_temperature);
+}
+
+WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
+                      int floor, double offset_db,
+                      const WifiLocateOptions& options) {
+  const WifiLocateOptions o = Checked(options);
+  WifiFix fix;
+  if (floor < 0 || floor >= likelihood.model().num_floors()) return fix;
+  const PreparedScan prepared = likelihood.Prepare(scan, floor, offset_db);
+  return Refine(likelihood, prepared, CoarseScores(likelihood, prepared, o), o);
+}
+
+WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
+               double offset_db, const WifiLocateOptions& options) {
+  const WifiLocateOptions o = Checked(options);
+  std::vector<PreparedScan> prepared;
+  std::vector<std::vector<Scored>> coarse;
+  std::vector<double> scores;
+  WifiFix fix;
+  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
+                   &scores)) {
+    fix.floor_probabilities.assign(likelihood.model().num_floors(), 0.0);
+    return fix;
+  }
+  std::vector<double> probs = Softmax(scores, o.floor_temperature);
+  // The best floor among the searched ones (a pruned floor's score is only
+  // a bound).
+  int best = -1;
+  for (int f = 0; f < static_cast<int>(probs.size()); ++f) {
+    if (coarse[f].empty()) continue;
+    if (best < 0 || scores[f] > scores[best]) best = f;
+  }
+  if (best < 0) {
+    fix.floor_probabilities = std::move(probs);
+    return fix;
+  }
+  fix = Refine(likelihood, prepared[best], std::move(coarse[best]), o);
+  fix.floor = best;
+  fix.floor_probabilities = std::move(probs);
+  return fix;
+}
+
+}  // namespace xins::engine

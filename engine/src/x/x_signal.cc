@@ -1,0 +1,105 @@
+#include "xins/engine/x/x_signal.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kEarthRadiusM = 6371008.8;  // IUGG mean radius.
+constexpr double kDeg = kPi / 180.0;
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+
+double SafeSigma(double s, double floor_s) {
+  if (!std::isfinite(s) || s < floor_s) s = floor_s;
+  return std::max(s, 1e-3);
+}
+
+}  // namespace
+
+bool Georeference::IsValid(std::string* why) const {
+  if (!std::isfinite(origin_lat_deg) || std::abs(origin_lat_deg) > 85.0) {
+    return Fail(why, "origin latitude must be in [-85, 85] degrees");
+  }
+  if (!std::isfinite(origin_lon_deg) || std::abs(origin_lon_deg) > 180.0) {
+    return Fail(why, "origin longitude must be in [-180, 180] degrees");
+  }
+  if (!std::isfinite(origin_x_m) || !std::isfinite(origin_y_m) ||
+      !std::isfinite(rotation_rad)) {
+    return Fail(why, "origin offset and rotation must be finite");
+  }
+  return true;
+}
+
+void Georeference::ToLocal(double lat_deg, double lon_deg, double* x,
+                           double* y) const {
+  double dlon = lon_deg - origin_lon_deg;
+  if (dlon > 180.0) dlon -= 360.0;
+  if (dlon < -180.0) dlon += 360.0;
+  const double e =
+      kEarthRadiusM * dlon * kDeg * std::cos(origin_lat_deg * kDeg);
+  const double n = kEarthRadiusM * (lat_deg - origin_lat_deg) * kDeg;
+  const double c = std::cos(rotation_rad), s = std::sin(rotation_rad);
+  *x = origin_x_m + c * e + s * n;
+  *y = origin_y_m - s * e + c * n;
+}
+
+GpsFixLikelihood::GpsFixLikelihood(const Georeference& geo, const GpsFix& fix,
+                                   double min_sigma_m) {
+  geo.ToLocal(fix.lat_deg, fix.lon_deg, &x_, &y_);
+  if (!std::isfinite(x_) || !std::isfinite(y_)) x_ = y_ = 0.0;
+  sigma_ =
+      SafeSigma(fix.accuracy_m, std::isfinite(min_sigma_m) ? min_sigma_m : 3.0);
+}
+
+double GpsFixLikelihood::LogLikelihood(int floor, double x, double y) const {
+  const double dx = x - x_, dy = y - y_;
+  double d2 = dx * dx + dy * dy;
+  if (!std::isfinite(d2)) d2 = 1e12;
+  return -d2 / (2.0 * sigma_ * sigma_) - std::log(2.0 * kPi * sigma_ * sigma_);
+}
+
+PeerFixLikelihood::PeerFixLikelihood(const PeerFix& fix, double own_sigma_m,
+                                     double p_other_floor)
+    : fix_(fix) {
+  const double sp = SafeSigma(fix.sigma_m, 0.0);
+  const double sd = SafeSigma(fix.distance_sigma_m, 0.0);
+  const double so = std::isfinite(own_sigma_m) ? own_sigma_m : 0.0;
+  sigma_ = std::max(1e-3, std::sqrt(sp * sp + sd * sd + so * so));
+  if (!std::isfinite(fix_.distance_m) || fix_.distance_m < 0.0) {
+    fix_.distance_m = 0.0;
+  }
+  if (!(p_other_floor > 0.0 && p_other_floor <= 1.0)) p_other_floor = 0.01;
+  log_other_floor_ = std::log(p_other_floor);
+}
+
+double PeerFixLikelihood::LogLikelihood(int floor, double x, double y) const {
+  double r = std::hypot(x - fix_.x_m, y - fix_.y_m) - fix_.distance_m;
+  if (!std::isfinite(r)) r = 1e6;
+  double lp = -r * r / (2.0 * sigma_ * sigma_) -
+              std::log(std::sqrt(2.0 * kPi) * sigma_);
+  if (floor != fix_.floor) lp += log_other_floor_;
+  return lp;
+}
+
+WifiScanLikelihood::WifiScanLikelihood(const WifiLikelihood* likelihood,
+                                       const WifiScan& scan, double offset_db)
+    : likelihood_(likelihood) {
+  const int n = likelihood_->model().num_floors();
+  prepared_.resize(n);
+  for (int f = 0; f < n; ++f)
+    likelihood_->Prepare(scan, f, offset_db, &prepared_[f]);
+}
+
+double WifiScanLikelihood::LogLikelihood(int floor, double x, double y) const {
+  if (floor < 0 || floor >= static_cast<int>(prepared_.size())) return 0.0;
+  return likelihood_->LogProbabilityAt(prepared_[floor], x, y);
+}
+
+}  // namespace xins::engine

@@ -1,0 +1,187 @@
+// Benchmarks of the map component on site2 F1 with all its walls (issue 4:
+// "GetCrossPossibility (ns per step segment)").
+// Links xins_engine only (tests/bench/CMakeLists.txt), so it reads the
+// GeoJSON itself with the header-only nlohmann/json and the ILC extent rule
+// (outline lon/lat box -> [0,W] x [0,H]); mapstore's importer does the same
+// with full validation.
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "benchmark/benchmark.h"
+#include "nlohmann/json.hpp"
+#include "xins/engine/map/floor_plan.h"
+#include "xins/engine/map/landmarks.h"
+
+namespace xins {
+namespace {
+
+using engine::Vec2;
+
+std::string SharedDir() {
+#ifdef XINS_SHARED_DIR
+  return XINS_SHARED_DIR;
+#else
+  // tests/bench/map_bench.cc -> the checkout -> ../shared beside it.
+  return (std::filesystem::path(__FILE__)
+              .parent_path()
+              .parent_path()
+              .parent_path() /
+          ".." / "shared")
+      .string();
+#endif
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+engine::FloorPlan LoadF1(double cell_size_m) {
+  const std::string dir = SharedDir() + "/data/ilc20/site2/F1";
+  const auto info = nlohmann::json::parse(ReadFile(dir + "/floor_info.json"));
+  const double w = info["map_info"]["width"].get<double>();
+  const double h = info["map_info"]["height"].get<double>();
+  const auto doc = nlohmann::json::parse(ReadFile(dir + "/geojson_map.json"));
+  // Polygons of a feature, still in lon/lat.
+  auto polygons_of = [](const nlohmann::json& geometry) {
+    std::vector<nlohmann::json> out;
+    if (geometry["type"] == "Polygon") out.push_back(geometry["coordinates"]);
+    if (geometry["type"] == "MultiPolygon")
+      for (const auto& p : geometry["coordinates"]) out.push_back(p);
+    return out;
+  };
+  const auto& features = doc["features"];
+  double lon0 = 1e9, lon1 = -1e9, lat0 = 1e9, lat1 = -1e9;
+  for (const auto& polygon : polygons_of(features[0]["geometry"]))
+    for (const auto& p : polygon[0]) {
+      lon0 = std::min(lon0, p[0].get<double>());
+      lon1 = std::max(lon1, p[0].get<double>());
+      lat0 = std::min(lat0, p[1].get<double>());
+      lat1 = std::max(lat1, p[1].get<double>());
+    }
+  auto ring_of = [&](const nlohmann::json& ring) {
+    engine::Ring out;
+    for (size_t i = 0; i + 1 < ring.size(); ++i) {  // Drop the closing copy.
+      const Vec2 q((ring[i][0].get<double>() - lon0) / (lon1 - lon0) * w,
+                   (ring[i][1].get<double>() - lat0) / (lat1 - lat0) * h);
+      if (out.empty() || out.back() != q) out.push_back(q);
+    }
+    while (out.size() > 1 && out.front() == out.back()) out.pop_back();
+    return out;
+  };
+  engine::FloorPlanSpec spec;
+  for (size_t f = 0; f < features.size(); ++f) {
+    std::vector<engine::Polygon> polygons;
+    for (const auto& coords : polygons_of(features[f]["geometry"])) {
+      engine::Polygon polygon;
+      polygon.outer = ring_of(coords[0]);
+      for (size_t r = 1; r < coords.size(); ++r)
+        polygon.holes.push_back(ring_of(coords[r]));
+      polygons.push_back(std::move(polygon));
+    }
+    if (f == 0) {
+      spec.outline = std::move(polygons);
+    } else {
+      engine::MapFeature feature;
+      feature.polygons = std::move(polygons);
+      spec.features.push_back(std::move(feature));
+    }
+  }
+  engine::FloorPlanOptions options;
+  options.cell_size_m = cell_size_m;
+  engine::FloorPlan plan;
+  std::string why;
+  if (!engine::FloorPlan::Build(std::move(spec), options, &plan, &why))
+    std::abort();
+  return plan;
+}
+
+const engine::FloorPlan& F1(double cell_size_m) {
+  static std::vector<std::pair<double, engine::FloorPlan>> cache;
+  for (const auto& [cell, plan] : cache)
+    if (cell == cell_size_m) return plan;
+  cache.emplace_back(cell_size_m, LoadF1(cell_size_m));
+  return cache.back().second;
+}
+
+// Random ~0.7 m steps from uniformly sampled walkable points.
+std::vector<std::pair<Vec2, Vec2>> Steps(const engine::FloorPlan& plan,
+                                         double length_m, size_t n) {
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI);
+  std::normal_distribution<double> length(length_m, 0.1 * length_m);
+  std::vector<std::pair<Vec2, Vec2>> steps;
+  while (steps.size() < n) {
+    Vec2 a;
+    if (!plan.SampleWalkablePoint(rng, &a)) std::abort();
+    const double th = angle(rng);
+    steps.emplace_back(a, a + length(rng) * Vec2(std::cos(th), std::sin(th)));
+  }
+  return steps;
+}
+
+// Arg 0: cell size in cm; arg 1: step length in cm.
+void BM_GetCrossPossibility(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(state.range(0) / 100.0);
+  const auto steps = Steps(plan, state.range(1) / 100.0, 1 << 16);
+  size_t i = 0;
+  for (auto _ : state) {
+    const auto& s = steps[i++ & (steps.size() - 1)];
+    benchmark::DoNotOptimize(plan.GetCrossPossibility(s.first, s.second));
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_GetCrossPossibility)
+    ->Args({100, 70})
+    ->Args({50, 70})
+    ->Args({200, 70})
+    ->Args({100, 500});
+
+void BM_GetCrossPossibilityBruteForce(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0);
+  const auto steps = Steps(plan, 0.7, 1 << 12);
+  size_t i = 0;
+  for (auto _ : state) {
+    const auto& s = steps[i++ & (steps.size() - 1)];
+    benchmark::DoNotOptimize(
+        plan.GetCrossPossibilityBruteForce(s.first, s.second));
+  }
+}
+BENCHMARK(BM_GetCrossPossibilityBruteForce);
+
+void BM_IsWalkable(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0);
+  const auto steps = Steps(plan, 0.7, 1 << 16);
+  size_t i = 0;
+  for (auto _ : state) {
+    const auto& s = steps[i++ & (steps.size() - 1)];
+    benchmark::DoNotOptimize(plan.IsWalkable(s.second));
+  }
+}
+BENCHMARK(BM_IsWalkable);
+
+void BM_BuildF1(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(LoadF1(1.0).walls().size());
+}
+BENCHMARK(BM_BuildF1)->Unit(benchmark::kMillisecond);
+
+void BM_DeriveJunctionsF1(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0);
+  for (auto _ : state) {
+    auto junctions = engine::DeriveCorridorJunctions(plan, {}, "");
+    benchmark::DoNotOptimize(junctions.size());
+  }
+}
+BENCHMARK(BM_DeriveJunctionsF1)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace xins

@@ -1,0 +1,201 @@
+// Tests for engine/src/x/wifi_likelihood.cc (XINS Algorithm 2) on a seeded
+// synthetic path-loss world with known truth.
+#include "xins/engine/x/wifi_likelihood.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "gtest/gtest.h"
+#include "synthetic_wifi.h"
+#include "xins/engine/x/wifi_model.h"
+
+namespace xins::engine {
+namespace {
+
+using testing::EightApWorld;
+using testing::SyntheticWorld;
+
+class WifiLikelihoodTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    world_ = EightApWorld();
+    // 2 dB shadowing: a single scan then pins the position to ~2-3 m (with
+    // 4 dB even the true generator's likelihood is off by ~3-4 m).
+    world_.shadow_sigma_db = 2.0;
+    std::mt19937 rng(11);
+    WifiFloorSpec f{0, "F1", world_.width, world_.height};
+    std::string why;
+    ASSERT_TRUE(WifiModel::Build({f}, world_.Survey(0, 2.0, 0.5, &rng), {},
+                                 &model_, &why))
+        << why;
+  }
+
+  // Grid argmax (1 m) of the tempered log-likelihood.
+  void Argmax(const WifiLikelihood& lik, const PreparedScan& p, double* bx,
+              double* by) const {
+    double best = -1e300;
+    for (double y = 0.5; y < world_.height; y += 1.0) {
+      for (double x = 0.5; x < world_.width; x += 1.0) {
+        const double ll = lik.LogProbabilityAt(p, x, y);
+        if (ll > best) {
+          best = ll;
+          *bx = x;
+          *by = y;
+        }
+      }
+    }
+  }
+
+  SyntheticWorld world_;
+  WifiModel model_;
+};
+
+TEST_F(WifiLikelihoodTest, PeaksNearTheTruePosition) {
+  for (auto density : {WifiLikelihoodOptions::Density::kStudentT,
+                       WifiLikelihoodOptions::Density::kGaussian}) {
+    WifiLikelihoodOptions o;
+    o.density = density;
+    const WifiLikelihood lik(&model_, o);
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<double> ux(3.0, world_.width - 3.0);
+    std::uniform_real_distribution<double> uy(3.0, world_.height - 3.0);
+    std::vector<double> errors;
+    for (int k = 0; k < 40; ++k) {
+      const double x = ux(rng), y = uy(rng);
+      const PreparedScan p =
+          lik.Prepare(world_.Sample(x, y, 0.0, &rng), 0, 0.0);
+      double bx = -1, by = -1;
+      Argmax(lik, p, &bx, &by);
+      errors.push_back(std::hypot(bx - x, by - y));
+    }
+    std::sort(errors.begin(), errors.end());
+    const double median = errors[errors.size() / 2];
+    double mean = 0.0;
+    for (double e : errors) mean += e / errors.size();
+    EXPECT_LT(median, 3.0) << static_cast<int>(density);
+    EXPECT_LT(mean, 3.5) << static_cast<int>(density);
+  }
+}
+
+TEST_F(WifiLikelihoodTest, UnknownApsDoNotChangeTheResult) {
+  const WifiLikelihood lik(&model_);
+  std::mt19937 rng(13);
+  const WifiScan scan = world_.Sample(20.0, 15.0, 0.0, &rng);
+  WifiScan noisy = scan;
+  for (int k = 0; k < 20; ++k) {
+    noisy.entries.push_back({0xabcdef000000ull + k, -40.0f - k, 5180, 0});
+  }
+  const PreparedScan a = lik.Prepare(scan, 0, 0.0);
+  const PreparedScan b = lik.Prepare(noisy, 0, 0.0);
+  EXPECT_EQ(a.n_terms, b.n_terms);
+  for (double y = 1; y < world_.height; y += 4.3) {
+    for (double x = 1; x < world_.width; x += 3.9) {
+      EXPECT_EQ(lik.LogProbabilityAt(a, x, y), lik.LogProbabilityAt(b, x, y));
+    }
+  }
+}
+
+TEST_F(WifiLikelihoodTest, EmptyScansAndBadPositionsStayFinite) {
+  const WifiLikelihood lik(&model_);
+  const PreparedScan empty = lik.Prepare(WifiScan{}, 0, 0.0);
+  EXPECT_EQ(empty.n_terms, 0);
+  EXPECT_EQ(lik.LogProbabilityAt(empty, 10, 10), 0.0);
+  EXPECT_EQ(lik.GetWiFiProbabilityAt(0, 10, 10, WifiScan{}, 0.0), 1.0);
+  std::mt19937 rng(14);
+  const PreparedScan p = lik.Prepare(world_.Sample(10, 10, 0.0, &rng), 0, 0.0);
+  for (double v : {std::nan(""), 1e300, -1e300, -5.0, 1e9}) {
+    EXPECT_TRUE(std::isfinite(lik.LogProbabilityAt(p, v, 10))) << v;
+    EXPECT_TRUE(std::isfinite(lik.LogProbabilityAt(p, 10, v))) << v;
+  }
+  const PreparedScan bad_floor =
+      lik.Prepare(world_.Sample(10, 10, 0, &rng), 7, 0);
+  EXPECT_EQ(lik.LogProbabilityAt(bad_floor, 10, 10), 0.0);
+  WifiScan nan_scan;
+  nan_scan.entries.push_back({world_.aps[0].id, std::nanf(""), 2412, 0});
+  EXPECT_EQ(lik.Prepare(nan_scan, 0, 0.0).n_terms, 0);
+}
+
+TEST_F(WifiLikelihoodTest, TemperingScalesButKeepsTheArgmax) {
+  WifiLikelihoodOptions raw;
+  raw.normalize_by_ap_count = false;
+  WifiLikelihoodOptions tempered;
+  tempered.effective_aps = 2.0;
+  const WifiLikelihood a(&model_, raw), b(&model_, tempered);
+  std::mt19937 rng(15);
+  const WifiScan scan = world_.Sample(30, 20, 0.0, &rng);
+  const PreparedScan pa = a.Prepare(scan, 0, 0.0), pb = b.Prepare(scan, 0, 0.0);
+  ASSERT_GT(pa.n_terms, 2);
+  EXPECT_DOUBLE_EQ(pb.scale, 2.0 / pa.n_terms);
+  const double da =
+      a.LogProbabilityAt(pa, 30, 20) - a.LogProbabilityAt(pa, 10, 35);
+  const double db =
+      b.LogProbabilityAt(pb, 30, 20) - b.LogProbabilityAt(pb, 10, 35);
+  EXPECT_GT(da, 0.0);
+  EXPECT_NEAR(db, da * pb.scale, 1e-9 * std::abs(da));
+  double ax, ay, bx, by;
+  Argmax(a, pa, &ax, &ay);
+  Argmax(b, pb, &bx, &by);
+  EXPECT_EQ(ax, bx);
+  EXPECT_EQ(ay, by);
+}
+
+TEST_F(WifiLikelihoodTest, MissingStrongApsAreEvidence) {
+  WifiLikelihoodOptions with, without;
+  without.use_missed_aps = false;
+  const WifiLikelihood a(&model_, with), b(&model_, without);
+  // Only the AP at (5, 5) heard at -75 dBm (about 10 m away): on its own
+  // this fits a ring around it; the missing APs rule out places where
+  // another AP would be strong, e.g. (30, 6) right under AP 2.
+  WifiScan scan;
+  scan.entries.push_back({world_.aps[0].id, -75.0f, 2412, 0});
+  const PreparedScan pa = a.Prepare(scan, 0, 0.0), pb = b.Prepare(scan, 0, 0.0);
+  const double at_ap2 = a.RawLogProbabilityAt(pa, 30.0, 6.0) -
+                        b.RawLogProbabilityAt(pb, 30.0, 6.0);
+  EXPECT_LT(at_ap2, std::log(0.2));
+}
+
+TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
+  const WifiLikelihood lik(&model_);
+  std::mt19937 rng(16);
+  const PreparedScan sa = lik.Prepare(world_.Sample(20, 20, 0, &rng), 0, 0.0);
+  const PreparedScan sb = lik.Prepare(world_.Sample(21, 20, 0, &rng), 0, 0.0);
+  const double la = lik.LogProbabilityAt(sa, 20, 20);
+  const double lb = lik.LogProbabilityAt(sb, 21, 20);
+  EXPECT_DOUBLE_EQ(
+      lik.LogWiFiTransitPossibility(20, 20, &sa, false, 21, 20, &sb, false),
+      la + lb);
+  // A point covered by a landmark contributes p = 100 %.
+  EXPECT_DOUBLE_EQ(
+      lik.LogWiFiTransitPossibility(20, 20, &sa, true, 21, 20, &sb, false), lb);
+  EXPECT_DOUBLE_EQ(
+      lik.LogWiFiTransitPossibility(20, 20, &sa, false, 21, 20, &sb, true), la);
+  EXPECT_EQ(lik.GetWiFiTransitPossibility(20, 20, &sa, true, 21, 20, &sb, true),
+            1.0);
+  EXPECT_EQ(lik.GetWiFiTransitPossibility(20, 20, nullptr, false, 21, 20,
+                                          nullptr, false),
+            1.0);
+  EXPECT_NEAR(
+      lik.GetWiFiTransitPossibility(20, 20, &sa, false, 21, 20, &sb, false),
+      std::exp(la) * std::exp(lb), 1e-12 * std::exp(la + lb) + 1e-300);
+}
+
+TEST_F(WifiLikelihoodTest, OffsetIsRemovedBeforeComparing) {
+  const WifiLikelihood lik(&model_);
+  std::mt19937 rng(17);
+  const WifiScan plain = world_.Sample(25, 15, 0.0, &rng);
+  WifiScan shifted = plain;
+  for (WifiEntry& e : shifted.entries) e.rssi_dbm += 6.0f;
+  const PreparedScan a = lik.Prepare(plain, 0, 0.0);
+  const PreparedScan b = lik.Prepare(shifted, 0, 6.0);
+  const PreparedScan c = lik.Prepare(shifted, 0, 0.0);
+  EXPECT_NEAR(lik.LogProbabilityAt(a, 25, 15), lik.LogProbabilityAt(b, 25, 15),
+              1e-4);
+  EXPECT_GT(lik.RawLogProbabilityAt(b, 25, 15),
+            lik.RawLogProbabilityAt(c, 25, 15));
+}
+
+}  // namespace
+}  // namespace xins::engine

@@ -1,0 +1,78 @@
+// Tests for engine/src/x/x_signal.cc: GPS and peer-fix likelihoods.
+#include "xins/engine/x/x_signal.h"
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gtest/gtest.h"
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+TEST(XSignalTest, GeoreferenceMapsMetersAndRotation) {
+  Georeference geo;
+  geo.origin_lat_deg = 30.0;
+  geo.origin_lon_deg = 120.0;
+  geo.origin_x_m = 100.0;
+  geo.origin_y_m = 50.0;
+  ASSERT_TRUE(geo.IsValid(nullptr));
+  double x, y;
+  // 0.001 degree of latitude is 111.2 m north.
+  geo.ToLocal(30.001, 120.0, &x, &y);
+  EXPECT_NEAR(x, 100.0, 1e-6);
+  EXPECT_NEAR(y, 50.0 + 111.195, 0.01);
+  // 0.001 degree of longitude at 30 N is 96.3 m east.
+  geo.ToLocal(30.0, 120.001, &x, &y);
+  EXPECT_NEAR(x, 100.0 + 96.297, 0.01);
+  // Floor x axis pointing north (rotation +90 degrees): north becomes +x.
+  geo.rotation_rad = kPi / 2;
+  geo.ToLocal(30.001, 120.0, &x, &y);
+  EXPECT_NEAR(x, 100.0 + 111.195, 0.01);
+  EXPECT_NEAR(y, 50.0, 1e-6);
+  geo.origin_lat_deg = 91.0;
+  std::string why;
+  EXPECT_FALSE(geo.IsValid(&why));
+}
+
+TEST(XSignalTest, GpsLikelihoodIsGaussianWithTheReportedAccuracy) {
+  Georeference geo;
+  geo.origin_lat_deg = 30.0;
+  geo.origin_lon_deg = 120.0;
+  const GpsFix fix{30.0001, 120.0, 8.0};  // 11.1 m north of the origin.
+  const GpsFixLikelihood gps(geo, fix);
+  EXPECT_NEAR(gps.y(), 11.12, 0.01);
+  EXPECT_EQ(gps.sigma(), 8.0);
+  const double at = gps.LogLikelihood(0, gps.x(), gps.y());
+  EXPECT_NEAR(at, -std::log(2 * kPi * 64.0), 1e-9);
+  // One sigma away: exp(-1/2) relative; same on every floor.
+  EXPECT_NEAR(gps.LogLikelihood(3, gps.x() + 8.0, gps.y()) - at, -0.5, 1e-9);
+  // Accuracy below the floor is clamped; NaN too.
+  EXPECT_EQ(GpsFixLikelihood(geo, {30, 120, 0.5}, 3.0).sigma(), 3.0);
+  EXPECT_EQ(GpsFixLikelihood(geo, {30, 120, std::nan("")}, 3.0).sigma(), 3.0);
+}
+
+TEST(XSignalTest, PeerLikelihoodCombinesSigmasAndFloors) {
+  PeerFix peer;
+  peer.floor = 1;
+  peer.x_m = 10.0;
+  peer.y_m = 20.0;
+  peer.sigma_m = 3.0;
+  peer.distance_m = 5.0;
+  peer.distance_sigma_m = 4.0;  // sqrt(9 + 16) = 5 m combined.
+  const PeerFixLikelihood lik(peer, 0.0, 0.01);
+  const double ring = lik.LogLikelihood(1, 15.0, 20.0);
+  EXPECT_NEAR(ring, -std::log(std::sqrt(2 * kPi) * 5.0), 1e-9);
+  EXPECT_NEAR(lik.LogLikelihood(1, 10.0, 20.0) - ring, -0.5, 1e-9);  // 1 sigma.
+  EXPECT_NEAR(lik.LogLikelihood(0, 15.0, 20.0) - ring, std::log(0.01), 1e-9);
+  // Through the interface.
+  std::vector<std::unique_ptr<XSignalLikelihood>> signals;
+  signals.push_back(std::make_unique<PeerFixLikelihood>(peer));
+  EXPECT_TRUE(std::isfinite(signals[0]->LogLikelihood(1, std::nan(""), 0)));
+}
+
+}  // namespace
+}  // namespace xins::engine
