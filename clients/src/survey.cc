@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 
 #include "xins/engine/ins/ins_pipeline.h"
 
@@ -97,10 +96,22 @@ SurveyResult FingerprintsFromTrace(const Trace& trace, const std::string& floor,
   const std::vector<int64_t> steps =
       options.interpolate_along_steps ? DetectStepTimes(trace) : std::vector<int64_t>();
   r.steps = static_cast<int64_t>(steps.size());
-  // Beacons are grouped per reading time into their own fingerprints.
   for (const WifiScan& scan : trace.wifi) {
+    // The radio heard most entries a little before the scan completed: place the fingerprint
+    // at the median last-seen time of the entries it keeps.
+    std::vector<int64_t> seen;
+    for (const WifiEntry& e : scan.entries) {
+      const int64_t last = e.last_seen_ms > 0 ? std::min(e.last_seen_ms, scan.t_ms) : scan.t_ms;
+      if (scan.t_ms - last <= options.max_entry_age_ms) seen.push_back(last);
+    }
+    if (seen.empty()) {
+      r.dropped_stale_entries += static_cast<int64_t>(scan.entries.size());
+      continue;
+    }
+    std::nth_element(seen.begin(), seen.begin() + seen.size() / 2, seen.end());
+    const int64_t t_measured = seen[seen.size() / 2];
     double x, y, sigma;
-    if (!PositionAt(trace.waypoints, steps, options.interpolate_along_steps, scan.t_ms, &x, &y,
+    if (!PositionAt(trace.waypoints, steps, options.interpolate_along_steps, t_measured, &x, &y,
                     &sigma)) {
       ++r.dropped_scans;
       continue;
@@ -123,23 +134,24 @@ SurveyResult FingerprintsFromTrace(const Trace& trace, const std::string& floor,
       ap->set_frequency_mhz(e.frequency_mhz);
       ap->set_last_seen_us(e.last_seen_ms * 1000);
     }
-    if (fp.wifi().aps_size() > 0) r.fingerprints.push_back(std::move(fp));
+    r.fingerprints.push_back(std::move(fp));
   }
-  std::map<int64_t, v1::Fingerprint> beacon_fps;
+  // iBeacon readings join the WiFi fingerprint measured nearest in time (within 2 s): a
+  // fingerprint of beacons alone would tell the heat maps that no AP was heard there.
+  std::vector<int64_t> fp_times;
+  for (const auto& fp : r.fingerprints) fp_times.push_back(fp.wifi().t_us() / 1000);
   for (const BeaconReading& b : trace.beacons) {
-    double x, y, sigma;
-    if (!PositionAt(trace.waypoints, steps, options.interpolate_along_steps, b.t_ms, &x, &y,
-                    &sigma)) {
-      continue;
+    auto it = std::lower_bound(fp_times.begin(), fp_times.end(), b.t_ms);
+    size_t best = fp_times.size();
+    int64_t best_dt = 2001;
+    for (auto c : {it, it == fp_times.begin() ? it : it - 1}) {
+      if (c == fp_times.end()) continue;
+      const int64_t dt = std::llabs(*c - b.t_ms);
+      if (dt < best_dt) best_dt = dt, best = c - fp_times.begin();
     }
-    v1::Fingerprint& fp = beacon_fps[b.t_ms];
-    fp.set_floor(floor);
-    fp.set_x_m(x);
-    fp.set_y_m(y);
-    fp.set_position_sigma_m(static_cast<float>(sigma));
-    fp.mutable_wifi()->set_t_us(b.t_us());
-    auto* s = fp.add_beacons();
-    s->set_t_us(b.t_us());
+    if (best == fp_times.size()) continue;
+    auto* s = r.fingerprints[best].add_beacons();
+    s->set_t_us(r.fingerprints[best].wifi().t_us());
     s->set_uuid(b.uuid);
     s->set_major(static_cast<uint32_t>(std::max(0, b.major)));
     s->set_minor(static_cast<uint32_t>(std::max(0, b.minor)));
@@ -148,7 +160,6 @@ SurveyResult FingerprintsFromTrace(const Trace& trace, const std::string& floor,
     s->set_distance_m(static_cast<float>(b.distance_m));
     s->set_mac(b.mac);
   }
-  for (auto& [t, fp] : beacon_fps) r.fingerprints.push_back(std::move(fp));
   return r;
 }
 

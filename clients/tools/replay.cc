@@ -383,6 +383,6 @@ int main(int argc, char** argv) {
       static_cast<int>(results.size()), failed.load(), batches.load(), Percentile(latencies, 0.5),
       Percentile(latencies, 0.9), Percentile(latencies, 0.99), Percentile(latencies, 1.0),
       static_cast<int>(latencies.size()), scans_total, scans_sent, scans_sent * kJoulesPerScan,
-      metric_json, std::chrono::duration<double>(Clock::now() - t0).count());
+      metric_json.c_str(), std::chrono::duration<double>(Clock::now() - t0).count());
   return failed.load() == 0 ? 0 : 1;
 }

@@ -1,7 +1,8 @@
 // xins-survey: uploads a venue's floor plans and survey fingerprints to xinsd, then publishes.
 //
 //   xins-survey import-ilc --server HOST:PORT --token-file FILE --venue ID [--name NAME]
-//                          [--split split.tsv --role survey] [--no-publish] DIR
+//                          [--split split.tsv --role survey] [--no-publish]
+//                          [--interpolate steps|time] DIR
 //
 // DIR is laid out as the ILC 2.0 sample data: FLOOR/geojson_map.json, FLOOR/floor_info.json
 // ({"map_info": {"width": W, "height": H}}, meters) and FLOOR/traces/*.txt[.gz] (the original
@@ -39,7 +40,8 @@ namespace v1 = xins::v1;
 
 constexpr char kUsage[] =
     "usage: xins-survey import-ilc --server HOST:PORT --token-file FILE --venue ID\n"
-    "                   [--name NAME] [--split split.tsv --role ROLE] [--no-publish] DIR\n";
+    "                   [--name NAME] [--split split.tsv --role ROLE] [--no-publish]\n"
+    "                   [--interpolate steps|time] DIR\n";
 constexpr int kChunk = 500;
 
 std::string ReadFile(const fs::path& p) {
@@ -80,6 +82,7 @@ int main(int argc, char** argv) {
   std::string server = "127.0.0.1:50051", token_file = "var/admin-token", venue, name, split,
               role, dir;
   bool publish = true;
+  xins::client::SurveyOptions survey_options;
   std::vector<std::string> positional;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -96,6 +99,11 @@ int main(int argc, char** argv) {
     else if (a == "--split") ok = next(&split);
     else if (a == "--role") ok = next(&role);
     else if (a == "--no-publish") publish = false;
+    else if (a == "--interpolate") {
+      std::string v;
+      ok = next(&v) && (v == "steps" || v == "time");
+      survey_options.interpolate_along_steps = v == "steps";
+    }
     else if (a == "--help" || a == "-h") {
       std::fputs(kUsage, stdout);
       return 0;
@@ -225,7 +233,7 @@ int main(int argc, char** argv) {
       continue;
     }
     xins::client::SurveyResult sr =
-        xins::client::FingerprintsFromTrace(*trace, jobs[i].floor, xins::client::SurveyOptions());
+        xins::client::FingerprintsFromTrace(*trace, jobs[i].floor, survey_options);
     stale += sr.dropped_stale_entries;
     if (sr.fingerprints.empty()) continue;
     grpc::ClientContext c;

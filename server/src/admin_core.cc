@@ -1,6 +1,10 @@
 #include "xins/server/admin_core.h"
 
+#include <cmath>
+
 #include "absl/strings/str_cat.h"
+#include "xins/engine/map/venue.h"
+#include "xins/server/convert.h"
 
 namespace xins::server {
 
@@ -75,15 +79,24 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
   return out;
 }
 
-absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req) {
-  auto version = store_->Publish(req.venue_id(), req.note(), {});
-  if (!version.ok()) return version.status();
+v1::MapVersion AdminCore::ToProto(const mapstore::MapVersion& v) {
   v1::MapVersion out;
-  out.set_venue_id(version->venue_id);
-  out.set_version(version->version);
-  out.set_created_unix_ms(version->created_unix_ms);
-  out.set_note(version->note);
+  out.set_venue_id(v.venue_id);
+  out.set_version(v.version);
+  out.set_created_unix_ms(v.created_unix_ms);
+  out.set_note(v.note);
+  out.set_floors(v.floors);
+  out.set_fingerprints(v.fingerprints);
   return out;
+}
+
+absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req) {
+  const mapstore::SnapshotOptions& options = snapshot_options_;
+  auto version = store_->Publish(
+      req.venue_id(), req.note(),
+      [&options](const mapstore::MapContent& draft) { return mapstore::BuildModels(draft, options); });
+  if (!version.ok()) return version.status();
+  return ToProto(*version);
 }
 
 absl::StatusOr<v1::ListVersionsResponse> AdminCore::ListVersions(
@@ -92,13 +105,171 @@ absl::StatusOr<v1::ListVersionsResponse> AdminCore::ListVersions(
   if (!versions.ok()) return versions.status();
   v1::ListVersionsResponse out;
   for (const auto& v : *versions) {
-    auto* p = out.add_versions();
-    p->set_venue_id(v.venue_id);
-    p->set_version(v.version);
-    p->set_created_unix_ms(v.created_unix_ms);
-    p->set_note(v.note);
+    v1::MapVersion* p = out.add_versions();
+    *p = ToProto(v);
     p->set_active_sessions(sessions_->CountForVersion(v.venue_id, v.version));
   }
+  return out;
+}
+
+v1::Floor AdminCore::ToProto(const mapstore::FloorRecord& f) {
+  v1::Floor out;
+  out.set_venue_id(f.venue_id);
+  out.set_name(f.name);
+  out.mutable_ordinal()->set_value(f.ordinal);
+  out.set_geojson(f.geojson);
+  out.mutable_extent()->set_width_m(f.width_m);
+  out.mutable_extent()->set_height_m(f.height_m);
+  out.set_wall_segments(static_cast<int32_t>(f.wall_segments));
+  out.set_walkable_area_m2(f.walkable_area_m2);
+  out.set_fingerprints(f.fingerprints);
+  return out;
+}
+
+absl::StatusOr<v1::Floor> AdminCore::PutFloor(const v1::PutFloorRequest& req) {
+  const v1::Floor& in = req.floor();
+  if (auto st = mapstore::ValidateFloorName(in.name()); !st.ok()) return st;
+  mapstore::FloorRecord record;
+  record.venue_id = in.venue_id();
+  record.name = in.name();
+  if (in.has_ordinal()) {
+    record.ordinal = in.ordinal().value();
+  } else if (!engine::FloorOrdinalFromName(in.name(), &record.ordinal)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "cannot derive an ordinal from floor name '", in.name(),
+        "' (B1 = -1, F1 = 0, F2 = 1, ...); set floor.ordinal"));
+  }
+  record.geojson = in.geojson();
+  record.width_m = in.extent().width_m();
+  record.height_m = in.extent().height_m();
+  if (!std::isfinite(record.width_m) || !std::isfinite(record.height_m) || record.width_m < 0 ||
+      record.height_m < 0 || ((record.width_m > 0) != (record.height_m > 0))) {
+    return absl::InvalidArgumentError(
+        "floor.extent needs both width_m and height_m > 0 (meters), or neither");
+  }
+  mapstore::ImportOptions import = snapshot_options_.import;
+  import.derive_junctions = false;  // only counting here; publish derives them
+  auto imported = mapstore::ImportFloorRecord(record, import);
+  if (!imported.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("floor '", in.name(), "': ",
+                                                   imported.status().message()));
+  }
+  record.wall_segments = static_cast<int64_t>(imported->plan.walls().size());
+  record.walkable_area_m2 = imported->plan.walkable_area_m2();
+  auto stored = store_->PutFloor(record);
+  if (!stored.ok()) return stored.status();
+  return ToProto(*stored);
+}
+
+absl::StatusOr<v1::Floor> AdminCore::GetFloor(const v1::GetFloorRequest& req) {
+  auto f = store_->GetFloor(req.venue_id(), req.floor(), req.version());
+  if (!f.ok()) return f.status();
+  return ToProto(*f);
+}
+
+absl::StatusOr<v1::ListFloorsResponse> AdminCore::ListFloors(const v1::ListFloorsRequest& req) {
+  auto floors = store_->ListFloors(req.venue_id(), req.version());
+  if (!floors.ok()) return floors.status();
+  v1::ListFloorsResponse out;
+  for (const auto& f : *floors) {
+    v1::Floor* p = out.add_floors();
+    *p = ToProto(f);
+    p->clear_geojson();  // listings stay small; GetFloor returns the GeoJSON
+  }
+  return out;
+}
+
+absl::StatusOr<v1::DeleteFloorResponse> AdminCore::DeleteFloor(const v1::DeleteFloorRequest& req) {
+  if (auto st = store_->DeleteFloor(req.venue_id(), req.floor()); !st.ok()) return st;
+  return v1::DeleteFloorResponse();
+}
+
+absl::StatusOr<v1::Landmark> AdminCore::PutLandmark(const v1::PutLandmarkRequest& req) {
+  const v1::Landmark& in = req.landmark();
+  auto floor = store_->GetFloor(in.venue_id(), in.floor(), 0);
+  if (!floor.ok()) return floor.status();
+  // The polygon must parse in the floor's frame.
+  auto imported = mapstore::ImportFloorRecord(*floor, snapshot_options_.import);
+  if (!imported.ok()) return imported.status();
+  auto polygon = mapstore::ParsePolygonGeoJson(in.geojson(), imported->transform,
+                                               snapshot_options_.import);
+  if (!polygon.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("landmark '", in.id(), "' geojson: ", polygon.status().message()));
+  }
+  mapstore::LandmarkRecord r;
+  r.venue_id = in.venue_id();
+  r.id = in.id();
+  r.floor = in.floor();
+  r.kind = in.kind();
+  r.geojson = in.geojson();
+  r.name = in.name();
+  r.connects_floors.assign(in.connects_floors().begin(), in.connects_floors().end());
+  auto stored = store_->PutLandmark(r);
+  if (!stored.ok()) return stored.status();
+  return in;
+}
+
+absl::StatusOr<v1::ListLandmarksResponse> AdminCore::ListLandmarks(
+    const v1::ListLandmarksRequest& req) {
+  auto list = store_->ListLandmarks(req.venue_id(), req.floor(), req.version());
+  if (!list.ok()) return list.status();
+  v1::ListLandmarksResponse out;
+  for (const auto& r : *list) {
+    v1::Landmark* l = out.add_landmarks();
+    l->set_venue_id(r.venue_id);
+    l->set_id(r.id);
+    l->set_floor(r.floor);
+    l->set_kind(static_cast<v1::Landmark::Kind>(r.kind));
+    l->set_geojson(r.geojson);
+    l->set_name(r.name);
+    for (const auto& f : r.connects_floors) l->add_connects_floors(f);
+  }
+  return out;
+}
+
+absl::StatusOr<v1::DeleteLandmarkResponse> AdminCore::DeleteLandmark(
+    const v1::DeleteLandmarkRequest& req) {
+  if (auto st = store_->DeleteLandmark(req.venue_id(), req.landmark_id()); !st.ok()) return st;
+  return v1::DeleteLandmarkResponse();
+}
+
+absl::StatusOr<v1::UploadSurveyResponse> AdminCore::UploadSurvey(
+    const v1::SurveyHeader& header, const std::vector<v1::Fingerprint>& fingerprints) {
+  std::vector<mapstore::FingerprintRecord> records;
+  records.reserve(fingerprints.size());
+  int64_t dropped = 0;
+  for (const v1::Fingerprint& fp : fingerprints) {
+    mapstore::FingerprintRecord r;
+    r.floor = fp.floor();
+    r.x_m = fp.x_m();
+    r.y_m = fp.y_m();
+    r.sigma_m = fp.position_sigma_m();
+    r.t_us = fp.wifi().t_us();
+    engine::WifiScan scan;
+    dropped += ToEngineScan(fp.wifi(), fp.beacons(), &scan);
+    r.entries = std::move(scan.entries);
+    if (r.entries.empty()) {
+      ++dropped;
+      continue;
+    }
+    records.push_back(std::move(r));
+  }
+  auto added = store_->AddFingerprints(header.venue_id(), header.device_model(), header.source(),
+                                       records);
+  if (!added.ok()) return added.status();
+  v1::UploadSurveyResponse out;
+  out.set_fingerprints(*added);
+  out.set_dropped_entries(dropped);
+  return out;
+}
+
+absl::StatusOr<v1::DeleteSurveyResponse> AdminCore::DeleteSurvey(
+    const v1::DeleteSurveyRequest& req) {
+  auto n = store_->DeleteFingerprints(req.venue_id(), req.floor());
+  if (!n.ok()) return n.status();
+  v1::DeleteSurveyResponse out;
+  out.set_fingerprints(*n);
   return out;
 }
 

@@ -2,22 +2,28 @@
 
 #include <boost/asio/post.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "xins/server/status.h"
 
 namespace xins::server {
+
+absl::Status AdminService::Authenticate(grpc::CallbackServerContext* ctx, const char* method) {
+  std::string_view authorization;
+  const auto& md = ctx->client_metadata();
+  if (auto it = md.find("authorization"); it != md.end()) {
+    authorization = std::string_view(it->second.data(), it->second.size());
+  }
+  absl::Status auth = auth_->Check(authorization);
+  if (!auth.ok()) metrics_->Add(metric::kAuthFailures, {{"method", method}});
+  return auth;
+}
 
 template <typename Req, typename Resp>
 grpc::ServerUnaryReactor* AdminService::Run(grpc::CallbackServerContext* ctx, const char* method,
                                             const Req* req, Resp* resp,
                                             absl::StatusOr<Resp> (AdminCore::*fn)(const Req&)) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
-  std::string_view authorization;
-  const auto& md = ctx->client_metadata();
-  if (auto it = md.find("authorization"); it != md.end()) {
-    authorization = std::string_view(it->second.data(), it->second.size());
-  }
-  if (absl::Status auth = auth_->Check(authorization); !auth.ok()) {
-    metrics_->Add(metric::kAuthFailures, {{"method", method}});
+  if (absl::Status auth = Authenticate(ctx, method); !auth.ok()) {
     reactor->Finish(ToGrpcStatus(auth));
     return reactor;
   }
@@ -63,6 +69,75 @@ grpc::ServerUnaryReactor* AdminService::ListVersions(grpc::CallbackServerContext
                                                      const v1::ListVersionsRequest* req,
                                                      v1::ListVersionsResponse* resp) {
   return Run(ctx, "ListVersions", req, resp, &AdminCore::ListVersions);
+}
+
+class UploadSurveyReactor final : public grpc::ServerReadReactor<v1::UploadSurveyRequest> {
+ public:
+  UploadSurveyReactor(AdminService* service, grpc::CallbackServerContext* ctx,
+                      v1::UploadSurveyResponse* resp)
+      : service_(service), resp_(resp) {
+    if (absl::Status auth = service_->Authenticate(ctx, "UploadSurvey"); !auth.ok()) {
+      Finish(ToGrpcStatus(auth));
+      return;
+    }
+    StartRead(&request_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {
+      // The client closed its side: add everything, all or nothing, on the worker pool.
+      if (!have_header_) {
+        Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                            "UploadSurvey needs a header message first"));
+        return;
+      }
+      boost::asio::post(*service_->pool_, [this] {
+        auto result = service_->core_->UploadSurvey(header_, fingerprints_);
+        if (result.ok()) *resp_ = *result;
+        Finish(ToGrpcStatus(result.status()));
+      });
+      return;
+    }
+    if (!have_header_) {
+      if (!request_.has_header()) {
+        Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                            "the first UploadSurveyRequest must be the header"));
+        return;
+      }
+      header_ = request_.header();
+      have_header_ = true;
+    } else if (request_.has_chunk()) {
+      const auto& fps = request_.chunk().fingerprints();
+      if (fingerprints_.size() + fps.size() > AdminService::kMaxSurveyFingerprints) {
+        Finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            absl::StrCat("more than ", AdminService::kMaxSurveyFingerprints,
+                                         " fingerprints in one UploadSurvey stream; split the "
+                                         "upload into several streams (nothing was added)")));
+        return;
+      }
+      fingerprints_.insert(fingerprints_.end(), fps.begin(), fps.end());
+    } else {
+      Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                          "after the header, UploadSurveyRequest must carry a chunk"));
+      return;
+    }
+    StartRead(&request_);
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  AdminService* service_;
+  v1::UploadSurveyResponse* resp_;
+  v1::UploadSurveyRequest request_;
+  bool have_header_ = false;
+  v1::SurveyHeader header_;
+  std::vector<v1::Fingerprint> fingerprints_;
+};
+
+grpc::ServerReadReactor<v1::UploadSurveyRequest>* AdminService::UploadSurvey(
+    grpc::CallbackServerContext* ctx, v1::UploadSurveyResponse* resp) {
+  return new UploadSurveyReactor(this, ctx, resp);
 }
 
 }  // namespace xins::server

@@ -96,19 +96,19 @@ absl::Status ToEngineBatch(const v1::SensorBatch& batch, const BatchLimits& limi
   for (const auto& p : batch.pressure()) out->pressure.push_back({p.t_us(), p.hpa()});
   int dropped = 0;
   const google::protobuf::RepeatedPtrField<v1::BeaconSighting> no_beacons;
-  for (int i = 0; i < batch.wifi_size(); ++i) {
+  for (const v1::WifiScan& wifi : batch.wifi()) {
     engine::WifiScan scan;
-    // Beacons ride with the last scan of the batch (or alone when there is none).
-    dropped += ToEngineScan(batch.wifi(i), i + 1 == batch.wifi_size() ? batch.beacons() : no_beacons,
-                            &scan);
+    dropped += ToEngineScan(wifi, no_beacons, &scan);
     out->wifi.push_back(std::move(scan));
   }
-  if (batch.wifi_size() == 0 && batch.beacons_size() > 0) {
-    engine::WifiScan scan;
-    v1::WifiScan empty;
-    empty.set_t_us(batch.beacons(batch.beacons_size() - 1).t_us());
-    dropped += ToEngineScan(empty, batch.beacons(), &scan);
-    out->wifi.push_back(std::move(scan));
+  for (const v1::BeaconSighting& b : batch.beacons()) {
+    engine::WifiScan sighting;
+    sighting.t_us = b.t_us();
+    engine::WifiEntry e;
+    e.id = engine::BeaconId(b.uuid(), b.major(), b.minor());
+    e.rssi_dbm = static_cast<float>(b.rssi_dbm());
+    sighting.entries.push_back(e);
+    out->beacons.push_back(std::move(sighting));
   }
   if (dropped > 0) {
     v1::TrackWarning w;

@@ -14,6 +14,7 @@
 #include <grpcpp/support/server_interceptor.h>
 
 #include "absl/strings/str_cat.h"
+#include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
 #include "xins/server/admin_core.h"
 #include "xins/server/admin_service.h"
@@ -77,6 +78,7 @@ struct Server::Impl {
   ServerOptions options;
   MetricsRegistry metrics;
   std::unique_ptr<mapstore::Store> store;
+  std::unique_ptr<mapstore::VenueCache> venues;
   std::unique_ptr<AdminAuth> auth;
   SessionRegistry sessions;
   std::unique_ptr<boost::asio::thread_pool> pool;
@@ -138,10 +140,9 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   s.admin_core = std::make_unique<AdminCore>(s.store.get(), &s.sessions);
   s.admin_service =
       std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
-  // Until the store holds floors, a published version is a venue without floors.
-  VenueLoader venues = [](const std::string& id, int64_t version)
-      -> absl::StatusOr<std::shared_ptr<const engine::Venue>> {
-    return std::make_shared<const engine::Venue>(id, version, std::vector<engine::Floor>{});
+  s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
+  VenueLoader venues = [cache = s.venues.get()](const std::string& id, int64_t version) {
+    return cache->Get(id, version);
   };
   s.locator_service = std::make_unique<LocatorService>(s.store.get(), std::move(venues),
                                                        &s.sessions, &s.metrics, s.pool.get());

@@ -20,6 +20,13 @@ import time
 import unittest
 
 ARGS = None
+# A 20 m x 20 m floor (lon/lat square mapped onto the extent) with a 4 m x 4 m shop inside.
+SQUARE_FLOOR = json.dumps({"type": "FeatureCollection", "features": [
+    {"type": "Feature", "properties": {"type": "floor"}, "geometry": {"type": "Polygon",
+     "coordinates": [[[0, 0], [0.0002, 0], [0.0002, 0.0002], [0, 0.0002], [0, 0]]]}},
+    {"type": "Feature", "properties": {"type": "shop"}, "geometry": {"type": "Polygon",
+     "coordinates": [[[0.00008, 0.00008], [0.00012, 0.00008], [0.00012, 0.00012],
+                      [0.00008, 0.00012], [0.00008, 0.00008]]]}}]})
 pb = {}  # generated modules, filled in by generate_stubs()
 
 
@@ -131,6 +138,9 @@ class XinsdTest(unittest.TestCase):
         v = self.admin.CreateVenue(a.CreateVenueRequest(venue=a.Venue(id=vid, name=vid.title())),
                                    metadata=self.auth(), timeout=10)
         if publish:
+            f = a.Floor(venue_id=vid, name="F1", geojson=SQUARE_FLOOR,
+                        extent=a.FloorExtent(width_m=20, height_m=20))
+            self.admin.PutFloor(a.PutFloorRequest(floor=f), metadata=self.auth(), timeout=10)
             self.admin.Publish(a.PublishRequest(venue_id=vid, note="test"), metadata=self.auth(),
                                timeout=10)
         return v
@@ -208,6 +218,27 @@ class XinsdTest(unittest.TestCase):
                 self.create_venue(bad)
             self.assertEqual(err.exception.code(), self.grpc.StatusCode.INVALID_ARGUMENT, bad)
 
+    def test_broken_geojson_is_invalid_argument_and_the_last_version_keeps_serving(self):
+        a = pb["admin_pb2"]
+        self.create_venue("mall", publish=True)
+        for broken in ("{", "[]", json.dumps({"type": "FeatureCollection", "features": [
+                {"type": "Feature", "geometry": {"type": "Polygon",
+                                                 "coordinates": [[[0, 0], [1, 1]]]}}]})):
+            f = a.Floor(venue_id="mall", name="F1", geojson=broken)
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.admin.PutFloor(a.PutFloorRequest(floor=f), metadata=self.auth(), timeout=10)
+            self.assertEqual(err.exception.code(), self.grpc.StatusCode.INVALID_ARGUMENT)
+            self.assertTrue(err.exception.details())
+        v = self.admin.GetVenue(a.GetVenueRequest(venue_id="mall"), metadata=self.auth(),
+                                timeout=10)
+        self.assertEqual(v.published_version, 1)
+        floor = self.admin.GetFloor(a.GetFloorRequest(venue_id="mall", floor="F1", version=1),
+                                    metadata=self.auth(), timeout=10)
+        self.assertEqual(floor.wall_segments, 8)
+        responses, code, _ = self.track([self.start_msg("mall")])
+        self.assertEqual(code, self.grpc.StatusCode.OK)
+        self.assertTrue(responses[0].HasField("started"))
+
     def test_reflection_lists_the_services(self):
         # grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with
         # ServerReflectionRequest{list_services: "*"} (field 7), sent as raw wire bytes.
@@ -245,9 +276,9 @@ class XinsdTest(unittest.TestCase):
             self.assertEqual(code, want, name)
             self.assertTrue(details, name)
 
-    def test_track_without_a_map_never_fakes_estimates(self):
+    def test_track_without_a_survey_never_fakes_estimates(self):
         l = pb["locator_pb2"]
-        self.create_venue("mall", publish=True)  # published, but no floors and no survey
+        self.create_venue("mall", publish=True)  # a floor, but no survey to localise with
         c = pb["common_pb2"]
         batch = l.SensorBatch(seq=1, accelerometer=[
             c.Vector3Sample(t_us=i * 20000, z=9.81) for i in range(10)])

@@ -48,6 +48,30 @@ class ServerTest : public ::testing::Test {
     ctx->AddMetadata("authorization", std::string("Bearer ") + kToken);
   }
 
+  grpc::Status PutFloor(const std::string& venue, const std::string& name,
+                        const std::string& geojson) {
+    grpc::ClientContext ctx;
+    Authorize(&ctx);
+    v1::PutFloorRequest req;
+    req.mutable_floor()->set_venue_id(venue);
+    req.mutable_floor()->set_name(name);
+    req.mutable_floor()->set_geojson(geojson);
+    req.mutable_floor()->mutable_extent()->set_width_m(20);
+    req.mutable_floor()->mutable_extent()->set_height_m(20);
+    v1::Floor floor;
+    return admin_->PutFloor(&ctx, req, &floor);
+  }
+
+  // A 20 m x 20 m floor (lon/lat square mapped onto the extent) with a 4 m x 4 m shop inside.
+  static std::string SquareFloorGeoJson() {
+    return R"({"type":"FeatureCollection","features":[
+      {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+       "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}},
+      {"type":"Feature","properties":{"type":"shop"},"geometry":{"type":"Polygon",
+       "coordinates":[[[0.00008,0.00008],[0.00012,0.00008],[0.00012,0.00012],
+                       [0.00008,0.00012],[0.00008,0.00008]]]}}]})";
+  }
+
   grpc::Status CreateVenue(const std::string& id, bool publish) {
     grpc::ClientContext ctx;
     Authorize(&ctx);
@@ -57,6 +81,8 @@ class ServerTest : public ::testing::Test {
     v1::Venue venue;
     grpc::Status st = admin_->CreateVenue(&ctx, req, &venue);
     if (!st.ok() || !publish) return st;
+    st = PutFloor(id, "F1", SquareFloorGeoJson());
+    if (!st.ok()) return st;
     grpc::ClientContext pctx;
     Authorize(&pctx);
     v1::PublishRequest preq;
@@ -127,6 +153,44 @@ TEST_F(ServerTest, VenueCrudOverGrpc) {
   grpc::ClientContext g2;
   Authorize(&g2);
   EXPECT_EQ(admin_->GetVenue(&g2, get, &venue).error_code(), grpc::NOT_FOUND);
+}
+
+TEST_F(ServerTest, FloorsAreValidatedAndPublishNeedsOne) {
+  ASSERT_TRUE(CreateVenue("mall", false).ok());
+  grpc::ClientContext pctx;
+  Authorize(&pctx);
+  v1::PublishRequest preq;
+  preq.set_venue_id("mall");
+  v1::MapVersion version;
+  EXPECT_EQ(admin_->Publish(&pctx, preq, &version).error_code(), grpc::FAILED_PRECONDITION);
+  const grpc::Status broken = PutFloor("mall", "F1", "{\"type\":\"FeatureCollection\",");
+  EXPECT_EQ(broken.error_code(), grpc::INVALID_ARGUMENT);
+  EXPECT_FALSE(broken.error_message().empty());
+  EXPECT_EQ(PutFloor("mall", "F1", "[1,2,3]").error_code(), grpc::INVALID_ARGUMENT);
+  ASSERT_TRUE(PutFloor("mall", "F1", SquareFloorGeoJson()).ok());
+
+  grpc::ClientContext gctx;
+  Authorize(&gctx);
+  v1::GetFloorRequest get;
+  get.set_venue_id("mall");
+  get.set_floor("F1");
+  v1::Floor floor;
+  ASSERT_TRUE(admin_->GetFloor(&gctx, get, &floor).ok());
+  EXPECT_EQ(floor.ordinal().value(), 0);
+  EXPECT_EQ(floor.wall_segments(), 8);  // 4 outline walls + 4 shop walls
+  EXPECT_NEAR(floor.walkable_area_m2(), 400 - 16, 8.0);
+
+  grpc::ClientContext p2;
+  Authorize(&p2);
+  ASSERT_TRUE(admin_->Publish(&p2, preq, &version).ok());
+  EXPECT_EQ(version.version(), 1);
+  EXPECT_EQ(version.floors(), 1);
+  // A broken upload after publishing leaves version 1 serving, and the draft's floor intact.
+  EXPECT_EQ(PutFloor("mall", "F1", "not json").error_code(), grpc::INVALID_ARGUMENT);
+  grpc::ClientContext g2;
+  Authorize(&g2);
+  ASSERT_TRUE(admin_->GetFloor(&g2, get, &floor).ok());
+  EXPECT_EQ(floor.wall_segments(), 8);
 }
 
 TEST_F(ServerTest, TrackRefusesBadStarts) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 
 #include "xins/engine/ins/ins_pipeline.h"
 #include "xins/engine/x/rssi_offset.h"
@@ -160,8 +161,19 @@ struct SessionEngine::Impl {
     return out;
   }
 
-  void ApplyScan(const WifiScan& scan, std::vector<SessionEstimate>* estimates) {
+  void ApplyScan(const WifiScan& raw, std::vector<SessionEstimate>* estimates) {
     if (!UsesX()) return;
+    // Join the iBeacon sightings around the scan.
+    WifiScan scan = raw;
+    while (!recent_beacons.empty() &&
+           recent_beacons.front().t_us < scan.t_us - kBeaconJoinWindowUs) {
+      recent_beacons.pop_front();
+    }
+    for (const WifiScan& b : recent_beacons) {
+      if (b.t_us <= scan.t_us + kBeaconJoinWindowUs) {
+        scan.entries.insert(scan.entries.end(), b.entries.begin(), b.entries.end());
+      }
+    }
     if (options.mode == TrackMode::kWifiOnly) {
       WifiFix fix = Locate(*likelihood, scan, rssi.offset_db());
       if (fix.valid) last_fix = fix;
@@ -193,6 +205,7 @@ struct SessionEngine::Impl {
   std::unique_ptr<WifiLikelihood> likelihood;
   RssiOffsetEstimator rssi;
   WifiFix last_fix;
+  std::deque<WifiScan> recent_beacons;
   int64_t last_t_us = 0;
   int64_t last_scan_us = -1;
   int64_t steps = 0;
@@ -220,7 +233,7 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
                             std::vector<Warning>* warnings) {
   Impl& s = *impl_;
   // Merge the streams in time order: (time, stream, index), stable within a stream.
-  enum Kind { kAccel, kGyro, kMag, kRot, kPressure, kWifi };
+  enum Kind { kAccel, kGyro, kMag, kRot, kPressure, kBeacon, kWifi };
   struct Item {
     int64_t t;
     int kind;
@@ -228,7 +241,8 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
   };
   std::vector<Item> items;
   items.reserve(batch.accelerometer.size() + batch.gyroscope.size() + batch.magnetometer.size() +
-                batch.rotation_vector.size() + batch.pressure.size() + batch.wifi.size());
+                batch.rotation_vector.size() + batch.pressure.size() + batch.wifi.size() +
+                batch.beacons.size());
   auto add = [&](const auto& v, int kind) {
     for (size_t i = 0; i < v.size(); ++i) items.push_back({v[i].t_us, kind, i});
   };
@@ -237,6 +251,7 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
   add(batch.magnetometer, kMag);
   add(batch.rotation_vector, kRot);
   add(batch.pressure, kPressure);
+  add(batch.beacons, kBeacon);
   add(batch.wifi, kWifi);
   std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
     return a.t != b.t ? a.t < b.t : a.kind < b.kind;
@@ -250,6 +265,9 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
       case kMag: s.ins->AddMagnetometer(batch.magnetometer[it.i]); break;
       case kRot: s.ins->AddRotationVector(batch.rotation_vector[it.i]); break;
       case kPressure: s.ins->AddPressure(batch.pressure[it.i]); break;
+      case kBeacon:
+        if (s.recent_beacons.size() < 4096) s.recent_beacons.push_back(batch.beacons[it.i]);
+        break;
       case kWifi: {
         const WifiScan& scan = batch.wifi[it.i];
         if (scan.t_us <= s.last_scan_us) {

@@ -12,7 +12,9 @@
 // dropped (no position). position_sigma_m grows with the segment: 0.5 m + 5% of its length.
 //
 // WiFi entries whose last-seen time is more than max_entry_age_ms before the scan are cached
-// results heard somewhere else on the walk: they are dropped (and counted).
+// results heard somewhere else on the walk: they are dropped (and counted). The fingerprint is
+// placed where the surveyor was at the median last-seen time of the entries it keeps (the
+// radio measured then; the scan completes later).
 #ifndef XINS_CLIENT_SURVEY_H_
 #define XINS_CLIENT_SURVEY_H_
 
@@ -25,7 +27,7 @@
 namespace xins::client {
 
 struct SurveyOptions {
-  int64_t max_entry_age_ms = 3000;
+  int64_t max_entry_age_ms = 5000;
   bool interpolate_along_steps = true;  // false: linear in time (for comparison)
 };
 

@@ -5,6 +5,7 @@
 #define XINS_SERVER_ADMIN_CORE_H_
 
 #include "absl/status/statusor.h"
+#include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
 #include "xins/server/session_registry.h"
 #include "xins/v1/admin.pb.h"
@@ -13,8 +14,9 @@ namespace xins::server {
 
 class AdminCore {
  public:
-  AdminCore(mapstore::Store* store, SessionRegistry* sessions)
-      : store_(store), sessions_(sessions) {}
+  AdminCore(mapstore::Store* store, SessionRegistry* sessions,
+            mapstore::SnapshotOptions snapshot_options = {})
+      : store_(store), sessions_(sessions), snapshot_options_(std::move(snapshot_options)) {}
 
   absl::StatusOr<v1::Venue> CreateVenue(const v1::CreateVenueRequest& req);
   absl::StatusOr<v1::Venue> GetVenue(const v1::GetVenueRequest& req);
@@ -24,11 +26,31 @@ class AdminCore {
   absl::StatusOr<v1::MapVersion> Publish(const v1::PublishRequest& req);
   absl::StatusOr<v1::ListVersionsResponse> ListVersions(const v1::ListVersionsRequest& req);
 
+  // Floors: the GeoJSON is imported (validated, walls and walkable area counted) before it is
+  // stored; broken GeoJSON is INVALID_ARGUMENT saying where, and the draft is unchanged.
+  absl::StatusOr<v1::Floor> PutFloor(const v1::PutFloorRequest& req);
+  absl::StatusOr<v1::Floor> GetFloor(const v1::GetFloorRequest& req);
+  absl::StatusOr<v1::ListFloorsResponse> ListFloors(const v1::ListFloorsRequest& req);
+  absl::StatusOr<v1::DeleteFloorResponse> DeleteFloor(const v1::DeleteFloorRequest& req);
+
+  absl::StatusOr<v1::Landmark> PutLandmark(const v1::PutLandmarkRequest& req);
+  absl::StatusOr<v1::ListLandmarksResponse> ListLandmarks(const v1::ListLandmarksRequest& req);
+  absl::StatusOr<v1::DeleteLandmarkResponse> DeleteLandmark(
+      const v1::DeleteLandmarkRequest& req);
+
+  // One UploadSurvey stream, complete: added all or nothing.
+  absl::StatusOr<v1::UploadSurveyResponse> UploadSurvey(
+      const v1::SurveyHeader& header, const std::vector<v1::Fingerprint>& fingerprints);
+  absl::StatusOr<v1::DeleteSurveyResponse> DeleteSurvey(const v1::DeleteSurveyRequest& req);
+
  private:
   v1::Venue ToProto(const mapstore::Venue& v) const;
+  static v1::Floor ToProto(const mapstore::FloorRecord& f);
+  static v1::MapVersion ToProto(const mapstore::MapVersion& v);
 
   mapstore::Store* store_;
   SessionRegistry* sessions_;
+  const mapstore::SnapshotOptions snapshot_options_;
 };
 
 }  // namespace xins::server

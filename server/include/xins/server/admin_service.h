@@ -1,6 +1,7 @@
 // xins.v1.MapAdmin over gRPC: a thin adapter. It checks the bearer token, then runs the call's
 // AdminCore method on the worker pool (SQLite may block) and finishes the reactor from there.
-// Methods this build does not serve yet answer UNIMPLEMENTED (the generated default).
+// UploadSurvey is a client stream: the header, then chunks, collected (bounded by
+// kMaxSurveyFingerprints) and added all or nothing when the client closes its side.
 #ifndef XINS_SERVER_ADMIN_SERVICE_H_
 #define XINS_SERVER_ADMIN_SERVICE_H_
 
@@ -40,7 +41,30 @@ class AdminService final : public v1::MapAdmin::CallbackService {
                                          const v1::ListVersionsRequest* req,
                                          v1::ListVersionsResponse* resp) override;
 
+#define XINS_ADMIN_UNARY(Method, Req, Resp)                                              \
+  grpc::ServerUnaryReactor* Method(grpc::CallbackServerContext* ctx, const v1::Req* req, \
+                                   v1::Resp* resp) override {                            \
+    return Run(ctx, #Method, req, resp, &AdminCore::Method);                             \
+  }
+  XINS_ADMIN_UNARY(PutFloor, PutFloorRequest, Floor)
+  XINS_ADMIN_UNARY(GetFloor, GetFloorRequest, Floor)
+  XINS_ADMIN_UNARY(ListFloors, ListFloorsRequest, ListFloorsResponse)
+  XINS_ADMIN_UNARY(DeleteFloor, DeleteFloorRequest, DeleteFloorResponse)
+  XINS_ADMIN_UNARY(PutLandmark, PutLandmarkRequest, Landmark)
+  XINS_ADMIN_UNARY(ListLandmarks, ListLandmarksRequest, ListLandmarksResponse)
+  XINS_ADMIN_UNARY(DeleteLandmark, DeleteLandmarkRequest, DeleteLandmarkResponse)
+  XINS_ADMIN_UNARY(DeleteSurvey, DeleteSurveyRequest, DeleteSurveyResponse)
+#undef XINS_ADMIN_UNARY
+
+  static constexpr size_t kMaxSurveyFingerprints = 100000;
+  grpc::ServerReadReactor<v1::UploadSurveyRequest>* UploadSurvey(
+      grpc::CallbackServerContext* ctx, v1::UploadSurveyResponse* resp) override;
+
  private:
+  friend class UploadSurveyReactor;
+  // OK, or UNAUTHENTICATED (counted in xins_auth_failures_total{method}).
+  absl::Status Authenticate(grpc::CallbackServerContext* ctx, const char* method);
+
   template <typename Req, typename Resp>
   grpc::ServerUnaryReactor* Run(grpc::CallbackServerContext* ctx, const char* method,
                                 const Req* req, Resp* resp,

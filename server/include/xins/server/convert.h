@@ -16,7 +16,7 @@ namespace xins::server {
 struct BatchLimits {
   int max_samples_per_stream = 2000;  // ~40 s of 50 Hz samples
   int max_wifi_scans = 16;
-  int max_aps_per_scan = 512;
+  int max_aps_per_scan = 2000;
   int max_beacons = 512;
 };
 

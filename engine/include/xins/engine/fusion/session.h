@@ -50,8 +50,11 @@ struct SensorBatchInput {
   bool accelerometer_uncalibrated = false;
   std::vector<RotationVectorSample> rotation_vector;
   std::vector<PressureSample> pressure;
-  // WiFi scans and iBeacon sightings (beacons as WifiEntry with BeaconId ids).
+  // WiFi scans. Each may already carry iBeacon entries (BeaconId ids).
   std::vector<WifiScan> wifi;
+  // iBeacon sightings on their own (t_us, one entry each): they join the next WiFi scan
+  // measured within kBeaconJoinWindowUs of them, as the survey fingerprints do.
+  std::vector<WifiScan> beacons;
 };
 
 struct InitialPosition {
@@ -89,6 +92,8 @@ struct SessionEstimate {
   CalibrationStateKind calibration = CalibrationStateKind::kUncalibrated;
   int calibration_sets = 0;
 };
+
+inline constexpr int64_t kBeaconJoinWindowUs = 2000000;
 
 class SessionEngine {
  public:

@@ -1,0 +1,70 @@
+// From stored map content to what sessions use (DESIGN.md "Sessions share nothing mutable"):
+//
+//   BuildModels   the derived models of a draft, computed once at publish time inside the
+//                 publish transaction: "wifi" = the engine WifiModel (per floor and per AP heat
+//                 maps of RSSI mean, spread and probability of being heard, XINS "X Signals")
+//                 built from the draft's fingerprints, serialised.
+//   BuildVenue    the immutable engine::Venue of a published version: each floor's GeoJSON
+//                 imported into its FloorPlan (walls, walkable area) and landmarks (declared
+//                 ones, GeoJSON ones, derived corridor junctions), and the WiFi model loaded.
+//   VenueCache    one shared snapshot per (venue, version), built on first use and kept for
+//                 the life of the process (versions are few); admin uploads never touch it.
+#ifndef XINS_MAPSTORE_SNAPSHOT_H_
+#define XINS_MAPSTORE_SNAPSHOT_H_
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "xins/engine/map/venue.h"
+#include "xins/engine/x/wifi_model.h"
+#include "xins/mapstore/geojson.h"
+#include "xins/mapstore/store.h"
+
+namespace xins::mapstore {
+
+struct SnapshotOptions {
+  engine::WifiModelOptions wifi;
+  ImportOptions import;
+  SnapshotOptions() { import.derive_junctions = true; }
+};
+
+// Model kinds stored in version_models.
+inline constexpr char kWifiModelKind[] = "wifi";
+
+absl::StatusOr<std::map<std::string, std::string>> BuildModels(const MapContent& draft,
+                                                               const SnapshotOptions& options);
+
+absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent& version,
+                                                                const SnapshotOptions& options);
+
+// Imports one floor record's GeoJSON with its extent (none when width or height is 0).
+absl::StatusOr<ImportedFloor> ImportFloorRecord(const FloorRecord& floor,
+                                                const ImportOptions& options);
+
+class VenueCache {
+ public:
+  VenueCache(const Store* store, SnapshotOptions options)
+      : store_(store), options_(std::move(options)) {}
+
+  // The snapshot of (venue, version), built once. Thread-safe; concurrent first calls for
+  // the same version build it once.
+  absl::StatusOr<std::shared_ptr<const engine::Venue>> Get(const std::string& venue_id,
+                                                           int64_t version);
+
+ private:
+  struct Slot {
+    std::mutex build_mu;
+    std::shared_ptr<const engine::Venue> venue;
+  };
+  const Store* store_;
+  const SnapshotOptions options_;
+  std::mutex mu_;
+  std::map<std::pair<std::string, int64_t>, std::shared_ptr<Slot>> slots_;
+};
+
+}  // namespace xins::mapstore
+
+#endif  // XINS_MAPSTORE_SNAPSHOT_H_
