@@ -23,18 +23,38 @@ for _ in $(seq 100); do
   sleep 0.1
 done
 
+# The demo venue is the simulator's (clients/sim): the XINS paper's 5.35 m x 13.35 m block
+# with a corridor around it, two floors, WiFi APs; surveyed by six simulated walks.
 ADMIN=("$BIN/xins-admin" --server "$GRPC" --token-file var/admin-token)
-if ! "${ADMIN[@]}" get demo >/dev/null 2>&1; then
-  "${ADMIN[@]}" create demo "Demo venue" "Seeded by make run" >/dev/null
-  "${ADMIN[@]}" publish demo "make run seed" >/dev/null
+DEMO=var/demo-venue
+if ! "${ADMIN[@]}" get demo 2>/dev/null | grep -q '"publishedVersion": *"[1-9]'; then
+  echo "make run: simulating and surveying the demo venue into $DEMO ..."
+  rm -rf "$DEMO" && "$BIN/xins-sim" venue "$DEMO" >/dev/null
+  for s in 1 2 3 4 5 6; do
+    dir=$([ $((s % 2)) = 0 ] && echo cw || echo ccw)
+    "$BIN/xins-sim" walk --seed $((100 + s)) --placement hand --direction "$dir" --laps 2 \
+      --out "$DEMO/F1/traces/survey-$s.txt.gz" --truth "$DEMO/survey-$s.truth.jsonl" >/dev/null
+  done
+  "$BIN/xins-survey" import-ilc --server "$GRPC" --token-file var/admin-token --venue demo \
+    --name "Demo venue (simulated)" "$DEMO" >/dev/null
   echo "make run: seeded venue 'demo'"
 fi
+# A simulated walker streams in real time, looping, so there is a live session to watch.
+mkdir -p var/demo-walk/F1/traces
+[[ -f var/demo-walk/F1/traces/demo-walker.txt.gz ]] ||
+  "$BIN/xins-sim" walk --seed 7 --placement hand --direction cw --laps 3 \
+    --out var/demo-walk/F1/traces/demo-walker.txt.gz --truth var/demo-walk/truth.jsonl >/dev/null
+"$BIN/xins-replay" --server "$GRPC" --venue demo --speed realtime --duration 86400 \
+  var/demo-walk/F1/traces/demo-walker.txt.gz >/dev/null 2>&1 &
+walker=$!
+trap 'kill $walker 2>/dev/null || true; kill -INT $pid 2>/dev/null || true; wait $pid' INT TERM
 cat <<MSG
 make run: xinsd is up (pid $pid)
   gRPC     $GRPC   (xins.v1.Locator, xins.v1.MapAdmin, reflection)
   HTTP     http://$HTTP/healthz  http://$HTTP/metrics
   token    $(pwd)/var/admin-token   e.g. curl -H "authorization: Bearer \$(cat var/admin-token)" http://$HTTP/v1/venues
   database $(pwd)/var/xins.db
+  demo     venue 'demo' (simulated), a simulated walker streaming in real time
 Press Ctrl-C to stop.
 MSG
 wait $pid
