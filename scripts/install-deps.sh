@@ -11,6 +11,7 @@ BUILD_PKGS=(
   libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools curl
+  chromium python3-websocket
 )
 RUNTIME_PKGS=(
   libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g ca-certificates curl

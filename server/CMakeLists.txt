@@ -6,6 +6,8 @@ add_library(xins_server STATIC
   src/convert.cc
   src/http_server.cc
   src/http_routes.cc
+  src/http_sessions.cc
+  src/locator_core.cc
   src/locator_service.cc
   src/log.cc
   src/metrics.cc
@@ -13,11 +15,24 @@ add_library(xins_server STATIC
   src/server.cc
   src/session_registry.cc
   src/status.cc
+  ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cc
 )
+# The web viewer's files, embedded in the binary (src/web/assets.h).
+set(XINS_WEB_FILES ${CMAKE_CURRENT_SOURCE_DIR}/src/web/index.html
+                   ${CMAKE_CURRENT_SOURCE_DIR}/src/web/viewer.js
+                   ${CMAKE_CURRENT_SOURCE_DIR}/src/web/viewer.css)
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cc
+  COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/web_assets.cc
+          -DSRC_DIR=${CMAKE_CURRENT_SOURCE_DIR}/src/web -P ${CMAKE_CURRENT_SOURCE_DIR}/src/web/embed.cmake
+  DEPENDS ${XINS_WEB_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/src/web/embed.cmake
+  COMMENT "Embedding the web viewer")
+target_include_directories(xins_server PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_include_directories(xins_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(xins_server
   PUBLIC xins_proto xins_mapstore xins_engine gRPC::grpc++ gRPC::grpc++_reflection
-         absl::status absl::statusor absl::strings Boost::headers Threads::Threads)
+         absl::status absl::statusor absl::strings Boost::headers Threads::Threads
+  PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(xins_server PRIVATE XINS_VERSION="${PROJECT_VERSION}")
 
 add_executable(xinsd src/xinsd_main.cc)

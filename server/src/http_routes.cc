@@ -1,11 +1,18 @@
 #include "xins/server/http_routes.h"
 
-#include <cctype>
-
 #include <google/protobuf/util/json_util.h>
+
+#include <boost/asio/post.hpp>
+#include <cctype>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <vector>
 
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "web/assets.h"
+#include "xins/server/json.h"
 #include "xins/server/status.h"
 
 namespace xins::server {
@@ -21,12 +28,28 @@ HttpResponse Error(const absl::Status& status) {
   return r;
 }
 
-HttpResponse Json(const google::protobuf::Message& message) {
+HttpResponse MethodNotAllowed(const std::string& allow, const std::string& path) {
+  HttpResponse e = Error(
+      absl::UnimplementedError(absl::StrCat("method not allowed on ", path, "; allowed: ", allow)));
+  e.status = 405;
+  e.headers["Allow"] = allow;
+  return e;
+}
+
+// protobuf's JSON mapping of `message`, or an empty string if it cannot be
+// encoded.
+std::string ToJson(const google::protobuf::Message& message) {
   google::protobuf::util::JsonPrintOptions options;
   options.always_print_primitive_fields = true;
+  std::string out;
+  if (!google::protobuf::util::MessageToJsonString(message, &out, options).ok()) return "";
+  return out;
+}
+
+HttpResponse Json(const google::protobuf::Message& message) {
   HttpResponse r;
-  auto st = google::protobuf::util::MessageToJsonString(message, &r.body, options);
-  if (!st.ok()) return Error(absl::InternalError("cannot encode response as JSON"));
+  r.body = ToJson(message);
+  if (r.body.empty()) return Error(absl::InternalError("cannot encode response as JSON"));
   r.body += "\n";
   return r;
 }
@@ -36,13 +59,44 @@ HttpResponse JsonOr(const absl::StatusOr<T>& result) {
   return result.ok() ? Json(*result) : Error(result.status());
 }
 
-// Percent-decodes a query component ('+' is a space); malformed escapes are kept as they are.
+// Parses a request body into `message` (protobuf JSON mapping; unknown fields
+// refused).
+absl::Status ParseBody(const HttpRequest& req, google::protobuf::Message* message) {
+  const std::string& type = message->GetDescriptor()->full_name();
+  if (req.body.find_first_not_of(" \t\r\n") == std::string::npos) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("the request body must be a JSON object (", type, ")"));
+  }
+  // protobuf's parser does not say where the syntax breaks; nlohmann's does
+  // (line, column).
+  if (!nlohmann::json::accept(req.body)) {
+    std::string where = "not valid JSON";
+    try {
+      const nlohmann::json ignored = nlohmann::json::parse(req.body);
+    } catch (const nlohmann::json::parse_error& e) {
+      where = e.what();
+    }
+    return absl::InvalidArgumentError(absl::StrCat("malformed JSON body for ", type, ": ", where));
+  }
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = false;
+  auto st = google::protobuf::util::JsonStringToMessage(req.body, message, options);
+  if (!st.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("malformed JSON body for ", type, ": ", std::string(st.message())));
+  }
+  return absl::OkStatus();
+}
+
+// Percent-decodes a query component ('+' is a space); malformed escapes are
+// kept as they are.
 std::string UrlDecode(std::string_view s) {
   std::string out;
   for (size_t i = 0; i < s.size(); ++i) {
     if (s[i] == '+') {
       out += ' ';
-    } else if (s[i] == '%' && i + 2 < s.size() && std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
+    } else if (s[i] == '%' && i + 2 < s.size() &&
+               std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
                std::isxdigit(static_cast<unsigned char>(s[i + 2]))) {
       out += static_cast<char>(std::stoi(std::string(s.substr(i + 1, 2)), nullptr, 16));
       i += 2;
@@ -67,71 +121,309 @@ std::string QueryParam(std::string_view query, std::string_view name) {
   return "";
 }
 
+// "/v1/sessions/abc/batches" -> {"v1", "sessions", "abc", "batches"} (segments
+// decoded).
+std::vector<std::string> Segments(const std::string& path) {
+  std::vector<std::string> out;
+  size_t i = 0;
+  while (i < path.size()) {
+    if (path[i] == '/') {
+      ++i;
+      continue;
+    }
+    const size_t j = path.find('/', i);
+    out.push_back(UrlDecode(path.substr(i, j == std::string::npos ? std::string::npos : j - i)));
+    if (j == std::string::npos) break;
+    i = j;
+  }
+  return out;
+}
+
 // The route's label for metrics: fixed strings, never ids from the path.
 std::string RouteLabel(const HttpRequest& req) {
-  if (req.path == "/healthz" || req.path == "/metrics" || req.path == "/v1/venues") {
-    return req.path;
+  const std::vector<std::string> s = Segments(req.path);
+  if (s.empty()) return "/";
+  if (s.size() == 1 &&
+      (s[0] == "healthz" || s[0] == "metrics" || s[0] == "viewer.js" || s[0] == "viewer.css")) {
+    return "/" + s[0];
   }
-  if (absl::StartsWith(req.path, "/v1/venues/")) return "/v1/venues/{id}";
+  if (s[0] != "v1" || s.size() < 2) return "other";
+  if (s[1] == "locate" && s.size() == 2) return "/v1/locate";
+  if (s[1] == "venues") {
+    if (s.size() == 2) return "/v1/venues";
+    if (s.size() == 3) return "/v1/venues/{id}";
+    if (s.size() == 5 && s[3] == "floors") return "/v1/venues/{id}/floors/{floor}";
+  }
+  if (s[1] == "sessions") {
+    if (s.size() == 2) return "/v1/sessions";
+    if (s.size() == 3) return "/v1/sessions/{id}";
+    if (s.size() == 4 && s[3] == "batches") return "/v1/sessions/{id}/batches";
+  }
   return "other";
 }
 
+HttpResponse Asset(const web::Asset& asset) {
+  HttpResponse r;
+  r.content_type = asset.content_type;
+  r.body.assign(asset.data, asset.size);
+  r.headers["Cache-Control"] = "no-cache";
+  r.headers["X-Content-Type-Options"] = "nosniff";
+  r.headers["Content-Security-Policy"] =
+      "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'";
+  return r;
+}
+
+std::string SessionsJson(const SessionRegistry& registry, const std::string& venue_id) {
+  std::string out = "{\"sessions\":[";
+  bool first = true;
+  for (const SessionRegistry::Listed& s : registry.List(venue_id)) {
+    if (!first) out += ",";
+    first = false;
+    absl::StrAppend(&out, "{\"sessionId\":", JsonQuote(s.id),
+                    ",\"venueId\":", JsonQuote(s.venue_id), ",\"mapVersion\":\"", s.map_version,
+                    "\",\"transport\":", JsonQuote(s.transport));
+    if (s.session) {
+      absl::StrAppend(&out, ",\"deviceModel\":", JsonQuote(s.session->device_model),
+                      ",\"startedUnixMs\":\"", s.session->started_unix_ms, "\"");
+      if (auto last = s.session->LastEstimate()) {
+        absl::StrAppend(&out, ",\"lastEstimateUnixMs\":\"", last->unix_ms,
+                        "\",\"lastEstimate\":", ToJson(last->estimate));
+      }
+    }
+    out += "}";
+  }
+  return out + "]}\n";
+}
+
+HttpResponse BatchJson(const BatchResult& result) {
+  HttpResponse r;
+  r.body = "{\"estimates\":[";
+  for (size_t i = 0; i < result.estimates.size(); ++i) {
+    if (i) r.body += ",";
+    r.body += ToJson(result.estimates[i]);
+  }
+  r.body += "],\"warnings\":[";
+  for (size_t i = 0; i < result.warnings.size(); ++i) {
+    if (i) r.body += ",";
+    r.body += ToJson(result.warnings[i]);
+  }
+  r.body += "]}\n";
+  return r;
+}
+
+class Router {
+ public:
+  explicit Router(HttpRouteDeps deps) : d_(deps) {}
+
+  void Route(const HttpRequest& req, HttpResponder respond) {
+    const std::vector<std::string> s = Segments(req.path);
+    const bool get = req.method == "GET" || req.method == "HEAD";
+    if (s.empty() || (s.size() == 1 && s[0] == "index.html")) {
+      return respond(get ? Asset(web::IndexHtml()) : MethodNotAllowed("GET", req.path));
+    }
+    if (s.size() == 1 && s[0] == "viewer.js") {
+      return respond(get ? Asset(web::ViewerJs()) : MethodNotAllowed("GET", req.path));
+    }
+    if (s.size() == 1 && s[0] == "viewer.css") {
+      return respond(get ? Asset(web::ViewerCss()) : MethodNotAllowed("GET", req.path));
+    }
+    if (s.size() == 1 && s[0] == "healthz") {
+      if (!get) return respond(MethodNotAllowed("GET", req.path));
+      if (!d_.ready->load()) return respond(Error(absl::UnavailableError("not ready")));
+      HttpResponse ok;
+      ok.body = "{\"status\":\"ok\"}\n";
+      return respond(ok);
+    }
+    if (s.size() == 1 && s[0] == "metrics") {
+      HttpResponse m;
+      m.content_type = "text/plain; version=0.0.4; charset=utf-8";
+      m.body = d_.metrics->Render();
+      return respond(m);
+    }
+    if (s.size() >= 2 && s[0] == "v1") {
+      if (s[1] == "venues") return Venues(req, s, std::move(respond));
+      if (s[1] == "sessions") return Sessions(req, s, std::move(respond));
+      if (s[1] == "locate" && s.size() == 2) return Locate(req, std::move(respond));
+    }
+    respond(
+        Error(absl::NotFoundError("no such route; see /, /healthz, /metrics, "
+                                  "/v1/venues, /v1/sessions, /v1/locate")));
+  }
+
+ private:
+  bool Admin(const HttpRequest& req, const HttpResponder& respond) {
+    if (auto st = d_.auth->Check(req.Header("authorization")); !st.ok()) {
+      d_.metrics->Add(metric::kAuthFailures, {{"method", "http:" + RouteLabel(req)}});
+      respond(Error(st));
+      return false;
+    }
+    return true;
+  }
+
+  // Runs `work` (which may block on SQLite or the engine) on the worker pool.
+  void OnPool(std::function<HttpResponse()> work, HttpResponder respond) {
+    boost::asio::post(*d_.pool,
+                      [work = std::move(work), respond = std::move(respond)] { respond(work()); });
+  }
+
+  void Venues(const HttpRequest& req, const std::vector<std::string>& s, HttpResponder respond) {
+    if (!Admin(req, respond)) return;
+    if (req.method != "GET") {
+      return respond(
+          MethodNotAllowed("GET", req.path + " (use xins.v1.MapAdmin over gRPC to change venues)"));
+    }
+    AdminCore* admin = d_.admin;
+    if (s.size() == 2) {
+      v1::ListVenuesRequest list;
+      const std::string size = QueryParam(req.query, "page_size");
+      int page_size = 0;
+      if (!size.empty() && !absl::SimpleAtoi(size, &page_size)) {
+        return respond(Error(absl::InvalidArgumentError("page_size must be an integer")));
+      }
+      list.set_page_size(page_size);
+      list.set_page_token(QueryParam(req.query, "page_token"));
+      return OnPool([admin, list] { return JsonOr(admin->ListVenues(list)); }, std::move(respond));
+    }
+    const std::string venue_id = s[2];
+    if (s.size() == 3) {
+      return OnPool([admin, venue_id] { return VenueWithFloors(admin, venue_id); },
+                    std::move(respond));
+    }
+    if (s.size() == 5 && s[3] == "floors") {
+      std::string floor = s[4];
+      const bool geojson = absl::EndsWith(floor, ".geojson");
+      if (geojson) floor.resize(floor.size() - std::string(".geojson").size());
+      const std::string v = QueryParam(req.query, "version");
+      int64_t version = -1;  // the published one
+      if (!v.empty() && (!absl::SimpleAtoi(v, &version) || version < 0)) {
+        return respond(Error(absl::InvalidArgumentError("version must be an integer >= 0")));
+      }
+      return OnPool([admin, venue_id, floor, version,
+                     geojson] { return Floor(admin, venue_id, floor, version, geojson); },
+                    std::move(respond));
+    }
+    respond(Error(absl::NotFoundError("no such route under /v1/venues")));
+  }
+
+  static HttpResponse VenueWithFloors(AdminCore* admin, const std::string& venue_id) {
+    v1::GetVenueRequest get;
+    get.set_venue_id(venue_id);
+    auto venue = admin->GetVenue(get);
+    if (!venue.ok()) return Error(venue.status());
+    v1::ListFloorsRequest list;
+    list.set_venue_id(venue_id);
+    list.set_version(venue->published_version());
+    auto floors = admin->ListFloors(list);
+    if (!floors.ok()) return Error(floors.status());
+    HttpResponse r = Json(*venue);
+    if (r.status != 200) return r;
+    // {...venue fields...} + "floorsVersion" and "floors": each a Floor in
+    // protobuf JSON.
+    const size_t close = r.body.rfind('}');
+    std::string extra = absl::StrCat(r.body.size() > 3 ? "," : "", "\"floorsVersion\":\"",
+                                     venue->published_version(), "\",\"floors\":[");
+    for (int i = 0; i < floors->floors_size(); ++i) {
+      if (i) extra += ",";
+      extra += ToJson(floors->floors(i));
+    }
+    extra += "]";
+    r.body.insert(close, extra);
+    return r;
+  }
+
+  static HttpResponse Floor(AdminCore* admin, const std::string& venue_id, const std::string& floor,
+                            int64_t version, bool geojson) {
+    if (version < 0) {
+      v1::GetVenueRequest get;
+      get.set_venue_id(venue_id);
+      auto venue = admin->GetVenue(get);
+      if (!venue.ok()) return Error(venue.status());
+      if (venue->published_version() == 0) {
+        return Error(absl::FailedPreconditionError(absl::StrCat(
+            "venue '", venue_id, "' has no published version; ask for the draft with ?version=0")));
+      }
+      version = venue->published_version();
+    }
+    v1::GetFloorRequest get;
+    get.set_venue_id(venue_id);
+    get.set_floor(floor);
+    get.set_version(version);
+    auto f = admin->GetFloor(get);
+    if (!f.ok()) return Error(f.status());
+    if (!geojson) return Json(*f);
+    HttpResponse r;
+    r.content_type = "application/geo+json";
+    r.body = f->geojson();
+    r.headers["X-Xins-Map-Version"] = std::to_string(version);
+    return r;
+  }
+
+  void Sessions(const HttpRequest& req, const std::vector<std::string>& s, HttpResponder respond) {
+    if (s.size() == 2) {
+      if (req.method == "GET" || req.method == "HEAD") {
+        if (!Admin(req, respond)) return;
+        return respond([&] {
+          HttpResponse r;
+          r.body = SessionsJson(*d_.registry, QueryParam(req.query, "venue_id"));
+          r.headers["Cache-Control"] = "no-store";
+          return r;
+        }());
+      }
+      if (req.method != "POST") return respond(MethodNotAllowed("GET, POST", req.path));
+      v1::TrackStart start;
+      if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
+      return d_.sessions->Start(
+          start, [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
+            respond(JsonOr(started));
+          });
+    }
+    const std::string id = s[2];
+    const std::string authorization = req.Header("authorization");
+    if (s.size() == 3) {
+      if (req.method != "DELETE") return respond(MethodNotAllowed("DELETE", "/v1/sessions/{id}"));
+      absl::Status st = d_.sessions->End(id, authorization);
+      if (!st.ok()) return respond(Error(st));
+      HttpResponse r;
+      r.body = "{}\n";
+      return respond(r);
+    }
+    if (s.size() == 4 && s[3] == "batches") {
+      if (req.method != "POST") {
+        return respond(MethodNotAllowed("POST", "/v1/sessions/{id}/batches"));
+      }
+      v1::SensorBatch batch;
+      if (auto st = ParseBody(req, &batch); !st.ok()) return respond(Error(st));
+      return d_.sessions->Batch(
+          id, authorization, batch,
+          [respond = std::move(respond)](absl::StatusOr<BatchResult> result) {
+            respond(result.ok() ? BatchJson(*result) : Error(result.status()));
+          });
+    }
+    respond(Error(absl::NotFoundError("no such route under /v1/sessions")));
+  }
+
+  void Locate(const HttpRequest& req, HttpResponder respond) {
+    if (req.method != "POST") return respond(MethodNotAllowed("POST", req.path));
+    v1::LocateRequest locate;
+    if (auto st = ParseBody(req, &locate); !st.ok()) return respond(Error(st));
+    LocatorCore* core = d_.locator;
+    OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
+  }
+
+  const HttpRouteDeps d_;
+};
+
 }  // namespace
 
-HttpRouter MakeHttpRouter(HttpRouteDeps deps) {
-  return [deps](const HttpRequest& req) -> HttpResponse {
-    HttpResponse r = [&]() -> HttpResponse {
-      if (req.path == "/healthz") {
-        if (req.method != "GET" && req.method != "HEAD") {
-          return Error(absl::InvalidArgumentError("use GET /healthz"));
-        }
-        if (!deps.ready->load()) {
-          HttpResponse nr = Error(absl::UnavailableError("not ready"));
-          return nr;
-        }
-        HttpResponse ok;
-        ok.body = "{\"status\":\"ok\"}\n";
-        return ok;
-      }
-      if (req.path == "/metrics") {
-        HttpResponse m;
-        m.content_type = "text/plain; version=0.0.4; charset=utf-8";
-        m.body = deps.metrics->Render();
-        return m;
-      }
-      if (req.path == "/v1/venues" || absl::StartsWith(req.path, "/v1/venues/")) {
-        if (auto st = deps.auth->Check(req.Header("authorization")); !st.ok()) {
-          deps.metrics->Add(metric::kAuthFailures, {{"method", "http:" + RouteLabel(req)}});
-          return Error(st);
-        }
-        if (req.method != "GET") {
-          HttpResponse e = Error(absl::UnimplementedError(
-              "only GET is served on /v1/venues over HTTP; use xins.v1.MapAdmin over gRPC to "
-              "change venues"));
-          e.status = 405;
-          e.headers["Allow"] = "GET";
-          return e;
-        }
-        if (req.path == "/v1/venues") {
-          v1::ListVenuesRequest list;
-          const std::string size = QueryParam(req.query, "page_size");
-          int page_size = 0;
-          if (!size.empty() && !absl::SimpleAtoi(size, &page_size)) {
-            return Error(absl::InvalidArgumentError("page_size must be an integer"));
-          }
-          list.set_page_size(page_size);
-          list.set_page_token(QueryParam(req.query, "page_token"));
-          return JsonOr(deps.admin->ListVenues(list));
-        }
-        v1::GetVenueRequest get;
-        get.set_venue_id(req.path.substr(std::string("/v1/venues/").size()));
-        return JsonOr(deps.admin->GetVenue(get));
-      }
-      return Error(absl::NotFoundError("no such route; see /healthz, /metrics, /v1/venues"));
-    }();
-    deps.metrics->Add(metric::kHttpRequests,
-                      {{"route", RouteLabel(req)}, {"code", std::to_string(r.status)}});
-    return r;
+AsyncHttpRouter MakeHttpRouter(HttpRouteDeps deps) {
+  auto router = std::make_shared<Router>(deps);
+  MetricsRegistry* metrics = deps.metrics;
+  return [router, metrics](const HttpRequest& req, HttpResponder respond) {
+    router->Route(req, [metrics, label = RouteLabel(req),
+                        respond = std::move(respond)](HttpResponse r) {
+      metrics->Add(metric::kHttpRequests, {{"route", label}, {"code", std::to_string(r.status)}});
+      respond(std::move(r));
+    });
   };
 }
 

@@ -2,6 +2,7 @@
 
 #include <optional>
 
+#include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/address.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -31,7 +32,7 @@ std::string ErrorBody(int code, const std::string& status, const std::string& me
 
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
-  Connection(tcp::socket socket, const HttpRouter* router, HttpServer::Limits limits)
+  Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits)
       : stream_(std::move(socket)), router_(router), limits_(limits) {}
 
   void Start() { Read(); }
@@ -79,8 +80,16 @@ class Connection : public std::enable_shared_from_this<Connection> {
           std::string(field.value());
     }
     req.body = msg.body();
-    HttpResponse r = (*router_)(req);
-    Write(r, msg.keep_alive(), msg.version());
+    const bool keep_alive = msg.keep_alive();
+    const unsigned version = msg.version();
+    // The responder may run on another thread: the write goes back to this connection's
+    // executor. It keeps the connection alive until it has run.
+    (*router_)(req, [self = shared_from_this(), keep_alive, version](HttpResponse r) {
+      auto executor = self->stream_.get_executor();
+      boost::asio::dispatch(executor, [self, keep_alive, version, r = std::move(r)] {
+        self->Write(r, keep_alive, version);
+      });
+    });
   }
 
   void Write(const HttpResponse& r, bool keep_alive, unsigned version) {
@@ -113,14 +122,23 @@ class Connection : public std::enable_shared_from_this<Connection> {
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
-  const HttpRouter* router_;
+  const AsyncHttpRouter* router_;
   HttpServer::Limits limits_;
 };
 
 }  // namespace
 
-HttpServer::HttpServer(boost::asio::io_context* io, HttpRouter router, Limits limits)
+HttpServer::HttpServer(boost::asio::io_context* io, AsyncHttpRouter router, Limits limits)
     : io_(io), router_(std::move(router)), limits_(limits) {}
+
+HttpServer::HttpServer(boost::asio::io_context* io, HttpRouter router, Limits limits)
+    : HttpServer(
+          io,
+          AsyncHttpRouter([router = std::move(router)](const HttpRequest& req,
+                                                       HttpResponder respond) {
+            respond(router(req));
+          }),
+          limits) {}
 
 HttpServer::~HttpServer() = default;
 

@@ -5,7 +5,6 @@
 #include <deque>
 #include <mutex>
 #include <optional>
-#include <random>
 
 #include <boost/asio/post.hpp>
 #include <boost/asio/strand.hpp>
@@ -14,54 +13,6 @@
 #include "xins/server/status.h"
 
 namespace xins::server {
-
-namespace {
-
-constexpr size_t kMaxDeviceIdBytes = 128;
-
-// Checks a start message on its own (no store access).
-absl::Status ValidateStart(const v1::TrackStart& start) {
-  if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
-    return absl::UnimplementedError(
-        "resuming a session is not supported by this xinsd yet; start a new session");
-  }
-  if (start.venue_id().empty()) {
-    return absl::InvalidArgumentError("start.venue_id is required");
-  }
-  if (start.device_id().empty() || start.device_id().size() > kMaxDeviceIdBytes) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("start.device_id is required, 1 to ", kMaxDeviceIdBytes, " bytes"));
-  }
-  const auto& o = start.options();
-  if (!v1::TrackMode_IsValid(o.mode())) {
-    return absl::InvalidArgumentError(absl::StrCat("start.options.mode ", o.mode(), " is unknown"));
-  }
-  if (o.mode() == v1::TRACK_MODE_PDR_ONLY && !o.has_initial_position()) {
-    return absl::InvalidArgumentError(
-        "start.options.mode TRACK_MODE_PDR_ONLY needs start.options.initial_position");
-  }
-  if (o.min_particles() < 0 || o.max_particles() < 0 ||
-      (o.max_particles() > 0 && o.min_particles() > o.max_particles())) {
-    return absl::InvalidArgumentError(
-        "start.options: particle bounds must be >= 0 and min_particles <= max_particles");
-  }
-  return absl::OkStatus();
-}
-
-}  // namespace
-
-// A session's engine and the strand it runs on. Shared by the reactor and the batch tasks in
-// flight, so it outlives whichever ends first.
-struct TrackSession {
-  TrackSession(boost::asio::thread_pool* pool, std::shared_ptr<const engine::Venue> v,
-               const engine::SessionOptions& options)
-      : strand(boost::asio::make_strand(*pool)),
-        venue(v),
-        engine(std::make_unique<engine::SessionEngine>(std::move(v), options)) {}
-  boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
-  std::shared_ptr<const engine::Venue> venue;
-  std::unique_ptr<engine::SessionEngine> engine;  // used on `strand` only
-};
 
 class TrackReactor;
 
@@ -99,7 +50,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
         return;
       }
       // The store lookup may block: do it on the worker pool. The next read is issued there.
-      boost::asio::post(*service_->pool_, [this, start = request_.start()] { HandleStart(start); });
+      boost::asio::post(*service_->core_->pool(), [this, start = request_.start()] { HandleStart(start); });
       return;
     }
     switch (request_.kind_case()) {
@@ -149,9 +100,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   }
 
   // Called by the batch task (under the link lock) with the batch's responses.
-  void OnBatchProcessed(std::vector<v1::TrackResponse> responses, double seconds) {
-    service_->metrics_->Observe(metric::kBatchSeconds, {}, seconds);
-    service_->metrics_->Add(metric::kBatches, {});
+  void OnBatchProcessed(std::vector<v1::TrackResponse> responses) {
     std::lock_guard<std::mutex> lock(mu_);
     --pending_batches_;
     for (auto& r : responses) WriteLocked(std::move(r));
@@ -204,7 +153,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   void HandleBatch(const v1::SensorBatch& batch) {
     engine::SensorBatchInput input;
     std::vector<v1::TrackWarning> warnings;
-    absl::Status st = ToEngineBatch(batch, service_->limits_, &input, &warnings);
+    absl::Status st = ToEngineBatch(batch, service_->core_->limits(), &input, &warnings);
     if (!st.ok()) {
       FinishOnce(ToGrpcStatus(st));
       return;
@@ -216,104 +165,48 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       WriteLocked(std::move(r));
     }
     ++pending_batches_;
-    boost::asio::post(session_->strand, [link = link_, session = session_,
-                                         input = std::move(input)]() {
-      const auto started = std::chrono::steady_clock::now();
-      std::vector<engine::SessionEstimate> estimates;
-      std::vector<engine::Warning> engine_warnings;
-      session->engine->Process(input, &estimates, &engine_warnings);
+    boost::asio::post(session_->strand, [core = service_->core_, link = link_,
+                                         session = session_, input = std::move(input)]() {
+      BatchResult result = core->ProcessBatch(session.get(), input);
       std::vector<v1::TrackResponse> responses;
-      responses.reserve(estimates.size() + engine_warnings.size());
-      for (const auto& w : engine_warnings) {
+      responses.reserve(result.warnings.size() + result.estimates.size());
+      for (auto& w : result.warnings) {
         v1::TrackResponse r;
-        *r.mutable_warning() = ToProtoWarning(w, input.seq);
+        *r.mutable_warning() = std::move(w);
         responses.push_back(std::move(r));
       }
-      for (const auto& e : estimates) {
+      for (auto& e : result.estimates) {
         v1::TrackResponse r;
-        ToProtoEstimate(e, *session->venue, r.mutable_estimate()->mutable_estimate());
-        r.mutable_estimate()->set_batch_seq(input.seq);
+        *r.mutable_estimate() = std::move(e);
         responses.push_back(std::move(r));
       }
-      const double seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
       std::lock_guard<std::mutex> link_lock(link->mu);
-      if (link->reactor) link->reactor->OnBatchProcessed(std::move(responses), seconds);
+      if (link->reactor) link->reactor->OnBatchProcessed(std::move(responses));
     });
     ReadNextLocked();
   }
 
   void HandleStart(const v1::TrackStart& start) {
-    absl::Status st = ValidateStart(start);
-    absl::StatusOr<mapstore::Venue> venue;
-    if (st.ok()) {
-      venue = service_->store_->GetVenue(start.venue_id());
-      st = venue.status();
-    }
-    if (st.ok() && venue->published_version == 0) {
-      st = absl::FailedPreconditionError(
-          absl::StrCat("venue '", start.venue_id(),
-                       "' has no published map version yet; upload its floors and call "
-                       "MapAdmin.Publish"));
-    }
-    absl::StatusOr<std::shared_ptr<const engine::Venue>> snapshot;
-    if (st.ok()) {
-      snapshot = service_->venues_(venue->id, venue->published_version);
-      st = snapshot.status();
-    }
-    engine::SessionOptions options;
-    if (st.ok()) {
-      const auto& o = start.options();
-      options.mode = ToEngineMode(o.mode());
-      options.seed = o.seed() != 0 ? o.seed() : (std::random_device{}() | 1u);
-      if (o.min_particles() > 0) options.filter.min_particles = o.min_particles();
-      if (o.max_particles() > 0) options.filter.max_particles = o.max_particles();
-      options.filter.initial_particles = std::clamp(options.filter.initial_particles,
-                                                    options.filter.min_particles,
-                                                    options.filter.max_particles);
-      if (o.has_initial_position()) {
-        const v1::Estimate& p = o.initial_position();
-        const engine::Floor* floor = (*snapshot)->FindFloorByName(p.floor());
-        if (!floor) {
-          st = absl::InvalidArgumentError(absl::StrCat(
-              "start.options.initial_position.floor '", p.floor(), "' is not a floor of venue '",
-              venue->id, "'"));
-        } else {
-          engine::InitialPosition init;
-          init.floor = static_cast<int>(floor - (*snapshot)->floors().data());
-          init.position = engine::Vec2(p.x_m(), p.y_m());
-          init.sigma_m = p.uncertainty_m() > 0 ? p.uncertainty_m() : 2.0;
-          options.initial_position = init;
-        }
-      }
-      std::string why;
-      if (st.ok() && !options.IsValid(&why)) {
-        st = absl::InvalidArgumentError(absl::StrCat("start.options: ", why));
-      }
-    }
-    if (!st.ok()) {
-      FinishOnce(ToGrpcStatus(st));
+    absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
+    if (!started.ok()) {
+      FinishOnce(ToGrpcStatus(started.status()));
       return;
     }
-    session_ = std::make_shared<TrackSession>(service_->pool_, *snapshot, options);
+    session_ = started->session;
 
     SessionRegistry::Entry entry;
-    entry.venue_id = venue->id;
-    entry.map_version = venue->published_version;
+    entry.venue_id = started->started.venue_id();
+    entry.map_version = started->started.map_version();
+    entry.transport = "grpc";
+    entry.session = session_;
     entry.terminate = [this](const absl::Status& s) { FinishOnce(ToGrpcStatus(s)); };
     session_id_ = service_->sessions_->Add(std::move(entry));
     service_->metrics_->Set(metric::kSessions, {}, service_->sessions_->size());
 
     v1::TrackResponse response;
-    auto* started = response.mutable_started();
-    started->set_session_id(session_id_);
-    started->set_resume_token(RandomHexId());
-    started->set_venue_id(venue->id);
-    started->set_map_version(venue->published_version);
-    started->set_mode(start.options().mode() == v1::TRACK_MODE_UNSPECIFIED
-                          ? v1::TRACK_MODE_FULL
-                          : start.options().mode());
-    started->set_seed(options.seed);
+    *response.mutable_started() = std::move(started->started);
+    response.mutable_started()->set_session_id(session_id_);
+    response.mutable_started()->set_resume_token(RandomHexId());
     std::lock_guard<std::mutex> lock(mu_);
     WriteLocked(std::move(response));
     ReadNextLocked();
@@ -337,6 +230,23 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
 grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Track(
     grpc::CallbackServerContext* ctx) {
   return new TrackReactor(this);
+}
+
+grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ctx,
+                                                 const v1::LocateRequest* req,
+                                                 v1::LocateResponse* resp) {
+  grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
+  if (shutting_down_) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
+    return reactor;
+  }
+  // The store lookup may block: run on the worker pool.
+  boost::asio::post(*core_->pool(), [core = core_, reactor, req, resp] {
+    absl::StatusOr<v1::LocateResponse> result = core->Locate(*req);
+    if (result.ok()) *resp = *std::move(result);
+    reactor->Finish(ToGrpcStatus(result.status()));
+  });
+  return reactor;
 }
 
 }  // namespace xins::server

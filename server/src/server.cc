@@ -21,6 +21,8 @@
 #include "xins/server/auth.h"
 #include "xins/server/http_routes.h"
 #include "xins/server/http_server.h"
+#include "xins/server/http_sessions.h"
+#include "xins/server/locator_core.h"
 #include "xins/server/locator_service.h"
 #include "xins/server/log.h"
 #include "xins/server/metrics.h"
@@ -84,6 +86,7 @@ struct Server::Impl {
   std::unique_ptr<boost::asio::thread_pool> pool;
   std::unique_ptr<AdminCore> admin_core;
   std::unique_ptr<AdminService> admin_service;
+  std::unique_ptr<LocatorCore> locator_core;
   std::unique_ptr<LocatorService> locator_service;
   std::unique_ptr<grpc::Server> grpc_server;
   int grpc_port = 0;
@@ -91,6 +94,7 @@ struct Server::Impl {
   boost::asio::io_context io;
   std::optional<boost::asio::executor_work_guard<boost::asio::io_context::executor_type>> io_work;
   std::unique_ptr<HttpServer> http;
+  std::unique_ptr<HttpSessions> http_sessions;  // its sweep timer runs on `io`
   std::thread io_thread;
   int http_port = 0;
 
@@ -144,8 +148,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   VenueLoader venues = [cache = s.venues.get()](const std::string& id, int64_t version) {
     return cache->Get(id, version);
   };
-  s.locator_service = std::make_unique<LocatorService>(s.store.get(), std::move(venues),
-                                                       &s.sessions, &s.metrics, s.pool.get());
+  s.locator_core = std::make_unique<LocatorCore>(s.store.get(), std::move(venues), &s.metrics,
+                                                 s.pool.get());
+  s.locator_service =
+      std::make_unique<LocatorService>(s.locator_core.get(), &s.sessions, &s.metrics);
 
   auto grpc_hp = ParseHostPort(options.grpc_listen);
   if (!grpc_hp.ok()) return grpc_hp.status();
@@ -167,8 +173,13 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
 
   auto http_hp = ParseHostPort(options.http_listen);
   if (!http_hp.ok()) return http_hp.status();
+  s.http_sessions =
+      std::make_unique<HttpSessions>(s.locator_core.get(), &s.sessions, &s.metrics);
+  s.http_sessions->StartSweeping(&s.io);
   s.http = std::make_unique<HttpServer>(
-      &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get()}));
+      &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get(),
+                             s.locator_core.get(), s.http_sessions.get(), &s.sessions,
+                             s.pool.get()}));
   auto http_port = s.http->Listen(http_hp->host, http_hp->port);
   if (!http_port.ok()) {
     s.grpc_server->Shutdown();

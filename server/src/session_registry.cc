@@ -47,6 +47,16 @@ int SessionRegistry::CountForVersion(const std::string& venue_id, int64_t versio
   return n;
 }
 
+std::vector<SessionRegistry::Listed> SessionRegistry::List(const std::string& venue_id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  std::vector<Listed> out;
+  for (const auto& [id, e] : sessions_) {
+    if (!venue_id.empty() && e.venue_id != venue_id) continue;
+    out.push_back({id, e.venue_id, e.map_version, e.transport, e.session});
+  }
+  return out;
+}
+
 int SessionRegistry::Terminate(const std::function<bool(const Entry&)>& which,
                                const absl::Status& status) {
   // Under the lock: a session removes itself (in its OnDone) before it is destroyed, so every

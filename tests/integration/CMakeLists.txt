@@ -4,3 +4,18 @@ add_test(NAME XinsdIntegration
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/xinsd_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(XinsdIntegration PROPERTIES TIMEOUT 300)
+
+# The HTTP JSON API (sessions, locate, venues/floors, the viewer's files) and Locator.Locate.
+add_test(NAME HttpApiIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/http_api_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(HttpApiIntegration PROPERTIES TIMEOUT 300)
+
+# The web viewer in real headless Chromium (Debian's chromium + python3-websocket, from
+# scripts/install-deps.sh); the screenshot lands in tests/screenshots/viewer.png of the build
+# dir. Exits 77 (skipped, with the reason printed) only when Chromium cannot start here.
+add_test(NAME ViewerBrowser
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/viewer_browser_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
+          --out-dir ${CMAKE_BINARY_DIR}/tests/screenshots)
+set_tests_properties(ViewerBrowser PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)

@@ -3,3 +3,5 @@ xins_add_test(NAME options_test SOURCES options_test.cc LIBS xins_server)
 xins_add_test(NAME metrics_test SOURCES metrics_test.cc LIBS xins_server)
 # In-process server on port 0 with a real SQLite file, driven by the generated C++ stubs.
 xins_add_test(NAME server_test SOURCES server_test.cc LIBS xins_server)
+# HttpSessions: the HTTP JSON session API's tokens, idle expiry and forced ends.
+xins_add_test(NAME http_sessions_test SOURCES http_sessions_test.cc LIBS xins_server)

@@ -41,6 +41,10 @@ bool ParticleFilterOptions::IsValid(std::string* why) const {
     if (!(s >= 0) || !std::isfinite(s)) return fail("noise parameters must be finite and >= 0");
   }
   if (!(min_scale > 0 && max_scale >= min_scale)) return fail("need 0 < min_scale <= max_scale");
+  if (!(recovery_margin >= 0)) return fail("recovery_margin must be >= 0");
+  if (!(offset_prior_weight >= 0 && offset_prior_weight <= 1)) {
+    return fail("offset_prior_weight must be in [0, 1]");
+  }
   if (!(wall_crossing_floor >= 0 && wall_crossing_floor <= 1)) {
     return fail("wall_crossing_floor must be in [0, 1]");
   }
@@ -97,10 +101,10 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
     y_.push_back(p.y());
     floor_.push_back(floor);
     landmark_.push_back(-1);
-    offset_.push_back(options_.offset_known
-                          ? options_.initial_offset_rad +
-                                options_.initial_offset_sigma_rad * Gaussian()
-                          : (Uniform() * 2 - 1) * kPi);
+    const bool prior = options_.offset_known || Uniform() < options_.offset_prior_weight;
+    offset_.push_back(prior ? options_.initial_offset_rad +
+                                  options_.initial_offset_sigma_rad * Gaussian()
+                            : (Uniform() * 2 - 1) * kPi);
     scale_.push_back(std::clamp(1.0 + options_.initial_scale_sigma * Gaussian(),
                                 options_.min_scale, options_.max_scale));
   }
@@ -176,7 +180,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
       best_hyp = std::max(best_hyp, tempering * observation.LogLikelihood(h.floor, h.position.x(), h.position.y()));
     }
   }
-  const bool lost = !std::isfinite(best) || (std::isfinite(best_hyp) && best < best_hyp - 3.0);
+  const bool lost = !std::isfinite(best) || (std::isfinite(best_hyp) && best < best_hyp - options_.recovery_margin);
   if (lost && !recovery.empty()) {
     double total = 0;
     for (const auto& h : recovery) total += std::max(0.0, h.weight);

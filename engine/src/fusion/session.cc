@@ -43,6 +43,10 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "initial position must be finite with sigma_m > 0";
     return false;
   }
+  if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
+    if (why) *why = "wifi_weight must be in [0, 100]";
+    return false;
+  }
   if (!std::isfinite(rssi_offset_db) || std::fabs(rssi_offset_db) > 40) {
     if (why) *why = "rssi_offset_db must be finite, within +-40 dB";
     return false;
@@ -186,7 +190,7 @@ struct SessionEngine::Impl {
       return;
     }
     const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db());
-    filter.Observe(obs, 1.0, Hypotheses(scan));
+    filter.Observe(obs, options.wifi_weight, Hypotheses(scan));
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);

@@ -1,20 +1,58 @@
-// xinsd's HTTP routes:
+// clang-format off
+// xinsd's HTTP routes. Bodies use protobuf's JSON mapping of the xins.v1 messages
+// (google/protobuf/util/json_util.h: lowerCamelCase field names, enums by name, int64 as
+// strings); unknown fields in a request body are an error. Errors:
+//   {"error":{"code":HTTP,"status":"NOT_FOUND","message":"..."}}
+// with the HTTP status of status.cc (ToHttpStatus); a malformed JSON body is 400 saying where
+// (line and column).
+//
+// Operations and health
 //   GET /healthz            200 {"status":"ok"} once ready, 503 before and while shutting down
-//   GET /metrics            Prometheus text format
-//   GET /v1/venues          admin (Bearer token): ListVenuesResponse as protobuf JSON;
-//                           query page_size, page_token
-//   GET /v1/venues/{id}     admin: Venue as protobuf JSON
-// Bodies use protobuf's JSON mapping of the xins.v1 messages (lowerCamelCase field names).
-// Errors: {"error":{"code":HTTP,"status":"NOT_FOUND","message":"..."}}.
+//   GET /metrics            Prometheus text format (xins_http_requests_total{route,code} counts
+//                           every request by route pattern, never by id)
+// Web viewer (server/src/web/, embedded in the binary; no external resources)
+//   GET /                   the viewer page; GET /viewer.js, /viewer.css its assets
+// Admin (authorization: Bearer <admin token>; failures counted in xins_auth_failures_total)
+//   GET /v1/venues          ListVenuesResponse; query page_size, page_token
+//   GET /v1/venues/{id}     Venue, plus "floors": [Floor...] without GeoJSON (names, ordinals,
+//                           extents) of the published version ("floorsVersion"; the draft's,
+//                           floorsVersion 0, when nothing is published yet)
+//   GET /v1/venues/{id}/floors/{floor}.geojson
+//                           the floor's stored GeoJSON (application/geo+json) of the published
+//                           version, or of ?version=N (0 = the draft)
+//   GET /v1/venues/{id}/floors/{floor}
+//                           Floor (with its GeoJSON), same ?version
+//   GET /v1/sessions        live sessions (Track streams and HTTP sessions) with their last
+//                           estimate: {"sessions":[{"sessionId","venueId","mapVersion",
+//                           "transport","deviceModel","startedUnixMs","lastEstimateUnixMs",
+//                           "lastEstimate":Estimate}]}; query venue_id filters
+// Positioning (no admin token; the same LocatorCore, limits and errors as Locator over gRPC)
+//   POST   /v1/locate                 LocateRequest -> LocateResponse
+//   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
+//   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->
+//                                     {"estimates":[TrackEstimate...],"warnings":[TrackWarning...]}
+//   DELETE /v1/sessions/{id}          authorization: Bearer <resumeToken> -> {}
+// e.g.
+//   curl -s -XPOST localhost:8080/v1/sessions -d '{"venueId":"mall","deviceId":"d1"}'
+//   curl -s -XPOST localhost:8080/v1/sessions/$ID/batches -H "authorization: Bearer $TOKEN"
+//        -d '{"seq":"1","wifi":[{"tUs":"1000000","aps":[{"bssid":"aa:bb:cc:dd:ee:01","rssiDbm":-50}]}]}'
+//   curl -s -XDELETE localhost:8080/v1/sessions/$ID -H "authorization: Bearer $TOKEN"
+//   curl -s -XPOST localhost:8080/v1/locate -d '{"venueId":"mall","wifi":{"aps":[...]}}'
+// Store and engine work runs on the worker pool; the io thread only parses and writes.
+// clang-format on
 #ifndef XINS_SERVER_HTTP_ROUTES_H_
 #define XINS_SERVER_HTTP_ROUTES_H_
 
 #include <atomic>
+#include <boost/asio/thread_pool.hpp>
 
 #include "xins/server/admin_core.h"
 #include "xins/server/auth.h"
 #include "xins/server/http_server.h"
+#include "xins/server/http_sessions.h"
+#include "xins/server/locator_core.h"
 #include "xins/server/metrics.h"
+#include "xins/server/session_registry.h"
 
 namespace xins::server {
 
@@ -23,9 +61,13 @@ struct HttpRouteDeps {
   MetricsRegistry* metrics;
   const AdminAuth* auth;
   AdminCore* admin;
+  LocatorCore* locator;
+  HttpSessions* sessions;
+  const SessionRegistry* registry;
+  boost::asio::thread_pool* pool;
 };
 
-HttpRouter MakeHttpRouter(HttpRouteDeps deps);
+AsyncHttpRouter MakeHttpRouter(HttpRouteDeps deps);
 
 }  // namespace xins::server
 

@@ -3,7 +3,10 @@
 // Each connection reads requests (header limit 16 KiB, body limit 8 MiB, 30 s per request, so
 // a slow client cannot hold a connection open) and answers each with the router's response,
 // keeping the connection alive when the client asks. Malformed requests get 400 with a JSON
-// body. The router runs on the io_context thread: it must not block for long.
+// body. The router runs on the io_context thread: it must not block for long. An asynchronous
+// router gets a responder instead, which it may call later from any thread (exactly once): the
+// connection waits for it without holding the io thread, so long work runs elsewhere (the
+// worker pool) and the response is written when it is done.
 #ifndef XINS_SERVER_HTTP_SERVER_H_
 #define XINS_SERVER_HTTP_SERVER_H_
 
@@ -38,6 +41,9 @@ struct HttpResponse {
 };
 
 using HttpRouter = std::function<HttpResponse(const HttpRequest&)>;
+// Call once, from any thread.
+using HttpResponder = std::function<void(HttpResponse)>;
+using AsyncHttpRouter = std::function<void(const HttpRequest&, HttpResponder)>;
 
 class HttpServer {
  public:
@@ -47,6 +53,9 @@ class HttpServer {
     int request_timeout_s = 30;
   };
 
+  HttpServer(boost::asio::io_context* io, AsyncHttpRouter router, Limits limits);
+  HttpServer(boost::asio::io_context* io, AsyncHttpRouter router)
+      : HttpServer(io, std::move(router), Limits{}) {}
   HttpServer(boost::asio::io_context* io, HttpRouter router, Limits limits);
   HttpServer(boost::asio::io_context* io, HttpRouter router)
       : HttpServer(io, std::move(router), Limits{}) {}
@@ -62,7 +71,7 @@ class HttpServer {
   void Accept();
 
   boost::asio::io_context* io_;
-  HttpRouter router_;
+  AsyncHttpRouter router_;
   Limits limits_;
   std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor_;
 };

@@ -10,7 +10,8 @@
 // Back-pressure: at most kMaxPendingBatches batches wait for the engine and at most
 // kMaxQueuedWrites responses wait for the client; beyond either, the reactor stops reading,
 // so gRPC flow control slows the client down. Memory per stream stays bounded.
-// Locate: UNIMPLEMENTED until the WiFi heat maps are served.
+// Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
+// JSON session API. Locate: LocatorCore::Locate on the worker pool.
 #ifndef XINS_SERVER_LOCATOR_SERVICE_H_
 #define XINS_SERVER_LOCATOR_SERVICE_H_
 
@@ -18,50 +19,35 @@
 #include <functional>
 #include <memory>
 
-#include <boost/asio/thread_pool.hpp>
-
-#include "xins/engine/map/venue.h"
-#include "xins/mapstore/store.h"
-#include "xins/server/convert.h"
+#include "xins/server/locator_core.h"
 #include "xins/server/metrics.h"
 #include "xins/server/session_registry.h"
 #include "xins/v1/locator.grpc.pb.h"
 
 namespace xins::server {
 
-// Loads the immutable snapshot of a published venue version (cached by the map store).
-using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::Venue>>(
-    const std::string& venue_id, int64_t version)>;
-
 class LocatorService final : public v1::Locator::CallbackService {
  public:
   static constexpr int kMaxPendingBatches = 8;
   static constexpr size_t kMaxQueuedWrites = 64;
 
-  LocatorService(mapstore::Store* store, VenueLoader venues, SessionRegistry* sessions,
-                 MetricsRegistry* metrics, boost::asio::thread_pool* pool,
-                 BatchLimits limits = {})
-      : store_(store),
-        venues_(std::move(venues)),
-        sessions_(sessions),
-        metrics_(metrics),
-        pool_(pool),
-        limits_(limits) {}
+  LocatorService(LocatorCore* core, SessionRegistry* sessions, MetricsRegistry* metrics)
+      : core_(core), sessions_(sessions), metrics_(metrics) {}
 
   grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* Track(
       grpc::CallbackServerContext* ctx) override;
+  grpc::ServerUnaryReactor* Locate(grpc::CallbackServerContext* ctx,
+                                   const v1::LocateRequest* req,
+                                   v1::LocateResponse* resp) override;
 
   // From now on new Track streams are refused with UNAVAILABLE.
   void BeginShutdown() { shutting_down_ = true; }
 
  private:
   friend class TrackReactor;
-  mapstore::Store* store_;
-  VenueLoader venues_;
+  LocatorCore* core_;
   SessionRegistry* sessions_;
   MetricsRegistry* metrics_;
-  boost::asio::thread_pool* pool_;
-  const BatchLimits limits_;
   std::atomic<bool> shutting_down_{false};
 };
 

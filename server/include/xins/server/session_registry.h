@@ -6,12 +6,16 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 
 namespace xins::server {
+
+class TrackSession;  // locator_core.h
 
 // 128 bits from the OS CSPRNG (std::random_device -> /dev/urandom), as 32 hex characters.
 std::string RandomHexId();
@@ -24,6 +28,17 @@ class SessionRegistry {
     // Ends the session's stream with `status`. Called with the registry lock held: it must
     // not block and must not call back into the registry.
     std::function<void(const absl::Status& status)> terminate;
+    // "grpc" (Locator.Track) or "http" (the JSON session API); and the session's engine state,
+    // for operators' listing (GET /v1/sessions). The session may be null in tests.
+    std::string transport;
+    std::shared_ptr<const TrackSession> session;
+  };
+  struct Listed {
+    std::string id;
+    std::string venue_id;
+    int64_t map_version = 0;
+    std::string transport;
+    std::shared_ptr<const TrackSession> session;
   };
 
   // Registers a session under a fresh id, which it returns.
@@ -33,6 +48,8 @@ class SessionRegistry {
   size_t size() const;
   int CountForVenue(const std::string& venue_id) const;
   int CountForVersion(const std::string& venue_id, int64_t version) const;
+  // A copy of the live sessions (of one venue, or all when venue_id is empty), by id.
+  std::vector<Listed> List(const std::string& venue_id = "") const;
 
   // End sessions; return how many were told to end.
   int TerminateVenue(const std::string& venue_id, const absl::Status& status);

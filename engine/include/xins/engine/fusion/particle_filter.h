@@ -102,14 +102,19 @@ struct ParticleFilterOptions {
   double initial_scale_sigma = 0.12;  // spread of scale_i at start
   double min_scale = 0.6;
   double max_scale = 1.5;
-  // The phone-to-walking offset at start: when `offset_known`, particles
-  // start at initial_offset_rad +- initial_offset_sigma_rad; otherwise
-  // uniform on the circle (an unknown placement).
+  // The phone-to-walking offset at start: a fraction `offset_prior_weight` of
+  // the particles start at initial_offset_rad +- initial_offset_sigma_rad (a
+  // phone held in front points where its user walks: offset 0), the rest
+  // uniformly on the circle (any other placement). `offset_known` makes it 1.
   bool offset_known = false;
+  double offset_prior_weight = 0.7;
   double initial_offset_rad = 0.0;
-  double initial_offset_sigma_rad = 0.3;
+  double initial_offset_sigma_rad = 0.5;
   // VEM factor concentration (see file comment); 0 disables VEM.
   double vem_kappa = 2.0;
+  // Observe re-seeds from the recovery hypotheses when the best particle's
+  // log-likelihood trails the best hypothesis' by more than this (tempered nats).
+  double recovery_margin = 3.0;
   // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
   bool use_walls = true;
   // Weight floor for a particle that crosses a solid wall, instead of 0; 0

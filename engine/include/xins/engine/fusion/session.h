@@ -73,6 +73,9 @@ struct SessionOptions {
   std::optional<AccelCalibration> calibration;
   // RSSI offset (dB) of this device model from earlier sessions.
   double rssi_offset_db = 0.0;
+  // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
+  // WiFi more against the INS, < 1 less.
+  double wifi_weight = 1.0;
 
   bool IsValid(std::string* why) const;
 };

@@ -1,0 +1,122 @@
+// Locator's logic, shared by the gRPC service (Track, Locate) and the HTTP JSON session API:
+// protobuf in, engine work, protobuf or absl::Status out. Transport concerns (streams, HTTP
+// connections, authentication of resumes) stay in the adapters.
+//
+//   StartSession   a TrackStart checked on its own (ValidateStart), then against the store: the
+//                  venue must exist (NOT_FOUND) and have a published version
+//                  (FAILED_PRECONDITION); the session pins that version's immutable snapshot
+//                  and gets an engine::SessionEngine configured from start.options, on its own
+//                  strand of the worker pool. May block on SQLite: call it on the pool.
+//   ProcessBatch   one converted batch through the session's engine; call it on the session's
+//                  strand only. It records the newest estimate (TrackSession::LastEstimate,
+//                  for operators' GET /v1/sessions) and counts the batch in the metrics.
+//   Locate         the WiFi-only fix of one scan (engine/x/wifi_locate.h Locate) against the
+//                  venue's published version: NOT_FOUND for an unknown venue,
+//                  FAILED_PRECONDITION without a published version or a survey, and NOT_FOUND
+//                  when the scan matches none of the surveyed access points. May block.
+#ifndef XINS_SERVER_LOCATOR_CORE_H_
+#define XINS_SERVER_LOCATOR_CORE_H_
+
+#include <boost/asio/strand.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "xins/engine/fusion/session.h"
+#include "xins/engine/map/venue.h"
+#include "xins/mapstore/store.h"
+#include "xins/server/convert.h"
+#include "xins/server/metrics.h"
+#include "xins/v1/locator.pb.h"
+
+namespace xins::server {
+
+// Loads the immutable snapshot of a published venue version (cached by the map
+// store).
+using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::Venue>>(
+    const std::string& venue_id, int64_t version)>;
+
+// A session's engine and the strand it runs on. Shared by its adapter (a Track
+// reactor or an HTTP session) and the batch tasks in flight, so it outlives
+// whichever ends first.
+class TrackSession {
+ public:
+  TrackSession(boost::asio::thread_pool* pool, std::shared_ptr<const engine::Venue> venue,
+               const engine::SessionOptions& options, std::string device_model);
+
+  boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
+  const std::shared_ptr<const engine::Venue> venue;
+  const std::unique_ptr<engine::SessionEngine> engine;  // used on `strand` only
+  const std::string device_model;
+  const int64_t started_unix_ms;
+
+  // The newest estimate and when it was made (Unix ms); nullopt before the
+  // first. Any thread.
+  struct Last {
+    v1::Estimate estimate;
+    int64_t unix_ms = 0;
+  };
+  std::optional<Last> LastEstimate() const;
+  void SetLastEstimate(const v1::Estimate& estimate);
+
+ private:
+  mutable std::mutex mu_;
+  std::optional<Last> last_;
+};
+
+// What a started session is, before an adapter registers it.
+struct StartedSession {
+  std::shared_ptr<TrackSession> session;
+  // venue_id, map_version, mode and seed filled in; session_id and resume_token
+  // are the adapter's (it registers the session).
+  v1::TrackStarted started;
+};
+
+// The responses to one batch, in the order Track writes them: warnings, then
+// estimates.
+struct BatchResult {
+  std::vector<v1::TrackWarning> warnings;
+  std::vector<v1::TrackEstimate> estimates;
+  double seconds = 0;  // engine time
+};
+
+// Checks a start message on its own (no store access).
+absl::Status ValidateStart(const v1::TrackStart& start);
+
+class LocatorCore {
+ public:
+  LocatorCore(mapstore::Store* store, VenueLoader venues, MetricsRegistry* metrics,
+              boost::asio::thread_pool* pool, BatchLimits limits = {})
+      : store_(store),
+        venues_(std::move(venues)),
+        metrics_(metrics),
+        pool_(pool),
+        limits_(limits) {}
+
+  const BatchLimits& limits() const { return limits_; }
+  boost::asio::thread_pool* pool() const { return pool_; }
+
+  absl::StatusOr<StartedSession> StartSession(const v1::TrackStart& start);
+
+  // On session->strand only.
+  BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input);
+
+  absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
+
+ private:
+  mapstore::Store* store_;
+  VenueLoader venues_;
+  MetricsRegistry* metrics_;
+  boost::asio::thread_pool* pool_;
+  const BatchLimits limits_;
+};
+
+}  // namespace xins::server
+
+#endif  // XINS_SERVER_LOCATOR_CORE_H_

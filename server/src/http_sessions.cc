@@ -1,0 +1,225 @@
+#include "xins/server/http_sessions.h"
+
+#include <boost/asio/post.hpp>
+#include <vector>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "xins/server/auth.h"
+
+namespace xins::server {
+
+bool HttpSessions::Options::IsValid(std::string* why) const {
+  if (idle_timeout.count() < 1) {
+    *why = "idle_timeout must be at least 1 s";
+    return false;
+  }
+  if (max_sessions < 1 || max_pending_batches < 1) {
+    *why = "max_sessions and max_pending_batches must be at least 1";
+    return false;
+  }
+  return true;
+}
+
+HttpSessions::HttpSessions(LocatorCore* core, SessionRegistry* registry, MetricsRegistry* metrics,
+                           Options options)
+    : core_(core), registry_(registry), metrics_(metrics), options_(options) {}
+
+HttpSessions::~HttpSessions() {
+  alive_.reset();
+  if (timer_) timer_->cancel();
+  std::map<std::string, std::shared_ptr<Session>> sessions;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    sessions.swap(sessions_);
+  }
+  for (const auto& [id, s] : sessions) registry_->Remove(id);
+  metrics_->Set(metric::kSessions, {}, registry_->size());
+}
+
+size_t HttpSessions::size() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return sessions_.size();
+}
+
+void HttpSessions::Start(const v1::TrackStart& start,
+                         std::function<void(absl::StatusOr<v1::TrackStarted>)> done) {
+  boost::asio::post(*core_->pool(), [this, start, done = std::move(done)] {
+    if (size() >= options_.max_sessions) {
+      done(absl::ResourceExhaustedError(
+          absl::StrCat("too many HTTP sessions (", options_.max_sessions,
+                       "); end sessions with DELETE /v1/sessions/{id} or retry later")));
+      return;
+    }
+    absl::StatusOr<StartedSession> started = core_->StartSession(start);
+    if (!started.ok()) {
+      done(started.status());
+      return;
+    }
+    auto session = std::make_shared<Session>();
+    session->track = started->session;
+    session->token = RandomHexId();
+    session->Touch();
+
+    SessionRegistry::Entry entry;
+    entry.venue_id = started->started.venue_id();
+    entry.map_version = started->started.map_version();
+    entry.transport = "http";
+    entry.session = session->track;
+    // Runs under the registry lock: only mark the session; its next request (or
+    // the sweep) removes it.
+    entry.terminate = [weak = std::weak_ptr<Session>(session)](const absl::Status& status) {
+      if (auto s = weak.lock()) {
+        std::lock_guard<std::mutex> lock(s->mu);
+        s->ended = status;
+      }
+    };
+    const std::string id = registry_->Add(std::move(entry));
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      sessions_[id] = session;
+    }
+    metrics_->Set(metric::kSessions, {}, registry_->size());
+    v1::TrackStarted out = std::move(started->started);
+    out.set_session_id(id);
+    out.set_resume_token(session->token);
+    done(std::move(out));
+  });
+}
+
+absl::StatusOr<std::shared_ptr<HttpSessions::Session>> HttpSessions::FindLocked(
+    const std::string& id, std::string_view authorization) {
+  auto it = sessions_.find(id);
+  if (it == sessions_.end()) {
+    return absl::NotFoundError(absl::StrCat(
+        "no live session '", id.substr(0, 64), "': it ended, or was idle for more than ",
+        options_.idle_timeout.count(), " s; start a new one with POST /v1/sessions"));
+  }
+  constexpr std::string_view kScheme = "Bearer ";
+  if (authorization.size() <= kScheme.size() ||
+      !absl::EqualsIgnoreCase(absl::string_view(authorization.data(), kScheme.size()),
+                              absl::string_view(kScheme.data(), kScheme.size()))) {
+    return absl::UnauthenticatedError(
+        "session calls need 'authorization: Bearer <resume_token>' with the "
+        "resumeToken that "
+        "POST /v1/sessions returned");
+  }
+  absl::string_view presented = absl::StripAsciiWhitespace(absl::string_view(
+      authorization.data() + kScheme.size(), authorization.size() - kScheme.size()));
+  if (!ConstantTimeEquals(std::string_view(presented.data(), presented.size()),
+                          it->second->token)) {
+    return absl::UnauthenticatedError("wrong resume token for this session");
+  }
+  return it->second;
+}
+
+bool HttpSessions::Remove(const std::string& id) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (sessions_.erase(id) == 0) return false;
+  }
+  registry_->Remove(id);
+  metrics_->Set(metric::kSessions, {}, registry_->size());
+  return true;
+}
+
+void HttpSessions::Batch(const std::string& id, std::string_view authorization,
+                         const v1::SensorBatch& batch,
+                         std::function<void(absl::StatusOr<BatchResult>)> done) {
+  std::shared_ptr<Session> session;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto found = FindLocked(id, authorization);
+    if (!found.ok()) {
+      done(found.status());
+      return;
+    }
+    session = *std::move(found);
+  }
+  absl::Status ended;
+  {
+    std::lock_guard<std::mutex> lock(session->mu);
+    ended = session->ended;
+  }
+  if (!ended.ok()) {
+    Remove(id);
+    done(ended);
+    return;
+  }
+  session->Touch();
+  engine::SensorBatchInput input;
+  std::vector<v1::TrackWarning> warnings;
+  if (absl::Status st = ToEngineBatch(batch, core_->limits(), &input, &warnings); !st.ok()) {
+    done(st);
+    return;
+  }
+  if (session->pending.fetch_add(1) >= options_.max_pending_batches) {
+    --session->pending;
+    done(absl::ResourceExhaustedError(
+        absl::StrCat("session '", id, "' already has ", options_.max_pending_batches,
+                     " batches waiting for the engine; wait for their answers before "
+                     "sending more")));
+    return;
+  }
+  boost::asio::post(
+      session->track->strand, [core = core_, session, input = std::move(input),
+                               warnings = std::move(warnings), done = std::move(done)]() mutable {
+        BatchResult result = core->ProcessBatch(session->track.get(), input);
+        // Converter warnings first, as Track writes them.
+        warnings.insert(warnings.end(), std::make_move_iterator(result.warnings.begin()),
+                        std::make_move_iterator(result.warnings.end()));
+        result.warnings = std::move(warnings);
+        session->Touch();
+        --session->pending;
+        done(std::move(result));
+      });
+}
+
+absl::Status HttpSessions::End(const std::string& id, std::string_view authorization) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto found = FindLocked(id, authorization);
+    if (!found.ok()) return found.status();
+  }
+  Remove(id);
+  return absl::OkStatus();
+}
+
+int HttpSessions::Sweep(Clock::time_point now) {
+  const Clock::rep oldest = (now - options_.idle_timeout).time_since_epoch().count();
+  std::vector<std::string> drop;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const auto& [id, s] : sessions_) {
+      bool ended;
+      {
+        std::lock_guard<std::mutex> session_lock(s->mu);
+        ended = !s->ended.ok();
+      }
+      if (ended || (s->pending.load() == 0 && s->last_used.load() < oldest)) drop.push_back(id);
+    }
+  }
+  int n = 0;
+  for (const auto& id : drop) n += Remove(id);
+  return n;
+}
+
+void HttpSessions::StartSweeping(boost::asio::io_context* io) {
+  timer_ = std::make_unique<boost::asio::steady_timer>(*io);
+  ScheduleSweep();
+}
+
+void HttpSessions::ScheduleSweep() {
+  const auto period = std::min<std::chrono::seconds>(
+      std::chrono::seconds(5),
+      std::max<std::chrono::seconds>(std::chrono::seconds(1), options_.idle_timeout / 4));
+  timer_->expires_after(period);
+  timer_->async_wait([this, alive = std::weak_ptr<bool>(alive_)](boost::system::error_code ec) {
+    if (ec || alive.expired()) return;
+    Sweep(Clock::now());
+    ScheduleSweep();
+  });
+}
+
+}  // namespace xins::server

@@ -1,0 +1,216 @@
+#include "xins/server/locator_core.h"
+
+#include <algorithm>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "xins/engine/x/wifi_likelihood.h"
+#include "xins/engine/x/wifi_locate.h"
+
+namespace xins::server {
+namespace {
+
+constexpr size_t kMaxDeviceIdBytes = 128;
+
+int64_t NowUnixMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// The venue's published snapshot: NOT_FOUND unknown venue, FAILED_PRECONDITION
+// unpublished.
+absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
+    mapstore::Store* store, const VenueLoader& venues, const std::string& venue_id) {
+  auto venue = store->GetVenue(venue_id);
+  if (!venue.ok()) return venue.status();
+  if (venue->published_version == 0) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("venue '", venue_id,
+                     "' has no published map version yet; upload its floors and call "
+                     "MapAdmin.Publish"));
+  }
+  return venues(venue->id, venue->published_version);
+}
+
+}  // namespace
+
+TrackSession::TrackSession(boost::asio::thread_pool* pool, std::shared_ptr<const engine::Venue> v,
+                           const engine::SessionOptions& options, std::string model)
+    : strand(boost::asio::make_strand(*pool)),
+      venue(v),
+      engine(std::make_unique<engine::SessionEngine>(std::move(v), options)),
+      device_model(std::move(model)),
+      started_unix_ms(NowUnixMs()) {}
+
+std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return last_;
+}
+
+void TrackSession::SetLastEstimate(const v1::Estimate& estimate) {
+  std::lock_guard<std::mutex> lock(mu_);
+  last_ = Last{estimate, NowUnixMs()};
+}
+
+absl::Status ValidateStart(const v1::TrackStart& start) {
+  if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
+    return absl::UnimplementedError(
+        "resuming a session is not supported by this xinsd yet; start a new "
+        "session");
+  }
+  if (start.venue_id().empty()) {
+    return absl::InvalidArgumentError("start.venue_id is required");
+  }
+  if (start.device_id().empty() || start.device_id().size() > kMaxDeviceIdBytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("start.device_id is required, 1 to ", kMaxDeviceIdBytes, " bytes"));
+  }
+  const auto& o = start.options();
+  if (!v1::TrackMode_IsValid(o.mode())) {
+    return absl::InvalidArgumentError(absl::StrCat("start.options.mode ", o.mode(), " is unknown"));
+  }
+  if (o.mode() == v1::TRACK_MODE_PDR_ONLY && !o.has_initial_position()) {
+    return absl::InvalidArgumentError(
+        "start.options.mode TRACK_MODE_PDR_ONLY needs "
+        "start.options.initial_position");
+  }
+  if (o.min_particles() < 0 || o.max_particles() < 0 ||
+      (o.max_particles() > 0 && o.min_particles() > o.max_particles())) {
+    return absl::InvalidArgumentError(
+        "start.options: particle bounds must be >= 0 and min_particles <= "
+        "max_particles");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& start) {
+  if (absl::Status st = ValidateStart(start); !st.ok()) return st;
+  auto snapshot = PublishedSnapshot(store_, venues_, start.venue_id());
+  if (!snapshot.ok()) return snapshot.status();
+  const std::shared_ptr<const engine::Venue>& venue = *snapshot;
+
+  engine::SessionOptions options;
+  const auto& o = start.options();
+  options.mode = ToEngineMode(o.mode());
+  options.seed = o.seed() != 0 ? o.seed() : (std::random_device{}() | 1u);
+  if (o.min_particles() > 0) options.filter.min_particles = o.min_particles();
+  if (o.max_particles() > 0) options.filter.max_particles = o.max_particles();
+  options.filter.initial_particles = std::clamp(
+      options.filter.initial_particles, options.filter.min_particles, options.filter.max_particles);
+  if (o.has_initial_position()) {
+    const v1::Estimate& p = o.initial_position();
+    const engine::Floor* floor = venue->FindFloorByName(p.floor());
+    if (!floor) {
+      return absl::InvalidArgumentError(absl::StrCat("start.options.initial_position.floor '",
+                                                     p.floor(), "' is not a floor of venue '",
+                                                     venue->id(), "'"));
+    }
+    engine::InitialPosition init;
+    init.floor = static_cast<int>(floor - venue->floors().data());
+    init.position = engine::Vec2(p.x_m(), p.y_m());
+    init.sigma_m = p.uncertainty_m() > 0 ? p.uncertainty_m() : 2.0;
+    options.initial_position = init;
+  }
+  std::string why;
+  if (!options.IsValid(&why)) {
+    return absl::InvalidArgumentError(absl::StrCat("start.options: ", why));
+  }
+
+  StartedSession out;
+  out.session = std::make_shared<TrackSession>(pool_, venue, options, start.device_model());
+  out.started.set_venue_id(venue->id());
+  out.started.set_map_version(venue->version());
+  out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());
+  out.started.set_seed(options.seed);
+  return out;
+}
+
+BatchResult LocatorCore::ProcessBatch(TrackSession* session,
+                                      const engine::SensorBatchInput& input) {
+  const auto started = std::chrono::steady_clock::now();
+  std::vector<engine::SessionEstimate> estimates;
+  std::vector<engine::Warning> engine_warnings;
+  session->engine->Process(input, &estimates, &engine_warnings);
+  BatchResult out;
+  out.warnings.reserve(engine_warnings.size());
+  for (const auto& w : engine_warnings) out.warnings.push_back(ToProtoWarning(w, input.seq));
+  out.estimates.reserve(estimates.size());
+  for (const auto& e : estimates) {
+    v1::TrackEstimate te;
+    ToProtoEstimate(e, *session->venue, te.mutable_estimate());
+    te.set_batch_seq(input.seq);
+    out.estimates.push_back(std::move(te));
+  }
+  if (!out.estimates.empty()) session->SetLastEstimate(out.estimates.back().estimate());
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  metrics_->Observe(metric::kBatchSeconds, {}, out.seconds);
+  metrics_->Add(metric::kBatches, {});
+  return out;
+}
+
+absl::StatusOr<v1::LocateResponse> LocatorCore::Locate(const v1::LocateRequest& request) {
+  if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
+  if (request.wifi().aps_size() == 0 && request.beacons_size() == 0) {
+    return absl::InvalidArgumentError("a LocateRequest needs entries in wifi.aps or beacons");
+  }
+  if (request.wifi().aps_size() > limits_.max_aps_per_scan) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("the WiFi scan has ", request.wifi().aps_size(), " APs; the limit is ",
+                     limits_.max_aps_per_scan));
+  }
+  if (request.beacons_size() > limits_.max_beacons) {
+    return absl::ResourceExhaustedError(absl::StrCat("the request has ", request.beacons_size(),
+                                                     " beacons; the limit is ",
+                                                     limits_.max_beacons));
+  }
+  if (request.device_model().size() > mapstore::kMaxDeviceModelBytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("device_model is longer than ", mapstore::kMaxDeviceModelBytes, " bytes"));
+  }
+  auto snapshot = PublishedSnapshot(store_, venues_, request.venue_id());
+  if (!snapshot.ok()) return snapshot.status();
+  const engine::Venue& venue = **snapshot;
+  const engine::WifiModel* model = venue.wifi_model();
+  if (model == nullptr || model->num_floors() != static_cast<int>(venue.floors().size())) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("venue '", venue.id(), "' version ", venue.version(),
+                     " has no WiFi survey; upload fingerprints (MapAdmin.UploadSurvey) and "
+                     "publish again"));
+  }
+  engine::WifiScan scan;
+  const int dropped = ToEngineScan(request.wifi(), request.beacons(), &scan);
+  if (scan.entries.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("no usable entries in the scan (", dropped,
+                     " dropped: a BSSID must be a MAC address like aa:bb:cc:dd:ee:ff)"));
+  }
+  double offset_db = 0;
+  if (!request.device_model().empty()) {
+    auto state = store_->GetDeviceModel(request.device_model());
+    if (state.ok() && state->has_value()) offset_db = (*state)->rssi_offset_db;
+  }
+  const engine::WifiLikelihood likelihood(model);
+  const engine::WifiFix fix = engine::Locate(likelihood, scan, offset_db);
+  if (!fix.valid || fix.floor < 0 || fix.floor >= static_cast<int>(venue.floors().size())) {
+    return absl::NotFoundError(absl::StrCat(
+        "no position: the scan's ", scan.entries.size(),
+        " entries match none of the access points surveyed in venue '", venue.id(), "'"));
+  }
+  v1::LocateResponse out;
+  v1::Estimate* e = out.mutable_estimate();
+  e->set_t_us(scan.t_us);
+  const engine::Floor& floor = venue.floors()[fix.floor];
+  e->set_floor(floor.name);
+  e->set_floor_ordinal(floor.ordinal);
+  e->set_x_m(fix.x_m);
+  e->set_y_m(fix.y_m);
+  e->set_uncertainty_m(fix.sigma_m);
+  if (fix.floor < static_cast<int>(fix.floor_probabilities.size())) {
+    e->set_floor_confidence(static_cast<float>(fix.floor_probabilities[fix.floor]));
+  }
+  out.set_map_version(venue.version());
+  return out;
+}
+
+}  // namespace xins::server

@@ -1,0 +1,331 @@
+#!/usr/bin/env python3
+"""Integration test of the HTTP JSON API and Locator.Locate against the real xinsd.
+
+xinsd runs on port 0; gRPC goes through Debian's python3-grpcio (stubs generated at test time),
+HTTP through the standard library. Run by ctest (tests/integration/CMakeLists.txt):
+
+    http_api_test.py --xinsd build/bin/xinsd --proto-dir proto
+"""
+import argparse
+import json
+import math
+import os
+import queue
+import re
+import shutil
+import signal
+import sys
+import tempfile
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import xinsd_test as base  # noqa: E402
+from xins_fixture import create_surveyed_venue, http_json, wifi_scan  # noqa: E402
+
+T0 = 1_700_000_000_000_000
+
+
+class HttpApiTest(unittest.TestCase):
+    create_venue = base.XinsdTest.create_venue
+    auth = base.XinsdTest.auth
+
+    def setUp(self):
+        import grpc
+        self.grpc = grpc
+        self.dir = tempfile.mkdtemp(prefix="http_api_test_")
+        self.token = "itest-" + os.urandom(16).hex()
+        with open(os.path.join(self.dir, "token"), "w") as f:
+            f.write(self.token + "\n")
+        self.server = base.Xinsd(self.dir).start()
+        self.channel = grpc.insecure_channel(self.server.grpc)
+        self.admin = base.pb["admin_pb2_grpc"].MapAdminStub(self.channel)
+        self.locator = base.pb["locator_pb2_grpc"].LocatorStub(self.channel)
+
+    def tearDown(self):
+        self.channel.close()
+        self.server.stop(signal.SIGKILL)
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def http(self, method, path, body=None, token=None, raw=None):
+        return http_json(self.server.http, method, path, body=body, token=token, raw=raw)
+
+    def scan_json(self, x, y, t_us):
+        from google.protobuf import json_format
+        return json_format.MessageToDict(wifi_scan(x, y, t_us))
+
+    def start_session(self, venue="mall", mode="TRACK_MODE_WIFI_ONLY"):
+        code, body, _ = self.http("POST", "/v1/sessions", {
+            "venueId": venue, "deviceId": "http-device", "deviceModel": "HTTP Phone",
+            "options": {"mode": mode, "seed": "7"}})
+        self.assertEqual(code, 200, body)
+        return body
+
+    def assertError(self, result, http_code, status, contains=None):
+        code, body, _ = result
+        self.assertEqual(code, http_code, body)
+        self.assertEqual(body["error"]["status"], status, body)
+        self.assertEqual(body["error"]["code"], http_code)
+        self.assertTrue(body["error"]["message"])
+        if contains:
+            self.assertIn(contains, body["error"]["message"])
+
+    # --- session API ----------------------------------------------------------------------
+    def test_session_start_batches_estimates_and_delete(self):
+        create_surveyed_venue(self, "mall")
+        started = self.start_session()
+        sid, token = started["sessionId"], started["resumeToken"]
+        self.assertRegex(sid, r"^[0-9a-f]{32}$")
+        self.assertRegex(token, r"^[0-9a-f]{32}$")
+        self.assertNotEqual(sid, token)
+        self.assertEqual(started["venueId"], "mall")
+        self.assertEqual(started["mapVersion"], "1")
+        self.assertEqual(started["mode"], "TRACK_MODE_WIFI_ONLY")
+        self.assertEqual(started["seed"], "7")
+
+        path = f"/v1/sessions/{sid}/batches"
+        fixes = []
+        for seq, (x, y) in enumerate([(4.0, 4.0), (16.0, 15.0)], start=1):
+            code, body, _ = self.http("POST", path, {
+                "seq": str(seq), "wifi": [self.scan_json(x, y, T0 + seq * 1_000_000)]},
+                token=token)
+            self.assertEqual(code, 200, body)
+            self.assertEqual(sorted(body), ["estimates", "warnings"])
+            self.assertTrue(body["estimates"], body)
+            last = body["estimates"][-1]
+            self.assertEqual(last["batchSeq"], str(seq))
+            e = last["estimate"]
+            self.assertEqual(e["floor"], "F1")
+            self.assertLess(math.hypot(e["xM"] - x, e["yM"] - y), 3.0, e)
+            self.assertGreater(e["uncertaintyM"], 0)
+            fixes.append(e)
+        self.assertGreater(math.hypot(fixes[1]["xM"] - fixes[0]["xM"],
+                                      fixes[1]["yM"] - fixes[0]["yM"]), 5)
+
+        # Per-entry problems are warnings in the same JSON; the session carries on.
+        bad = self.scan_json(5, 5, T0 + 5_000_000)
+        bad["aps"].append({"bssid": "not-a-mac", "rssiDbm": -60})
+        code, body, _ = self.http("POST", path, {"seq": "3", "wifi": [bad]}, token=token)
+        self.assertEqual(code, 200, body)
+        self.assertEqual([(w["reason"], w["stream"], w["batchSeq"]) for w in body["warnings"]],
+                         [("REASON_OUT_OF_RANGE", "wifi", "3")])
+        self.assertTrue(body["estimates"])
+
+        # The operators' listing shows it with its last estimate.
+        self.assertError(self.http("GET", "/v1/sessions"), 401, "UNAUTHENTICATED")
+        code, body, _ = self.http("GET", "/v1/sessions", token=self.token)
+        self.assertEqual(code, 200, body)
+        [listed] = body["sessions"]
+        self.assertEqual((listed["sessionId"], listed["transport"], listed["venueId"],
+                          listed["deviceModel"]), (sid, "http", "mall", "HTTP Phone"))
+        self.assertEqual(listed["lastEstimate"]["tUs"], str(T0 + 5_000_000))
+        self.assertNotIn(token, json.dumps(body))
+
+        # Wrong or missing resume token: 401, and the session is untouched.
+        self.assertError(self.http("POST", path, {"seq": "4"}, token="0" * 32), 401,
+                         "UNAUTHENTICATED")
+        self.assertError(self.http("POST", path, {"seq": "4"}), 401, "UNAUTHENTICATED")
+        self.assertError(self.http("POST", path, {"seq": "4"}, token=self.token), 401,
+                         "UNAUTHENTICATED")
+        self.assertError(self.http("DELETE", f"/v1/sessions/{sid}", token="0" * 32), 401,
+                         "UNAUTHENTICATED")
+
+        # Malformed and unknown-field bodies: 400 saying where; the session lives on.
+        self.assertError(self.http("POST", path, raw='{"seq": "5", "wifi": [', token=token),
+                         400, "INVALID_ARGUMENT", "line 1")
+        self.assertError(self.http("POST", path, raw='{"seq": "5", "wify": []}', token=token),
+                         400, "INVALID_ARGUMENT", "wify")
+        self.assertError(self.http("POST", path, raw="", token=token), 400, "INVALID_ARGUMENT")
+        # Over Track's limits: RESOURCE_EXHAUSTED (429), naming the stream.
+        big = {"seq": "6", "gyroscope": [{"tUs": str(T0 + i)} for i in range(5000)]}
+        self.assertError(self.http("POST", path, big, token=token), 429, "RESOURCE_EXHAUSTED",
+                         "gyroscope")
+        code, body, _ = self.http("POST", path, {"seq": "7"}, token=token)
+        self.assertEqual(code, 200, body)
+
+        # Delete; then the id is unknown.
+        code, body, _ = self.http("DELETE", f"/v1/sessions/{sid}", token=token)
+        self.assertEqual((code, body), (200, {}))
+        self.assertError(self.http("POST", path, {"seq": "8"}, token=token), 404, "NOT_FOUND")
+        self.assertError(self.http("DELETE", f"/v1/sessions/{sid}", token=token), 404,
+                         "NOT_FOUND")
+        code, body, _ = self.http("GET", "/v1/sessions", token=self.token)
+        self.assertEqual(body["sessions"], [])
+
+        code, metrics, _ = self.http("GET", "/metrics")
+        self.assertIn('xins_http_requests_total{route="/v1/sessions/{id}/batches",code="200"} 4',
+                      metrics)
+        self.assertIn('xins_http_requests_total{route="/v1/sessions/{id}/batches",code="401"} 3',
+                      metrics)
+        self.assertIn("xins_sessions 0", metrics)
+        self.assertNotIn(token, self.server.log())
+
+    def test_session_start_errors_are_tracks(self):
+        create_surveyed_venue(self, "mall")
+        self.create_venue("draft")
+        self.assertError(self.http("POST", "/v1/sessions", {"venueId": "nowhere",
+                                                            "deviceId": "d"}),
+                         404, "NOT_FOUND", "nowhere")
+        self.assertError(self.http("POST", "/v1/sessions", {"venueId": "draft",
+                                                            "deviceId": "d"}),
+                         400, "FAILED_PRECONDITION", "publish")
+        self.assertError(self.http("POST", "/v1/sessions", {"venueId": "mall"}),
+                         400, "INVALID_ARGUMENT", "device_id")
+        self.assertError(self.http("POST", "/v1/sessions", {"venueId": "mall", "deviceId": "d",
+                                                            "options": {"mode": "NO_SUCH"}}),
+                         400, "INVALID_ARGUMENT")
+        self.assertError(self.http("POST", "/v1/sessions", raw="[1, 2"), 400, "INVALID_ARGUMENT",
+                         "line 1")
+        self.assertError(self.http("POST", "/v1/sessions/0123/batches", {"seq": "1"},
+                                   token="x" * 32), 404, "NOT_FOUND")
+        code, _, headers = self.http("PUT", "/v1/sessions")
+        self.assertEqual(code, 405)
+        self.assertEqual(headers.get("allow"), "GET, POST")
+
+    def test_grpc_track_sessions_are_listed_with_their_last_estimate(self):
+        l = base.pb["locator_pb2"]
+        create_surveyed_venue(self, "mall")
+        requests = queue.Queue()
+        requests.put(l.TrackRequest(start=l.TrackStart(
+            venue_id="mall", device_id="grpc-device", device_model="gRPC Phone",
+            options=l.TrackOptions(mode=l.TRACK_MODE_WIFI_ONLY))))
+        stream = self.locator.Track(iter(requests.get, None), timeout=30)
+        started = next(stream).started
+        requests.put(l.TrackRequest(batch=l.SensorBatch(seq=1, wifi=[wifi_scan(15, 4, T0)])))
+        estimate = None
+        for r in stream:
+            if r.HasField("estimate"):
+                estimate = r.estimate.estimate
+                break
+        self.assertIsNotNone(estimate)
+        code, body, _ = self.http("GET", "/v1/sessions?venue_id=mall", token=self.token)
+        self.assertEqual(code, 200, body)
+        [listed] = body["sessions"]
+        self.assertEqual((listed["sessionId"], listed["transport"], listed["deviceModel"]),
+                         (started.session_id, "grpc", "gRPC Phone"))
+        self.assertAlmostEqual(listed["lastEstimate"]["xM"], estimate.x_m, places=6)
+        self.assertAlmostEqual(listed["lastEstimate"]["yM"], estimate.y_m, places=6)
+        code, body, _ = self.http("GET", "/v1/sessions?venue_id=other", token=self.token)
+        self.assertEqual(body["sessions"], [])
+        requests.put(None)
+        list(stream)
+
+    # --- Locate -----------------------------------------------------------------------------
+    def test_locate_over_grpc_and_http(self):
+        l = base.pb["locator_pb2"]
+        create_surveyed_venue(self, "mall")
+        create_surveyed_venue(self, "bare", surveyed=False)
+        for x, y in [(3.0, 3.0), (16.0, 5.0), (5.0, 16.0)]:
+            resp = self.locator.Locate(l.LocateRequest(venue_id="mall",
+                                                       wifi=wifi_scan(x, y, T0)), timeout=10)
+            self.assertEqual(resp.map_version, 1)
+            self.assertEqual(resp.estimate.floor, "F1")
+            self.assertLess(math.hypot(resp.estimate.x_m - x, resp.estimate.y_m - y), 3.0,
+                            (x, y, resp))
+            self.assertGreater(resp.estimate.uncertainty_m, 0)
+            code, body, _ = self.http("POST", "/v1/locate", {
+                "venueId": "mall", "wifi": self.scan_json(x, y, T0)})
+            self.assertEqual(code, 200, body)
+            self.assertEqual(body["mapVersion"], "1")
+            self.assertAlmostEqual(body["estimate"]["xM"], resp.estimate.x_m, places=6)
+            self.assertAlmostEqual(body["estimate"]["yM"], resp.estimate.y_m, places=6)
+
+        c = base.pb["common_pb2"]
+        unknown_aps = c.WifiScan(t_us=T0, aps=[c.WifiAp(bssid="0a:00:00:00:00:99",
+                                                        rssi_dbm=-50)])
+        cases = [
+            (l.LocateRequest(venue_id="nowhere", wifi=wifi_scan(3, 3, T0)),
+             self.grpc.StatusCode.NOT_FOUND),
+            (l.LocateRequest(venue_id="bare", wifi=wifi_scan(3, 3, T0)),
+             self.grpc.StatusCode.FAILED_PRECONDITION),
+            (l.LocateRequest(venue_id="mall"), self.grpc.StatusCode.INVALID_ARGUMENT),
+            (l.LocateRequest(venue_id="mall", wifi=unknown_aps), self.grpc.StatusCode.NOT_FOUND),
+        ]
+        for req, want in cases:
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.locator.Locate(req, timeout=10)
+            self.assertEqual(err.exception.code(), want, req)
+            self.assertTrue(err.exception.details())
+        self.assertError(self.http("POST", "/v1/locate", {"venueId": "nowhere",
+                                                          "wifi": self.scan_json(3, 3, T0)}),
+                         404, "NOT_FOUND")
+        self.assertError(self.http("POST", "/v1/locate", {"venueId": "bare",
+                                                          "wifi": self.scan_json(3, 3, T0)}),
+                         400, "FAILED_PRECONDITION", "survey")
+        self.assertError(self.http("POST", "/v1/locate", raw="{not json}"), 400,
+                         "INVALID_ARGUMENT", "line 1")
+        code, metrics, _ = self.http("GET", "/metrics")
+        self.assertIn('xins_rpcs_total{method="xins.v1.Locator/Locate",code="OK"} 3', metrics)
+        self.assertIn('xins_http_requests_total{route="/v1/locate",code="200"} 3', metrics)
+
+    # --- venues, floors, page -------------------------------------------------------------
+    def test_venue_floors_and_their_geojson(self):
+        a = base.pb["admin_pb2"]
+        create_surveyed_venue(self, "mall")
+        code, venue, _ = self.http("GET", "/v1/venues/mall", token=self.token)
+        self.assertEqual(code, 200, venue)
+        self.assertEqual((venue["id"], venue["publishedVersion"], venue["floorsVersion"]),
+                         ("mall", "1", "1"))
+        [floor] = venue["floors"]
+        self.assertEqual((floor["name"], floor["ordinal"], floor["extent"]),
+                         ("F1", 0, {"widthM": 20, "heightM": 20}))
+        self.assertEqual(floor.get("geojson", ""), "")  # listings leave the GeoJSON out
+        code, text, headers = self.http("GET", "/v1/venues/mall/floors/F1.geojson",
+                                        token=self.token)
+        self.assertEqual(code, 200)
+        self.assertEqual(headers["content-type"], "application/geo+json")
+        self.assertEqual(text, json.loads(base.SQUARE_FLOOR))
+        self.assertEqual(headers["x-xins-map-version"], "1")
+        code, f, _ = self.http("GET", "/v1/venues/mall/floors/F1?version=1", token=self.token)
+        self.assertEqual((code, f["name"], f["wallSegments"]), (200, "F1", 8))
+        self.assertError(self.http("GET", "/v1/venues/mall/floors/F9.geojson", token=self.token),
+                         404, "NOT_FOUND")
+        self.assertError(self.http("GET", "/v1/venues/mall/floors/F1.geojson"), 401,
+                         "UNAUTHENTICATED")
+        # A draft-only venue: its draft floors are listed, the published GeoJSON is absent.
+        self.create_venue("draft")
+        self.admin.PutFloor(a.PutFloorRequest(floor=a.Floor(
+            venue_id="draft", name="B1", geojson=base.SQUARE_FLOOR)), metadata=self.auth(),
+            timeout=10)
+        code, venue, _ = self.http("GET", "/v1/venues/draft", token=self.token)
+        self.assertEqual((venue["floorsVersion"], [(f["name"], f["ordinal"])
+                                                    for f in venue["floors"]]), ("0", [("B1", -1)]))
+        self.assertError(self.http("GET", "/v1/venues/draft/floors/B1.geojson", token=self.token),
+                         400, "FAILED_PRECONDITION")
+        code, text, _ = self.http("GET", "/v1/venues/draft/floors/B1.geojson?version=0",
+                                  token=self.token)
+        self.assertEqual((code, text), (200, json.loads(base.SQUARE_FLOOR)))
+
+    def test_viewer_page_is_served_self_contained(self):
+        code, html, headers = self.http("GET", "/")
+        self.assertEqual(code, 200)
+        self.assertTrue(headers["content-type"].startswith("text/html"))
+        self.assertIn("default-src 'self'", headers["content-security-policy"])
+        self.assertIn('<svg id="plan"', html)
+        self.assertIn('src="viewer.js"', html)
+        self.assertNotRegex(html, r"(src|href)=\"(https?:)?//")
+        code, js, headers = self.http("GET", "/viewer.js")
+        self.assertEqual(code, 200)
+        self.assertTrue(headers["content-type"].startswith("text/javascript"))
+        self.assertIn("/v1/sessions", js)
+        self.assertEqual(set(re.findall(r"https?://[^\"' ]*", js)), {"http://www.w3.org/2000/svg"})
+        code, css, headers = self.http("GET", "/viewer.css")
+        self.assertEqual(code, 200)
+        self.assertTrue(headers["content-type"].startswith("text/css"))
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--xinsd", required=True)
+    parser.add_argument("--proto-dir", required=True)
+    args, rest = parser.parse_known_args()
+    base.ARGS = args
+    out = tempfile.mkdtemp(prefix="xins_stubs_")
+    try:
+        base.generate_stubs(args.proto_dir, out)
+        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""Shared pieces of the integration tests that need a localisable venue.
+
+A 20 m x 20 m square floor (xinsd_test.SQUARE_FLOOR, with a 4 m shop in the middle) and a
+synthetic WiFi survey: four APs near the corners whose RSSI falls off with distance
+(log-distance path loss), fingerprinted on a 2 m grid outside the shop. Scans made with the
+same model at a point localise near that point, so positions in the tests are known.
+"""
+import http.client
+import json
+import math
+import urllib.parse
+
+import xinsd_test as base
+
+APS = {  # BSSID -> (x, y) in meters
+    "02:00:00:00:00:01": (1.0, 1.0),
+    "02:00:00:00:00:02": (19.0, 1.0),
+    "02:00:00:00:00:03": (19.0, 19.0),
+    "02:00:00:00:00:04": (1.0, 19.0),
+    "02:00:00:00:00:05": (10.0, 2.0),
+}
+
+
+def rssi_at(x, y, ap_xy):
+    d = max(1.0, math.hypot(x - ap_xy[0], y - ap_xy[1]))
+    return int(round(-35 - 25 * math.log10(d)))
+
+
+def wifi_scan(x, y, t_us):
+    c = base.pb["common_pb2"]
+    return c.WifiScan(t_us=t_us, aps=[c.WifiAp(bssid=b, rssi_dbm=rssi_at(x, y, xy),
+                                               frequency_mhz=2437)
+                                      for b, xy in APS.items()])
+
+
+def in_shop(x, y):
+    return 7.5 <= x <= 12.5 and 7.5 <= y <= 12.5
+
+
+def survey_points():
+    return [(x, y) for x in range(1, 20, 2) for y in range(1, 20, 2) if not in_shop(x, y)]
+
+
+def create_surveyed_venue(test, vid, surveyed=True):
+    """Creates vid with floor F1 (20 x 20 m) and, if surveyed, the WiFi survey; publishes."""
+    a = base.pb["admin_pb2"]
+    test.create_venue(vid)
+    f = a.Floor(venue_id=vid, name="F1", geojson=base.SQUARE_FLOOR,
+                extent=a.FloorExtent(width_m=20, height_m=20))
+    test.admin.PutFloor(a.PutFloorRequest(floor=f), metadata=test.auth(), timeout=10)
+    if surveyed:
+        fps = []
+        t = 1_600_000_000_000_000
+        for i, (x, y) in enumerate(survey_points()):
+            for k in range(2):  # two scans per point
+                fps.append(a.Fingerprint(floor="F1", x_m=x, y_m=y, position_sigma_m=0.5,
+                                         wifi=wifi_scan(x, y, t + (2 * i + k) * 1_000_000)))
+        reqs = [a.UploadSurveyRequest(header=a.SurveyHeader(venue_id=vid, source="synthetic",
+                                                            device_model="Test Phone")),
+                a.UploadSurveyRequest(chunk=a.FingerprintChunk(fingerprints=fps))]
+        resp = test.admin.UploadSurvey(iter(reqs), metadata=test.auth(), timeout=30)
+        test.assertEqual(resp.fingerprints, len(fps))
+    test.admin.Publish(a.PublishRequest(venue_id=vid, note="fixture"), metadata=test.auth(),
+                       timeout=30)
+
+
+def http_json(base_url, method, path, body=None, token=None, raw=None):
+    """(status, parsed JSON or text, headers) with the standard library's http.client."""
+    u = urllib.parse.urlparse(base_url)
+    conn = http.client.HTTPConnection(u.hostname, u.port, timeout=30)
+    headers = {}
+    data = None
+    if raw is not None:
+        data = raw.encode() if isinstance(raw, str) else raw
+    elif body is not None:
+        data = json.dumps(body).encode()
+    if data is not None:
+        headers["content-type"] = "application/json"
+    if token:
+        headers["authorization"] = f"Bearer {token}"
+    conn.request(method, path, body=data, headers=headers)
+    resp = conn.getresponse()
+    text = resp.read().decode()
+    conn.close()
+    try:
+        parsed = json.loads(text)
+    except ValueError:
+        parsed = text
+    return resp.status, parsed, dict((k.lower(), v) for k, v in resp.getheaders())

@@ -1,0 +1,182 @@
+// HttpSessions (the HTTP JSON session API's sessions) on a real SQLite store
+// and worker pool: tokens, idle expiry, ends forced through the registry, and
+// cleanup.
+#include "xins/server/http_sessions.h"
+
+#include <gtest/gtest.h>
+
+#include <boost/asio/thread_pool.hpp>
+#include <filesystem>
+#include <future>
+#include <thread>
+
+#include "xins/mapstore/snapshot.h"
+#include "xins/server/admin_core.h"
+
+namespace xins::server {
+namespace {
+
+constexpr char kSquareFloor[] = R"({"type":"FeatureCollection","features":[
+  {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+   "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
+
+class HttpSessionsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = ::testing::TempDir() + "/http_sessions_test_" +
+           ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    auto store = mapstore::Store::Open(dir_ + "/xins.db");
+    ASSERT_TRUE(store.ok()) << store.status();
+    store_ = *std::move(store);
+    DeclareServerMetrics(&metrics_, "test");
+    AdminCore admin(store_.get(), &registry_);
+    v1::CreateVenueRequest create;
+    create.mutable_venue()->set_id("mall");
+    create.mutable_venue()->set_name("Mall");
+    ASSERT_TRUE(admin.CreateVenue(create).ok());
+    v1::PutFloorRequest floor;
+    floor.mutable_floor()->set_venue_id("mall");
+    floor.mutable_floor()->set_name("F1");
+    floor.mutable_floor()->set_geojson(kSquareFloor);
+    floor.mutable_floor()->mutable_extent()->set_width_m(20);
+    floor.mutable_floor()->mutable_extent()->set_height_m(20);
+    ASSERT_TRUE(admin.PutFloor(floor).ok());
+    v1::PublishRequest publish;
+    publish.set_venue_id("mall");
+    ASSERT_TRUE(admin.Publish(publish).ok());
+    cache_ = std::make_unique<mapstore::VenueCache>(store_.get(), mapstore::SnapshotOptions());
+    core_ = std::make_unique<LocatorCore>(
+        store_.get(),
+        [this](const std::string& id, int64_t version) { return cache_->Get(id, version); },
+        &metrics_, &pool_);
+    HttpSessions::Options options;
+    options.idle_timeout = std::chrono::seconds(300);
+    sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, &metrics_, options);
+  }
+
+  void TearDown() override {
+    pool_.join();
+    sessions_.reset();
+  }
+
+  absl::StatusOr<v1::TrackStarted> Start(const std::string& venue = "mall") {
+    v1::TrackStart start;
+    start.set_venue_id(venue);
+    start.set_device_id("device-1");
+    start.set_device_model("Unit Phone");
+    std::promise<absl::StatusOr<v1::TrackStarted>> done;
+    sessions_->Start(start, [&](absl::StatusOr<v1::TrackStarted> s) { done.set_value(s); });
+    return done.get_future().get();
+  }
+
+  absl::Status Batch(const std::string& id, const std::string& authorization, uint64_t seq) {
+    v1::SensorBatch batch;
+    batch.set_seq(seq);
+    std::promise<absl::Status> done;
+    sessions_->Batch(id, authorization, batch,
+                     [&](absl::StatusOr<BatchResult> r) { done.set_value(r.status()); });
+    return done.get_future().get();
+  }
+
+  std::string dir_;
+  std::unique_ptr<mapstore::Store> store_;
+  MetricsRegistry metrics_;
+  SessionRegistry registry_;
+  boost::asio::thread_pool pool_{2};
+  std::unique_ptr<mapstore::VenueCache> cache_;
+  std::unique_ptr<LocatorCore> core_;
+  std::unique_ptr<HttpSessions> sessions_;
+};
+
+TEST_F(HttpSessionsTest, StartRegistersAnHttpSessionWithItsOwnToken) {
+  auto started = Start();
+  ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_EQ(started->session_id().size(), 32u);
+  EXPECT_EQ(started->resume_token().size(), 32u);
+  EXPECT_EQ(started->map_version(), 1);
+  auto listed = registry_.List();
+  ASSERT_EQ(listed.size(), 1u);
+  EXPECT_EQ(listed[0].id, started->session_id());
+  EXPECT_EQ(listed[0].transport, "http");
+  ASSERT_NE(listed[0].session, nullptr);
+  EXPECT_EQ(listed[0].session->device_model, "Unit Phone");
+  EXPECT_EQ(metrics_.Value(metric::kSessions, {}), 1);
+
+  const std::string& id = started->session_id();
+  EXPECT_TRUE(Batch(id, "Bearer " + started->resume_token(), 1).ok());
+  EXPECT_TRUE(Batch(id, "bearer  " + started->resume_token() + " ", 2).ok());
+  EXPECT_EQ(Batch(id, "", 3).code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(Batch(id, "Bearer " + std::string(32, '0'), 3).code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(Batch(id, started->resume_token(), 3).code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(Batch("no-such-id", "Bearer " + started->resume_token(), 3).code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(Start("nowhere").status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(HttpSessionsTest, IdleSessionsAreDroppedAfterTheTimeout) {
+  auto a = Start();
+  auto b = Start();
+  ASSERT_TRUE(a.ok() && b.ok());
+  const auto now = HttpSessions::Clock::now();
+  EXPECT_EQ(sessions_->Sweep(now + std::chrono::seconds(299)), 0);
+  EXPECT_EQ(sessions_->size(), 2u);
+  EXPECT_EQ(sessions_->Sweep(now + std::chrono::seconds(301)), 2);
+  EXPECT_EQ(sessions_->size(), 0u);
+  EXPECT_EQ(registry_.size(), 0u);
+  EXPECT_EQ(metrics_.Value(metric::kSessions, {}), 0);
+  EXPECT_EQ(Batch(a->session_id(), "Bearer " + a->resume_token(), 1).code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(HttpSessionsTest, UseKeepsASessionAlive) {
+  auto a = Start();
+  ASSERT_TRUE(a.ok());
+  auto b = Start();
+  ASSERT_TRUE(b.ok());
+  const auto started = HttpSessions::Clock::now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  ASSERT_TRUE(Batch(a->session_id(), "Bearer " + a->resume_token(), 1).ok());
+  // 300.3 s after the start: b (unused) is idle, a (used 0.6 s after the start)
+  // is not.
+  EXPECT_EQ(sessions_->Sweep(started + std::chrono::milliseconds(300300)), 1);
+  EXPECT_EQ(sessions_->size(), 1u);
+  EXPECT_TRUE(Batch(a->session_id(), "Bearer " + a->resume_token(), 2).ok());
+  EXPECT_EQ(Batch(b->session_id(), "Bearer " + b->resume_token(), 1).code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(HttpSessionsTest, EndAndForcedTerminationRemoveTheSession) {
+  auto a = Start();
+  auto b = Start();
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(sessions_->End(a->session_id(), "Bearer wrong-token-000000000000").code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_TRUE(sessions_->End(a->session_id(), "Bearer " + a->resume_token()).ok());
+  EXPECT_EQ(sessions_->End(a->session_id(), "Bearer " + a->resume_token()).code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(registry_.size(), 1u);
+
+  EXPECT_EQ(registry_.TerminateVenue("mall", absl::UnavailableError("venue 'mall' was deleted")),
+            1);
+  absl::Status st = Batch(b->session_id(), "Bearer " + b->resume_token(), 1);
+  EXPECT_EQ(st.code(), absl::StatusCode::kUnavailable);
+  EXPECT_EQ(st.message(), "venue 'mall' was deleted");
+  EXPECT_EQ(registry_.size(), 0u);
+  EXPECT_EQ(Batch(b->session_id(), "Bearer " + b->resume_token(), 2).code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(HttpSessionsTest, DestroyingUnregistersTheOpenSessions) {
+  ASSERT_TRUE(Start().ok());
+  ASSERT_TRUE(Start().ok());
+  EXPECT_EQ(registry_.size(), 2u);
+  pool_.join();
+  sessions_.reset();
+  EXPECT_EQ(registry_.size(), 0u);
+}
+
+}  // namespace
+}  // namespace xins::server
