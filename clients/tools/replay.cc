@@ -3,7 +3,11 @@
 //
 //   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
 //               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
-//               [--seed N] [--duration S] [--obey-scan-hints] TRACE...
+//               [--seed N] [--duration S] [--obey-scan-hints]
+//               [--min-particles N] [--max-particles N] TRACE...
+//
+// --min-particles = --max-particles = N runs the filter with a fixed particle count (the KLD
+// ablation); 0 leaves the server's bounds.
 //
 // Never sends TYPE_WAYPOINT lines or the header's floor. --out writes one JSON object per
 // estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
@@ -53,7 +57,7 @@ constexpr char kUsage[] =
     "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
-    "                   [--obey-scan-hints] TRACE...\n";
+    "                   [--obey-scan-hints] [--min-particles N] [--max-particles N] TRACE...\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
@@ -66,6 +70,7 @@ struct Flags {
   uint64_t seed = 1;
   double duration_s = 0;
   bool obey_scan_hints = false;
+  int min_particles = 0, max_particles = 0;  // 0 = server defaults; min = max = fixed count
   std::vector<std::string> traces;
 };
 
@@ -130,6 +135,8 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator
                                                                       : trace->header.model);
   start.mutable_start()->mutable_options()->set_mode(flags.mode);
   start.mutable_start()->mutable_options()->set_seed(flags.seed);
+  start.mutable_start()->mutable_options()->set_min_particles(flags.min_particles);
+  start.mutable_start()->mutable_options()->set_max_particles(flags.max_particles);
   if (!stream->Write(start)) {
     r.error = absl::StrCat("cannot open a Track stream: ", stream->Finish().error_message());
     return r;
@@ -241,6 +248,8 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
       else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
       else if (a == "--out") f->out = *v;
+      else if (a == "--min-particles") ok = absl::SimpleAtoi(*v, &f->min_particles) && f->min_particles >= 0;
+      else if (a == "--max-particles") ok = absl::SimpleAtoi(*v, &f->max_particles) && f->max_particles >= 0;
       else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);
       else if (a == "--duration") ok = absl::SimpleAtod(*v, &f->duration_s) && f->duration_s >= 0;
       else if (a == "--speed") {
