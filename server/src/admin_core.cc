@@ -20,15 +20,24 @@ v1::Venue AdminCore::ToProto(const mapstore::Venue& v) const {
   return out;
 }
 
-absl::StatusOr<v1::Venue> AdminCore::CreateVenue(const v1::CreateVenueRequest& req) {
-  if (req.venue().name().empty()) {
-    return absl::InvalidArgumentError("venue.name is required");
-  }
+namespace {
+
+// The fields of a Venue that CreateVenue and UpdateVenue take from the caller.
+absl::StatusOr<mapstore::Venue> VenueFields(const v1::Venue& in) {
+  if (in.name().empty()) return absl::InvalidArgumentError("venue.name is required");
   mapstore::Venue v;
-  v.id = req.venue().id();
-  v.name = req.venue().name();
-  v.description = req.venue().description();
-  auto created = store_->CreateVenue(v);
+  v.id = in.id();
+  v.name = in.name();
+  v.description = in.description();
+  return v;
+}
+
+}  // namespace
+
+absl::StatusOr<v1::Venue> AdminCore::CreateVenue(const v1::CreateVenueRequest& req) {
+  auto v = VenueFields(req.venue());
+  if (!v.ok()) return v.status();
+  auto created = store_->CreateVenue(*v);
   if (!created.ok()) return created.status();
   return ToProto(*created);
 }
@@ -49,14 +58,9 @@ absl::StatusOr<v1::ListVenuesResponse> AdminCore::ListVenues(const v1::ListVenue
 }
 
 absl::StatusOr<v1::Venue> AdminCore::UpdateVenue(const v1::UpdateVenueRequest& req) {
-  if (req.venue().name().empty()) {
-    return absl::InvalidArgumentError("venue.name is required");
-  }
-  mapstore::Venue v;
-  v.id = req.venue().id();
-  v.name = req.venue().name();
-  v.description = req.venue().description();
-  auto updated = store_->UpdateVenue(v);
+  auto v = VenueFields(req.venue());
+  if (!v.ok()) return v.status();
+  auto updated = store_->UpdateVenue(*v);
   if (!updated.ok()) return updated.status();
   return ToProto(*updated);
 }
