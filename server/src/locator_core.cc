@@ -35,13 +35,28 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
 
 }  // namespace
 
-TrackSession::TrackSession(boost::asio::thread_pool* pool, std::shared_ptr<const engine::Venue> v,
+TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
+                           std::shared_ptr<const engine::Venue> v,
                            const engine::SessionOptions& options, std::string model)
     : strand(boost::asio::make_strand(*pool)),
       venue(v),
       engine(std::make_unique<engine::SessionEngine>(std::move(v), options)),
       device_model(std::move(model)),
-      started_unix_ms(NowUnixMs()) {}
+      started_unix_ms(NowUnixMs()),
+      pool_(pool),
+      store_(store),
+      initial_rssi_weight_(engine->rssi_offset_weight()) {}
+
+TrackSession::~TrackSession() {
+  // No batch task holds the session any more: the engine is quiet.
+  const double weight = engine->rssi_offset_weight();
+  if (device_model.empty() || !store_ || !(weight > initial_rssi_weight_)) return;
+  mapstore::DeviceModelState state;
+  state.model = device_model;
+  state.rssi_offset_db = engine->rssi_offset_db();
+  state.weight = weight;
+  boost::asio::post(*pool_, [store = store_, state] { (void)store->PutDeviceModel(state); });
+}
 
 std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
   std::lock_guard<std::mutex> lock(mu_);
@@ -112,13 +127,28 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
     init.sigma_m = p.uncertainty_m() > 0 ? p.uncertainty_m() : 2.0;
     options.initial_position = init;
   }
+  // What earlier sessions learnt about this phone and its model (best effort: a store error
+  // only means starting from the defaults).
+  if (auto cal = store_->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
+    engine::AccelCalibration c;
+    c.bias = Eigen::Vector3d((*cal)->bias[0], (*cal)->bias[1], (*cal)->bias[2]);
+    c.scale = Eigen::Vector3d((*cal)->scale[0], (*cal)->scale[1], (*cal)->scale[2]);
+    options.calibration = c;
+  }
+  if (!start.device_model().empty()) {
+    if (auto m = store_->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
+      options.rssi_offset_db = (*m)->rssi_offset_db;
+      options.rssi_offset_weight = (*m)->weight;
+    }
+  }
   std::string why;
   if (!options.IsValid(&why)) {
     return absl::InvalidArgumentError(absl::StrCat("start.options: ", why));
   }
 
   StartedSession out;
-  out.session = std::make_shared<TrackSession>(pool_, venue, options, start.device_model());
+  out.session =
+      std::make_shared<TrackSession>(pool_, store_, venue, options, start.device_model());
   out.started.set_venue_id(venue->id());
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());

@@ -16,6 +16,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -158,6 +159,35 @@ class HttpApiTest(unittest.TestCase):
                       metrics)
         self.assertIn("xins_sessions 0", metrics)
         self.assertNotIn(token, self.server.log())
+
+    def test_a_device_models_rssi_offset_is_learnt_and_kept_across_sessions(self):
+        import sqlite3
+        create_surveyed_venue(self, "mall")
+        code, started, _ = self.http("POST", "/v1/sessions", {
+            "venueId": "mall", "deviceId": "loud-1", "deviceModel": "Loud Phone",
+            "options": {"mode": "TRACK_MODE_WIFI_ONLY", "seed": "7"}})
+        self.assertEqual(code, 200, started)
+        sid, token = started["sessionId"], started["resumeToken"]
+        points = [(4, 4), (8, 14), (15, 5), (16, 15), (5, 12), (12, 3), (3, 17), (17, 10)]
+        for seq, (x, y) in enumerate(points, start=1):
+            scan = self.scan_json(x, y, T0 + seq * 1_000_000)
+            for ap in scan["aps"]:
+                ap["rssiDbm"] += 6  # this phone reads 6 dB hot
+            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
+                                      {"seq": str(seq), "wifi": [scan]}, token=token)
+            self.assertEqual(code, 200, body)
+        self.assertEqual(self.http("DELETE", f"/v1/sessions/{sid}", token=token)[0], 200)
+        # The session's end writes the model's offset back (on the worker pool).
+        row, deadline = None, time.time() + 10
+        while row is None and time.time() < deadline:
+            with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+                row = db.execute("SELECT rssi_offset_db, weight FROM device_models "
+                                 "WHERE model = 'Loud Phone'").fetchone()
+            time.sleep(0.05)
+        self.assertIsNotNone(row, "no device model state was stored")
+        self.assertGreater(row[0], 3.0)
+        self.assertLess(row[0], 9.0)
+        self.assertGreater(row[1], 0)
 
     def test_session_start_errors_are_tracks(self):
         create_surveyed_venue(self, "mall")

@@ -47,6 +47,10 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
   }
+  if (!(rssi_offset_weight >= 0) || !std::isfinite(rssi_offset_weight)) {
+    if (why) *why = "rssi_offset_weight must be finite and >= 0";
+    return false;
+  }
   if (!std::isfinite(rssi_offset_db) || std::fabs(rssi_offset_db) > 40) {
     if (why) *why = "rssi_offset_db must be finite, within +-40 dB";
     return false;
@@ -69,6 +73,7 @@ struct SessionEngine::Impl {
     RssiOffsetOptions ro;
     ro.prior_offset_db = o.rssi_offset_db;
     rssi = RssiOffsetEstimator(ro);
+    if (o.rssi_offset_weight > 0) rssi.Reset(o.rssi_offset_db, o.rssi_offset_weight);
   }
 
   static std::vector<const FloorPlan*> FloorPointers(const Venue& venue) {
@@ -180,7 +185,10 @@ struct SessionEngine::Impl {
     }
     if (options.mode == TrackMode::kWifiOnly) {
       WifiFix fix = Locate(*likelihood, scan, rssi.offset_db());
-      if (fix.valid) last_fix = fix;
+      if (fix.valid) {
+        last_fix = fix;
+        if (fix.sigma_m < 5.0) rssi.Update(*venue_wifi(), fix.floor, fix.x_m, fix.y_m, scan);
+      }
       Emit(scan.t_us, estimates);
       return;
     }
@@ -231,6 +239,7 @@ std::optional<AccelCalibration> SessionEngine::calibration() const {
   return impl_->options.calibration;
 }
 double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
+double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
 int64_t SessionEngine::steps() const { return impl_->steps; }
 
 void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,

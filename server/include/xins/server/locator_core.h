@@ -45,10 +45,16 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // A session's engine and the strand it runs on. Shared by its adapter (a Track
 // reactor or an HTTP session) and the batch tasks in flight, so it outlives
 // whichever ends first.
+//
+// Device state improves over sessions: a session starts from its device's stored accelerometer
+// calibration and its device model's RSSI offset, and when it ends (the last reference drops)
+// the offset it refined is written back on the worker pool.
 class TrackSession {
  public:
-  TrackSession(boost::asio::thread_pool* pool, std::shared_ptr<const engine::Venue> venue,
-               const engine::SessionOptions& options, std::string device_model);
+  TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
+               std::shared_ptr<const engine::Venue> venue, const engine::SessionOptions& options,
+               std::string device_model);
+  ~TrackSession();
 
   boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
   const std::shared_ptr<const engine::Venue> venue;
@@ -66,6 +72,9 @@ class TrackSession {
   void SetLastEstimate(const v1::Estimate& estimate);
 
  private:
+  boost::asio::thread_pool* const pool_;
+  mapstore::Store* const store_;
+  const double initial_rssi_weight_;
   mutable std::mutex mu_;
   std::optional<Last> last_;
 };

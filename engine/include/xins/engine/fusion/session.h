@@ -71,8 +71,10 @@ struct SessionOptions {
   std::optional<InitialPosition> initial_position;
   // Accelerometer calibration of this device from earlier sessions, if any.
   std::optional<AccelCalibration> calibration;
-  // RSSI offset (dB) of this device model from earlier sessions.
+  // RSSI offset (dB) of this device model from earlier sessions, and the evidence behind it
+  // (pseudo-scans; 0 = none, the estimator's own prior weight applies).
   double rssi_offset_db = 0.0;
+  double rssi_offset_weight = 0.0;
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
   // WiFi more against the INS, < 1 less.
   double wifi_weight = 1.0;
@@ -111,6 +113,8 @@ class SessionEngine {
   // The calibration in use (refined in this session), for the store.
   std::optional<AccelCalibration> calibration() const;
   double rssi_offset_db() const;
+  // Evidence behind rssi_offset_db(): the stored weight plus the scans this session folded in.
+  double rssi_offset_weight() const;
   int64_t steps() const;
 
  private:
