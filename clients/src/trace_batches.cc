@@ -26,8 +26,7 @@ void SetVector3(v1::Vector3Sample* out, int64_t t_ms, const Eigen::Vector3d& v) 
 
 std::vector<v1::SensorBatch> BatchesFromTrace(const Trace& trace, const BatchOptions& options) {
   const int batch_ms = std::max(1, options.batch_ms);
-  const auto [t_begin, t_end] = trace.TimeRangeMs();
-  const int64_t t0 = t_begin;
+  const int64_t t0 = trace.TimeRangeMs().first;
   std::map<int64_t, v1::SensorBatch> batches;
   auto add3 = [](auto field) {
     return [field](v1::SensorBatch* b, const auto& s) { SetVector3((b->*field)(), s.t_ms, s.v); };
@@ -109,7 +108,6 @@ std::vector<v1::SensorBatch> BatchesFromTrace(const Trace& trace, const BatchOpt
     b.set_seq(++seq);
     out.push_back(std::move(b));
   }
-  (void)t_end;
   return out;
 }
 

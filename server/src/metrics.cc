@@ -144,7 +144,7 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
          std::chrono::duration_cast<std::chrono::seconds>(
              std::chrono::system_clock::now().time_since_epoch())
              .count());
-  r->Declare(metric::kSessions, T::kGauge, "Open Locator.Track sessions.");
+  r->Declare(metric::kSessions, T::kGauge, "Open tracking sessions (Locator.Track streams and HTTP sessions).");
   r->Declare(metric::kBatches, T::kCounter, "Sensor batches processed by session engines.");
   r->Declare(metric::kBatchSeconds, T::kHistogram,
              "Time a session engine spent on one batch, seconds.",
