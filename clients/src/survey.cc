@@ -3,46 +3,13 @@
 #include <algorithm>
 #include <cmath>
 
-#include "xins/engine/ins/ins_pipeline.h"
+#include "xins/client/trace_ins.h"
 
 namespace xins::client {
 
 std::vector<int64_t> DetectStepTimes(const Trace& trace) {
   engine::InsPipeline ins;
-  struct Item {
-    int64_t t_ms;
-    int kind;
-    size_t i;
-  };
-  std::vector<Item> items;
-  std::vector<TraceVector3> accel_from_uncal;
-  const std::vector<TraceVector3>* a = &trace.accelerometer;
-  if (a->empty()) {
-    for (const auto& s : trace.accelerometer_uncalibrated) accel_from_uncal.push_back({s.t_ms, s.v});
-    a = &accel_from_uncal;
-  }
-  for (size_t i = 0; i < a->size(); ++i) items.push_back({(*a)[i].t_ms, 0, i});
-  for (size_t i = 0; i < trace.gyroscope.size(); ++i) items.push_back({trace.gyroscope[i].t_ms, 1, i});
-  for (size_t i = 0; i < trace.magnetic_field.size(); ++i) {
-    items.push_back({trace.magnetic_field[i].t_ms, 2, i});
-  }
-  std::stable_sort(items.begin(), items.end(), [](const Item& x, const Item& y) {
-    return x.t_ms != y.t_ms ? x.t_ms < y.t_ms : x.kind < y.kind;
-  });
-  for (const Item& it : items) {
-    engine::Vector3Sample s;
-    if (it.kind == 0) {
-      s = {(*a)[it.i].t_us(), (*a)[it.i].v};
-      ins.AddAccelerometer(s);
-    } else if (it.kind == 1) {
-      s = {trace.gyroscope[it.i].t_us(), trace.gyroscope[it.i].v};
-      ins.AddGyroscope(s);
-    } else {
-      s = {trace.magnetic_field[it.i].t_us(), trace.magnetic_field[it.i].v};
-      ins.AddMagnetometer(s);
-    }
-  }
-  ins.Finish();
+  RunInsOnTrace(trace, &ins);
   engine::InsOutput out;
   ins.TakeOutput(&out);
   std::vector<int64_t> times;

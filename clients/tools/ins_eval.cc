@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "xins/client/ilc_trace.h"
-#include "xins/engine/ins/ins_pipeline.h"
+#include "xins/client/trace_ins.h"
 
 namespace {
 
@@ -75,29 +75,7 @@ int main(int argc, char** argv) {
     if (!trace.ok() || trace->waypoints.size() < 2) continue;
     ++used;
     xins::engine::InsPipeline ins;
-    struct Item {
-      int64_t t;
-      int kind;
-      size_t i;
-    };
-    std::vector<Item> items;
-    for (size_t i = 0; i < trace->accelerometer.size(); ++i) items.push_back({trace->accelerometer[i].t_ms, 0, i});
-    for (size_t i = 0; i < trace->gyroscope.size(); ++i) items.push_back({trace->gyroscope[i].t_ms, 1, i});
-    for (size_t i = 0; i < trace->magnetic_field.size(); ++i) items.push_back({trace->magnetic_field[i].t_ms, 2, i});
-    for (size_t i = 0; i < trace->rotation_vector.size(); ++i) items.push_back({trace->rotation_vector[i].t_ms, 3, i});
-    std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
-      return a.t != b.t ? a.t < b.t : a.kind < b.kind;
-    });
-    for (const Item& it : items) {
-      if (it.kind == 0) ins.AddAccelerometer({trace->accelerometer[it.i].t_us(), trace->accelerometer[it.i].v});
-      if (it.kind == 1) ins.AddGyroscope({trace->gyroscope[it.i].t_us(), trace->gyroscope[it.i].v});
-      if (it.kind == 2) ins.AddMagnetometer({trace->magnetic_field[it.i].t_us(), trace->magnetic_field[it.i].v});
-      if (it.kind == 3) {
-        const auto& r = trace->rotation_vector[it.i];
-        ins.AddRotationVector({r.t_us(), r.x, r.y, r.z, r.w});
-      }
-    }
-    ins.Finish();
+    xins::client::RunInsOnTrace(*trace, &ins);
     xins::engine::InsOutput out;
     ins.TakeOutput(&out);
     if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
