@@ -13,7 +13,6 @@ import os
 import queue
 import re
 import shutil
-import signal
 import sys
 import tempfile
 import time
@@ -26,26 +25,8 @@ from xins_fixture import create_surveyed_venue, http_json, wifi_scan  # noqa: E4
 T0 = 1_700_000_000_000_000
 
 
-class HttpApiTest(unittest.TestCase):
-    create_venue = base.XinsdTest.create_venue
-    auth = base.XinsdTest.auth
-
-    def setUp(self):
-        import grpc
-        self.grpc = grpc
-        self.dir = tempfile.mkdtemp(prefix="http_api_test_")
-        self.token = "itest-" + os.urandom(16).hex()
-        with open(os.path.join(self.dir, "token"), "w") as f:
-            f.write(self.token + "\n")
-        self.server = base.Xinsd(self.dir).start()
-        self.channel = grpc.insecure_channel(self.server.grpc)
-        self.admin = base.pb["admin_pb2_grpc"].MapAdminStub(self.channel)
-        self.locator = base.pb["locator_pb2_grpc"].LocatorStub(self.channel)
-
-    def tearDown(self):
-        self.channel.close()
-        self.server.stop(signal.SIGKILL)
-        shutil.rmtree(self.dir, ignore_errors=True)
+class HttpApiTest(base.XinsdFixture, unittest.TestCase):
+    dir_prefix = "http_api_test_"
 
     def http(self, method, path, body=None, token=None, raw=None):
         return http_json(self.server.http, method, path, body=body, token=token, raw=raw)

@@ -156,21 +156,11 @@ DOT_JS = """(() => {
 })()"""
 
 
-class ViewerBrowserTest(unittest.TestCase):
-    create_venue = base.XinsdTest.create_venue
-    auth = base.XinsdTest.auth
+class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
+    dir_prefix = "viewer_browser_test_"
 
     def setUp(self):
-        import grpc
-        self.grpc = grpc
-        self.dir = tempfile.mkdtemp(prefix="viewer_browser_test_")
-        self.token = "itest-" + os.urandom(16).hex()
-        with open(os.path.join(self.dir, "token"), "w") as f:
-            f.write(self.token + "\n")
-        self.server = base.Xinsd(self.dir).start()
-        self.channel = grpc.insecure_channel(self.server.grpc)
-        self.admin = base.pb["admin_pb2_grpc"].MapAdminStub(self.channel)
-        self.locator = base.pb["locator_pb2_grpc"].LocatorStub(self.channel)
+        super().setUp()
         self.browser = Chromium(self.dir)
         try:
             self.browser.start()
@@ -182,9 +172,7 @@ class ViewerBrowserTest(unittest.TestCase):
 
     def tearDown(self):
         self.browser.stop()
-        self.channel.close()
-        self.server.stop(signal.SIGKILL)
-        shutil.rmtree(self.dir, ignore_errors=True)
+        super().tearDown()
 
     def next_estimate(self, stream):
         for r in stream:

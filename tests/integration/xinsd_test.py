@@ -109,11 +109,15 @@ def curl(url, token=None, method="GET"):
     return int(code), body
 
 
-class XinsdTest(unittest.TestCase):
+class XinsdFixture:
+    """A real xinsd on free ports with its own token and store, and gRPC stubs to it; mixed
+    into each suite's unittest.TestCase (http_api_test.py and viewer_browser_test.py too)."""
+    dir_prefix = "xinsd_test_"
+
     def setUp(self):
         import grpc
         self.grpc = grpc
-        self.dir = tempfile.mkdtemp(prefix="xinsd_test_")
+        self.dir = tempfile.mkdtemp(prefix=self.dir_prefix)
         self.token = "itest-" + os.urandom(16).hex()
         with open(os.path.join(self.dir, "token"), "w") as f:
             f.write(self.token + "\n")
@@ -150,6 +154,8 @@ class XinsdTest(unittest.TestCase):
         return l.TrackRequest(start=l.TrackStart(venue_id=venue, device_id="py-device",
                                                  device_model="Python grpcio"))
 
+
+class XinsdTest(XinsdFixture, unittest.TestCase):
     # --- HTTP ---------------------------------------------------------------------------
     def test_healthz_and_metrics_over_http(self):
         code, body = curl(self.server.http + "/healthz")
