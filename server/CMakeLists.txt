@@ -12,6 +12,7 @@ add_library(xins_server STATIC
   src/log.cc
   src/metrics.cc
   src/options.cc
+  src/recorder.cc
   src/server.cc
   src/session_registry.cc
   src/status.cc

@@ -237,6 +237,9 @@ class Router {
     if (s.size() == 1 && s[0] == "metrics") {
       HttpResponse m;
       m.content_type = "text/plain; version=0.0.4; charset=utf-8";
+      // Session gauges are read from the registry at scrape time.
+      d_.metrics->Set(metric::kSessions, {}, d_.registry->size());
+      d_.metrics->Set(metric::kDetachedSessions, {}, d_.registry->detached());
       m.body = d_.metrics->Render();
       return respond(m);
     }

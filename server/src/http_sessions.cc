@@ -1,6 +1,7 @@
 #include "xins/server/http_sessions.h"
 
 #include <boost/asio/post.hpp>
+#include <optional>
 #include <vector>
 
 #include "absl/strings/ascii.h"
@@ -15,16 +16,15 @@ bool HttpSessions::Options::IsValid(std::string* why) const {
     *why = "idle_timeout must be at least 1 s";
     return false;
   }
-  if (max_sessions < 1 || max_pending_batches < 1) {
-    *why = "max_sessions and max_pending_batches must be at least 1";
+  if (max_pending_batches < 1) {
+    *why = "max_pending_batches must be at least 1";
     return false;
   }
   return true;
 }
 
-HttpSessions::HttpSessions(LocatorCore* core, SessionRegistry* registry, MetricsRegistry* metrics,
-                           Options options)
-    : core_(core), registry_(registry), metrics_(metrics), options_(options) {}
+HttpSessions::HttpSessions(LocatorCore* core, SessionRegistry* registry, Options options)
+    : core_(core), registry_(registry), options_(options) {}
 
 HttpSessions::~HttpSessions() {
   alive_.reset();
@@ -35,7 +35,6 @@ HttpSessions::~HttpSessions() {
     sessions.swap(sessions_);
   }
   for (const auto& [id, s] : sessions) registry_->Remove(id);
-  metrics_->Set(metric::kSessions, {}, registry_->size());
 }
 
 size_t HttpSessions::size() const {
@@ -46,10 +45,10 @@ size_t HttpSessions::size() const {
 void HttpSessions::Start(const v1::TrackStart& start,
                          std::function<void(absl::StatusOr<v1::TrackStarted>)> done) {
   boost::asio::post(*core_->pool(), [this, start, done = std::move(done)] {
-    if (size() >= options_.max_sessions) {
-      done(absl::ResourceExhaustedError(
-          absl::StrCat("too many HTTP sessions (", options_.max_sessions,
-                       "); end sessions with DELETE /v1/sessions/{id} or retry later")));
+    if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
+      done(absl::InvalidArgumentError(
+          "HTTP sessions are not resumed: keep using /v1/sessions/{id} with its resumeToken, "
+          "or start a new session without resumeSessionId"));
       return;
     }
     absl::StatusOr<StartedSession> started = core_->StartSession(start);
@@ -59,14 +58,12 @@ void HttpSessions::Start(const v1::TrackStart& start,
     }
     auto session = std::make_shared<Session>();
     session->track = started->session;
-    session->token = RandomHexId();
     session->Touch();
 
     SessionRegistry::Entry entry;
-    entry.venue_id = started->started.venue_id();
-    entry.map_version = started->started.map_version();
     entry.transport = "http";
     entry.session = session->track;
+    entry.started = std::move(started->started);
     // Runs under the registry lock: only mark the session; its next request (or
     // the sweep) removes it.
     entry.terminate = [weak = std::weak_ptr<Session>(session)](const absl::Status& status) {
@@ -75,16 +72,17 @@ void HttpSessions::Start(const v1::TrackStart& start,
         s->ended = status;
       }
     };
-    const std::string id = registry_->Add(std::move(entry));
+    absl::StatusOr<SessionRegistry::Attached> added = registry_->Add(std::move(entry));
+    if (!added.ok()) {
+      done(added.status());
+      return;
+    }
+    session->token = added->started.resume_token();
     {
       std::lock_guard<std::mutex> lock(mu_);
-      sessions_[id] = session;
+      sessions_[added->started.session_id()] = session;
     }
-    metrics_->Set(metric::kSessions, {}, registry_->size());
-    v1::TrackStarted out = std::move(started->started);
-    out.set_session_id(id);
-    out.set_resume_token(session->token);
-    done(std::move(out));
+    done(std::move(added->started));
   });
 }
 
@@ -120,7 +118,6 @@ bool HttpSessions::Remove(const std::string& id) {
     if (sessions_.erase(id) == 0) return false;
   }
   registry_->Remove(id);
-  metrics_->Set(metric::kSessions, {}, registry_->size());
   return true;
 }
 
@@ -150,7 +147,7 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
   session->Touch();
   engine::SensorBatchInput input;
   std::vector<v1::TrackWarning> warnings;
-  if (absl::Status st = ToEngineBatch(batch, core_->limits(), &input, &warnings); !st.ok()) {
+  if (absl::Status st = core_->ConvertBatch(batch, &input, &warnings); !st.ok()) {
     done(st);
     return;
   }
@@ -162,10 +159,13 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
                      "sending more")));
     return;
   }
+  std::optional<v1::SensorBatch> raw;
+  if (core_->recording()) raw = batch;
   boost::asio::post(
-      session->track->strand, [core = core_, session, input = std::move(input),
-                               warnings = std::move(warnings), done = std::move(done)]() mutable {
-        BatchResult result = core->ProcessBatch(session->track.get(), input);
+      session->track->strand,
+      [core = core_, session, input = std::move(input), raw = std::move(raw),
+       warnings = std::move(warnings), done = std::move(done)]() mutable {
+        BatchResult result = core->ProcessBatch(session->track.get(), input, raw ? &*raw : nullptr);
         // Converter warnings first, as Track writes them.
         warnings.insert(warnings.end(), std::make_move_iterator(result.warnings.begin()),
                         std::make_move_iterator(result.warnings.end()));

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
+#include "xins/server/log.h"
 
 namespace xins::server {
 namespace {
@@ -45,7 +46,9 @@ TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* stor
       started_unix_ms(NowUnixMs()),
       pool_(pool),
       store_(store),
-      initial_rssi_weight_(engine->rssi_offset_weight()) {}
+      initial_rssi_weight_(engine->rssi_offset_weight()) {
+  Touch();
+}
 
 TrackSession::~TrackSession() {
   // No batch task holds the session any more: the engine is quiet.
@@ -69,11 +72,6 @@ void TrackSession::SetLastEstimate(const v1::Estimate& estimate) {
 }
 
 absl::Status ValidateStart(const v1::TrackStart& start) {
-  if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
-    return absl::UnimplementedError(
-        "resuming a session is not supported by this xinsd yet; start a new "
-        "session");
-  }
   if (start.venue_id().empty()) {
     return absl::InvalidArgumentError("start.venue_id is required");
   }
@@ -153,12 +151,47 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());
   out.started.set_seed(options.seed);
+  if (!record_dir_.empty()) {
+    auto recorder = SessionRecorder::Create(record_dir_, start);
+    if (!recorder.ok()) {
+      Log(LogLevel::kWarning, "recording: this session is not recorded",
+          {{"error", std::string(recorder.status().message())}});
+    } else {
+      out.session->recorder = *std::move(recorder);
+    }
+  }
   return out;
 }
 
+namespace {
+
+void CountDropped(MetricsRegistry* metrics, const std::vector<v1::TrackWarning>& warnings,
+                  size_t from) {
+  for (size_t i = from; i < warnings.size(); ++i) {
+    const v1::TrackWarning& w = warnings[i];
+    metrics->Add(metric::kDroppedSamples,
+                 {{"stream", w.stream()}, {"reason", v1::TrackWarning::Reason_Name(w.reason())}},
+                 w.count());
+  }
+}
+
+}  // namespace
+
+absl::Status LocatorCore::ConvertBatch(const v1::SensorBatch& batch,
+                                       engine::SensorBatchInput* out,
+                                       std::vector<v1::TrackWarning>* warnings) {
+  const size_t before = warnings->size();
+  absl::Status st = ToEngineBatch(batch, limits_, out, warnings);
+  CountDropped(metrics_, *warnings, before);
+  return st;
+}
+
 BatchResult LocatorCore::ProcessBatch(TrackSession* session,
-                                      const engine::SensorBatchInput& input) {
+                                      const engine::SensorBatchInput& input,
+                                      const v1::SensorBatch* raw) {
   const auto started = std::chrono::steady_clock::now();
+  session->Touch();
+  if (session->recorder && raw) session->recorder->Write(*raw);
   std::vector<engine::SessionEstimate> estimates;
   std::vector<engine::Warning> engine_warnings;
   session->engine->Process(input, &estimates, &engine_warnings);
@@ -172,7 +205,11 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
     te.set_batch_seq(input.seq);
     out.estimates.push_back(std::move(te));
   }
-  if (!out.estimates.empty()) session->SetLastEstimate(out.estimates.back().estimate());
+  CountDropped(metrics_, out.warnings, 0);
+  if (!out.estimates.empty()) {
+    session->SetLastEstimate(out.estimates.back().estimate());
+    metrics_->Observe(metric::kParticles, {}, out.estimates.back().estimate().particles());
+  }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   metrics_->Observe(metric::kBatchSeconds, {}, out.seconds);
   metrics_->Add(metric::kBatches, {});

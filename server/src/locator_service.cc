@@ -7,6 +7,7 @@
 #include <optional>
 
 #include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -24,13 +25,22 @@ struct ReactorLink {
 
 class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse> {
  public:
-  explicit TrackReactor(LocatorService* service)
-      : service_(service), link_(std::make_shared<ReactorLink>()) {
+  TrackReactor(LocatorService* service, grpc::CallbackServerContext* ctx)
+      : service_(service), ctx_(ctx), link_(std::make_shared<ReactorLink>()) {
     link_->reactor = this;
     if (service_->shutting_down_) {
       FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
       return;
     }
+    // A stream must start (or resume) within start_timeout. The timer is cancelled when the
+    // start arrives or the stream is done (a pending wait would hold up the pool's join).
+    start_timer_ = std::make_shared<boost::asio::steady_timer>(*service_->core_->pool(),
+                                                               service_->start_timeout_);
+    start_timer_->async_wait([timer = start_timer_, link = link_](boost::system::error_code ec) {
+      if (ec) return;
+      std::lock_guard<std::mutex> lock(link->mu);
+      if (link->reactor) link->reactor->OnStartTimeout();
+    });
     StartRead(&request_);
   }
 
@@ -43,14 +53,20 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       MaybeFinishAfterDrainLocked();
       return;
     }
-    if (session_id_.empty()) {
+    if (!start_received_) {
       if (!request_.has_start()) {
         FinishOnce(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                                 "the first TrackRequest must be a start message"));
         return;
       }
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        start_received_ = true;
+      }
+      start_timer_->cancel();
       // The store lookup may block: do it on the worker pool. The next read is issued there.
-      boost::asio::post(*service_->core_->pool(), [this, start = request_.start()] { HandleStart(start); });
+      boost::asio::post(*service_->core_->pool(),
+                        [this, start = request_.start()] { HandleStart(start); });
       return;
     }
     switch (request_.kind_case()) {
@@ -86,9 +102,20 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       std::lock_guard<std::mutex> lock(link_->mu);
       link_->reactor = nullptr;
     }
+    if (start_timer_) start_timer_->cancel();
     if (!session_id_.empty()) {
-      service_->sessions_->Remove(session_id_);
-      service_->metrics_->Set(metric::kSessions, {}, service_->sessions_->size());
+      // A clean end (the client half-closed and got its status) or a terminated session ends
+      // it; a broken stream leaves it detached, for a resume.
+      bool end;
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        end = end_session_ || (client_done_ && !ctx_->IsCancelled());
+      }
+      if (end) {
+        service_->sessions_->Remove(session_id_, attachment_);
+      } else {
+        service_->sessions_->Detach(session_id_, attachment_);
+      }
     }
     delete this;
   }
@@ -97,6 +124,26 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   void FinishOnce(const grpc::Status& status) {
     std::lock_guard<std::mutex> lock(mu_);
     FinishLocked(status);
+  }
+
+  // The registry's terminate: stop reading, answer the batches already accepted, then end the
+  // stream with `status`, and the session with it.
+  void EndAfterDrain(const grpc::Status& status) {
+    std::lock_guard<std::mutex> lock(mu_);
+    end_session_ = true;
+    if (!drain_status_) drain_status_ = status;
+    if (pending_batches_ == 0) FinishLocked(*drain_status_);
+  }
+
+  void OnStartTimeout() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (start_received_) return;
+    FinishLocked(grpc::Status(
+        grpc::StatusCode::DEADLINE_EXCEEDED,
+        absl::StrCat("no start message within ",
+                     std::chrono::duration_cast<std::chrono::seconds>(service_->start_timeout_)
+                         .count(),
+                     " s of opening the stream")));
   }
 
   // Called by the batch task (under the link lock) with the batch's responses.
@@ -120,7 +167,12 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   }
 
   void MaybeFinishAfterDrainLocked() {
-    if (client_done_ && pending_batches_ == 0) FinishLocked(grpc::Status::OK);
+    if (pending_batches_ != 0) return;
+    if (drain_status_) {
+      FinishLocked(*drain_status_);
+    } else if (client_done_) {
+      FinishLocked(grpc::Status::OK);
+    }
   }
 
   void WriteLocked(v1::TrackResponse response) {
@@ -129,14 +181,9 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     if (writes_.size() == 1) StartWrite(&writes_.front());
   }
 
-  void Write(v1::TrackResponse response) {
-    std::lock_guard<std::mutex> lock(mu_);
-    WriteLocked(std::move(response));
-  }
-
   // Issues the next read unless back-pressure holds it (see the header).
   void ReadNextLocked() {
-    if (finishing_ || client_done_) return;
+    if (finishing_ || client_done_ || drain_status_) return;
     if (pending_batches_ >= LocatorService::kMaxPendingBatches ||
         writes_.size() >= LocatorService::kMaxQueuedWrites) {
       reading_paused_ = true;
@@ -153,11 +200,13 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   void HandleBatch(const v1::SensorBatch& batch) {
     engine::SensorBatchInput input;
     std::vector<v1::TrackWarning> warnings;
-    absl::Status st = ToEngineBatch(batch, service_->core_->limits(), &input, &warnings);
+    absl::Status st = service_->core_->ConvertBatch(batch, &input, &warnings);
     if (!st.ok()) {
       FinishOnce(ToGrpcStatus(st));
       return;
     }
+    std::optional<v1::SensorBatch> raw;
+    if (service_->core_->recording()) raw = batch;
     std::lock_guard<std::mutex> lock(mu_);
     for (auto& w : warnings) {
       v1::TrackResponse r;
@@ -165,9 +214,9 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       WriteLocked(std::move(r));
     }
     ++pending_batches_;
-    boost::asio::post(session_->strand, [core = service_->core_, link = link_,
-                                         session = session_, input = std::move(input)]() {
-      BatchResult result = core->ProcessBatch(session.get(), input);
+    boost::asio::post(session_->strand, [core = service_->core_, link = link_, session = session_,
+                                         input = std::move(input), raw = std::move(raw)]() {
+      BatchResult result = core->ProcessBatch(session.get(), input, raw ? &*raw : nullptr);
       std::vector<v1::TrackResponse> responses;
       responses.reserve(result.warnings.size() + result.estimates.size());
       for (auto& w : result.warnings) {
@@ -186,50 +235,70 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     ReadNextLocked();
   }
 
+  // On the worker pool: a new session, or a resumed one.
   void HandleStart(const v1::TrackStart& start) {
-    absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
-    if (!started.ok()) {
-      FinishOnce(ToGrpcStatus(started.status()));
+    SessionRegistry::Terminate terminate = [this](const absl::Status& s) {
+      EndAfterDrain(ToGrpcStatus(s));
+    };
+    absl::StatusOr<SessionRegistry::Attached> attached;
+    if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
+      attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
+                                             "grpc", std::move(terminate));
+      if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
+    } else {
+      absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
+      if (!started.ok()) {
+        FinishOnce(ToGrpcStatus(started.status()));
+        return;
+      }
+      SessionRegistry::Entry entry;
+      entry.transport = "grpc";
+      entry.session = started->session;
+      entry.started = std::move(started->started);
+      entry.terminate = std::move(terminate);
+      attached = service_->sessions_->Add(std::move(entry));
+    }
+    if (!attached.ok()) {
+      FinishOnce(ToGrpcStatus(attached.status()));
       return;
     }
-    session_ = started->session;
-
-    SessionRegistry::Entry entry;
-    entry.venue_id = started->started.venue_id();
-    entry.map_version = started->started.map_version();
-    entry.transport = "grpc";
-    entry.session = session_;
-    entry.terminate = [this](const absl::Status& s) { FinishOnce(ToGrpcStatus(s)); };
-    session_id_ = service_->sessions_->Add(std::move(entry));
-    service_->metrics_->Set(metric::kSessions, {}, service_->sessions_->size());
+    session_ = attached->session;
+    session_id_ = attached->started.session_id();
+    attachment_ = attached->attachment;
+    session_->Touch();
 
     v1::TrackResponse response;
-    *response.mutable_started() = std::move(started->started);
-    response.mutable_started()->set_session_id(session_id_);
-    response.mutable_started()->set_resume_token(RandomHexId());
+    *response.mutable_started() = std::move(attached->started);
     std::lock_guard<std::mutex> lock(mu_);
     WriteLocked(std::move(response));
     ReadNextLocked();
   }
 
   LocatorService* service_;
+  grpc::CallbackServerContext* ctx_;
   std::shared_ptr<ReactorLink> link_;
+  std::shared_ptr<boost::asio::steady_timer> start_timer_;  // null if refused at once
   v1::TrackRequest request_;
-  std::string session_id_;  // set once, on the pool, before the next read is issued
+  // Set once, on the pool, before the next read is issued.
+  std::string session_id_;
+  uint64_t attachment_ = 0;
   std::shared_ptr<TrackSession> session_;
 
   std::mutex mu_;
   std::deque<v1::TrackResponse> writes_;  // front() is in flight
+  bool start_received_ = false;  // written under mu_, read unlocked on the reading thread
   bool finishing_ = false;
   bool client_done_ = false;
   bool reading_paused_ = false;
+  bool end_session_ = false;
   int pending_batches_ = 0;
+  std::optional<grpc::Status> drain_status_;  // set by EndAfterDrain
   std::optional<grpc::Status> pending_finish_;
 };
 
 grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Track(
     grpc::CallbackServerContext* ctx) {
-  return new TrackReactor(this);
+  return new TrackReactor(this, ctx);
 }
 
 grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ctx,

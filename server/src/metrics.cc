@@ -145,6 +145,14 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
              std::chrono::system_clock::now().time_since_epoch())
              .count());
   r->Declare(metric::kSessions, T::kGauge, "Open tracking sessions (Locator.Track streams and HTTP sessions).");
+  r->Declare(metric::kDetachedSessions, T::kGauge,
+             "Track sessions whose stream broke, waiting to be resumed (included in xins_sessions).");
+  r->Declare(metric::kResumes, T::kCounter, "Track sessions resumed on a new stream.");
+  r->Declare(metric::kDroppedSamples, T::kCounter,
+             "Samples and scan entries dropped or changed, by stream and TrackWarning reason.");
+  r->Declare(metric::kParticles, T::kHistogram,
+             "Particle count of a session's filter after each batch that gave an estimate.",
+             {50, 100, 200, 500, 1000, 2000, 5000, 10000});
   r->Declare(metric::kBatches, T::kCounter, "Sensor batches processed by session engines.");
   r->Declare(metric::kBatchSeconds, T::kHistogram,
              "Time a session engine spent on one batch, seconds.",

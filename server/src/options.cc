@@ -18,6 +18,14 @@ std::string ServerUsage() {
          "  --worker-threads N        session/admin worker threads (default: cores)\n"
          "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
          "  --log-level LEVEL         debug|info|warning|error (default info)\n"
+         "  --max-sessions N          live sessions, Track and HTTP (default 10000)\n"
+         "  --session-idle-timeout-s N  a broken Track stream's session waits N s for a resume;\n"
+         "                            streams and HTTP sessions without a batch for N s end\n"
+         "                            (default 300)\n"
+         "  --session-max-duration-s N  end sessions after N s (default 0 = never)\n"
+         "  --start-timeout-s N       a Track stream must send its start within N s (default 10)\n"
+         "  --record-dir DIR          save each session's requests to DIR/*.xrec.gz for\n"
+         "                            xins-replay (off by default; PERSONAL LOCATION DATA)\n"
          "Signals: SIGTERM/SIGINT drain and exit 0; SIGHUP re-reads the admin token file.\n";
 }
 
@@ -52,6 +60,10 @@ bool ServerOptions::IsValid(std::string* why) const {
   }
   if (worker_threads < 0 || worker_threads > 256) return fail("--worker-threads must be 0..256");
   if (shutdown_grace_s < 0 || shutdown_grace_s > 600) return fail("--shutdown-grace-s must be 0..600");
+  if (max_sessions < 1) return fail("--max-sessions must be at least 1");
+  if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
+  if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
+  if (start_timeout_s < 1) return fail("--start-timeout-s must be at least 1");
   if (log_level != "debug" && log_level != "info" && log_level != "warning" &&
       log_level != "error") {
     return fail("--log-level must be debug, info, warning or error");
@@ -78,6 +90,11 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--worker-threads", int_flag(&o.worker_threads)},
       {"--shutdown-grace-s", int_flag(&o.shutdown_grace_s)},
       {"--log-level", str_flag(&o.log_level)},
+      {"--max-sessions", int_flag(&o.max_sessions)},
+      {"--session-idle-timeout-s", int_flag(&o.session_idle_timeout_s)},
+      {"--session-max-duration-s", int_flag(&o.session_max_duration_s)},
+      {"--start-timeout-s", int_flag(&o.start_timeout_s)},
+      {"--record-dir", str_flag(&o.record_dir)},
   };
   for (size_t i = 0; i < args.size(); ++i) {
     std::string name = args[i], value;

@@ -1,5 +1,8 @@
 #include "xins/server/server.h"
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <optional>
@@ -8,6 +11,7 @@
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
@@ -74,6 +78,19 @@ std::string GrpcAddress(const HostPort& hp) {
                                                 : absl::StrCat(hp.host, ":", hp.port);
 }
 
+// Runs SessionRegistry::Sweep every few seconds on the timer's io_context until it stops.
+void ScheduleRegistrySweep(boost::asio::steady_timer* timer, SessionRegistry* registry) {
+  const auto period = std::clamp<std::chrono::seconds>(registry->options().idle_timeout / 4,
+                                                       std::chrono::seconds(1),
+                                                       std::chrono::seconds(5));
+  timer->expires_after(period);
+  timer->async_wait([timer, registry](boost::system::error_code ec) {
+    if (ec) return;
+    registry->Sweep(SessionRegistry::Clock::now());
+    ScheduleRegistrySweep(timer, registry);
+  });
+}
+
 }  // namespace
 
 struct Server::Impl {
@@ -82,7 +99,7 @@ struct Server::Impl {
   std::unique_ptr<mapstore::Store> store;
   std::unique_ptr<mapstore::VenueCache> venues;
   std::unique_ptr<AdminAuth> auth;
-  SessionRegistry sessions;
+  std::unique_ptr<SessionRegistry> sessions;
   std::unique_ptr<boost::asio::thread_pool> pool;
   std::unique_ptr<AdminCore> admin_core;
   std::unique_ptr<AdminService> admin_service;
@@ -95,6 +112,7 @@ struct Server::Impl {
   std::optional<boost::asio::executor_work_guard<boost::asio::io_context::executor_type>> io_work;
   std::unique_ptr<HttpServer> http;
   std::unique_ptr<HttpSessions> http_sessions;  // its sweep timer runs on `io`
+  std::unique_ptr<boost::asio::steady_timer> sweep_timer;  // the registry's, on `io`
   std::thread io_thread;
   int http_port = 0;
 
@@ -137,11 +155,28 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   if (!store.ok()) return store.status();
   s.store = *std::move(store);
 
+  RegistryOptions registry_options;
+  registry_options.max_sessions = options.max_sessions;
+  registry_options.idle_timeout = std::chrono::seconds(options.session_idle_timeout_s);
+  registry_options.max_duration = std::chrono::seconds(options.session_max_duration_s);
+  s.sessions = std::make_unique<SessionRegistry>(registry_options);
+  if (!options.record_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.record_dir, ec);
+    if (ec || ::access(options.record_dir.c_str(), W_OK) != 0) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "--record-dir '", options.record_dir, "' is not a writable directory",
+          ec ? ": " + ec.message() : ""));
+    }
+    Log(LogLevel::kWarning, "recording every session's sensor data (personal location data)",
+        {{"record_dir", options.record_dir}});
+  }
+
   const int threads = options.worker_threads > 0
                           ? options.worker_threads
                           : std::max(1u, std::thread::hardware_concurrency());
   s.pool = std::make_unique<boost::asio::thread_pool>(threads);
-  s.admin_core = std::make_unique<AdminCore>(s.store.get(), &s.sessions);
+  s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get());
   s.admin_service =
       std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
   s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
@@ -149,9 +184,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
     return cache->Get(id, version);
   };
   s.locator_core = std::make_unique<LocatorCore>(s.store.get(), std::move(venues), &s.metrics,
-                                                 s.pool.get());
-  s.locator_service =
-      std::make_unique<LocatorService>(s.locator_core.get(), &s.sessions, &s.metrics);
+                                                 s.pool.get(), BatchLimits{}, options.record_dir);
+  s.locator_service = std::make_unique<LocatorService>(
+      s.locator_core.get(), s.sessions.get(), &s.metrics,
+      std::chrono::seconds(options.start_timeout_s));
 
   auto grpc_hp = ParseHostPort(options.grpc_listen);
   if (!grpc_hp.ok()) return grpc_hp.status();
@@ -173,12 +209,16 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
 
   auto http_hp = ParseHostPort(options.http_listen);
   if (!http_hp.ok()) return http_hp.status();
+  HttpSessions::Options http_options;
+  http_options.idle_timeout = registry_options.idle_timeout;
   s.http_sessions =
-      std::make_unique<HttpSessions>(s.locator_core.get(), &s.sessions, &s.metrics);
+      std::make_unique<HttpSessions>(s.locator_core.get(), s.sessions.get(), http_options);
   s.http_sessions->StartSweeping(&s.io);
+  s.sweep_timer = std::make_unique<boost::asio::steady_timer>(s.io);
+  ScheduleRegistrySweep(s.sweep_timer.get(), s.sessions.get());
   s.http = std::make_unique<HttpServer>(
       &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get(),
-                             s.locator_core.get(), s.http_sessions.get(), &s.sessions,
+                             s.locator_core.get(), s.http_sessions.get(), s.sessions.get(),
                              s.pool.get()}));
   auto http_port = s.http->Listen(http_hp->host, http_hp->port);
   if (!http_port.ok()) {
@@ -205,10 +245,10 @@ void Server::Shutdown() {
   s.shut_down = true;
   s.ready = false;
   Log(LogLevel::kInfo, "shutting down",
-      {{"sessions", std::to_string(s.sessions.size())},
+      {{"sessions", std::to_string(s.sessions->size())},
        {"grace_s", std::to_string(s.options.shutdown_grace_s)}});
   s.locator_service->BeginShutdown();
-  s.sessions.TerminateAll(
+  s.sessions->TerminateAll(
       absl::UnavailableError("server is shutting down; reconnect to another instance or retry"));
   s.grpc_server->Shutdown(std::chrono::system_clock::now() +
                           std::chrono::seconds(s.options.shutdown_grace_s));

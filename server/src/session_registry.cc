@@ -2,7 +2,10 @@
 
 #include <random>
 
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "xins/server/auth.h"
+#include "xins/server/locator_core.h"
 
 namespace xins::server {
 
@@ -13,19 +16,126 @@ std::string RandomHexId() {
   return out;
 }
 
-std::string SessionRegistry::Add(Entry entry) {
+bool RegistryOptions::IsValid(std::string* why) const {
+  if (max_sessions < 1) {
+    *why = "--max-sessions must be at least 1";
+    return false;
+  }
+  if (idle_timeout.count() < 1) {
+    *why = "--session-idle-timeout-s must be at least 1";
+    return false;
+  }
+  if (max_duration.count() < 0) {
+    *why = "--session-max-duration-s must be >= 0 (0 = unlimited)";
+    return false;
+  }
+  return true;
+}
+
+absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Clock::time_point now) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (sessions_.size() >= options_.max_sessions) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "this xinsd holds its limit of ", options_.max_sessions,
+        " sessions (--max-sessions); retry later or connect to another instance"));
+  }
   std::string id;
   do {
     id = RandomHexId();
   } while (sessions_.count(id));
-  sessions_.emplace(id, std::move(entry));
-  return id;
+  entry.started.set_session_id(id);
+  entry.started.set_resume_token(RandomHexId());
+  Record record;
+  record.attachment = next_attachment_++;
+  record.created = now;
+  Attached out{entry.started, entry.session, record.attachment};
+  record.entry = std::move(entry);
+  sessions_.emplace(id, std::move(record));
+  return out;
+}
+
+absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Resume(const std::string& id,
+                                                                  std::string_view token,
+                                                                  std::string_view transport,
+                                                                  Terminate terminate) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = sessions_.find(id);
+  if (it == sessions_.end() || it->second.entry.transport != transport) {
+    return absl::NotFoundError(absl::StrCat(
+        "no session '", id.substr(0, 64), "' to resume: it ended, or was detached for more than ",
+        options_.idle_timeout.count(), " s; start a new session"));
+  }
+  Record& r = it->second;
+  if (!ConstantTimeEquals(token, r.entry.started.resume_token())) {
+    return absl::UnauthenticatedError("wrong resume_token for this session");
+  }
+  if (r.entry.terminate) {
+    r.entry.terminate(absl::AbortedError("this session was resumed on another stream"));
+  }
+  r.entry.terminate = std::move(terminate);
+  r.attachment = next_attachment_++;
+  Attached out{r.entry.started, r.entry.session, r.attachment};
+  out.started.set_resumed(true);
+  return out;
+}
+
+void SessionRegistry::Detach(const std::string& id, uint64_t attachment, Clock::time_point now) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = sessions_.find(id);
+  if (it == sessions_.end() || it->second.attachment != attachment) return;
+  it->second.entry.terminate = nullptr;
+  it->second.detached_at = now;
+}
+
+void SessionRegistry::Remove(const std::string& id, uint64_t attachment) {
+  std::shared_ptr<TrackSession> dropped;  // destroyed outside the lock
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = sessions_.find(id);
+  if (it == sessions_.end() || it->second.attachment != attachment) return;
+  dropped = std::move(it->second.entry.session);
+  sessions_.erase(it);
 }
 
 void SessionRegistry::Remove(const std::string& id) {
+  std::shared_ptr<TrackSession> dropped;
   std::lock_guard<std::mutex> lock(mu_);
-  sessions_.erase(id);
+  auto it = sessions_.find(id);
+  if (it == sessions_.end()) return;
+  dropped = std::move(it->second.entry.session);
+  sessions_.erase(it);
+}
+
+int SessionRegistry::Sweep(Clock::time_point now) {
+  std::vector<std::shared_ptr<TrackSession>> dropped;  // destroyed outside the lock
+  std::lock_guard<std::mutex> lock(mu_);
+  int n = 0;
+  const Clock::time_point idle_before = now - options_.idle_timeout;
+  for (auto it = sessions_.begin(); it != sessions_.end();) {
+    Record& r = it->second;
+    const bool too_old =
+        options_.max_duration.count() > 0 && now - r.created > options_.max_duration;
+    if (!r.entry.terminate) {
+      if (too_old || r.detached_at < idle_before) {
+        dropped.push_back(std::move(r.entry.session));
+        it = sessions_.erase(it);
+        ++n;
+        continue;
+      }
+    } else if (too_old) {
+      r.entry.terminate(absl::DeadlineExceededError(
+          absl::StrCat("the session reached its maximum duration of ",
+                       options_.max_duration.count(), " s (--session-max-duration-s)")));
+      ++n;
+    } else if (r.entry.transport == "grpc" && r.entry.session &&
+               r.entry.session->last_active() < idle_before) {
+      r.entry.terminate(absl::DeadlineExceededError(
+          absl::StrCat("no batch for more than ", options_.idle_timeout.count(),
+                       " s (--session-idle-timeout-s); the session ended")));
+      ++n;
+    }
+    ++it;
+  }
+  return n;
 }
 
 size_t SessionRegistry::size() const {
@@ -33,51 +143,72 @@ size_t SessionRegistry::size() const {
   return sessions_.size();
 }
 
+size_t SessionRegistry::detached() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  size_t n = 0;
+  for (const auto& [id, r] : sessions_) n += !r.entry.terminate;
+  return n;
+}
+
 int SessionRegistry::CountForVenue(const std::string& venue_id) const {
   std::lock_guard<std::mutex> lock(mu_);
   int n = 0;
-  for (const auto& [id, e] : sessions_) n += e.venue_id == venue_id;
+  for (const auto& [id, r] : sessions_) n += r.entry.started.venue_id() == venue_id;
   return n;
 }
 
 int SessionRegistry::CountForVersion(const std::string& venue_id, int64_t version) const {
   std::lock_guard<std::mutex> lock(mu_);
   int n = 0;
-  for (const auto& [id, e] : sessions_) n += e.venue_id == venue_id && e.map_version == version;
+  for (const auto& [id, r] : sessions_) {
+    n += r.entry.started.venue_id() == venue_id && r.entry.started.map_version() == version;
+  }
   return n;
 }
 
 std::vector<SessionRegistry::Listed> SessionRegistry::List(const std::string& venue_id) const {
   std::lock_guard<std::mutex> lock(mu_);
   std::vector<Listed> out;
-  for (const auto& [id, e] : sessions_) {
-    if (!venue_id.empty() && e.venue_id != venue_id) continue;
-    out.push_back({id, e.venue_id, e.map_version, e.transport, e.session});
+  for (const auto& [id, r] : sessions_) {
+    const v1::TrackStarted& s = r.entry.started;
+    if (!venue_id.empty() && s.venue_id() != venue_id) continue;
+    out.push_back({id, s.venue_id(), s.map_version(), r.entry.transport,
+                   static_cast<bool>(r.entry.terminate), r.entry.session});
   }
   return out;
 }
 
-int SessionRegistry::Terminate(const std::function<bool(const Entry&)>& which,
-                               const absl::Status& status) {
-  // Under the lock: a session removes itself (in its OnDone) before it is destroyed, so every
-  // entry seen here is alive while its terminate runs.
+int SessionRegistry::TerminateWhere(const std::function<bool(const Record&)>& which,
+                                    const absl::Status& status) {
+  // Under the lock: an attached session detaches or removes itself (in its stream's OnDone)
+  // before the stream is destroyed, so every terminate seen here is alive while it runs.
+  std::vector<std::shared_ptr<TrackSession>> dropped;
   std::lock_guard<std::mutex> lock(mu_);
   int n = 0;
-  for (const auto& [id, e] : sessions_) {
-    if (which(e) && e.terminate) {
-      e.terminate(status);
-      ++n;
+  for (auto it = sessions_.begin(); it != sessions_.end();) {
+    if (!which(it->second)) {
+      ++it;
+      continue;
+    }
+    ++n;
+    if (it->second.entry.terminate) {
+      it->second.entry.terminate(status);
+      ++it;
+    } else {
+      dropped.push_back(std::move(it->second.entry.session));
+      it = sessions_.erase(it);
     }
   }
   return n;
 }
 
 int SessionRegistry::TerminateVenue(const std::string& venue_id, const absl::Status& status) {
-  return Terminate([&](const Entry& e) { return e.venue_id == venue_id; }, status);
+  return TerminateWhere([&](const Record& r) { return r.entry.started.venue_id() == venue_id; },
+                        status);
 }
 
 int SessionRegistry::TerminateAll(const absl::Status& status) {
-  return Terminate([](const Entry&) { return true; }, status);
+  return TerminateWhere([](const Record&) { return true; }, status);
 }
 
 }  // namespace xins::server

@@ -5,3 +5,7 @@ xins_add_test(NAME metrics_test SOURCES metrics_test.cc LIBS xins_server)
 xins_add_test(NAME server_test SOURCES server_test.cc LIBS xins_server)
 # HttpSessions: the HTTP JSON session API's tokens, idle expiry and forced ends.
 xins_add_test(NAME http_sessions_test SOURCES http_sessions_test.cc LIBS xins_server)
+# SessionRegistry: ids and tokens, the session limit, detach/resume/takeover and expiry.
+xins_add_test(NAME session_registry_test SOURCES session_registry_test.cc LIBS xins_server)
+# SessionRecorder: the --record-dir file format, read back with protobuf's delimited reader.
+xins_add_test(NAME recorder_test SOURCES recorder_test.cc LIBS xins_server)

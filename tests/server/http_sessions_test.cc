@@ -53,7 +53,7 @@ class HttpSessionsTest : public ::testing::Test {
         &metrics_, &pool_);
     HttpSessions::Options options;
     options.idle_timeout = std::chrono::seconds(300);
-    sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, &metrics_, options);
+    sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, options);
   }
 
   void TearDown() override {
@@ -102,7 +102,6 @@ TEST_F(HttpSessionsTest, StartRegistersAnHttpSessionWithItsOwnToken) {
   EXPECT_EQ(listed[0].transport, "http");
   ASSERT_NE(listed[0].session, nullptr);
   EXPECT_EQ(listed[0].session->device_model, "Unit Phone");
-  EXPECT_EQ(metrics_.Value(metric::kSessions, {}), 1);
 
   const std::string& id = started->session_id();
   EXPECT_TRUE(Batch(id, "Bearer " + started->resume_token(), 1).ok());
@@ -126,7 +125,6 @@ TEST_F(HttpSessionsTest, IdleSessionsAreDroppedAfterTheTimeout) {
   EXPECT_EQ(sessions_->Sweep(now + std::chrono::seconds(301)), 2);
   EXPECT_EQ(sessions_->size(), 0u);
   EXPECT_EQ(registry_.size(), 0u);
-  EXPECT_EQ(metrics_.Value(metric::kSessions, {}), 0);
   EXPECT_EQ(Batch(a->session_id(), "Bearer " + a->resume_token(), 1).code(),
             absl::StatusCode::kNotFound);
 }

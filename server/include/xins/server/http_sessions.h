@@ -3,7 +3,9 @@
 // requests instead of by a stream.
 //
 // - Start: LocatorCore::StartSession on the worker pool; the session is registered in the
-//   SessionRegistry (transport "http") under an unguessable id, with its own resume token.
+//   SessionRegistry (transport "http"), which gives it an unguessable id and resume token and
+//   enforces --max-sessions (RESOURCE_EXHAUSTED, HTTP 429). A start with resume fields is
+//   INVALID_ARGUMENT: HTTP sessions live between requests and need no resume.
 // - Batch: the caller presents `authorization: Bearer <resume_token>` (compared in constant
 //   time). The batch is converted with Track's limits, then processed on the session's strand;
 //   `done` is called from there with the batch's warnings and estimates. Batches of one session
@@ -32,7 +34,6 @@
 
 #include "absl/status/statusor.h"
 #include "xins/server/locator_core.h"
-#include "xins/server/metrics.h"
 #include "xins/server/session_registry.h"
 
 namespace xins::server {
@@ -42,15 +43,13 @@ class HttpSessions {
   using Clock = std::chrono::steady_clock;
   struct Options {
     std::chrono::seconds idle_timeout{300};
-    size_t max_sessions = 10000;
     int max_pending_batches = 8;
     bool IsValid(std::string* why) const;
   };
 
-  HttpSessions(LocatorCore* core, SessionRegistry* registry, MetricsRegistry* metrics,
-               Options options);
-  HttpSessions(LocatorCore* core, SessionRegistry* registry, MetricsRegistry* metrics)
-      : HttpSessions(core, registry, metrics, Options{}) {}
+  HttpSessions(LocatorCore* core, SessionRegistry* registry, Options options);
+  HttpSessions(LocatorCore* core, SessionRegistry* registry)
+      : HttpSessions(core, registry, Options{}) {}
   // Unregisters the sessions still open.
   ~HttpSessions();
 
@@ -94,7 +93,6 @@ class HttpSessions {
 
   LocatorCore* core_;
   SessionRegistry* registry_;
-  MetricsRegistry* metrics_;
   const Options options_;
 
   mutable std::mutex mu_;

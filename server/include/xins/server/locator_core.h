@@ -19,6 +19,7 @@
 
 #include <boost/asio/strand.hpp>
 #include <boost/asio/thread_pool.hpp>
+#include <atomic>
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -33,6 +34,7 @@
 #include "xins/mapstore/store.h"
 #include "xins/server/convert.h"
 #include "xins/server/metrics.h"
+#include "xins/server/recorder.h"
 #include "xins/v1/locator.pb.h"
 
 namespace xins::server {
@@ -71,7 +73,18 @@ class TrackSession {
   std::optional<Last> LastEstimate() const;
   void SetLastEstimate(const v1::Estimate& estimate);
 
+  // When the session last took a batch (or started); any thread. The registry's idle sweep
+  // reads it.
+  void Touch() { last_active_ = std::chrono::steady_clock::now().time_since_epoch().count(); }
+  std::chrono::steady_clock::time_point last_active() const {
+    return std::chrono::steady_clock::time_point(std::chrono::steady_clock::duration(last_active_.load()));
+  }
+
+  // Set when xinsd runs with --record-dir; used on `strand` only.
+  std::unique_ptr<SessionRecorder> recorder;
+
  private:
+  std::atomic<std::chrono::steady_clock::rep> last_active_{0};
   boost::asio::thread_pool* const pool_;
   mapstore::Store* const store_;
   const double initial_rssi_weight_;
@@ -100,21 +113,33 @@ absl::Status ValidateStart(const v1::TrackStart& start);
 
 class LocatorCore {
  public:
+  // record_dir: xinsd --record-dir (recorder.h); empty = sessions are not recorded.
   LocatorCore(mapstore::Store* store, VenueLoader venues, MetricsRegistry* metrics,
-              boost::asio::thread_pool* pool, BatchLimits limits = {})
+              boost::asio::thread_pool* pool, BatchLimits limits = {},
+              std::string record_dir = "")
       : store_(store),
         venues_(std::move(venues)),
         metrics_(metrics),
         pool_(pool),
-        limits_(limits) {}
+        limits_(limits),
+        record_dir_(std::move(record_dir)) {}
 
   const BatchLimits& limits() const { return limits_; }
   boost::asio::thread_pool* pool() const { return pool_; }
+  // Whether ProcessBatch wants the batch's protobuf (to record it).
+  bool recording() const { return !record_dir_.empty(); }
 
   absl::StatusOr<StartedSession> StartSession(const v1::TrackStart& start);
 
-  // On session->strand only.
-  BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input);
+  // ToEngineBatch with this core's limits, counting the dropped samples in the metrics. Cheap:
+  // adapters call it on their own thread to refuse a bad batch before queueing it.
+  absl::Status ConvertBatch(const v1::SensorBatch& batch, engine::SensorBatchInput* out,
+                            std::vector<v1::TrackWarning>* warnings);
+
+  // On session->strand only. `raw` is the batch as received, for the recording (may be null
+  // when !recording()).
+  BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
+                           const v1::SensorBatch* raw = nullptr);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
 
@@ -124,6 +149,7 @@ class LocatorCore {
   MetricsRegistry* metrics_;
   boost::asio::thread_pool* pool_;
   const BatchLimits limits_;
+  const std::string record_dir_;
 };
 
 }  // namespace xins::server

@@ -12,10 +12,20 @@
 // so gRPC flow control slows the client down. Memory per stream stays bounded.
 // Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
 // JSON session API. Locate: LocatorCore::Locate on the worker pool.
+//
+// Lifecycle (session_registry.h): the first message must be a start (or a resume: start with
+// resume_session_id and resume_token) within start_timeout, else DEADLINE_EXCEEDED. A client
+// that half-closes ends its session once its batches are answered. A stream that breaks
+// (cancelled, connection lost, an error status) leaves the session detached: a new stream
+// resumes it by id and token within --session-idle-timeout-s, with the same engine state, and
+// TrackStarted.resumed set. Terminations (shutdown, forced venue delete, idle, max duration)
+// drain: the reactor stops reading, answers every batch already read, then ends the stream
+// with the terminating status.
 #ifndef XINS_SERVER_LOCATOR_SERVICE_H_
 #define XINS_SERVER_LOCATOR_SERVICE_H_
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 
@@ -31,8 +41,9 @@ class LocatorService final : public v1::Locator::CallbackService {
   static constexpr int kMaxPendingBatches = 8;
   static constexpr size_t kMaxQueuedWrites = 64;
 
-  LocatorService(LocatorCore* core, SessionRegistry* sessions, MetricsRegistry* metrics)
-      : core_(core), sessions_(sessions), metrics_(metrics) {}
+  LocatorService(LocatorCore* core, SessionRegistry* sessions, MetricsRegistry* metrics,
+                 std::chrono::steady_clock::duration start_timeout = std::chrono::seconds(10))
+      : core_(core), sessions_(sessions), metrics_(metrics), start_timeout_(start_timeout) {}
 
   grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* Track(
       grpc::CallbackServerContext* ctx) override;
@@ -48,6 +59,7 @@ class LocatorService final : public v1::Locator::CallbackService {
   LocatorCore* core_;
   SessionRegistry* sessions_;
   MetricsRegistry* metrics_;
+  const std::chrono::steady_clock::duration start_timeout_;
   std::atomic<bool> shutting_down_{false};
 };
 

@@ -20,6 +20,16 @@ struct ServerOptions {
   // Seconds that SIGTERM/SIGINT waits for open calls before cancelling them.
   int shutdown_grace_s = 5;
   std::string log_level = "info";
+  // Sessions (session_registry.h): the most live sessions of both transports; how long a broken
+  // Track stream's session waits for a resume (and an idle stream or HTTP session lives);
+  // the longest a session may live (0 = unlimited); how long a new Track stream may take to
+  // send its start.
+  int max_sessions = 10000;
+  int session_idle_timeout_s = 300;
+  int session_max_duration_s = 0;
+  int start_timeout_s = 10;
+  // Opt-in: save every session's requests here (recorder.h). Personal location data.
+  std::string record_dir;
 
   bool IsValid(std::string* why) const;
 };

@@ -1,17 +1,39 @@
-// The live Track sessions of this process: which venue and map version each pins, and how to
-// end it (for forced venue deletes and shutdown). Thread-safe.
+// The live sessions of this process, of both transports (Locator.Track streams and the HTTP
+// JSON session API): which venue and map version each pins, its resume token, and how to end
+// it (forced venue deletes, shutdown, limits). Thread-safe.
+//
+// Lifecycle of a Track session:
+//   Add      a started session gets an unguessable id and resume token (128 random bits each)
+//            and is attached to its stream. More than RegistryOptions::max_sessions live
+//            sessions (attached or detached) is RESOURCE_EXHAUSTED.
+//   Detach   its stream broke (client cancelled, network drop, an error status): the session
+//            stays, resumable, for RegistryOptions::idle_timeout.
+//   Resume   a new stream presents id and token: NOT_FOUND for an unknown or expired id (or
+//            one of the other transport), UNAUTHENTICATED for a wrong token (constant-time
+//            compare). A session still attached to an older stream is taken over: the old
+//            stream ends with ABORTED. Each attach gets a new attachment number, so a stale
+//            stream's later Detach/Remove is ignored.
+//   Remove   the session ended (the client half-closed, or it was terminated).
+//   Sweep    drops detached sessions idle past the timeout; ends attached Track streams with no
+//            batch for idle_timeout, and any session older than max_duration (if set), with
+//            DEADLINE_EXCEEDED. HTTP sessions' idle expiry is HttpSessions' (between requests
+//            they are not attached to anything).
 #ifndef XINS_SERVER_SESSION_REGISTRY_H_
 #define XINS_SERVER_SESSION_REGISTRY_H_
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "xins/v1/locator.pb.h"
 
 namespace xins::server {
 
@@ -20,46 +42,85 @@ class TrackSession;  // locator_core.h
 // 128 bits from the OS CSPRNG (std::random_device -> /dev/urandom), as 32 hex characters.
 std::string RandomHexId();
 
+struct RegistryOptions {
+  size_t max_sessions = 10000;
+  // How long a detached session waits for a resume, and how long an attached Track stream
+  // may go without a batch.
+  std::chrono::seconds idle_timeout{300};
+  // Longest life of a session; 0 = unlimited.
+  std::chrono::seconds max_duration{0};
+  bool IsValid(std::string* why) const;
+};
+
 class SessionRegistry {
  public:
+  using Clock = std::chrono::steady_clock;
+  using Terminate = std::function<void(const absl::Status& status)>;
+
   struct Entry {
-    std::string venue_id;
-    int64_t map_version = 0;
+    // "grpc" (Locator.Track) or "http" (the JSON session API).
+    std::string transport;
+    // The session's engine state (null in some tests).
+    std::shared_ptr<TrackSession> session;
+    // The start's answer: venue_id, map_version, mode, seed. Add fills session_id and
+    // resume_token.
+    v1::TrackStarted started;
     // Ends the session's stream with `status`. Called with the registry lock held: it must
     // not block and must not call back into the registry.
-    std::function<void(const absl::Status& status)> terminate;
-    // "grpc" (Locator.Track) or "http" (the JSON session API); and the session's engine state,
-    // for operators' listing (GET /v1/sessions). The session may be null in tests.
-    std::string transport;
-    std::shared_ptr<const TrackSession> session;
+    Terminate terminate;
+  };
+  struct Attached {
+    v1::TrackStarted started;  // with session_id and resume_token
+    std::shared_ptr<TrackSession> session;
+    uint64_t attachment = 0;
   };
   struct Listed {
     std::string id;
     std::string venue_id;
     int64_t map_version = 0;
     std::string transport;
+    bool attached = true;
     std::shared_ptr<const TrackSession> session;
   };
 
-  // Registers a session under a fresh id, which it returns.
-  std::string Add(Entry entry);
+  explicit SessionRegistry(RegistryOptions options = {}) : options_(options) {}
+  const RegistryOptions& options() const { return options_; }
+
+  absl::StatusOr<Attached> Add(Entry entry, Clock::time_point now = Clock::now());
+  absl::StatusOr<Attached> Resume(const std::string& id, std::string_view token,
+                                  std::string_view transport, Terminate terminate);
+  void Detach(const std::string& id, uint64_t attachment, Clock::time_point now = Clock::now());
+  // Removes the session if `attachment` is still its current one.
+  void Remove(const std::string& id, uint64_t attachment);
+  // Removes the session whatever its attachment (HTTP sessions).
   void Remove(const std::string& id);
+  int Sweep(Clock::time_point now);
 
   size_t size() const;
+  size_t detached() const;
   int CountForVenue(const std::string& venue_id) const;
   int CountForVersion(const std::string& venue_id, int64_t version) const;
   // A copy of the live sessions (of one venue, or all when venue_id is empty), by id.
   std::vector<Listed> List(const std::string& venue_id = "") const;
 
-  // End sessions; return how many were told to end.
+  // End sessions (attached ones through their terminate, detached ones at once); return how
+  // many.
   int TerminateVenue(const std::string& venue_id, const absl::Status& status);
   int TerminateAll(const absl::Status& status);
 
  private:
-  int Terminate(const std::function<bool(const Entry&)>& which, const absl::Status& status);
+  struct Record {
+    Entry entry;
+    uint64_t attachment = 0;
+    Clock::time_point created;
+    Clock::time_point detached_at;  // valid while !entry.terminate
+  };
+  int TerminateWhere(const std::function<bool(const Record&)>& which, const absl::Status& status);
 
+  const RegistryOptions options_;
   mutable std::mutex mu_;
-  std::map<std::string, Entry> sessions_;
+  std::map<std::string, Record> sessions_;
+  uint64_t next_attachment_ = 1;
 };
 
 }  // namespace xins::server
