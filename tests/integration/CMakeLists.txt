@@ -19,3 +19,10 @@ add_test(NAME ViewerBrowser
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
           --out-dir ${CMAKE_BINARY_DIR}/tests/screenshots)
 set_tests_properties(ViewerBrowser PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# Track session lifecycles: resume after a killed client, concurrency, the shutdown drain, the
+# session flags, --record-dir, and misbehaving clients.
+add_test(NAME SessionLifecycleIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/session_lifecycle_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(SessionLifecycleIntegration PROPERTIES TIMEOUT 300)

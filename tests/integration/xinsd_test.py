@@ -121,8 +121,12 @@ class XinsdFixture:
         self.token = "itest-" + os.urandom(16).hex()
         with open(os.path.join(self.dir, "token"), "w") as f:
             f.write(self.token + "\n")
-        self.server = Xinsd(self.dir).start()
+        self.server = self.start_xinsd()
         self.connect()
+
+    def start_xinsd(self):
+        """The suite's xinsd; a suite overrides this to pass flags."""
+        return Xinsd(self.dir).start()
 
     def connect(self):
         self.channel = self.grpc.insecure_channel(self.server.grpc)
@@ -381,6 +385,7 @@ class XinsdStartupTest(unittest.TestCase):
 
 
 def main():
+    """Runs the unittest suites of the __main__ script (this one, or a suite importing it)."""
     global ARGS
     parser = argparse.ArgumentParser()
     parser.add_argument("--xinsd", required=True)

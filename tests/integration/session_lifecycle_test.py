@@ -1,0 +1,342 @@
+#!/usr/bin/env python3
+"""Integration test of Track session lifecycles against the real xinsd (session_registry.h):
+
+resume after a killed client, many concurrent sessions, a graceful-shutdown drain that loses no
+estimate of an accepted batch, the session flags (--start-timeout-s, --session-idle-timeout-s,
+--max-sessions, --record-dir), and misbehaving clients (a flood of tiny batches, a client that
+never reads, one that disconnects mid-stream) while other sessions go on.
+
+    session_lifecycle_test.py --xinsd build/bin/xinsd --proto-dir proto
+"""
+import gzip
+import json
+import os
+import queue
+import signal
+import stat
+import subprocess
+import sys
+import threading
+import time
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import xinsd_test as base  # noqa: E402
+from xins_fixture import create_surveyed_venue, wifi_scan  # noqa: E402
+
+T0 = 1_700_000_000_000_000
+BATCH_US = 200_000
+
+
+def batch(seq, x=5.0, y=5.0, wifi=True, imu=True):
+    """Batch `seq` (1, 2, ...): 200 ms of a phone lying flat, and a scan heard at (x, y)."""
+    l, c = base.pb["locator_pb2"], base.pb["common_pb2"]
+    t = T0 + (seq - 1) * BATCH_US
+    b = l.SensorBatch(seq=seq)
+    if imu:
+        for i in range(10):
+            ts = t + i * 20_000
+            b.accelerometer.append(c.Vector3Sample(t_us=ts, z=9.81))
+            b.gyroscope.append(c.Vector3Sample(t_us=ts))
+            b.magnetometer.append(c.Vector3Sample(t_us=ts, y=20.0, z=-40.0))
+    if wifi:
+        b.wifi.append(wifi_scan(x, y, t + BATCH_US - 1000))
+    return l.TrackRequest(batch=b)
+
+
+class Stream:
+    """One Track stream fed from a queue, with its responses collected on a thread."""
+
+    def __init__(self, test, start, timeout=60):
+        self.requests = queue.Queue()
+        self.responses = []
+        self.code = None
+        self.details = ""
+        self.got = threading.Condition()
+        if start is not None:
+            self.requests.put(start)
+        self.call = test.locator.Track(iter(self.requests.get, None), timeout=timeout)
+        self.grpc = test.grpc
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        try:
+            for r in self.call:
+                with self.got:
+                    self.responses.append(r)
+                    self.got.notify_all()
+            self.code = self.grpc.StatusCode.OK
+        except self.grpc.RpcError as e:
+            self.code, self.details = e.code(), e.details()
+        with self.got:
+            self.got.notify_all()
+
+    def send(self, req):
+        self.requests.put(req)
+
+    def close(self):
+        self.requests.put(None)
+
+    def wait_for(self, pred, timeout=30):
+        deadline = time.time() + timeout
+        with self.got:
+            while not pred(self.responses) and self.code is None:
+                left = deadline - time.time()
+                if left <= 0:
+                    break
+                self.got.wait(left)
+            return pred(self.responses)
+
+    def join(self, timeout=60):
+        self.thread.join(timeout)
+        return self.code
+
+    def started(self):
+        return next(r.started for r in self.responses if r.HasField("started"))
+
+    def estimate_seqs(self):
+        return [r.estimate.batch_seq for r in self.responses if r.HasField("estimate")]
+
+
+def has_started(rs):
+    return any(r.HasField("started") for r in rs)
+
+
+def n_estimates(n):
+    return lambda rs: sum(r.HasField("estimate") for r in rs) >= n
+
+
+# A client in its own process, killed with SIGKILL once it has estimates: a phone whose app
+# died or whose network vanished mid-session.
+KILLED_CLIENT = r'''
+import json, queue, sys, time, grpc
+sys.path.insert(0, sys.argv[2])
+from xins.v1 import locator_pb2 as l, locator_pb2_grpc as lg
+reqs = queue.Queue()
+reqs.put(l.TrackRequest.FromString(bytes.fromhex(sys.argv[3])))
+for h in sys.argv[4:]:
+    reqs.put(l.TrackRequest.FromString(bytes.fromhex(h)))
+stub = lg.LocatorStub(grpc.insecure_channel(sys.argv[1]))
+started, seqs = None, []
+for r in stub.Track(iter(reqs.get, None), timeout=120):
+    if r.HasField("started"):
+        started = r.started
+    if r.HasField("estimate"):
+        seqs.append(r.estimate.batch_seq)
+        if len(seqs) >= 3:
+            print(json.dumps({"id": started.session_id, "token": started.resume_token,
+                              "seqs": seqs}), flush=True)
+            time.sleep(3600)
+'''
+
+
+class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
+    dir_prefix = "session_lifecycle_test_"
+    flags = ("--start-timeout-s", "2", "--session-idle-timeout-s", "4", "--max-sessions", "60",
+             "--record-dir", "RECORD_DIR")
+
+    def setUp(self):
+        super().setUp()
+        create_surveyed_venue(self, "mall")
+
+    def start_xinsd(self):
+        self.record_dir = os.path.join(self.dir, "recordings")
+        flags = [f.replace("RECORD_DIR", self.record_dir) for f in self.flags]
+        return base.Xinsd(self.dir, extra=flags).start()
+
+    def start_request(self, device="lifecycle-phone"):
+        l = base.pb["locator_pb2"]
+        return l.TrackRequest(start=l.TrackStart(venue_id="mall", device_id=device,
+                                                 device_model="Python grpcio"))
+
+    def resume_request(self, session_id, token):
+        l = base.pb["locator_pb2"]
+        return l.TrackRequest(start=l.TrackStart(resume_session_id=session_id,
+                                                 resume_token=token))
+
+    def metrics(self):
+        return base.curl(self.server.http + "/metrics")[1]
+
+    def test_resume_after_a_killed_client_keeps_the_session_state(self):
+        stub_dir = os.path.dirname(os.path.dirname(os.path.dirname(
+            base.pb["locator_pb2"].__file__)))
+        reqs = [self.start_request()] + [batch(i, 4.0, 4.0) for i in range(1, 6)]
+        client = subprocess.Popen(
+            [sys.executable, "-c", KILLED_CLIENT, self.server.grpc, stub_dir] +
+            [r.SerializeToString().hex() for r in reqs], stdout=subprocess.PIPE, text=True)
+        line = client.stdout.readline()
+        client.kill()
+        client.wait()
+        client.stdout.close()
+        first = json.loads(line)
+        self.assertGreaterEqual(len(first["seqs"]), 3)
+
+        bad = Stream(self, self.resume_request(first["id"], "0" * 32))
+        self.assertEqual(bad.join(), self.grpc.StatusCode.UNAUTHENTICATED, bad.details)
+        unknown = Stream(self, self.resume_request("f" * 32, first["token"]))
+        self.assertEqual(unknown.join(), self.grpc.StatusCode.NOT_FOUND, unknown.details)
+        self.assertIn("start a new session", unknown.details)
+
+        s = Stream(self, self.resume_request(first["id"], first["token"]))
+        self.assertTrue(s.wait_for(has_started), s.details)
+        started = s.started()
+        self.assertTrue(started.resumed)
+        self.assertEqual(started.session_id, first["id"])
+        self.assertEqual(started.map_version, 1)
+        # No WiFi after the resume: a new session could not place itself without a scan, so an
+        # estimate here comes from the filter state the killed client built.
+        for seq in range(6, 9):
+            s.send(batch(seq, wifi=False))
+        self.assertTrue(s.wait_for(lambda rs: 8 in [r.estimate.batch_seq for r in rs
+                                                    if r.HasField("estimate")]),
+                        (s.code, s.details))
+        est = [r.estimate.estimate for r in s.responses if r.HasField("estimate")][-1]
+        self.assertLess(abs(est.x_m - 4.0) + abs(est.y_m - 4.0), 8.0)
+        s.close()
+        self.assertEqual(s.join(), self.grpc.StatusCode.OK, s.details)
+        self.assertIn("xins_session_resumes_total 1", self.metrics())
+        # The client half-closed: the session ended, and cannot be resumed again.
+        again = Stream(self, self.resume_request(first["id"], first["token"]))
+        self.assertEqual(again.join(), self.grpc.StatusCode.NOT_FOUND)
+
+    def test_a_resume_takes_over_a_stream_still_attached(self):
+        a = Stream(self, self.start_request())
+        a.send(batch(1))
+        self.assertTrue(a.wait_for(n_estimates(1)), a.details)
+        st = a.started()
+        b = Stream(self, self.resume_request(st.session_id, st.resume_token))
+        self.assertTrue(b.wait_for(has_started), b.details)
+        self.assertEqual(a.join(), self.grpc.StatusCode.ABORTED)
+        b.send(batch(2))
+        self.assertTrue(b.wait_for(n_estimates(1)), b.details)
+        b.close()
+        self.assertEqual(b.join(), self.grpc.StatusCode.OK)
+
+    def test_a_detached_session_expires_after_the_idle_timeout(self):
+        a = Stream(self, self.start_request())
+        a.send(batch(1))
+        self.assertTrue(a.wait_for(n_estimates(1)), a.details)
+        st = a.started()
+        a.call.cancel()
+        a.join()
+        deadline = time.time() + 5
+        while "xins_sessions_detached 1" not in self.metrics() and time.time() < deadline:
+            time.sleep(0.1)
+        self.assertIn("xins_sessions_detached 1", self.metrics())
+        time.sleep(4 + 1 + 1.5)  # idle timeout, one sweep period, slack
+        late = Stream(self, self.resume_request(st.session_id, st.resume_token))
+        self.assertEqual(late.join(), self.grpc.StatusCode.NOT_FOUND, late.details)
+        self.assertIn("xins_sessions 0", self.metrics())
+
+    def test_a_stream_that_never_starts_gets_deadline_exceeded(self):
+        t = time.time()
+        s = Stream(self, None)  # opens the stream, sends nothing
+        self.assertEqual(s.join(timeout=20), self.grpc.StatusCode.DEADLINE_EXCEEDED)
+        self.assertIn("no start message", s.details)
+        self.assertLess(time.time() - t, 15)
+
+    def test_many_concurrent_sessions(self):
+        n = 40
+        streams = [Stream(self, self.start_request(f"phone-{i}")) for i in range(n)]
+        for k, s in enumerate(streams):
+            for seq in range(1, 6):
+                s.send(batch(seq, 2.0 + (k % 8) * 2, 3.0))
+            s.close()
+        for s in streams:
+            self.assertEqual(s.join(), self.grpc.StatusCode.OK, s.details)
+            self.assertEqual(sorted(set(s.estimate_seqs())), [1, 2, 3, 4, 5])
+        ids = {s.started().session_id for s in streams}
+        self.assertEqual(len(ids), n)
+        self.assertIn("xins_sessions 0", self.metrics())
+
+    def test_max_sessions_is_resource_exhausted(self):
+        streams = [Stream(self, self.start_request(f"p{i}")) for i in range(60)]
+        for s in streams:
+            self.assertTrue(s.wait_for(has_started), s.details)
+        extra = Stream(self, self.start_request("one-too-many"))
+        self.assertEqual(extra.join(), self.grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("--max-sessions", extra.details)
+        for s in streams:
+            s.close()
+            self.assertEqual(s.join(), self.grpc.StatusCode.OK)
+
+    def test_sigterm_drains_accepted_batches_without_losing_an_estimate(self):
+        s = Stream(self, self.start_request())
+        for seq in range(1, 41):
+            s.send(batch(seq, 6.0, 3.0))
+        self.assertTrue(s.wait_for(n_estimates(1)), s.details)
+        self.assertEqual(self.server.stop(signal.SIGTERM), 0, self.server.log())
+        self.assertEqual(s.join(), self.grpc.StatusCode.UNAVAILABLE, s.details)
+        seqs = sorted(set(s.estimate_seqs()))
+        print(f"drain: {len(seqs)} of 40 batches answered", file=sys.stderr)
+        # Every batch the server read was answered: the answered ones are 1..k with no gap.
+        self.assertEqual(seqs, list(range(1, len(seqs) + 1)))
+        self.assertGreaterEqual(len(seqs), 1)
+
+    def test_records_each_session_for_replay(self):
+        s = Stream(self, self.start_request("recorded-phone"))
+        for seq in range(1, 4):
+            s.send(batch(seq))
+        s.close()
+        self.assertEqual(s.join(), self.grpc.StatusCode.OK, s.details)
+        deadline = time.time() + 10
+        files = []
+        while time.time() < deadline:
+            files = [f for f in os.listdir(self.record_dir) if f.endswith(".xrec.gz")]
+            if files:
+                try:
+                    data = gzip.open(os.path.join(self.record_dir, files[0])).read()
+                    break
+                except (EOFError, OSError):
+                    pass  # still being closed
+            time.sleep(0.1)
+        self.assertEqual(len(files), 1)
+        mode = os.stat(os.path.join(self.record_dir, files[0])).st_mode
+        self.assertEqual(stat.S_IMODE(mode), 0o600)
+        from google.protobuf.internal.decoder import _DecodeVarint32
+        l = base.pb["locator_pb2"]
+        pos, got = 0, []
+        while pos < len(data):
+            size, pos = _DecodeVarint32(data, pos)
+            got.append(l.TrackRequest.FromString(data[pos:pos + size]))
+            pos += size
+        self.assertEqual(got[0].start.device_id, "recorded-phone")
+        self.assertEqual([r.batch.seq for r in got[1:]], [1, 2, 3])
+
+    def test_misbehaving_clients_leave_other_sessions_alone(self):
+        l, c = base.pb["locator_pb2"], base.pb["common_pb2"]
+        good = Stream(self, self.start_request("good"))
+        # A flood of tiny batches (one sample each).
+        flood = Stream(self, self.start_request("flood"))
+        for seq in range(1, 3001):
+            flood.send(l.TrackRequest(batch=l.SensorBatch(seq=seq, accelerometer=[
+                c.Vector3Sample(t_us=T0 + seq * 1000, z=9.81)])))
+        flood.close()
+        # A client that never reads: its stream's responses pile up until xinsd stops reading.
+        lazy_requests = queue.Queue()
+        lazy_requests.put(self.start_request("lazy"))
+        for seq in range(1, 400):
+            lazy_requests.put(batch(seq))
+        lazy = self.locator.Track(iter(lazy_requests.get, None), timeout=60)
+        # One that disconnects mid-stream.
+        quitter = Stream(self, self.start_request("quitter"))
+        for seq in range(1, 20):
+            quitter.send(batch(seq))
+        quitter.call.cancel()
+
+        for seq in range(1, 11):
+            good.send(batch(seq, 12.0, 4.0))
+        self.assertTrue(good.wait_for(lambda rs: 10 in [r.estimate.batch_seq for r in rs
+                                                        if r.HasField("estimate")]),
+                        (good.code, good.details))
+        good.close()
+        self.assertEqual(good.join(), self.grpc.StatusCode.OK, good.details)
+        self.assertEqual(flood.join(timeout=120), self.grpc.StatusCode.OK, flood.details)
+        lazy.cancel()
+        code, _ = base.curl(self.server.http + "/healthz")
+        self.assertEqual(code, 200)
+
+
+if __name__ == "__main__":
+    base.main()
