@@ -1,2 +1,3 @@
 # Tests of the client library, the simulator and the tools; every *_test.cc here.
-xins_add_tests_in(DIR ${CMAKE_CURRENT_SOURCE_DIR} LIBS xins_client xins_sim GTest::gmock)
+# track_client_test runs the real server in-process, hence xins_server.
+xins_add_tests_in(DIR ${CMAKE_CURRENT_SOURCE_DIR} LIBS xins_client xins_sim xins_server GTest::gmock)

@@ -1,0 +1,107 @@
+// xins_client's typed wrapper of Locator.Track, with reconnect-and-resume.
+//
+//   auto client = TrackClient::Start(channel, start, callbacks);   // blocks for TrackStarted
+//   client->Send(batch);  ...                                       // from one thread
+//   grpc::Status st = client->Finish();                             // half-close, wait
+//
+// When the stream breaks with UNAVAILABLE (connection lost, server restarting its listener, a
+// proxy cut), the client reconnects with exponential backoff and resumes the session with its
+// session_id and resume_token (TrackStart.resume_*, session_registry.h on the server). It then
+// resends the batches not yet answered: those after the newest batch_seq seen in an estimate or
+// warning, at most Options::max_unanswered of them (older ones are dropped from the resend
+// window). A batch the server had consumed but not answered is consumed again; the engine drops
+// its already-seen samples with OUT_OF_ORDER warnings, so nothing is counted twice.
+//
+// Other statuses are final: Send and Finish return them (e.g. NOT_FOUND when the session
+// expired while disconnected, ABORTED when another stream took the session over).
+//
+// Callbacks run on the client's reader thread, one at a time, in stream order. Send and Finish
+// must be called from one thread (or serialised by the caller).
+#ifndef XINS_CLIENT_TRACK_CLIENT_H_
+#define XINS_CLIENT_TRACK_CLIENT_H_
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include <grpcpp/grpcpp.h>
+
+#include "xins/v1/locator.grpc.pb.h"
+
+namespace xins::client {
+
+class TrackClient {
+ public:
+  struct Callbacks {
+    std::function<void(const v1::TrackStarted&)> on_started;  // also after each resume
+    std::function<void(const v1::TrackEstimate&)> on_estimate;
+    std::function<void(const v1::TrackWarning&)> on_warning;
+  };
+  struct Options {
+    int max_reconnects = 8;  // per break; then the UNAVAILABLE status is returned
+    std::chrono::milliseconds initial_backoff{100};
+    std::chrono::milliseconds max_backoff{5000};
+    size_t max_unanswered = 256;  // resend window, batches
+    // Per stream; zero = none. A deadline ends the stream with DEADLINE_EXCEEDED (final).
+    std::chrono::milliseconds stream_deadline{0};
+  };
+
+  // Opens the stream, sends `start` and waits for TrackStarted. A refused start returns its
+  // status (NOT_FOUND unknown venue, INVALID_ARGUMENT ...), after the same reconnect policy
+  // for UNAVAILABLE.
+  static std::unique_ptr<TrackClient> Start(std::shared_ptr<grpc::Channel> channel,
+                                            const v1::TrackStart& start, Callbacks callbacks,
+                                            grpc::Status* status);
+  static std::unique_ptr<TrackClient> Start(std::shared_ptr<grpc::Channel> channel,
+                                            const v1::TrackStart& start, Callbacks callbacks,
+                                            const Options& options, grpc::Status* status);
+  ~TrackClient();  // cancels the stream if Finish was not called
+
+  // Sends one batch, reconnecting first if the stream broke. OK, or the final status.
+  grpc::Status Send(const v1::SensorBatch& batch);
+  // Half-closes and waits until the server has answered and ended the stream (reconnecting
+  // to deliver unanswered batches if it broke). Returns the final status.
+  grpc::Status Finish();
+
+  // The newest TrackStarted (session_id, resume_token, map_version, seed ...).
+  v1::TrackStarted started() const;
+  int reconnects() const;
+
+ private:
+  TrackClient(std::shared_ptr<grpc::Channel> channel, v1::TrackStart start, Callbacks callbacks,
+              Options options);
+  // Opens a stream with `start_` (or the resume of started_), waits for TrackStarted, starts
+  // the reader and resends the unanswered batches. Retries UNAVAILABLE with backoff.
+  grpc::Status Connect(bool resume);
+  grpc::Status OpenOnce(bool resume);
+  // Joins the reader and returns the stream's final status.
+  grpc::Status EndStream();
+  void ReadLoop();
+  void Answered(uint64_t seq);
+
+  const std::shared_ptr<grpc::Channel> channel_;
+  const std::unique_ptr<v1::Locator::Stub> stub_;
+  const v1::TrackStart start_;
+  const Callbacks callbacks_;
+  const Options options_;
+
+  std::unique_ptr<grpc::ClientContext> ctx_;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::TrackRequest, v1::TrackResponse>> stream_;
+  std::thread reader_;
+  bool finished_ = false;
+
+  mutable std::mutex mu_;
+  v1::TrackStarted started_;
+  std::deque<v1::SensorBatch> unanswered_;
+  uint64_t answered_seq_ = 0;
+  bool reader_done_ = false;
+  int reconnects_ = 0;
+};
+
+}  // namespace xins::client
+
+#endif  // XINS_CLIENT_TRACK_CLIENT_H_
