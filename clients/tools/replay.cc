@@ -4,7 +4,8 @@
 //   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
 //               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
 //               [--seed N] [--duration S] [--obey-scan-hints]
-//               [--min-particles N] [--max-particles N] TRACE...
+//               [--min-particles N] [--max-particles N]
+//               [--plot DIR [--admin-token-file FILE]] TRACE...
 //
 // --min-particles = --max-particles = N runs the filter with a fixed particle count (the KLD
 // ablation); 0 leaves the server's bounds.
@@ -13,6 +14,15 @@
 // estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
 // to stderr; the metric (when the traces have waypoints) and a JSON summary to stdout, the
 // summary last: {"sessions":..,"failed":..,"batches":..,"latency_ms":{"p50":..,...},...}.
+//
+// --plot DIR writes, per trace and per floor its estimates (or its waypoints) touched,
+// DIR/<trace>-<FLOOR>.svg (xins/client/svg_plot.h): the floor plan of the map version the
+// session pinned, the estimate track (broken where the estimates were on another floor), an
+// uncertainty circle every kCircleEveryMs of trace time, and the trace's waypoints (the truth)
+// on the floor it was recorded on. The floor plans come from MapAdmin.GetFloor, which needs
+// the admin token (--admin-token-file); without it, or when a floor cannot be fetched, the plot
+// is drawn without its plan and a warning says why. A trace replayed again (--duration)
+// overwrites its plots.
 //
 // --obey-scan-hints drops the WiFi scans the server did not ask for: a scan is sent only when
 // at least next_wifi_scan_delay_ms (from the latest estimate) has passed since the last scan
@@ -24,12 +34,18 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -41,8 +57,11 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "xins/client/ilc_trace.h"
+#include "xins/client/floor_geojson.h"
 #include "xins/client/metric.h"
+#include "xins/client/svg_plot.h"
 #include "xins/client/trace_batches.h"
+#include "xins/v1/admin.grpc.pb.h"
 #include "xins/v1/locator.grpc.pb.h"
 
 namespace {
@@ -52,12 +71,18 @@ namespace v1 = xins::v1;
 namespace xc = xins::client;
 
 constexpr double kJoulesPerScan = 4.5 * 0.4 + 11.0 * 0.6;
+// --plot: at most one uncertainty circle per this much trace time (ms).
+constexpr int64_t kCircleEveryMs = 10000;
 
 constexpr char kUsage[] =
     "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
-    "                   [--obey-scan-hints] [--min-particles N] [--max-particles N] TRACE...\n";
+    "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
+    "                   [--plot DIR [--admin-token-file FILE]] TRACE...\n"
+    "  --plot DIR  write DIR/<trace>-<FLOOR>.svg per trace and floor touched: floor plan,\n"
+    "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
+    "              admin token (--admin-token-file), else the plots have none\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
@@ -71,7 +96,16 @@ struct Flags {
   double duration_s = 0;
   bool obey_scan_hints = false;
   int min_particles = 0, max_particles = 0;  // 0 = server defaults; min = max = fixed count
+  std::string plot_dir;
+  std::string admin_token_file;
   std::vector<std::string> traces;
+};
+
+// One estimate as --plot needs it.
+struct PlotSample {
+  int64_t t_ms = 0;
+  std::string floor;
+  double x = 0, y = 0, uncertainty_m = 0;
 };
 
 struct SessionResult {
@@ -83,6 +117,7 @@ struct SessionResult {
   std::vector<double> latencies_ms;
   xc::WaypointScores scores;
   bool has_waypoints = false;
+  std::vector<std::string> plots;  // files written by --plot
 };
 
 std::string JsonEscape(const std::string& s) {
@@ -112,8 +147,153 @@ class Output {
   std::ofstream file_;
 };
 
+// --plot: fetches floor plans (once per map version and floor, shared by all sessions) and
+// writes the SVGs.
+class Plotter {
+ public:
+  Plotter(std::string dir, std::string venue, std::string token,
+          std::shared_ptr<grpc::Channel> channel)
+      : dir_(std::move(dir)),
+        venue_(std::move(venue)),
+        token_(std::move(token)),
+        admin_(v1::MapAdmin::NewStub(channel)) {}
+
+  // Writes the trace's plots; returns the files written. Failures are warnings on stderr.
+  std::vector<std::string> Write(const std::string& trace_id, int64_t map_version,
+                                 const std::vector<PlotSample>& estimates,
+                                 const std::vector<xc::TraceWaypoint>& waypoints,
+                                 const std::string& truth_floor) {
+    std::vector<std::string> floors;  // in order of first appearance
+    auto touch = [&](const std::string& f) {
+      if (std::find(floors.begin(), floors.end(), f) == floors.end()) floors.push_back(f);
+    };
+    for (const PlotSample& e : estimates) touch(e.floor);
+    if (!waypoints.empty()) touch(truth_floor);
+    std::vector<std::string> written;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (const std::string& floor : floors) {
+      xc::SvgPlot::Options o;
+      o.title = absl::StrCat(trace_id, " (venue ", venue_, " v", map_version, ")");
+      xc::SvgPlot plot(o);
+      const std::optional<xc::PlotFloor> plan = Floor(map_version, floor);
+      if (plan) {
+        plot.AddFloor(*plan);
+      } else {
+        xc::PlotFloor named;  // no geometry, but the title names the floor
+        named.name = floor;
+        plot.AddFloor(named);
+      }
+      xc::PlotPolyline track;
+      std::vector<xc::PlotMarker> circles;
+      std::optional<int64_t> last_circle_ms;
+      int on_floor = 0;
+      for (const PlotSample& e : estimates) {
+        if (e.floor != floor) {
+          if (!track.empty() && std::isfinite(track.back().x())) track.emplace_back(nan, nan);
+          continue;
+        }
+        ++on_floor;
+        track.emplace_back(e.x, e.y);
+        if (e.uncertainty_m > 0 && (!last_circle_ms || e.t_ms - *last_circle_ms >= kCircleEveryMs)) {
+          circles.push_back({xins::engine::Vec2(e.x, e.y), e.uncertainty_m});
+          last_circle_ms = e.t_ms;
+        }
+      }
+      if (!circles.empty()) {
+        plot.AddPoints(absl::StrCat("uncertainty (every ", kCircleEveryMs / 1000, " s)"),
+                       "#457b9d", circles);
+      }
+      if (on_floor > 0) {
+        plot.AddPath(absl::StrCat("estimates (", on_floor, ")"), "#e63946", track);
+      }
+      if (!waypoints.empty() && floor == truth_floor) {
+        xc::PlotPolyline line;
+        std::vector<xc::PlotMarker> dots;
+        for (const auto& w : waypoints) {
+          line.emplace_back(w.x, w.y);
+          dots.push_back({xins::engine::Vec2(w.x, w.y), 0.0});
+        }
+        const std::string name = absl::StrCat("waypoints (", waypoints.size(), ", truth)");
+        plot.AddPath(name, "#1d1d1d", line, xc::PathStyle{1.0, true, 0.8});
+        plot.AddPoints(name, "#1d1d1d", dots);
+      }
+      const std::string path =
+          (std::filesystem::path(dir_) / absl::StrCat(SafeName(trace_id), "-", SafeName(floor),
+                                                      ".svg"))
+              .string();
+      if (absl::Status st = plot.Write(path); !st.ok()) {
+        std::fprintf(stderr, "\nxins-replay: --plot: %s\n", std::string(st.message()).c_str());
+        continue;
+      }
+      written.push_back(path);
+    }
+    return written;
+  }
+
+ private:
+  // File-name safe: [A-Za-z0-9._-] kept, anything else '_'.
+  static std::string SafeName(const std::string& s) {
+    std::string out = s.empty() ? "unknown" : s;
+    for (char& c : out) {
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '-' && c != '_') {
+        c = '_';
+      }
+    }
+    if (out[0] == '.') out[0] = '_';
+    return out;
+  }
+
+  std::optional<xc::PlotFloor> Floor(int64_t version, const std::string& floor) {
+    std::lock_guard<std::mutex> lock(mu_);
+    const auto key = std::make_pair(version, floor);
+    if (auto it = cache_.find(key); it != cache_.end()) return it->second;
+    std::optional<xc::PlotFloor>& slot = cache_[key];
+    if (token_.empty()) {
+      if (!warned_no_token_) {
+        std::fprintf(stderr,
+                     "\nxins-replay: --plot without --admin-token-file: plots are drawn without "
+                     "floor plans (MapAdmin.GetFloor needs the admin token)\n");
+        warned_no_token_ = true;
+      }
+      return slot;
+    }
+    grpc::ClientContext ctx;
+    ctx.AddMetadata("authorization", "Bearer " + token_);
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    v1::GetFloorRequest req;
+    req.set_venue_id(venue_);
+    req.set_floor(floor);
+    req.set_version(version);
+    v1::Floor f;
+    const grpc::Status st = admin_->GetFloor(&ctx, req, &f);
+    if (!st.ok()) {
+      std::fprintf(stderr,
+                   "\nxins-replay: --plot: no floor plan for %s v%lld floor %s: %s: %s\n",
+                   venue_.c_str(), static_cast<long long>(version), floor.c_str(),
+                   absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())).c_str(),
+                   st.error_message().c_str());
+      return slot;
+    }
+    auto plan = xc::PlotFloorFromGeoJson(f.geojson(), f.extent().width_m(),
+                                         f.extent().height_m(), floor);
+    if (!plan.ok()) {
+      std::fprintf(stderr, "\nxins-replay: --plot: floor %s: %s\n", floor.c_str(),
+                   std::string(plan.status().message()).c_str());
+      return slot;
+    }
+    slot = std::move(*plan);
+    return slot;
+  }
+
+  const std::string dir_, venue_, token_;
+  std::unique_ptr<v1::MapAdmin::Stub> admin_;
+  std::mutex mu_;
+  std::map<std::pair<int64_t, std::string>, std::optional<xc::PlotFloor>> cache_;
+  bool warned_no_token_ = false;
+};
+
 SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator::Stub* stub,
-                        Output* out, std::atomic<int64_t>* batches_counter) {
+                        Output* out, Plotter* plotter, std::atomic<int64_t>* batches_counter) {
   SessionResult r;
   r.trace_id = xc::TraceIdFromPath(path);
   auto trace = xc::ReadTrace(path);
@@ -145,10 +325,13 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator
   std::mutex mu;
   std::map<uint64_t, Clock::time_point> sent_at;
   std::vector<xc::TimedEstimate> estimates;
+  std::vector<PlotSample> plot_samples;
+  int64_t map_version = 0;
   std::atomic<int> hint_ms{0};
   std::thread reader([&] {
     v1::TrackResponse resp;
     while (stream->Read(&resp)) {
+      if (resp.has_started()) map_version = resp.started().map_version();
       if (!resp.has_estimate()) continue;
       const v1::Estimate& e = resp.estimate().estimate();
       hint_ms = e.next_wifi_scan_delay_ms();
@@ -162,6 +345,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator
           sent_at.erase(it);
         }
         estimates.push_back(te);
+        if (plotter) plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
       }
       out->Write(absl::StrFormat(
           "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
@@ -221,6 +405,11 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator
                    [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
   r.has_waypoints = !trace->waypoints.empty();
   r.scores = xc::ScoreTrace(estimates, trace->waypoints, truth_floor);
+  if (plotter) {
+    std::stable_sort(plot_samples.begin(), plot_samples.end(),
+                     [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
+    r.plots = plotter->Write(r.trace_id, map_version, plot_samples, trace->waypoints, truth_floor);
+  }
   return r;
 }
 
@@ -248,6 +437,11 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
       else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
       else if (a == "--out") f->out = *v;
+      else if (a == "--plot") {
+        f->plot_dir = *v;
+        ok = !v->empty();
+      }
+      else if (a == "--admin-token-file") f->admin_token_file = *v;
       else if (a == "--min-particles") ok = absl::SimpleAtoi(*v, &f->min_particles) && f->min_particles >= 0;
       else if (a == "--max-particles") ok = absl::SimpleAtoi(*v, &f->max_particles) && f->max_particles >= 0;
       else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);
@@ -276,6 +470,8 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
   }
   if (f->venue.empty()) *why = "--venue is required";
   else if (f->traces.empty()) *why = "give at least one TRACE file";
+  else if (!f->admin_token_file.empty() && f->plot_dir.empty())
+    *why = "--admin-token-file is only used with --plot";
   return why->empty();
 }
 
@@ -307,6 +503,32 @@ int main(int argc, char** argv) {
   args.SetMaxReceiveMessageSize(16 << 20);
   auto channel = grpc::CreateCustomChannel(flags.server, grpc::InsecureChannelCredentials(), args);
   auto stub = v1::Locator::NewStub(channel);
+  std::unique_ptr<Plotter> plotter;
+  if (!flags.plot_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(flags.plot_dir, ec);
+    if (!std::filesystem::is_directory(flags.plot_dir)) {
+      std::fprintf(stderr, "xins-replay: --plot %s: not a directory and cannot be created%s%s\n",
+                   flags.plot_dir.c_str(), ec ? ": " : "", ec ? ec.message().c_str() : "");
+      return 2;
+    }
+    std::string token;
+    if (!flags.admin_token_file.empty()) {
+      std::ifstream in(flags.admin_token_file);
+      std::stringstream ss;
+      if (in) ss << in.rdbuf();
+      token = ss.str();
+      while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) {
+        token.pop_back();
+      }
+      if (!in || token.empty()) {
+        std::fprintf(stderr, "xins-replay: cannot read a token from --admin-token-file '%s'\n",
+                     flags.admin_token_file.c_str());
+        return 2;
+      }
+    }
+    plotter = std::make_unique<Plotter>(flags.plot_dir, flags.venue, token, channel);
+  }
 
   std::mutex mu;
   std::vector<SessionResult> results;
@@ -325,7 +547,7 @@ int main(int argc, char** argv) {
         const size_t i = next++;
         if (i >= flags.traces.size() && !time_left()) break;
         SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], stub.get(),
-                                    &out, &batches);
+                                    &out, plotter.get(), &batches);
         ++done;
         if (!r.ok) {
           ++failed;
@@ -366,7 +588,9 @@ int main(int argc, char** argv) {
   std::vector<double> latencies;
   int64_t scans_total = 0, scans_sent = 0;
   bool any_waypoints = false;
+  int plots = 0;
   for (const auto& r : results) {
+    plots += static_cast<int>(r.plots.size());
     scores.Append(r.scores);
     latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
     scans_total += r.scans_total;
@@ -388,10 +612,12 @@ int main(int argc, char** argv) {
   std::printf(
       "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,"
       "\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},\"scans_total\":%d,\"scans_sent\":%d,"
-      "\"scan_energy_j\":%.1f%s,\"wall_s\":%.2f}\n",
+      "\"scan_energy_j\":%.1f%s%s,\"wall_s\":%.2f}\n",
       static_cast<int>(results.size()), failed.load(), batches.load(), Percentile(latencies, 0.5),
       Percentile(latencies, 0.9), Percentile(latencies, 0.99), Percentile(latencies, 1.0),
       static_cast<int>(latencies.size()), scans_total, scans_sent, scans_sent * kJoulesPerScan,
-      metric_json.c_str(), std::chrono::duration<double>(Clock::now() - t0).count());
+      metric_json.c_str(),
+      plotter ? absl::StrFormat(",\"plots\":%d", plots).c_str() : "",
+      std::chrono::duration<double>(Clock::now() - t0).count());
   return failed.load() == 0 ? 0 : 1;
 }

@@ -19,3 +19,11 @@ add_test(NAME ViewerBrowser
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
           --out-dir ${CMAKE_BINARY_DIR}/tests/screenshots)
 set_tests_properties(ViewerBrowser PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# xins-replay against the real xinsd on a simulated venue (xins-sim + xins-survey import-ilc):
+# --plot's SVGs read back with Python's XML parser and checked against the estimates.
+add_test(NAME ReplayIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.py
+          --xinsd $<TARGET_FILE:xinsd> --bin-dir $<TARGET_FILE_DIR:xinsd>
+          --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(ReplayIntegration PROPERTIES TIMEOUT 300)

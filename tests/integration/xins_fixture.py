@@ -87,3 +87,30 @@ def http_json(base_url, method, path, body=None, token=None, raw=None):
     except ValueError:
         parsed = text
     return resp.status, parsed, dict((k.lower(), v) for k, v in resp.getheaders())
+
+
+def create_sim_venue(test, vid, bin_dir, workdir):
+    """Builds the simulator's venue (xins-sim venue: the paper's 5.35 m x 13.35 m block, two
+    floors) in vid with xins-survey import-ilc from two simulated survey walks on F1, and
+    returns the path of a third simulated walk (ILC 2.0 trace with waypoints) to replay."""
+    import os
+    import subprocess
+
+    def run(*cmd):
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        test.assertEqual(r.returncode, 0, f"{' '.join(cmd)}:\n{r.stdout}\n{r.stderr}")
+        return r
+
+    site = os.path.join(workdir, "sim-site")
+    os.makedirs(workdir, exist_ok=True)
+    run(os.path.join(bin_dir, "xins-sim"), "venue", site)
+    traces = os.path.join(site, "F1", "traces")
+    os.makedirs(traces, exist_ok=True)
+    for seed, direction in ((1, "cw"), (2, "ccw")):
+        run(os.path.join(bin_dir, "xins-sim"), "walk", "--seed", str(seed), "--direction",
+            direction, "--out", os.path.join(traces, f"survey{seed}.txt.gz"))
+    run(os.path.join(bin_dir, "xins-survey"), "import-ilc", "--server", test.server.grpc,
+        "--token-file", test.server.token_file, "--venue", vid, site)
+    walk = os.path.join(workdir, "walk7.txt.gz")
+    run(os.path.join(bin_dir, "xins-sim"), "walk", "--seed", "7", "--out", walk)
+    return walk

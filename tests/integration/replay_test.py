@@ -1,0 +1,190 @@
+#!/usr/bin/env python3
+"""Integration test of xins-replay against the real xinsd: a simulated venue built with
+xins-sim and xins-survey import-ilc, a simulated walk replayed through Locator.Track, and the
+--plot SVGs (floor plan from MapAdmin.GetFloor, estimate track, waypoints) read back with
+Python's XML parser and checked against the estimates (--out) and the trace's waypoints.
+
+    replay_test.py --xinsd build/bin/xinsd --bin-dir build/bin --proto-dir proto
+"""
+import argparse
+import gzip
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+import xml.etree.ElementTree as ET
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import xinsd_test as base  # noqa: E402
+from xins_fixture import create_sim_venue  # noqa: E402
+
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def path_vertices(d):
+    """[(x, y), ...] of an SVG path's d attribute as SvgPlot writes it (M/L/Z only)."""
+    nums = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", d)]
+    return list(zip(nums[0::2], nums[1::2]))
+
+
+def by_class(root, tag, cls):
+    return [e for e in root.iter(SVG + tag) if e.get("class") == cls]
+
+
+def waypoints_of(trace):
+    with gzip.open(trace, "rt") as f:
+        return [(float(p[2]), float(p[3])) for p in (line.split("\t") for line in f)
+                if len(p) >= 4 and p[1] == "TYPE_WAYPOINT"]
+
+
+class ReplayTest(base.XinsdFixture, unittest.TestCase):
+    dir_prefix = "replay_test_"
+
+    def setUp(self):
+        super().setUp()
+        self.walk = create_sim_venue(self, "sim", ARGS.bin_dir, os.path.join(self.dir, "data"))
+
+    def replay(self, *extra, ok=True):
+        cmd = [os.path.join(ARGS.bin_dir, "xins-replay"), "--server", self.server.grpc,
+               "--venue", "sim", *extra]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        if ok:
+            self.assertEqual(r.returncode, 0, f"{r.stdout}\n{r.stderr}")
+        return r
+
+    def test_plot_draws_the_floor_plan_the_estimates_and_the_waypoints(self):
+        plots = os.path.join(self.dir, "plots")  # created by xins-replay
+        est = os.path.join(self.dir, "est.jsonl")
+        r = self.replay("--plot", plots, "--admin-token-file", self.server.token_file,
+                        "--out", est, self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        with open(est) as f:
+            estimates = [json.loads(line) for line in f]
+        self.assertGreater(len(estimates), 20)
+        floors = sorted({e["floor"] for e in estimates} | {"F1"})  # F1: the walk's waypoints
+        files = sorted(os.listdir(plots))
+        self.assertEqual(files, [f"walk7-{f}.svg" for f in floors])
+        self.assertEqual(summary["plots"], len(files))
+
+        root = ET.parse(os.path.join(plots, "walk7-F1.svg")).getroot()
+        self.assertEqual(root.tag, SVG + "svg")
+        outline = by_class(root, "path", "floor-outline")
+        self.assertEqual(len(outline), 1, "the floor plan came from MapAdmin.GetFloor")
+        # Every other polygon feature of the uploaded GeoJSON is an obstacle (xins:landmark
+        # ones aside), one path per ring.
+        with open(os.path.join(self.dir, "data", "sim-site", "F1", "geojson_map.json")) as f:
+            features = json.load(f)["features"][1:]
+        rings = sum(len(ft["geometry"]["coordinates"]) for ft in features
+                    if ft["geometry"]["type"] == "Polygon"
+                    and "xins:landmark" not in ft.get("properties", {}))
+        self.assertGreater(rings, 0)
+        self.assertEqual(len(by_class(root, "path", "floor-obstacle")), rings)
+
+        # The outline's bounding box is the floor's extent: [0, W] x [0, H] metres, drawn with
+        # north up. From it, metres -> SVG user units.
+        with open(os.path.join(self.dir, "data", "sim-site", "F1", "floor_info.json")) as f:
+            info = json.load(f)["map_info"]
+        xs, ys = zip(*path_vertices(outline[0].get("d")))
+        sx = (max(xs) - min(xs)) / info["width"]
+        sy = (max(ys) - min(ys)) / info["height"]
+        self.assertAlmostEqual(sx, sy, delta=0.01)
+
+        def to_svg(x, y):
+            return min(xs) + x * sx, max(ys) - y * sy
+
+        on_f1 = [e for e in estimates if e["floor"] == "F1"]
+        tracks = [p for p in by_class(root, "path", "series-path")
+                  if p.get("data-name").startswith("estimates")]
+        self.assertEqual(len(tracks), 1)
+        self.assertEqual(tracks[0].get("data-name"), f"estimates ({len(on_f1)})")
+        drawn = path_vertices(tracks[0].get("d"))
+        self.assertGreater(len(drawn), 5)
+        self.assertLessEqual(len(drawn), len(on_f1))  # decimated, never invented
+        for got, e in ((drawn[0], on_f1[0]), (drawn[-1], on_f1[-1])):
+            want = to_svg(e["x"], e["y"])
+            self.assertAlmostEqual(got[0], want[0], delta=0.1)
+            self.assertAlmostEqual(got[1], want[1], delta=0.1)
+
+        # The waypoints (truth), one marker each, where the trace has them.
+        wps = waypoints_of(self.walk)
+        groups = [g for g in root.iter(SVG + "g")
+                  if g.get("class") == "points" and g.get("data-name").startswith("waypoints")]
+        self.assertEqual(len(groups), 1)
+        markers = [c for c in groups[0] if c.get("class") == "marker"]
+        self.assertEqual(len(markers), len(wps))
+        for c, (x, y) in zip(markers, wps):
+            want = to_svg(x, y)
+            self.assertAlmostEqual(float(c.get("cx")), want[0], delta=0.05)
+            self.assertAlmostEqual(float(c.get("cy")), want[1], delta=0.05)
+        # Uncertainty circles: the first estimate's, then at most one per 10 s of trace time.
+        circles = by_class(root, "circle", "uncertainty")
+        span_s = (on_f1[-1]["t"] - on_f1[0]["t"]) / 1000
+        self.assertGreaterEqual(len(circles), 2)
+        self.assertLessEqual(len(circles), span_s / 10 + 1)
+        c0 = to_svg(on_f1[0]["x"], on_f1[0]["y"])
+        self.assertAlmostEqual(float(circles[0].get("cx")), c0[0], delta=0.1)
+        self.assertAlmostEqual(float(circles[0].get("r")), on_f1[0]["uncertainty"] * sx,
+                               delta=0.1)
+
+        legend = [t.text for g in by_class(root, "g", "legend") for t in g.iter(SVG + "text")]
+        self.assertIn(f"estimates ({len(on_f1)})", legend)
+        self.assertIn(f"waypoints ({len(wps)}, truth)", legend)
+        self.assertEqual(len(by_class(root, "g", "scale-bar")), 1)
+
+    def test_plot_without_the_token_warns_and_draws_no_floor_plan(self):
+        plots = os.path.join(self.dir, "plots-no-token")
+        r = self.replay("--plot", plots, self.walk)
+        self.assertIn("without --admin-token-file", r.stderr)
+        root = ET.parse(os.path.join(plots, "walk7-F1.svg")).getroot()
+        self.assertEqual(by_class(root, "path", "floor-outline"), [])
+        self.assertTrue([p for p in by_class(root, "path", "series-path")
+                         if p.get("data-name").startswith("estimates")])
+
+    def test_plot_with_a_wrong_token_says_why_the_plan_is_missing(self):
+        bad = os.path.join(self.dir, "bad-token")
+        with open(bad, "w") as f:
+            f.write("not-the-token-0123456789\n")
+        plots = os.path.join(self.dir, "plots-bad-token")
+        r = self.replay("--plot", plots, "--admin-token-file", bad, self.walk)
+        self.assertIn("UNAUTHENTICATED", r.stderr)
+        root = ET.parse(os.path.join(plots, "walk7-F1.svg")).getroot()
+        self.assertEqual(by_class(root, "path", "floor-outline"), [])
+
+    def test_plot_flag_errors_are_usage_errors(self):
+        a_file = os.path.join(self.dir, "a-file")
+        open(a_file, "w").close()
+        r = self.replay("--plot", a_file, self.walk, ok=False)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("not a directory", r.stderr)
+        r = self.replay("--admin-token-file", self.server.token_file, self.walk, ok=False)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("only used with --plot", r.stderr)
+        r = self.replay("--help", ok=False)
+        self.assertIn("--plot DIR", r.stdout)
+
+
+ARGS = None
+
+
+def main():
+    global ARGS
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--xinsd", required=True)
+    parser.add_argument("--bin-dir", required=True)
+    parser.add_argument("--proto-dir", required=True)
+    ARGS, rest = parser.parse_known_args()
+    base.ARGS = ARGS
+    out = tempfile.mkdtemp(prefix="xins_stubs_")
+    try:
+        base.generate_stubs(ARGS.proto_dir, out)
+        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
