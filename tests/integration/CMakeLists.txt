@@ -27,3 +27,13 @@ add_test(NAME ReplayIntegration
           --xinsd $<TARGET_FILE:xinsd> --bin-dir $<TARGET_FILE_DIR:xinsd>
           --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(ReplayIntegration PROPERTIES TIMEOUT 300)
+
+# The Python example client (clients/python/xins_example.py) against the real xinsd; its stubs
+# are generated at test time into the build dir's python/ (clients/python/xins_stubs.py).
+add_test(NAME PythonExample
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python_example_test.py
+          --xinsd $<TARGET_FILE:xinsd> --bin-dir $<TARGET_FILE_DIR:xinsd>
+          --proto-dir ${PROJECT_SOURCE_DIR}/proto
+          --example ${PROJECT_SOURCE_DIR}/clients/python/xins_example.py
+          --stubs-dir ${CMAKE_BINARY_DIR}/python)
+set_tests_properties(PythonExample PROPERTIES TIMEOUT 300)

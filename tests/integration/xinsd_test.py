@@ -31,18 +31,12 @@ pb = {}  # generated modules, filled in by generate_stubs()
 
 
 def generate_stubs(proto_dir, out_dir):
-    from grpc_tools import protoc  # python3-grpc-tools
-    import grpc_tools
-    include = os.path.join(os.path.dirname(grpc_tools.__file__), "_proto")
-    protos = [os.path.join("xins/v1", p) for p in ("common.proto", "locator.proto", "admin.proto")]
-    rc = protoc.main(["protoc", f"-I{proto_dir}", f"-I{include}", f"--python_out={out_dir}",
-                      f"--grpc_python_out={out_dir}"] + protos)
-    if rc != 0:
-        raise RuntimeError(f"grpc_tools.protoc failed with {rc}")
-    sys.path.insert(0, out_dir)
-    import importlib
-    for name in ("common_pb2", "locator_pb2", "locator_pb2_grpc", "admin_pb2", "admin_pb2_grpc"):
-        pb[name] = importlib.import_module(f"xins.v1.{name}")
+    """Generates the xins.v1 stubs into out_dir and fills in pb (clients/python/xins_stubs.py,
+    shared with the Python example)."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
+                                    "clients", "python"))
+    import xins_stubs
+    pb.update(xins_stubs.load(xins_stubs.generate(proto_dir, out_dir)))
 
 
 class Xinsd:
