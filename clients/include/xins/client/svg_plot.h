@@ -19,7 +19,8 @@
 // drawn element carries a class so that tools and tests can find it:
 //   floor-outline, floor-obstacle, floor-landmark (closed <path>s, one per ring), floor-wall
 //   (open <path>s);  series-path (one <path> per AddPath call, data-name = its name);
-//   marker (one <circle> per point) and uncertainty (one <circle> per point with a radius);
+//   points (a <g> per AddPoints call, data-name = its name) holding marker (one <circle> per
+//   point) and uncertainty (one <circle> per point with a radius) circles;
 //   legend (a <g> with one entry per distinct series name, in the order first added);
 //   scale-bar (a <g>: a bar of a round length, 1/2/5 x 10^k m, and its label).
 // Names, titles and colours are XML-escaped (& < > " '), so any string is safe to pass.
