@@ -1,5 +1,10 @@
 // xins-replay: replays recorded ILC 2.0 traces through a live xinsd, one Track session per
 // trace, and scores the estimates against the traces' waypoints (DESIGN.md contract).
+// A TRACE may also be a session recording of xinsd --record-dir (*.xrec.gz,
+// xins/client/recording.h): it is replayed with its own start message (venue, device, mode,
+// seed), and --venue, when given, overrides its venue. Sessions run through
+// xins/client/track_client.h, so a broken stream is resumed and its unanswered batches resent
+// ("reconnects" in the summary).
 //
 //   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
 //               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
@@ -13,7 +18,9 @@
 // Never sends TYPE_WAYPOINT lines or the header's floor. --out writes one JSON object per
 // estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
 // to stderr; the metric (when the traces have waypoints) and a JSON summary to stdout, the
-// summary last: {"sessions":..,"failed":..,"batches":..,"latency_ms":{"p50":..,...},...}.
+// summary last: {"sessions":..,"failed":..,"batches":..,"estimates":..,"reconnects":..,
+// "latency_ms":{"p50":..,"p90":..,"p99":..,"max":..,"samples":..},...,"wall_s":..}. Latency is
+// from sending a batch to the first estimate that answers it (TrackEstimate.batch_seq).
 //
 // --plot DIR writes, per trace and per floor its estimates (or its waypoints) touched,
 // DIR/<trace>-<FLOOR>.svg (xins/client/svg_plot.h): the floor plan of the map version the
@@ -59,8 +66,10 @@
 #include "xins/client/ilc_trace.h"
 #include "xins/client/floor_geojson.h"
 #include "xins/client/metric.h"
+#include "xins/client/recording.h"
 #include "xins/client/svg_plot.h"
 #include "xins/client/trace_batches.h"
+#include "xins/client/track_client.h"
 #include "xins/v1/admin.grpc.pb.h"
 #include "xins/v1/locator.grpc.pb.h"
 
@@ -117,6 +126,8 @@ struct SessionResult {
   std::vector<double> latencies_ms;
   xc::WaypointScores scores;
   bool has_waypoints = false;
+  int64_t estimates = 0;
+  int reconnects = 0;                // resumes after a broken stream (xins/client/track_client.h)
   std::vector<std::string> plots;  // files written by --plot
 };
 
@@ -292,75 +303,107 @@ class Plotter {
   bool warned_no_token_ = false;
 };
 
-SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator::Stub* stub,
-                        Output* out, Plotter* plotter, std::atomic<int64_t>* batches_counter) {
-  SessionResult r;
-  r.trace_id = xc::TraceIdFromPath(path);
-  auto trace = xc::ReadTrace(path);
-  if (!trace.ok()) {
-    r.error = std::string(trace.status().message());
-    return r;
+// What one session replays: an ILC trace turned into batches (with its waypoints, when it has
+// them), or an xinsd recording as it was received.
+struct Source {
+  std::string id;
+  v1::TrackStart start;
+  std::vector<v1::SensorBatch> batches;
+  std::vector<xc::TraceWaypoint> waypoints;
+  std::string truth_floor;
+};
+
+absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
+  Source src;
+  if (xc::IsRecordingPath(path)) {
+    auto rec = xc::ReadRecording(path);
+    if (!rec.ok()) return rec.status();
+    src.id = std::filesystem::path(path).filename().string();
+    src.id.resize(src.id.size() - std::string(".xrec.gz").size());
+    src.start = std::move(rec->start);
+    if (!flags.venue.empty()) src.start.set_venue_id(flags.venue);
+    src.batches = std::move(rec->batches);
+    return src;
   }
-  const std::string truth_floor = xc::TruthFloor(path, *trace);
+  src.id = xc::TraceIdFromPath(path);
+  auto trace = xc::ReadTrace(path);
+  if (!trace.ok()) return trace.status();
+  src.truth_floor = xc::TruthFloor(path, *trace);
   xc::BatchOptions bo;
   bo.batch_ms = flags.batch_ms;
-  std::vector<v1::SensorBatch> batches = xc::BatchesFromTrace(*trace, bo);
+  src.batches = xc::BatchesFromTrace(*trace, bo);
+  src.waypoints = std::move(trace->waypoints);
+  src.start.set_venue_id(flags.venue);
+  src.start.set_device_id("replay-" + src.id);
+  src.start.set_device_model(trace->header.model.empty() ? "unknown" : trace->header.model);
+  src.start.mutable_options()->set_mode(flags.mode);
+  src.start.mutable_options()->set_seed(flags.seed);
+  src.start.mutable_options()->set_min_particles(flags.min_particles);
+  src.start.mutable_options()->set_max_particles(flags.max_particles);
+  return src;
+}
 
-  grpc::ClientContext ctx;
-  auto stream = stub->Track(&ctx);
-  v1::TrackRequest start;
-  start.mutable_start()->set_venue_id(flags.venue);
-  start.mutable_start()->set_device_id("replay-" + r.trace_id);
-  start.mutable_start()->set_device_model(trace->header.model.empty() ? "unknown"
-                                                                      : trace->header.model);
-  start.mutable_start()->mutable_options()->set_mode(flags.mode);
-  start.mutable_start()->mutable_options()->set_seed(flags.seed);
-  start.mutable_start()->mutable_options()->set_min_particles(flags.min_particles);
-  start.mutable_start()->mutable_options()->set_max_particles(flags.max_particles);
-  if (!stream->Write(start)) {
-    r.error = absl::StrCat("cannot open a Track stream: ", stream->Finish().error_message());
+std::string StatusText(const grpc::Status& st) {
+  return absl::StrCat(absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())),
+                      ": ", st.error_message());
+}
+
+SessionResult ReplayOne(const Flags& flags, const std::string& path,
+                        const std::shared_ptr<grpc::Channel>& channel, Output* out,
+                        Plotter* plotter, std::atomic<int64_t>* batches_counter) {
+  SessionResult r;
+  auto loaded = LoadSource(flags, path);
+  if (!loaded.ok()) {
+    r.trace_id = xc::TraceIdFromPath(path);
+    r.error = std::string(loaded.status().message());
     return r;
   }
+  Source& src = *loaded;
+  r.trace_id = src.id;
 
   std::mutex mu;
   std::map<uint64_t, Clock::time_point> sent_at;
   std::vector<xc::TimedEstimate> estimates;
   std::vector<PlotSample> plot_samples;
-  int64_t map_version = 0;
   std::atomic<int> hint_ms{0};
-  std::thread reader([&] {
-    v1::TrackResponse resp;
-    while (stream->Read(&resp)) {
-      if (resp.has_started()) map_version = resp.started().map_version();
-      if (!resp.has_estimate()) continue;
-      const v1::Estimate& e = resp.estimate().estimate();
-      hint_ms = e.next_wifi_scan_delay_ms();
-      const auto now = Clock::now();
-      xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        auto it = sent_at.find(resp.estimate().batch_seq());
-        if (it != sent_at.end()) {
-          r.latencies_ms.push_back(std::chrono::duration<double, std::milli>(now - it->second).count());
-          sent_at.erase(it);
-        }
-        estimates.push_back(te);
-        if (plotter) plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
+  xc::TrackClient::Callbacks callbacks;
+  callbacks.on_estimate = [&](const v1::TrackEstimate& te_proto) {
+    const v1::Estimate& e = te_proto.estimate();
+    hint_ms = e.next_wifi_scan_delay_ms();
+    const auto now = Clock::now();
+    xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      auto it = sent_at.find(te_proto.batch_seq());
+      if (it != sent_at.end()) {
+        r.latencies_ms.push_back(
+            std::chrono::duration<double, std::milli>(now - it->second).count());
+        sent_at.erase(it);
       }
-      out->Write(absl::StrFormat(
-          "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
-          "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
-          JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
-          e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
-          resp.estimate().batch_seq()));
+      estimates.push_back(te);
+      if (plotter) {
+        plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
+      }
     }
-  });
+    out->Write(absl::StrFormat(
+        "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
+        "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
+        JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
+        e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
+        te_proto.batch_seq()));
+  };
+  grpc::Status st;
+  auto client = xc::TrackClient::Start(channel, src.start, callbacks, &st);
+  if (!client) {
+    r.error = absl::StrCat("cannot start a Track session: ", StatusText(st));
+    return r;
+  }
+  const int64_t map_version = client->started().map_version();
 
   const Clock::time_point wall0 = Clock::now();
-  const int64_t trace0 = batches.empty() ? 0 : xc::BatchEndMs(batches.front());
+  const int64_t trace0 = src.batches.empty() ? 0 : xc::BatchEndMs(src.batches.front());
   int64_t last_scan_sent_ms = -1;
-  bool write_failed = false;
-  for (v1::SensorBatch& b : batches) {
+  for (v1::SensorBatch& b : src.batches) {
     r.scans_total += b.wifi_size();
     if (flags.obey_scan_hints && b.wifi_size() > 0) {
       auto* scans = b.mutable_wifi();
@@ -380,35 +423,30 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, v1::Locator
       std::this_thread::sleep_until(wall0 + std::chrono::microseconds(
                                                 static_cast<int64_t>(offset_ms * 1000)));
     }
-    v1::TrackRequest req;
-    *req.mutable_batch() = std::move(b);
     {
       std::lock_guard<std::mutex> lock(mu);
-      sent_at[req.batch().seq()] = Clock::now();
+      sent_at[b.seq()] = Clock::now();
     }
-    if (!stream->Write(req)) {
-      write_failed = true;
-      break;
-    }
+    st = client->Send(b);
+    if (!st.ok()) break;
     ++r.batches;
     ++*batches_counter;
   }
-  if (!write_failed) stream->WritesDone();
-  reader.join();
-  const grpc::Status st = stream->Finish();
-  if (!st.ok()) {
-    r.error = absl::StrCat(absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())),
-                           ": ", st.error_message());
-  }
+  if (st.ok()) st = client->Finish();
+  if (!st.ok()) r.error = StatusText(st);
   r.ok = st.ok();
+  r.reconnects = client->reconnects();
+  client.reset();  // joins the reader: the callbacks are done
+  r.estimates = static_cast<int64_t>(estimates.size());
   std::stable_sort(estimates.begin(), estimates.end(),
                    [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
-  r.has_waypoints = !trace->waypoints.empty();
-  r.scores = xc::ScoreTrace(estimates, trace->waypoints, truth_floor);
+  r.has_waypoints = !src.waypoints.empty();
+  r.scores = xc::ScoreTrace(estimates, src.waypoints, src.truth_floor);
   if (plotter) {
     std::stable_sort(plot_samples.begin(), plot_samples.end(),
                      [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
-    r.plots = plotter->Write(r.trace_id, map_version, plot_samples, trace->waypoints, truth_floor);
+    r.plots = plotter->Write(r.trace_id, map_version, plot_samples, src.waypoints,
+                             src.truth_floor);
   }
   return r;
 }
@@ -468,8 +506,11 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       f->traces.push_back(a);
     }
   }
-  if (f->venue.empty()) *why = "--venue is required";
-  else if (f->traces.empty()) *why = "give at least one TRACE file";
+  const bool all_recordings = std::all_of(f->traces.begin(), f->traces.end(),
+                                          [](const std::string& t) { return xc::IsRecordingPath(t); });
+  if (f->traces.empty()) *why = "give at least one TRACE file";
+  else if (f->venue.empty() && !all_recordings)
+    *why = "--venue is required (it is optional only when every TRACE is an .xrec.gz recording)";
   else if (!f->admin_token_file.empty() && f->plot_dir.empty())
     *why = "--admin-token-file is only used with --plot";
   return why->empty();
@@ -502,7 +543,6 @@ int main(int argc, char** argv) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(16 << 20);
   auto channel = grpc::CreateCustomChannel(flags.server, grpc::InsecureChannelCredentials(), args);
-  auto stub = v1::Locator::NewStub(channel);
   std::unique_ptr<Plotter> plotter;
   if (!flags.plot_dir.empty()) {
     std::error_code ec;
@@ -546,7 +586,7 @@ int main(int argc, char** argv) {
       while (true) {
         const size_t i = next++;
         if (i >= flags.traces.size() && !time_left()) break;
-        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], stub.get(),
+        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], channel,
                                     &out, plotter.get(), &batches);
         ++done;
         if (!r.ok) {
@@ -586,7 +626,8 @@ int main(int argc, char** argv) {
 
   xc::WaypointScores scores;
   std::vector<double> latencies;
-  int64_t scans_total = 0, scans_sent = 0;
+  int64_t scans_total = 0, scans_sent = 0, estimates = 0;
+  int reconnects = 0;
   bool any_waypoints = false;
   int plots = 0;
   for (const auto& r : results) {
@@ -595,6 +636,8 @@ int main(int argc, char** argv) {
     latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
     scans_total += r.scans_total;
     scans_sent += r.scans_sent;
+    estimates += r.estimates;
+    reconnects += r.reconnects;
     any_waypoints |= r.has_waypoints;
   }
   std::string metric_json;
@@ -609,15 +652,17 @@ int main(int argc, char** argv) {
         "\"floor_accuracy\":%.4f,\"metric\":%.3f",
         m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy, m.metric);
   }
-  std::printf(
-      "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,"
-      "\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},\"scans_total\":%d,\"scans_sent\":%d,"
-      "\"scan_energy_j\":%.1f%s%s,\"wall_s\":%.2f}\n",
-      static_cast<int>(results.size()), failed.load(), batches.load(), Percentile(latencies, 0.5),
-      Percentile(latencies, 0.9), Percentile(latencies, 0.99), Percentile(latencies, 1.0),
-      static_cast<int>(latencies.size()), scans_total, scans_sent, scans_sent * kJoulesPerScan,
-      metric_json.c_str(),
-      plotter ? absl::StrFormat(",\"plots\":%d", plots).c_str() : "",
-      std::chrono::duration<double>(Clock::now() - t0).count());
+  std::string summary = absl::StrFormat(
+      "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"estimates\":%d,\"reconnects\":%d,"
+      "\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},"
+      "\"scans_total\":%d,\"scans_sent\":%d,\"scan_energy_j\":%.1f%s",
+      results.size(), failed.load(), batches.load(), estimates, reconnects,
+      Percentile(latencies, 0.5), Percentile(latencies, 0.9), Percentile(latencies, 0.99),
+      Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
+      scans_sent * kJoulesPerScan, metric_json);
+  if (plotter) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
+  absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",
+                        std::chrono::duration<double>(Clock::now() - t0).count());
+  std::fputs(summary.c_str(), stdout);
   return failed.load() == 0 ? 0 : 1;
 }

@@ -304,6 +304,25 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(got[0].start.device_id, "recorded-phone")
         self.assertEqual([r.batch.seq for r in got[1:]], [1, 2, 3])
 
+        # The recording is a load test: xins-replay takes it without --venue.
+        replay = os.path.join(os.path.dirname(base.ARGS.xinsd), "xins-replay")
+        out = subprocess.run([replay, "--server", self.server.grpc,
+                              os.path.join(self.record_dir, files[0])],
+                             capture_output=True, text=True, timeout=60)
+        self.assertEqual(out.returncode, 0, out.stderr)
+        summary = json.loads(out.stdout.strip().splitlines()[-1])
+        self.assertEqual((summary["sessions"], summary["failed"], summary["batches"]), (1, 0, 3))
+        self.assertGreaterEqual(summary["estimates"], 3)
+        # A cut-short recording is refused with a clear error.
+        cut = os.path.join(self.dir, "cut.xrec.gz")
+        raw = open(os.path.join(self.record_dir, files[0]), "rb").read()
+        with open(cut, "wb") as f:
+            f.write(raw[:len(raw) // 2])
+        out = subprocess.run([replay, "--server", self.server.grpc, cut],
+                             capture_output=True, text=True, timeout=60)
+        self.assertEqual(out.returncode, 1)
+        self.assertIn("cut short", out.stderr)
+
     def test_misbehaving_clients_leave_other_sessions_alone(self):
         l, c = base.pb["locator_pb2"], base.pb["common_pb2"]
         good = Stream(self, self.start_request("good"))
