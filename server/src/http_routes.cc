@@ -59,33 +59,47 @@ HttpResponse JsonOr(const absl::StatusOr<T>& result) {
   return result.ok() ? Json(*result) : Error(result.status());
 }
 
-// Parses a request body into `message` (protobuf JSON mapping; unknown fields
-// refused).
-absl::Status ParseBody(const HttpRequest& req, google::protobuf::Message* message) {
+std::string QueryParam(std::string_view query, std::string_view name);
+
+// Parses JSON text into `message` (protobuf JSON mapping; unknown fields refused). `what`
+// names the text in errors ("JSON body", "line 3").
+absl::Status ParseJsonText(const std::string& text, google::protobuf::Message* message,
+                           const std::string& what) {
   const std::string& type = message->GetDescriptor()->full_name();
-  if (req.body.find_first_not_of(" \t\r\n") == std::string::npos) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("the request body must be a JSON object (", type, ")"));
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " must be a JSON object (", type, ")"));
   }
   // protobuf's parser does not say where the syntax breaks; nlohmann's does
   // (line, column).
-  if (!nlohmann::json::accept(req.body)) {
+  if (!nlohmann::json::accept(text)) {
     std::string where = "not valid JSON";
     try {
-      const nlohmann::json ignored = nlohmann::json::parse(req.body);
+      const nlohmann::json ignored = nlohmann::json::parse(text);
     } catch (const nlohmann::json::parse_error& e) {
       where = e.what();
     }
-    return absl::InvalidArgumentError(absl::StrCat("malformed JSON body for ", type, ": ", where));
+    return absl::InvalidArgumentError(absl::StrCat("malformed ", what, " for ", type, ": ", where));
   }
   google::protobuf::util::JsonParseOptions options;
   options.ignore_unknown_fields = false;
-  auto st = google::protobuf::util::JsonStringToMessage(req.body, message, options);
+  auto st = google::protobuf::util::JsonStringToMessage(text, message, options);
   if (!st.ok()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("malformed JSON body for ", type, ": ", std::string(st.message())));
+        absl::StrCat("malformed ", what, " for ", type, ": ", std::string(st.message())));
   }
   return absl::OkStatus();
+}
+
+absl::Status ParseBody(const HttpRequest& req, google::protobuf::Message* message) {
+  return ParseJsonText(req.body, message, "JSON body");
+}
+
+// "true"/"1" -> true; "", "false", "0" -> false; anything else is an error.
+absl::StatusOr<bool> BoolParam(std::string_view query, std::string_view name) {
+  const std::string v = QueryParam(query, name);
+  if (v.empty() || v == "false" || v == "0") return false;
+  if (v == "true" || v == "1") return true;
+  return absl::InvalidArgumentError(absl::StrCat(std::string(name), " must be true or false"));
 }
 
 // Percent-decodes a query component ('+' is a space); malformed escapes are
@@ -152,7 +166,12 @@ std::string RouteLabel(const HttpRequest& req) {
   if (s[1] == "venues") {
     if (s.size() == 2) return "/v1/venues";
     if (s.size() == 3) return "/v1/venues/{id}";
+    if (s.size() == 4 && (s[3] == "floors" || s[3] == "publish" || s[3] == "versions" ||
+                          s[3] == "landmarks" || s[3] == "survey")) {
+      return "/v1/venues/{id}/" + s[3];
+    }
     if (s.size() == 5 && s[3] == "floors") return "/v1/venues/{id}/floors/{floor}";
+    if (s.size() == 5 && s[3] == "landmarks") return "/v1/venues/{id}/landmarks/{landmark}";
   }
   if (s[1] == "sessions") {
     if (s.size() == 2) return "/v1/sessions";
@@ -269,14 +288,20 @@ class Router {
                       [work = std::move(work), respond = std::move(respond)] { respond(work()); });
   }
 
+  // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
+  // AdminCore as gRPC, on the worker pool.
   void Venues(const HttpRequest& req, const std::vector<std::string>& s, HttpResponder respond) {
     if (!Admin(req, respond)) return;
-    if (req.method != "GET") {
-      return respond(
-          MethodNotAllowed("GET", req.path + " (use xins.v1.MapAdmin over gRPC to change venues)"));
-    }
     AdminCore* admin = d_.admin;
+    const std::string& m = req.method;
+    auto run = [&](auto work) { OnPool(std::move(work), std::move(respond)); };
     if (s.size() == 2) {
+      if (m == "POST") {
+        v1::CreateVenueRequest create;
+        if (auto st = ParseBody(req, create.mutable_venue()); !st.ok()) return respond(Error(st));
+        return run([admin, create] { return Created(admin->CreateVenue(create)); });
+      }
+      if (m != "GET") return respond(MethodNotAllowed("GET, POST", req.path));
       v1::ListVenuesRequest list;
       const std::string size = QueryParam(req.query, "page_size");
       int page_size = 0;
@@ -285,27 +310,191 @@ class Router {
       }
       list.set_page_size(page_size);
       list.set_page_token(QueryParam(req.query, "page_token"));
-      return OnPool([admin, list] { return JsonOr(admin->ListVenues(list)); }, std::move(respond));
+      return run([admin, list] { return JsonOr(admin->ListVenues(list)); });
     }
     const std::string venue_id = s[2];
     if (s.size() == 3) {
-      return OnPool([admin, venue_id] { return VenueWithFloors(admin, venue_id); },
-                    std::move(respond));
+      if (m == "GET") return run([admin, venue_id] { return VenueWithFloors(admin, venue_id); });
+      if (m == "PATCH" || m == "PUT") {
+        v1::UpdateVenueRequest update;
+        if (auto st = ParseBody(req, update.mutable_venue()); !st.ok()) return respond(Error(st));
+        if (!update.venue().id().empty() && update.venue().id() != venue_id) {
+          return respond(Error(absl::InvalidArgumentError(
+              "the body's id differs from the venue id in the path; ids cannot be changed")));
+        }
+        update.mutable_venue()->set_id(venue_id);
+        return run([admin, update] { return JsonOr(admin->UpdateVenue(update)); });
+      }
+      if (m == "DELETE") {
+        v1::DeleteVenueRequest del;
+        del.set_venue_id(venue_id);
+        auto force = BoolParam(req.query, "force");
+        if (!force.ok()) return respond(Error(force.status()));
+        del.set_force(*force);
+        return run([admin, del] { return JsonOr(admin->DeleteVenue(del)); });
+      }
+      return respond(MethodNotAllowed("GET, PATCH, PUT, DELETE", req.path));
     }
-    if (s.size() == 5 && s[3] == "floors") {
+    const std::string& what = s[3];
+    const std::string v = QueryParam(req.query, "version");
+    int64_t version = -1;  // the published one
+    if (!v.empty() && (!absl::SimpleAtoi(v, &version) || version < 0)) {
+      return respond(Error(absl::InvalidArgumentError("version must be an integer >= 0")));
+    }
+    if (what == "floors" && s.size() == 4) {
+      if (m != "GET") return respond(MethodNotAllowed("GET", req.path));
+      return run([admin, venue_id, version]() -> HttpResponse {
+        auto resolved = ResolveVersion(admin, venue_id, version);
+        if (!resolved.ok()) return Error(resolved.status());
+        v1::ListFloorsRequest list;
+        list.set_venue_id(venue_id);
+        list.set_version(*resolved);
+        return JsonOr(admin->ListFloors(list));
+      });
+    }
+    if (what == "floors" && s.size() == 5) {
       std::string floor = s[4];
       const bool geojson = absl::EndsWith(floor, ".geojson");
       if (geojson) floor.resize(floor.size() - std::string(".geojson").size());
-      const std::string v = QueryParam(req.query, "version");
-      int64_t version = -1;  // the published one
-      if (!v.empty() && (!absl::SimpleAtoi(v, &version) || version < 0)) {
-        return respond(Error(absl::InvalidArgumentError("version must be an integer >= 0")));
+      if (m == "GET" || m == "HEAD") {
+        return run([admin, venue_id, floor, version, geojson] {
+          return Floor(admin, venue_id, floor, version, geojson);
+        });
       }
-      return OnPool([admin, venue_id, floor, version,
-                     geojson] { return Floor(admin, venue_id, floor, version, geojson); },
-                    std::move(respond));
+      if (m == "PUT") {
+        v1::PutFloorRequest put;
+        v1::Floor* f = put.mutable_floor();
+        if (geojson) {
+          // The raw GeoJSON as the body; the extent and ordinal in the query.
+          f->set_geojson(req.body);
+          double w = 0, h = 0;
+          if (!absl::SimpleAtod(QueryParam(req.query, "width_m"), &w) ||
+              !absl::SimpleAtod(QueryParam(req.query, "height_m"), &h)) {
+            return respond(Error(absl::InvalidArgumentError(
+                "PUT .../floors/{floor}.geojson needs ?width_m=W&height_m=H (the extent the "
+                "GeoJSON's bounding box maps onto, meters)")));
+          }
+          f->mutable_extent()->set_width_m(w);
+          f->mutable_extent()->set_height_m(h);
+          const std::string ordinal = QueryParam(req.query, "ordinal");
+          int o = 0;
+          if (!ordinal.empty()) {
+            if (!absl::SimpleAtoi(ordinal, &o)) {
+              return respond(Error(absl::InvalidArgumentError("ordinal must be an integer")));
+            }
+            f->mutable_ordinal()->set_value(o);
+          }
+        } else if (auto st = ParseBody(req, f); !st.ok()) {
+          return respond(Error(st));
+        }
+        f->set_venue_id(venue_id);
+        f->set_name(floor);
+        return run([admin, put] { return JsonOr(admin->PutFloor(put)); });
+      }
+      if (m == "DELETE") {
+        v1::DeleteFloorRequest del;
+        del.set_venue_id(venue_id);
+        del.set_floor(floor);
+        return run([admin, del] { return JsonOr(admin->DeleteFloor(del)); });
+      }
+      return respond(MethodNotAllowed("GET, PUT, DELETE", req.path));
     }
-    respond(Error(absl::NotFoundError("no such route under /v1/venues")));
+    if (what == "publish" && s.size() == 4) {
+      if (m != "POST") return respond(MethodNotAllowed("POST", req.path));
+      v1::PublishRequest publish;
+      if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
+        if (auto st = ParseBody(req, &publish); !st.ok()) return respond(Error(st));
+      }
+      publish.set_venue_id(venue_id);
+      return run([admin, publish] { return Created(admin->Publish(publish)); });
+    }
+    if (what == "versions" && s.size() == 4) {
+      if (m != "GET") return respond(MethodNotAllowed("GET", req.path));
+      v1::ListVersionsRequest list;
+      list.set_venue_id(venue_id);
+      return run([admin, list] { return JsonOr(admin->ListVersions(list)); });
+    }
+    if (what == "landmarks" && s.size() == 4) {
+      if (m == "POST" || m == "PUT") {
+        v1::PutLandmarkRequest put;
+        if (auto st = ParseBody(req, put.mutable_landmark()); !st.ok()) return respond(Error(st));
+        put.mutable_landmark()->set_venue_id(venue_id);
+        return run([admin, put] { return JsonOr(admin->PutLandmark(put)); });
+      }
+      if (m != "GET") return respond(MethodNotAllowed("GET, POST", req.path));
+      v1::ListLandmarksRequest list;
+      list.set_venue_id(venue_id);
+      list.set_floor(QueryParam(req.query, "floor"));
+      list.set_version(std::max<int64_t>(version, 0));
+      return run([admin, list] { return JsonOr(admin->ListLandmarks(list)); });
+    }
+    if (what == "landmarks" && s.size() == 5) {
+      if (m != "DELETE") return respond(MethodNotAllowed("DELETE", req.path));
+      v1::DeleteLandmarkRequest del;
+      del.set_venue_id(venue_id);
+      del.set_landmark_id(s[4]);
+      return run([admin, del] { return JsonOr(admin->DeleteLandmark(del)); });
+    }
+    if (what == "survey" && s.size() == 4) {
+      if (m == "DELETE") {
+        v1::DeleteSurveyRequest del;
+        del.set_venue_id(venue_id);
+        del.set_floor(QueryParam(req.query, "floor"));
+        return run([admin, del] { return JsonOr(admin->DeleteSurvey(del)); });
+      }
+      if (m != "POST") return respond(MethodNotAllowed("POST, DELETE", req.path));
+      // JSON lines, one Fingerprint each; all or nothing, like one UploadSurvey stream.
+      v1::SurveyHeader header;
+      header.set_venue_id(venue_id);
+      header.set_source(QueryParam(req.query, "source"));
+      header.set_device_model(QueryParam(req.query, "device_model"));
+      std::vector<v1::Fingerprint> fingerprints;
+      size_t line_no = 0;
+      for (size_t pos = 0; pos < req.body.size();) {
+        size_t nl = req.body.find('\n', pos);
+        if (nl == std::string::npos) nl = req.body.size();
+        const std::string line = req.body.substr(pos, nl - pos);
+        pos = nl + 1;
+        ++line_no;
+        if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+        v1::Fingerprint fp;
+        if (auto st = ParseJsonText(line, &fp, absl::StrCat("line ", line_no)); !st.ok()) {
+          return respond(Error(absl::InvalidArgumentError(
+              absl::StrCat(st.message(), "; nothing was uploaded"))));
+        }
+        fingerprints.push_back(std::move(fp));
+      }
+      if (fingerprints.empty()) {
+        return respond(Error(absl::InvalidArgumentError(
+            "the body must hold fingerprints, one xins.v1.Fingerprint JSON object per line")));
+      }
+      return run([admin, header, fingerprints = std::move(fingerprints)] {
+        return Created(admin->UploadSurvey(header, fingerprints));
+      });
+    }
+    respond(Error(absl::NotFoundError("no such route under /v1/venues/{id}")));
+  }
+
+  template <typename T>
+  static HttpResponse Created(const absl::StatusOr<T>& result) {
+    HttpResponse r = JsonOr(result);
+    if (r.status == 200) r.status = 201;
+    return r;
+  }
+
+  // `version` < 0 means the published one (FAILED_PRECONDITION when there is none).
+  static absl::StatusOr<int64_t> ResolveVersion(AdminCore* admin, const std::string& venue_id,
+                                                int64_t version) {
+    if (version >= 0) return version;
+    v1::GetVenueRequest get;
+    get.set_venue_id(venue_id);
+    auto venue = admin->GetVenue(get);
+    if (!venue.ok()) return venue.status();
+    if (venue->published_version() == 0) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "venue '", venue_id, "' has no published version; ask for the draft with ?version=0"));
+    }
+    return venue->published_version();
   }
 
   static HttpResponse VenueWithFloors(AdminCore* admin, const std::string& venue_id) {
@@ -335,18 +524,10 @@ class Router {
   }
 
   static HttpResponse Floor(AdminCore* admin, const std::string& venue_id, const std::string& floor,
-                            int64_t version, bool geojson) {
-    if (version < 0) {
-      v1::GetVenueRequest get;
-      get.set_venue_id(venue_id);
-      auto venue = admin->GetVenue(get);
-      if (!venue.ok()) return Error(venue.status());
-      if (venue->published_version() == 0) {
-        return Error(absl::FailedPreconditionError(absl::StrCat(
-            "venue '", venue_id, "' has no published version; ask for the draft with ?version=0")));
-      }
-      version = venue->published_version();
-    }
+                            int64_t requested, bool geojson) {
+    auto resolved = ResolveVersion(admin, venue_id, requested);
+    if (!resolved.ok()) return Error(resolved.status());
+    const int64_t version = *resolved;
     v1::GetFloorRequest get;
     get.set_venue_id(venue_id);
     get.set_floor(floor);

@@ -20,7 +20,7 @@ import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_surveyed_venue, http_json, wifi_scan  # noqa: E402
+from xins_fixture import create_surveyed_venue, http_json, survey_points, wifi_scan  # noqa: E402
 
 T0 = 1_700_000_000_000_000
 
@@ -169,6 +169,91 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertGreater(row[0], 3.0)
         self.assertLess(row[0], 9.0)
         self.assertGreater(row[1], 0)
+
+    def test_a_venue_built_and_published_with_curl_calls_only(self):
+        tok = self.token
+        self.assertError(self.http("POST", "/v1/venues", {"id": "plaza", "name": "Plaza"}),
+                         401, "UNAUTHENTICATED")
+        code, venue, _ = self.http("POST", "/v1/venues", {"id": "plaza", "name": "Plaza"},
+                                   token=tok)
+        self.assertEqual(code, 201, venue)
+        self.assertEqual(venue["id"], "plaza")
+        self.assertError(self.http("POST", "/v1/venues", {"id": "plaza", "name": "Again"},
+                                   token=tok), 409, "ALREADY_EXISTS")
+        code, patched, _ = self.http("PATCH", "/v1/venues/plaza",
+                                     {"name": "Plaza Mall", "description": "two wings"},
+                                     token=tok)
+        self.assertEqual((code, patched["name"]), (200, "Plaza Mall"), patched)
+
+        self.assertError(self.http("PUT", "/v1/venues/plaza/floors/F1.geojson",
+                                   raw=base.SQUARE_FLOOR, token=tok),
+                         400, "INVALID_ARGUMENT", "width_m")
+        code, floor, _ = self.http("PUT", "/v1/venues/plaza/floors/F1.geojson?width_m=20"
+                                   "&height_m=20&ordinal=0", raw=base.SQUARE_FLOOR, token=tok)
+        self.assertEqual(code, 200, floor)
+        self.assertGreater(floor["wallSegments"], 4)
+
+        from google.protobuf import json_format
+        a = base.pb["admin_pb2"]
+        lines = []
+        for i, (x, y) in enumerate(survey_points()):
+            fp = a.Fingerprint(floor="F1", x_m=x, y_m=y, position_sigma_m=0.5,
+                               wifi=wifi_scan(x, y, T0 + i * 1_000_000))
+            lines.append(json.dumps(json_format.MessageToDict(fp)))
+        bad = lines[:3] + ['{"floor": "F1", "xM": "not a number"}'] + lines[3:]
+        self.assertError(self.http("POST", "/v1/venues/plaza/survey", raw="\n".join(bad),
+                                   token=tok), 400, "INVALID_ARGUMENT", "line 4")
+        code, up, _ = self.http("POST", "/v1/venues/plaza/survey?source=curl&device_model=P1",
+                                raw="\n".join(lines) + "\n", token=tok)
+        self.assertEqual(code, 201, up)
+        self.assertEqual(int(up["fingerprints"]), len(lines))
+
+        code, lm, _ = self.http("POST", "/v1/venues/plaza/landmarks", {
+            "id": "door-1", "floor": "F1", "kind": "KIND_DOOR", "name": "North door",
+            "geojson": json.dumps({"type": "Polygon", "coordinates": [[
+                [0.00009, 0.00019], [0.00011, 0.00019], [0.00011, 0.0002], [0.00009, 0.0002],
+                [0.00009, 0.00019]]]})},
+            token=tok)
+        self.assertEqual(code, 200, lm)
+        code, lms, _ = self.http("GET", "/v1/venues/plaza/landmarks?version=0", token=tok)
+        self.assertEqual(code, 200, lms)
+        self.assertIn("door-1", [x["id"] for x in lms["landmarks"]])
+
+        code, v1, _ = self.http("POST", "/v1/venues/plaza/publish", {"note": "by curl"},
+                                token=tok)
+        self.assertEqual(code, 201, v1)
+        self.assertEqual(int(v1["version"]), 1)
+        code, floors, _ = self.http("GET", "/v1/venues/plaza/floors", token=tok)
+        self.assertEqual([f["name"] for f in floors["floors"]], ["F1"])
+
+        # A broken floor plan is refused; the published version keeps serving.
+        self.assertError(self.http("PUT", "/v1/venues/plaza/floors/F1.geojson?width_m=20"
+                                   "&height_m=20", raw='{"type": "FeatureCollection", "feat',
+                                   token=tok), 400, "INVALID_ARGUMENT")
+        code, geo, headers = self.http("GET", "/v1/venues/plaza/floors/F1.geojson", token=tok)
+        self.assertEqual(code, 200)
+        self.assertEqual(headers["x-xins-map-version"], "1")
+        self.assertEqual(geo, json.loads(base.SQUARE_FLOOR))
+
+        # The curl-built venue positions: Locate near a surveyed point.
+        code, fix, _ = self.http("POST", "/v1/locate", {
+            "venueId": "plaza", "wifi": self.scan_json(15, 5, T0)})
+        self.assertEqual(code, 200, fix)
+        self.assertLess(math.hypot(fix["estimate"]["xM"] - 15, fix["estimate"]["yM"] - 5), 4)
+
+        code, versions, _ = self.http("GET", "/v1/venues/plaza/versions", token=tok)
+        self.assertEqual([int(v["version"]) for v in versions["versions"]], [1])
+        code, _, _ = self.http("DELETE", "/v1/venues/plaza/landmarks/door-1", token=tok)
+        self.assertEqual(code, 200)
+        code, _, _ = self.http("DELETE", "/v1/venues/plaza/survey", token=tok)
+        self.assertEqual(code, 200)
+        self.assertError(self.http("DELETE", "/v1/venues/plaza?force=maybe", token=tok),
+                         400, "INVALID_ARGUMENT", "force")
+        code, _, _ = self.http("DELETE", "/v1/venues/plaza", token=tok)
+        self.assertEqual(code, 200)
+        self.assertError(self.http("GET", "/v1/venues/plaza", token=tok), 404, "NOT_FOUND")
+        code, text = base.curl(self.server.http + "/metrics")
+        self.assertIn('route="/v1/venues/{id}/survey"', text)
 
     def test_session_start_errors_are_tracks(self):
         create_surveyed_venue(self, "mall")

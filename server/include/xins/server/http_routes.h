@@ -12,16 +12,36 @@
 //                           every request by route pattern, never by id)
 // Web viewer (server/src/web/, embedded in the binary; no external resources)
 //   GET /                   the viewer page; GET /viewer.js, /viewer.css its assets
-// Admin (authorization: Bearer <admin token>; failures counted in xins_auth_failures_total)
-//   GET /v1/venues          ListVenuesResponse; query page_size, page_token
-//   GET /v1/venues/{id}     Venue, plus "floors": [Floor...] without GeoJSON (names, ordinals,
-//                           extents) of the published version ("floorsVersion"; the draft's,
-//                           floorsVersion 0, when nothing is published yet)
-//   GET /v1/venues/{id}/floors/{floor}.geojson
-//                           the floor's stored GeoJSON (application/geo+json) of the published
-//                           version, or of ?version=N (0 = the draft)
-//   GET /v1/venues/{id}/floors/{floor}
-//                           Floor (with its GeoJSON), same ?version
+// Admin: the MapAdmin calls a curl user makes, through the same AdminCore as gRPC
+// (authorization: Bearer <admin token>; failures counted in xins_auth_failures_total).
+// Creations answer 201.
+//   GET    /v1/venues          ListVenuesResponse; query page_size, page_token
+//   POST   /v1/venues          Venue -> Venue (CreateVenue)
+//   GET    /v1/venues/{id}     Venue, plus "floors": [Floor...] without GeoJSON (names, ordinals,
+//                              extents) of the published version ("floorsVersion"; the draft's,
+//                              floorsVersion 0, when nothing is published yet)
+//   PATCH  /v1/venues/{id}     Venue (name, description) -> Venue (UpdateVenue); PUT too
+//   DELETE /v1/venues/{id}     ?force=true ends the sessions pinning it -> DeleteVenueResponse
+//   GET    /v1/venues/{id}/floors  ListFloorsResponse of the published version or ?version=N
+//   GET    /v1/venues/{id}/floors/{floor}.geojson
+//                              the floor's stored GeoJSON (application/geo+json) of the published
+//                              version, or of ?version=N (0 = the draft)
+//   GET    /v1/venues/{id}/floors/{floor}
+//                              Floor (with its GeoJSON), same ?version
+//   PUT    /v1/venues/{id}/floors/{floor}.geojson?width_m=W&height_m=H[&ordinal=N]
+//                              the raw GeoJSON as the body -> Floor, into the draft (PutFloor;
+//                              broken GeoJSON is 400 and the draft is unchanged)
+//   PUT    /v1/venues/{id}/floors/{floor}   Floor JSON -> Floor (PutFloor)
+//   DELETE /v1/venues/{id}/floors/{floor}   from the draft
+//   POST   /v1/venues/{id}/survey[?source=S&device_model=M]
+//                              JSON lines, one Fingerprint each -> UploadSurveyResponse; all or
+//                              nothing (a bad line is 400 naming it)
+//   DELETE /v1/venues/{id}/survey[?floor=F]  DeleteSurveyResponse
+//   GET    /v1/venues/{id}/landmarks[?floor=F&version=N]   ListLandmarksResponse (0 = draft)
+//   POST   /v1/venues/{id}/landmarks        Landmark -> Landmark (PutLandmark)
+//   DELETE /v1/venues/{id}/landmarks/{landmark}
+//   POST   /v1/venues/{id}/publish          optional {"note": "..."} -> MapVersion
+//   GET    /v1/venues/{id}/versions         ListVersionsResponse
 //   GET /v1/sessions        live sessions (Track streams and HTTP sessions) with their last
 //                           estimate: {"sessions":[{"sessionId","venueId","mapVersion",
 //                           "transport","deviceModel","startedUnixMs","lastEstimateUnixMs",
@@ -38,6 +58,12 @@
 //        -d '{"seq":"1","wifi":[{"tUs":"1000000","aps":[{"bssid":"aa:bb:cc:dd:ee:01","rssiDbm":-50}]}]}'
 //   curl -s -XDELETE localhost:8080/v1/sessions/$ID -H "authorization: Bearer $TOKEN"
 //   curl -s -XPOST localhost:8080/v1/locate -d '{"venueId":"mall","wifi":{"aps":[...]}}'
+//   A="authorization: Bearer $(cat var/admin-token)"
+//   curl -s -H "$A" -XPOST localhost:8080/v1/venues -d '{"id":"mall","name":"The Mall"}'
+//   curl -s -H "$A" -XPUT --data-binary @F1.geojson
+//        'localhost:8080/v1/venues/mall/floors/F1.geojson?width_m=120&height_m=80'
+//   curl -s -H "$A" -XPOST --data-binary @survey.jsonl localhost:8080/v1/venues/mall/survey
+//   curl -s -H "$A" -XPOST localhost:8080/v1/venues/mall/publish -d '{"note":"first map"}'
 // Store and engine work runs on the worker pool; the io thread only parses and writes.
 // clang-format on
 #ifndef XINS_SERVER_HTTP_ROUTES_H_
