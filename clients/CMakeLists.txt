@@ -25,6 +25,12 @@ xins_client_lib(xins_client ${XINS_CLIENT_SRCS})
 target_link_libraries(xins_client ${xins_client_scope} xins_proto xins_engine gRPC::grpc++
                       ZLIB::ZLIB absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json)
 
+# xins_sim_experiment: the paper's localisation experiment in simulation, in-process (the
+# simulator's venue published through the map store's snapshot builders, SessionEngine runs).
+add_library(xins_sim_experiment STATIC ${CMAKE_CURRENT_SOURCE_DIR}/experiment/sim_experiment.cc)
+target_include_directories(xins_sim_experiment PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(xins_sim_experiment PUBLIC xins_client xins_sim xins_mapstore)
+
 # Tools: clients/tools/foo_bar.cc becomes build/bin/xins-foo-bar.
 file(GLOB XINS_TOOLS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/*.cc)
 foreach(tool ${XINS_TOOLS})
@@ -33,3 +39,4 @@ foreach(tool ${XINS_TOOLS})
   add_executable(${name} ${tool})
   target_link_libraries(${name} PRIVATE xins_client xins_sim)
 endforeach()
+target_link_libraries(xins-sim-experiment PRIVATE xins_sim_experiment)

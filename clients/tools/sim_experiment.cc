@@ -1,0 +1,184 @@
+// xins-sim-experiment: the paper's localisation experiment in simulation
+// (XINS "Evaluation of Localization using XINS", Fig. 8; client/sim_experiment.h).
+//
+//   xins-sim-experiment [--out DIR] [--seed N] [--laps K] [--runs LIST]
+//                       [--filter-seed N]
+//
+// For each run (placement-direction, default all six: hand-cw hand-ccw
+// swing-cw swing-ccw pocket-cw pocket-ccw) it simulates the walk, streams it
+// through an in-process SessionEngine in `full` mode and in `pdr_only` mode
+// (without walls: INS-only; with walls: as xinsd runs pdr_only), and prints
+// one table row: RMS / mean / max error against the truth, the waypoint
+// mean, and the INS against the truth (steps, step length, attitude and VEM
+// heading errors). With --out DIR it writes DIR/results.json and, per run,
+// DIR/<placement>-<direction>.tracks.json (truth, INS-only and filter
+// tracks) and DIR/<placement>-<direction>.svg when the SVG writer is built in.
+// Exit codes: 0 ok, 1 failure, 2 usage.
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "xins/client/sim_experiment.h"
+
+namespace {
+
+namespace xc = xins::client;
+namespace xs = xins::sim;
+
+constexpr char kUsage[] =
+    "usage: xins-sim-experiment [--out DIR] [--seed N] [--laps K] [--filter-seed N]\n"
+    "                           [--runs hand-cw,hand-ccw,swing-cw,swing-ccw,pocket-cw,"
+    "pocket-ccw]\n";
+
+int Usage(const std::string& why = "") {
+  if (!why.empty()) std::fprintf(stderr, "xins-sim-experiment: %s\n", why.c_str());
+  std::fputs(kUsage, stderr);
+  return 2;
+}
+
+std::vector<std::string> Split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+nlohmann::json ModeJson(const xc::ModeResult& m) {
+  return {{"rms_m", m.rms_m},
+          {"mean_m", m.mean_m},
+          {"max_m", m.max_m},
+          {"waypoint_mean_m", m.waypoint_mean_m},
+          {"final_error_m", m.final_error_m},
+          {"estimates", m.estimates_scored},
+          {"steps", m.steps_detected}};
+}
+
+nlohmann::json TrackJson(const std::vector<xc::TrackPoint>& track) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const auto& p : track) a.push_back({p.t_us / 1000, p.xy.x(), p.xy.y()});
+  return a;
+}
+
+bool WriteText(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  return static_cast<bool>(out);
+}
+
+// Plot hook: DIR/<run>.svg with the floor plan, truth, INS-only and filter.
+// Filled in once the shared SVG writer (xins/client/svg_plot.h) is merged.
+bool WritePlot(const std::string& /*path*/, const xc::SimExperimentVenue& /*venue*/,
+               const xc::SimRunResult& /*run*/) {
+  return false;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string out_dir;
+  xc::SimRunOptions base;
+  std::vector<std::string> runs = {"hand-cw",  "hand-ccw",  "swing-cw",
+                                   "swing-ccw", "pocket-cw", "pocket-ccw"};
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (i + 1 >= argc) return Usage("missing value for " + a);
+    const std::string v = argv[++i];
+    if (a == "--out") {
+      out_dir = v;
+    } else if (a == "--seed") {
+      base.seed = std::strtoull(v.c_str(), nullptr, 10);
+    } else if (a == "--filter-seed") {
+      base.filter_seed = std::strtoull(v.c_str(), nullptr, 10);
+    } else if (a == "--laps") {
+      base.laps = std::atoi(v.c_str());
+      if (base.laps < 1 || base.laps > 20) return Usage("--laps must be in [1, 20]");
+    } else if (a == "--runs") {
+      runs = Split(v);
+    } else {
+      return Usage("unknown flag " + a);
+    }
+  }
+  if (!out_dir.empty() && ::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
+    std::fprintf(stderr, "xins-sim-experiment: mkdir %s: %s\n", out_dir.c_str(),
+                 std::strerror(errno));
+    return 1;
+  }
+  auto venue = xc::BuildSimExperimentVenue({});
+  if (!venue.ok()) {
+    std::fprintf(stderr, "xins-sim-experiment: venue: %s\n",
+                 std::string(venue.status().message()).c_str());
+    return 1;
+  }
+  nlohmann::json results = {{"seed", base.seed},
+                            {"filter_seed", base.filter_seed},
+                            {"laps", base.laps},
+                            {"survey_fingerprints", venue->fingerprints},
+                            {"runs", nlohmann::json::array()}};
+  std::printf("%-11s %8s %8s %8s %8s | %8s %8s | %8s | %6s %6s %6s %7s %7s %6s\n", "run",
+              "full rms", "mean", "max", "wp mean", "ins rms", "ins max", "pdr+map",
+              "steps", "truth", "len", "att mu", "att rms", "vem");
+  for (const std::string& name : runs) {
+    const size_t dash = name.find('-');
+    xc::SimRunOptions o = base;
+    if (dash == std::string::npos || !xs::ParsePlacement(name.substr(0, dash), &o.placement) ||
+        !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
+      return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
+    }
+    const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
+    std::printf(
+        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f %8.2f | %8.2f | %6d %6d %6.3f %7.1f %7.1f %6.1f\n",
+        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
+        r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m, r.ins.detected_steps,
+        r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
+        r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg);
+    std::fflush(stdout);
+    nlohmann::json j = {{"run", name},
+                        {"placement", xs::PlacementName(o.placement)},
+                        {"direction", xs::DirectionName(o.direction)},
+                        {"full", ModeJson(r.full)},
+                        {"ins_only", ModeJson(r.ins_only)},
+                        {"pdr_only_walls", ModeJson(r.pdr_map)},
+                        {"ins",
+                         {{"detected_steps", r.ins.detected_steps},
+                          {"truth_steps", r.ins.truth_steps},
+                          {"truth_mean_step_m", r.ins.truth_mean_step_m},
+                          {"mean_step_length_m", r.ins.mean_step_length_m},
+                          {"attitude_mean_deg", r.ins.attitude_mean_deg},
+                          {"attitude_rms_deg", r.ins.attitude_rms_deg},
+                          {"vem_axis_rms_deg", r.ins.vem_axis_rms_deg},
+                          {"vem_valid_fraction", r.ins.vem_valid_fraction},
+                          {"vem_mean_linearity", r.ins.vem_mean_linearity}}}};
+    results["runs"].push_back(j);
+    if (!out_dir.empty()) {
+      std::vector<xc::TrackPoint> truth;
+      for (size_t k = 0; k < r.truth.samples.size(); k += 10) {
+        truth.push_back({r.truth.samples[k].t_us, r.truth.samples[k].position.head<2>()});
+      }
+      const nlohmann::json tracks = {{"run", name},
+                                     {"truth", TrackJson(truth)},
+                                     {"ins_only", TrackJson(r.ins_only.estimates)},
+                                     {"pdr_only_walls", TrackJson(r.pdr_map.estimates)},
+                                     {"full", TrackJson(r.full.estimates)}};
+      const std::string base_path = out_dir + "/" + name;
+      if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return 1;
+      WritePlot(base_path + ".svg", *venue, r);
+    }
+  }
+  if (!out_dir.empty() && !WriteText(out_dir + "/results.json", results.dump(2) + "\n")) return 1;
+  return 0;
+}
