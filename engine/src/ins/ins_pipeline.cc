@@ -179,8 +179,12 @@ void InsPipeline::AddAccelerometer(const AccelerometerSample& sample) {
       yaw_sum_north_ += std::cos(attitude_out_.heading_deg * kDegToRad);
     }
   }
+  double step_signal = a.norm();
+  if (options_.step_signal == StepSignal::kVertical && attitude_out_.valid) {
+    step_signal = options_.attitude.gravity + attitude_out_.linear_acceleration_enu.z();
+  }
   StepEvent step;
-  if (steps_.Add(sample.t_us, a.norm(), &step)) EmitStep(step);
+  if (steps_.Add(sample.t_us, step_signal, &step)) EmitStep(step);
 }
 
 void InsPipeline::EmitStep(const StepEvent& step) {

@@ -4,6 +4,7 @@
 // magnetometer) producing warnings and never NaN. Seeded std::mt19937 only.
 #include "xins/engine/ins/ins_pipeline.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <limits>
@@ -154,6 +155,48 @@ TEST(InsPipelineTest, SwingingWalkEndToEnd) {
                "median VEM error (mod 180) max "
             << *std::max_element(vem_errors.begin(), vem_errors.end())
             << " deg\n";
+}
+
+// A swinging arm with pendulum kinematics (synthetic_walker.h arm_length_m):
+// the hand's tangential acceleration along the walk has the stride frequency
+// (half the step frequency), and its cross term with the body's forward surge
+// makes |a| alternate between a tall and a split, low peak from one step to
+// the next, so peak-picking on |a| loses every other step. The vertical
+// specific force (attitude-levelled) has one peak per step: the arm's
+// centripetal acceleration at the bottom of each swing.
+TEST(InsPipelineTest, SwingingArmPendulumCountsEveryStep) {
+  int worst_missing_vertical = 0, worst_missing_magnitude = 0;
+  for (int trial = 0; trial < 4; ++trial) {
+    testing::WalkerConfig c = testing::ConfigFor(Placement::kSwingingHand, 90 + trial);
+    c.swing_amp = 0.0;  // The arm's motion comes from the pendulum instead.
+    c.arm_length_m = 0.55 + 0.05 * trial;
+    c.swing_deg = 19.0 + 3.0 * trial;  // 0.33 to 0.49 rad.
+    c.step_hz = 1.7 + 0.12 * trial;
+    c.forward_amp = 1.0 + 0.2 * trial;
+    c.bounce_amp = 0.7;  // The arm damps the body's bounce.
+    c.impact_amp = 0.6;  // And the heel strike (the paper's Fig. 5).
+    c.headings = {{0.0, 30.0 + 80.0 * trial}};
+    c.num_steps = 80;
+    const testing::WalkerTrace tr = testing::GenerateWalk(c);
+    InsPipeline vertical;
+    const InsOutput ov = RunTrace(&vertical, tr);
+    InsPipelineOptions mo;
+    mo.step_signal = StepSignal::kMagnitude;
+    InsPipeline magnitude(mo);
+    const InsOutput om = RunTrace(&magnitude, tr);
+    ExpectAllFinite(ov);
+    EXPECT_NEAR(static_cast<int>(ov.steps.size()), c.num_steps, 2) << "trial " << trial;
+    worst_missing_vertical =
+        std::max(worst_missing_vertical, c.num_steps - static_cast<int>(ov.steps.size()));
+    worst_missing_magnitude =
+        std::max(worst_missing_magnitude, c.num_steps - static_cast<int>(om.steps.size()));
+  }
+  // Control: the scenario does defeat peak-picking on |a| (else this test
+  // would prove nothing about the signal choice).
+  EXPECT_GT(worst_missing_magnitude, 10);
+  std::cout << "[ figures ] swinging arm (pendulum), 80 steps: worst missing "
+            << worst_missing_vertical << " on the vertical specific force, "
+            << worst_missing_magnitude << " on |a|\n";
 }
 
 TEST(InsPipelineTest, SteadyHandYawAndPreferredCandidate) {

@@ -14,6 +14,14 @@
 //   up:      impact pulses (Gaussian, sigma 40 ms) at t_k, a second one
 //            double_spike_gap_s later at 0.7x when double_spike, plus
 //            bounce_amp cos(2 pi phi), minus the pulses' mean (zero mean).
+// With arm_length_m = L > 0 the phone also moves on the arm's pendulum: its
+// position relative to the shoulder is r = L (-sin theta, 0, -cos theta) in
+// the body frame, theta = swing_deg * cos(pi phi) (then the orientation swings
+// with the same theta: the arm is at its extreme at the heel strike and passes
+// the vertical mid-step, as in real gait), so it adds r'' = L theta'' (-cos theta, 0, sin theta) + L theta'^2 (sin
+// theta, 0, cos theta): the tangential acceleration along the walking
+// direction at the stride frequency and the centripetal one, largest at the
+// bottom of the swing (mid-step).
 // Sensors: accelerometer f = R^T (a + g up) + noise; gyroscope the mean body
 // rate over each sample interval (from the orientation increment) + bias +
 // noise; magnetometer R^T field + noise. Seeded std::mt19937; deterministic.
@@ -58,6 +66,7 @@ struct WalkerConfig {
   bool double_spike = false;
   double double_spike_gap_s = 0.12;
   double swing_deg = 0.0;
+  double arm_length_m = 0.0;  // > 0: pendulum kinematics of the swing.
   double accel_noise = 0.05;
   double gyro_noise = 0.003;
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();
@@ -203,6 +212,15 @@ inline WalkerTrace GenerateWalk(const WalkerConfig& c) {
                                 (c.double_spike ? 1.7 : 1.0) / period;
       a_body.z() = up - pulse_mean;
       swing = Deg2Rad(c.swing_deg) * std::sin(kPi * phi);
+      if (c.arm_length_m > 0.0) {
+        const double amp = Deg2Rad(c.swing_deg);
+        swing = amp * std::cos(kPi * phi);
+        const double d1 = -amp * kPi * std::sin(kPi * phi) / period;
+        const double d2 = -amp * kPi * kPi * std::cos(kPi * phi) / (period * period);
+        const double L = c.arm_length_m;
+        a_body += L * d2 * Eigen::Vector3d(-std::cos(swing), 0, std::sin(swing)) +
+                  L * d1 * d1 * Eigen::Vector3d(std::sin(swing), 0, std::cos(swing));
+      }
     }
     const Eigen::Quaterniond q_wb = WorldFromBody(heading);
     const Eigen::Quaterniond q = (q_wb *

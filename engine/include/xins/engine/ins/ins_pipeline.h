@@ -8,7 +8,9 @@
 //   attitude (gyro-propagated, gravity / field corrected) -> R, R a_c - g
 //   VEM steps 1-4 on the east / north components  -> 2 candidate headings
 //   floor change (vertical energy) on the ENU linear acceleration
-//   smooth-spike step detection on |a_c|          -> steps
+//   smooth-spike step detection on the vertical specific force
+//   (R a_c)_up = g + (R a_c - g)_up once the attitude is valid, |a_c| before
+//   (options.step_signal)                          -> steps
 // Gyroscope samples (minus options.gyro_bias) propagate the attitude;
 // magnetometer samples (minus options.mag_hard_iron) correct its yaw;
 // pressure samples drive the barometric floor-change detector; rotation
@@ -54,6 +56,23 @@
 
 namespace xins::engine {
 
+// What the smooth-spike detector (steps.h) runs on.
+//  - kMagnitude: |a_c|, the paper's signal ("Only the magnitudes of the
+//    accelerations ... are shown"); needs no attitude.
+//  - kVertical (default): the vertical component of the specific force in the
+//    absolute frame, (R a_c)_up, while the attitude is valid (|a_c| until
+//    then). Its mean is g as well, so the detector's thresholds and the
+//    step-length model apply unchanged. With the phone held flat both are the
+//    same; with a swinging arm they are not: the hand's tangential
+//    acceleration along the walk (stride frequency, half the step frequency)
+//    enters |a_c| through its cross term with the body's forward surge, so
+//    |a_c| alternates a tall peak with a split low one and every other step
+//    is lost, while the vertical component carries one peak per step (the
+//    arm's centripetal acceleration at the bottom of each swing, and the
+//    body's bounce). Measured on the simulator's swinging-hand walks: 56-65
+//    of 118 steps on |a_c|, all of them on the vertical.
+enum class StepSignal { kMagnitude = 0, kVertical = 1 };
+
 struct InsPipelineOptions {
   AccelCalibration accel_calibration;                   // Eq. (1), per device.
   Eigen::Vector3d gyro_bias = Eigen::Vector3d::Zero();  // rad/s.
@@ -62,6 +81,7 @@ struct InsPipelineOptions {
   VemOptions vem;
   StepOptions steps;
   FloorChangeOptions floor_change;
+  StepSignal step_signal = StepSignal::kVertical;
   double max_gap_s = 1.0;
   double missing_sensor_after_s = 2.0;
   double max_accel_mps2 = 160.0;  // 16 g.
