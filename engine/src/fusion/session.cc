@@ -24,6 +24,11 @@ constexpr double kGrowthMps = 0.25;
 constexpr int kMinDelayMs = 2000;
 constexpr int kMaxDelayMs = 30000;
 
+// Step alignment (session.h): at most this many steps of continuation while
+// the next step awaits confirmation; the period when the cadence is unknown.
+constexpr double kMaxLead = 0.8;
+constexpr double kDefaultStepPeriodS = 0.55;
+
 int NextScanDelayMs(bool initialized, double uncertainty_m) {
   if (!initialized) return 0;
   const double s = (kTargetUncertaintyM - uncertainty_m) / kGrowthMps;
@@ -112,13 +117,22 @@ struct SessionEngine::Impl {
       if (!f.valid) return;
       e.floor = f.floor;
       e.floor_probability = f.floor_probability;
-      e.position = f.position;
+      e.position = f.position + StepAlignment(t_us) * step_delta;
       e.heading_rad = f.heading_rad;
       e.uncertainty_m = f.uncertainty_m;
       e.particles = f.particles;
       e.next_wifi_scan_delay_ms = NextScanDelayMs(true, f.uncertainty_m);
     }
     out->push_back(e);
+  }
+
+  // Fraction of the last step's displacement to add to the filter mean at t
+  // (session.h, "Time alignment").
+  double StepAlignment(int64_t t_us) const {
+    if (!options.align_steps || !have_step_delta) return 0.0;
+    const double since = 1e-6 * static_cast<double>(t_us - step_t_us);
+    if (since < 0.0 || since > 2.5 * step_period_s) return 0.0;
+    return std::clamp(since / step_period_s - 1.0, -1.0, kMaxLead);
   }
 
   void ApplyInsOutput(std::vector<SessionEstimate>* estimates, std::vector<Warning>* warnings) {
@@ -145,7 +159,16 @@ struct SessionEngine::Impl {
         in.vem_axis_rad = std::fmod(s.vem_heading_deg[0] * kDegToRad, kPi);
         in.vem_confidence = std::clamp(s.vem_linearity, 0.0, 1.0);
       }
+      const FilterEstimate before = filter.Estimate();
       filter.Step(in);
+      const FilterEstimate after = filter.Estimate();
+      have_step_delta = before.valid && after.valid && before.floor == after.floor;
+      if (have_step_delta) {
+        step_delta = after.position - before.position;
+        step_t_us = s.t_us;
+        step_period_s = s.cadence_hz > 0.5 && s.cadence_hz < 4.0 ? 1.0 / s.cadence_hz
+                                                                 : kDefaultStepPeriodS;
+      }
       Emit(s.t_us, estimates);
     }
   }
@@ -219,6 +242,11 @@ struct SessionEngine::Impl {
   WifiFix last_fix;
   std::deque<WifiScan> recent_beacons;
   int64_t last_t_us = 0;
+  // The last step's displacement of the filter mean, its time and period.
+  bool have_step_delta = false;
+  Vec2 step_delta = Vec2::Zero();
+  int64_t step_t_us = 0;
+  double step_period_s = 0.55;
   int64_t last_scan_us = -1;
   int64_t steps = 0;
   bool pdr_initialized = false;

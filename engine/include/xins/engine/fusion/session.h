@@ -16,6 +16,21 @@
 //
 // Estimates are emitted for every detected step, for every X signal, and at
 // the end of every batch that advanced time (so at least once per batch).
+//
+// Time alignment of the position (options.align_steps): step k is detected at
+// its spike t_k (the heel strike) but confirmed only min_step_interval_s later
+// (steps.h), and the body covers it during [t_k, t_k + T_k], T_k the step
+// period (1 / cadence). The filter (eqs. (4)-(6)) adds the whole step at once,
+// so its mean P_k is where the walker is at the next strike, t_k + T_k. The
+// estimate at time t is therefore
+//   P_k + clamp((t - t_k) / T_k - 1, -1, kMaxLead) (P_k - P_{k-1}),
+// i.e. P_{k-1} at the strike, P_k one period later, and a bounded
+// continuation along the same step while the next one awaits confirmation
+// (kMaxLead = 0.8 steps); more than 2.5 periods after the last step the
+// walker has stopped and the estimate is P_k. P_k - P_{k-1} is the mean's
+// displacement by the step itself. Only the reported position moves; the
+// particles do not.
+
 // Each carries the recommended delay before the next WiFi scan (XINS
 // contribution 4): short while the posterior is wide, long while it is tight.
 #ifndef XINS_ENGINE_FUSION_SESSION_H_
@@ -78,6 +93,9 @@ struct SessionOptions {
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
   // WiFi more against the INS, < 1 less.
   double wifi_weight = 1.0;
+  // Report positions aligned to the walker's progress through the current
+  // step (see the file comment); false reports the filter mean as it is.
+  bool align_steps = true;
 
   bool IsValid(std::string* why) const;
 };

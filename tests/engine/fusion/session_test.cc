@@ -1,0 +1,96 @@
+// Tests for engine/src/fusion/session.cc: the reported position's time
+// alignment within a step (session.h, "Time alignment"), on a synthetic walk
+// with known step times (tests/engine/ins/synthetic_walker.h).
+#include "xins/engine/fusion/session.h"
+
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <vector>
+
+#include "../ins/synthetic_walker.h"
+#include "gtest/gtest.h"
+
+namespace xins::engine {
+namespace {
+
+// Mean and RMS of (estimate's distance walked north) - (the distance the
+// detected steps cover by the estimate's time, the walk's true progress
+// measured in the INS's own step lengths), over estimates well inside the walk.
+struct Lag {
+  double mean = 0, rms = 0;
+  int n = 0;
+};
+
+Lag RunNorth(bool align) {
+  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 5);
+  c.headings = {{0.0, 0.0}};  // North.
+  c.num_steps = 60;
+  const testing::WalkerTrace tr = testing::GenerateWalk(c);
+  std::vector<Floor> floors(1);
+  floors[0].name = "F1";
+  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
+  SessionOptions o;
+  o.mode = TrackMode::kPdrOnly;
+  o.align_steps = align;
+  o.filter.sigma_length_frac = 0.0;
+  o.filter.initial_scale_sigma = 0.0;
+  o.filter.sigma_scale = 0.0;
+  InitialPosition init;
+  init.position = Vec2(0, 0);
+  init.sigma_m = 0.05;
+  init.heading_rad = 0.0;  // Offset known: all particles walk where the phone points.
+  o.initial_position = init;
+  SessionEngine session(venue, o);
+  std::vector<SessionEstimate> est;
+  std::vector<Warning> warnings;
+  for (size_t i = 0; i < tr.accel.size(); i += 10) {
+    SensorBatchInput b;
+    for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
+      b.accelerometer.push_back(tr.accel[j]);
+      b.gyroscope.push_back(tr.gyro[j]);
+      b.magnetometer.push_back(tr.mag[j]);
+    }
+    session.Process(b, &est, &warnings);
+  }
+  // True progress in steps at t: strikes passed + fraction of the current step.
+  auto progress = [&](int64_t t) {
+    for (size_t k = 0; k + 1 < tr.step_us.size(); ++k) {
+      if (t < tr.step_us[k + 1]) {
+        return k + std::max(0.0, double(t - tr.step_us[k]) /
+                                     double(tr.step_us[k + 1] - tr.step_us[k]));
+      }
+    }
+    return double(tr.step_us.size());
+  };
+  // The INS step length: the final distance over the steps taken.
+  const double step_m = est.back().position.norm() / c.num_steps;
+  Lag lag;
+  double s1 = 0, s2 = 0;
+  for (const SessionEstimate& e : est) {
+    if (e.t_us < tr.walk_start_us + 3000000 || e.t_us > tr.walk_end_us - 1000000) continue;
+    const double d = e.position.y() - step_m * progress(e.t_us);
+    s1 += d;
+    s2 += d * d;
+    ++lag.n;
+  }
+  lag.mean = s1 / lag.n;
+  lag.rms = std::sqrt(s2 / lag.n);
+  return lag;
+}
+
+TEST(SessionTest, PositionsFollowTheWalkerThroughEachStep) {
+  const Lag raw = RunNorth(false), aligned = RunNorth(true);
+  ASSERT_GT(aligned.n, 100);
+  // Unaligned, the mean jumps a whole step at each confirmation and then
+  // waits: its error against the walker's progress is a sawtooth.
+  EXPECT_GT(raw.rms, 0.25);
+  EXPECT_LT(std::fabs(aligned.mean), 0.12);
+  EXPECT_LT(aligned.rms, 0.6 * raw.rms);
+  std::cout << "[ figures ] along-track error vs progress, m: unaligned mean " << raw.mean
+            << " rms " << raw.rms << ", aligned mean " << aligned.mean << " rms "
+            << aligned.rms << "\n";
+}
+
+}  // namespace
+}  // namespace xins::engine
