@@ -213,7 +213,8 @@ sim::SimRecording SimulateRecording(const sim::Venue& venue, const sim::WalkTrut
 
 ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::WalkTruth& truth,
                                  const sim::SimRecording& recording, engine::TrackMode mode,
-                                 const SimRunOptions& options, bool use_walls) {
+                                 const SimRunOptions& options, bool use_walls,
+                                 bool known_start) {
   ModeResult m;
   m.mode = mode;
   engine::SessionOptions so;
@@ -221,7 +222,7 @@ ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::Wal
   so.seed = options.filter_seed;
   so.filter = options.filter;
   so.filter.use_walls = so.filter.use_walls && use_walls;
-  if (mode == engine::TrackMode::kPdrOnly) {
+  if (mode == engine::TrackMode::kPdrOnly || known_start) {
     engine::InitialPosition init;
     init.floor = truth.waypoints.empty() ? 0 : truth.waypoints.front().floor;
     init.position = TruthPositionAt(truth, truth.samples.front().t_us);
@@ -300,6 +301,17 @@ InsDiagnostics DiagnoseIns(const sim::WalkTruth& truth, const sim::SimRecording&
       ++nv;
     }
   }
+  double phase = 0;
+  int np = 0;
+  for (const engine::InsStep& s : steps) {
+    auto it = std::upper_bound(truth.steps.begin(), truth.steps.end(), s.t_us,
+                               [](int64_t t, const sim::StepEvent& e) { return t < e.t_us; });
+    if (it == truth.steps.begin() || it == truth.steps.end()) continue;
+    const double period = 1e-6 * double(it->t_us - (it - 1)->t_us);
+    phase += 1e-6 * double(s.t_us - (it - 1)->t_us) / period;
+    ++np;
+  }
+  d.step_phase = np ? phase / np : 0;
   d.mean_step_length_m = steps.empty() ? 0 : len / steps.size();
   d.attitude_mean_deg = na ? am / na : 0;
   d.attitude_rms_deg = na ? std::sqrt(a2 / na) : 0;
@@ -320,6 +332,8 @@ SimRunResult RunSimExperiment(const SimExperimentVenue& venue, const SimRunOptio
   r.truth = sim::SimulateWalk(venue.sim, w);
   const sim::SimRecording rec = SimulateRecording(venue.sim, r.truth, options.seed);
   r.full = RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kFull, options);
+  r.full_known_start =
+      RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kFull, options, true, true);
   r.ins_only =
       RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kPdrOnly, options, false);
   r.pdr_map = RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kPdrOnly, options);

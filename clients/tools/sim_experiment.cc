@@ -2,7 +2,7 @@
 // (XINS "Evaluation of Localization using XINS", Fig. 8; client/sim_experiment.h).
 //
 //   xins-sim-experiment [--out DIR] [--seed N] [--laps K] [--runs LIST]
-//                       [--filter-seed N]
+//                       [--filter-seed N] [--filter NAME=VALUE,...]
 //
 // For each run (placement-direction, default all six: hand-cw hand-ccw
 // swing-cw swing-ccw pocket-cw pocket-ccw) it simulates the walk, streams it
@@ -107,6 +107,24 @@ int main(int argc, char** argv) {
     } else if (a == "--laps") {
       base.laps = std::atoi(v.c_str());
       if (base.laps < 1 || base.laps > 20) return Usage("--laps must be in [1, 20]");
+    } else if (a == "--filter") {
+      // Ablations: NAME=VALUE[,NAME=VALUE...] of ParticleFilterOptions.
+      for (const std::string& kv : Split(v)) {
+        const size_t eq = kv.find('=');
+        if (eq == std::string::npos) return Usage("--filter needs NAME=VALUE");
+        const std::string k = kv.substr(0, eq);
+        const double x = std::strtod(kv.c_str() + eq + 1, nullptr);
+        auto& f = base.filter;
+        if (k == "initial_scale_sigma") f.initial_scale_sigma = x;
+        else if (k == "sigma_scale") f.sigma_scale = x;
+        else if (k == "sigma_length_frac") f.sigma_length_frac = x;
+        else if (k == "sigma_heading_rad") f.sigma_heading_rad = x;
+        else if (k == "sigma_offset_rad") f.sigma_offset_rad = x;
+        else if (k == "vem_kappa") f.vem_kappa = x;
+        else if (k == "max_particles") f.max_particles = static_cast<int>(x);
+        else if (k == "min_particles") f.min_particles = static_cast<int>(x);
+        else return Usage("unknown filter option " + k);
+      }
     } else if (a == "--runs") {
       runs = Split(v);
     } else {
@@ -129,9 +147,10 @@ int main(int argc, char** argv) {
                             {"laps", base.laps},
                             {"survey_fingerprints", venue->fingerprints},
                             {"runs", nlohmann::json::array()}};
-  std::printf("%-11s %8s %8s %8s %8s | %8s %8s | %8s | %6s %6s %6s %7s %7s %6s\n", "run",
-              "full rms", "mean", "max", "wp mean", "ins rms", "ins max", "pdr+map",
-              "steps", "truth", "len", "att mu", "att rms", "vem");
+  std::printf("%-11s %8s %8s %8s %8s | %8s | %8s %8s | %8s | %6s %6s %6s %7s %7s %6s %6s\n",
+              "run", "full rms", "mean", "max", "wp mean", "start rms", "ins rms", "ins max",
+              "pdr+map",
+              "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
   for (const std::string& name : runs) {
     const size_t dash = name.find('-');
     xc::SimRunOptions o = base;
@@ -141,16 +160,18 @@ int main(int argc, char** argv) {
     }
     const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
     std::printf(
-        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f %8.2f | %8.2f | %6d %6d %6.3f %7.1f %7.1f %6.1f\n",
-        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
+        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f | %8.2f | %6d %6d %6.3f %7.1f %7.1f %6.1f %6.2f\n",
+        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m, r.full_known_start.rms_m,
         r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m, r.ins.detected_steps,
         r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
-        r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg);
+        r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg,
+        r.ins.step_phase);
     std::fflush(stdout);
     nlohmann::json j = {{"run", name},
                         {"placement", xs::PlacementName(o.placement)},
                         {"direction", xs::DirectionName(o.direction)},
                         {"full", ModeJson(r.full)},
+                        {"full_known_start", ModeJson(r.full_known_start)},
                         {"ins_only", ModeJson(r.ins_only)},
                         {"pdr_only_walls", ModeJson(r.pdr_map)},
                         {"ins",
@@ -162,7 +183,8 @@ int main(int argc, char** argv) {
                           {"attitude_rms_deg", r.ins.attitude_rms_deg},
                           {"vem_axis_rms_deg", r.ins.vem_axis_rms_deg},
                           {"vem_valid_fraction", r.ins.vem_valid_fraction},
-                          {"vem_mean_linearity", r.ins.vem_mean_linearity}}}};
+                          {"vem_mean_linearity", r.ins.vem_mean_linearity},
+                          {"step_phase", r.ins.step_phase}}}};
     results["runs"].push_back(j);
     if (!out_dir.empty()) {
       std::vector<xc::TrackPoint> truth;
@@ -173,7 +195,8 @@ int main(int argc, char** argv) {
                                      {"truth", TrackJson(truth)},
                                      {"ins_only", TrackJson(r.ins_only.estimates)},
                                      {"pdr_only_walls", TrackJson(r.pdr_map.estimates)},
-                                     {"full", TrackJson(r.full.estimates)}};
+                                     {"full", TrackJson(r.full.estimates)},
+                                     {"full_known_start", TrackJson(r.full_known_start.estimates)}};
       const std::string base_path = out_dir + "/" + name;
       if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return 1;
       WritePlot(base_path + ".svg", *venue, r);

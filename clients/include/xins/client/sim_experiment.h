@@ -21,7 +21,9 @@
 //           `pdr_only` starts at the true start position
 //           (TrackOptions.initial_position, sigma 0.3 m, no heading), run
 //           twice: without walls (INS-only, the paper's red line) and with
-//           them (pdr_only as xinsd runs it: INS + map constraints).
+//           them (pdr_only as xinsd runs it: INS + map constraints); and
+//           `full` once more from the true start (the paper's walker starts
+//           at the known south-west corner).
 // Error: every estimate against the truth position at its time (linear
 // interpolation between the 50 Hz truth samples), from the first estimate to
 // the end of the recording: RMS, mean and max; also the mean over the
@@ -99,12 +101,16 @@ struct InsDiagnostics {
   double vem_axis_rms_deg = 0;
   double vem_valid_fraction = 0;
   double vem_mean_linearity = 0;
+  // Mean time from the last true heel strike to each detected step, as a
+  // fraction of the step period (0: at the strike; 0.5: mid-step).
+  double step_phase = 0;
 };
 
 struct SimRunResult {
   SimRunOptions options;
   sim::WalkTruth truth;
   ModeResult full;
+  ModeResult full_known_start;  // full, from the true start (as pdr_only).
   ModeResult ins_only;  // pdr_only, walls off.
   ModeResult pdr_map;   // pdr_only, walls on (as xinsd).
   InsDiagnostics ins;
@@ -114,10 +120,12 @@ struct SimRunResult {
 SimRunResult RunSimExperiment(const SimExperimentVenue& venue, const SimRunOptions& options);
 
 // One mode only (the recording as SimulateSensors made it); `use_walls` false
-// turns the map constraints off (options.filter.use_walls).
+// turns the map constraints off (options.filter.use_walls); `known_start`
+// gives the true start position (always for pdr_only).
 ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::WalkTruth& truth,
                                  const sim::SimRecording& recording, engine::TrackMode mode,
-                                 const SimRunOptions& options, bool use_walls = true);
+                                 const SimRunOptions& options, bool use_walls = true,
+                                 bool known_start = false);
 
 // The recording of a walk as xins-sim walk makes it (device errors from the seed).
 sim::SimRecording SimulateRecording(const sim::Venue& venue, const sim::WalkTruth& truth,
