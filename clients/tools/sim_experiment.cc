@@ -12,7 +12,8 @@
 // mean, and the INS against the truth (steps, step length, attitude and VEM
 // heading errors). With --out DIR it writes DIR/results.json and, per run,
 // DIR/<placement>-<direction>.tracks.json (truth, INS-only and filter
-// tracks) and DIR/<placement>-<direction>.svg when the SVG writer is built in.
+// tracks) and DIR/<placement>-<direction>.svg (client/svg_plot.h: floor plan,
+// truth, INS-only, the filter, and the filter from the true start).
 // Exit codes: 0 ok, 1 failure, 2 usage.
 #include <sys/stat.h>
 
@@ -27,6 +28,7 @@
 #include <vector>
 
 #include "xins/client/sim_experiment.h"
+#include "xins/client/svg_plot.h"
 
 namespace {
 
@@ -76,11 +78,53 @@ bool WriteText(const std::string& path, const std::string& text) {
   return static_cast<bool>(out);
 }
 
-// Plot hook: DIR/<run>.svg with the floor plan, truth, INS-only and filter.
-// Filled in once the shared SVG writer (xins/client/svg_plot.h) is merged.
-bool WritePlot(const std::string& /*path*/, const xc::SimExperimentVenue& /*venue*/,
-               const xc::SimRunResult& /*run*/) {
-  return false;
+// DIR/<run>.svg: the floor plan, truth, INS-only and the filter (the paper's
+// Fig. 8: grey rectangle, red INS-only, blue particle filter).
+bool WritePlot(const std::string& path, const xc::SimExperimentVenue& venue,
+               const xc::SimRunResult& run, const std::string& name) {
+  const xs::VenueFloor& f = venue.sim.floors[0];
+  xc::PlotFloor floor;
+  floor.name = f.name;
+  auto ring = [](const xs::Polygon& poly) {
+    xc::PlotPolyline out;
+    for (const auto& v : poly) out.push_back(v);
+    return out;
+  };
+  floor.outline.push_back(ring(f.outline));
+  for (const auto& o : f.obstacles) floor.obstacles.push_back(ring(o));
+  if (!f.stairs.empty()) floor.landmarks.push_back(ring(f.stairs));
+  auto track = [](const std::vector<xc::TrackPoint>& t) {
+    xc::PlotPolyline out;
+    for (const auto& p : t) out.push_back(p.xy);
+    return out;
+  };
+  xc::PlotPolyline truth;
+  for (const auto& m : run.truth.samples) truth.push_back(m.position.head<2>());
+  char title[200];
+  std::snprintf(title, sizeof(title),
+                "%s, seed %llu: RMS full %.2f m, full from the start %.2f m, INS-only %.2f m",
+                name.c_str(), static_cast<unsigned long long>(run.options.seed),
+                run.full.rms_m, run.full_known_start.rms_m, run.ins_only.rms_m);
+  xc::SvgPlotOptions options;
+  options.pixels_per_m = 24.0;
+  options.title = title;
+  xc::SvgPlot plot(options);
+  plot.AddFloor(floor);
+  xc::PathStyle thick;
+  thick.width_px = 2.5;
+  plot.AddPath("truth", "#2a9d8f", truth, thick);
+  plot.AddPath("INS-only (pdr_only, no walls)", "#e63946", track(run.ins_only.estimates));
+  plot.AddPath("filter (full)", "#1d3557", track(run.full.estimates));
+  xc::PathStyle dashed;
+  dashed.dashed = true;
+  plot.AddPath("filter (full, from the start)", "#8d99ae", track(run.full_known_start.estimates),
+               dashed);
+  const absl::Status st = plot.Write(path);
+  if (!st.ok()) {
+    std::fprintf(stderr, "xins-sim-experiment: %s\n", std::string(st.message()).c_str());
+    return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -199,7 +243,7 @@ int main(int argc, char** argv) {
                                      {"full_known_start", TrackJson(r.full_known_start.estimates)}};
       const std::string base_path = out_dir + "/" + name;
       if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return 1;
-      WritePlot(base_path + ".svg", *venue, r);
+      if (!WritePlot(base_path + ".svg", *venue, r, name)) return 1;
     }
   }
   if (!out_dir.empty() && !WriteText(out_dir + "/results.json", results.dump(2) + "\n")) return 1;
