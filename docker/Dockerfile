@@ -7,12 +7,12 @@ COPY scripts/install-deps.sh scripts/install-deps.sh
 RUN scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DXINS_BUILD_TESTS=OFF \
- && cmake --build build -j"$(nproc)" --target xinsd xins-admin
+ && cmake --build build -j"$(nproc)" --target xinsd xins-survey
 
 FROM debian:bookworm-slim AS runtime
 COPY scripts/install-deps.sh /usr/local/lib/xins/install-deps.sh
 RUN /usr/local/lib/xins/install-deps.sh --runtime && rm -rf /var/lib/apt/lists/*
-COPY --from=build /src/build/bin/xinsd /src/build/bin/xins-admin /usr/local/bin/
+COPY --from=build /src/build/bin/xinsd /src/build/bin/xins-survey /usr/local/bin/
 RUN useradd --system --home /var/lib/xins xins && mkdir -p /var/lib/xins && chown xins /var/lib/xins
 USER xins
 VOLUME /var/lib/xins

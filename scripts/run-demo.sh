@@ -25,9 +25,9 @@ done
 
 # The demo venue is the simulator's (clients/sim): the XINS paper's 5.35 m x 13.35 m block
 # with a corridor around it, two floors, WiFi APs; surveyed by six simulated walks.
-ADMIN=("$BIN/xins-admin" --server "$GRPC" --token-file var/admin-token)
+SURVEY=("$BIN/xins-survey" --server "$GRPC" --token-file var/admin-token)
 DEMO=var/demo-venue
-if ! "${ADMIN[@]}" get demo 2>/dev/null | grep -q '"publishedVersion": *"[1-9]'; then
+if ! "${SURVEY[@]}" get demo 2>/dev/null | grep -q '"publishedVersion": *"[1-9]'; then
   echo "make run: simulating and surveying the demo venue into $DEMO ..."
   rm -rf "$DEMO" && "$BIN/xins-sim" venue "$DEMO" >/dev/null
   for s in 1 2 3 4 5 6; do
@@ -35,8 +35,7 @@ if ! "${ADMIN[@]}" get demo 2>/dev/null | grep -q '"publishedVersion": *"[1-9]';
     "$BIN/xins-sim" walk --seed $((100 + s)) --placement hand --direction "$dir" --laps 2 \
       --out "$DEMO/F1/traces/survey-$s.txt.gz" --truth "$DEMO/survey-$s.truth.jsonl" >/dev/null
   done
-  "$BIN/xins-survey" import-ilc --server "$GRPC" --token-file var/admin-token --venue demo \
-    --name "Demo venue (simulated)" "$DEMO" >/dev/null
+  "${SURVEY[@]}" import-ilc --venue demo --name "Demo venue (simulated)" "$DEMO" >/dev/null
   echo "make run: seeded venue 'demo'"
 fi
 # A simulated walker streams in real time, looping, so there is a live session to watch.
