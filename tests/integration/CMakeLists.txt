@@ -44,3 +44,12 @@ add_test(NAME PythonExample
           --example ${PROJECT_SOURCE_DIR}/clients/python/xins_example.py
           --stubs-dir ${CMAKE_BINARY_DIR}/python)
 set_tests_properties(PythonExample PROPERTIES TIMEOUT 300)
+
+# xins-survey, the MapAdmin command line, against the real xinsd: a venue built step by step
+# (create-venue, upload-floor, upload-survey from JSON lines, publish), read back, deleted; and
+# its errors (unknown venue, broken GeoJSON, a malformed JSONL line, a missing token file).
+add_test(NAME SurveyToolIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/survey_tool_test.py
+          --xinsd $<TARGET_FILE:xinsd> --bin-dir $<TARGET_FILE_DIR:xinsd>
+          --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(SurveyToolIntegration PROPERTIES TIMEOUT 300)
