@@ -280,27 +280,32 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
             s.send(batch(seq))
         s.close()
         self.assertEqual(s.join(), self.grpc.StatusCode.OK, s.details)
+        from google.protobuf.internal.decoder import _DecodeVarint32
+        l = base.pb["locator_pb2"]
+
+        def read(path):
+            data = gzip.open(path).read()  # EOFError until xinsd has closed the file
+            pos, out = 0, []
+            while pos < len(data):
+                size, pos = _DecodeVarint32(data, pos)
+                out.append(l.TrackRequest.FromString(data[pos:pos + size]))
+                pos += size
+            return out
+
+        # The file is closed when the session is destroyed, just after the stream ends.
         deadline = time.time() + 10
-        files = []
-        while time.time() < deadline:
+        files, got = [], []
+        while time.time() < deadline and len(got) < 4:
             files = [f for f in os.listdir(self.record_dir) if f.endswith(".xrec.gz")]
             if files:
                 try:
-                    data = gzip.open(os.path.join(self.record_dir, files[0])).read()
-                    break
+                    got = read(os.path.join(self.record_dir, files[0]))
                 except (EOFError, OSError):
-                    pass  # still being closed
+                    pass
             time.sleep(0.1)
         self.assertEqual(len(files), 1)
         mode = os.stat(os.path.join(self.record_dir, files[0])).st_mode
         self.assertEqual(stat.S_IMODE(mode), 0o600)
-        from google.protobuf.internal.decoder import _DecodeVarint32
-        l = base.pb["locator_pb2"]
-        pos, got = 0, []
-        while pos < len(data):
-            size, pos = _DecodeVarint32(data, pos)
-            got.append(l.TrackRequest.FromString(data[pos:pos + size]))
-            pos += size
         self.assertEqual(got[0].start.device_id, "recorded-phone")
         self.assertEqual([r.batch.seq for r in got[1:]], [1, 2, 3])
 
