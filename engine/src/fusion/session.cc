@@ -48,6 +48,11 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "initial position must be finite with sigma_m > 0";
     return false;
   }
+  if (!(recovery_check_interval_s >= 0 && recovery_check_interval_s <= 3600) ||
+      !(recovery_check_uncertainty_m >= 0) || !std::isfinite(recovery_check_uncertainty_m)) {
+    if (why) *why = "recovery_check_interval_s must be in [0, 3600], recovery_check_uncertainty_m >= 0";
+    return false;
+  }
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
@@ -181,14 +186,9 @@ struct SessionEngine::Impl {
   // WiFi fixes on every floor the scan makes plausible, weighted by floor.
   std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
     std::vector<PositionHypothesis> out;
-    const std::vector<double> floors = ClassifyFloor(*likelihood, scan, rssi.offset_db());
-    for (size_t f = 0; f < floors.size(); ++f) {
-      if (floors[f] < 0.05) continue;
-      const WifiFix fix =
-          LocateOnFloor(*likelihood, scan, static_cast<int>(f), rssi.offset_db());
-      if (!fix.valid) continue;
-      out.push_back({static_cast<int>(f), Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
-                     floors[f]});
+    for (const WifiFix& fix : LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05)) {
+      out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
+                     fix.floor_probabilities[fix.floor]});
     }
     return out;
   }
@@ -221,7 +221,14 @@ struct SessionEngine::Impl {
       return;
     }
     const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db());
-    filter.Observe(obs, options.wifi_weight, Hypotheses(scan));
+    const FilterEstimate prior = filter.Estimate();
+    const bool check = last_recovery_check_us < 0 || !prior.valid ||
+                       prior.uncertainty_m >= options.recovery_check_uncertainty_m ||
+                       scan.t_us - last_recovery_check_us >=
+                           static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
+    if (check) last_recovery_check_us = scan.t_us;
+    filter.Observe(obs, options.wifi_weight,
+                   check ? Hypotheses(scan) : std::vector<PositionHypothesis>());
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
@@ -248,6 +255,7 @@ struct SessionEngine::Impl {
   int64_t step_t_us = 0;
   double step_period_s = 0.55;
   int64_t last_scan_us = -1;
+  int64_t last_recovery_check_us = -1;
   int64_t steps = 0;
   bool pdr_initialized = false;
 };

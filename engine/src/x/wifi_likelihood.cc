@@ -158,6 +158,54 @@ double WifiLikelihood::LogProbabilityAt(const PreparedScan& scan, double x,
   return scan.scale * RawLogProbabilityAt(scan, x, y);
 }
 
+void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
+                                      const std::vector<double>& xs,
+                                      const std::vector<double>& ys,
+                                      std::vector<double>* out) const {
+  const size_t n = std::min(xs.size(), ys.size());
+  out->assign(n, 0.0);
+  if (scan.floor < 0 || scan.n_terms == 0) return;
+  std::vector<double>& sum = *out;
+  std::vector<uint8_t> finite(n);
+  for (size_t i = 0; i < n; ++i) {
+    finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
+    sum[i] = scan.absent_log;
+  }
+  // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
+  const bool bilinear = options_.bilinear;
+  const double log_min_p = std::log(options_.min_p_heard);
+  WifiModel::Cell cell;
+  for (const PreparedScan::Heard& h : scan.heard) {
+    for (size_t i = 0; i < n; ++i) {
+      if (!finite[i]) continue;
+      model_->Lookup(scan.floor, h.ap, xs[i], ys[i], bilinear, &cell);
+      const double lp = cell.p_heard > options_.min_p_heard
+                            ? std::log(static_cast<double>(cell.p_heard))
+                            : log_min_p;
+      const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+      sum[i] += h.weight * std::max(t, options_.min_term_log);
+    }
+  }
+  const double log_qmin = std::log(options_.missed_min_prob);
+  for (size_t i = 0; i < n; ++i) {
+    if (!finite[i]) {
+      sum[i] = options_.min_term_log * scan.n_terms;
+    } else if (options_.use_missed_aps) {
+      for (int32_t ap : model_->StrongApsNear(scan.floor, xs[i], ys[i])) {
+        if (scan.heard_mask[ap]) continue;
+        if (!model_->Lookup(scan.floor, ap, xs[i], ys[i], bilinear, &cell)) continue;
+        if (cell.p_heard < options_.missed_min_p_heard ||
+            cell.mean_dbm < options_.missed_min_mean_dbm) {
+          continue;
+        }
+        const double q = 1.0 - static_cast<double>(cell.p_heard);
+        sum[i] += q > options_.missed_min_prob ? std::log(q) : log_qmin;
+      }
+    }
+    sum[i] *= scan.scale;
+  }
+}
+
 double WifiLikelihood::UpperBound(const PreparedScan& scan) const {
   if (scan.floor < 0 || scan.n_terms == 0) return 0.0;
   const double best = std::max(HeardTerm(0.0, model_->options().min_sigma_db),

@@ -33,14 +33,19 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
   const WifiFloorSpec& spec = model.floor_spec(floor);
   const int nx = std::max(1, static_cast<int>(spec.width_m / o.coarse_step_m));
   const int ny = std::max(1, static_cast<int>(spec.height_m / o.coarse_step_m));
+  std::vector<double> xs, ys, ll;
   for (int j = 0; j < ny; ++j) {
     const double y = (j + 0.5) * o.coarse_step_m;
     for (int i = 0; i < nx; ++i) {
       const double x = (i + 0.5) * o.coarse_step_m;
       if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
-      out.push_back({x, y, lik.LogProbabilityAt(prepared, x, y)});
+      xs.push_back(x);
+      ys.push_back(y);
     }
   }
+  lik.LogProbabilities(prepared, xs, ys, &ll);
+  out.reserve(xs.size());
+  for (size_t k = 0; k < xs.size(); ++k) out.push_back({xs[k], ys[k], ll[k]});
   return out;
 }
 
@@ -224,6 +229,35 @@ WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
   if (floor < 0 || floor >= likelihood.model().num_floors()) return fix;
   const PreparedScan prepared = likelihood.Prepare(scan, floor, offset_db);
   return Refine(likelihood, prepared, CoarseScores(likelihood, prepared, o), o);
+}
+
+std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
+                                     const WifiScan& scan, double offset_db,
+                                     double min_probability,
+                                     const WifiLocateOptions& options) {
+  const WifiLocateOptions o = Checked(options);
+  std::vector<PreparedScan> prepared;
+  std::vector<std::vector<Scored>> coarse;
+  std::vector<double> scores;
+  std::vector<WifiFix> out;
+  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
+                   &scores)) {
+    return out;
+  }
+  const std::vector<double> probs = Softmax(scores, o.floor_temperature);
+  for (int f = 0; f < static_cast<int>(probs.size()); ++f) {
+    if (probs[f] < min_probability || prepared[f].n_terms == 0) continue;
+    // A pruned floor (score = its bound) still gets its own coarse search.
+    std::vector<Scored> c = coarse[f].empty()
+                                ? CoarseScores(likelihood, prepared[f], o)
+                                : std::move(coarse[f]);
+    WifiFix fix = Refine(likelihood, prepared[f], std::move(c), o);
+    if (!fix.valid) continue;
+    fix.floor = f;
+    fix.floor_probabilities = probs;
+    out.push_back(std::move(fix));
+  }
+  return out;
 }
 
 WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,

@@ -6,9 +6,12 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <random>
+#include <utility>
 #include <vector>
 
 #include "../ins/synthetic_walker.h"
+#include "../x/synthetic_wifi.h"
 #include "gtest/gtest.h"
 
 namespace xins::engine {
@@ -90,6 +93,85 @@ TEST(SessionTest, PositionsFollowTheWalkerThroughEachStep) {
   std::cout << "[ figures ] along-track error vs progress, m: unaligned mean " << raw.mean
             << " rms " << raw.rms << ", aligned mean " << aligned.mean << " rms "
             << aligned.rms << "\n";
+}
+
+}  // namespace
+}  // namespace xins::engine
+
+namespace xins::engine {
+namespace {
+
+// SessionOptions::recovery_check_interval_s: a confident filter that has lost the walker (its
+// scans suddenly come from 40 m away) recovers at the next scan when it checks every scan, and
+// only once the interval has passed when it checks less often.
+class RecoveryCheckTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    world_ = testing::EightApWorld(0x300);
+    world_.shadow_sigma_db = 1.0;
+    std::mt19937 rng(41);
+    std::string why;
+    auto model = std::make_shared<WifiModel>();
+    ASSERT_TRUE(WifiModel::Build({{0, "F1", 60, 40}}, world_.Survey(0, 2.0, 0.5, &rng), {},
+                                 model.get(), &why))
+        << why;
+    std::vector<Floor> floors(1);
+    floors[0].name = "F1";
+    venue_ = std::make_shared<const Venue>("v", 1, std::move(floors), model);
+  }
+
+  // Phone at rest; scans every second, heard at (10, 10) until 5 s, then at (50, 30).
+  // Returns the estimates' distance to (50, 30) at 6.5 s and at 45 s.
+  std::pair<double, double> Run(double interval_s) {
+    SessionOptions o;
+    o.mode = TrackMode::kPdrWifi;
+    o.recovery_check_interval_s = interval_s;
+    InitialPosition init;
+    init.position = Vec2(10, 10);
+    init.sigma_m = 0.5;
+    o.initial_position = init;
+    SessionEngine session(venue_, o);
+    std::mt19937 rng(42);
+    std::vector<SessionEstimate> est;
+    std::vector<Warning> warnings;
+    double at_6 = -1, at_45 = -1;
+    for (int k = 1; k <= 45; ++k) {
+      const int64_t t = k * 1000000LL;
+      SensorBatchInput b;
+      for (int j = 0; j < 50; ++j) {
+        const int64_t ts = t - 1000000 + j * 20000;
+        b.accelerometer.push_back({ts, Eigen::Vector3d(0, 0, 9.81)});
+        b.gyroscope.push_back({ts, Eigen::Vector3d::Zero()});
+        b.magnetometer.push_back({ts, Eigen::Vector3d(0, 20, -40)});
+      }
+      const bool moved = k > 5;
+      WifiScan scan = world_.Sample(moved ? 50 : 10, moved ? 30 : 10, 0.0, &rng);
+      scan.t_us = t;
+      b.wifi.push_back(scan);
+      est.clear();
+      session.Process(b, &est, &warnings);
+      if (est.empty()) continue;
+      const double d = (est.back().position - Vec2(50, 30)).norm();
+      if (k == 7) at_6 = d;
+      if (k == 45) at_45 = d;
+    }
+    return {at_6, at_45};
+  }
+
+  testing::SyntheticWorld world_;
+  std::shared_ptr<const Venue> venue_;
+};
+
+TEST_F(RecoveryCheckTest, CheckingEveryScanRecoversAtOnce) {
+  const auto [at_6, at_45] = Run(0.0);
+  EXPECT_LT(at_6, 6.0);
+  EXPECT_LT(at_45, 6.0);
+}
+
+TEST_F(RecoveryCheckTest, ASparseCheckRecoversOnceTheIntervalHasPassed) {
+  const auto [at_6, at_45] = Run(30.0);
+  EXPECT_GT(at_6, 30.0) << "recovered before the interval passed";
+  EXPECT_LT(at_45, 6.0) << "did not recover at the next check";
 }
 
 }  // namespace

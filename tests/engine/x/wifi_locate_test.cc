@@ -97,6 +97,54 @@ TEST_F(WifiLocateTest, LocatesFloorAndPosition) {
   EXPECT_LT(sigma_sum / errors.size(), 4.0 * mean);
 }
 
+TEST_F(WifiLocateTest, LocateEachFloorMatchesTheSeparateCalls) {
+  const WifiLikelihood lik(&model_);
+  std::mt19937 rng(34);
+  std::uniform_real_distribution<double> ux(1, 59), uy(1, 39);
+  int multi = 0;
+  for (int k = 0; k < 40; ++k) {
+    // Near the slab's leak (weak own-floor APs) some scans fit both floors.
+    const WifiScan scan = floors_[k % 2].Sample(ux(rng), uy(rng), 0.0, &rng);
+    const std::vector<double> p = ClassifyFloor(lik, scan, 0.0);
+    const std::vector<WifiFix> fixes = LocateEachFloor(lik, scan, 0.0, 1e-6);
+    size_t expected = 0;
+    for (int f = 0; f < 2; ++f) expected += p[f] >= 1e-6;
+    ASSERT_EQ(fixes.size(), expected);
+    multi += fixes.size() > 1;
+    for (const WifiFix& fix : fixes) {
+      const WifiFix one = LocateOnFloor(lik, scan, fix.floor, 0.0);
+      EXPECT_EQ(fix.x_m, one.x_m);
+      EXPECT_EQ(fix.y_m, one.y_m);
+      EXPECT_EQ(fix.sigma_m, one.sigma_m);
+      EXPECT_EQ(fix.log_likelihood, one.log_likelihood);
+      EXPECT_EQ(fix.floor_probabilities, p);
+    }
+  }
+  EXPECT_GT(multi, 0) << "no scan was ambiguous enough to exercise two floors";
+}
+
+TEST_F(WifiLocateTest, BatchLikelihoodIsBitForBitTheOnePointOne) {
+  const WifiLikelihood lik(&model_);
+  std::mt19937 rng(35);
+  std::uniform_real_distribution<double> ux(-5, 65), uy(-5, 45);  // also off the map
+  const WifiScan scan = floors_[1].Sample(20, 30, 0.0, &rng);
+  for (int floor = 0; floor < 2; ++floor) {
+    const PreparedScan prepared = lik.Prepare(scan, floor, 1.5);
+    std::vector<double> xs, ys, batch;
+    for (int i = 0; i < 500; ++i) {
+      xs.push_back(ux(rng));
+      ys.push_back(uy(rng));
+    }
+    xs.push_back(std::nan(""));
+    ys.push_back(3.0);
+    lik.LogProbabilities(prepared, xs, ys, &batch);
+    ASSERT_EQ(batch.size(), xs.size());
+    for (size_t i = 0; i < xs.size(); ++i) {
+      EXPECT_EQ(batch[i], lik.LogProbabilityAt(prepared, xs[i], ys[i])) << i;
+    }
+  }
+}
+
 TEST_F(WifiLocateTest, EmptyOrUnknownScansGiveNoFix) {
   const WifiLikelihood lik(&model_);
   WifiScan unknown;

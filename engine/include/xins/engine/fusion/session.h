@@ -96,6 +96,17 @@ struct SessionOptions {
   // Report positions aligned to the walker's progress through the current
   // step (see the file comment); false reports the filter mean as it is.
   bool align_steps = true;
+  // How often a tracking filter re-checks, against a search of every floor's heat map, that it
+  // has not lost the walker (ParticleFilter::Observe's recovery hypotheses). That search costs
+  // ~90% of a session's CPU on a large venue (9 floors of ~230 m x 220 m: tens of ms a scan),
+  // the particle update a few percent. A scan closer than this to the last check is applied
+  // without recovery hypotheses, unless the filter's uncertainty is at least
+  // recovery_check_uncertainty_m; 0 checks at every scan. Chosen on the survey role only
+  // (heat maps from 204 survey traces, 48 others replayed, full mode): every scan 12.64 m mean
+  // error / metric 14.84 in 26.3 s; 8 s: 12.29 / 14.57 in 13.5 s; 15 s: 13.49 / 16.02;
+  // 30 s: 12.85 / 15.21.
+  double recovery_check_interval_s = 8.0;
+  double recovery_check_uncertainty_m = 8.0;
 
   bool IsValid(std::string* why) const;
 };

@@ -119,6 +119,13 @@ class WifiLikelihood {
   // The untempered log L.
   double RawLogProbabilityAt(const PreparedScan& scan, double x,
                              double y) const;
+  // LogProbabilityAt at many points: out[i] is bit-for-bit
+  // LogProbabilityAt(scan, x[i], y[i]). Faster for grids: it walks one AP's
+  // heat map over all the points before the next AP's (cache locality), and
+  // adds each point's terms in the same order as the one-point call.
+  void LogProbabilities(const PreparedScan& scan, const std::vector<double>& x,
+                        const std::vector<double>& y,
+                        std::vector<double>* out) const;
 
   // XINS Algorithm 2's GetWiFiProbabilityAt(P, WiFi_P): exp of the tempered
   // log-likelihood (may underflow to 0 far from the scan's area; prefer the

@@ -66,6 +66,15 @@ WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
                       int floor, double offset_db,
                       const WifiLocateOptions& options = {});
 
+// ClassifyFloor and LocateOnFloor on every floor whose probability is at
+// least min_probability, sharing the coarse search: the fixes, each with
+// floor_probabilities set, in floor order. The same results as the separate
+// calls, at about the cost of ClassifyFloor.
+std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
+                                     const WifiScan& scan, double offset_db,
+                                     double min_probability,
+                                     const WifiLocateOptions& options = {});
+
 // Floor (most probable) and position.
 WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
                double offset_db, const WifiLocateOptions& options = {});
