@@ -161,7 +161,8 @@ double WifiLikelihood::LogProbabilityAt(const PreparedScan& scan, double x,
 void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
                                       const std::vector<double>& xs,
                                       const std::vector<double>& ys,
-                                      std::vector<double>* out) const {
+                                      std::vector<double>* out,
+                                      bool nearest_cell) const {
   const size_t n = std::min(xs.size(), ys.size());
   out->assign(n, 0.0);
   if (scan.floor < 0 || scan.n_terms == 0) return;
@@ -172,7 +173,7 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
     sum[i] = scan.absent_log;
   }
   // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
-  const bool bilinear = options_.bilinear;
+  const bool bilinear = options_.bilinear && !nearest_cell;
   const double log_min_p = std::log(options_.min_p_heard);
   WifiModel::Cell cell;
   for (const PreparedScan::Heard& h : scan.heard) {

@@ -123,9 +123,12 @@ class WifiLikelihood {
   // LogProbabilityAt(scan, x[i], y[i]). Faster for grids: it walks one AP's
   // heat map over all the points before the next AP's (cache locality), and
   // adds each point's terms in the same order as the one-point call.
+  // nearest_cell: look the heat maps up at the nearest cell instead of the
+  // options' bilinear interpolation (a quarter of the lookups; for coarse
+  // grid searches, whose step is several cells anyway).
   void LogProbabilities(const PreparedScan& scan, const std::vector<double>& x,
-                        const std::vector<double>& y,
-                        std::vector<double>* out) const;
+                        const std::vector<double>& y, std::vector<double>* out,
+                        bool nearest_cell = false) const;
 
   // XINS Algorithm 2's GetWiFiProbabilityAt(P, WiFi_P): exp of the tempered
   // log-likelihood (may underflow to 0 far from the scan's area; prefer the
