@@ -15,6 +15,11 @@
 // --min-particles = --max-particles = N runs the filter with a fixed particle count (the KLD
 // ablation); 0 leaves the server's bounds.
 //
+// --duration S makes a load test of S seconds: the N workers start sessions, looping over the
+// traces, and every session stops sending (and half-closes) when S seconds have passed, so
+// traces are cut there (their later waypoints count as missed in the metric). Without it,
+// each trace is replayed once, whole.
+//
 // Never sends TYPE_WAYPOINT lines or the header's floor. --out writes one JSON object per
 // estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
 // to stderr; the metric (when the traces have waypoints) and a JSON summary to stdout, the
@@ -348,9 +353,11 @@ std::string StatusText(const grpc::Status& st) {
                       ": ", st.error_message());
 }
 
+// `deadline`: with --duration, the session stops sending there (and half-closes).
 SessionResult ReplayOne(const Flags& flags, const std::string& path,
                         const std::shared_ptr<grpc::Channel>& channel, Output* out,
-                        Plotter* plotter, std::atomic<int64_t>* batches_counter) {
+                        Plotter* plotter, std::atomic<int64_t>* batches_counter,
+                        std::optional<Clock::time_point> deadline) {
   SessionResult r;
   auto loaded = LoadSource(flags, path);
   if (!loaded.ok()) {
@@ -404,6 +411,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path,
   const int64_t trace0 = src.batches.empty() ? 0 : xc::BatchEndMs(src.batches.front());
   int64_t last_scan_sent_ms = -1;
   for (v1::SensorBatch& b : src.batches) {
+    if (deadline && Clock::now() >= *deadline) break;
     r.scans_total += b.wifi_size();
     if (flags.obey_scan_hints && b.wifi_size() > 0) {
       auto* scans = b.mutable_wifi();
@@ -576,18 +584,20 @@ int main(int argc, char** argv) {
   std::atomic<int64_t> batches{0};
   std::atomic<int> done{0}, failed{0};
   const Clock::time_point t0 = Clock::now();
-  auto time_left = [&] {
-    return flags.duration_s > 0 &&
-           std::chrono::duration<double>(Clock::now() - t0).count() < flags.duration_s;
-  };
+  // --duration S: sessions start (looping over the traces) and stream until S seconds have
+  // passed, then stop; without it, each trace is replayed once, whole.
+  std::optional<Clock::time_point> deadline;
+  if (flags.duration_s > 0) {
+    deadline = t0 + std::chrono::microseconds(static_cast<int64_t>(flags.duration_s * 1e6));
+  }
   std::vector<std::thread> workers;
   for (int w = 0; w < flags.concurrency; ++w) {
     workers.emplace_back([&] {
       while (true) {
         const size_t i = next++;
-        if (i >= flags.traces.size() && !time_left()) break;
+        if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
         SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], channel,
-                                    &out, plotter.get(), &batches);
+                                    &out, plotter.get(), &batches, deadline);
         ++done;
         if (!r.ok) {
           ++failed;
