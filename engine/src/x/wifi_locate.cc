@@ -25,19 +25,20 @@ struct Scored {
 // Tempered log-likelihood on the coarse grid of surveyed cells of a floor.
 std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
                                  const PreparedScan& prepared,
-                                 const WifiLocateOptions& o) {
+                                 const WifiLocateOptions& o, double step_factor = 1.0) {
   std::vector<Scored> out;
   const WifiModel& model = lik.model();
   const int floor = prepared.floor;
   if (floor < 0) return out;
   const WifiFloorSpec& spec = model.floor_spec(floor);
-  const int nx = std::max(1, static_cast<int>(spec.width_m / o.coarse_step_m));
-  const int ny = std::max(1, static_cast<int>(spec.height_m / o.coarse_step_m));
+  const double step = o.coarse_step_m * step_factor;
+  const int nx = std::max(1, static_cast<int>(spec.width_m / step));
+  const int ny = std::max(1, static_cast<int>(spec.height_m / step));
   std::vector<double> xs, ys, ll;
   for (int j = 0; j < ny; ++j) {
-    const double y = (j + 0.5) * o.coarse_step_m;
+    const double y = (j + 0.5) * step;
     for (int i = 0; i < nx; ++i) {
-      const double x = (i + 0.5) * o.coarse_step_m;
+      const double x = (i + 0.5) * step;
       if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
       xs.push_back(x);
       ys.push_back(y);
@@ -164,12 +165,28 @@ bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
     order.emplace_back(lik.UpperBound((*prepared)[f]), f);
   }
   if (order.empty()) return false;
+  // Prescreen: each floor's score on a grid prescreen_step_factor times coarser (a ninth of
+  // the cells at 3x); floors are then searched best prescore first, and one whose prescore
+  // trails the best searched floor by more than the margin keeps its prescore.
+  std::vector<double> prescore(n, std::numeric_limits<double>::infinity());
+  if (o.prescreen_step_factor > 1.0) {
+    for (auto& [key, f] : order) {
+      const std::vector<Scored> pre = CoarseScores(lik, (*prepared)[f], o, o.prescreen_step_factor);
+      prescore[f] = pre.empty() ? -std::numeric_limits<double>::infinity() : FloorScore(pre, o);
+      key = std::min(key, prescore[f]);
+    }
+  }
   std::sort(order.begin(), order.end(),
             [](const auto& a, const auto& b) { return a.first > b.first; });
   double best = -std::numeric_limits<double>::infinity();
-  for (const auto& [bound, f] : order) {
+  for (const auto& [key, f] : order) {
+    const double bound = lik.UpperBound((*prepared)[f]);
     if (bound < best - kPruneMargin) {
       (*scores)[f] = bound;
+      continue;
+    }
+    if (prescore[f] < best - kPruneMargin) {
+      (*scores)[f] = prescore[f];
       continue;
     }
     (*coarse)[f] = CoarseScores(lik, (*prepared)[f], o);

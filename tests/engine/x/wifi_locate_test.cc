@@ -123,6 +123,28 @@ TEST_F(WifiLocateTest, LocateEachFloorMatchesTheSeparateCalls) {
   EXPECT_GT(multi, 0) << "no scan was ambiguous enough to exercise two floors";
 }
 
+TEST_F(WifiLocateTest, ThePrescreenKeepsTheFloorAndTheFix) {
+  const WifiLikelihood lik(&model_);
+  WifiLocateOptions full, pre;
+  full.prescreen_step_factor = 0.0;
+  pre.prescreen_step_factor = 3.0;
+  std::mt19937 rng(36);
+  std::uniform_real_distribution<double> ux(1, 59), uy(1, 39);
+  int same_floor = 0, n = 0;
+  for (int k = 0; k < 60; ++k) {
+    const WifiScan scan = floors_[k % 2].Sample(ux(rng), uy(rng), 0.0, &rng);
+    const WifiFix a = Locate(lik, scan, 0.0, full), b = Locate(lik, scan, 0.0, pre);
+    ASSERT_TRUE(a.valid && b.valid);
+    ++n;
+    if (a.floor != b.floor) continue;
+    ++same_floor;
+    // Same floor: the same coarse search, so the same fix.
+    EXPECT_EQ(a.x_m, b.x_m);
+    EXPECT_EQ(a.y_m, b.y_m);
+  }
+  EXPECT_GE(same_floor, n - 1);
+}
+
 TEST_F(WifiLocateTest, BatchLikelihoodIsBitForBitTheOnePointOne) {
   const WifiLikelihood lik(&model_);
   std::mt19937 rng(35);

@@ -41,6 +41,11 @@ struct WifiLocateOptions {
   double refine_radius_m = 4.0;
   int top_k_fine = 8;
   double min_sigma_m = 1.0;
+  // Floors are first scored on a grid this many times coarser; those far behind the best are
+  // not searched at coarse_step_m (<= 1 disables the prescreen). Survey role, 48 traces
+  // replayed in full mode: metric 15.08 with 3, 15.04 without (run-to-run noise is about
+  // 0.4), replay 18% faster.
+  double prescreen_step_factor = 3.0;
 
   bool IsValid(std::string* why) const;
 };
