@@ -530,6 +530,29 @@ double Percentile(std::vector<double> v, double p) {
   return v[std::min(v.size() - 1, static_cast<size_t>(p * v.size()))];
 }
 
+// The latency histogram on stderr: counts per bucket (upper bounds in ms) with a bar.
+void PrintLatencyHistogram(const std::vector<double>& ms) {
+  if (ms.empty()) return;
+  static constexpr double kBounds[] = {1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000};
+  constexpr size_t kN = sizeof(kBounds) / sizeof(kBounds[0]);
+  std::vector<int64_t> counts(kN + 1, 0);
+  for (double v : ms) {
+    size_t b = 0;
+    while (b < kN && v > kBounds[b]) ++b;
+    ++counts[b];
+  }
+  const int64_t most = *std::max_element(counts.begin(), counts.end());
+  std::fprintf(stderr, "latency (batch sent -> its first estimate), %zu batches:\n", ms.size());
+  for (size_t b = 0; b <= kN; ++b) {
+    if (counts[b] == 0) continue;
+    const std::string label =
+        b < kN ? absl::StrFormat("<= %g ms", kBounds[b]) : absl::StrFormat("> %g ms", kBounds[kN - 1]);
+    std::fprintf(stderr, "  %12s %8lld %5.1f%% %s\n", label.c_str(),
+                 static_cast<long long>(counts[b]), 100.0 * counts[b] / ms.size(),
+                 std::string(static_cast<size_t>(40 * counts[b] / most), '#').c_str());
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -650,6 +673,7 @@ int main(int argc, char** argv) {
     reconnects += r.reconnects;
     any_waypoints |= r.has_waypoints;
   }
+  PrintLatencyHistogram(latencies);
   std::string metric_json;
   if (any_waypoints) {
     const xc::MetricSummary m = xc::Summarize(scores);
