@@ -6,15 +6,12 @@ HTTP through the standard library. Run by ctest (tests/integration/CMakeLists.tx
 
     http_api_test.py --xinsd build/bin/xinsd --proto-dir proto
 """
-import argparse
 import json
 import math
 import os
 import queue
 import re
-import shutil
 import sys
-import tempfile
 import time
 import unittest
 
@@ -409,19 +406,5 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertTrue(headers["content-type"].startswith("text/css"))
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--xinsd", required=True)
-    parser.add_argument("--proto-dir", required=True)
-    args, rest = parser.parse_known_args()
-    base.ARGS = args
-    out = tempfile.mkdtemp(prefix="xins_stubs_")
-    try:
-        base.generate_stubs(args.proto_dir, out)
-        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
-
-
 if __name__ == "__main__":
-    main()
+    base.main()

@@ -6,15 +6,12 @@ Python's XML parser and checked against the estimates (--out) and the trace's wa
 
     replay_test.py --xinsd build/bin/xinsd --bin-dir build/bin --proto-dir proto
 """
-import argparse
 import gzip
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
-import tempfile
 import unittest
 import xml.etree.ElementTree as ET
 
@@ -46,10 +43,10 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
 
     def setUp(self):
         super().setUp()
-        self.walk = create_sim_venue(self, "sim", ARGS.bin_dir, os.path.join(self.dir, "data"))
+        self.walk = create_sim_venue(self, "sim", base.ARGS.bin_dir, os.path.join(self.dir, "data"))
 
     def replay(self, *extra, ok=True):
-        cmd = [os.path.join(ARGS.bin_dir, "xins-replay"), "--server", self.server.grpc,
+        cmd = [os.path.join(base.ARGS.bin_dir, "xins-replay"), "--server", self.server.grpc,
                "--venue", "sim", *extra]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if ok:
@@ -167,24 +164,5 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         self.assertIn("--plot DIR", r.stdout)
 
 
-ARGS = None
-
-
-def main():
-    global ARGS
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--xinsd", required=True)
-    parser.add_argument("--bin-dir", required=True)
-    parser.add_argument("--proto-dir", required=True)
-    ARGS, rest = parser.parse_known_args()
-    base.ARGS = ARGS
-    out = tempfile.mkdtemp(prefix="xins_stubs_")
-    try:
-        base.generate_stubs(ARGS.proto_dir, out)
-        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
-
-
 if __name__ == "__main__":
-    main()
+    base.main(("--bin-dir",))

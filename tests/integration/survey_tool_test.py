@@ -8,14 +8,11 @@ server, bad command lines.
 
     survey_tool_test.py --xinsd build/bin/xinsd --bin-dir build/bin --proto-dir proto
 """
-import argparse
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
-import tempfile
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -30,7 +27,7 @@ class SurveyToolTest(base.XinsdFixture, unittest.TestCase):
     dir_prefix = "survey_tool_test_"
 
     def tool(self, *args, code=0, token_file=None, server=None):
-        cmd = [os.path.join(ARGS.bin_dir, "xins-survey"),
+        cmd = [os.path.join(base.ARGS.bin_dir, "xins-survey"),
                "--server", server or self.server.grpc,
                "--token-file", token_file or self.server.token_file, *args]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
@@ -229,24 +226,5 @@ class SurveyToolTest(base.XinsdFixture, unittest.TestCase):
             self.assertIn(cmd, r.stdout)
 
 
-ARGS = None
-
-
-def main():
-    global ARGS
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--xinsd", required=True)
-    parser.add_argument("--bin-dir", required=True)
-    parser.add_argument("--proto-dir", required=True)
-    ARGS, rest = parser.parse_known_args()
-    base.ARGS = ARGS
-    out = tempfile.mkdtemp(prefix="xins_stubs_")
-    try:
-        base.generate_stubs(ARGS.proto_dir, out)
-        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
-
-
 if __name__ == "__main__":
-    main()
+    base.main(("--bin-dir",))

@@ -12,7 +12,6 @@ first estimate, then move to the second on the next poll, and saves a screenshot
 Exit code 77 (ctest SKIP_RETURN_CODE) only when Chromium is missing or cannot start here; the
 reason is printed.
 """
-import argparse
 import base64
 import json
 import math
@@ -22,7 +21,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 import unittest
 import urllib.request
@@ -33,7 +31,6 @@ from xins_fixture import create_surveyed_venue, wifi_scan  # noqa: E402
 
 SKIP = 77
 SKIPPED = None  # the reason, when Chromium cannot run
-ARGS = None
 T0 = 1_700_000_000_000_000
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                   "--no-first-run", "--disable-background-networking",
@@ -244,8 +241,8 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
         shot = b.send("Page.captureScreenshot", format="png")
         png = base64.b64decode(shot["data"])
         self.assertTrue(png.startswith(b"\x89PNG\r\n\x1a\n"))
-        os.makedirs(ARGS.out_dir, exist_ok=True)
-        path = os.path.join(ARGS.out_dir, "viewer.png")
+        os.makedirs(base.ARGS.out_dir, exist_ok=True)
+        path = os.path.join(base.ARGS.out_dir, "viewer.png")
         with open(path, "wb") as f:
             f.write(png)
         print(f"screenshot: {path} ({len(png)} bytes)", flush=True)
@@ -257,19 +254,7 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
 
 
 def main():
-    global ARGS
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--xinsd", required=True)
-    parser.add_argument("--proto-dir", required=True)
-    parser.add_argument("--out-dir", required=True)
-    ARGS, rest = parser.parse_known_args()
-    base.ARGS = ARGS
-    out = tempfile.mkdtemp(prefix="xins_stubs_")
-    try:
-        base.generate_stubs(ARGS.proto_dir, out)
-        program = unittest.main(argv=[sys.argv[0]] + rest, verbosity=2, exit=False)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
+    program = base.main(("--out-dir",), exit=False)
     if SKIPPED:
         print(f"SKIP viewer_browser_test: {SKIPPED}", flush=True)
         sys.exit(SKIP)

@@ -378,19 +378,25 @@ class XinsdStartupTest(unittest.TestCase):
         self.assertIn("usage: xinsd", s.log())
 
 
-def main():
-    """Runs the unittest suites of the __main__ script (this one, or a suite importing it)."""
+def main(extra_flags=(), exit=True):
+    """Runs the unittest suites of the __main__ script (this one, or a suite importing it) with
+    the stubs generated into a temporary directory. extra_flags: more required flags of that
+    suite (e.g. "--bin-dir"), read from ARGS. Exits with the result unless exit=False, then
+    returns the unittest program."""
     global ARGS
     parser = argparse.ArgumentParser()
-    parser.add_argument("--xinsd", required=True)
-    parser.add_argument("--proto-dir", required=True)
+    for flag in ("--xinsd", "--proto-dir") + tuple(extra_flags):
+        parser.add_argument(flag, required=True)
     ARGS, rest = parser.parse_known_args()
     out = tempfile.mkdtemp(prefix="xins_stubs_")
     try:
         generate_stubs(ARGS.proto_dir, out)
-        unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+        program = unittest.main(argv=[sys.argv[0]] + rest, verbosity=2, exit=False)
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    if exit:
+        sys.exit(0 if program.result.wasSuccessful() else 1)
+    return program
 
 
 if __name__ == "__main__":
