@@ -62,6 +62,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       {
         std::lock_guard<std::mutex> lock(mu_);
         start_received_ = true;
+        starting_ = true;
       }
       start_timer_->cancel();
       // The store lookup may block: do it on the worker pool. The next read is issued there.
@@ -132,7 +133,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     std::lock_guard<std::mutex> lock(mu_);
     end_session_ = true;
     if (!drain_status_) drain_status_ = status;
-    if (pending_batches_ == 0) FinishLocked(*drain_status_);
+    // While HandleStart is still filling in the session, it finishes the stream itself.
+    if (pending_batches_ == 0 && !starting_) FinishLocked(*drain_status_);
   }
 
   void OnStartTimeout() {
@@ -248,7 +250,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     } else {
       absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
       if (!started.ok()) {
-        FinishOnce(ToGrpcStatus(started.status()));
+        StartFailed(ToGrpcStatus(started.status()));
         return;
       }
       SessionRegistry::Entry entry;
@@ -259,7 +261,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       attached = service_->sessions_->Add(std::move(entry));
     }
     if (!attached.ok()) {
-      FinishOnce(ToGrpcStatus(attached.status()));
+      StartFailed(ToGrpcStatus(attached.status()));
       return;
     }
     session_ = attached->session;
@@ -270,8 +272,19 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     v1::TrackResponse response;
     *response.mutable_started() = std::move(attached->started);
     std::lock_guard<std::mutex> lock(mu_);
+    starting_ = false;
     WriteLocked(std::move(response));
-    ReadNextLocked();
+    if (drain_status_) {
+      FinishLocked(*drain_status_);  // terminated while starting
+    } else {
+      ReadNextLocked();
+    }
+  }
+
+  void StartFailed(const grpc::Status& status) {
+    std::lock_guard<std::mutex> lock(mu_);
+    starting_ = false;
+    FinishLocked(status);
   }
 
   LocatorService* service_;
@@ -287,6 +300,9 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   std::mutex mu_;
   std::deque<v1::TrackResponse> writes_;  // front() is in flight
   bool start_received_ = false;  // written under mu_, read unlocked on the reading thread
+  // From the start's arrival until HandleStart is done: no Finish may run meanwhile, since
+  // OnDone (and the delete) would race HandleStart's writes.
+  bool starting_ = false;
   bool finishing_ = false;
   bool client_done_ = false;
   bool reading_paused_ = false;
