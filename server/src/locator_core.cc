@@ -97,12 +97,9 @@ absl::Status ValidateStart(const v1::TrackStart& start) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& start) {
-  if (absl::Status st = ValidateStart(start); !st.ok()) return st;
-  auto snapshot = PublishedSnapshot(store_, venues_, start.venue_id());
-  if (!snapshot.ok()) return snapshot.status();
-  const std::shared_ptr<const engine::Venue>& venue = *snapshot;
-
+absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& start,
+                                                       const engine::Venue& venue,
+                                                       mapstore::Store* store) {
   engine::SessionOptions options;
   const auto& o = start.options();
   options.mode = ToEngineMode(o.mode());
@@ -113,28 +110,28 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
       options.filter.initial_particles, options.filter.min_particles, options.filter.max_particles);
   if (o.has_initial_position()) {
     const v1::Estimate& p = o.initial_position();
-    const engine::Floor* floor = venue->FindFloorByName(p.floor());
+    const engine::Floor* floor = venue.FindFloorByName(p.floor());
     if (!floor) {
       return absl::InvalidArgumentError(absl::StrCat("start.options.initial_position.floor '",
                                                      p.floor(), "' is not a floor of venue '",
-                                                     venue->id(), "'"));
+                                                     venue.id(), "'"));
     }
     engine::InitialPosition init;
-    init.floor = static_cast<int>(floor - venue->floors().data());
+    init.floor = static_cast<int>(floor - venue.floors().data());
     init.position = engine::Vec2(p.x_m(), p.y_m());
     init.sigma_m = p.uncertainty_m() > 0 ? p.uncertainty_m() : 2.0;
     options.initial_position = init;
   }
   // What earlier sessions learnt about this phone and its model (best effort: a store error
   // only means starting from the defaults).
-  if (auto cal = store_->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
+  if (auto cal = store->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
     engine::AccelCalibration c;
     c.bias = Eigen::Vector3d((*cal)->bias[0], (*cal)->bias[1], (*cal)->bias[2]);
     c.scale = Eigen::Vector3d((*cal)->scale[0], (*cal)->scale[1], (*cal)->scale[2]);
     options.calibration = c;
   }
   if (!start.device_model().empty()) {
-    if (auto m = store_->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
+    if (auto m = store->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
       options.rssi_offset_db = (*m)->rssi_offset_db;
       options.rssi_offset_weight = (*m)->weight;
     }
@@ -143,6 +140,19 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   if (!options.IsValid(&why)) {
     return absl::InvalidArgumentError(absl::StrCat("start.options: ", why));
   }
+  return options;
+}
+
+absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& start) {
+  if (absl::Status st = ValidateStart(start); !st.ok()) return st;
+  auto snapshot = PublishedSnapshot(store_, venues_, start.venue_id());
+  if (!snapshot.ok()) return snapshot.status();
+  const std::shared_ptr<const engine::Venue>& venue = *snapshot;
+
+  auto engine_options = EngineOptionsFor(start, *venue, store_);
+  if (!engine_options.ok()) return engine_options.status();
+  const engine::SessionOptions& options = *engine_options;
+  const auto& o = start.options();
 
   StartedSession out;
   out.session =

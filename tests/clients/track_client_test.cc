@@ -14,17 +14,19 @@
 #include <set>
 #include <thread>
 
+#include "square_venue.h"
 #include "xins/server/server.h"
 #include "xins/v1/admin.grpc.pb.h"
 
 namespace xins::client {
 namespace {
 
+using testing_venue::Batch;
+
 namespace asio = boost::asio;
 using asio::ip::tcp;
 
 constexpr char kToken[] = "track-client-test-token-0123456789";
-constexpr int64_t kT0 = 1'700'000'000'000'000;
 
 // Forwards 127.0.0.1:port() to the server; Cut() drops every open connection (the listener
 // stays, so the client can reconnect).
@@ -93,41 +95,6 @@ class Proxy {
   std::thread thread_;
 };
 
-// Four APs near the corners of a 20 m x 20 m floor; RSSI by log-distance path loss.
-const std::vector<std::pair<std::string, std::pair<double, double>>> kAps = {
-    {"02:00:00:00:00:01", {1, 1}},
-    {"02:00:00:00:00:02", {19, 1}},
-    {"02:00:00:00:00:03", {19, 19}},
-    {"02:00:00:00:00:04", {1, 19}}};
-
-v1::WifiScan Scan(double x, double y, int64_t t_us) {
-  v1::WifiScan scan;
-  scan.set_t_us(t_us);
-  for (const auto& [bssid, xy] : kAps) {
-    auto* ap = scan.add_aps();
-    ap->set_bssid(bssid);
-    const double d = std::max(1.0, std::hypot(x - xy.first, y - xy.second));
-    ap->set_rssi_dbm(static_cast<int>(std::lround(-35 - 25 * std::log10(d))));
-    ap->set_frequency_mhz(2437);
-  }
-  return scan;
-}
-
-v1::SensorBatch Batch(uint64_t seq, bool wifi = true) {
-  v1::SensorBatch b;
-  b.set_seq(seq);
-  const int64_t t = kT0 + static_cast<int64_t>(seq - 1) * 200'000;
-  for (int i = 0; i < 10; ++i) {
-    auto* a = b.add_accelerometer();
-    a->set_t_us(t + i * 20'000);
-    a->set_z(9.81f);
-    auto* g = b.add_gyroscope();
-    g->set_t_us(t + i * 20'000);
-  }
-  if (wifi) *b.add_wifi() = Scan(5, 5, t + 199'000);
-  return b;
-}
-
 class TrackClientTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -152,63 +119,7 @@ class TrackClientTest : public ::testing::Test {
                                    grpc::InsecureChannelCredentials());
   }
 
-  void SeedVenue() {
-    auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->grpc_port()),
-                                       grpc::InsecureChannelCredentials());
-    auto admin = v1::MapAdmin::NewStub(channel);
-    auto call = [&](auto method, const auto& req, auto* resp) {
-      grpc::ClientContext ctx;
-      ctx.AddMetadata("authorization", std::string("Bearer ") + kToken);
-      grpc::Status st = (admin.get()->*method)(&ctx, req, resp);
-      ASSERT_TRUE(st.ok()) << st.error_message();
-    };
-    v1::CreateVenueRequest cv;
-    cv.mutable_venue()->set_id("mall");
-    cv.mutable_venue()->set_name("Mall");
-    v1::Venue venue;
-    call(&v1::MapAdmin::Stub::CreateVenue, cv, &venue);
-    v1::PutFloorRequest pf;
-    pf.mutable_floor()->set_venue_id("mall");
-    pf.mutable_floor()->set_name("F1");
-    pf.mutable_floor()->set_geojson(
-        R"({"type":"FeatureCollection","features":[{"type":"Feature","properties":{"type":"floor"},
-        "geometry":{"type":"Polygon","coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})");
-    pf.mutable_floor()->mutable_extent()->set_width_m(20);
-    pf.mutable_floor()->mutable_extent()->set_height_m(20);
-    v1::Floor floor;
-    call(&v1::MapAdmin::Stub::PutFloor, pf, &floor);
-
-    grpc::ClientContext ctx;
-    ctx.AddMetadata("authorization", std::string("Bearer ") + kToken);
-    v1::UploadSurveyResponse uploaded;
-    auto writer = admin->UploadSurvey(&ctx, &uploaded);
-    v1::UploadSurveyRequest header;
-    header.mutable_header()->set_venue_id("mall");
-    header.mutable_header()->set_source("synthetic");
-    ASSERT_TRUE(writer->Write(header));
-    v1::UploadSurveyRequest chunk;
-    int64_t t = kT0;
-    for (int x = 1; x < 20; x += 2) {
-      for (int y = 1; y < 20; y += 2) {
-        for (int k = 0; k < 2; ++k) {
-          auto* fp = chunk.mutable_chunk()->add_fingerprints();
-          fp->set_floor("F1");
-          fp->set_x_m(x);
-          fp->set_y_m(y);
-          fp->set_position_sigma_m(0.5);
-          *fp->mutable_wifi() = Scan(x, y, t += 1'000'000);
-        }
-      }
-    }
-    ASSERT_TRUE(writer->Write(chunk));
-    ASSERT_TRUE(writer->WritesDone());
-    grpc::Status st = writer->Finish();
-    ASSERT_TRUE(st.ok()) << st.error_message();
-    v1::PublishRequest pub;
-    pub.set_venue_id("mall");
-    v1::MapVersion published;
-    call(&v1::MapAdmin::Stub::Publish, pub, &published);
-  }
+  void SeedVenue() { testing_venue::SeedSquareVenue(server_->grpc_port(), kToken); }
 
   v1::TrackStart Start() {
     v1::TrackStart s;

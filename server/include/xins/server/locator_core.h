@@ -111,6 +111,14 @@ struct BatchResult {
 // Checks a start message on its own (no store access).
 absl::Status ValidateStart(const v1::TrackStart& start);
 
+// The engine options a (valid) start asks for on `venue`, with what earlier sessions learnt
+// about the phone and its model from `store` (its stored accelerometer calibration, its model's
+// RSSI offset; best effort). A zero seed is drawn from the OS here. The service and a caller
+// running the engine in-process get the same options, hence the same estimates.
+absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& start,
+                                                       const engine::Venue& venue,
+                                                       mapstore::Store* store);
+
 class LocatorCore {
  public:
   // record_dir: xinsd --record-dir (recorder.h); empty = sessions are not recorded.
