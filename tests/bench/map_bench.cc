@@ -1,5 +1,6 @@
 // Benchmarks of the map component on site2 F1 with all its walls (issue 4:
-// "GetCrossPossibility (ns per step segment)").
+// "GetCrossPossibility (ns per step segment)"), and the particle filter's step there with wall
+// checks (issue 5: "ns per particle-step, with wall checks on site2 F1").
 // Links xins_engine only (tests/bench/CMakeLists.txt), so it reads the
 // GeoJSON itself with the header-only nlohmann/json and the ILC extent rule
 // (outline lon/lat box -> [0,W] x [0,H]); mapstore's importer does the same
@@ -17,6 +18,7 @@
 #include "benchmark/benchmark.h"
 #include "nlohmann/json.hpp"
 #include "xins/engine/map/floor_plan.h"
+#include "xins/engine/fusion/particle_filter.h"
 #include "xins/engine/map/landmarks.h"
 
 namespace xins {
@@ -184,4 +186,39 @@ void BM_DeriveJunctionsF1(benchmark::State& state) {
 BENCHMARK(BM_DeriveJunctionsF1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
+// One detected step of a fixed-size cloud walking a corridor of site2 F1 (propagation, wall
+// check per particle, weights, KLD bookkeeping; resampling when the ESS drops). items/s are
+// particle-steps per second: ns per particle-step = 1e9 / items_per_second.
+void BM_FilterStepF1(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0);
+  const int n = static_cast<int>(state.range(0));
+  engine::ParticleFilterOptions o;
+  o.min_particles = o.max_particles = o.initial_particles = n;
+  std::vector<const engine::FloorPlan*> floors = {&plan};
+  engine::ParticleFilter filter(floors, o, 7);
+  std::mt19937_64 rng(1);
+  Vec2 start;
+  if (!plan.SampleWalkablePoint(rng, &start)) std::abort();
+  engine::PositionHypothesis h;
+  h.position = start;
+  h.sigma_m = 3.0;
+  if (!filter.Initialize({h})) std::abort();
+  engine::StepInput step;
+  std::uniform_real_distribution<double> turn(-0.3, 0.3);
+  double yaw = 0;
+  for (auto _ : state) {
+    step.t_us += 550000;
+    yaw += turn(rng);
+    step.yaw_rad = yaw;
+    filter.Step(step);
+    if (filter.collapsed() || filter.size() == 0) {  // walked into a dead end: start again
+      state.PauseTiming();
+      filter.Initialize({h});
+      state.ResumeTiming();
+    }
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_FilterStepF1)->Arg(500)->Arg(2000)->Arg(5000);
+
 }  // namespace xins
