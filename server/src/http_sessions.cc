@@ -173,7 +173,6 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
         session->Touch();
         --session->pending;
         done(std::move(result));
-        core->AfterBatch(session->track.get());
       });
 }
 

@@ -226,15 +226,6 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   return out;
 }
 
-void LocatorCore::AfterBatch(TrackSession* session) {
-  const auto started = std::chrono::steady_clock::now();
-  if (session->engine->RunDeferredWork()) {
-    metrics_->Observe(metric::kDeferredSeconds, {},
-                      std::chrono::duration<double>(std::chrono::steady_clock::now() - started)
-                          .count());
-  }
-}
-
 absl::StatusOr<v1::LocateResponse> LocatorCore::Locate(const v1::LocateRequest& request) {
   if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
   if (request.wifi().aps_size() == 0 && request.beacons_size() == 0) {

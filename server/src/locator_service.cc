@@ -231,12 +231,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
         *r.mutable_estimate() = std::move(e);
         responses.push_back(std::move(r));
       }
-      {
-        std::lock_guard<std::mutex> link_lock(link->mu);
-        if (link->reactor) link->reactor->OnBatchProcessed(std::move(responses));
-      }
-      // The answers are on their way: now the work that need not delay them.
-      core->AfterBatch(session.get());
+      std::lock_guard<std::mutex> link_lock(link->mu);
+      if (link->reactor) link->reactor->OnBatchProcessed(std::move(responses));
     });
     ReadNextLocked();
   }

@@ -157,10 +157,6 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
   r->Declare(metric::kBatchSeconds, T::kHistogram,
              "Time a session engine spent on one batch, seconds.",
              {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1});
-  r->Declare(metric::kDeferredSeconds, T::kHistogram,
-             "Time a session engine spent after a batch's answers were sent (the recovery "
-             "check's heat-map search), seconds.",
-             {0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1});
   r->Declare(metric::kRpcs, T::kCounter, "Finished gRPC calls by method and status code.");
   r->Declare(metric::kAuthFailures, T::kCounter,
              "Admin calls refused for a missing or wrong bearer token, by method.");

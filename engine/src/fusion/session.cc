@@ -1,7 +1,6 @@
 #include "xins/engine/fusion/session.h"
 
 #include <algorithm>
-#include <optional>
 #include <cmath>
 #include <deque>
 
@@ -223,21 +222,13 @@ struct SessionEngine::Impl {
     }
     const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db());
     const FilterEstimate prior = filter.Estimate();
-    // An uncertain filter checks at once, against this scan's hypotheses. A confident one
-    // checks every recovery_check_interval_s, deferred: the search of this scan runs in
-    // RunDeferredWork, and its hypotheses serve the next scan's correction.
-    const bool uncertain = last_recovery_check_us < 0 || !prior.valid ||
-                           prior.uncertainty_m >= options.recovery_check_uncertainty_m;
-    const bool periodic = scan.t_us - last_recovery_check_us >=
-                          static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
-    if (uncertain) {
-      recovery_hypotheses = Hypotheses(scan);
-      deferred_scan.reset();
-    }
-    filter.Observe(obs, options.wifi_weight, recovery_hypotheses);
-    recovery_hypotheses.clear();
-    if (uncertain || periodic) last_recovery_check_us = scan.t_us;
-    if (!uncertain && periodic) deferred_scan = scan;
+    const bool check = last_recovery_check_us < 0 || !prior.valid ||
+                       prior.uncertainty_m >= options.recovery_check_uncertainty_m ||
+                       scan.t_us - last_recovery_check_us >=
+                           static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
+    if (check) last_recovery_check_us = scan.t_us;
+    filter.Observe(obs, options.wifi_weight,
+                   check ? Hypotheses(scan) : std::vector<PositionHypothesis>());
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
@@ -265,9 +256,6 @@ struct SessionEngine::Impl {
   double step_period_s = 0.55;
   int64_t last_scan_us = -1;
   int64_t last_recovery_check_us = -1;
-  // A scan whose recovery search is still to run (RunDeferredWork), and the hypotheses it gave.
-  std::optional<WifiScan> deferred_scan;
-  std::vector<PositionHypothesis> recovery_hypotheses;
   int64_t steps = 0;
   bool pdr_initialized = false;
 };
@@ -290,17 +278,8 @@ double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
 double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
 int64_t SessionEngine::steps() const { return impl_->steps; }
 
-bool SessionEngine::RunDeferredWork() {
-  Impl& s = *impl_;
-  if (!s.deferred_scan) return false;
-  s.recovery_hypotheses = s.Hypotheses(*s.deferred_scan);
-  s.deferred_scan.reset();
-  return true;
-}
-
 void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
                             std::vector<Warning>* warnings) {
-  RunDeferredWork();
   Impl& s = *impl_;
   // Merge the streams in time order: (time, stream, index), stable within a stream.
   enum Kind { kAccel, kGyro, kMag, kRot, kPressure, kBeacon, kWifi };

@@ -148,9 +148,6 @@ class LocatorCore {
   // when !recording()).
   BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
                            const v1::SensorBatch* raw = nullptr);
-  // On session->strand, after the batch's answers were handed to the transport: the engine's
-  // deferred work (SessionEngine::RunDeferredWork), off the batch's latency.
-  void AfterBatch(TrackSession* session);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
 

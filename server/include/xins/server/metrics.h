@@ -58,7 +58,6 @@ inline constexpr char kBuildInfo[] = "xins_build_info";
 inline constexpr char kSessions[] = "xins_sessions";
 inline constexpr char kBatches[] = "xins_batches_total";
 inline constexpr char kBatchSeconds[] = "xins_batch_processing_seconds";
-inline constexpr char kDeferredSeconds[] = "xins_deferred_work_seconds";
 inline constexpr char kDetachedSessions[] = "xins_sessions_detached";
 inline constexpr char kResumes[] = "xins_session_resumes_total";
 inline constexpr char kDroppedSamples[] = "xins_dropped_samples_total";

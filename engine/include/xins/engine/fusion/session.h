@@ -101,11 +101,7 @@ struct SessionOptions {
   // ~90% of a session's CPU on a large venue (9 floors of ~230 m x 220 m: tens of ms a scan),
   // the particle update a few percent. A scan closer than this to the last check is applied
   // without recovery hypotheses, unless the filter's uncertainty is at least
-  // recovery_check_uncertainty_m; 0 checks at every scan. An uncertain filter searches at once;
-  // a confident one's periodic search runs deferred (RunDeferredWork), and its hypotheses
-  // serve the next scan's correction. Survey role, 48 traces: metric 15.45 with the deferral,
-  // 15.08 with every search inline (run-to-run noise about 0.4); it takes the periodic
-  // searches (50-250 ms on site2) off the batches' latency. Chosen on the survey role only
+  // recovery_check_uncertainty_m; 0 checks at every scan. Chosen on the survey role only
   // (heat maps from 204 survey traces, 48 others replayed, full mode): every scan 12.64 m mean
   // error / metric 14.84 in 26.3 s; 8 s: 12.29 / 14.57 in 13.5 s; 15 s: 13.49 / 16.02;
   // 30 s: 12.85 / 15.21.
@@ -141,14 +137,6 @@ class SessionEngine {
 
   void Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
                std::vector<Warning>* warnings);
-
-  // The search of every floor's heat map behind a scheduled recovery check (see
-  // SessionOptions::recovery_check_interval_s) is not run inside the Process that saw the scan:
-  // its hypotheses are computed here, and the next scan's correction uses them. A service calls
-  // this after it has sent a batch's estimates, off the batch's latency; a caller that never
-  // does gets it at the start of the next Process. Either way it runs at the same point of the
-  // stream, so the estimates are the same. Returns whether there was work.
-  bool RunDeferredWork();
 
   const Venue& venue() const { return *venue_; }
   // The calibration in use (refined in this session), for the store.
