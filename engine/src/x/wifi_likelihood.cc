@@ -120,36 +120,45 @@ void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
   out->scale = options_.exponent * k;
 }
 
+double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
+                                         const PreparedScan::Heard& h, double x,
+                                         double y, bool bilinear) const {
+  WifiModel::Cell cell;
+  model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
+  const double lp = cell.p_heard > options_.min_p_heard
+                        ? std::log(static_cast<double>(cell.p_heard))
+                        : std::log(options_.min_p_heard);
+  const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+  return h.weight * std::max(t, options_.min_term_log);
+}
+
+void WifiLikelihood::AddMissedAps(const PreparedScan& scan, double x, double y,
+                                  double* sum) const {
+  if (!options_.use_missed_aps) return;
+  const double log_qmin = std::log(options_.missed_min_prob);
+  WifiModel::Cell cell;
+  for (int32_t ap : model_->StrongApsNear(scan.floor, x, y)) {
+    if (scan.heard_mask[ap]) continue;
+    if (!model_->Lookup(scan.floor, ap, x, y, options_.bilinear, &cell)) continue;
+    if (cell.p_heard < options_.missed_min_p_heard ||
+        cell.mean_dbm < options_.missed_min_mean_dbm) {
+      continue;
+    }
+    const double q = 1.0 - static_cast<double>(cell.p_heard);
+    *sum += q > options_.missed_min_prob ? std::log(q) : log_qmin;
+  }
+}
+
 double WifiLikelihood::RawLogProbabilityAt(const PreparedScan& scan, double x,
                                            double y) const {
   if (scan.floor < 0 || scan.n_terms == 0) return 0.0;
   if (!std::isfinite(x) || !std::isfinite(y))
     return options_.min_term_log * scan.n_terms;
-  const bool bilinear = options_.bilinear;
   double sum = scan.absent_log;
-  WifiModel::Cell cell;
-  const double log_min_p = std::log(options_.min_p_heard);
   for (const PreparedScan::Heard& h : scan.heard) {
-    model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
-    const double lp = cell.p_heard > options_.min_p_heard
-                          ? std::log(static_cast<double>(cell.p_heard))
-                          : log_min_p;
-    const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
-    sum += h.weight * std::max(t, options_.min_term_log);
+    sum += WeightedHeardTerm(scan, h, x, y, options_.bilinear);
   }
-  if (options_.use_missed_aps) {
-    const double log_qmin = std::log(options_.missed_min_prob);
-    for (int32_t ap : model_->StrongApsNear(scan.floor, x, y)) {
-      if (scan.heard_mask[ap]) continue;
-      if (!model_->Lookup(scan.floor, ap, x, y, bilinear, &cell)) continue;
-      if (cell.p_heard < options_.missed_min_p_heard ||
-          cell.mean_dbm < options_.missed_min_mean_dbm) {
-        continue;
-      }
-      const double q = 1.0 - static_cast<double>(cell.p_heard);
-      sum += q > options_.missed_min_prob ? std::log(q) : log_qmin;
-    }
-  }
+  AddMissedAps(scan, x, y, &sum);
   return sum;
 }
 
@@ -174,34 +183,16 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   }
   // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
   const bool bilinear = options_.bilinear && !nearest_cell;
-  const double log_min_p = std::log(options_.min_p_heard);
-  WifiModel::Cell cell;
   for (const PreparedScan::Heard& h : scan.heard) {
     for (size_t i = 0; i < n; ++i) {
-      if (!finite[i]) continue;
-      model_->Lookup(scan.floor, h.ap, xs[i], ys[i], bilinear, &cell);
-      const double lp = cell.p_heard > options_.min_p_heard
-                            ? std::log(static_cast<double>(cell.p_heard))
-                            : log_min_p;
-      const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
-      sum[i] += h.weight * std::max(t, options_.min_term_log);
+      if (finite[i]) sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear);
     }
   }
-  const double log_qmin = std::log(options_.missed_min_prob);
   for (size_t i = 0; i < n; ++i) {
-    if (!finite[i]) {
+    if (finite[i]) {
+      AddMissedAps(scan, xs[i], ys[i], &sum[i]);
+    } else {
       sum[i] = options_.min_term_log * scan.n_terms;
-    } else if (options_.use_missed_aps) {
-      for (int32_t ap : model_->StrongApsNear(scan.floor, xs[i], ys[i])) {
-        if (scan.heard_mask[ap]) continue;
-        if (!model_->Lookup(scan.floor, ap, xs[i], ys[i], bilinear, &cell)) continue;
-        if (cell.p_heard < options_.missed_min_p_heard ||
-            cell.mean_dbm < options_.missed_min_mean_dbm) {
-          continue;
-        }
-        const double q = 1.0 - static_cast<double>(cell.p_heard);
-        sum[i] += q > options_.missed_min_prob ? std::log(q) : log_qmin;
-      }
     }
     sum[i] *= scan.scale;
   }

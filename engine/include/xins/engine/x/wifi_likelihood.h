@@ -159,6 +159,12 @@ class WifiLikelihood {
 
  private:
   double HeardTerm(double residual, double sigma) const;
+  // One heard AP's weighted term at (x, y); and, added to *sum term by term,
+  // the penalties of the strong APs near (x, y) that the scan missed: the two
+  // parts of RawLogProbabilityAt, shared by the one-point and batch paths.
+  double WeightedHeardTerm(const PreparedScan& scan, const PreparedScan::Heard& h,
+                           double x, double y, bool bilinear) const;
+  void AddMissedAps(const PreparedScan& scan, double x, double y, double* sum) const;
 
   const WifiModel* model_;
   WifiLikelihoodOptions options_;
