@@ -59,25 +59,33 @@ absl::Status AdminAuth::Reload() {
   return absl::OkStatus();
 }
 
-absl::Status AdminAuth::Check(std::string_view authorization) const {
-  if (authorization.empty()) {
-    return absl::UnauthenticatedError(
-        "admin call without credentials: send metadata 'authorization: Bearer <token>' with the "
-        "token from xinsd's --admin-token-file");
-  }
+std::optional<std::string_view> BearerToken(std::string_view authorization) {
   constexpr std::string_view kScheme = "Bearer ";
   // Debian's Abseil has its own string_view type: convert explicitly.
   auto absl_view = [](std::string_view v) { return absl::string_view(v.data(), v.size()); };
   if (authorization.size() <= kScheme.size() ||
       !absl::EqualsIgnoreCase(absl_view(authorization.substr(0, kScheme.size())),
                               absl_view(kScheme))) {
+    return std::nullopt;
+  }
+  const absl::string_view token =
+      absl::StripAsciiWhitespace(absl_view(authorization.substr(kScheme.size())));
+  return std::string_view(token.data(), token.size());
+}
+
+absl::Status AdminAuth::Check(std::string_view authorization) const {
+  if (authorization.empty()) {
+    return absl::UnauthenticatedError(
+        "admin call without credentials: send metadata 'authorization: Bearer <token>' with the "
+        "token from xinsd's --admin-token-file");
+  }
+  const std::optional<std::string_view> presented = BearerToken(authorization);
+  if (!presented) {
     return absl::UnauthenticatedError(
         "authorization must use the Bearer scheme: 'authorization: Bearer <token>'");
   }
-  absl::string_view presented =
-      absl::StripAsciiWhitespace(absl_view(authorization.substr(kScheme.size())));
   std::lock_guard<std::mutex> lock(mu_);
-  if (!ConstantTimeEquals(std::string_view(presented.data(), presented.size()), token_)) {
+  if (!ConstantTimeEquals(*presented, token_)) {
     return absl::UnauthenticatedError("invalid admin token");
   }
   return absl::OkStatus();

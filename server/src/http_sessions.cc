@@ -4,8 +4,6 @@
 #include <optional>
 #include <vector>
 
-#include "absl/strings/ascii.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "xins/server/auth.h"
 
@@ -77,7 +75,6 @@ void HttpSessions::Start(const v1::TrackStart& start,
       done(added.status());
       return;
     }
-    session->token = added->started.resume_token();
     {
       std::lock_guard<std::mutex> lock(mu_);
       sessions_[added->started.session_id()] = session;
@@ -94,21 +91,14 @@ absl::StatusOr<std::shared_ptr<HttpSessions::Session>> HttpSessions::FindLocked(
         "no live session '", id.substr(0, 64), "': it ended, or was idle for more than ",
         options_.idle_timeout.count(), " s; start a new one with POST /v1/sessions"));
   }
-  constexpr std::string_view kScheme = "Bearer ";
-  if (authorization.size() <= kScheme.size() ||
-      !absl::EqualsIgnoreCase(absl::string_view(authorization.data(), kScheme.size()),
-                              absl::string_view(kScheme.data(), kScheme.size()))) {
+  const std::optional<std::string_view> presented = BearerToken(authorization);
+  if (!presented) {
     return absl::UnauthenticatedError(
         "session calls need 'authorization: Bearer <resume_token>' with the "
         "resumeToken that "
         "POST /v1/sessions returned");
   }
-  absl::string_view presented = absl::StripAsciiWhitespace(absl::string_view(
-      authorization.data() + kScheme.size(), authorization.size() - kScheme.size()));
-  if (!ConstantTimeEquals(std::string_view(presented.data(), presented.size()),
-                          it->second->token)) {
-    return absl::UnauthenticatedError("wrong resume token for this session");
-  }
+  if (absl::Status st = registry_->Authorize(id, *presented, "http"); !st.ok()) return st;
   return it->second;
 }
 

@@ -59,16 +59,8 @@ absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Resume(const std::str
                                                                   std::string_view transport,
                                                                   Terminate terminate) {
   std::lock_guard<std::mutex> lock(mu_);
-  auto it = sessions_.find(id);
-  if (it == sessions_.end() || it->second.entry.transport != transport) {
-    return absl::NotFoundError(absl::StrCat(
-        "no session '", id.substr(0, 64), "' to resume: it ended, or was detached for more than ",
-        options_.idle_timeout.count(), " s; start a new session"));
-  }
-  Record& r = it->second;
-  if (!ConstantTimeEquals(token, r.entry.started.resume_token())) {
-    return absl::UnauthenticatedError("wrong resume_token for this session");
-  }
+  if (absl::Status st = AuthorizeLocked(id, token, transport); !st.ok()) return st;
+  Record& r = sessions_.at(id);
   if (r.entry.terminate) {
     r.entry.terminate(absl::AbortedError("this session was resumed on another stream"));
   }
@@ -77,6 +69,26 @@ absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Resume(const std::str
   Attached out{r.entry.started, r.entry.session, r.attachment};
   out.started.set_resumed(true);
   return out;
+}
+
+absl::Status SessionRegistry::AuthorizeLocked(const std::string& id, std::string_view token,
+                                              std::string_view transport) const {
+  auto it = sessions_.find(id);
+  if (it == sessions_.end() || it->second.entry.transport != transport) {
+    return absl::NotFoundError(absl::StrCat(
+        "no session '", id.substr(0, 64), "' to resume: it ended, or was detached for more than ",
+        options_.idle_timeout.count(), " s; start a new session"));
+  }
+  if (!ConstantTimeEquals(token, it->second.entry.started.resume_token())) {
+    return absl::UnauthenticatedError("wrong resume_token for this session");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status SessionRegistry::Authorize(const std::string& id, std::string_view token,
+                                        std::string_view transport) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return AuthorizeLocked(id, token, transport);
 }
 
 void SessionRegistry::Detach(const std::string& id, uint64_t attachment, Clock::time_point now) {

@@ -7,6 +7,7 @@
 
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -41,6 +42,10 @@ class AdminAuth {
 
 // True when a and b are equal; the time taken depends only on their lengths.
 bool ConstantTimeEquals(std::string_view a, std::string_view b);
+
+// The token of an `authorization: Bearer <token>` value (scheme case-insensitive, the token
+// stripped of surrounding whitespace); nullopt when the value does not use the Bearer scheme.
+std::optional<std::string_view> BearerToken(std::string_view authorization);
 
 }  // namespace xins::server
 

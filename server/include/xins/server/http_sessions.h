@@ -6,8 +6,8 @@
 //   SessionRegistry (transport "http"), which gives it an unguessable id and resume token and
 //   enforces --max-sessions (RESOURCE_EXHAUSTED, HTTP 429). A start with resume fields is
 //   INVALID_ARGUMENT: HTTP sessions live between requests and need no resume.
-// - Batch: the caller presents `authorization: Bearer <resume_token>` (compared in constant
-//   time). The batch is converted with Track's limits, then processed on the session's strand;
+// - Batch: the caller presents `authorization: Bearer <resume_token>` (checked by the
+//   registry, in constant time). The batch is converted with Track's limits, then processed on the session's strand;
 //   `done` is called from there with the batch's warnings and estimates. Batches of one session
 //   run in the order they arrive. At most Options::max_pending_batches wait per session: beyond
 //   that, RESOURCE_EXHAUSTED (HTTP 429), as a client that sends faster than its session keeps
@@ -75,7 +75,6 @@ class HttpSessions {
  private:
   struct Session {
     std::shared_ptr<TrackSession> track;
-    std::string token;
     std::atomic<Clock::rep> last_used{0};  // Clock::time_point's count
     std::atomic<int> pending{0};           // batches posted, not yet answered
     std::mutex mu;

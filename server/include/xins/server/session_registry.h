@@ -89,6 +89,10 @@ class SessionRegistry {
   absl::StatusOr<Attached> Add(Entry entry, Clock::time_point now = Clock::now());
   absl::StatusOr<Attached> Resume(const std::string& id, std::string_view token,
                                   std::string_view transport, Terminate terminate);
+  // OK if `token` is the session's resume token (constant-time compare); NOT_FOUND for an
+  // unknown id or one of another transport, UNAUTHENTICATED for a wrong token.
+  absl::Status Authorize(const std::string& id, std::string_view token,
+                         std::string_view transport) const;
   void Detach(const std::string& id, uint64_t attachment, Clock::time_point now = Clock::now());
   // Removes the session if `attachment` is still its current one.
   void Remove(const std::string& id, uint64_t attachment);
@@ -116,6 +120,8 @@ class SessionRegistry {
     Clock::time_point detached_at;  // valid while !entry.terminate
   };
   int TerminateWhere(const std::function<bool(const Record&)>& which, const absl::Status& status);
+  absl::Status AuthorizeLocked(const std::string& id, std::string_view token,
+                               std::string_view transport) const;
 
   const RegistryOptions options_;
   mutable std::mutex mu_;
