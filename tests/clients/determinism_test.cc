@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 
 #include "square_venue.h"
 #include "xins/client/track_client.h"
@@ -82,15 +81,7 @@ std::vector<std::string> ThroughTheLibrary(const std::string& db, const v1::Trac
 
 TEST(Determinism, TheSameSeedGivesTheSameEstimatesThroughTheLibraryAndTheService) {
   const std::string dir = ::testing::TempDir() + "/determinism_test";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  std::ofstream(dir + "/token") << kToken << "\n";
-  server::ServerOptions o;
-  o.db_path = dir + "/xins.db";
-  o.admin_token_file = dir + "/token";
-  o.grpc_listen = "127.0.0.1:0";
-  o.http_listen = "127.0.0.1:0";
-  o.worker_threads = 2;
+  const server::ServerOptions o = testing_venue::TestServerOptions(dir, kToken);
   auto server = server::Server::Start(o);
   ASSERT_TRUE(server.ok()) << server.status();
   testing_venue::SeedSquareVenue((*server)->grpc_port(), kToken);

@@ -1,4 +1,5 @@
-// A localisable test venue for client tests against the in-process server: "mall", one 20 m x
+// An in-process server's options for a test (its own directory, token file, free ports), and a
+// localisable test venue for client tests against it: "mall", one 20 m x
 // 20 m floor F1 with a synthetic WiFi survey (four corner APs, log-distance path loss,
 // fingerprints on a 2 m grid), published as version 1; and batches of a phone lying still that
 // hear those APs at (5, 5).
@@ -8,18 +9,36 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
 
+#include "xins/server/options.h"
 #include "xins/v1/admin.grpc.pb.h"
 #include "xins/v1/locator.pb.h"
 
 namespace xins::testing_venue {
 
 constexpr int64_t kT0 = 1'700'000'000'000'000;
+
+// Options of a server keeping its store and token in `dir` (emptied first), on free ports.
+inline server::ServerOptions TestServerOptions(const std::string& dir, const std::string& token) {
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir + "/token") << token << "\n";
+  server::ServerOptions o;
+  o.db_path = dir + "/xins.db";
+  o.admin_token_file = dir + "/token";
+  o.grpc_listen = "127.0.0.1:0";
+  o.http_listen = "127.0.0.1:0";
+  o.worker_threads = 2;
+  o.shutdown_grace_s = 1;
+  return o;
+}
 
 // Four APs near the corners of a 20 m x 20 m floor; RSSI by log-distance path loss.
 inline const std::vector<std::pair<std::string, std::pair<double, double>>> kAps = {

@@ -7,8 +7,6 @@
 #include <atomic>
 #include <boost/asio.hpp>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
 #include <list>
 #include <mutex>
 #include <set>
@@ -100,26 +98,14 @@ class TrackClientTest : public ::testing::Test {
   void SetUp() override {
     dir_ = ::testing::TempDir() + "/track_client_test_" +
            ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    std::ofstream(dir_ + "/token") << kToken << "\n";
-    server::ServerOptions o;
-    o.db_path = dir_ + "/xins.db";
-    o.admin_token_file = dir_ + "/token";
-    o.grpc_listen = "127.0.0.1:0";
-    o.http_listen = "127.0.0.1:0";
-    o.worker_threads = 2;
-    o.shutdown_grace_s = 1;
-    auto s = server::Server::Start(o);
+    auto s = server::Server::Start(testing_venue::TestServerOptions(dir_, kToken));
     ASSERT_TRUE(s.ok()) << s.status();
     server_ = *std::move(s);
-    SeedVenue();
+    testing_venue::SeedSquareVenue(server_->grpc_port(), kToken);
     proxy_ = std::make_unique<Proxy>(server_->grpc_port());
     channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(proxy_->port()),
                                    grpc::InsecureChannelCredentials());
   }
-
-  void SeedVenue() { testing_venue::SeedSquareVenue(server_->grpc_port(), kToken); }
 
   v1::TrackStart Start() {
     v1::TrackStart s;

@@ -19,12 +19,8 @@ class SessionBadInputTest : public ::testing::TestWithParam<TrackMode> {
   void SetUp() override {
     world_ = testing::EightApWorld(0x400);
     world_.shadow_sigma_db = 1.5;
-    std::mt19937 rng(51);
-    std::string why;
-    model_ = std::make_shared<WifiModel>();
-    ASSERT_TRUE(WifiModel::Build({{0, "F1", 60, 40}}, world_.Survey(0, 2.0, 0.5, &rng), {},
-                                 model_.get(), &why))
-        << why;
+    model_ = testing::SurveyedOneFloorModel(world_, 51);
+    ASSERT_NE(model_, nullptr);
   }
 
   std::shared_ptr<const Venue> MakeVenue(bool with_wifi) {

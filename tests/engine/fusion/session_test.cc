@@ -109,12 +109,8 @@ class RecoveryCheckTest : public ::testing::Test {
   void SetUp() override {
     world_ = testing::EightApWorld(0x300);
     world_.shadow_sigma_db = 1.0;
-    std::mt19937 rng(41);
-    std::string why;
-    auto model = std::make_shared<WifiModel>();
-    ASSERT_TRUE(WifiModel::Build({{0, "F1", 60, 40}}, world_.Survey(0, 2.0, 0.5, &rng), {},
-                                 model.get(), &why))
-        << why;
+    auto model = testing::SurveyedOneFloorModel(world_, 41);
+    ASSERT_NE(model, nullptr);
     std::vector<Floor> floors(1);
     floors[0].name = "F1";
     venue_ = std::make_shared<const Venue>("v", 1, std::move(floors), model);

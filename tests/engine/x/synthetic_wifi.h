@@ -9,9 +9,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
+#include "gtest/gtest.h"
+
+#include "xins/engine/x/wifi_model.h"
 #include "xins/engine/x/wifi_types.h"
 
 namespace xins::engine::testing {
@@ -87,6 +92,21 @@ inline SyntheticWorld EightApWorld(ApId base = 0x0011223344000000ull) {
     w.aps.push_back(ap);
   }
   return w;
+}
+
+// The heat maps of `world` on one 60 m x 40 m floor "F1", surveyed on a 2 m grid (0.5 m
+// position noise) with `seed`; null (and a test failure) if the build fails.
+inline std::shared_ptr<WifiModel> SurveyedOneFloorModel(const SyntheticWorld& world,
+                                                        uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::string why;
+  auto model = std::make_shared<WifiModel>();
+  if (!WifiModel::Build({{0, "F1", 60, 40}}, world.Survey(0, 2.0, 0.5, &rng), {}, model.get(),
+                        &why)) {
+    ADD_FAILURE() << why;
+    return nullptr;
+  }
+  return model;
 }
 
 }  // namespace xins::engine::testing
