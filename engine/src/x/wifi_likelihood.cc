@@ -53,10 +53,7 @@ WifiLikelihood::WifiLikelihood(const WifiModel* model,
 }
 
 double WifiLikelihood::EntryWeight(int32_t age_ms) const {
-  if (age_ms <= options_.fresh_age_ms) return 1.0;
-  if (age_ms >= options_.max_age_ms) return 0.0;
-  return static_cast<double>(options_.max_age_ms - age_ms) /
-         static_cast<double>(options_.max_age_ms - options_.fresh_age_ms);
+  return StalenessWeight(age_ms, options_.fresh_age_ms, options_.max_age_ms);
 }
 
 double WifiLikelihood::HeardTerm(double residual, double sigma) const {

@@ -50,13 +50,6 @@ uint16_t QuantCoverage(double w) {
   return static_cast<uint16_t>(std::clamp(std::round(w * 256.0), 0.0, 65535.0));
 }
 
-double StaleWeight(int32_t age_ms, const WifiModelOptions& o) {
-  if (age_ms <= o.fresh_age_ms) return 1.0;
-  if (age_ms >= o.max_age_ms) return 0.0;
-  return static_cast<double>(o.max_age_ms - age_ms) /
-         static_cast<double>(o.max_age_ms - o.fresh_age_ms);
-}
-
 // ---- little-endian writer / reader ----------------------------------------
 class Writer {
  public:
@@ -338,7 +331,7 @@ bool WifiModel::Build(const std::vector<WifiFloorSpec>& floors,
       const WifiScan& scan = fingerprints[k].scan;
       std::unordered_map<ApId, size_t> seen;
       for (const WifiEntry& e : scan.entries) {
-        const double s = StaleWeight(std::max(0, e.age_ms), options);
+        const double s = StalenessWeight(e.age_ms, options.fresh_age_ms, options.max_age_ms);
         std::vector<Obs>& v = by_ap[e.id];
         auto it = seen.find(e.id);
         if (it != seen.end()) {

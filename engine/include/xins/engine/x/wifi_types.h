@@ -50,6 +50,15 @@ struct WifiEntry {
   int32_t age_ms = 0;         // Scan time - last seen; >= 0.
 };
 
+// Weight of an entry of age `age_ms` (negative counts as 0): 1 up to
+// fresh_ms, falling linearly to 0 at max_ms (> fresh_ms), 0 beyond. Heat maps,
+// and likelihoods both discount cached entries with it.
+inline double StalenessWeight(int32_t age_ms, int32_t fresh_ms, int32_t max_ms) {
+  if (age_ms <= fresh_ms) return 1.0;
+  if (age_ms >= max_ms) return 0.0;
+  return static_cast<double>(max_ms - age_ms) / static_cast<double>(max_ms - fresh_ms);
+}
+
 // One scan (WiFi, beacons, or both merged).
 struct WifiScan {
   int64_t t_us = 0;
