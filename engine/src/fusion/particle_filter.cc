@@ -168,8 +168,9 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
   std::vector<double>& ll = scratch_w_;
   ll.resize(n);
   double best = -std::numeric_limits<double>::infinity();
+  observation.LogLikelihoods(floor_, x_, y_, &ll);
   for (size_t i = 0; i < n; ++i) {
-    ll[i] = tempering * observation.LogLikelihood(floor_[i], x_[i], y_[i]);
+    ll[i] *= tempering;
     if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
     best = std::max(best, ll[i]);
   }

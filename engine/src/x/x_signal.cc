@@ -5,6 +5,15 @@
 #include <string>
 
 namespace xins::engine {
+
+void XSignalLikelihood::LogLikelihoods(const std::vector<int>& floor,
+                                       const std::vector<double>& x,
+                                       const std::vector<double>& y,
+                                       std::vector<double>* out) const {
+  const size_t n = std::min({floor.size(), x.size(), y.size()});
+  out->resize(n);
+  for (size_t i = 0; i < n; ++i) (*out)[i] = LogLikelihood(floor[i], x[i], y[i]);
+}
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -100,6 +109,30 @@ WifiScanLikelihood::WifiScanLikelihood(const WifiLikelihood* likelihood,
 double WifiScanLikelihood::LogLikelihood(int floor, double x, double y) const {
   if (floor < 0 || floor >= static_cast<int>(prepared_.size())) return 0.0;
   return likelihood_->LogProbabilityAt(prepared_[floor], x, y);
+}
+
+void WifiScanLikelihood::LogLikelihoods(const std::vector<int>& floor,
+                                        const std::vector<double>& x,
+                                        const std::vector<double>& y,
+                                        std::vector<double>* out) const {
+  const size_t n = std::min({floor.size(), x.size(), y.size()});
+  out->assign(n, 0.0);  // Unknown floors: 0, as LogLikelihood.
+  std::vector<size_t> index;
+  std::vector<double> fx, fy, ll;
+  for (int f = 0; f < static_cast<int>(prepared_.size()); ++f) {
+    index.clear();
+    fx.clear();
+    fy.clear();
+    for (size_t i = 0; i < n; ++i) {
+      if (floor[i] != f) continue;
+      index.push_back(i);
+      fx.push_back(x[i]);
+      fy.push_back(y[i]);
+    }
+    if (index.empty()) continue;
+    likelihood_->LogProbabilities(prepared_[f], fx, fy, &ll);
+    for (size_t k = 0; k < index.size(); ++k) (*out)[index[k]] = ll[k];
+  }
 }
 
 }  // namespace xins::engine

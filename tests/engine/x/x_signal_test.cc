@@ -3,10 +3,12 @@
 
 #include <cmath>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "synthetic_wifi.h"
 
 namespace xins::engine {
 namespace {
@@ -72,6 +74,35 @@ TEST(XSignalTest, PeerLikelihoodCombinesSigmasAndFloors) {
   std::vector<std::unique_ptr<XSignalLikelihood>> signals;
   signals.push_back(std::make_unique<PeerFixLikelihood>(peer));
   EXPECT_TRUE(std::isfinite(signals[0]->LogLikelihood(1, std::nan(""), 0)));
+}
+
+// The particle filter weighs a whole cloud in one call; it must give exactly
+// what particle-by-particle calls give (determinism, issue 5), including for
+// floors the model does not have and non-finite positions.
+TEST(XSignalTest, WifiCloudLikelihoodsEqualOnePointCalls) {
+  const testing::SyntheticWorld world = testing::EightApWorld();
+  const std::shared_ptr<WifiModel> model = testing::SurveyedOneFloorModel(world, 3);
+  ASSERT_NE(model, nullptr);
+  const WifiLikelihood lik(model.get());
+  std::mt19937 rng(5);
+  const WifiScanLikelihood scan(&lik, world.Sample(20, 15, 0, &rng), 0.0);
+  std::uniform_real_distribution<double> ux(-5, 65), uy(-5, 45);
+  std::vector<int> floor;
+  std::vector<double> x, y, out;
+  for (int i = 0; i < 500; ++i) {
+    floor.push_back(i % 17 == 0 ? 1 : (i % 23 == 0 ? -1 : 0));
+    x.push_back(i % 31 == 0 ? std::nan("") : ux(rng));
+    y.push_back(uy(rng));
+  }
+  scan.LogLikelihoods(floor, x, y, &out);
+  ASSERT_EQ(out.size(), x.size());
+  int informative = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    EXPECT_EQ(out[i], scan.LogLikelihood(floor[i], x[i], y[i])) << i;
+    EXPECT_TRUE(std::isfinite(out[i]));
+    informative += out[i] != 0.0;
+  }
+  EXPECT_GT(informative, 400);
 }
 
 }  // namespace

@@ -26,6 +26,8 @@
 #ifndef XINS_ENGINE_X_X_SIGNAL_H_
 #define XINS_ENGINE_X_X_SIGNAL_H_
 
+#include <vector>
+
 #include "xins/engine/x/wifi_likelihood.h"
 
 namespace xins::engine {
@@ -35,6 +37,13 @@ class XSignalLikelihood {
   virtual ~XSignalLikelihood() = default;
   // Log-likelihood at a position (floor index, floor-frame meters). Finite.
   virtual double LogLikelihood(int floor, double x, double y) const = 0;
+  // LogLikelihood at many positions (a particle cloud): (*out)[i] is
+  // bit-for-bit LogLikelihood(floor[i], x[i], y[i]). The default loops; the
+  // WiFi scan walks one AP's heat map over all the positions of a floor
+  // before the next AP's, which keeps that AP's tiles in cache (particle
+  // by particle, every heard AP was a cache miss).
+  virtual void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
+                              const std::vector<double>& y, std::vector<double>* out) const;
 };
 
 struct Georeference {
@@ -97,6 +106,8 @@ class WifiScanLikelihood : public XSignalLikelihood {
   WifiScanLikelihood(const WifiLikelihood* likelihood, const WifiScan& scan,
                      double offset_db);
   double LogLikelihood(int floor, double x, double y) const override;
+  void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
+                      const std::vector<double>& y, std::vector<double>* out) const override;
 
  private:
   const WifiLikelihood* likelihood_;
