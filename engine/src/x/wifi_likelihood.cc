@@ -24,15 +24,11 @@ bool WifiLikelihoodOptions::IsValid(std::string* why) const {
   if (fresh_age_ms < 0 || max_age_ms <= fresh_age_ms) {
     return Fail(why, "need 0 <= fresh_age_ms < max_age_ms");
   }
-  if (!Prob(min_p_heard) || !Prob(p_absent_floor) || !Prob(missed_min_prob)) {
-    return Fail(why, "min_p_heard, p_absent_floor, missed_min_prob in (0, 1)");
+  if (!Prob(min_p_heard) || !Prob(p_absent_floor)) {
+    return Fail(why, "min_p_heard, p_absent_floor in (0, 1)");
   }
   if (!std::isfinite(min_term_log) || min_term_log >= 0.0) {
     return Fail(why, "min_term_log must be finite and negative");
-  }
-  if (!std::isfinite(missed_min_p_heard) || missed_min_p_heard < 0.0 ||
-      missed_min_p_heard > 1.0 || !std::isfinite(missed_min_mean_dbm)) {
-    return Fail(why, "bad missed-AP thresholds");
   }
   if (!Positive(exponent) || exponent > 1.0) {
     return Fail(why, "exponent must be in (0, 1]");
@@ -119,9 +115,18 @@ void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
 
 double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
                                          const PreparedScan::Heard& h, double x,
-                                         double y, bool bilinear) const {
+                                         double y, bool bilinear, double* heard_miss) const {
   WifiModel::Cell cell;
-  model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
+  const bool stored = model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
+  if (options_.use_missed_aps) {
+    if (!bilinear) {
+      *heard_miss += WifiModel::MissLog(cell, stored);
+    } else {
+      WifiModel::Cell nearest;
+      *heard_miss += WifiModel::MissLog(
+          nearest, model_->Lookup(scan.floor, h.ap, x, y, false, &nearest));
+    }
+  }
   const double lp = cell.p_heard > options_.min_p_heard
                         ? std::log(static_cast<double>(cell.p_heard))
                         : std::log(options_.min_p_heard);
@@ -129,21 +134,10 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
   return h.weight * std::max(t, options_.min_term_log);
 }
 
-void WifiLikelihood::AddMissedAps(const PreparedScan& scan, double x, double y,
-                                  double* sum) const {
-  if (!options_.use_missed_aps) return;
-  const double log_qmin = std::log(options_.missed_min_prob);
-  WifiModel::Cell cell;
-  for (int32_t ap : model_->StrongApsNear(scan.floor, x, y)) {
-    if (scan.heard_mask[ap]) continue;
-    if (!model_->Lookup(scan.floor, ap, x, y, options_.bilinear, &cell)) continue;
-    if (cell.p_heard < options_.missed_min_p_heard ||
-        cell.mean_dbm < options_.missed_min_mean_dbm) {
-      continue;
-    }
-    const double q = 1.0 - static_cast<double>(cell.p_heard);
-    *sum += q > options_.missed_min_prob ? std::log(q) : log_qmin;
-  }
+double WifiLikelihood::MissedApsTerm(const PreparedScan& scan, double x, double y,
+                                     double heard_miss) const {
+  if (!options_.use_missed_aps) return 0.0;
+  return model_->MissedLogAt(scan.floor, x, y) - heard_miss;
 }
 
 double WifiLikelihood::RawLogProbabilityAt(const PreparedScan& scan, double x,
@@ -152,11 +146,11 @@ double WifiLikelihood::RawLogProbabilityAt(const PreparedScan& scan, double x,
   if (!std::isfinite(x) || !std::isfinite(y))
     return options_.min_term_log * scan.n_terms;
   double sum = scan.absent_log;
+  double heard_miss = 0.0;
   for (const PreparedScan::Heard& h : scan.heard) {
-    sum += WeightedHeardTerm(scan, h, x, y, options_.bilinear);
+    sum += WeightedHeardTerm(scan, h, x, y, options_.bilinear, &heard_miss);
   }
-  AddMissedAps(scan, x, y, &sum);
-  return sum;
+  return sum + MissedApsTerm(scan, x, y, heard_miss);
 }
 
 double WifiLikelihood::LogProbabilityAt(const PreparedScan& scan, double x,
@@ -173,6 +167,7 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   out->assign(n, 0.0);
   if (scan.floor < 0 || scan.n_terms == 0) return;
   std::vector<double>& sum = *out;
+  std::vector<double> heard_miss(n, 0.0);
   std::vector<uint8_t> finite(n);
   for (size_t i = 0; i < n; ++i) {
     finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
@@ -182,15 +177,12 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   const bool bilinear = options_.bilinear && !nearest_cell;
   for (const PreparedScan::Heard& h : scan.heard) {
     for (size_t i = 0; i < n; ++i) {
-      if (finite[i]) sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear);
+      if (finite[i]) sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, &heard_miss[i]);
     }
   }
   for (size_t i = 0; i < n; ++i) {
-    if (finite[i]) {
-      AddMissedAps(scan, xs[i], ys[i], &sum[i]);
-    } else {
-      sum[i] = options_.min_term_log * scan.n_terms;
-    }
+    sum[i] = finite[i] ? sum[i] + MissedApsTerm(scan, xs[i], ys[i], heard_miss[i])
+                       : options_.min_term_log * scan.n_terms;
     sum[i] *= scan.scale;
   }
 }

@@ -455,40 +455,29 @@ bool WifiModel::Build(const std::vector<WifiFloorSpec>& floors,
 void WifiModel::BuildIndexes() {
   all_ids_.clear();
   constexpr int T = kTileCells;
+  std::vector<double> missed;
   for (Floor& f : floors_) {
-    f.tiles_x = (f.nx + T - 1) / T;
-    f.tiles_y = (f.ny + T - 1) / T;
-    f.strong_tile_aps.assign(static_cast<size_t>(f.tiles_x) * f.tiles_y, {});
-    for (size_t a = 0; a < f.aps.size(); ++a) {
-      const ApGrid& ap = f.aps[a];
+    missed.assign(static_cast<size_t>(f.nx) * f.ny, 0.0);
+    for (const ApGrid& ap : f.aps) {
       all_ids_.push_back(ap.id);
       for (int u = 0; u < ap.tny; ++u) {
         for (int t = 0; t < ap.tnx; ++t) {
-          const int32_t off =
-              ap.tile_offset[static_cast<size_t>(u) * ap.tnx + t];
+          const int32_t off = ap.tile_offset[static_cast<size_t>(u) * ap.tnx + t];
           if (off < 0) continue;
           const int ia = std::max(ap.i0, (ap.t0 + t) * T);
           const int ib = std::min(ap.i0 + ap.nx, (ap.t0 + t + 1) * T);
           const int ja = std::max(ap.j0, (ap.u0 + u) * T);
           const int jb = std::min(ap.j0 + ap.ny, (ap.u0 + u + 1) * T);
-          bool strong = false;
-          for (int j = ja; j < jb && !strong; ++j) {
+          for (int j = ja; j < jb; ++j) {
             for (int i = ia; i < ib; ++i) {
-              const Cell c = Decode(ap.cells[off + (j % T) * T + (i % T)]);
-              if (c.p_heard >= kStrongPHeard && c.mean_dbm >= kStrongMeanDbm) {
-                strong = true;
-                break;
-              }
+              missed[static_cast<size_t>(j) * f.nx + i] +=
+                  MissLog(Decode(ap.cells[off + (j % T) * T + (i % T)]), true);
             }
-          }
-          if (strong) {
-            f.strong_tile_aps[static_cast<size_t>(ap.u0 + u) * f.tiles_x +
-                              (ap.t0 + t)]
-                .push_back(static_cast<int32_t>(a));
           }
         }
       }
     }
+    f.missed_log.assign(missed.begin(), missed.end());
   }
   std::sort(all_ids_.begin(), all_ids_.end());
   all_ids_.erase(std::unique(all_ids_.begin(), all_ids_.end()), all_ids_.end());
@@ -609,15 +598,12 @@ bool WifiModel::Lookup(int floor, int ap_index, double x, double y,
   return any;
 }
 
-const std::vector<int32_t>& WifiModel::StrongApsNear(int floor, double x,
-                                                     double y) const {
-  static const std::vector<int32_t>* const kEmpty = new std::vector<int32_t>();
+double WifiModel::MissedLogAt(int floor, double x, double y) const {
   const Floor& f = floors_[floor];
-  const double fx = x / f.cell, fy = y / f.cell;
-  if (!(fx >= 0.0 && fy >= 0.0 && fx < f.nx && fy < f.ny)) return *kEmpty;
-  const int t = static_cast<int>(fx) / kTileCells;
-  const int u = static_cast<int>(fy) / kTileCells;
-  return f.strong_tile_aps[static_cast<size_t>(u) * f.tiles_x + t];
+  const double inv = 1.0 / f.cell;  // The same cell arithmetic as Lookup.
+  const double fx = x * inv, fy = y * inv;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < f.nx && fy < f.ny)) return 0.0;
+  return f.missed_log[static_cast<size_t>(static_cast<int>(fy)) * f.nx + static_cast<int>(fx)];
 }
 
 size_t WifiModel::MemoryBytes() const {
@@ -625,14 +611,11 @@ size_t WifiModel::MemoryBytes() const {
   for (const Floor& f : floors_) {
     bytes += sizeof(Floor) + f.spec.name.capacity() +
              f.coverage.capacity() * sizeof(uint16_t) +
-             f.aps.capacity() * sizeof(ApGrid) +
-             f.strong_tile_aps.capacity() * sizeof(std::vector<int32_t>);
+             f.aps.capacity() * sizeof(ApGrid) + f.missed_log.capacity() * sizeof(float);
     for (const ApGrid& ap : f.aps) {
       bytes += ap.cells.capacity() * sizeof(uint32_t) +
                ap.tile_offset.capacity() * sizeof(int32_t);
     }
-    for (const auto& t : f.strong_tile_aps)
-      bytes += t.capacity() * sizeof(int32_t);
   }
   return bytes;
 }

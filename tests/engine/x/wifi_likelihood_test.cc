@@ -157,6 +157,48 @@ TEST_F(WifiLikelihoodTest, MissingStrongApsAreEvidence) {
   EXPECT_LT(at_ap2, std::log(0.2));
 }
 
+// The missed-AP term, written out the slow way (the file comment of
+// wifi_likelihood.h): every AP of the floor that the scan did not hear and
+// whose nearest cell is stored with p_heard >= 0.5 and mean >= -80 dBm costs
+// log max(1 - p_heard, 0.05). The likelihood gets it from the model's per-cell
+// sum minus the heard APs' share; both must agree at every point.
+TEST_F(WifiLikelihoodTest, MissedApTermMatchesTheDefinition) {
+  WifiLikelihoodOptions with, without;
+  without.use_missed_aps = false;
+  const WifiLikelihood a(&model_, with), b(&model_, without);
+  std::mt19937 rng(21);
+  int points_with_penalty = 0;
+  for (int k = 0; k < 6; ++k) {
+    WifiScan scan = world_.Sample(6.0 + 7.0 * k, 8.0 + 4.0 * k, 0.0, &rng);
+    // Hear only half the APs, so that both heard and missed ones are strong.
+    scan.entries.resize(scan.entries.size() / 2);
+    const PreparedScan pa = a.Prepare(scan, 0, 0.0), pb = b.Prepare(scan, 0, 0.0);
+    std::vector<double> xs, ys, batch;
+    for (double y = -1.5; y < world_.height + 2; y += 1.3) {
+      for (double x = -1.5; x < world_.width + 2; x += 1.7) {
+        double expected = 0.0;
+        for (int ap = 0; ap < model_.num_aps(0); ++ap) {
+          if (pa.heard_mask[ap]) continue;
+          WifiModel::Cell c;
+          if (!model_.Lookup(0, ap, x, y, false, &c)) continue;
+          if (c.p_heard < 0.5f || c.mean_dbm < -80.0f) continue;
+          expected += std::log(std::max(1.0 - c.p_heard, 0.05));
+        }
+        points_with_penalty += expected < 0.0;
+        const double got = a.RawLogProbabilityAt(pa, x, y) - b.RawLogProbabilityAt(pb, x, y);
+        EXPECT_NEAR(got, expected, 1e-4) << "at " << x << ", " << y;
+        xs.push_back(x);
+        ys.push_back(y);
+      }
+    }
+    a.LogProbabilities(pa, xs, ys, &batch);
+    for (size_t i = 0; i < xs.size(); ++i) {
+      EXPECT_EQ(batch[i], a.LogProbabilityAt(pa, xs[i], ys[i]));
+    }
+  }
+  EXPECT_GT(points_with_penalty, 100);
+}
+
 TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
   const WifiLikelihood lik(&model_);
   std::mt19937 rng(16);

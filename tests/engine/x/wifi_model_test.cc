@@ -193,7 +193,7 @@ TEST(WifiModelTest, SerializeRoundTripIsExact) {
         EXPECT_EQ(a.p_heard, b.p_heard);
       }
     }
-    EXPECT_EQ(back.StrongApsNear(0, 20, 20), model.StrongApsNear(0, 20, 20));
+    EXPECT_EQ(back.MissedLogAt(0, 20, 20), model.MissedLogAt(0, 20, 20));
   }
 }
 

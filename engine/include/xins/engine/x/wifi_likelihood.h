@@ -18,9 +18,11 @@
 //  - f is a Gaussian or (default, robust to multipath and body shadowing) a
 //    Student-t with nu degrees of freedom and scale sigma; each heard term
 //    is floored at min_term_log.
-//  - "Expected" means p_a(P) >= missed_min_p_heard and mu_a(P) >=
-//    missed_min_mean_dbm (strong APs only: weak ones are often missing from
-//    real scans). q_min bounds the penalty of one missing AP.
+//  - "Expected" means p_a(P) >= 0.5 and mu_a(P) >= -80 dBm at P's nearest
+//    cell (strong APs only: weak ones are often missing from real scans);
+//    q_min = 0.05 bounds the penalty of one missing AP (WifiModel::MissLog).
+//    The model keeps the sum over all expected APs per cell, so the term costs
+//    that sum minus the heard APs' share, not a lookup per expected AP.
 //  - APs the survey never heard on any floor are ignored: they carry no
 //    information about P (new APs, phones' hotspots), so adding one cannot
 //    change the result.
@@ -45,7 +47,7 @@
 //
 // Speed. Prepare() resolves a scan against one floor once (binary searches,
 // offset, tempering factor); LogProbabilityAt() then costs one grid lookup
-// per heard AP plus a scan of the APs near P for the missing ones.
+// per heard AP plus one for the missing ones.
 #ifndef XINS_ENGINE_X_WIFI_LIKELIHOOD_H_
 #define XINS_ENGINE_X_WIFI_LIKELIHOOD_H_
 
@@ -68,10 +70,7 @@ struct WifiLikelihoodOptions {
   double min_p_heard = 1e-3;     // p_min.
   double p_absent_floor = 0.01;  // p_absent.
   double min_term_log = -20.0;   // Floor of one heard term.
-  bool use_missed_aps = true;
-  double missed_min_p_heard = 0.5;
-  double missed_min_mean_dbm = -80.0;
-  double missed_min_prob = 0.05;  // q_min.
+  bool use_missed_aps = true;  // (which APs count, and q_min: wifi_model.h, MissLog)
   double exponent = 1.0;
   bool normalize_by_ap_count = true;
   double effective_aps = 8.0;  // n_eff.
@@ -159,12 +158,13 @@ class WifiLikelihood {
 
  private:
   double HeardTerm(double residual, double sigma) const;
-  // One heard AP's weighted term at (x, y); and, added to *sum term by term,
-  // the penalties of the strong APs near (x, y) that the scan missed: the two
-  // parts of RawLogProbabilityAt, shared by the one-point and batch paths.
+  // The two parts of RawLogProbabilityAt, shared by the one-point and batch
+  // paths: one heard AP's weighted term at (x, y), which also adds to *heard_miss
+  // the missed-AP penalty that the model's per-cell sum counts for that AP
+  // there; and the missed-AP term, that sum minus the heard APs' share.
   double WeightedHeardTerm(const PreparedScan& scan, const PreparedScan::Heard& h,
-                           double x, double y, bool bilinear) const;
-  void AddMissedAps(const PreparedScan& scan, double x, double y, double* sum) const;
+                           double x, double y, bool bilinear, double* heard_miss) const;
+  double MissedApsTerm(const PreparedScan& scan, double x, double y, double heard_miss) const;
 
   const WifiModel* model_;
   WifiLikelihoodOptions options_;

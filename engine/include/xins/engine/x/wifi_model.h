@@ -57,6 +57,7 @@
 #ifndef XINS_ENGINE_X_WIFI_MODEL_H_
 #define XINS_ENGINE_X_WIFI_MODEL_H_
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -155,15 +156,25 @@ class WifiModel {
   // p_heard outside any support, alpha p0 / (W + alpha), at (x, y).
   double OutsideSupportPHeard(int floor, double x, double y) const;
 
-  // APs of `floor` that are "strong" somewhere in the tile holding (x, y)
-  // (tiles of kTileCells x kTileCells cells): p_heard >= kStrongPHeard and
-  // mean >= kStrongMeanDbm in at least one of its cells. These are the
-  // candidates for the likelihood's missed-AP terms. Empty off the grid.
-  const std::vector<int32_t>& StrongApsNear(int floor, double x,
-                                            double y) const;
+  // Missed-AP penalties (wifi_likelihood.h, the "not heard" terms). AP a is
+  // expected at cell q when its cell there is stored with p_heard >=
+  // kExpectedPHeard and mean >= kExpectedMeanDbm; a scan that does not hear
+  // it there pays MissLog = log max(1 - p_heard, kMissedMinProb).
+  // MissedLogAt(x, y) is the sum of MissLog over every AP expected at the
+  // cell holding (x, y) (0 off the grid), precomputed per cell, so that a
+  // likelihood adds MissedLogAt minus the MissLog of the APs the scan heard:
+  // O(heard APs) per point instead of a lookup per expected AP.
+  double MissedLogAt(int floor, double x, double y) const;
+  // The penalty of one looked-up cell (0 unless stored and expected).
+  static double MissLog(const Cell& cell, bool stored) {
+    if (!stored || cell.p_heard < kExpectedPHeard || cell.mean_dbm < kExpectedMeanDbm) return 0.0;
+    const double q = 1.0 - static_cast<double>(cell.p_heard);
+    return q > kMissedMinProb ? std::log(q) : std::log(kMissedMinProb);
+  }
   static constexpr int kTileCells = 8;
-  static constexpr float kStrongPHeard = 0.3f;
-  static constexpr float kStrongMeanDbm = -85.0f;
+  static constexpr float kExpectedPHeard = 0.5f;
+  static constexpr float kExpectedMeanDbm = -80.0f;
+  static constexpr double kMissedMinProb = 0.05;
 
   // Bytes held (grids, coverage, indexes).
   size_t MemoryBytes() const;
@@ -190,9 +201,8 @@ class WifiModel {
     int32_t nx = 0, ny = 0;
     std::vector<uint16_t> coverage;  // W in 1/256 steps.
     std::vector<ApGrid> aps;         // Sorted by id, unique.
-    // Derived (not serialised).
-    int32_t tiles_x = 0, tiles_y = 0;
-    std::vector<std::vector<int32_t>> strong_tile_aps;
+    // Derived (not serialised): MissedLogAt per cell, row-major.
+    std::vector<float> missed_log;
   };
 
   void BuildIndexes();
