@@ -17,6 +17,34 @@ bool Fail(std::string* why, const std::string& message) {
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 bool Prob(double v) { return std::isfinite(v) && v > 0.0 && v < 1.0; }
 
+// log of every quantised cell field (WifiModel::Decode), computed the way
+// the one-cell code computes it, so that table and std::log agree bit for bit.
+struct CellLogTables {
+  std::vector<double> log_p;     // log p_heard, per 16-bit code.
+  std::vector<double> miss_log;  // WifiModel::MissLog's log max(1 - p, q_min).
+  std::vector<double> log_sigma; // log sigma, per 8-bit code.
+};
+
+const CellLogTables& Tables() {
+  static const CellLogTables* const tables = [] {
+    auto* t = new CellLogTables;
+    t->log_p.resize(65536);
+    t->miss_log.resize(65536);
+    for (uint32_t k = 0; k < 65536; ++k) {
+      const double p = static_cast<double>(WifiModel::Decode(k << 16).p_heard);
+      t->log_p[k] = std::log(p);
+      const double q = 1.0 - p;
+      t->miss_log[k] = q > WifiModel::kMissedMinProb ? std::log(q) : std::log(WifiModel::kMissedMinProb);
+    }
+    t->log_sigma.resize(256);
+    for (uint32_t k = 0; k < 256; ++k) {
+      t->log_sigma[k] = std::log(static_cast<double>(WifiModel::Decode(k << 8).sigma_db));
+    }
+    return t;
+  }();
+  return *tables;
+}
+
 }  // namespace
 
 bool WifiLikelihoodOptions::IsValid(std::string* why) const {
@@ -53,13 +81,17 @@ double WifiLikelihood::EntryWeight(int32_t age_ms) const {
 }
 
 double WifiLikelihood::HeardTerm(double residual, double sigma) const {
+  return HeardTermLogSigma(residual, sigma, std::log(sigma));
+}
+
+double WifiLikelihood::HeardTermLogSigma(double residual, double sigma, double log_sigma) const {
   const double z = residual / sigma;
   double lp;
   if (options_.density == WifiLikelihoodOptions::Density::kGaussian) {
-    lp = -0.5 * std::log(2.0 * kPi) - std::log(sigma) - 0.5 * z * z;
+    lp = -0.5 * std::log(2.0 * kPi) - log_sigma - 0.5 * z * z;
   } else {
     const double nu = options_.student_nu;
-    lp = t_norm_ - std::log(sigma) - 0.5 * (nu + 1.0) * std::log1p(z * z / nu);
+    lp = t_norm_ - log_sigma - 0.5 * (nu + 1.0) * std::log1p(z * z / nu);
   }
   return lp;
 }
@@ -96,7 +128,10 @@ void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
     if (ap >= 0) {
       if (out->heard_mask[ap]) continue;  // Duplicate entry: first wins.
       out->heard_mask[ap] = 1;
-      out->heard.push_back({ap, static_cast<float>(r), static_cast<float>(w)});
+      const float rf = static_cast<float>(r);
+      const double outside_term =
+          HeardTerm(rf - static_cast<float>(m0), static_cast<float>(absent_rssi_term_sigma));
+      out->heard.push_back({ap, rf, static_cast<float>(w), outside_term});
       ++out->n_terms;
     } else if (model_->IsKnownAp(e.id)) {
       const double t = std::log(options_.p_absent_floor) +
@@ -113,24 +148,50 @@ void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
   out->scale = options_.exponent * k;
 }
 
+double WifiLikelihood::OutsideLogP(const PreparedScan& scan, double x, double y) const {
+  // As Lookup gives it: a float p_heard.
+  const float p = static_cast<float>(model_->OutsideSupportPHeard(scan.floor, x, y));
+  return p > options_.min_p_heard ? std::log(static_cast<double>(p)) : std::log(options_.min_p_heard);
+}
+
 double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
                                          const PreparedScan::Heard& h, double x,
-                                         double y, bool bilinear, double* heard_miss) const {
-  WifiModel::Cell cell;
-  const bool stored = model_->Lookup(scan.floor, h.ap, x, y, bilinear, &cell);
-  if (options_.use_missed_aps) {
-    if (!bilinear) {
-      *heard_miss += WifiModel::MissLog(cell, stored);
+                                         double y, bool bilinear, double outside_lp,
+                                         double* heard_miss) const {
+  double t;
+  if (!bilinear) {
+    // The hot path: the logs of a stored cell's quantised fields come from
+    // tables (the same values std::log gives), the outside-support term is
+    // precomputed per AP (h.outside_term) and per point (outside_lp).
+    uint32_t packed;
+    if (model_->LookupPacked(scan.floor, h.ap, x, y, &packed)) {
+      const CellLogTables& tables = Tables();
+      const WifiModel::Cell cell = WifiModel::Decode(packed);
+      const uint32_t k = packed >> 16;
+      if (options_.use_missed_aps && cell.p_heard >= WifiModel::kExpectedPHeard &&
+          cell.mean_dbm >= WifiModel::kExpectedMeanDbm) {
+        *heard_miss += tables.miss_log[k];
+      }
+      const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k]
+                                                            : std::log(options_.min_p_heard);
+      t = lp + HeardTermLogSigma(h.rssi - cell.mean_dbm, cell.sigma_db,
+                                 tables.log_sigma[(packed >> 8) & 0xff]);
     } else {
+      t = outside_lp + h.outside_term;
+    }
+  } else {
+    WifiModel::Cell cell;
+    model_->Lookup(scan.floor, h.ap, x, y, true, &cell);
+    if (options_.use_missed_aps) {
       WifiModel::Cell nearest;
       *heard_miss += WifiModel::MissLog(
           nearest, model_->Lookup(scan.floor, h.ap, x, y, false, &nearest));
     }
+    const double lp = cell.p_heard > options_.min_p_heard
+                          ? std::log(static_cast<double>(cell.p_heard))
+                          : std::log(options_.min_p_heard);
+    t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
   }
-  const double lp = cell.p_heard > options_.min_p_heard
-                        ? std::log(static_cast<double>(cell.p_heard))
-                        : std::log(options_.min_p_heard);
-  const double t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
   return h.weight * std::max(t, options_.min_term_log);
 }
 
@@ -147,8 +208,9 @@ double WifiLikelihood::RawLogProbabilityAt(const PreparedScan& scan, double x,
     return options_.min_term_log * scan.n_terms;
   double sum = scan.absent_log;
   double heard_miss = 0.0;
+  const double outside_lp = OutsideLogP(scan, x, y);
   for (const PreparedScan::Heard& h : scan.heard) {
-    sum += WeightedHeardTerm(scan, h, x, y, options_.bilinear, &heard_miss);
+    sum += WeightedHeardTerm(scan, h, x, y, options_.bilinear, outside_lp, &heard_miss);
   }
   return sum + MissedApsTerm(scan, x, y, heard_miss);
 }
@@ -167,17 +229,20 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   out->assign(n, 0.0);
   if (scan.floor < 0 || scan.n_terms == 0) return;
   std::vector<double>& sum = *out;
-  std::vector<double> heard_miss(n, 0.0);
+  std::vector<double> heard_miss(n, 0.0), outside_lp(n, 0.0);
   std::vector<uint8_t> finite(n);
   for (size_t i = 0; i < n; ++i) {
     finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
     sum[i] = scan.absent_log;
+    if (finite[i]) outside_lp[i] = OutsideLogP(scan, xs[i], ys[i]);
   }
   // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
   const bool bilinear = options_.bilinear && !nearest_cell;
   for (const PreparedScan::Heard& h : scan.heard) {
     for (size_t i = 0; i < n; ++i) {
-      if (finite[i]) sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, &heard_miss[i]);
+      if (finite[i]) {
+        sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, outside_lp[i], &heard_miss[i]);
+      }
     }
   }
   for (size_t i = 0; i < n; ++i) {

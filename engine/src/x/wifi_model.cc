@@ -493,7 +493,7 @@ bool WifiModel::Packed(const ApGrid& ap, int i, int j, uint32_t* value) {
   return true;
 }
 
-WifiModel::Cell WifiModel::Decode(uint32_t v) const {
+WifiModel::Cell WifiModel::Decode(uint32_t v) {
   Cell c;
   c.mean_dbm = static_cast<float>(v & 0xff) * 0.5f - 128.0f;
   c.sigma_db = static_cast<float>((v >> 8) & 0xff) * 0.25f;
@@ -540,6 +540,16 @@ double WifiModel::OutsideSupportPHeard(int floor, double x, double y) const {
   return a * options_.prior_p_heard / (CoverageAt(floor, x, y) + a);
 }
 
+bool WifiModel::LookupPacked(int floor, int ap_index, double x, double y,
+                             uint32_t* packed) const {
+  const Floor& f = floors_[floor];
+  const ApGrid& ap = f.aps[ap_index];
+  const double inv = 1.0 / f.cell;
+  const double fx = x * inv - ap.i0, fy = y * inv - ap.j0;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < ap.nx && fy < ap.ny)) return false;
+  return Packed(ap, ap.i0 + static_cast<int>(fx), ap.j0 + static_cast<int>(fy), packed);
+}
+
 bool WifiModel::Lookup(int floor, int ap_index, double x, double y,
                        bool bilinear, Cell* cell) const {
   const Floor& f = floors_[floor];
@@ -556,14 +566,10 @@ bool WifiModel::Lookup(int floor, int ap_index, double x, double y,
     return outside;
   };
   if (!bilinear) {
-    const double fx = x * inv - ap.i0, fy = y * inv - ap.j0;
-    if (fx >= 0.0 && fy >= 0.0 && fx < ap.nx && fy < ap.ny) {
-      uint32_t v;
-      if (Packed(ap, ap.i0 + static_cast<int>(fx), ap.j0 + static_cast<int>(fy),
-                 &v)) {
-        *cell = Decode(v);
-        return true;
-      }
+    uint32_t v;
+    if (LookupPacked(floor, ap_index, x, y, &v)) {
+      *cell = Decode(v);
+      return true;
     }
     *cell = outside_value();
     return false;

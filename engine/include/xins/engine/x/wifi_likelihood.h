@@ -84,6 +84,9 @@ struct PreparedScan {
     int32_t ap = 0;       // Index in the floor's model.
     float rssi = 0.0f;    // Observed RSSI minus the device offset.
     float weight = 1.0f;  // Staleness weight s_a.
+    // HeardTerm against the outside-support values (m0, s0): the same for
+    // every point outside the AP's support.
+    double outside_term = 0.0;
   };
   int floor = -1;
   double offset_db = 0.0;
@@ -162,8 +165,13 @@ class WifiLikelihood {
   // paths: one heard AP's weighted term at (x, y), which also adds to *heard_miss
   // the missed-AP penalty that the model's per-cell sum counts for that AP
   // there; and the missed-AP term, that sum minus the heard APs' share.
+  // outside_lp is log max(p_heard outside any support, p_min) at the point
+  // (OutsideLogP; one log per point, shared by the APs whose support misses it).
   double WeightedHeardTerm(const PreparedScan& scan, const PreparedScan::Heard& h,
-                           double x, double y, bool bilinear, double* heard_miss) const;
+                           double x, double y, bool bilinear, double outside_lp,
+                           double* heard_miss) const;
+  double OutsideLogP(const PreparedScan& scan, double x, double y) const;
+  double HeardTermLogSigma(double residual, double sigma, double log_sigma) const;
   double MissedApsTerm(const PreparedScan& scan, double x, double y, double heard_miss) const;
 
   const WifiModel* model_;

@@ -151,6 +151,12 @@ class WifiModel {
   // support; outside it *cell holds the outside-support values above.
   bool Lookup(int floor, int ap, double x, double y, bool bilinear,
               Cell* cell) const;
+  // Lookup's nearest-cell case without decoding: the packed cell if stored
+  // (the likelihood's hot path turns its fields into logs by table).
+  bool LookupPacked(int floor, int ap, double x, double y, uint32_t* packed) const;
+  // A packed cell's fields: mean in 0.5 dB steps from -128 dBm (bits 0-7),
+  // sigma in 0.25 dB steps (bits 8-15), p_heard in 1/65535 steps (bits 16-31).
+  static Cell Decode(uint32_t packed);
   // Survey kernel weight W(q) at (x, y) (nearest cell; 0 off the grid).
   double CoverageAt(int floor, double x, double y) const;
   // p_heard outside any support, alpha p0 / (W + alpha), at (x, y).
@@ -206,7 +212,6 @@ class WifiModel {
   };
 
   void BuildIndexes();
-  Cell Decode(uint32_t packed) const;
   // Packed value of absolute cell (i, j) of `ap` if stored (caller checks
   // that (i, j) is in the AP's cell box).
   static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value);
