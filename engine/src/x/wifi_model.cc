@@ -483,24 +483,6 @@ void WifiModel::BuildIndexes() {
   all_ids_.erase(std::unique(all_ids_.begin(), all_ids_.end()), all_ids_.end());
 }
 
-bool WifiModel::Packed(const ApGrid& ap, int i, int j, uint32_t* value) {
-  constexpr int T = kTileCells;
-  const int32_t off =
-      ap.tile_offset[static_cast<size_t>(j / T - ap.u0) * ap.tnx +
-                     (i / T - ap.t0)];
-  if (off < 0) return false;
-  *value = ap.cells[off + (j % T) * T + (i % T)];
-  return true;
-}
-
-WifiModel::Cell WifiModel::Decode(uint32_t v) {
-  Cell c;
-  c.mean_dbm = static_cast<float>(v & 0xff) * 0.5f - 128.0f;
-  c.sigma_db = static_cast<float>((v >> 8) & 0xff) * 0.25f;
-  c.p_heard = static_cast<float>(v >> 16) * (1.0f / 65535.0f);
-  return c;
-}
-
 int WifiModel::FloorIndexOfOrdinal(int32_t ordinal) const {
   for (size_t f = 0; f < floors_.size(); ++f) {
     if (floors_[f].spec.ordinal == ordinal) return static_cast<int>(f);
@@ -538,16 +520,6 @@ double WifiModel::CoverageAt(int floor, double x, double y) const {
 double WifiModel::OutsideSupportPHeard(int floor, double x, double y) const {
   const double a = options_.prior_p_weight;
   return a * options_.prior_p_heard / (CoverageAt(floor, x, y) + a);
-}
-
-bool WifiModel::LookupPacked(int floor, int ap_index, double x, double y,
-                             uint32_t* packed) const {
-  const Floor& f = floors_[floor];
-  const ApGrid& ap = f.aps[ap_index];
-  const double inv = 1.0 / f.cell;
-  const double fx = x * inv - ap.i0, fy = y * inv - ap.j0;
-  if (!(fx >= 0.0 && fy >= 0.0 && fx < ap.nx && fy < ap.ny)) return false;
-  return Packed(ap, ap.i0 + static_cast<int>(fx), ap.j0 + static_cast<int>(fy), packed);
 }
 
 bool WifiModel::Lookup(int floor, int ap_index, double x, double y,

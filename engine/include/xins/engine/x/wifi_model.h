@@ -153,10 +153,24 @@ class WifiModel {
               Cell* cell) const;
   // Lookup's nearest-cell case without decoding: the packed cell if stored
   // (the likelihood's hot path turns its fields into logs by table).
-  bool LookupPacked(int floor, int ap, double x, double y, uint32_t* packed) const;
+  // Inline: it is the innermost call of every likelihood.
+  bool LookupPacked(int floor, int ap, double x, double y, uint32_t* packed) const {
+    const Floor& f = floors_[floor];
+    const ApGrid& g = f.aps[ap];
+    const double inv = 1.0 / f.cell;
+    const double fx = x * inv - g.i0, fy = y * inv - g.j0;
+    if (!(fx >= 0.0 && fy >= 0.0 && fx < g.nx && fy < g.ny)) return false;
+    return Packed(g, g.i0 + static_cast<int>(fx), g.j0 + static_cast<int>(fy), packed);
+  }
   // A packed cell's fields: mean in 0.5 dB steps from -128 dBm (bits 0-7),
   // sigma in 0.25 dB steps (bits 8-15), p_heard in 1/65535 steps (bits 16-31).
-  static Cell Decode(uint32_t packed);
+  static Cell Decode(uint32_t v) {
+    Cell c;
+    c.mean_dbm = static_cast<float>(v & 0xff) * 0.5f - 128.0f;
+    c.sigma_db = static_cast<float>((v >> 8) & 0xff) * 0.25f;
+    c.p_heard = static_cast<float>(v >> 16) * (1.0f / 65535.0f);
+    return c;
+  }
   // Survey kernel weight W(q) at (x, y) (nearest cell; 0 off the grid).
   double CoverageAt(int floor, double x, double y) const;
   // p_heard outside any support, alpha p0 / (W + alpha), at (x, y).
@@ -214,7 +228,13 @@ class WifiModel {
   void BuildIndexes();
   // Packed value of absolute cell (i, j) of `ap` if stored (caller checks
   // that (i, j) is in the AP's cell box).
-  static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value);
+  static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value) {
+    constexpr int T = kTileCells;
+    const int32_t off = ap.tile_offset[static_cast<size_t>(j / T - ap.u0) * ap.tnx + (i / T - ap.t0)];
+    if (off < 0) return false;
+    *value = ap.cells[off + (j % T) * T + (i % T)];
+    return true;
+  }
 
   WifiModelOptions options_;
   std::vector<Floor> floors_;
