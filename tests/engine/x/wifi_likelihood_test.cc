@@ -199,6 +199,37 @@ TEST_F(WifiLikelihoodTest, MissedApTermMatchesTheDefinition) {
   EXPECT_GT(points_with_penalty, 100);
 }
 
+// One heard AP, written out: log max(p, p_min) + the Student-t log density of
+// the residual (with std::log1p), floored at min_term_log, plus the missed
+// APs. The likelihood's table and series shortcuts must give the same values.
+TEST_F(WifiLikelihoodTest, HeardTermMatchesTheFormula) {
+  WifiLikelihoodOptions o;
+  o.use_missed_aps = false;
+  o.normalize_by_ap_count = false;
+  const WifiLikelihood lik(&model_, o);
+  const double nu = o.student_nu;
+  const double norm = std::lgamma(0.5 * (nu + 1)) - std::lgamma(0.5 * nu) - 0.5 * std::log(nu * M_PI);
+  int stored = 0;
+  for (float rssi = -99.0f; rssi <= -20.0f; rssi += 3.7f) {
+    WifiScan scan;
+    scan.entries.push_back({world_.aps[3].id, rssi, 2412, 0});
+    const PreparedScan p = lik.Prepare(scan, 0, 0.0);
+    ASSERT_EQ(p.heard.size(), 1u);
+    for (double y = 0.5; y < world_.height; y += 2.9) {
+      for (double x = 0.5; x < world_.width; x += 3.3) {
+        WifiModel::Cell c;
+        stored += model_.Lookup(0, p.heard[0].ap, x, y, false, &c);
+        const double z = (static_cast<double>(rssi) - c.mean_dbm) / c.sigma_db;
+        const double t = std::log(std::max<double>(c.p_heard, o.min_p_heard)) + norm -
+                         std::log(c.sigma_db) - 0.5 * (nu + 1) * std::log1p(z * z / nu);
+        EXPECT_NEAR(lik.RawLogProbabilityAt(p, x, y), std::max(t, o.min_term_log), 1e-6)
+            << x << ", " << y << " rssi " << rssi;
+      }
+    }
+  }
+  EXPECT_GT(stored, 100);
+}
+
 TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
   const WifiLikelihood lik(&model_);
   std::mt19937 rng(16);
