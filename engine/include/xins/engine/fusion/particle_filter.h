@@ -47,7 +47,7 @@
 // hypotheses the caller gives (Recover) or, with none, by keeping the
 // pre-step particles.
 //
-// Deterministic given the seed: one std::mt19937_64, no global state.
+// Deterministic given the seed: one FilterRng (random.h), no global state.
 #ifndef XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
 #define XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
 
@@ -56,6 +56,7 @@
 #include <string>
 #include <vector>
 
+#include "xins/engine/fusion/random.h"
 #include "xins/engine/map/floor_plan.h"
 #include "xins/engine/x/x_signal.h"
 
@@ -192,14 +193,12 @@ class ParticleFilter {
   int KldTarget(int bins) const;
   bool SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
                             double total_weight, int* floor, Vec2* p);
-  double Gaussian() { return normal_(rng_); }
-  double Uniform() { return uniform_(rng_); }
+  double Gaussian() { return rng_.Normal(); }
+  double Uniform() { return rng_.Uniform(); }
 
   std::vector<const FloorPlan*> floors_;
   ParticleFilterOptions options_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
-  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  FilterRng rng_;
 
   // Structure of arrays; w_ normalised to sum 1 after every update.
   std::vector<double> x_, y_, offset_, scale_, w_;
