@@ -22,10 +22,12 @@ struct Scored {
   double x, y, ll;
 };
 
-// Tempered log-likelihood on the coarse grid of surveyed cells of a floor.
+// Tempered log-likelihood on the coarse grid of surveyed cells of a floor;
+// with `focus`, only at the grid points within o.focus_radius_m of one of them.
 std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
                                  const PreparedScan& prepared,
-                                 const WifiLocateOptions& o, double step_factor = 1.0) {
+                                 const WifiLocateOptions& o, double step_factor = 1.0,
+                                 const std::vector<Scored>* focus = nullptr) {
   std::vector<Scored> out;
   const WifiModel& model = lik.model();
   const int floor = prepared.floor;
@@ -40,6 +42,13 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
     for (int i = 0; i < nx; ++i) {
       const double x = (i + 0.5) * step;
       if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
+      if (focus != nullptr &&
+          std::none_of(focus->begin(), focus->end(), [&](const Scored& c) {
+            return (c.x - x) * (c.x - x) + (c.y - y) * (c.y - y) <=
+                   o.focus_radius_m * o.focus_radius_m;
+          })) {
+        continue;
+      }
       xs.push_back(x);
       ys.push_back(y);
     }
@@ -61,6 +70,15 @@ double FloorScore(const std::vector<Scored>& s, const WifiLocateOptions& o) {
   double sum = 0.0;
   for (const Scored& c : s) sum += std::exp(c.ll - mx);
   return mx + std::log(sum / static_cast<double>(s.size()));
+}
+
+// The prescreen's focus_top_k best points (all of them when fewer).
+std::vector<Scored> FocusOf(std::vector<Scored> pre, const WifiLocateOptions& o) {
+  const size_t k = std::min(pre.size(), static_cast<size_t>(o.focus_top_k));
+  std::partial_sort(pre.begin(), pre.begin() + k, pre.end(),
+                    [](const Scored& a, const Scored& b) { return a.ll > b.ll; });
+  pre.resize(k);
+  return pre;
 }
 
 std::vector<double> Softmax(const std::vector<double>& scores, double temp) {
@@ -144,19 +162,39 @@ WifiFix Refine(const WifiLikelihood& lik, const PreparedScan& prepared,
   return fix;
 }
 
+std::vector<Scored> FocusedCoarseScores(const WifiLikelihood& lik, const PreparedScan& prepared,
+                                        const WifiLocateOptions& o,
+                                        const std::vector<Scored>& focus) {
+  return CoarseScores(lik, prepared, o, 1.0, focus.empty() ? nullptr : &focus);
+}
+
+// One floor's coarse search as ScoreFloors runs it (for LocateOnFloor).
+std::vector<Scored> FloorCoarseScores(const WifiLikelihood& lik, const PreparedScan& prepared,
+                                      const WifiLocateOptions& o) {
+  if (o.prescreen_step_factor > 1.0 && o.focus_radius_m > 0.0) {
+    return FocusedCoarseScores(
+        lik, prepared, o, FocusOf(CoarseScores(lik, prepared, o, o.prescreen_step_factor), o));
+  }
+  return CoarseScores(lik, prepared, o);
+}
+
 // Scores every floor (coarse grid), best upper bound first; a floor whose
 // upper bound is below the best score so far by more than prune_margin
 // keeps its bound as score (its probability is then at most
 // exp(-prune_margin) relative) and is not searched.
+// With the prescreen and focus_radius_m > 0, *focus holds per floor the
+// prescreen points its coarse search is restricted to (empty: whole floor).
 bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
                  double offset_db, const WifiLocateOptions& o,
                  std::vector<PreparedScan>* prepared,
                  std::vector<std::vector<Scored>>* coarse,
-                 std::vector<double>* scores) {
+                 std::vector<double>* scores,
+                 std::vector<std::vector<Scored>>* focus) {
   constexpr double kPruneMargin = 10.0;
   const int n = lik.model().num_floors();
   prepared->assign(n, PreparedScan());
   coarse->assign(n, {});
+  focus->assign(n, {});
   scores->assign(n, -std::numeric_limits<double>::infinity());
   std::vector<std::pair<double, int>> order;
   for (int f = 0; f < n; ++f) {
@@ -171,9 +209,10 @@ bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
   std::vector<double> prescore(n, std::numeric_limits<double>::infinity());
   if (o.prescreen_step_factor > 1.0) {
     for (auto& [key, f] : order) {
-      const std::vector<Scored> pre = CoarseScores(lik, (*prepared)[f], o, o.prescreen_step_factor);
+      std::vector<Scored> pre = CoarseScores(lik, (*prepared)[f], o, o.prescreen_step_factor);
       prescore[f] = pre.empty() ? -std::numeric_limits<double>::infinity() : FloorScore(pre, o);
       key = std::min(key, prescore[f]);
+      if (o.focus_radius_m > 0.0) (*focus)[f] = FocusOf(std::move(pre), o);
     }
   }
   std::sort(order.begin(), order.end(),
@@ -189,7 +228,7 @@ bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
       (*scores)[f] = prescore[f];
       continue;
     }
-    (*coarse)[f] = CoarseScores(lik, (*prepared)[f], o);
+    (*coarse)[f] = FocusedCoarseScores(lik, (*prepared)[f], o, (*focus)[f]);
     if ((*coarse)[f].empty()) continue;
     (*scores)[f] = FloorScore((*coarse)[f], o);
     best = std::max(best, (*scores)[f]);
@@ -218,8 +257,11 @@ bool WifiLocateOptions::IsValid(std::string* why) const {
   if (!std::isfinite(min_coverage) || min_coverage < 0.0) {
     return Fail(why, "min_coverage must be >= 0");
   }
-  if (top_k_coarse < 1 || top_k_fine < 1)
+  if (top_k_coarse < 1 || top_k_fine < 1 || focus_top_k < 1)
     return Fail(why, "top_k must be >= 1");
+  if (!std::isfinite(focus_radius_m) || focus_radius_m < 0.0) {
+    return Fail(why, "focus_radius_m must be >= 0");
+  }
   if (!std::isfinite(min_sigma_m) || min_sigma_m < 0.0) {
     return Fail(why, "min_sigma_m must be >= 0");
   }
@@ -233,8 +275,9 @@ std::vector<double> ClassifyFloor(const WifiLikelihood& likelihood,
   std::vector<PreparedScan> prepared;
   std::vector<std::vector<Scored>> coarse;
   std::vector<double> scores;
+  std::vector<std::vector<Scored>> focus;
   if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores)) {
+                   &scores, &focus)) {
     return std::vector<double>(likelihood.model().num_floors(), 0.0);
   }
   return Softmax(scores, o.floor_temperature);
@@ -247,7 +290,7 @@ WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
   WifiFix fix;
   if (floor < 0 || floor >= likelihood.model().num_floors()) return fix;
   const PreparedScan prepared = likelihood.Prepare(scan, floor, offset_db);
-  return Refine(likelihood, prepared, CoarseScores(likelihood, prepared, o), o);
+  return Refine(likelihood, prepared, FloorCoarseScores(likelihood, prepared, o), o);
 }
 
 std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
@@ -258,9 +301,10 @@ std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
   std::vector<PreparedScan> prepared;
   std::vector<std::vector<Scored>> coarse;
   std::vector<double> scores;
+  std::vector<std::vector<Scored>> focus;
   std::vector<WifiFix> out;
   if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores)) {
+                   &scores, &focus)) {
     return out;
   }
   const std::vector<double> probs = Softmax(scores, o.floor_temperature);
@@ -268,7 +312,7 @@ std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
     if (probs[f] < min_probability || prepared[f].n_terms == 0) continue;
     // A pruned floor (score = its bound) still gets its own coarse search.
     std::vector<Scored> c = coarse[f].empty()
-                                ? CoarseScores(likelihood, prepared[f], o)
+                                ? FocusedCoarseScores(likelihood, prepared[f], o, focus[f])
                                 : std::move(coarse[f]);
     WifiFix fix = Refine(likelihood, prepared[f], std::move(c), o);
     if (!fix.valid) continue;
@@ -285,9 +329,10 @@ WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
   std::vector<PreparedScan> prepared;
   std::vector<std::vector<Scored>> coarse;
   std::vector<double> scores;
+  std::vector<std::vector<Scored>> focus;
   WifiFix fix;
   if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores)) {
+                   &scores, &focus)) {
     fix.floor_probabilities.assign(likelihood.model().num_floors(), 0.0);
     return fix;
   }

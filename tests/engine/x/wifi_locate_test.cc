@@ -128,6 +128,7 @@ TEST_F(WifiLocateTest, ThePrescreenKeepsTheFloorAndTheFix) {
   WifiLocateOptions full, pre;
   full.prescreen_step_factor = 0.0;
   pre.prescreen_step_factor = 3.0;
+  pre.focus_radius_m = 0.0;  // the prescreen alone (the focus: the next test)
   std::mt19937 rng(36);
   std::uniform_real_distribution<double> ux(1, 59), uy(1, 39);
   int same_floor = 0, n = 0;
@@ -143,6 +144,35 @@ TEST_F(WifiLocateTest, ThePrescreenKeepsTheFloorAndTheFix) {
     EXPECT_EQ(a.y_m, b.y_m);
   }
   EXPECT_GE(same_floor, n - 1);
+}
+
+// The focused coarse search looks near the prescreen's best points only: on
+// these clean synthetic scans it finds the floor and, within a grid step or
+// two, the fix of the whole-floor search, and it is no worse on average.
+TEST_F(WifiLocateTest, TheFocusedSearchFindsTheWholeFloorFix) {
+  const WifiLikelihood lik(&model_);
+  WifiLocateOptions whole, focused;
+  whole.focus_radius_m = 0.0;
+  ASSERT_GT(focused.focus_radius_m, 0.0);
+  std::mt19937 rng(37);
+  std::uniform_real_distribution<double> ux(1, 59), uy(1, 39);
+  int same_floor = 0, near = 0, n = 0;
+  double err_whole = 0, err_focused = 0;
+  for (int k = 0; k < 60; ++k) {
+    const double x = ux(rng), y = uy(rng);
+    const WifiScan scan = floors_[k % 2].Sample(x, y, 0.0, &rng);
+    const WifiFix a = Locate(lik, scan, 0.0, whole), b = Locate(lik, scan, 0.0, focused);
+    ASSERT_TRUE(a.valid && b.valid);
+    ++n;
+    if (a.floor != b.floor) continue;
+    ++same_floor;
+    near += std::hypot(a.x_m - b.x_m, a.y_m - b.y_m) <= 2 * whole.coarse_step_m;
+    err_whole += std::hypot(a.x_m - x, a.y_m - y);
+    err_focused += std::hypot(b.x_m - x, b.y_m - y);
+  }
+  EXPECT_GE(same_floor, n - 1);
+  EXPECT_GE(near, same_floor * 9 / 10);
+  EXPECT_LE(err_focused, err_whole * 1.1);
 }
 
 TEST_F(WifiLocateTest, BatchLikelihoodIsBitForBitTheOnePointOne) {

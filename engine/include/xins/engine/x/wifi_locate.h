@@ -15,7 +15,8 @@
 // known).
 //
 // Position (coarse to fine). On the chosen floor: the top_k_coarse coarse
-// cells; around each, a fine grid (fine_step_m) within refine_radius_m;
+// cells (the coarse grid near the prescreen's best points only, see
+// focus_radius_m); around each, a fine grid (fine_step_m) within refine_radius_m;
 // the estimate is the likelihood-weighted mean of the top_k_fine fine
 // points, w_i = exp(log L_t(P_i) - max), and
 //   sigma = sqrt(min_sigma_m^2 + sum_i w_i |P_i - mean|^2 / sum_i w_i).
@@ -46,6 +47,15 @@ struct WifiLocateOptions {
   // replayed in full mode: metric 15.08 with 3, 15.04 without (run-to-run noise is about
   // 0.4), replay 18% faster.
   double prescreen_step_factor = 3.0;
+  // With the prescreen: a floor's coarse search covers only the points within focus_radius_m
+  // of its focus_top_k best prescreen points (0: the whole floor). Chosen on the survey role
+  // only (heat maps from 204 survey traces, 48 others replayed in full mode one at a time, so
+  // deterministic): metric 15.03 on the whole floor; top 4 within 5 / 6 / 8 / 10 m: 12.92 /
+  // 13.10 / 13.05 / 13.22; top 8 within 8 / 12 / 20 m: 13.83 / 14.81 / 14.79; top 1 or 2
+  // within 8 m: 15.29 / 15.28. A narrow peak of the 3 m grid far from every good 9 m point is
+  // more often a sparse-survey artefact than the user; and the search costs a third.
+  double focus_radius_m = 8.0;
+  int focus_top_k = 4;
 
   bool IsValid(std::string* why) const;
 };
