@@ -174,7 +174,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
 
   const int threads = options.worker_threads > 0
                           ? options.worker_threads
-                          : std::max(1u, std::thread::hardware_concurrency());
+                          : static_cast<int>(kWorkerThreadsPerCore *
+                                             std::max(1u, std::thread::hardware_concurrency()));
   s.pool = std::make_unique<boost::asio::thread_pool>(threads);
   s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get());
   s.admin_service =

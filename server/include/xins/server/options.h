@@ -10,12 +10,21 @@
 
 namespace xins::server {
 
+// Default worker threads per core. A session's batch that starts it or re-checks it against
+// every floor's heat maps takes 15-30 ms of CPU on a 9-floor venue, the others well under
+// 1 ms; with one thread per core, two such batches hold every thread and the light batches of
+// all other sessions queue behind them. With more threads the OS shares the cores among them.
+// Realtime load on site2 (2 cores, `xins-replay --speed realtime --duration 60`, p99 ms at
+// 25 / 50 / 100 sessions): 2 threads 45 / 101 / 420, 8: 35 / 54 / 572, 16: 31 / 46 / 181.
+inline constexpr unsigned kWorkerThreadsPerCore = 8;
+
 struct ServerOptions {
   std::string db_path = "var/xins.db";
   std::string grpc_listen = "127.0.0.1:50051";
   std::string http_listen = "127.0.0.1:8080";
   std::string admin_token_file = "var/admin-token";
-  // Worker threads for session and admin work (Boost.Asio pool); 0 = hardware concurrency.
+  // Worker threads for session and admin work (Boost.Asio pool); 0 = kWorkerThreadsPerCore
+  // per hardware core.
   int worker_threads = 0;
   // Seconds that SIGTERM/SIGINT waits for open calls before cancelling them.
   int shutdown_grace_s = 5;
