@@ -21,7 +21,7 @@ bool Prob(double v) { return std::isfinite(v) && v > 0.0 && v < 1.0; }
 // the one-cell code computes it, so that table and std::log agree bit for bit.
 struct CellLogTables {
   std::vector<double> log_p;     // log p_heard, per 16-bit code.
-  std::vector<double> miss_log;  // WifiModel::MissLog's log max(1 - p, q_min).
+  std::vector<double> miss_log;  // WifiModel::MissPenalty, per 16-bit code.
   std::vector<double> log_sigma; // log sigma, per 8-bit code.
 };
 
@@ -31,10 +31,9 @@ const CellLogTables& Tables() {
     t->log_p.resize(65536);
     t->miss_log.resize(65536);
     for (uint32_t k = 0; k < 65536; ++k) {
-      const double p = static_cast<double>(WifiModel::Decode(k << 16).p_heard);
-      t->log_p[k] = std::log(p);
-      const double q = 1.0 - p;
-      t->miss_log[k] = q > WifiModel::kMissedMinProb ? std::log(q) : std::log(WifiModel::kMissedMinProb);
+      const float p = WifiModel::Decode(k << 16).p_heard;
+      t->log_p[k] = std::log(static_cast<double>(p));
+      t->miss_log[k] = WifiModel::MissPenalty(p);
     }
     t->log_sigma.resize(256);
     for (uint32_t k = 0; k < 256; ++k) {

@@ -188,7 +188,11 @@ class WifiModel {
   // The penalty of one looked-up cell (0 unless stored and expected).
   static double MissLog(const Cell& cell, bool stored) {
     if (!stored || cell.p_heard < kExpectedPHeard || cell.mean_dbm < kExpectedMeanDbm) return 0.0;
-    const double q = 1.0 - static_cast<double>(cell.p_heard);
+    return MissPenalty(cell.p_heard);
+  }
+  // log max(1 - p_heard, kMissedMinProb): MissLog of an expected AP.
+  static double MissPenalty(float p_heard) {
+    const double q = 1.0 - static_cast<double>(p_heard);
     return q > kMissedMinProb ? std::log(q) : std::log(kMissedMinProb);
   }
   static constexpr int kTileCells = 8;
