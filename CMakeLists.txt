@@ -15,6 +15,15 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Sanitizers (issue 7): e.g. -DXINS_SANITIZE=address,undefined (`make test-sanitize`) or thread.
+# UBSan findings abort (-fno-sanitize-recover), so a finding fails its test.
+set(XINS_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list; empty for none")
+if(XINS_SANITIZE)
+  add_compile_options(-fsanitize=${XINS_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${XINS_SANITIZE})
+  message(STATUS "xins: sanitizers ${XINS_SANITIZE}")
+endif()
+
 # ---- dependencies (Debian bookworm packages; see scripts/install-deps.sh) ----
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
