@@ -1,11 +1,13 @@
 // Benchmarks of the map component on site2 F1 with all its walls (issue 4:
-// "GetCrossPossibility (ns per step segment)"), and the particle filter's step there with wall
+// "GetCrossPossibility (ns per step segment)"), the WiFi likelihood of a particle cloud on
+// heat maps over F1's extent ("ns per particle per scan"), and the particle filter's step there with wall
 // checks (issue 5: "ns per particle-step, with wall checks on site2 F1").
 // Links xins_engine only (tests/bench/CMakeLists.txt), so it reads the
 // GeoJSON itself with the header-only nlohmann/json and the ILC extent rule
 // (outline lon/lat box -> [0,W] x [0,H]); mapstore's importer does the same
 // with full validation.
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +22,8 @@
 #include "xins/engine/map/floor_plan.h"
 #include "xins/engine/fusion/particle_filter.h"
 #include "xins/engine/map/landmarks.h"
+#include "xins/engine/x/wifi_model.h"
+#include "xins/engine/x/x_signal.h"
 
 namespace xins {
 namespace {
@@ -220,5 +224,86 @@ void BM_FilterStepF1(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
 }
 BENCHMARK(BM_FilterStepF1)->Arg(500)->Arg(2000)->Arg(5000);
+
+// WiFi heat maps over site2 F1's extent from a synthetic survey (the benchmark links the engine
+// only, so it cannot read the gzip traces): an AP every 20 m, log-distance path loss
+// -35 - 25 log10(d) dBm with 4 dB shadowing, heard down to -92 dBm, scanned every 3 m. About 100
+// APs heard per scan near the middle, as in site2's real scans (~100 fresh entries).
+struct F1Wifi {
+  engine::WifiModel model;
+  std::vector<engine::ApId> ids;
+  std::vector<Vec2> aps;
+  engine::WifiScan ScanAt(const Vec2& p, std::mt19937_64* rng) const {
+    std::normal_distribution<double> shadow(0.0, 4.0);
+    engine::WifiScan scan;
+    for (size_t a = 0; a < aps.size(); ++a) {
+      const double d = std::max(1.0, (aps[a] - p).norm());
+      const double rssi = -35.0 - 25.0 * std::log10(d) + shadow(*rng);
+      if (rssi > -92.0) scan.entries.push_back({ids[a], static_cast<float>(rssi), 2437, 0});
+    }
+    return scan;
+  }
+};
+
+const F1Wifi& Wifi() {
+  static const F1Wifi* const wifi = [] {
+    auto* w = new F1Wifi;
+    const engine::Box2& b = F1(1.0).bounds();
+    const double width = b.max.x(), height = b.max.y();
+    for (double y = 10; y < height; y += 20) {
+      for (double x = 10; x < width; x += 20) {
+        w->aps.push_back(Vec2(x, y));
+        w->ids.push_back(0x001122000000ull + w->ids.size());
+      }
+    }
+    std::mt19937_64 rng(3);
+    std::vector<engine::Fingerprint> survey;
+    for (double y = 1.5; y < height; y += 3) {
+      for (double x = 1.5; x < width; x += 3) {
+        engine::Fingerprint fp;
+        fp.x_m = x;
+        fp.y_m = y;
+        fp.position_sigma_m = 0.5;
+        fp.scan = w->ScanAt(Vec2(x, y), &rng);
+        survey.push_back(std::move(fp));
+      }
+    }
+    std::string why;
+    if (!engine::WifiModel::Build({{0, "F1", width, height}}, survey, {}, &w->model, &why)) {
+      std::fprintf(stderr, "heat maps: %s\n", why.c_str());
+      std::abort();
+    }
+    return w;
+  }();
+  return *wifi;
+}
+
+// The particle filter's WiFi correction: one scan's log-likelihood at every particle of a cloud
+// of N within 10 m of the scan's true position (XSignalLikelihood::LogLikelihoods). items/s are
+// particle-scans per second: ns per particle per scan = 1e9 / items_per_second.
+void BM_WifiLikelihoodCloudF1(benchmark::State& state) {
+  const F1Wifi& wifi = Wifi();
+  const engine::WifiLikelihood lik(&wifi.model);
+  const engine::Box2& b = F1(1.0).bounds();
+  const Vec2 at(0.5 * b.max.x(), 0.5 * b.max.y());
+  std::mt19937_64 rng(5);
+  const engine::WifiScan scan = wifi.ScanAt(at, &rng);
+  const engine::WifiScanLikelihood obs(&lik, scan, 0.0);
+  const int n = static_cast<int>(state.range(0));
+  std::uniform_real_distribution<double> off(-10, 10);
+  std::vector<int> floors(n, 0);
+  std::vector<double> xs, ys, out;
+  for (int i = 0; i < n; ++i) {
+    xs.push_back(at.x() + off(rng));
+    ys.push_back(at.y() + off(rng));
+  }
+  for (auto _ : state) {
+    obs.LogLikelihoods(floors, xs, ys, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["heard_aps"] = static_cast<double>(scan.entries.size());
+}
+BENCHMARK(BM_WifiLikelihoodCloudF1)->Arg(500)->Arg(2000);
 
 }  // namespace xins
