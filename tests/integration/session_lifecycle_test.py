@@ -158,6 +158,17 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
     def metrics(self):
         return base.curl(self.server.http + "/metrics")[1]
 
+    def metrics_soon(self, line, timeout=5):
+        """The metrics once they hold `line` (or after `timeout` s): a session leaves the
+        gauges when its stream's reactor is done, which gRPC runs after the client has the
+        status, so a scrape right after can still count it."""
+        deadline = time.time() + timeout
+        text = self.metrics()
+        while line not in text and time.time() < deadline:
+            time.sleep(0.05)
+            text = self.metrics()
+        return text
+
     def test_resume_after_a_killed_client_keeps_the_session_state(self):
         stub_dir = os.path.dirname(os.path.dirname(os.path.dirname(
             base.pb["locator_pb2"].__file__)))
@@ -220,14 +231,11 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
         st = a.started()
         a.call.cancel()
         a.join()
-        deadline = time.time() + 5
-        while "xins_sessions_detached 1" not in self.metrics() and time.time() < deadline:
-            time.sleep(0.1)
-        self.assertIn("xins_sessions_detached 1", self.metrics())
+        self.assertIn("xins_sessions_detached 1", self.metrics_soon("xins_sessions_detached 1"))
         time.sleep(4 + 1 + 1.5)  # idle timeout, one sweep period, slack
         late = Stream(self, self.resume_request(st.session_id, st.resume_token))
         self.assertEqual(late.join(), self.grpc.StatusCode.NOT_FOUND, late.details)
-        self.assertIn("xins_sessions 0", self.metrics())
+        self.assertIn("xins_sessions 0", self.metrics_soon("xins_sessions 0"))
 
     def test_a_stream_that_never_starts_gets_deadline_exceeded(self):
         t = time.time()
@@ -248,7 +256,7 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
             self.assertEqual(sorted(set(s.estimate_seqs())), [1, 2, 3, 4, 5])
         ids = {s.started().session_id for s in streams}
         self.assertEqual(len(ids), n)
-        self.assertIn("xins_sessions 0", self.metrics())
+        self.assertIn("xins_sessions 0", self.metrics_soon("xins_sessions 0"))
 
     def test_max_sessions_is_resource_exhausted(self):
         streams = [Stream(self, self.start_request(f"p{i}")) for i in range(60)]
