@@ -168,72 +168,91 @@ std::vector<Scored> FocusedCoarseScores(const WifiLikelihood& lik, const Prepare
   return CoarseScores(lik, prepared, o, 1.0, focus.empty() ? nullptr : &focus);
 }
 
+// One floor's prescreen: its score on the grid prescreen_step_factor times coarser and, with
+// focus_radius_m > 0, the points its coarse search is then restricted to (empty: whole floor).
+struct Prescreen {
+  double score = -std::numeric_limits<double>::infinity();
+  std::vector<Scored> focus;
+};
+Prescreen PrescreenFloor(const WifiLikelihood& lik, const PreparedScan& prepared,
+                         const WifiLocateOptions& o) {
+  std::vector<Scored> pre = CoarseScores(lik, prepared, o, o.prescreen_step_factor);
+  Prescreen p;
+  if (!pre.empty()) p.score = FloorScore(pre, o);
+  if (o.focus_radius_m > 0.0) p.focus = FocusOf(std::move(pre), o);
+  return p;
+}
+
 // One floor's coarse search as ScoreFloors runs it (for LocateOnFloor).
 std::vector<Scored> FloorCoarseScores(const WifiLikelihood& lik, const PreparedScan& prepared,
                                       const WifiLocateOptions& o) {
   if (o.prescreen_step_factor > 1.0 && o.focus_radius_m > 0.0) {
-    return FocusedCoarseScores(
-        lik, prepared, o, FocusOf(CoarseScores(lik, prepared, o, o.prescreen_step_factor), o));
+    return FocusedCoarseScores(lik, prepared, o, PrescreenFloor(lik, prepared, o).focus);
   }
   return CoarseScores(lik, prepared, o);
 }
+
+// ScoreFloors' result, per floor index.
+struct FloorSearch {
+  std::vector<PreparedScan> prepared;
+  std::vector<std::vector<Scored>> coarse;  // Empty: not searched (pruned, or no coverage).
+  std::vector<double> scores;
+  std::vector<std::vector<Scored>> focus;  // Prescreen focus (empty: whole floor).
+  bool any = false;                        // Some floor has a heard term.
+};
 
 // Scores every floor (coarse grid), best upper bound first; a floor whose
 // upper bound is below the best score so far by more than prune_margin
 // keeps its bound as score (its probability is then at most
 // exp(-prune_margin) relative) and is not searched.
-// With the prescreen and focus_radius_m > 0, *focus holds per floor the
-// prescreen points its coarse search is restricted to (empty: whole floor).
-bool ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan,
-                 double offset_db, const WifiLocateOptions& o,
-                 std::vector<PreparedScan>* prepared,
-                 std::vector<std::vector<Scored>>* coarse,
-                 std::vector<double>* scores,
-                 std::vector<std::vector<Scored>>* focus) {
+FloorSearch ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan, double offset_db,
+                        const WifiLocateOptions& o) {
   constexpr double kPruneMargin = 10.0;
   const int n = lik.model().num_floors();
-  prepared->assign(n, PreparedScan());
-  coarse->assign(n, {});
-  focus->assign(n, {});
-  scores->assign(n, -std::numeric_limits<double>::infinity());
+  FloorSearch s;
+  s.prepared.assign(n, PreparedScan());
+  s.coarse.assign(n, {});
+  s.focus.assign(n, {});
+  s.scores.assign(n, -std::numeric_limits<double>::infinity());
+  std::vector<double> bound(n, -std::numeric_limits<double>::infinity());
   std::vector<std::pair<double, int>> order;
   for (int f = 0; f < n; ++f) {
-    lik.Prepare(scan, f, offset_db, &(*prepared)[f]);
-    if ((*prepared)[f].n_terms == 0) continue;
-    order.emplace_back(lik.UpperBound((*prepared)[f]), f);
+    lik.Prepare(scan, f, offset_db, &s.prepared[f]);
+    if (s.prepared[f].n_terms == 0) continue;
+    bound[f] = lik.UpperBound(s.prepared[f]);
+    order.emplace_back(bound[f], f);
   }
-  if (order.empty()) return false;
-  // Prescreen: each floor's score on a grid prescreen_step_factor times coarser (a ninth of
-  // the cells at 3x); floors are then searched best prescore first, and one whose prescore
-  // trails the best searched floor by more than the margin keeps its prescore.
+  s.any = !order.empty();
+  if (!s.any) return s;
+  // Prescreen: floors are searched best prescore first, and one whose prescore trails the
+  // best searched floor by more than the margin keeps its prescore.
   std::vector<double> prescore(n, std::numeric_limits<double>::infinity());
   if (o.prescreen_step_factor > 1.0) {
     for (auto& [key, f] : order) {
-      std::vector<Scored> pre = CoarseScores(lik, (*prepared)[f], o, o.prescreen_step_factor);
-      prescore[f] = pre.empty() ? -std::numeric_limits<double>::infinity() : FloorScore(pre, o);
+      Prescreen p = PrescreenFloor(lik, s.prepared[f], o);
+      prescore[f] = p.score;
       key = std::min(key, prescore[f]);
-      if (o.focus_radius_m > 0.0) (*focus)[f] = FocusOf(std::move(pre), o);
+      s.focus[f] = std::move(p.focus);
     }
   }
   std::sort(order.begin(), order.end(),
             [](const auto& a, const auto& b) { return a.first > b.first; });
   double best = -std::numeric_limits<double>::infinity();
   for (const auto& [key, f] : order) {
-    const double bound = lik.UpperBound((*prepared)[f]);
-    if (bound < best - kPruneMargin) {
-      (*scores)[f] = bound;
+    if (bound[f] < best - kPruneMargin) {
+      s.scores[f] = bound[f];
       continue;
     }
     if (prescore[f] < best - kPruneMargin) {
-      (*scores)[f] = prescore[f];
+      s.scores[f] = prescore[f];
       continue;
     }
-    (*coarse)[f] = FocusedCoarseScores(lik, (*prepared)[f], o, (*focus)[f]);
-    if ((*coarse)[f].empty()) continue;
-    (*scores)[f] = FloorScore((*coarse)[f], o);
-    best = std::max(best, (*scores)[f]);
+    s.coarse[f] = FocusedCoarseScores(lik, s.prepared[f], o, s.focus[f]);
+    if (s.coarse[f].empty()) continue;
+    s.scores[f] = FloorScore(s.coarse[f], o);
+    best = std::max(best, s.scores[f]);
   }
-  return true;
+  return s;
 }
 
 WifiLocateOptions Checked(const WifiLocateOptions& o) {
@@ -272,15 +291,9 @@ std::vector<double> ClassifyFloor(const WifiLikelihood& likelihood,
                                   const WifiScan& scan, double offset_db,
                                   const WifiLocateOptions& options) {
   const WifiLocateOptions o = Checked(options);
-  std::vector<PreparedScan> prepared;
-  std::vector<std::vector<Scored>> coarse;
-  std::vector<double> scores;
-  std::vector<std::vector<Scored>> focus;
-  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores, &focus)) {
-    return std::vector<double>(likelihood.model().num_floors(), 0.0);
-  }
-  return Softmax(scores, o.floor_temperature);
+  const FloorSearch s = ScoreFloors(likelihood, scan, offset_db, o);
+  if (!s.any) return std::vector<double>(likelihood.model().num_floors(), 0.0);
+  return Softmax(s.scores, o.floor_temperature);
 }
 
 WifiFix LocateOnFloor(const WifiLikelihood& likelihood, const WifiScan& scan,
@@ -298,23 +311,17 @@ std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
                                      double min_probability,
                                      const WifiLocateOptions& options) {
   const WifiLocateOptions o = Checked(options);
-  std::vector<PreparedScan> prepared;
-  std::vector<std::vector<Scored>> coarse;
-  std::vector<double> scores;
-  std::vector<std::vector<Scored>> focus;
+  FloorSearch s = ScoreFloors(likelihood, scan, offset_db, o);
   std::vector<WifiFix> out;
-  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores, &focus)) {
-    return out;
-  }
-  const std::vector<double> probs = Softmax(scores, o.floor_temperature);
+  if (!s.any) return out;
+  const std::vector<double> probs = Softmax(s.scores, o.floor_temperature);
   for (int f = 0; f < static_cast<int>(probs.size()); ++f) {
-    if (probs[f] < min_probability || prepared[f].n_terms == 0) continue;
+    if (probs[f] < min_probability || s.prepared[f].n_terms == 0) continue;
     // A pruned floor (score = its bound) still gets its own coarse search.
-    std::vector<Scored> c = coarse[f].empty()
-                                ? FocusedCoarseScores(likelihood, prepared[f], o, focus[f])
-                                : std::move(coarse[f]);
-    WifiFix fix = Refine(likelihood, prepared[f], std::move(c), o);
+    std::vector<Scored> c = s.coarse[f].empty()
+                                ? FocusedCoarseScores(likelihood, s.prepared[f], o, s.focus[f])
+                                : std::move(s.coarse[f]);
+    WifiFix fix = Refine(likelihood, s.prepared[f], std::move(c), o);
     if (!fix.valid) continue;
     fix.floor = f;
     fix.floor_probabilities = probs;
@@ -326,29 +333,25 @@ std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
 WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
                double offset_db, const WifiLocateOptions& options) {
   const WifiLocateOptions o = Checked(options);
-  std::vector<PreparedScan> prepared;
-  std::vector<std::vector<Scored>> coarse;
-  std::vector<double> scores;
-  std::vector<std::vector<Scored>> focus;
+  FloorSearch s = ScoreFloors(likelihood, scan, offset_db, o);
   WifiFix fix;
-  if (!ScoreFloors(likelihood, scan, offset_db, o, &prepared, &coarse,
-                   &scores, &focus)) {
+  if (!s.any) {
     fix.floor_probabilities.assign(likelihood.model().num_floors(), 0.0);
     return fix;
   }
-  std::vector<double> probs = Softmax(scores, o.floor_temperature);
+  std::vector<double> probs = Softmax(s.scores, o.floor_temperature);
   // The best floor among the searched ones (a pruned floor's score is only
   // a bound).
   int best = -1;
   for (int f = 0; f < static_cast<int>(probs.size()); ++f) {
-    if (coarse[f].empty()) continue;
-    if (best < 0 || scores[f] > scores[best]) best = f;
+    if (s.coarse[f].empty()) continue;
+    if (best < 0 || s.scores[f] > s.scores[best]) best = f;
   }
   if (best < 0) {
     fix.floor_probabilities = std::move(probs);
     return fix;
   }
-  fix = Refine(likelihood, prepared[best], std::move(coarse[best]), o);
+  fix = Refine(likelihood, s.prepared[best], std::move(s.coarse[best]), o);
   fix.floor = best;
   fix.floor_probabilities = std::move(probs);
   return fix;
