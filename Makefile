@@ -24,7 +24,7 @@ test: build
 	@ctest --test-dir $(BUILD_DIR) -j$(JOBS) --output-on-failure
 
 # The whole suite again, built with AddressSanitizer and UndefinedBehaviorSanitizer (issue 7),
-# in its own build tree; CI runs it after `make test`.
+# in its own build tree. Not run by CI yet: the tests that run a server fail under it (README).
 SANITIZE_DIR ?= build-sanitize
 test-sanitize: deps
 	@cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DXINS_SANITIZE=address,undefined \

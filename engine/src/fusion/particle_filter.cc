@@ -166,9 +166,8 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
   if (!initialized()) return;
   const size_t n = x_.size();
   std::vector<double>& ll = scratch_w_;
-  ll.resize(n);
   double best = -std::numeric_limits<double>::infinity();
-  observation.LogLikelihoods(floor_, x_, y_, &ll);
+  observation.LogLikelihoods(floor_, x_, y_, &ll);  // sizes ll to n
   for (size_t i = 0; i < n; ++i) {
     ll[i] *= tempering;
     if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();

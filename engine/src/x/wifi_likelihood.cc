@@ -73,6 +73,11 @@ WifiLikelihood::WifiLikelihood(const WifiModel* model,
   const double nu = options_.student_nu;
   t_norm_ = std::lgamma(0.5 * (nu + 1.0)) - std::lgamma(0.5 * nu) -
             0.5 * std::log(nu * kPi);
+  log_min_p_heard_ = std::log(options_.min_p_heard);
+}
+
+double WifiLikelihood::LogPHeard(float p) const {
+  return p > options_.min_p_heard ? std::log(static_cast<double>(p)) : log_min_p_heard_;
 }
 
 double WifiLikelihood::EntryWeight(int32_t age_ms) const {
@@ -149,8 +154,7 @@ void WifiLikelihood::Prepare(const WifiScan& scan, int floor, double offset_db,
 
 double WifiLikelihood::OutsideLogP(const PreparedScan& scan, double x, double y) const {
   // As Lookup gives it: a float p_heard.
-  const float p = static_cast<float>(model_->OutsideSupportPHeard(scan.floor, x, y));
-  return p > options_.min_p_heard ? std::log(static_cast<double>(p)) : std::log(options_.min_p_heard);
+  return LogPHeard(static_cast<float>(model_->OutsideSupportPHeard(scan.floor, x, y)));
 }
 
 double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
@@ -167,12 +171,10 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
       const CellLogTables& tables = Tables();
       const WifiModel::Cell cell = WifiModel::Decode(packed);
       const uint32_t k = packed >> 16;
-      if (options_.use_missed_aps && cell.p_heard >= WifiModel::kExpectedPHeard &&
-          cell.mean_dbm >= WifiModel::kExpectedMeanDbm) {
+      if (options_.use_missed_aps && WifiModel::IsExpected(cell)) {
         *heard_miss += tables.miss_log[k];
       }
-      const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k]
-                                                            : std::log(options_.min_p_heard);
+      const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k] : log_min_p_heard_;
       t = lp + HeardTermLogSigma(h.rssi - cell.mean_dbm, cell.sigma_db,
                                  tables.log_sigma[(packed >> 8) & 0xff]);
     } else {
@@ -186,10 +188,7 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
       *heard_miss += WifiModel::MissLog(
           nearest, model_->Lookup(scan.floor, h.ap, x, y, false, &nearest));
     }
-    const double lp = cell.p_heard > options_.min_p_heard
-                          ? std::log(static_cast<double>(cell.p_heard))
-                          : std::log(options_.min_p_heard);
-    t = lp + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+    t = LogPHeard(cell.p_heard) + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
   }
   return h.weight * std::max(t, options_.min_term_log);
 }

@@ -172,11 +172,14 @@ class WifiLikelihood {
                            double* heard_miss) const;
   double OutsideLogP(const PreparedScan& scan, double x, double y) const;
   double HeardTermLogSigma(double residual, double sigma, double log_sigma) const;
+  // log max(p, p_min), p_heard as a cell holds it.
+  double LogPHeard(float p) const;
   double MissedApsTerm(const PreparedScan& scan, double x, double y, double heard_miss) const;
 
   const WifiModel* model_;
   WifiLikelihoodOptions options_;
   double t_norm_ = 0.0;  // Student-t log normaliser without log(sigma).
+  double log_min_p_heard_ = 0.0;  // log p_min.
 };
 
 }  // namespace xins::engine

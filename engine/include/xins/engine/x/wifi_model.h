@@ -187,8 +187,11 @@ class WifiModel {
   double MissedLogAt(int floor, double x, double y) const;
   // The penalty of one looked-up cell (0 unless stored and expected).
   static double MissLog(const Cell& cell, bool stored) {
-    if (!stored || cell.p_heard < kExpectedPHeard || cell.mean_dbm < kExpectedMeanDbm) return 0.0;
-    return MissPenalty(cell.p_heard);
+    return stored && IsExpected(cell) ? MissPenalty(cell.p_heard) : 0.0;
+  }
+  // Whether a stored cell expects its AP to be heard.
+  static bool IsExpected(const Cell& cell) {
+    return cell.p_heard >= kExpectedPHeard && cell.mean_dbm >= kExpectedMeanDbm;
   }
   // log max(1 - p_heard, kMissedMinProb): MissLog of an expected AP.
   static double MissPenalty(float p_heard) {

@@ -51,7 +51,7 @@ struct WifiEntry {
 };
 
 // Weight of an entry of age `age_ms` (negative counts as 0): 1 up to
-// fresh_ms, falling linearly to 0 at max_ms (> fresh_ms), 0 beyond. Heat maps,
+// fresh_ms, falling linearly to 0 at max_ms (> fresh_ms), 0 beyond. Heat maps
 // and likelihoods both discount cached entries with it.
 inline double StalenessWeight(int32_t age_ms, int32_t fresh_ms, int32_t max_ms) {
   if (age_ms <= fresh_ms) return 1.0;
