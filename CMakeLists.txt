@@ -23,6 +23,15 @@ if(XINS_SANITIZE)
   add_link_options(-fsanitize=${XINS_SANITIZE})
   message(STATUS "xins: sanitizers ${XINS_SANITIZE}")
 endif()
+# libFuzzer targets (tests/fuzz); needs clang. Everything gets the coverage instrumentation the
+# fuzzers steer by; only the fuzz targets link libFuzzer's main.
+option(XINS_FUZZ "Build tests/fuzz as libFuzzer targets (clang)" OFF)
+if(XINS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "XINS_FUZZ needs clang: configure with CC=clang CXX=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # ---- dependencies (Debian bookworm packages; see scripts/install-deps.sh) ----
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

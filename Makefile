@@ -1,13 +1,13 @@
 # The README's two commands:
 #   make run    install what is missing, build, start xinsd with a demo venue (var/)
 #   make test   install what is missing, build, run the whole suite with ctest
-#   (make test-sanitize: the same suite under ASan + UBSan, in build-sanitize/)
+#   (make test-sanitize: the same suite under ASan + UBSan, in build-asan/; make fuzz)
 MAKEFLAGS += --no-print-directory
 BUILD_DIR ?= build
 JOBS ?= 2
 BUILD_TYPE ?= RelWithDebInfo
 
-.PHONY: all deps configure build test test-sanitize run clean
+.PHONY: all deps configure build test sanitize-build test-sanitize fuzz run clean
 
 all: build
 
@@ -23,15 +23,24 @@ build: configure
 test: build
 	@ctest --test-dir $(BUILD_DIR) -j$(JOBS) --output-on-failure
 
-# The whole suite again, built with AddressSanitizer and UndefinedBehaviorSanitizer (issue 7),
-# in its own build tree. Not run by CI yet: the tests that run a server fail under it (README).
-SANITIZE_DIR ?= build-sanitize
-test-sanitize: deps
-	@cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DXINS_SANITIZE=address,undefined \
-	  -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
+# The whole suite again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer
+# (issue 7), in its own build tree, with the fuzz targets as libFuzzer binaries (tests/fuzz);
+# then `make fuzz` runs each target for FUZZ_SECONDS from its seed corpus. CI runs both.
+# (gcc 12's -fsanitize builds miscompile the worker-pool lambdas: README, Hardening.)
+SANITIZE_DIR ?= build-asan
+FUZZ_SECONDS ?= 30
+SANITIZE_ENV = ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1
+sanitize-build: deps
+	@CC=clang CXX=clang++ cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
+	  -DXINS_SANITIZE=address,undefined -DXINS_FUZZ=ON -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
 	@cmake --build $(SANITIZE_DIR) -j$(JOBS)
-	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-	  ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
+
+test-sanitize: sanitize-build
+	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
+
+fuzz: sanitize-build
+	@$(SANITIZE_ENV) scripts/fuzz.sh $(SANITIZE_DIR) $(FUZZ_SECONDS)
 
 run: build
 	@scripts/run-demo.sh

@@ -12,6 +12,7 @@ BUILD_PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools curl
   chromium python3-websocket
+  clang libclang-rt-14-dev
 )
 RUNTIME_PKGS=(
   libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g ca-certificates curl

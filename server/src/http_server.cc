@@ -30,6 +30,39 @@ std::string ErrorBody(int code, const std::string& status, const std::string& me
                       "\",\"message\":", JsonQuote(message), "}}\n");
 }
 
+using RequestParser = http::request_parser<http::string_body>;
+
+void SetLimits(const HttpServer::Limits& limits, RequestParser* parser) {
+  parser->header_limit(static_cast<std::uint32_t>(limits.header_bytes));
+  parser->body_limit(limits.body_bytes);
+}
+
+// A request we could not parse: 4xx with a JSON body (the connection then closes).
+HttpResponse BadRequest(beast::error_code ec) {
+  const bool too_big = ec == http::error::body_limit || ec == http::error::header_limit ||
+                       ec == http::error::buffer_overflow;
+  HttpResponse r;
+  r.status = too_big ? 413 : 400;
+  r.body = ErrorBody(r.status, too_big ? "RESOURCE_EXHAUSTED" : "INVALID_ARGUMENT",
+                     absl::StrCat("bad HTTP request: ", ec.message()));
+  return r;
+}
+
+HttpRequest ToHttpRequest(const http::request<http::string_body>& msg) {
+  HttpRequest req;
+  req.method = std::string(msg.method_string());
+  req.target = std::string(msg.target());
+  const auto q = req.target.find('?');
+  req.path = req.target.substr(0, q);
+  if (q != std::string::npos) req.query = req.target.substr(q + 1);
+  for (const auto& field : msg) {
+    req.headers[absl::AsciiStrToLower(std::string(field.name_string()))] =
+        std::string(field.value());
+  }
+  req.body = msg.body();
+  return req;
+}
+
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits)
@@ -40,8 +73,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
  private:
   void Read() {
     parser_.emplace();
-    parser_->header_limit(static_cast<std::uint32_t>(limits_.header_bytes));
-    parser_->body_limit(limits_.body_bytes);
+    SetLimits(limits_, &*parser_);
     stream_.expires_after(std::chrono::seconds(limits_.request_timeout_s));
     http::async_read(stream_, buffer_, *parser_,
                      [self = shared_from_this()](beast::error_code ec, std::size_t) {
@@ -57,29 +89,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
       return;
     }
     if (ec) {
-      // A request we could not parse: answer 4xx with a JSON body, then close.
-      const bool too_big = ec == http::error::body_limit || ec == http::error::header_limit ||
-                           ec == http::error::buffer_overflow;
-      const int code = too_big ? 413 : 400;
-      HttpResponse r;
-      r.status = code;
-      r.body = ErrorBody(code, too_big ? "RESOURCE_EXHAUSTED" : "INVALID_ARGUMENT",
-                         absl::StrCat("bad HTTP request: ", ec.message()));
-      Write(r, /*keep_alive=*/false, /*version=*/11);
+      Write(BadRequest(ec), /*keep_alive=*/false, /*version=*/11);
       return;
     }
     const auto& msg = parser_->get();
-    HttpRequest req;
-    req.method = std::string(msg.method_string());
-    req.target = std::string(msg.target());
-    const auto q = req.target.find('?');
-    req.path = req.target.substr(0, q);
-    if (q != std::string::npos) req.query = req.target.substr(q + 1);
-    for (const auto& field : msg) {
-      req.headers[absl::AsciiStrToLower(std::string(field.name_string()))] =
-          std::string(field.value());
-    }
-    req.body = msg.body();
+    HttpRequest req = ToHttpRequest(msg);
     const bool keep_alive = msg.keep_alive();
     const unsigned version = msg.version();
     // The responder may run on another thread: the write goes back to this connection's
@@ -121,12 +135,34 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_;
-  std::optional<http::request_parser<http::string_body>> parser_;
+  std::optional<RequestParser> parser_;
   const AsyncHttpRouter* router_;
   HttpServer::Limits limits_;
 };
 
 }  // namespace
+
+std::variant<HttpRequest, HttpResponse> ParseHttpRequest(std::string_view bytes,
+                                                         const HttpServer::Limits& limits) {
+  RequestParser parser;
+  SetLimits(limits, &parser);
+  parser.eager(true);
+  beast::error_code ec;
+  size_t used = 0;
+  while (!parser.is_done() && used < bytes.size()) {
+    used += parser.put(boost::asio::buffer(bytes.data() + used, bytes.size() - used), ec);
+    if (ec == http::error::need_more) break;  // incomplete: the end of input decides below
+    if (ec) return BadRequest(ec);
+  }
+  if (!parser.is_done()) {
+    ec = {};
+    parser.put_eof(ec);
+    if (ec || !parser.is_done()) {
+      return BadRequest(ec ? ec : beast::error_code(http::error::partial_message));
+    }
+  }
+  return ToHttpRequest(parser.get());
+}
 
 HttpServer::HttpServer(boost::asio::io_context* io, AsyncHttpRouter router, Limits limits)
     : io_(io), router_(std::move(router)), limits_(limits) {}

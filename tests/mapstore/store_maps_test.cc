@@ -112,7 +112,7 @@ FingerprintRecord MakeFingerprint(std::string floor, double x, double y,
   fp.x_m = x;
   fp.y_m = y;
   fp.sigma_m = 0.5;
-  fp.t_us = 1000000 + static_cast<int64_t>(x * 1000);
+  fp.t_us = 1000000 + (std::isfinite(x) ? static_cast<int64_t>(x * 1000) : 0);
   for (int i = 0; i < entries; ++i) {
     fp.entries.push_back(Entry(0xa0b0c0d00000 + i, -40.0f - i));
   }

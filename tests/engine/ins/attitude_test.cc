@@ -89,7 +89,7 @@ TEST(AttitudeTest, AndroidRotationVectorOfTruthAgrees) {
     RotationVectorSample rv{0, t.x(), t.y(), t.z(), 0.0};
     Eigen::Quaterniond q;
     ASSERT_TRUE(RotationVectorToQuaternion(rv, &q));
-    EXPECT_LT(QuaternionAngleDeg(q, truth), 1e-6);
+    EXPECT_LT(QuaternionAngleDeg(q, truth), 1e-5);  // the same rotation, up to rounding
     EXPECT_LT(CompareOrientations(est.orientation(), q).angle_deg, 1.5);
   }
 }

@@ -14,6 +14,8 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <string_view>
+#include <variant>
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -75,6 +77,13 @@ class HttpServer {
   Limits limits_;
   std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor_;
 };
+
+// One request from `bytes` (all of it, as a connection would read it), under `limits`: the
+// request, or the response a connection gives bytes that are not one (400 malformed or
+// incomplete, 413 over a header or body limit, with a JSON error body). For tests and the fuzz
+// target; connections parse the same way.
+std::variant<HttpRequest, HttpResponse> ParseHttpRequest(std::string_view bytes,
+                                                         const HttpServer::Limits& limits);
 
 }  // namespace xins::server
 
