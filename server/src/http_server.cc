@@ -154,6 +154,7 @@ std::variant<HttpRequest, HttpResponse> ParseHttpRequest(std::string_view bytes,
     if (ec == http::error::need_more) break;  // incomplete: the end of input decides below
     if (ec) return BadRequest(ec);
   }
+  if (!parser.got_some()) return BadRequest(http::error::partial_message);  // no bytes at all
   if (!parser.is_done()) {
     ec = {};
     parser.put_eof(ec);

@@ -9,3 +9,5 @@ xins_add_test(NAME http_sessions_test SOURCES http_sessions_test.cc LIBS xins_se
 xins_add_test(NAME session_registry_test SOURCES session_registry_test.cc LIBS xins_server)
 # SessionRecorder: the --record-dir file format, read back with protobuf's delimited reader.
 xins_add_test(NAME recorder_test SOURCES recorder_test.cc LIBS xins_server)
+# ParseHttpRequest: what a connection makes of the bytes it reads.
+xins_add_test(NAME http_parse_test SOURCES http_parse_test.cc LIBS xins_server)
