@@ -9,6 +9,7 @@ add_library(xins_server STATIC
   src/http_sessions.cc
   src/locator_core.cc
   src/locator_service.cc
+  src/json.cc
   src/log.cc
   src/metrics.cc
   src/options.cc

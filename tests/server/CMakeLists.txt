@@ -11,3 +11,5 @@ xins_add_test(NAME session_registry_test SOURCES session_registry_test.cc LIBS x
 xins_add_test(NAME recorder_test SOURCES recorder_test.cc LIBS xins_server)
 # ParseHttpRequest: what a connection makes of the bytes it reads.
 xins_add_test(NAME http_parse_test SOURCES http_parse_test.cc LIBS xins_server)
+# JsonQuote: escapes and always-valid JSON for hand-written bodies.
+xins_add_test(NAME json_test SOURCES json_test.cc LIBS xins_server)

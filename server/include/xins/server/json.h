@@ -8,7 +8,9 @@
 
 namespace xins::server {
 
-// `s` as a JSON string literal, quotes included; control characters escaped (RFC 8259).
+// `s` as a JSON string literal, quotes included; control characters escaped (RFC 8259). The
+// result is always valid JSON text: `s` may echo client bytes (an error message quoting a bad
+// line), so each byte that is not part of well-formed UTF-8 becomes U+FFFD.
 std::string JsonQuote(std::string_view s);
 
 }  // namespace xins::server
