@@ -114,26 +114,39 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
     line.remove_prefix(1);
   }
   if (line.empty()) return;
-  bool known = false;
-  for (std::string_view kv : SplitTabs(line)) {
-    if (kv.empty()) continue;
+  // A line is the writer's (startTime, endTime, the SiteID line, the Brand line) or kept
+  // verbatim, never both: a kept line sets no field, so what is written reads back the same.
+  const std::vector<std::string_view> fields = SplitTabs(line);
+  auto split = [](std::string_view kv) {
     const size_t colon = kv.find(':');
-    const std::string_view key = kv.substr(0, colon);
-    const std::string_view value = colon == std::string_view::npos
-                                       ? std::string_view()
-                                       : kv.substr(colon + 1);
+    return std::pair(kv.substr(0, colon),
+                     colon == std::string_view::npos ? std::string_view() : kv.substr(colon + 1));
+  };
+  bool known = false;
+  for (std::string_view kv : fields) {
+    const auto [key, value] = split(kv);
+    int64_t t = 0;
+    if (((key == "startTime" || key == "endTime") && ParseInt64(value, &t)) || key == "SiteID" ||
+        key == "Brand") {
+      known = true;
+    }
+  }
+  if (!known) {
+    // Lines the writer cannot regenerate (sensor descriptions, VersionName).
+    h->extra_lines.emplace_back(line);
+    return;
+  }
+  for (std::string_view kv : fields) {
+    const auto [key, value] = split(kv);
     int64_t t = 0;
     if (key == "startTime" && ParseInt64(value, &t)) {
       h->has_start_time = true;
       h->start_time_ms = t;
-      known = true;
     } else if (key == "endTime" && ParseInt64(value, &t)) {
       h->has_end_time = true;
       h->end_time_ms = t;
-      known = true;
     } else if (key == "SiteID") {
       h->site_id = std::string(value);
-      known = true;
     } else if (key == "SiteName") {
       h->site_name = std::string(value);
     } else if (key == "FloorId") {
@@ -142,7 +155,6 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
       h->floor_name = std::string(value);
     } else if (key == "Brand") {
       h->brand = std::string(value);
-      known = true;
     } else if (key == "Model") {
       h->model = std::string(value);
     } else if (key == "AndroidName") {
@@ -151,8 +163,6 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
       h->api_level = std::string(value);
     }
   }
-  // Keep lines the writer cannot regenerate (sensor descriptions, VersionName).
-  if (!known) h->extra_lines.emplace_back(line);
 }
 
 void AddWifi(Trace* trace, int64_t t, WifiEntry entry,
@@ -559,11 +569,13 @@ std::string FormatTrace(const Trace& trace) {
   std::string out;
   if (h.has_start_time)
     out += "#\tstartTime:" + std::to_string(h.start_time_ms) + "\n";
-  if (!h.site_id.empty() || !h.floor_name.empty()) {
+  if (!h.site_id.empty() || !h.site_name.empty() || !h.floor_id.empty() ||
+      !h.floor_name.empty()) {
     out += "#\tSiteID:" + h.site_id + "\tSiteName:" + h.site_name +
            "\tFloorId:" + h.floor_id + "\tFloorName:" + h.floor_name + "\n";
   }
-  if (!h.brand.empty() || !h.model.empty()) {
+  if (!h.brand.empty() || !h.model.empty() || !h.android_name.empty() ||
+      !h.api_level.empty()) {
     out += "#\tBrand:" + h.brand + "\tModel:" + h.model +
            "\tAndroidName:" + h.android_name + "\tAPILevel:" + h.api_level +
            "\t\n";

@@ -18,20 +18,21 @@
 namespace xins::server {
 namespace {
 
-HttpResponse Error(const absl::Status& status) {
+HttpResponse Error(const absl::Status& status, int http_status) {
   HttpResponse r;
-  r.status = ToHttpStatus(status.code());
-  r.body = JsonErrorBody(status);
+  r.status = http_status;
+  r.body = JsonErrorBody(status, http_status);
   if (status.code() == absl::StatusCode::kUnauthenticated) {
     r.headers["WWW-Authenticate"] = "Bearer realm=\"xins\"";
   }
   return r;
 }
+HttpResponse Error(const absl::Status& status) { return Error(status, ToHttpStatus(status.code())); }
 
 HttpResponse MethodNotAllowed(const std::string& allow, const std::string& path) {
   HttpResponse e = Error(
-      absl::UnimplementedError(absl::StrCat("method not allowed on ", path, "; allowed: ", allow)));
-  e.status = 405;
+      absl::UnimplementedError(absl::StrCat("method not allowed on ", path, "; allowed: ", allow)),
+      405);
   e.headers["Allow"] = allow;
   return e;
 }

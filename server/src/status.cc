@@ -34,8 +34,8 @@ std::string GrpcCodeName(grpc::StatusCode code) {
   return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));
 }
 
-std::string JsonErrorBody(const absl::Status& status) {
-  return absl::StrCat("{\"error\":{\"code\":", ToHttpStatus(status.code()), ",\"status\":\"",
+std::string JsonErrorBody(const absl::Status& status, int http_status) {
+  return absl::StrCat("{\"error\":{\"code\":", http_status, ",\"status\":\"",
                       absl::StatusCodeToString(status.code()), "\",\"message\":",
                       JsonQuote(std::string(status.message())), "}}\n");
 }

@@ -232,6 +232,39 @@ TEST(IlcTraceTest, ChunkedFeedingEqualsWholeInput) {
   EXPECT_GT(a->accelerometer.size(), 100u);
 }
 
+// Found by the trace_reader fuzz target: a sensor-description line holding "SiteName:" set the
+// site name and was also kept verbatim, so the written file read back to another header.
+TEST(IlcTraceTest, HeaderLinesAreEitherParsedOrKeptNeverBoth) {
+  TraceReader reader;
+  reader.Feed(
+      "#\tSiteID:s1\tSiteName:Mall\tFloorId:f1\tFloorName:F1\n"
+      "#\ttype:1\tname:Accel\tSiteName:Elsewhere\n"
+      "#\tSiteName:OnlyAName\tModel:m\n"
+      "#\tModel:OnItsOwn\tAPILevel:27\n"
+      "1000\tTYPE_WAYPOINT\t1\t2\n");
+  absl::StatusOr<Trace> t = reader.Finish();
+  ASSERT_TRUE(t.ok()) << t.status();
+  EXPECT_EQ(t->header.site_name, "Mall");
+  EXPECT_EQ(t->header.model, "");
+  EXPECT_EQ(t->header.extra_lines.size(), 3u);
+  const std::string text = FormatTrace(*t);
+  TraceReader again;
+  again.Feed(text);
+  absl::StatusOr<Trace> t2 = again.Finish();
+  ASSERT_TRUE(t2.ok()) << t2.status();
+  EXPECT_EQ(FormatTrace(*t2), text);
+  EXPECT_EQ(t2->header.extra_lines, t->header.extra_lines);
+
+  // A header with only a model (no brand) is still written and read back.
+  Trace only_model;
+  only_model.header.model = "Pixel";
+  TraceReader third;
+  third.Feed(FormatTrace(only_model));
+  absl::StatusOr<Trace> t3 = third.Finish();
+  ASSERT_TRUE(t3.ok()) << t3.status();
+  EXPECT_EQ(t3->header.model, "Pixel");
+}
+
 TEST(IlcTraceTest, RoundTripThroughTextAndGzip) {
   const fs::path dir = TempDir();
   for (const std::string& path : RealTraces(1, 2)) {

@@ -18,6 +18,16 @@ absl::StatusOr<xins::client::Trace> Read(std::string_view in, bool strict, size_
   return reader.Finish();
 }
 
+// Where two texts first differ, with the lines there, for the failure message.
+std::string FirstDifference(const std::string& a, const std::string& b) {
+  size_t i = 0;
+  while (i < a.size() && i < b.size() && a[i] == b[i]) ++i;
+  const size_t from = a.rfind('\n', i == 0 ? 0 : i - 1);
+  const size_t start = from == std::string::npos ? 0 : from + 1;
+  auto line = [&](const std::string& s) { return s.substr(start, s.find('\n', start) - start); };
+  return "at byte " + std::to_string(i) + ":\n  first:  " + line(a) + "\n  second: " + line(b);
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -32,10 +42,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       continue;
     }
     const std::string text = xins::client::FormatTrace(*whole);
-    XINS_FUZZ_CHECK(xins::client::FormatTrace(*pieces) == text, "chunked feed differs");
+    const std::string chunked = xins::client::FormatTrace(*pieces);
+    XINS_FUZZ_CHECK(chunked == text, "chunked feed differs " + FirstDifference(text, chunked));
     auto again = Read(text, /*strict=*/true, text.size() + 1);
     XINS_FUZZ_CHECK(again.ok(), again.status().ToString());
-    XINS_FUZZ_CHECK(xins::client::FormatTrace(*again) == text, "written trace reads back differently");
+    const std::string reread = xins::client::FormatTrace(*again);
+    XINS_FUZZ_CHECK(reread == text, "written trace reads back differently " +
+                                        FirstDifference(text, reread));
   }
   return 0;
 }

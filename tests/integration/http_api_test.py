@@ -270,9 +270,9 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                          "line 1")
         self.assertError(self.http("POST", "/v1/sessions/0123/batches", {"seq": "1"},
                                    token="x" * 32), 404, "NOT_FOUND")
-        code, _, headers = self.http("PUT", "/v1/sessions")
-        self.assertEqual(code, 405)
-        self.assertEqual(headers.get("allow"), "GET, POST")
+        result = self.http("PUT", "/v1/sessions")
+        self.assertError(result, 405, "UNIMPLEMENTED", "allowed: GET, POST")  # body code 405 too
+        self.assertEqual(result[2].get("allow"), "GET, POST")
 
     def test_grpc_track_sessions_are_listed_with_their_last_estimate(self):
         l = base.pb["locator_pb2"]

@@ -19,8 +19,13 @@ int ToHttpStatus(absl::StatusCode code);
 // Canonical name of a gRPC code, e.g. "NOT_FOUND" (as Prometheus labels and JSON errors use).
 std::string GrpcCodeName(grpc::StatusCode code);
 
-// JSON error body {"error": {"code": HTTP, "status": "NOT_FOUND", "message": "..."}}.
-std::string JsonErrorBody(const absl::Status& status);
+// JSON error body {"error": {"code": HTTP, "status": "NOT_FOUND", "message": "..."}}, HTTP
+// being the response's status: ToHttpStatus(status.code()) unless a route answers another
+// (405 for a method a path does not allow).
+std::string JsonErrorBody(const absl::Status& status, int http_status);
+inline std::string JsonErrorBody(const absl::Status& status) {
+  return JsonErrorBody(status, ToHttpStatus(status.code()));
+}
 
 }  // namespace xins::server
 
