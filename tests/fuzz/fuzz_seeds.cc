@@ -5,7 +5,7 @@
 //   geojson_import  real floor plans (geojson_map.json)
 //   session         a TrackStart and the first (or later) batches of a real walk, as
 //                   length-delimited TrackRequests
-//   admin_upload    an UploadSurvey stream (header, chunks) of a walk's real fingerprints
+//   admin_upload    UploadSurvey streams (header, chunks) of a walk's real fingerprints
 //   http            HTTP requests a client sends xinsd, with real bodies (GeoJSON, survey
 //                   JSON lines, batches, scans) and the fuzz store's admin token
 #include <google/protobuf/util/delimited_message_util.h>
@@ -160,22 +160,27 @@ int main(int argc, char** argv) {
     }
 
     const auto survey = xins::client::FingerprintsFromTrace(*trace, xins::fuzz::kFloor, {});
-    std::string stream;
     xins::v1::UploadSurveyRequest header;
     header.mutable_header()->set_venue_id(xins::fuzz::kVenueId);
     header.mutable_header()->set_source(xins::client::TraceIdFromPath(traces[t]));
     header.mutable_header()->set_device_model(trace->header.model);
-    AppendDelimited(header, &stream);
-    std::string jsonl;
-    for (size_t i = 0; i < survey.fingerprints.size(); i += 16) {
-      xins::v1::UploadSurveyRequest chunk;
-      for (size_t j = i; j < i + 16 && j < survey.fingerprints.size(); ++j) {
-        *chunk.mutable_chunk()->add_fingerprints() = survey.fingerprints[j];
-        if (j < 8) jsonl += Json(survey.fingerprints[j]) + "\n";
+    // Small uploads (two chunks of four fingerprints from three places on the walk): each
+    // input is published, and a publish builds heat maps for every access point heard.
+    const size_t n = survey.fingerprints.size();
+    for (size_t from : {size_t{0}, n / 3, 2 * n / 3}) {
+      std::string stream;
+      AppendDelimited(header, &stream);
+      for (size_t c = 0; c < 2; ++c) {
+        xins::v1::UploadSurveyRequest chunk;
+        for (size_t j = from + 4 * c; j < from + 4 * c + 4 && j < n; ++j) {
+          *chunk.mutable_chunk()->add_fingerprints() = survey.fingerprints[j];
+        }
+        AppendDelimited(chunk, &stream);
       }
-      AppendDelimited(chunk, &stream);
+      upload_seeds.Add(stream);
     }
-    upload_seeds.Add(stream);
+    std::string jsonl;
+    for (size_t j = 0; j < 8 && j < n; ++j) jsonl += Json(survey.fingerprints[j]) + "\n";
     http_seeds.Add(HttpRequestText("POST", "/v1/venues/site2/survey?source=seed", jsonl, true));
   }
   std::printf("xins-fuzz-seeds: %d trace_reader, %d geojson_import, %d session, %d admin_upload, "
