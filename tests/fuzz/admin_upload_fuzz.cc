@@ -1,6 +1,6 @@
 // Fuzz target: the admin upload path, survey fingerprints then publish, against a temporary
-// SQLite store (fuzz_venue.h). The input is an UploadSurvey stream as gRPC carries it: length-
-// delimited xins.v1.UploadSurveyRequest messages, the header first (its venue pinned to venue
+// SQLite store (fuzz_venue.h, SharedStore). The input is an UploadSurvey stream as gRPC
+// carries it: length-delimited xins.v1.UploadSurveyRequest messages, the header first (its venue pinned to venue
 // "upload" of the fuzz store), then chunks; collected and added all or nothing as AdminService
 // does. Checked: a failed upload leaves the published version serving and the draft as it was;
 // a successful one publishes a version whose snapshot builds. Venue "upload" is one rectangle
@@ -56,16 +56,19 @@ int64_t PublishedVersion(xins::server::AdminCore* admin) {
   return Must(admin->GetVenue(get)).published_version();
 }
 
-// The version's snapshot builds (a fresh cache: the shared one keeps every version).
+// The version's snapshot builds (a fresh cache: the shared one keeps every version). Without
+// derived corridor junctions: on one big open rectangle they cost most of the run.
 void CheckServes(xins::fuzz::FuzzVenue& venue, int64_t version) {
-  xins::mapstore::VenueCache cache(venue.store.get(), xins::mapstore::SnapshotOptions());
+  xins::mapstore::SnapshotOptions options;
+  options.import.derive_junctions = false;
+  xins::mapstore::VenueCache cache(venue.store.get(), options);
   Must(cache.Get(kUploadVenue, version));
 }
 
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  xins::fuzz::FuzzVenue& venue = xins::fuzz::SharedVenue();
+  xins::fuzz::FuzzVenue& venue = xins::fuzz::SharedStore();
   xins::server::AdminCore* admin = venue.admin.get();
   static int inputs = 0;
   if (inputs++ % kRecreateEvery == 0) RecreateVenue(admin);

@@ -12,6 +12,7 @@
 #include <google/protobuf/util/json_util.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -164,8 +165,9 @@ int main(int argc, char** argv) {
     header.mutable_header()->set_venue_id(xins::fuzz::kVenueId);
     header.mutable_header()->set_source(xins::client::TraceIdFromPath(traces[t]));
     header.mutable_header()->set_device_model(trace->header.model);
-    // Small uploads (two chunks of four fingerprints from three places on the walk): each
-    // input is published, and a publish builds heat maps for every access point heard.
+    // Small uploads (two chunks of four fingerprints from three places on the walk, each with
+    // its 12 strongest access points): every input is published, and a publish builds heat
+    // maps for every access point heard.
     const size_t n = survey.fingerprints.size();
     for (size_t from : {size_t{0}, n / 3, 2 * n / 3}) {
       std::string stream;
@@ -173,7 +175,12 @@ int main(int argc, char** argv) {
       for (size_t c = 0; c < 2; ++c) {
         xins::v1::UploadSurveyRequest chunk;
         for (size_t j = from + 4 * c; j < from + 4 * c + 4 && j < n; ++j) {
-          *chunk.mutable_chunk()->add_fingerprints() = survey.fingerprints[j];
+          xins::v1::Fingerprint* fp = chunk.mutable_chunk()->add_fingerprints();
+          *fp = survey.fingerprints[j];
+          auto* aps = fp->mutable_wifi()->mutable_aps();
+          std::sort(aps->begin(), aps->end(),
+                    [](const auto& a, const auto& b) { return a.rssi_dbm() > b.rssi_dbm(); });
+          while (aps->size() > 12) aps->RemoveLast();
         }
         AppendDelimited(chunk, &stream);
       }

@@ -46,8 +46,8 @@ std::vector<std::string> SurveyTracePaths(int n) {
   return paths;
 }
 
-FuzzVenue& SharedVenue() {
-  static FuzzVenue* venue = [] {
+FuzzVenue& SharedStore() {
+  static FuzzVenue* store = [] {
     auto* v = new FuzzVenue;
     const char* tmp = std::getenv("TMPDIR");
     v->dir = std::string(tmp ? tmp : "/tmp") + "/xins-fuzz-" + std::to_string(getpid());
@@ -56,7 +56,20 @@ FuzzVenue& SharedVenue() {
     v->store = Check(mapstore::Store::Open(v->dir + "/xins.db"), "open store");
     server::DeclareServerMetrics(&v->metrics, "fuzz");
     v->admin = std::make_unique<server::AdminCore>(v->store.get(), &v->registry);
+    v->cache = std::make_unique<mapstore::VenueCache>(v->store.get(), mapstore::SnapshotOptions());
+    v->locator = std::make_unique<server::LocatorCore>(
+        v->store.get(),
+        [v](const std::string& id, int64_t version) { return v->cache->Get(id, version); },
+        &v->metrics, &v->pool);
+    std::atexit([] { std::filesystem::remove_all(SharedStore().dir); });
+    return v;
+  }();
+  return *store;
+}
 
+FuzzVenue& SharedVenue() {
+  static FuzzVenue* venue = [] {
+    FuzzVenue* v = &SharedStore();
     v1::CreateVenueRequest create;
     create.mutable_venue()->set_id(kVenueId);
     create.mutable_venue()->set_name("site2 (fuzz)");
@@ -77,17 +90,9 @@ FuzzVenue& SharedVenue() {
     header.set_venue_id(kVenueId);
     header.set_source("fuzz-seed");
     Check(v->admin->UploadSurvey(header, fingerprints), "upload survey");
-    v->published_fingerprints = static_cast<int64_t>(fingerprints.size());
     v1::PublishRequest publish;
     publish.set_venue_id(kVenueId);
     Check(v->admin->Publish(publish), "publish");
-
-    v->cache = std::make_unique<mapstore::VenueCache>(v->store.get(), mapstore::SnapshotOptions());
-    v->locator = std::make_unique<server::LocatorCore>(
-        v->store.get(),
-        [v](const std::string& id, int64_t version) { return v->cache->Get(id, version); },
-        &v->metrics, &v->pool);
-    std::atexit([] { std::filesystem::remove_all(SharedVenue().dir); });
     return v;
   }();
   return *venue;

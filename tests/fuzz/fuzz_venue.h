@@ -1,9 +1,10 @@
-// A live venue for the fuzz targets that need one: a temporary SQLite store (its own
-// directory under $TMPDIR) holding venue "site2" = the recorded data's site2 F1 (its real
-// GeoJSON plan and the WiFi fingerprints of its first survey traces, through AdminCore as an
-// upload would go), published as version 1; the worker pool, metrics, registry and the
-// LocatorCore xinsd builds on them. Built once per process; aborts saying what is missing when
-// the shared data is absent (fuzzing needs it for its seeds anyway).
+// The fuzz targets' server state: a temporary SQLite store (its own directory under $TMPDIR)
+// with the worker pool, metrics, registry, AdminCore and LocatorCore xinsd builds on it
+// (SharedStore), and, for the targets that need a live venue (SharedVenue), venue "site2" in
+// it = the recorded data's site2 F1 (its real GeoJSON plan and the WiFi fingerprints of its
+// first survey traces, through AdminCore as an upload would go), published. Each is built once
+// per process; SharedVenue aborts saying what is missing when the shared data is absent
+// (fuzzing needs it for its seeds anyway).
 #ifndef XINS_TESTS_FUZZ_FUZZ_VENUE_H_
 #define XINS_TESTS_FUZZ_FUZZ_VENUE_H_
 
@@ -41,10 +42,11 @@ struct FuzzVenue {
   std::unique_ptr<server::AdminCore> admin;
   std::unique_ptr<mapstore::VenueCache> cache;
   std::unique_ptr<server::LocatorCore> locator;
-  int64_t published_fingerprints = 0;
 };
 
-// The process's venue (built on the first call).
+// The process's store, without venues (built on the first call).
+FuzzVenue& SharedStore();
+// The same, with venue "site2" published (built on the first call).
 FuzzVenue& SharedVenue();
 
 // The first `n` survey traces of site2/F1 (split.tsv order), as paths.
