@@ -7,7 +7,7 @@ BUILD_DIR ?= build
 JOBS ?= 2
 BUILD_TYPE ?= RelWithDebInfo
 
-.PHONY: all deps configure build test sanitize-build test-sanitize fuzz run clean
+.PHONY: all deps configure build test sanitize-build test-sanitize test-tsan fuzz run clean
 
 all: build
 
@@ -39,6 +39,20 @@ sanitize-build: deps
 test-sanitize: sanitize-build
 	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
 
+# ThreadSanitizer on the server side: the in-process server, session registry and HTTP session
+# unit tests, the track client through a cutting proxy, and xinsd's integration tests.
+TSAN_DIR ?= build-tsan
+TSAN_TARGETS = server_test http_sessions_test session_registry_test track_client_test \
+  xinsd xins-replay xins-survey xins-sim
+TSAN_TESTS = ^(server_test|http_sessions_test|session_registry_test|track_client_test|XinsdIntegration|HttpApiIntegration|SessionLifecycleIntegration)$$
+test-tsan: deps
+	@CC=clang CXX=clang++ cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
+	  -DXINS_SANITIZE=thread -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
+	@cmake --build $(TSAN_DIR) -j$(JOBS) --target $(TSAN_TARGETS)
+	@TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
+	  ctest --test-dir $(TSAN_DIR) -j$(JOBS) --output-on-failure -R '$(TSAN_TESTS)'
+
 fuzz: sanitize-build
 	@$(SANITIZE_ENV) scripts/fuzz.sh $(SANITIZE_DIR) $(FUZZ_SECONDS)
 
@@ -46,4 +60,4 @@ run: build
 	@scripts/run-demo.sh
 
 clean:
-	rm -rf $(BUILD_DIR) $(SANITIZE_DIR)
+	rm -rf $(BUILD_DIR) $(SANITIZE_DIR) $(TSAN_DIR)
