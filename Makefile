@@ -1,8 +1,10 @@
 # The README's two commands:
 #   make run    install what is missing, build, start xinsd with a demo venue (var/)
 #   make test   install what is missing, build, run the whole suite with ctest
-#   (make test-sanitize: the same suite under ASan + UBSan, in build-asan/; make fuzz)
+#   (make test-sanitize: the same suite under ASan + UBSan, in build-asan/; make test-tsan;
+#    make fuzz)
 MAKEFLAGS += --no-print-directory
+space := $(subst ,, )
 BUILD_DIR ?= build
 JOBS ?= 2
 BUILD_TYPE ?= RelWithDebInfo
@@ -39,19 +41,20 @@ sanitize-build: deps
 test-sanitize: sanitize-build
 	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
 
-# ThreadSanitizer on the server side: the in-process server, session registry and HTTP session
-# unit tests, the track client through a cutting proxy, and xinsd's integration tests.
+# ThreadSanitizer on xins' own concurrency: the map store and its snapshot cache under
+# concurrent readers and writers, the session registry, and the HTTP sessions on the worker
+# pool's strands. Not the tests that go through gRPC: Debian's libgrpc is not instrumented, so
+# TSan reports its completion-queue handoffs as races (README, Sanitizers and fuzzing).
 TSAN_DIR ?= build-tsan
-TSAN_TARGETS = server_test http_sessions_test session_registry_test track_client_test \
-  xinsd xins-replay xins-survey xins-sim
-TSAN_TESTS = ^(server_test|http_sessions_test|session_registry_test|track_client_test|XinsdIntegration|HttpApiIntegration|SessionLifecycleIntegration)$$
+TSAN_TARGETS = store_test store_maps_test session_registry_test http_sessions_test
 test-tsan: deps
 	@CC=clang CXX=clang++ cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
 	  -DXINS_SANITIZE=thread -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
 	@cmake --build $(TSAN_DIR) -j$(JOBS) --target $(TSAN_TARGETS)
-	@TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$(CURDIR)/tests/tsan.supp" \
-	  ctest --test-dir $(TSAN_DIR) -j$(JOBS) --output-on-failure -R '$(TSAN_TESTS)'
+	@TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+	  ctest --test-dir $(TSAN_DIR) -j$(JOBS) --output-on-failure \
+	  -R '^($(subst $(space),|,$(TSAN_TARGETS)))$$'
 
 fuzz: sanitize-build
 	@$(SANITIZE_ENV) scripts/fuzz.sh $(SANITIZE_DIR) $(FUZZ_SECONDS)

@@ -14,6 +14,8 @@
 
 namespace {
 
+using xins::fuzz::Must;
+
 constexpr char kUploadVenue[] = "upload";
 constexpr int kRecreateEvery = 256;
 
@@ -21,12 +23,6 @@ constexpr int kRecreateEvery = 256;
 constexpr char kRectangle[] = R"({"type":"FeatureCollection","features":[
   {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
    "coordinates":[[[0,0],[0.002,0],[0.002,0.002],[0,0.002],[0,0]]]}}]})";
-
-template <typename T>
-T Must(absl::StatusOr<T> v) {
-  XINS_FUZZ_CHECK(v.ok(), v.status().ToString());
-  return *std::move(v);
-}
 
 // Creates venue "upload" (deleting an old one) with its floor, published; its version.
 int64_t RecreateVenue(xins::server::AdminCore* admin) {

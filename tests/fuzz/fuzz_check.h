@@ -1,4 +1,4 @@
-// What the fuzz targets share: a check that aborts (so libFuzzer, or the regression driver,
+// What the fuzz targets share: checks that abort (so libFuzzer, or the regression driver,
 // reports the input) and the length-delimited protobuf framing gRPC streams are replayed in.
 #ifndef XINS_TESTS_FUZZ_FUZZ_CHECK_H_
 #define XINS_TESTS_FUZZ_FUZZ_CHECK_H_
@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "absl/status/statusor.h"
+
 #define XINS_FUZZ_CHECK(cond, what)                                                   \
   do {                                                                                \
     if (!(cond)) {                                                                    \
@@ -22,6 +24,13 @@
   } while (0)
 
 namespace xins::fuzz {
+
+// The value, or abort saying what failed.
+template <typename T>
+T Must(absl::StatusOr<T> v, const std::string& what = "") {
+  XINS_FUZZ_CHECK(v.ok(), what + (what.empty() ? "" : ": ") + v.status().ToString());
+  return *std::move(v);
+}
 
 // The messages of a stream: each a varint length and that many bytes, as
 // google::protobuf::util::SerializeDelimitedToOstream writes them. Stops at the first message

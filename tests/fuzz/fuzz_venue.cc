@@ -1,5 +1,7 @@
 #include "fuzz_venue.h"
 
+#include "fuzz_check.h"
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,13 +21,12 @@ namespace {
   std::abort();
 }
 
-std::string IlcDir() { return std::string(XINS_SHARED_DIR) + "/data/ilc20"; }
-
 template <typename T>
 T Check(absl::StatusOr<T> v, const char* what) {
-  if (!v.ok()) Die(std::string(what) + ": " + v.status().ToString());
-  return *std::move(v);
+  return Must(std::move(v), std::string("fuzz venue: ") + what);
 }
+
+std::string IlcDir() { return std::string(XINS_SHARED_DIR) + "/data/ilc20"; }
 
 }  // namespace
 
