@@ -8,14 +8,14 @@ set -euo pipefail
 BUILD_PKGS=(
   build-essential cmake pkg-config
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev
+  libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools curl
   chromium python3-websocket
   clang libclang-rt-14-dev
 )
 RUNTIME_PKGS=(
-  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g ca-certificates curl
+  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g libssl3 ca-certificates curl
 )
 
 pkgs=("${BUILD_PKGS[@]}")

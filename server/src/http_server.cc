@@ -5,7 +5,9 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/address.hpp>
 #include <boost/beast/core.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/version.hpp>
 
 #include "absl/strings/ascii.h"
@@ -63,20 +65,42 @@ HttpRequest ToHttpRequest(const http::request<http::string_body>& msg) {
   return req;
 }
 
-class Connection : public std::enable_shared_from_this<Connection> {
+using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+
+// One connection: plain (Stream = beast::tcp_stream) or TLS (TlsStream, handshake first).
+template <typename Stream>
+class Connection : public std::enable_shared_from_this<Connection<Stream>> {
  public:
   Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits)
       : stream_(std::move(socket)), router_(router), limits_(limits) {}
+  Connection(tcp::socket socket, boost::asio::ssl::context* tls, const AsyncHttpRouter* router,
+             HttpServer::Limits limits)
+      : stream_(std::move(socket), *tls), router_(router), limits_(limits) {}
 
-  void Start() { Read(); }
+  void Start() {
+    if constexpr (std::is_same_v<Stream, TlsStream>) {
+      Expire();
+      stream_.async_handshake(boost::asio::ssl::stream_base::server,
+                              [self = this->shared_from_this()](beast::error_code ec) {
+                                if (ec) return self->Close();  // not TLS, or a bad hello
+                                self->Read();
+                              });
+    } else {
+      Read();
+    }
+  }
 
  private:
+  void Expire() {
+    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(limits_.request_timeout_s));
+  }
+
   void Read() {
     parser_.emplace();
     SetLimits(limits_, &*parser_);
-    stream_.expires_after(std::chrono::seconds(limits_.request_timeout_s));
+    Expire();
     http::async_read(stream_, buffer_, *parser_,
-                     [self = shared_from_this()](beast::error_code ec, std::size_t) {
+                     [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
                        self->OnRead(ec);
                      });
   }
@@ -84,7 +108,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void OnRead(beast::error_code ec) {
     if (ec == http::error::end_of_stream || ec == beast::error::timeout ||
         ec == boost::asio::error::operation_aborted || ec == boost::asio::error::connection_reset ||
-        ec == boost::asio::error::eof) {
+        ec == boost::asio::error::eof || ec == boost::asio::ssl::error::stream_truncated) {
       Close();
       return;
     }
@@ -98,7 +122,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
     const unsigned version = msg.version();
     // The responder may run on another thread: the write goes back to this connection's
     // executor. It keeps the connection alive until it has run.
-    (*router_)(req, [self = shared_from_this(), keep_alive, version](HttpResponse r) {
+    (*router_)(req, [self = this->shared_from_this(), keep_alive, version](HttpResponse r) {
       auto executor = self->stream_.get_executor();
       boost::asio::dispatch(executor, [self, keep_alive, version, r = std::move(r)] {
         self->Write(r, keep_alive, version);
@@ -115,10 +139,10 @@ class Connection : public std::enable_shared_from_this<Connection> {
     res->keep_alive(keep_alive);
     res->body() = r.body;
     res->prepare_payload();
-    stream_.expires_after(std::chrono::seconds(limits_.request_timeout_s));
+    Expire();
     http::async_write(stream_, *res,
-                      [self = shared_from_this(), res, keep_alive](beast::error_code ec,
-                                                                   std::size_t) {
+                      [self = this->shared_from_this(), res, keep_alive](beast::error_code ec,
+                                                                         std::size_t) {
                         if (ec || !keep_alive) {
                           self->Close();
                           return;
@@ -129,11 +153,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
   void Close() {
     beast::error_code ignored;
-    stream_.socket().shutdown(tcp::socket::shutdown_both, ignored);
-    stream_.socket().close(ignored);
+    auto& socket = beast::get_lowest_layer(stream_).socket();
+    socket.shutdown(tcp::socket::shutdown_both, ignored);
+    socket.close(ignored);
   }
 
-  beast::tcp_stream stream_;
+  Stream stream_;
   beast::flat_buffer buffer_;
   std::optional<RequestParser> parser_;
   const AsyncHttpRouter* router_;
@@ -179,6 +204,27 @@ HttpServer::HttpServer(boost::asio::io_context* io, HttpRouter router, Limits li
 
 HttpServer::~HttpServer() = default;
 
+absl::StatusOr<std::shared_ptr<boost::asio::ssl::context>> MakeTlsContext(
+    const std::string& cert_chain_pem, const std::string& private_key_pem) {
+  auto tls = std::make_shared<boost::asio::ssl::context>(boost::asio::ssl::context::tls_server);
+  tls->set_options(boost::asio::ssl::context::default_workarounds |
+                   boost::asio::ssl::context::no_sslv2 | boost::asio::ssl::context::no_sslv3 |
+                   boost::asio::ssl::context::no_tlsv1 | boost::asio::ssl::context::no_tlsv1_1 |
+                   boost::asio::ssl::context::single_dh_use);
+  boost::system::error_code ec;
+  tls->use_certificate_chain(boost::asio::buffer(cert_chain_pem), ec);
+  if (ec) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("the TLS certificate is not a PEM certificate chain: ", ec.message()));
+  }
+  tls->use_private_key(boost::asio::buffer(private_key_pem), boost::asio::ssl::context::pem, ec);
+  if (ec) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "the TLS key is not a PEM private key matching the certificate: ", ec.message()));
+  }
+  return tls;
+}
+
 absl::StatusOr<int> HttpServer::Listen(const std::string& host, int port) {
   boost::system::error_code ec;
   tcp::resolver resolver(*io_);
@@ -208,8 +254,12 @@ absl::StatusOr<int> HttpServer::Listen(const std::string& host, int port) {
 void HttpServer::Accept() {
   acceptor_->async_accept([this](beast::error_code ec, tcp::socket socket) {
     if (ec == boost::asio::error::operation_aborted || !acceptor_->is_open()) return;
-    if (!ec) {
-      std::make_shared<Connection>(std::move(socket), &router_, limits_)->Start();
+    if (!ec && tls_) {
+      std::make_shared<Connection<TlsStream>>(std::move(socket), tls_.get(), &router_, limits_)
+          ->Start();
+    } else if (!ec) {
+      std::make_shared<Connection<beast::tcp_stream>>(std::move(socket), &router_, limits_)
+          ->Start();
     }
     Accept();
   });

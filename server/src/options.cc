@@ -26,6 +26,8 @@ std::string ServerUsage() {
          "  --start-timeout-s N       a Track stream must send its start within N s (default 10)\n"
          "  --record-dir DIR          save each session's requests to DIR/*.xrec.gz for\n"
          "                            xins-replay (off by default; PERSONAL LOCATION DATA)\n"
+         "  --tls-cert FILE           PEM certificate chain: gRPC and HTTP take TLS only\n"
+         "  --tls-key FILE            PEM private key of --tls-cert (both or neither)\n"
          "Signals: SIGTERM/SIGINT drain and exit 0; SIGHUP re-reads the admin token file.\n";
 }
 
@@ -64,6 +66,9 @@ bool ServerOptions::IsValid(std::string* why) const {
   if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
   if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
   if (start_timeout_s < 1) return fail("--start-timeout-s must be at least 1");
+  if (tls_cert.empty() != tls_key.empty()) {
+    return fail("--tls-cert and --tls-key go together: give both for TLS, or neither");
+  }
   if (log_level != "debug" && log_level != "info" && log_level != "warning" &&
       log_level != "error") {
     return fail("--log-level must be debug, info, warning or error");
@@ -95,6 +100,8 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--session-max-duration-s", int_flag(&o.session_max_duration_s)},
       {"--start-timeout-s", int_flag(&o.start_timeout_s)},
       {"--record-dir", str_flag(&o.record_dir)},
+      {"--tls-cert", str_flag(&o.tls_cert)},
+      {"--tls-key", str_flag(&o.tls_key)},
   };
   for (size_t i = 0; i < args.size(); ++i) {
     std::string name = args[i], value;

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <atomic>
 #include <filesystem>
+#include <fstream>
 #include <optional>
+#include <sstream>
 #include <mutex>
 #include <thread>
 
@@ -89,6 +91,20 @@ void ScheduleRegistrySweep(boost::asio::steady_timer* timer, SessionRegistry* re
     registry->Sweep(SessionRegistry::Clock::now());
     ScheduleRegistrySweep(timer, registry);
   });
+}
+
+// The whole of a PEM file named by `flag`, or FAILED_PRECONDITION saying what to do.
+absl::StatusOr<std::string> ReadPemFile(const std::string& path, const char* flag) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  if (in) ss << in.rdbuf();
+  if (!in || ss.str().empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "cannot read ", flag, " '", path, "'; give a readable PEM file (e.g. make one with "
+        "`openssl req -x509 -newkey rsa:2048 -nodes -subj /CN=localhost -keyout key.pem -out "
+        "cert.pem`)"));
+  }
+  return ss.str();
 }
 
 }  // namespace
@@ -190,12 +206,31 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
       s.locator_core.get(), s.sessions.get(), &s.metrics,
       std::chrono::seconds(options.start_timeout_s));
 
+  // TLS: both transports use the same certificate; checked here, before anything listens.
+  std::shared_ptr<grpc::ServerCredentials> grpc_credentials = grpc::InsecureServerCredentials();
+  std::shared_ptr<boost::asio::ssl::context> http_tls;
+  if (options.tls()) {
+    auto cert = ReadPemFile(options.tls_cert, "--tls-cert");
+    if (!cert.ok()) return cert.status();
+    auto key = ReadPemFile(options.tls_key, "--tls-key");
+    if (!key.ok()) return key.status();
+    auto tls = MakeTlsContext(*cert, *key);
+    if (!tls.ok()) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          tls.status().message(), " (--tls-cert '", options.tls_cert, "', --tls-key '",
+          options.tls_key, "')"));
+    }
+    http_tls = *std::move(tls);
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    grpc_credentials = grpc::SslServerCredentials(ssl);
+  }
+
   auto grpc_hp = ParseHostPort(options.grpc_listen);
   if (!grpc_hp.ok()) return grpc_hp.status();
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(GrpcAddress(*grpc_hp), grpc::InsecureServerCredentials(),
-                           &s.grpc_port);
+  builder.AddListeningPort(GrpcAddress(*grpc_hp), grpc_credentials, &s.grpc_port);
   builder.RegisterService(s.locator_service.get());
   builder.RegisterService(s.admin_service.get());
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> factories;
@@ -221,6 +256,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
       &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get(),
                              s.locator_core.get(), s.http_sessions.get(), s.sessions.get(),
                              s.pool.get()}));
+  if (http_tls) s.http->EnableTls(std::move(http_tls));
   auto http_port = s.http->Listen(http_hp->host, http_hp->port);
   if (!http_port.ok()) {
     s.grpc_server->Shutdown();
@@ -235,6 +271,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
       {{"grpc", GrpcAddress({grpc_hp->host, s.grpc_port})},
        {"http", absl::StrCat(http_hp->host, ":", s.http_port)},
        {"db", options.db_path},
+       {"tls", options.tls() ? "on" : "off"},
        {"version", XINS_VERSION}});
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }

@@ -60,3 +60,10 @@ add_test(NAME BadInputMatrix
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(BadInputMatrix PROPERTIES TIMEOUT 300)
+
+# TLS: gRPC and HTTPS with a certificate generated at test time (openssl), nothing in the
+# clear, and the start-up errors of bad TLS flags.
+add_test(NAME TlsIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/tls_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(TlsIntegration PROPERTIES TIMEOUT 120)

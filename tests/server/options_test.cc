@@ -35,6 +35,17 @@ TEST(ServerFlagsTest, RejectsBadInputWithAReason) {
   EXPECT_EQ(ParseServerFlags({"--worker-threads", "x"}).status().code(),
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParseServerFlags({"--help"}).status().code(), absl::StatusCode::kNotFound);
+  auto half_tls = ParseServerFlags({"--tls-cert", "/tmp/c.pem"});
+  EXPECT_EQ(half_tls.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(half_tls.status().message().find("--tls-key"), std::string::npos);
+}
+
+TEST(ServerFlagsTest, TlsTakesACertificateAndItsKey) {
+  auto o = ParseServerFlags({"--tls-cert", "/tmp/c.pem", "--tls-key=/tmp/k.pem"});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_TRUE(o->tls());
+  EXPECT_EQ(o->tls_key, "/tmp/k.pem");
+  EXPECT_FALSE(ParseServerFlags({})->tls());
 }
 
 TEST(HostPortTest, SplitsHostAndPort) {

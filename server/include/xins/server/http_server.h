@@ -1,4 +1,6 @@
-// A small HTTP/1.1 server on Boost.Beast, running on a Boost.Asio io_context.
+// A small HTTP/1.1 server on Boost.Beast, running on a Boost.Asio io_context; HTTPS only
+// once EnableTls has its certificate (OpenSSL through Boost.Asio's ssl::context; the TLS
+// handshake gets the same time limit as a request).
 //
 // Each connection reads requests (header limit 16 KiB, body limit 8 MiB, 30 s per request, so
 // a slow client cannot hold a connection open) and answers each with the router's response,
@@ -21,6 +23,10 @@
 #include <boost/asio/ip/tcp.hpp>
 
 #include "absl/status/statusor.h"
+
+namespace boost::asio::ssl {
+class context;
+}  // namespace boost::asio::ssl
 
 namespace xins::server {
 
@@ -63,6 +69,9 @@ class HttpServer {
       : HttpServer(io, std::move(router), Limits{}) {}
   ~HttpServer();
 
+  // Serve HTTPS only, with `tls` (MakeTlsContext). Call before Listen.
+  void EnableTls(std::shared_ptr<boost::asio::ssl::context> tls) { tls_ = std::move(tls); }
+
   // Binds and starts accepting. Returns the bound port (useful with port 0).
   absl::StatusOr<int> Listen(const std::string& host, int port);
 
@@ -75,8 +84,14 @@ class HttpServer {
   boost::asio::io_context* io_;
   AsyncHttpRouter router_;
   Limits limits_;
+  std::shared_ptr<boost::asio::ssl::context> tls_;  // null: plain HTTP
   std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor_;
 };
+
+// A TLS server context (TLS 1.2 or newer) for this PEM certificate chain and private key;
+// INVALID_ARGUMENT saying which one OpenSSL refuses.
+absl::StatusOr<std::shared_ptr<boost::asio::ssl::context>> MakeTlsContext(
+    const std::string& cert_chain_pem, const std::string& private_key_pem);
 
 // One request from `bytes` (all of it, as a connection would read it), under `limits`: the
 // request, or the response a connection gives bytes that are not one (400 malformed or

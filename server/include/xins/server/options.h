@@ -39,6 +39,11 @@ struct ServerOptions {
   int start_timeout_s = 10;
   // Opt-in: save every session's requests here (recorder.h). Personal location data.
   std::string record_dir;
+  // TLS for both gRPC and HTTP (PEM files; both or neither). With them, gRPC takes only TLS
+  // connections and HTTP serves HTTPS only.
+  std::string tls_cert;
+  std::string tls_key;
+  bool tls() const { return !tls_cert.empty(); }
 
   bool IsValid(std::string* why) const;
 };
