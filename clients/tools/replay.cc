@@ -353,8 +353,10 @@ std::string StatusText(const grpc::Status& st) {
                       ": ", st.error_message());
 }
 
-// `deadline`: with --duration, the session stops sending there (and half-closes).
-SessionResult ReplayOne(const Flags& flags, const std::string& path,
+// `deadline`: with --duration, the session stops sending there (and half-closes). `copy`:
+// how many sessions of this trace started before; each copy is another phone (device id
+// "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
+SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
                         const std::shared_ptr<grpc::Channel>& channel, Output* out,
                         Plotter* plotter, std::atomic<int64_t>* batches_counter,
                         std::optional<Clock::time_point> deadline) {
@@ -367,6 +369,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path,
   }
   Source& src = *loaded;
   r.trace_id = src.id;
+  if (copy > 0) src.start.set_device_id(absl::StrCat(src.start.device_id(), "-", copy));
 
   std::mutex mu;
   std::map<uint64_t, Clock::time_point> sent_at;
@@ -619,8 +622,9 @@ int main(int argc, char** argv) {
       while (true) {
         const size_t i = next++;
         if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
-        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()], channel,
-                                    &out, plotter.get(), &batches, deadline);
+        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()],
+                                    i / flags.traces.size(), channel, &out, plotter.get(),
+                                    &batches, deadline);
         ++done;
         if (!r.ok) {
           ++failed;

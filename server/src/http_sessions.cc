@@ -60,6 +60,7 @@ void HttpSessions::Start(const v1::TrackStart& start,
 
     SessionRegistry::Entry entry;
     entry.transport = "http";
+    entry.client = start.device_id();
     entry.session = session->track;
     entry.started = std::move(started->started);
     // Runs under the registry lock: only mark the session; its next request (or

@@ -255,6 +255,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       }
       SessionRegistry::Entry entry;
       entry.transport = "grpc";
+      entry.client = start.device_id();
       entry.session = started->session;
       entry.started = std::move(started->started);
       entry.terminate = std::move(terminate);

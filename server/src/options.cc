@@ -19,6 +19,8 @@ std::string ServerUsage() {
          "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
          "  --log-level LEVEL         debug|info|warning|error (default info)\n"
          "  --max-sessions N          live sessions, Track and HTTP (default 10000)\n"
+         "  --max-sessions-per-client N  live sessions of one device id (default 16)\n"
+         "  --grpc-memory-mib N       gRPC's memory quota (default 2048)\n"
          "  --session-idle-timeout-s N  a broken Track stream's session waits N s for a resume;\n"
          "                            streams and HTTP sessions without a batch for N s end\n"
          "                            (default 300)\n"
@@ -63,6 +65,8 @@ bool ServerOptions::IsValid(std::string* why) const {
   if (worker_threads < 0 || worker_threads > 256) return fail("--worker-threads must be 0..256");
   if (shutdown_grace_s < 0 || shutdown_grace_s > 600) return fail("--shutdown-grace-s must be 0..600");
   if (max_sessions < 1) return fail("--max-sessions must be at least 1");
+  if (max_sessions_per_client < 1) return fail("--max-sessions-per-client must be at least 1");
+  if (grpc_memory_mib < 64) return fail("--grpc-memory-mib must be at least 64");
   if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
   if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
   if (start_timeout_s < 1) return fail("--start-timeout-s must be at least 1");
@@ -96,6 +100,8 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--shutdown-grace-s", int_flag(&o.shutdown_grace_s)},
       {"--log-level", str_flag(&o.log_level)},
       {"--max-sessions", int_flag(&o.max_sessions)},
+      {"--max-sessions-per-client", int_flag(&o.max_sessions_per_client)},
+      {"--grpc-memory-mib", int_flag(&o.grpc_memory_mib)},
       {"--session-idle-timeout-s", int_flag(&o.session_idle_timeout_s)},
       {"--session-max-duration-s", int_flag(&o.session_max_duration_s)},
       {"--start-timeout-s", int_flag(&o.start_timeout_s)},

@@ -173,6 +173,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
 
   RegistryOptions registry_options;
   registry_options.max_sessions = options.max_sessions;
+  registry_options.max_sessions_per_client = options.max_sessions_per_client;
   registry_options.idle_timeout = std::chrono::seconds(options.session_idle_timeout_s);
   registry_options.max_duration = std::chrono::seconds(options.session_max_duration_s);
   s.sessions = std::make_unique<SessionRegistry>(registry_options);
@@ -231,6 +232,15 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(GrpcAddress(*grpc_hp), grpc_credentials, &s.grpc_port);
+  builder.SetMaxReceiveMessageSize(kMaxReceiveMessageBytes);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, kKeepaliveTimeMs);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, kKeepaliveTimeoutMs);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                             kMinClientPingIntervalMs);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  grpc::ResourceQuota quota("xinsd");
+  quota.Resize(static_cast<size_t>(options.grpc_memory_mib) << 20);
+  builder.SetResourceQuota(quota);
   builder.RegisterService(s.locator_service.get());
   builder.RegisterService(s.admin_service.get());
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> factories;

@@ -25,6 +25,10 @@ bool RegistryOptions::IsValid(std::string* why) const {
     *why = "--session-idle-timeout-s must be at least 1";
     return false;
   }
+  if (max_sessions_per_client < 1) {
+    *why = "--max-sessions-per-client must be at least 1";
+    return false;
+  }
   if (max_duration.count() < 0) {
     *why = "--session-max-duration-s must be >= 0 (0 = unlimited)";
     return false;
@@ -38,6 +42,14 @@ absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Cloc
     return absl::ResourceExhaustedError(absl::StrCat(
         "this xinsd holds its limit of ", options_.max_sessions,
         " sessions (--max-sessions); retry later or connect to another instance"));
+  }
+  size_t of_client = 0;
+  for (const auto& [id, r] : sessions_) of_client += r.entry.client == entry.client;
+  if (of_client >= options_.max_sessions_per_client) {
+    return absl::ResourceExhaustedError(absl::StrCat(
+        "device '", entry.client.substr(0, 64), "' already has ", of_client,
+        " live sessions, the limit per client (--max-sessions-per-client); end one, or resume "
+        "it with its id and token"));
   }
   std::string id;
   do {

@@ -134,7 +134,7 @@ for r in stub.Track(iter(reqs.get, None), timeout=120):
 class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
     dir_prefix = "session_lifecycle_test_"
     flags = ("--start-timeout-s", "2", "--session-idle-timeout-s", "4", "--max-sessions", "60",
-             "--record-dir", "RECORD_DIR")
+             "--max-sessions-per-client", "4", "--record-dir", "RECORD_DIR")
 
     def setUp(self):
         super().setUp()
@@ -266,6 +266,19 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(extra.join(), self.grpc.StatusCode.RESOURCE_EXHAUSTED)
         self.assertIn("--max-sessions", extra.details)
         for s in streams:
+            s.close()
+            self.assertEqual(s.join(), self.grpc.StatusCode.OK)
+
+    def test_one_device_gets_at_most_its_share_of_sessions(self):
+        streams = [Stream(self, self.start_request("greedy")) for _ in range(4)]
+        for s in streams:
+            self.assertTrue(s.wait_for(has_started), s.details)
+        extra = Stream(self, self.start_request("greedy"))
+        self.assertEqual(extra.join(), self.grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn("--max-sessions-per-client", extra.details)
+        other = Stream(self, self.start_request("modest"))
+        self.assertTrue(other.wait_for(has_started), other.details)
+        for s in streams + [other]:
             s.close()
             self.assertEqual(s.join(), self.grpc.StatusCode.OK)
 

@@ -265,6 +265,24 @@ class XinsdTest(XinsdFixture, unittest.TestCase):
         except self.grpc.RpcError as e:
             return responses, e.code(), e.details()
 
+    def test_a_client_pinging_too_often_is_sent_away(self):
+        # xinsd allows a client ping every 10 s (server/include/xins/server/options.h); one
+        # pinging every second gets GOAWAY (too_many_pings) and its open stream ends.
+        opts = [("grpc.keepalive_time_ms", 1000), ("grpc.keepalive_permit_without_calls", 1),
+                ("grpc.http2.max_pings_without_data", 0),
+                ("grpc.http2.min_time_between_pings_ms", 1000)]
+        channel = self.grpc.insecure_channel(self.server.grpc, options=opts)
+        requests = queue.Queue()
+        call = pb["locator_pb2_grpc"].LocatorStub(channel).Track(iter(requests.get, None),
+                                                                 timeout=30)
+        with self.assertRaises(self.grpc.RpcError) as e:
+            for _ in call:
+                pass
+        self.assertEqual(e.exception.code(), self.grpc.StatusCode.UNAVAILABLE)
+        self.assertIn("pings", e.exception.details())
+        channel.close()
+        self.assertEqual(curl(self.server.http + "/healthz")[0], 200)
+
     def test_track_errors_are_statuses_with_messages(self):
         l = pb["locator_pb2"]
         self.create_venue("draft")

@@ -48,6 +48,16 @@ TEST(ServerFlagsTest, TlsTakesACertificateAndItsKey) {
   EXPECT_FALSE(ParseServerFlags({})->tls());
 }
 
+TEST(ServerFlagsTest, SessionAndMemoryLimits) {
+  auto o = ParseServerFlags({"--max-sessions-per-client", "3", "--grpc-memory-mib=512"});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->max_sessions_per_client, 3);
+  EXPECT_EQ(o->grpc_memory_mib, 512);
+  EXPECT_EQ(ParseServerFlags({})->max_sessions_per_client, 16);
+  EXPECT_FALSE(ParseServerFlags({"--max-sessions-per-client", "0"}).ok());
+  EXPECT_FALSE(ParseServerFlags({"--grpc-memory-mib", "1"}).ok());
+}
+
 TEST(HostPortTest, SplitsHostAndPort) {
   auto hp = ParseHostPort("[::1]:123");
   ASSERT_TRUE(hp.ok());

@@ -17,9 +17,11 @@ struct Ends {
   }
 };
 
-SessionRegistry::Entry GrpcEntry(const std::string& venue, Ends* ends) {
+SessionRegistry::Entry GrpcEntry(const std::string& venue, Ends* ends,
+                                 const std::string& client = "") {
   SessionRegistry::Entry e;
   e.transport = "grpc";
+  e.client = client.empty() ? RandomHexId() : client;
   e.started.set_venue_id(venue);
   e.started.set_map_version(3);
   e.started.set_seed(42);
@@ -64,6 +66,22 @@ TEST(SessionRegistry, MaxSessionsIsResourceExhaustedAndCountsDetachedOnes) {
   EXPECT_NE(c.status().message().find("--max-sessions"), std::string::npos);
   r.Remove(a->started.session_id(), a->attachment);
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends)).ok());
+}
+
+TEST(SessionRegistry, OneClientGetsAtMostItsShare) {
+  RegistryOptions o = Options(10);
+  o.max_sessions_per_client = 2;
+  SessionRegistry r(o);
+  Ends ends;
+  auto a = r.Add(GrpcEntry("mall", &ends, "phone-1"));
+  ASSERT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-1")).ok());
+  auto third = r.Add(GrpcEntry("mall", &ends, "phone-1"));
+  EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(third.status().message().find("phone-1"), std::string::npos);
+  EXPECT_NE(third.status().message().find("--max-sessions-per-client"), std::string::npos);
+  EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-2")).ok());  // other clients are not held up
+  r.Remove(a->started.session_id(), a->attachment);
+  EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-1")).ok());
 }
 
 TEST(SessionRegistry, ResumeChecksIdTokenAndTransport) {

@@ -18,6 +18,16 @@ namespace xins::server {
 // 25 / 50 / 100 sessions): 2 threads 45 / 101 / 420, 8: 35 / 54 / 572, 16: 31 / 46 / 181.
 inline constexpr unsigned kWorkerThreadsPerCore = 8;
 
+// gRPC transport limits (server.cc): the largest message xinsd reads (a batch within
+// BatchLimits is far smaller; a survey chunk of 1000 fingerprints fits), and keepalive:
+// xinsd pings a connection idle for kKeepaliveTimeMs and drops it if no answer comes within
+// kKeepaliveTimeoutMs (a phone that vanished); clients may ping at most every
+// kMinClientPingIntervalMs (more often, twice, and the connection is closed with GOAWAY).
+inline constexpr int kMaxReceiveMessageBytes = 4 << 20;
+inline constexpr int kKeepaliveTimeMs = 60000;
+inline constexpr int kKeepaliveTimeoutMs = 20000;
+inline constexpr int kMinClientPingIntervalMs = 10000;
+
 struct ServerOptions {
   std::string db_path = "var/xins.db";
   std::string grpc_listen = "127.0.0.1:50051";
@@ -34,6 +44,7 @@ struct ServerOptions {
   // the longest a session may live (0 = unlimited); how long a new Track stream may take to
   // send its start.
   int max_sessions = 10000;
+  int max_sessions_per_client = 16;  // per TrackStart.device_id
   int session_idle_timeout_s = 300;
   int session_max_duration_s = 0;
   int start_timeout_s = 10;
@@ -44,6 +55,9 @@ struct ServerOptions {
   std::string tls_cert;
   std::string tls_key;
   bool tls() const { return !tls_cert.empty(); }
+  // gRPC's memory quota (grpc::ResourceQuota): beyond it gRPC sheds load (smaller buffers,
+  // refused new streams) before the process runs out of memory.
+  int grpc_memory_mib = 2048;
 
   bool IsValid(std::string* why) const;
 };

@@ -5,7 +5,8 @@
 // Lifecycle of a Track session:
 //   Add      a started session gets an unguessable id and resume token (128 random bits each)
 //            and is attached to its stream. More than RegistryOptions::max_sessions live
-//            sessions (attached or detached) is RESOURCE_EXHAUSTED.
+//            sessions (attached or detached), or more than max_sessions_per_client of one
+//            client (its TrackStart.device_id), is RESOURCE_EXHAUSTED.
 //   Detach   its stream broke (client cancelled, network drop, an error status): the session
 //            stays, resumable, for RegistryOptions::idle_timeout.
 //   Resume   a new stream presents id and token: NOT_FOUND for an unknown or expired id (or
@@ -44,6 +45,9 @@ std::string RandomHexId();
 
 struct RegistryOptions {
   size_t max_sessions = 10000;
+  // Live sessions of one client (TrackStart.device_id), so one phone or script cannot take
+  // them all.
+  size_t max_sessions_per_client = 16;
   // How long a detached session waits for a resume, and how long an attached Track stream
   // may go without a batch.
   std::chrono::seconds idle_timeout{300};
@@ -60,6 +64,8 @@ class SessionRegistry {
   struct Entry {
     // "grpc" (Locator.Track) or "http" (the JSON session API).
     std::string transport;
+    // Who started it (TrackStart.device_id), for max_sessions_per_client.
+    std::string client;
     // The session's engine state (null in some tests).
     std::shared_ptr<TrackSession> session;
     // The start's answer: venue_id, map_version, mode, seed. Add fills session_id and
