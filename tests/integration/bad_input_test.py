@@ -6,6 +6,8 @@ xinsd, each with the status it must get. After each case three things are checke
     batch every 100 ms) kept getting estimates, and they are within 3 m of (5, 5);
   - the store is intact: the venue's published version, its floors, its version list and a
     Locate fix at (12, 4) are what they were before the case.
+At the end the log holds neither the admin token, nor the good session's resume token, nor a
+position.
 CASES is the table; README.md ("Bad-input matrix") carries the same rows, and a test checks
 that it does.
 
@@ -391,6 +393,13 @@ class BadInputMatrixTest(base.XinsdFixture, unittest.TestCase):
                 self.assertEqual(self.store_state(), before)
         good.stop.set()
         self.assertEqual(good.stream.join(), self.grpc.StatusCode.OK, good.stream.details)
+        # Nothing secret or personal reached the log at the default level: no admin token, no
+        # resume token, no position.
+        log = self.server.log()
+        self.assertNotIn(self.token, log)
+        self.assertNotIn(good.stream.started().resume_token, log)
+        for key in ('"x_m"', '"xM"', '"y_m"', '"yM"', '"estimate"'):
+            self.assertNotIn(key, log)
 
     def test_the_readme_lists_every_case(self):
         with open(README) as f:
