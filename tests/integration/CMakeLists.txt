@@ -67,3 +67,11 @@ add_test(NAME TlsIntegration
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/tls_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(TlsIntegration PROPERTIES TIMEOUT 120)
+
+# Faults: SIGKILL during publish then restart, the disk full during an upload (a small tmpfs),
+# start-up on a read-only store (a read-only bind mount); the mounts need root with
+# CAP_SYS_ADMIN, else those cases are skipped saying so.
+add_test(NAME FaultsIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/faults_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(FaultsIntegration PROPERTIES TIMEOUT 300)
