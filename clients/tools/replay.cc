@@ -68,6 +68,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "xins/client/channel.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/floor_geojson.h"
 #include "xins/client/metric.h"
@@ -93,13 +94,15 @@ constexpr char kUsage[] =
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
-    "                   [--plot DIR [--admin-token-file FILE]] TRACE...\n"
+    "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE] TRACE...\n"
+    "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
     "  --plot DIR  write DIR/<trace>-<FLOOR>.svg per trace and floor touched: floor plan,\n"
     "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
     "              admin token (--admin-token-file), else the plots have none\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
+  std::string tls_ca;  // --tls-ca; empty: plain gRPC
   std::string venue;
   int concurrency = 1;
   double speed = 0;  // 0 = max
@@ -482,6 +485,7 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       }
       bool ok = true;
       if (a == "--server") f->server = *v;
+      else if (a == "--tls-ca") f->tls_ca = *v;
       else if (a == "--venue") f->venue = *v;
       else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
       else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
@@ -576,7 +580,12 @@ int main(int argc, char** argv) {
   }
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(16 << 20);
-  auto channel = grpc::CreateCustomChannel(flags.server, grpc::InsecureChannelCredentials(), args);
+  auto credentials = xc::ChannelCredentialsFor(flags.tls_ca);
+  if (!credentials.ok()) {
+    std::fprintf(stderr, "xins-replay: %s\n", std::string(credentials.status().message()).c_str());
+    return 2;
+  }
+  auto channel = grpc::CreateCustomChannel(flags.server, *credentials, args);
   std::unique_ptr<Plotter> plotter;
   if (!flags.plot_dir.empty()) {
     std::error_code ec;

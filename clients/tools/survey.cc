@@ -1,6 +1,6 @@
 // xins-survey: the MapAdmin command line (survey uploads and venue administration).
 //
-//   xins-survey [--server HOST:PORT] [--token-file FILE] COMMAND ...
+//   xins-survey [--server HOST:PORT] [--token-file FILE] [--tls-ca FILE] COMMAND ...
 //
 // Every command is one step (one MapAdmin call, or one UploadSurvey stream) made by
 // xins::client::MapAdminClient (clients/include/xins/client/map_admin.h); import-ilc is those
@@ -39,6 +39,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "xins/client/channel.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/map_admin.h"
 #include "xins/client/survey.h"
@@ -50,7 +51,7 @@ namespace v1 = xins::v1;
 using xins::client::MapAdminClient;
 
 constexpr char kUsage[] =
-    "usage: xins-survey [--server HOST:PORT] [--token-file FILE] COMMAND ...\n"
+    "usage: xins-survey [--server HOST:PORT] [--token-file FILE] [--tls-ca FILE] COMMAND ...\n"
     "  import-ilc --venue ID [--name NAME] [--split split.tsv --role ROLE] [--no-publish]\n"
     "             [--interpolate steps|time] DIR\n"
     "  create-venue ID NAME [DESCRIPTION]\n"
@@ -124,7 +125,7 @@ int Fail(const std::string& what, const grpc::Status& st) {
 
 // Flags that take a value, and flags that do not.
 const std::set<std::string> kValueFlags = {
-    "--server", "--token-file", "--venue",  "--name",   "--split",  "--role",
+    "--server", "--token-file", "--tls-ca", "--venue",  "--name",   "--split",  "--role",
     "--interpolate", "--geojson", "--width", "--height", "--ordinal", "--source",
     "--device-model", "--floor", "--version"};
 const std::set<std::string> kBoolFlags = {"--no-publish", "--force"};
@@ -132,6 +133,7 @@ const std::set<std::string> kBoolFlags = {"--no-publish", "--force"};
 struct Args {
   std::string server = "127.0.0.1:50051";
   std::string token_file = "var/admin-token";
+  std::string tls_ca;  // empty: plain gRPC
   std::string command;
   std::vector<std::string> positional;  // after the command
   std::map<std::string, std::string> flags;
@@ -172,8 +174,13 @@ std::optional<MapAdminClient> Connect(const Args& a) {
                  std::string(token.status().message()).c_str());
     return std::nullopt;
   }
-  return std::optional<MapAdminClient>(
-      std::in_place, grpc::CreateChannel(a.server, grpc::InsecureChannelCredentials()), *token);
+  auto credentials = xins::client::ChannelCredentialsFor(a.tls_ca);
+  if (!credentials.ok()) {
+    std::fprintf(stderr, "xins-survey: %s\n", std::string(credentials.status().message()).c_str());
+    return std::nullopt;
+  }
+  return std::optional<MapAdminClient>(std::in_place, grpc::CreateChannel(a.server, *credentials),
+                                       *token);
 }
 
 // ---- single steps ------------------------------------------------------------------------
@@ -536,6 +543,7 @@ int main(int argc, char** argv) {
       std::string v = argv[++i];
       if (a == "--server") args.server = v;
       else if (a == "--token-file") args.token_file = v;
+      else if (a == "--tls-ca") args.tls_ca = v;
       else args.flags[a] = v;
     } else if (kBoolFlags.count(a)) {
       args.flags[a] = "";

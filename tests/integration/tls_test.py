@@ -67,6 +67,33 @@ class TlsTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(e.exception.code(), self.grpc.StatusCode.UNAVAILABLE)
         plain.close()
 
+    def tool(self, name, *args):
+        path = os.path.join(os.path.dirname(os.path.abspath(base.ARGS.xinsd)), name)
+        return subprocess.run([path] + list(args), capture_output=True, text=True, timeout=60)
+
+    def test_the_tools_connect_with_tls_ca(self):
+        token_file = os.path.join(self.dir, "token")
+        r = self.tool("xins-survey", "--server", self.server.grpc, "--token-file", token_file,
+                      "--tls-ca", self.cert, "create-venue", "plaza", "The Plaza")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        r = self.tool("xins-survey", "--server", self.server.grpc, "--token-file", token_file,
+                      "--tls-ca", self.cert, "list")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("plaza", r.stdout)
+        # Without --tls-ca the tool talks plain gRPC to a TLS port: UNAVAILABLE, exit 1.
+        r = self.tool("xins-survey", "--server", self.server.grpc, "--token-file", token_file,
+                      "list")
+        self.assertEqual(r.returncode, 1, r.stderr)
+        self.assertIn("UNAVAILABLE", r.stderr)
+        r = self.tool("xins-survey", "--server", self.server.grpc, "--token-file", token_file,
+                      "--tls-ca", os.path.join(self.dir, "absent.pem"), "list")
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("absent.pem", r.stderr)
+        r = self.tool("xins-replay", "--server", self.server.grpc, "--venue", "plaza",
+                      "--tls-ca", os.path.join(self.dir, "absent.pem"), "no-trace.txt")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("absent.pem", r.stderr)
+
     def test_https_with_the_certificate_and_nothing_in_the_clear(self):
         rc, code, body = self.curl("--cacert", self.cert, self.https_url("/healthz"))
         self.assertEqual((rc, code), (0, "200"), body)
