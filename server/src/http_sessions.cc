@@ -49,6 +49,10 @@ void HttpSessions::Start(const v1::TrackStart& start,
           "or start a new session without resumeSessionId"));
       return;
     }
+    if (absl::Status room = registry_->CheckRoom(start.device_id()); !room.ok()) {
+      done(room);
+      return;
+    }
     absl::StatusOr<StartedSession> started = core_->StartSession(start);
     if (!started.ok()) {
       done(started.status());

@@ -247,6 +247,9 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
                                              "grpc", std::move(terminate));
       if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
+    } else if (absl::Status room = service_->sessions_->CheckRoom(start.device_id());
+               !room.ok()) {
+      attached = room;
     } else {
       absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
       if (!started.ok()) {

@@ -36,21 +36,31 @@ bool RegistryOptions::IsValid(std::string* why) const {
   return true;
 }
 
-absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Clock::time_point now) {
+absl::Status SessionRegistry::CheckRoom(const std::string& client) const {
   std::lock_guard<std::mutex> lock(mu_);
+  return CheckRoomLocked(client);
+}
+
+absl::Status SessionRegistry::CheckRoomLocked(const std::string& client) const {
   if (sessions_.size() >= options_.max_sessions) {
     return absl::ResourceExhaustedError(absl::StrCat(
         "this xinsd holds its limit of ", options_.max_sessions,
         " sessions (--max-sessions); retry later or connect to another instance"));
   }
   size_t of_client = 0;
-  for (const auto& [id, r] : sessions_) of_client += r.entry.client == entry.client;
+  for (const auto& [id, r] : sessions_) of_client += r.entry.client == client;
   if (of_client >= options_.max_sessions_per_client) {
     return absl::ResourceExhaustedError(absl::StrCat(
-        "device '", entry.client.substr(0, 64), "' already has ", of_client,
+        "device '", client.substr(0, 64), "' already has ", of_client,
         " live sessions, the limit per client (--max-sessions-per-client); end one, or resume "
         "it with its id and token"));
   }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Clock::time_point now) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (absl::Status room = CheckRoomLocked(entry.client); !room.ok()) return room;
   std::string id;
   do {
     id = RandomHexId();

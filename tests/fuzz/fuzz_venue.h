@@ -11,6 +11,7 @@
 #include <boost/asio/thread_pool.hpp>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"

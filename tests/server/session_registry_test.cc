@@ -79,6 +79,8 @@ TEST(SessionRegistry, OneClientGetsAtMostItsShare) {
   EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(third.status().message().find("phone-1"), std::string::npos);
   EXPECT_NE(third.status().message().find("--max-sessions-per-client"), std::string::npos);
+  EXPECT_EQ(r.CheckRoom("phone-1").code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_TRUE(r.CheckRoom("phone-2").ok());
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-2")).ok());  // other clients are not held up
   r.Remove(a->started.session_id(), a->attachment);
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-1")).ok());

@@ -93,6 +93,9 @@ class SessionRegistry {
   const RegistryOptions& options() const { return options_; }
 
   absl::StatusOr<Attached> Add(Entry entry, Clock::time_point now = Clock::now());
+  // What Add would refuse now for a session of `client` (either limit), so that an adapter
+  // can refuse a start before building its engine. Add checks again.
+  absl::Status CheckRoom(const std::string& client) const;
   absl::StatusOr<Attached> Resume(const std::string& id, std::string_view token,
                                   std::string_view transport, Terminate terminate);
   // OK if `token` is the session's resume token (constant-time compare); NOT_FOUND for an
@@ -126,6 +129,7 @@ class SessionRegistry {
     Clock::time_point detached_at;  // valid while !entry.terminate
   };
   int TerminateWhere(const std::function<bool(const Record&)>& which, const absl::Status& status);
+  absl::Status CheckRoomLocked(const std::string& client) const;
   absl::Status AuthorizeLocked(const std::string& id, std::string_view token,
                                std::string_view transport) const;
 
