@@ -4,8 +4,8 @@
 
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/address.hpp>
-#include <boost/beast/core.hpp>
 #include <boost/asio/ssl.hpp>
+#include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/ssl.hpp>
 #include <boost/beast/version.hpp>
@@ -92,7 +92,8 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
 
  private:
   void Expire() {
-    beast::get_lowest_layer(stream_).expires_after(std::chrono::seconds(limits_.request_timeout_s));
+    beast::get_lowest_layer(stream_).expires_after(
+        std::chrono::seconds(limits_.request_timeout_s));
   }
 
   void Read() {
