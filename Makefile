@@ -42,11 +42,11 @@ test-sanitize: sanitize-build
 	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
 
 # ThreadSanitizer on xins' own concurrency: the map store and its snapshot cache under
-# concurrent readers and writers, the session registry, and the HTTP sessions on the worker
-# pool's strands. Not the tests that go through gRPC: Debian's libgrpc is not instrumented, so
-# TSan reports its completion-queue handoffs as races (README, Sanitizers and fuzzing).
+# concurrent readers and writers, and the session registry. Not the tests that go through gRPC
+# or pass absl::Status between threads (http_sessions_test): Debian's libgrpc and libabsl are
+# not instrumented, so TSan reports their handoffs as races (README, Sanitizers and fuzzing).
 TSAN_DIR ?= build-tsan
-TSAN_TARGETS = store_test store_maps_test session_registry_test http_sessions_test
+TSAN_TARGETS = store_test store_maps_test session_registry_test
 test-tsan: deps
 	@CC=clang CXX=clang++ cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
