@@ -12,7 +12,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
-#include "xins/server/json.h"
+#include "xins/server/status.h"
 
 namespace xins::server {
 
@@ -27,11 +27,6 @@ std::string HttpRequest::Header(const std::string& lower_name) const {
 
 namespace {
 
-std::string ErrorBody(int code, const std::string& status, const std::string& message) {
-  return absl::StrCat("{\"error\":{\"code\":", code, ",\"status\":\"", status,
-                      "\",\"message\":", JsonQuote(message), "}}\n");
-}
-
 using RequestParser = http::request_parser<http::string_body>;
 
 void SetLimits(const HttpServer::Limits& limits, RequestParser* parser) {
@@ -43,10 +38,12 @@ void SetLimits(const HttpServer::Limits& limits, RequestParser* parser) {
 HttpResponse BadRequest(beast::error_code ec) {
   const bool too_big = ec == http::error::body_limit || ec == http::error::header_limit ||
                        ec == http::error::buffer_overflow;
+  const std::string message = absl::StrCat("bad HTTP request: ", ec.message());
   HttpResponse r;
   r.status = too_big ? 413 : 400;
-  r.body = ErrorBody(r.status, too_big ? "RESOURCE_EXHAUSTED" : "INVALID_ARGUMENT",
-                     absl::StrCat("bad HTTP request: ", ec.message()));
+  r.body = JsonErrorBody(
+      too_big ? absl::ResourceExhaustedError(message) : absl::InvalidArgumentError(message),
+      r.status);
   return r;
 }
 
