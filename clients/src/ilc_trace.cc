@@ -116,15 +116,15 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
   if (line.empty()) return;
   // A line is the writer's (startTime, endTime, the SiteID line, the Brand line) or kept
   // verbatim, never both: a kept line sets no field, so what is written reads back the same.
-  const std::vector<std::string_view> fields = SplitTabs(line);
-  auto split = [](std::string_view kv) {
+  std::vector<std::pair<std::string_view, std::string_view>> fields;  // key, value
+  for (std::string_view kv : SplitTabs(line)) {
     const size_t colon = kv.find(':');
-    return std::pair(kv.substr(0, colon),
-                     colon == std::string_view::npos ? std::string_view() : kv.substr(colon + 1));
-  };
+    fields.emplace_back(kv.substr(0, colon), colon == std::string_view::npos
+                                                 ? std::string_view()
+                                                 : kv.substr(colon + 1));
+  }
   bool known = false;
-  for (std::string_view kv : fields) {
-    const auto [key, value] = split(kv);
+  for (const auto& [key, value] : fields) {
     int64_t t = 0;
     if (((key == "startTime" || key == "endTime") && ParseInt64(value, &t)) || key == "SiteID" ||
         key == "Brand") {
@@ -136,8 +136,7 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
     h->extra_lines.emplace_back(line);
     return;
   }
-  for (std::string_view kv : fields) {
-    const auto [key, value] = split(kv);
+  for (const auto& [key, value] : fields) {
     int64_t t = 0;
     if (key == "startTime" && ParseInt64(value, &t)) {
       h->has_start_time = true;
