@@ -174,8 +174,9 @@ class FaultsTest(base.XinsdFixture, unittest.TestCase):
         create_surveyed_venue(self, "mall")
         published = self.published()
         draft = self.draft_fingerprints()
+        survey = heavy_survey(4000, 40)
         with self.assertRaises(self.grpc.RpcError) as e:
-            self.upload(heavy_survey(4000, 40))
+            self.upload(survey)
         self.assertEqual(e.exception.code(), self.grpc.StatusCode.RESOURCE_EXHAUSTED)
         self.assertIn("disk", e.exception.details())
         self.assert_serves()
@@ -184,7 +185,7 @@ class FaultsTest(base.XinsdFixture, unittest.TestCase):
         # Space again: the same upload goes through, and nothing earlier is missing.
         ok, why = mount("-o", "remount,size=256m", small)
         self.assertTrue(ok, why)
-        self.upload(heavy_survey(4000, 40))
+        self.upload(survey)
         self.assertEqual(self.draft_fingerprints(), draft + 4000)
         self.assertEqual(self.integrity(), "ok")
 
