@@ -32,10 +32,12 @@ test: build
 SANITIZE_DIR ?= build-asan
 FUZZ_SECONDS ?= 30
 SANITIZE_ENV = ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1
+# The sanitizer builds' configure step: clang, -O1 with line tables, no benchmarks.
+CLANG_CONFIGURE = CC=clang CXX=clang++ cmake -S . -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DXINS_BUILD_BENCHMARKS=OFF
 sanitize-build: deps
-	@CC=clang CXX=clang++ cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
-	  -DXINS_SANITIZE=address,undefined -DXINS_FUZZ=ON -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
+	@$(CLANG_CONFIGURE) -B $(SANITIZE_DIR) -DXINS_SANITIZE=address,undefined -DXINS_FUZZ=ON \
+	  >/dev/null
 	@cmake --build $(SANITIZE_DIR) -j$(JOBS)
 
 test-sanitize: sanitize-build
@@ -48,9 +50,7 @@ test-sanitize: sanitize-build
 TSAN_DIR ?= build-tsan
 TSAN_TARGETS = store_test store_maps_test session_registry_test
 test-tsan: deps
-	@CC=clang CXX=clang++ cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
-	  -DXINS_SANITIZE=thread -DXINS_BUILD_BENCHMARKS=OFF >/dev/null
+	@$(CLANG_CONFIGURE) -B $(TSAN_DIR) -DXINS_SANITIZE=thread >/dev/null
 	@cmake --build $(TSAN_DIR) -j$(JOBS) --target $(TSAN_TARGETS)
 	@TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
 	  ctest --test-dir $(TSAN_DIR) -j$(JOBS) --output-on-failure \
