@@ -226,7 +226,53 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   const size_t n = std::min(xs.size(), ys.size());
   out->assign(n, 0.0);
   if (scan.floor < 0 || scan.n_terms == 0) return;
-  std::vector<double>& sum = *out;
+  const bool bilinear = options_.bilinear && !nearest_cell;
+  if (bilinear) {
+    PointLogProbabilities(scan, xs.data(), ys.data(), n, true, out->data());
+    return;
+  }
+  // Nearest-cell lookups: every term at a point on the grid depends on its cell only (the heat
+  // maps, the coverage and the missed-AP sums share the floor's cell arithmetic), so each
+  // distinct cell is evaluated once, at the first of its points. A particle cloud holds a few
+  // particles per cell, a converged one dozens. Open addressing on the cell index, at most
+  // half full.
+  const WifiModel& m = *model_;
+  const double inv = 1.0 / m.cell_size(scan.floor);
+  const int nx = m.grid_nx(scan.floor), ny = m.grid_ny(scan.floor);
+  constexpr uint32_t kEmpty = ~uint32_t{0};
+  size_t capacity = 16;
+  while (capacity < 2 * n) capacity *= 2;
+  std::vector<uint32_t> slot_cell(capacity, kEmpty), slot_unique(capacity);
+  std::vector<uint32_t> unique_of(n);
+  std::vector<double> ux, uy, uvalue;
+  for (size_t i = 0; i < n; ++i) {
+    const double fx = xs[i] * inv, fy = ys[i] * inv;
+    if (!(fx >= 0.0 && fy >= 0.0 && fx < nx && fy < ny)) {  // off the grid or not finite
+      unique_of[i] = kEmpty;
+      continue;
+    }
+    const uint32_t cell = static_cast<uint32_t>(static_cast<int>(fy)) * static_cast<uint32_t>(nx) +
+                          static_cast<uint32_t>(static_cast<int>(fx));
+    size_t s = (cell * 0x9E3779B1u) & (capacity - 1);
+    while (slot_cell[s] != kEmpty && slot_cell[s] != cell) s = (s + 1) & (capacity - 1);
+    if (slot_cell[s] == kEmpty) {
+      slot_cell[s] = cell;
+      slot_unique[s] = static_cast<uint32_t>(ux.size());
+      ux.push_back(xs[i]);
+      uy.push_back(ys[i]);
+    }
+    unique_of[i] = slot_unique[s];
+  }
+  uvalue.resize(ux.size());
+  PointLogProbabilities(scan, ux.data(), uy.data(), ux.size(), false, uvalue.data());
+  for (size_t i = 0; i < n; ++i) {
+    (*out)[i] = unique_of[i] != kEmpty ? uvalue[unique_of[i]] : LogProbabilityAt(scan, xs[i], ys[i]);
+  }
+}
+
+void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const double* xs,
+                                           const double* ys, size_t n, bool bilinear,
+                                           double* sum) const {
   std::vector<double> heard_miss(n, 0.0), outside_lp(n, 0.0);
   std::vector<uint8_t> finite(n);
   for (size_t i = 0; i < n; ++i) {
@@ -235,7 +281,6 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
     if (finite[i]) outside_lp[i] = OutsideLogP(scan, xs[i], ys[i]);
   }
   // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
-  const bool bilinear = options_.bilinear && !nearest_cell;
   for (const PreparedScan::Heard& h : scan.heard) {
     for (size_t i = 0; i < n; ++i) {
       if (finite[i]) {

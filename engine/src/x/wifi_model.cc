@@ -511,7 +511,8 @@ bool WifiModel::IsKnownAp(ApId id) const {
 
 double WifiModel::CoverageAt(int floor, double x, double y) const {
   const Floor& f = floors_[floor];
-  const double fx = x / f.cell, fy = y / f.cell;
+  const double inv = 1.0 / f.cell;  // The same cell arithmetic as Lookup.
+  const double fx = x * inv, fy = y * inv;
   if (!(fx >= 0.0 && fy >= 0.0 && fx < f.nx && fy < f.ny)) return 0.0;
   const int i = static_cast<int>(fx), j = static_cast<int>(fy);
   return f.coverage[static_cast<size_t>(j) * f.nx + i] * (1.0 / 256.0);

@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "gtest/gtest.h"
@@ -253,6 +255,57 @@ TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
   EXPECT_NEAR(
       lik.GetWiFiTransitPossibility(20, 20, &sa, false, 21, 20, &sb, false),
       std::exp(la) * std::exp(lb), 1e-12 * std::exp(la + lb) + 1e-300);
+}
+
+// LogProbabilities shares one evaluation between the points of a cell (nearest-cell lookups);
+// every value must still be bit-for-bit the one-point call's, for a tight cloud (dozens of points
+// per cell), points on cell edges, off the grid and not finite, on 1 m and 0.3 m grids, and with
+// bilinear lookups (no sharing).
+TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
+  std::mt19937 rng(23);
+  WifiModelOptions fine;
+  fine.cell_size_m = 0.3;
+  WifiModel fine_model;
+  std::string why;
+  ASSERT_TRUE(WifiModel::Build({{0, "F1", world_.width, world_.height}},
+                               world_.Survey(0, 2.0, 0.5, &rng), fine, &fine_model, &why))
+      << why;
+  std::normal_distribution<double> spread(0.0, 1.0);
+  std::vector<double> xs, ys;
+  for (int i = 0; i < 3000; ++i) {
+    xs.push_back(25.0 + spread(rng));
+    ys.push_back(15.0 + spread(rng));
+  }
+  for (int k = 0; k < 40; ++k) {  // cell edges of both grids
+    xs.push_back(0.3 * k);
+    ys.push_back(1.0 * k / 2);
+  }
+  const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
+  for (auto [x, y] : std::vector<std::pair<double, double>>{
+           {-3, 2}, {world_.width + 5, 10}, {10, -0.01}, {10, world_.height}, {nan, 3}, {inf, 3},
+           {3, -inf}, {1e300, 1e300}}) {
+    xs.push_back(x);
+    ys.push_back(y);
+  }
+  WifiLikelihoodOptions bilinear;
+  bilinear.bilinear = true;
+  const WifiScan scan = world_.Sample(25, 15, 0.0, &rng);
+  int checked = 0;
+  for (const WifiModel* model : {&model_, &fine_model}) {
+    for (const WifiLikelihoodOptions& o : {WifiLikelihoodOptions(), bilinear}) {
+      const WifiLikelihood lik(model, o);
+      const PreparedScan p = lik.Prepare(scan, 0, 0.0);
+      ASSERT_GT(p.n_terms, 3);
+      std::vector<double> batch;
+      lik.LogProbabilities(p, xs, ys, &batch);
+      ASSERT_EQ(batch.size(), xs.size());
+      for (size_t i = 0; i < xs.size(); ++i) {
+        ASSERT_EQ(batch[i], lik.LogProbabilityAt(p, xs[i], ys[i])) << xs[i] << ", " << ys[i];
+        ++checked;
+      }
+    }
+  }
+  EXPECT_EQ(checked, 4 * static_cast<int>(xs.size()));
 }
 
 TEST_F(WifiLikelihoodTest, OffsetIsRemovedBeforeComparing) {

@@ -122,9 +122,11 @@ class WifiLikelihood {
   double RawLogProbabilityAt(const PreparedScan& scan, double x,
                              double y) const;
   // LogProbabilityAt at many points: out[i] is bit-for-bit
-  // LogProbabilityAt(scan, x[i], y[i]). Faster for grids: it walks one AP's
-  // heat map over all the points before the next AP's (cache locality), and
-  // adds each point's terms in the same order as the one-point call.
+  // LogProbabilityAt(scan, x[i], y[i]). Faster for grids and particle clouds:
+  // with nearest-cell lookups it evaluates each distinct cell once (every term
+  // depends on the point's cell only), and it walks one AP's heat map over all
+  // the points before the next AP's (cache locality), adding each point's
+  // terms in the same order as the one-point call.
   // nearest_cell: look the heat maps up at the nearest cell instead of the
   // options' bilinear interpolation (a quarter of the lookups; for coarse
   // grid searches, whose step is several cells anyway).
@@ -171,6 +173,9 @@ class WifiLikelihood {
                            double x, double y, bool bilinear, double outside_lp,
                            double* heard_miss) const;
   double OutsideLogP(const PreparedScan& scan, double x, double y) const;
+  // LogProbabilities' AP-major loop over n points, without the per-cell sharing.
+  void PointLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
+                             size_t n, bool bilinear, double* sum) const;
   double HeardTermLogSigma(double residual, double sigma, double log_sigma) const;
   // log max(p, p_min), p_heard as a cell holds it.
   double LogPHeard(float p) const;
