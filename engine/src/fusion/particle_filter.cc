@@ -4,7 +4,8 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <unordered_set>
+
+#include "xins/engine/fusion/fast_trig.h"
 
 namespace xins::engine {
 namespace {
@@ -15,6 +16,76 @@ double WrapAngle(double a) {
   a = std::fmod(a + kPi, 2 * kPi);
   if (a < 0) a += 2 * kPi;
   return a - kPi;
+}
+
+// floor(v) as an integer without a libm call; |v| is clamped to 1e15 first.
+int64_t FloorToInt(double v) {
+  v = std::clamp(v, -1e15, 1e15);
+  const int64_t i = static_cast<int64_t>(v);
+  return i - (v < static_cast<double>(i));
+}
+
+// Per-thread working memory of Step, Observe and Resample (see "Speed" in the
+// header): a session's filter runs on one thread at a time, so the buffers
+// that live only within one call are the thread's, not each filter's, and a
+// server with thousands of sessions keeps one set per worker thread.
+struct Scratch {
+  std::vector<double> noise, x, y, offset, scale, vem_cos, w, alias_prob;
+  std::vector<int> floor;
+  std::vector<uint32_t> alias, small, large;
+  // KLD-sampling's set of occupied bins: open addressing, stamped per
+  // resampling so that it is never cleared; grown at half load.
+  struct BinSlot {
+    uint64_t key = 0;
+    uint32_t stamp = 0;
+  };
+  std::vector<BinSlot> bins = std::vector<BinSlot>(1024);
+  uint32_t stamp = 0;
+  int bin_count = 0;
+
+  void NewBinSet() {
+    bin_count = 0;
+    if (++stamp == 0) {  // wrapped: forget every stamp
+      std::fill(bins.begin(), bins.end(), BinSlot{});
+      stamp = 1;
+    }
+  }
+  static size_t SlotOf(uint64_t key, size_t capacity) {
+    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> 32) & (capacity - 1);
+  }
+  // Adds the bin; true if it was not in the set yet.
+  bool InsertBin(uint64_t key) {
+    size_t slot = SlotOf(key, bins.size());
+    while (bins[slot].stamp == stamp) {
+      if (bins[slot].key == key) return false;
+      slot = (slot + 1) & (bins.size() - 1);
+    }
+    bins[slot] = {key, stamp};
+    if (2 * ++bin_count > static_cast<int>(bins.size())) Grow();
+    return true;
+  }
+  void Grow() {
+    std::vector<BinSlot> old(2 * bins.size());
+    old.swap(bins);
+    for (const BinSlot& b : old) {
+      if (b.stamp != stamp) continue;
+      size_t slot = SlotOf(b.key, bins.size());
+      while (bins[slot].stamp == stamp) slot = (slot + 1) & (bins.size() - 1);
+      bins[slot] = b;
+    }
+  }
+};
+
+Scratch& ThreadScratch() {
+  thread_local Scratch scratch;
+  return scratch;
+}
+
+// Keeps a per-particle array's capacity near its size after the cloud shrank
+// (a converged KLD cloud holds a fraction of the start-up one).
+template <typename T>
+void Fit(std::vector<T>* v) {
+  if (v->capacity() > 2 * v->size() + 256) v->shrink_to_fit();
 }
 
 }  // namespace
@@ -92,7 +163,6 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
   offset_.clear();
   scale_.clear();
   floor_.clear();
-  landmark_.clear();
   for (int i = 0; i < n * 3 && static_cast<int>(x_.size()) < n; ++i) {
     int floor = 0;
     Vec2 p;
@@ -100,7 +170,6 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
     x_.push_back(p.x());
     y_.push_back(p.y());
     floor_.push_back(floor);
-    landmark_.push_back(-1);
     const bool prior = options_.offset_known || Uniform() < options_.offset_prior_weight;
     offset_.push_back(prior ? options_.initial_offset_rad +
                                   options_.initial_offset_sigma_rad * Gaussian()
@@ -118,35 +187,55 @@ void ParticleFilter::Step(const StepInput& step) {
   if (!initialized() || !std::isfinite(step.length_m) || !std::isfinite(step.yaw_rad)) return;
   last_yaw_ = step.yaw_rad;
   const size_t n = x_.size();
-  scratch_x_.resize(n);
-  scratch_y_.resize(n);
-  std::vector<double>& new_w = scratch_w_;
-  new_w.resize(n);
-  const bool use_vem = options_.vem_kappa > 0 && step.vem_confidence > 0 &&
+  const ParticleFilterOptions& o = options_;
+  Scratch& t = ThreadScratch();
+  // Pass 1: four normals per particle, one plane each.
+  t.noise.resize(4 * n);
+  rng_.FillNormal(t.noise.data(), t.noise.size());
+  const double* g_offset = t.noise.data();
+  const double* g_scale = g_offset + n;
+  const double* g_length = g_scale + n;
+  const double* g_heading = g_length + n;
+  // Pass 2: propagation (eqs. 4-6), branch-free. The VEM factor needs
+  // cos 2 (theta - alpha) = cos 2theta cos 2alpha + sin 2theta sin 2alpha,
+  // with (cos 2theta, sin 2theta) = (c^2 - s^2, 2 s c) from the step's (s, c).
+  const double yaw = WrapAngle(step.yaw_rad);  // keeps |theta| small for SinCos
+  const double cos2a = std::cos(2 * step.vem_axis_rad), sin2a = std::sin(2 * step.vem_axis_rad);
+  t.x.resize(n);
+  t.y.resize(n);
+  t.vem_cos.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const double offset = WrapPi(offset_[i] + o.sigma_offset_rad * g_offset[i]);
+    const double scale =
+        std::clamp(scale_[i] + o.sigma_scale * g_scale[i], o.min_scale, o.max_scale);
+    const double l = std::max(0.0, step.length_m * scale * (1 + o.sigma_length_frac * g_length[i]));
+    double s, c;
+    SinCos(yaw + offset + o.sigma_heading_rad * g_heading[i], &s, &c);
+    offset_[i] = offset;
+    scale_[i] = scale;
+    t.x[i] = x_[i] + l * s;
+    t.y[i] = y_[i] + l * c;
+    t.vem_cos[i] = (c * c - s * s) * cos2a + 2 * s * c * sin2a;
+  }
+  // Pass 3: correction (Algorithm 3): walls, then VEM.
+  const bool use_vem = o.vem_kappa > 0 && step.vem_confidence > 0 &&
                        std::isfinite(step.vem_axis_rad);
-  const double kappa = options_.vem_kappa * std::clamp(step.vem_confidence, 0.0, 1.0);
+  const double kappa = o.vem_kappa * std::clamp(step.vem_confidence, 0.0, 1.0);
+  std::vector<double>& new_w = t.w;
+  new_w.resize(n);
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
-    offset_[i] = WrapAngle(offset_[i] + options_.sigma_offset_rad * Gaussian());
-    scale_[i] = std::clamp(scale_[i] + options_.sigma_scale * Gaussian(), options_.min_scale,
-                           options_.max_scale);
-    const double l = step.length_m * scale_[i] * (1 + options_.sigma_length_frac * Gaussian());
-    const double theta = step.yaw_rad + offset_[i] + options_.sigma_heading_rad * Gaussian();
-    const Vec2 a(x_[i], y_[i]);
-    const Vec2 b = a + std::max(0.0, l) * Vec2(std::sin(theta), std::cos(theta));
-    scratch_x_[i] = b.x();
-    scratch_y_[i] = b.y();
     double p = 1.0;
-    if (options_.use_walls) {
-      p = floors_[floor_[i]]->GetCrossPossibility(a, b);
-      if (p <= 0) p = options_.wall_crossing_floor;
+    if (o.use_walls) {
+      p = floors_[floor_[i]]->GetCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+      if (p <= 0) p = o.wall_crossing_floor;
     }
-    if (use_vem && p > 0) p *= std::exp(kappa * (std::cos(2 * (theta - step.vem_axis_rad)) - 1));
+    if (use_vem && p > 0) p *= std::exp(kappa * (t.vem_cos[i] - 1));
     new_w[i] = w_[i] * p;
     sum += new_w[i];
     if (!(p > 0)) {  // dead: leave it where it was, with no weight, until resampled
-      scratch_x_[i] = a.x();
-      scratch_y_[i] = a.y();
+      t.x[i] = x_[i];
+      t.y[i] = y_[i];
     }
   }
   if (!(sum > 0) || !std::isfinite(sum)) {
@@ -154,9 +243,10 @@ void ParticleFilter::Step(const StepInput& step) {
     return;
   }
   collapsed_ = false;
-  x_.swap(scratch_x_);
-  y_.swap(scratch_y_);
-  for (size_t i = 0; i < n; ++i) w_[i] = new_w[i] / sum;
+  std::copy(t.x.begin(), t.x.end(), x_.begin());
+  std::copy(t.y.begin(), t.y.end(), y_.begin());
+  const double inv_sum = 1.0 / sum;
+  for (size_t i = 0; i < n; ++i) w_[i] = new_w[i] * inv_sum;
   MaybeResample();
 }
 
@@ -165,7 +255,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
                              double recovery_fraction) {
   if (!initialized()) return;
   const size_t n = x_.size();
-  std::vector<double>& ll = scratch_w_;
+  std::vector<double>& ll = ThreadScratch().w;
   double best = -std::numeric_limits<double>::infinity();
   observation.LogLikelihoods(floor_, x_, y_, &ll);  // sizes ll to n
   for (size_t i = 0; i < n; ++i) {
@@ -267,50 +357,82 @@ int ParticleFilter::KldTarget(int bins) const {
 
 void ParticleFilter::Resample() {
   const size_t n = x_.size();
-  // Cumulative weights for multinomial draws by binary search.
-  std::vector<double> cdf(n);
-  double acc = 0;
-  for (size_t i = 0; i < n; ++i) cdf[i] = (acc += w_[i]);
-  auto draw = [&]() {
-    const double u = Uniform() * acc;
-    size_t i = std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin();
-    return std::min(i, n - 1);
-  };
-  const int target_fixed = static_cast<int>(n);
-  std::vector<double> nx, ny, noff, nscale;
-  std::vector<int> nfloor, nlandmark;
-  std::unordered_set<uint64_t> bins;
-  int target = options_.fixed_count ? target_fixed : options_.min_particles;
-  while (static_cast<int>(nx.size()) < options_.max_particles) {
-    const size_t i = draw();
-    nx.push_back(x_[i]);
-    ny.push_back(y_[i]);
-    noff.push_back(offset_[i]);
-    nscale.push_back(scale_[i]);
-    nfloor.push_back(floor_[i]);
-    nlandmark.push_back(landmark_[i]);
-    if (!options_.fixed_count) {
-      const int64_t bx = static_cast<int64_t>(std::floor(x_[i] / options_.bin_size_m));
-      const int64_t by = static_cast<int64_t>(std::floor(y_[i] / options_.bin_size_m));
-      const int64_t bh = static_cast<int64_t>(
-          std::floor((WrapAngle(last_yaw_ + offset_[i]) + kPi) / options_.bin_heading_rad));
-      const uint64_t key = (static_cast<uint64_t>(bx & 0xFFFFF) << 40) ^
-                           (static_cast<uint64_t>(by & 0xFFFFF) << 20) ^
-                           (static_cast<uint64_t>(bh & 0xFF) << 12) ^
-                           static_cast<uint64_t>(floor_[i] & 0xFFF);
-      if (bins.insert(key).second) {
-        target = std::max(options_.min_particles, KldTarget(static_cast<int>(bins.size())));
-      }
-    }
-    if (static_cast<int>(nx.size()) >= target) break;
+  Scratch& t = ThreadScratch();
+  // Walker's alias table (Vose's construction): one uniform per draw. Cell j
+  // keeps particle j with probability prob[j], else gives alias[j].
+  std::vector<double>& prob = t.alias_prob;
+  std::vector<uint32_t>& alias = t.alias;
+  prob.resize(n);
+  alias.resize(n);
+  t.small.clear();
+  t.large.clear();
+  double total = 0;
+  for (double w : w_) total += w;
+  const double to_scaled = total > 0 ? n / total : 0.0;  // no weight at all: keep everyone
+  for (size_t j = 0; j < n; ++j) {
+    prob[j] = total > 0 ? w_[j] * to_scaled : 1.0;
+    alias[j] = static_cast<uint32_t>(j);
+    (prob[j] < 1.0 ? t.small : t.large).push_back(static_cast<uint32_t>(j));
   }
-  x_.swap(nx);
-  y_.swap(ny);
-  offset_.swap(noff);
-  scale_.swap(nscale);
-  floor_.swap(nfloor);
-  landmark_.swap(nlandmark);
+  while (!t.small.empty() && !t.large.empty()) {
+    const uint32_t s = t.small.back(), l = t.large.back();
+    t.small.pop_back();
+    alias[s] = l;
+    prob[l] -= 1.0 - prob[s];
+    if (prob[l] < 1.0) {
+      t.large.pop_back();
+      t.small.push_back(l);
+    }
+  }
+  for (uint32_t j : t.small) prob[j] = 1.0;  // rounding leftovers
+  for (uint32_t j : t.large) prob[j] = 1.0;
+  auto draw = [&]() -> size_t {
+    const double u = Uniform() * n;
+    const size_t j = std::min(static_cast<size_t>(u), n - 1);
+    return u - j < prob[j] ? j : alias[j];
+  };
+  // KLD-sampling: draw until the count reaches the bound for the bins seen.
+  t.NewBinSet();
+  const double inv_bin = 1.0 / options_.bin_size_m;
+  const double inv_heading = 1.0 / options_.bin_heading_rad;
+  const double yaw = WrapAngle(last_yaw_);
+  const int max_particles = options_.max_particles;
+  int target = options_.fixed_count ? static_cast<int>(n) : options_.min_particles;
+  t.x.clear();
+  t.y.clear();
+  t.offset.clear();
+  t.scale.clear();
+  t.floor.clear();
+  while (static_cast<int>(t.x.size()) < max_particles) {
+    const size_t i = draw();
+    t.x.push_back(x_[i]);
+    t.y.push_back(y_[i]);
+    t.offset.push_back(offset_[i]);
+    t.scale.push_back(scale_[i]);
+    t.floor.push_back(floor_[i]);
+    if (!options_.fixed_count) {
+      const uint64_t bx = static_cast<uint64_t>(FloorToInt(x_[i] * inv_bin));
+      const uint64_t by = static_cast<uint64_t>(FloorToInt(y_[i] * inv_bin));
+      const uint64_t bh =
+          static_cast<uint64_t>(FloorToInt((WrapPi(yaw + offset_[i]) + kPi) * inv_heading));
+      const uint64_t key = ((bx & 0xFFFFF) << 40) ^ ((by & 0xFFFFF) << 20) ^
+                           ((bh & 0xFF) << 12) ^ static_cast<uint64_t>(floor_[i] & 0xFFF);
+      if (t.InsertBin(key)) target = std::max(options_.min_particles, KldTarget(t.bin_count));
+    }
+    if (static_cast<int>(t.x.size()) >= target) break;
+  }
+  x_.assign(t.x.begin(), t.x.end());
+  y_.assign(t.y.begin(), t.y.end());
+  offset_.assign(t.offset.begin(), t.offset.end());
+  scale_.assign(t.scale.begin(), t.scale.end());
+  floor_.assign(t.floor.begin(), t.floor.end());
   w_.assign(x_.size(), 1.0 / x_.size());
+  Fit(&x_);
+  Fit(&y_);
+  Fit(&offset_);
+  Fit(&scale_);
+  Fit(&floor_);
+  Fit(&w_);
 }
 
 FilterEstimate ParticleFilter::Estimate() const {

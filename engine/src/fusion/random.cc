@@ -39,24 +39,42 @@ FilterRng::FilterRng(uint64_t seed) {
   }
 }
 
+// The rest of a ziggurat draw whose first attempt (layer i, signed uniform u,
+// x = u x_i) missed the layer's core rectangle: the tail or the wedge test,
+// then, if that rejects too, a fresh Normal().
+double FilterRng::NormalAfterMiss(int i, double u, double x) {
+  const Ziggurat& t = Table();
+  if (i == 0) {  // the tail beyond R
+    double a, b;
+    do {
+      a = -std::log(1.0 - Uniform()) / kR;
+      b = -std::log(1.0 - Uniform());
+    } while (b + b < a * a);
+    return u < 0 ? -(kR + a) : kR + a;
+  }
+  // The wedge between the rectangle and the curve.
+  if (t.f[i] + Uniform() * (t.f[i + 1] - t.f[i]) < std::exp(-0.5 * x * x)) return x;
+  return Normal();
+}
+
 double FilterRng::Normal() {
   const Ziggurat& t = Table();
-  for (;;) {
+  const uint64_t bits = (*this)();
+  const int i = static_cast<int>(bits & (kLayers - 1));
+  const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
+  const double x = u * t.x[i];
+  if (std::fabs(x) < t.x[i + 1]) return x;  // inside the layer's core rectangle
+  return NormalAfterMiss(i, u, x);
+}
+
+void FilterRng::FillNormal(double* out, size_t n) {
+  const Ziggurat& t = Table();
+  for (size_t k = 0; k < n; ++k) {  // Normal(), with the table looked up once
     const uint64_t bits = (*this)();
     const int i = static_cast<int>(bits & (kLayers - 1));
     const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
     const double x = u * t.x[i];
-    if (std::fabs(x) < t.x[i + 1]) return x;  // inside the layer's core rectangle
-    if (i == 0) {                              // the tail beyond R
-      double a, b;
-      do {
-        a = -std::log(1.0 - Uniform()) / kR;
-        b = -std::log(1.0 - Uniform());
-      } while (b + b < a * a);
-      return u < 0 ? -(kR + a) : kR + a;
-    }
-    // The wedge between the rectangle and the curve.
-    if (t.f[i] + Uniform() * (t.f[i + 1] - t.f[i]) < std::exp(-0.5 * x * x)) return x;
+    out[k] = std::fabs(x) < t.x[i + 1] ? x : NormalAfterMiss(i, u, x);
   }
 }
 

@@ -152,15 +152,25 @@ TEST(ParticleFilterTest, TracksTheCorridorLapsBetterThanTheFixes) {
 }
 
 TEST(ParticleFilterTest, LearnsAnUnknownPhoneOffsetAndResolvesVemAmbiguity) {
+  // One run in twenty, for any build and offset, loses the lap for a while (RMS > 2.5 m) when
+  // its resampling draws go the wrong way: the bounds are on the mean over seeds and on the
+  // share of runs that end facing the right way.
   const FloorPlan plan = CorridorPlan();
+  const std::vector<uint64_t> seeds = {1, 2, 3, 4, 5, 6};
   for (double offset_deg : {0.0, 90.0, 180.0, -60.0}) {
-    ParticleFilterOptions o;
-    o.offset_known = false;
-    const RunResult r = RunLaps(plan, o, 7, 3, offset_deg * kPi / 180);
-    std::printf("offset %.0f deg: RMS %.2f m, final heading error %.1f deg\n", offset_deg,
-                r.rms_error, r.final_heading_error_deg);
-    EXPECT_LT(r.final_heading_error_deg, 20.0) << "offset " << offset_deg;
-    EXPECT_LT(r.rms_error, 2.5) << "offset " << offset_deg;
+    double rms_sum = 0;
+    int facing_right = 0;
+    for (uint64_t seed : seeds) {
+      ParticleFilterOptions o;
+      o.offset_known = false;
+      const RunResult r = RunLaps(plan, o, seed, 3, offset_deg * kPi / 180);
+      std::printf("offset %.0f deg, seed %d: RMS %.2f m, final heading error %.1f deg\n",
+                  offset_deg, static_cast<int>(seed), r.rms_error, r.final_heading_error_deg);
+      rms_sum += r.rms_error;
+      facing_right += r.final_heading_error_deg < 20.0;
+    }
+    EXPECT_LT(rms_sum / seeds.size(), 2.0) << "offset " << offset_deg;
+    EXPECT_GE(facing_right, static_cast<int>(seeds.size()) - 1) << "offset " << offset_deg;
   }
 }
 

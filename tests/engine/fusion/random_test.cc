@@ -50,6 +50,19 @@ TEST(FilterRngTest, NormalsHaveTheMomentsAndTailsOfN01) {
   EXPECT_NEAR(beyond_r / static_cast<double>(n), 0.000576, 0.00006);  // the tail path
 }
 
+TEST(FilterRngTest, FillNormalDrawsWhatNormalDraws) {
+  FilterRng a(9), b(9);
+  std::vector<double> bulk(100000);
+  a.FillNormal(bulk.data(), bulk.size());
+  int tails = 0;
+  for (double v : bulk) {
+    ASSERT_EQ(v, b.Normal());
+    tails += std::fabs(v) > FilterRng::kR;
+  }
+  EXPECT_GT(tails, 0);  // the slow path ran too
+  EXPECT_EQ(a(), b());  // and both consumed the same bits
+}
+
 TEST(FilterRngTest, UniformsCoverTheUnitIntervalAndSeedsRepeat) {
   FilterRng a(7), b(7), c(8);
   std::vector<int> bins(10, 0);

@@ -1,7 +1,7 @@
 // The XINS particle filter (XINS "Fusion Using Particle Filters", eqs. (4)-(6),
 // Algorithm 3, KLD-sampling).
 //
-// State of particle i: (x_i, y_i, floor_i, offset_i, scale_i, landmark_i).
+// State of particle i: (x_i, y_i, floor_i, offset_i, scale_i).
 //   - (x, y): meters in the floor frame (x east, y north); floor_i indexes the
 //     venue's floors.
 //   - offset_i: walking direction minus the attitude yaw (rad). The paper's
@@ -15,7 +15,8 @@
 //     die (the paper's Fig. 8).
 //   - scale_i: the walker's step-length scale, refined by the filter because
 //     the INS step-length model is only right up to a per-walker factor.
-//   - landmark_i: the landmark the particle is in (-1: none), XINS state.
+//   - The paper's landmark_i (the landmark the particle is in) is not stored:
+//     GetLandmark (map/landmarks.h) derives it from the particle's position.
 //
 // Propagation per detected step (eqs. 4-6, with the compass convention of
 // this codebase: heading h clockwise from north, so x += l sin h,
@@ -46,6 +47,15 @@
 // far from all particles) the filter recovers by re-seeding from the
 // hypotheses the caller gives (Recover) or, with none, by keeping the
 // pre-step particles.
+//
+// Speed (issue 7, "Filter kernel"). A step makes three passes over the
+// structure of arrays: the 4 n normals (ziggurat, random.h); the propagation,
+// branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
+// and the VEM cosine from the same (sin, cos); then the wall checks and the
+// weights, the one branchy pass. Resampling draws from Walker's alias table
+// (O(1) per draw) and keeps KLD's occupied bins in a stamped open-addressing
+// set. The buffers that live within one call are per thread, so a filter's
+// memory is its particles' (44 bytes each), trimmed after the cloud shrinks.
 //
 // Deterministic given the seed: one FilterRng (random.h), no global state.
 #ifndef XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
@@ -200,13 +210,12 @@ class ParticleFilter {
   ParticleFilterOptions options_;
   FilterRng rng_;
 
-  // Structure of arrays; w_ normalised to sum 1 after every update.
+  // Structure of arrays; w_ normalised to sum 1 after every update. The
+  // working buffers of one call are per thread (particle_filter.cc, Scratch).
   std::vector<double> x_, y_, offset_, scale_, w_;
-  std::vector<int> floor_, landmark_;
+  std::vector<int> floor_;
   double last_yaw_ = 0.0;
   bool collapsed_ = false;
-  // Scratch buffers reused across steps (no allocation in the steady state).
-  std::vector<double> scratch_x_, scratch_y_, scratch_w_;
 };
 
 }  // namespace xins::engine

@@ -19,6 +19,7 @@
 #ifndef XINS_ENGINE_FUSION_RANDOM_H_
 #define XINS_ENGINE_FUSION_RANDOM_H_
 
+#include <cstddef>
 #include <cstdint>
 
 namespace xins::engine {
@@ -42,6 +43,8 @@ class FilterRng {
   }
   double Uniform() { return static_cast<double>((*this)() >> 11) * 0x1.0p-53; }
   double Normal();
+  // n draws of Normal() into out, the same values in the same order.
+  void FillNormal(double* out, size_t n);
 
   // Layer edges x_0 > x_1 = R > ... > x_127 > x_128 = 0 (x_0 = V / f(R): the
   // base layer with its tail as one rectangle) and f(x_i); for tests.
@@ -53,6 +56,7 @@ class FilterRng {
 
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  double NormalAfterMiss(int i, double u, double x);
   uint64_t s_[4];
 };
 
