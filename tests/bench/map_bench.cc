@@ -11,7 +11,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <random>
+#include <set>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -51,7 +53,9 @@ std::string ReadFile(const std::string& path) {
   return ss.str();
 }
 
-engine::FloorPlan LoadF1(double cell_size_m) {
+// keep_every: keep every k-th feature (the outline always), for the cost-growth table over
+// the number of walls.
+engine::FloorPlan LoadF1(double cell_size_m, int keep_every = 1) {
   const std::string dir = SharedDir() + "/data/ilc20/site2/F1";
   const auto info = nlohmann::json::parse(ReadFile(dir + "/floor_info.json"));
   const double w = info["map_info"]["width"].get<double>();
@@ -96,7 +100,7 @@ engine::FloorPlan LoadF1(double cell_size_m) {
     }
     if (f == 0) {
       spec.outline = std::move(polygons);
-    } else {
+    } else if (f % keep_every == 0) {
       engine::MapFeature feature;
       feature.polygons = std::move(polygons);
       spec.features.push_back(std::move(feature));
@@ -111,11 +115,11 @@ engine::FloorPlan LoadF1(double cell_size_m) {
   return plan;
 }
 
-const engine::FloorPlan& F1(double cell_size_m) {
-  static std::vector<std::pair<double, engine::FloorPlan>> cache;
-  for (const auto& [cell, plan] : cache)
-    if (cell == cell_size_m) return plan;
-  cache.emplace_back(cell_size_m, LoadF1(cell_size_m));
+const engine::FloorPlan& F1(double cell_size_m, int keep_every = 1) {
+  static std::vector<std::pair<std::pair<double, int>, engine::FloorPlan>> cache;
+  for (const auto& [key, plan] : cache)
+    if (key == std::make_pair(cell_size_m, keep_every)) return plan;
+  cache.emplace_back(std::make_pair(cell_size_m, keep_every), LoadF1(cell_size_m, keep_every));
   return cache.back().second;
 }
 
@@ -193,37 +197,24 @@ BENCHMARK(BM_DeriveJunctionsF1)->Unit(benchmark::kMillisecond);
 // One detected step of a fixed-size cloud walking a corridor of site2 F1 (propagation, wall
 // check per particle, weights, KLD bookkeeping; resampling when the ESS drops). items/s are
 // particle-steps per second: ns per particle-step = 1e9 / items_per_second.
+// A fixed-size cloud of n particles random-walking site2 F1 (plan: F1 with every k-th
+// feature), one Step per iteration; with `wifi`, every step also weighs every particle by a
+// WiFi scan heard at the cloud's mean (the heat maps below), the worst case of a scan per step.
+void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int n,
+                    const engine::WifiLikelihood* wifi);
+
 void BM_FilterStepF1(benchmark::State& state) {
-  const engine::FloorPlan& plan = F1(1.0);
-  const int n = static_cast<int>(state.range(0));
-  engine::ParticleFilterOptions o;
-  o.min_particles = o.max_particles = o.initial_particles = n;
-  std::vector<const engine::FloorPlan*> floors = {&plan};
-  engine::ParticleFilter filter(floors, o, 7);
-  std::mt19937_64 rng(1);
-  Vec2 start;
-  if (!plan.SampleWalkablePoint(rng, &start)) std::abort();
-  engine::PositionHypothesis h;
-  h.position = start;
-  h.sigma_m = 3.0;
-  if (!filter.Initialize({h})) std::abort();
-  engine::StepInput step;
-  std::uniform_real_distribution<double> turn(-0.3, 0.3);
-  double yaw = 0;
-  for (auto _ : state) {
-    step.t_us += 550000;
-    yaw += turn(rng);
-    step.yaw_rad = yaw;
-    filter.Step(step);
-    if (filter.collapsed() || filter.size() == 0) {  // walked into a dead end: start again
-      state.PauseTiming();
-      filter.Initialize({h});
-      state.ResumeTiming();
-    }
-  }
-  state.SetItemsProcessed(state.iterations() * n);
+  RunFilterSteps(state, F1(1.0), static_cast<int>(state.range(0)), nullptr);
 }
 BENCHMARK(BM_FilterStepF1)->Arg(500)->Arg(2000)->Arg(5000);
+
+// Cost growth with the number of walls: 2000 particles on F1 keeping every k-th feature.
+void BM_FilterStepWallsF1(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0, static_cast<int>(state.range(0)));
+  RunFilterSteps(state, plan, 2000, nullptr);
+  state.counters["walls"] = static_cast<double>(plan.walls().size());
+}
+BENCHMARK(BM_FilterStepWallsF1)->Arg(1000000)->Arg(8)->Arg(4)->Arg(2)->Arg(1);
 
 // WiFi heat maps over site2 F1's extent from a synthetic survey (the benchmark links the engine
 // only, so it cannot read the gzip traces): an AP every 20 m, log-distance path loss
@@ -305,5 +296,69 @@ void BM_WifiLikelihoodCloudF1(benchmark::State& state) {
   state.counters["heard_aps"] = static_cast<double>(scan.entries.size());
 }
 BENCHMARK(BM_WifiLikelihoodCloudF1)->Arg(500)->Arg(2000);
+
+// The filter kernel (issue 7): particle-steps with wall checks and WiFi weighting on site2 F1,
+// a scan at every step. items/s are particle-steps per second.
+void BM_FilterKernelF1(benchmark::State& state) {
+  const engine::WifiLikelihood lik(&Wifi().model);
+  RunFilterSteps(state, F1(1.0), static_cast<int>(state.range(0)), &lik);
+}
+BENCHMARK(BM_FilterKernelF1)->Arg(500)->Arg(2000)->Arg(5000);
+
+void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int n,
+                    const engine::WifiLikelihood* wifi) {
+  engine::ParticleFilterOptions o;
+  o.min_particles = o.max_particles = o.initial_particles = n;
+  std::vector<const engine::FloorPlan*> floors = {&plan};
+  engine::ParticleFilter filter(floors, o, 7);
+  std::mt19937_64 rng(1);
+  Vec2 start;
+  if (!plan.SampleWalkablePoint(rng, &start)) std::abort();
+  engine::PositionHypothesis h;
+  h.position = start;
+  h.sigma_m = 3.0;
+  if (!filter.Initialize({h})) std::abort();
+  engine::StepInput step;
+  std::uniform_real_distribution<double> turn(-0.3, 0.3);
+  double yaw = 0;
+  // Scans on a 2 m lattice, made on first use outside the timing.
+  std::map<std::pair<int, int>, engine::WifiScan> scans;
+  std::mt19937_64 scan_rng(9);
+  int64_t unique_cells = 0;
+  for (auto _ : state) {
+    step.t_us += 550000;
+    yaw += turn(rng);
+    step.yaw_rad = yaw;
+    filter.Step(step);
+    if (wifi != nullptr) {
+      state.PauseTiming();
+      const engine::FilterEstimate e = filter.Estimate();
+      const std::pair<int, int> key(static_cast<int>(e.position.x() / 2),
+                                    static_cast<int>(e.position.y() / 2));
+      auto it = scans.find(key);
+      if (it == scans.end()) {
+        it = scans.emplace(key, Wifi().ScanAt(Vec2(2.0 * key.first + 1, 2.0 * key.second + 1),
+                                              &scan_rng)).first;
+      }
+      std::set<std::pair<int, int>> cells;
+      for (int i = 0; i < filter.size(); ++i) {
+        cells.emplace(static_cast<int>(filter.x()[i]), static_cast<int>(filter.y()[i]));
+      }
+      unique_cells += cells.size();
+      state.ResumeTiming();
+      filter.Observe(engine::WifiScanLikelihood(wifi, it->second, 0.0), 1.0);
+    }
+    if (filter.collapsed() || filter.size() == 0) {  // walked into a dead end: start again
+      state.PauseTiming();
+      filter.Initialize({h});
+      state.ResumeTiming();
+    }
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  if (wifi != nullptr) {
+    state.counters["cells_per_scan"] =
+        static_cast<double>(unique_cells) / std::max<int64_t>(1, state.iterations());
+  }
+}
 
 }  // namespace xins

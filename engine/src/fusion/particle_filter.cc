@@ -111,6 +111,10 @@ bool ParticleFilterOptions::IsValid(std::string* why) const {
                    initial_scale_sigma, initial_offset_sigma_rad, vem_kappa}) {
     if (!(s >= 0) || !std::isfinite(s)) return fail("noise parameters must be finite and >= 0");
   }
+  if (sigma_heading_rad > 2 * kPi || sigma_offset_rad > 2 * kPi ||
+      initial_offset_sigma_rad > 2 * kPi) {
+    return fail("angle noise parameters must be <= 2 pi");
+  }
   if (!(min_scale > 0 && max_scale >= min_scale)) return fail("need 0 < min_scale <= max_scale");
   if (!(recovery_margin >= 0)) return fail("recovery_margin must be >= 0");
   if (!(offset_prior_weight >= 0 && offset_prior_weight <= 1)) {
@@ -171,9 +175,9 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
     y_.push_back(p.y());
     floor_.push_back(floor);
     const bool prior = options_.offset_known || Uniform() < options_.offset_prior_weight;
-    offset_.push_back(prior ? options_.initial_offset_rad +
-                                  options_.initial_offset_sigma_rad * Gaussian()
-                            : (Uniform() * 2 - 1) * kPi);
+    offset_.push_back(prior ? WrapAngle(options_.initial_offset_rad +
+                                        options_.initial_offset_sigma_rad * Gaussian())
+                            : (Uniform() * 2 - 1) * kPi);  // in [-pi, pi], as Step keeps it
     scale_.push_back(std::clamp(1.0 + options_.initial_scale_sigma * Gaussian(),
                                 options_.min_scale, options_.max_scale));
   }
@@ -192,10 +196,10 @@ void ParticleFilter::Step(const StepInput& step) {
   // Pass 1: four normals per particle, one plane each.
   t.noise.resize(4 * n);
   rng_.FillNormal(t.noise.data(), t.noise.size());
-  const double* g_offset = t.noise.data();
-  const double* g_scale = g_offset + n;
-  const double* g_length = g_scale + n;
-  const double* g_heading = g_length + n;
+  const double* __restrict g_offset = t.noise.data();
+  const double* __restrict g_scale = g_offset + n;
+  const double* __restrict g_length = g_scale + n;
+  const double* __restrict g_heading = g_length + n;
   // Pass 2: propagation (eqs. 4-6), branch-free. The VEM factor needs
   // cos 2 (theta - alpha) = cos 2theta cos 2alpha + sin 2theta sin 2alpha,
   // with (cos 2theta, sin 2theta) = (c^2 - s^2, 2 s c) from the step's (s, c).
@@ -204,18 +208,29 @@ void ParticleFilter::Step(const StepInput& step) {
   t.x.resize(n);
   t.y.resize(n);
   t.vem_cos.resize(n);
+  // Raw restrict pointers and local constants: nothing aliases, so the
+  // compiler may keep everything in registers (and vectorise).
+  double* __restrict offset = offset_.data();
+  double* __restrict scale = scale_.data();
+  const double* __restrict x = x_.data();
+  const double* __restrict y = y_.data();
+  double* __restrict bx = t.x.data();
+  double* __restrict by = t.y.data();
+  double* __restrict vem_cos = t.vem_cos.data();
+  const double sigma_offset = o.sigma_offset_rad, sigma_scale = o.sigma_scale;
+  const double sigma_length = o.sigma_length_frac, sigma_heading = o.sigma_heading_rad;
+  const double min_scale = o.min_scale, max_scale = o.max_scale, length = step.length_m;
   for (size_t i = 0; i < n; ++i) {
-    const double offset = WrapPi(offset_[i] + o.sigma_offset_rad * g_offset[i]);
-    const double scale =
-        std::clamp(scale_[i] + o.sigma_scale * g_scale[i], o.min_scale, o.max_scale);
-    const double l = std::max(0.0, step.length_m * scale * (1 + o.sigma_length_frac * g_length[i]));
+    const double off = WrapPi(offset[i] + sigma_offset * g_offset[i]);
+    const double sc = std::min(max_scale, std::max(min_scale, scale[i] + sigma_scale * g_scale[i]));
+    const double l = std::max(0.0, length * sc * (1 + sigma_length * g_length[i]));
     double s, c;
-    SinCos(yaw + offset + o.sigma_heading_rad * g_heading[i], &s, &c);
-    offset_[i] = offset;
-    scale_[i] = scale;
-    t.x[i] = x_[i] + l * s;
-    t.y[i] = y_[i] + l * c;
-    t.vem_cos[i] = (c * c - s * s) * cos2a + 2 * s * c * sin2a;
+    SinCos(yaw + off + sigma_heading * g_heading[i], &s, &c);
+    offset[i] = off;
+    scale[i] = sc;
+    bx[i] = x[i] + l * s;
+    by[i] = y[i] + l * c;
+    vem_cos[i] = (c * c - s * s) * cos2a + 2 * s * c * sin2a;
   }
   // Pass 3: correction (Algorithm 3): walls, then VEM.
   const bool use_vem = o.vem_kappa > 0 && step.vem_confidence > 0 &&
@@ -445,14 +460,17 @@ FilterEstimate ParticleFilter::Estimate() const {
   e.floor = best->first;
   e.floor_probability = best->second;
   double sw = 0, mx = 0, my = 0, hs = 0, hc = 0, ms = 0;
+  const double yaw = WrapAngle(last_yaw_);  // offsets are in [-pi, pi]: SinCos's range
   for (size_t i = 0; i < x_.size(); ++i) {
     if (floor_[i] != e.floor) continue;
     const double w = w_[i];
     sw += w;
     mx += w * x_[i];
     my += w * y_[i];
-    hs += w * std::sin(last_yaw_ + offset_[i]);
-    hc += w * std::cos(last_yaw_ + offset_[i]);
+    double s, c;
+    SinCos(yaw + offset_[i], &s, &c);
+    hs += w * s;
+    hc += w * c;
     ms += w * scale_[i];
   }
   if (!(sw > 0)) return e;

@@ -248,6 +248,37 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
     for (size_t c = 0; c < num_cells; ++c)
       plan.cell_begin_[c + 1] += plan.cell_begin_[c];
   }
+  // 2 x 2 blocks: the walls of cells (i..i+1, j..j+1), each listed once, for
+  // the query's fast path. At most 4 ids per index entry; skipped (the fast
+  // path then scans the cells) beyond kMaxBlockEntries.
+  {
+    constexpr size_t kMaxBlockEntries = size_t{16} << 20;
+    plan.block_begin_.assign(num_cells + 1, 0);
+    std::vector<uint32_t> ids;
+    for (int j = 0; j < ny && !plan.block_begin_.empty(); ++j) {
+      for (int i = 0; i < nx; ++i) {
+        ids.clear();
+        for (int dj = 0; dj < 2 && j + dj < ny; ++dj) {
+          for (int di = 0; di < 2 && i + di < nx; ++di) {
+            const size_t c = static_cast<size_t>(j + dj) * nx + (i + di);
+            ids.insert(ids.end(), plan.cell_segs_.begin() + plan.cell_begin_[c],
+                       plan.cell_segs_.begin() + plan.cell_begin_[c + 1]);
+          }
+        }
+        std::sort(ids.begin(), ids.end());
+        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+        plan.block_segs_.insert(plan.block_segs_.end(), ids.begin(), ids.end());
+        if (plan.block_segs_.size() > kMaxBlockEntries) {
+          plan.block_begin_.clear();
+          std::vector<uint32_t>().swap(plan.block_segs_);
+          break;
+        }
+        plan.block_begin_[static_cast<size_t>(j) * nx + i + 1] =
+            static_cast<uint32_t>(plan.block_segs_.size());
+      }
+    }
+    plan.block_segs_.shrink_to_fit();
+  }
 
   // ---- walkability ----
   // Walkability features: the outline (-1) and solid features.
@@ -499,6 +530,20 @@ int FloorPlan::CellIndexClamped(double x, double y) const {
 
 namespace {
 
+// SegCross without early exits: all four orientation tests, combined with &.
+// The hot loops use it: whether a step and a nearby wall's line straddle each
+// other is a coin toss, a mispredicted branch, while "they cross" is rare.
+inline bool SegCrossBranchFree(double ax, double ay, double bx, double by, double px,
+                               double py, double qx, double qy) {
+  const double ux = bx - ax, uy = by - ay;
+  const double vx = qx - px, vy = qy - py;
+  const bool sp = ux * (py - ay) - uy * (px - ax) > 0.0;
+  const bool sq = ux * (qy - ay) - uy * (qx - ax) > 0.0;
+  const bool sa = vx * (ay - py) - vy * (ax - px) > 0.0;
+  const bool sb = vx * (by - py) - vy * (bx - px) > 0.0;
+  return (sp != sq) & (sa != sb);
+}
+
 inline bool SegCross(double ax, double ay, double bx, double by, double px,
                      double py, double qx, double qy) {
   const double ux = bx - ax, uy = by - ay;
@@ -616,6 +661,17 @@ double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
     const int cx0 = std::min(ax, bx), cx1 = std::max(ax, bx);
     const int cy0 = std::min(ay, by), cy1 = std::max(ay, by);
     if (cx1 - cx0 <= 1 && cy1 - cy0 <= 1) {
+      if (!block_begin_.empty()) {  // one list: the block's walls, each once
+        const size_t c = static_cast<size_t>(cy0) * nx_ + cx0;
+        const uint32_t end = block_begin_[c + 1];
+        for (uint32_t k = block_begin_[c]; k < end; ++k) {
+          const Seg& s = segs_[block_segs_[k]];
+          if (!SegCrossBranchFree(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by)) continue;
+          if (s.cross == 0.0) return 0.0;
+          product *= s.cross;
+        }
+        return product;
+      }
       for (int cy = cy0; cy <= cy1; ++cy) {
         for (int cx = cx0; cx <= cx1; ++cx) {
           if (!visit(cx, cy))

@@ -116,10 +116,16 @@ void WifiScanLikelihood::LogLikelihoods(const std::vector<int>& floor,
                                         const std::vector<double>& y,
                                         std::vector<double>* out) const {
   const size_t n = std::min({floor.size(), x.size(), y.size()});
+  const int floors = static_cast<int>(prepared_.size());
+  if (n > 0 && n == x.size() && n == y.size() && floor[0] >= 0 && floor[0] < floors &&
+      std::all_of(floor.begin(), floor.begin() + n, [&](int f) { return f == floor[0]; })) {
+    likelihood_->LogProbabilities(prepared_[floor[0]], x, y, out);  // one floor: no gather
+    return;
+  }
   out->assign(n, 0.0);  // Unknown floors: 0, as LogLikelihood.
   std::vector<size_t> index;
   std::vector<double> fx, fy, ll;
-  for (int f = 0; f < static_cast<int>(prepared_.size()); ++f) {
+  for (int f = 0; f < floors; ++f) {
     index.clear();
     fx.clear();
     fy.clear();

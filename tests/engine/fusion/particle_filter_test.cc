@@ -294,6 +294,10 @@ TEST(ParticleFilterOptionsTest, RejectsBadSettings) {
   o = ParticleFilterOptions();
   o.sigma_heading_rad = NAN;
   EXPECT_FALSE(o.IsValid(&why));
+  o = ParticleFilterOptions();
+  o.sigma_offset_rad = 7.0;  // more than a turn per step: SinCos's range is not meant for it
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("2 pi"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -28,15 +28,18 @@
 //
 // Spatial index: a uniform grid (FloorPlanOptions::cell_size_m, 1 m by
 // default) over the walls' bounding box. Each wall is listed in every cell
-// it touches (conservatively, with a tiny margin). A query scans the cells
-// of its bounding box when that is at most 2 x 2 cells (a 0.7 m step on the
-// 1 m grid, the particle filter's case), else walks the cells along A->B
+// it touches (conservatively, with a tiny margin). A query whose bounding box
+// spans at most 2 x 2 cells (a 0.7 m step on the 1 m grid, the particle
+// filter's case) scans one list: the walls of the 2 x 2 block at the box's
+// low corner, each listed once (a superset of the walls the step can cross,
+// so exact; in map_bench's filter walk on site2 F1, 46% of the blocks are
+// empty and the rest hold 3.5 walls on average). Longer steps walk the cells along A->B
 // (Amanatides-Woo DDA); it tests the listed walls and returns 0 as soon as
 // a solid wall is crossed. Passable walls listed in several cells are
 // de-duplicated with a small stack array (no per-query stamp, no shared
 // mutable state), so queries never allocate and one plan can be shared by
 // all sessions' threads (all methods are const). Measured on ILC site2 F1
-// (2084 walls, 1 m grid): ~35 ns CPU per 0.7 m step, ~100 ns per 5 m one.
+// (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step, ~90 ns per 5 m one.
 // Build cost is bounded on hostile input by FloorPlanOptions' caps.
 //
 // IsWalkable uses the same grid: each cell keeps a reference point whose
@@ -207,6 +210,10 @@ class FloorPlan {
   // Walls per cell (CSR): cell_begin_[c] .. cell_begin_[c + 1] in cell_segs_.
   std::vector<uint32_t> cell_begin_;
   std::vector<uint32_t> cell_segs_;
+  // Walls per 2 x 2 block of cells (CSR, the block at cell (i, j) covers
+  // cells i..i+1 x j..j+1), de-duplicated; empty when over the size cap.
+  std::vector<uint32_t> block_begin_;
+  std::vector<uint32_t> block_segs_;
   // Walkability: per cell, -1 with cell_base_walkable_, or an index into
   // cell_walk_.
   std::vector<int32_t> cell_walk_index_;
