@@ -8,7 +8,7 @@
 //
 //   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
 //               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
-//               [--seed N] [--duration S] [--obey-scan-hints]
+//               [--seed N] [--duration S] [--ramp S] [--obey-scan-hints]
 //               [--min-particles N] [--max-particles N]
 //               [--plot DIR [--admin-token-file FILE]] TRACE...
 //
@@ -17,7 +17,9 @@
 //
 // --duration S makes a load test of S seconds: the N workers start sessions, looping over the
 // traces, and every session stops sending (and half-closes) when S seconds have passed, so
-// traces are cut there (their later waypoints count as missed in the metric). Without it,
+// traces are cut there (their later waypoints count as missed in the metric). --ramp S starts
+// the N workers evenly over the first S seconds (worker k at k S / N) instead of all at once,
+// as users arrive at a venue; every batch, the ramp's too, counts in the summary. Without it,
 // each trace is replayed once, whole.
 //
 // Never sends TYPE_WAYPOINT lines or the header's floor. --out writes one JSON object per
@@ -93,6 +95,7 @@ constexpr char kUsage[] =
     "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
+    "                   [--ramp S]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
     "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE] TRACE...\n"
     "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
@@ -111,6 +114,7 @@ struct Flags {
   v1::TrackMode mode = v1::TRACK_MODE_FULL;
   uint64_t seed = 1;
   double duration_s = 0;
+  double ramp_s = 0;  // --ramp: workers start evenly over this many seconds
   bool obey_scan_hints = false;
   int min_particles = 0, max_particles = 0;  // 0 = server defaults; min = max = fixed count
   std::string plot_dir;
@@ -499,6 +503,7 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       else if (a == "--max-particles") ok = absl::SimpleAtoi(*v, &f->max_particles) && f->max_particles >= 0;
       else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);
       else if (a == "--duration") ok = absl::SimpleAtod(*v, &f->duration_s) && f->duration_s >= 0;
+      else if (a == "--ramp") ok = absl::SimpleAtod(*v, &f->ramp_s) && f->ramp_s >= 0 && f->ramp_s <= 3600;
       else if (a == "--speed") {
         if (*v == "max") f->speed = 0;
         else if (*v == "realtime") f->speed = 1;
@@ -627,7 +632,14 @@ int main(int argc, char** argv) {
   }
   std::vector<std::thread> workers;
   for (int w = 0; w < flags.concurrency; ++w) {
-    workers.emplace_back([&] {
+    workers.emplace_back([&, w] {
+      if (flags.ramp_s > 0) {
+        Clock::time_point start =
+            t0 + std::chrono::microseconds(static_cast<int64_t>(flags.ramp_s * 1e6 * w /
+                                                                flags.concurrency));
+        if (deadline) start = std::min(start, *deadline);
+        std::this_thread::sleep_until(start);
+      }
       while (true) {
         const size_t i = next++;
         if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;

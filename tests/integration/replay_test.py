@@ -151,6 +151,21 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         root = ET.parse(os.path.join(plots, "walk7-F1.svg")).getroot()
         self.assertEqual(by_class(root, "path", "floor-outline"), [])
 
+    def test_ramp_starts_every_worker_within_the_run(self):
+        # 3 workers over 1.5 s (at 0, 0.5 and 1 s) in a 2.5 s real-time load test: each starts
+        # at least one session, none fails, and the run lasts the duration.
+        r = self.replay("--concurrency", "3", "--ramp", "1.5", "--duration", "2.5",
+                        "--speed", "realtime", self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertGreaterEqual(summary["sessions"], 3)
+        self.assertEqual(summary["failed"], 0)
+        self.assertGreater(summary["batches"], 0)
+        self.assertGreaterEqual(summary["wall_s"], 2.5)
+        for bad in ("-1", "x", "7200"):
+            r = self.replay("--ramp", bad, self.walk, ok=False)
+            self.assertEqual(r.returncode, 2)
+            self.assertIn("bad value", r.stderr)
+
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")
         open(a_file, "w").close()
