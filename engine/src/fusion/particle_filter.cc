@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <vector>
 
 #include "xins/engine/fusion/fast_trig.h"
 
@@ -154,6 +155,7 @@ bool ParticleFilter::SampleFromHypotheses(const std::vector<PositionHypothesis>&
 }
 
 bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypotheses) {
+  estimate_cached_ = false;
   double total = 0;
   for (const auto& h : hypotheses) {
     if (h.weight > 0 && std::isfinite(h.weight) && h.sigma_m > 0 && h.position.allFinite()) {
@@ -188,6 +190,7 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
 }
 
 void ParticleFilter::Step(const StepInput& step) {
+  estimate_cached_ = false;
   if (!initialized() || !std::isfinite(step.length_m) || !std::isfinite(step.yaw_rad)) return;
   last_yaw_ = step.yaw_rad;
   const size_t n = x_.size();
@@ -268,6 +271,7 @@ void ParticleFilter::Step(const StepInput& step) {
 void ParticleFilter::Observe(const XSignalLikelihood& observation, double tempering,
                              const std::vector<PositionHypothesis>& recovery,
                              double recovery_fraction) {
+  estimate_cached_ = false;
   if (!initialized()) return;
   const size_t n = x_.size();
   std::vector<double>& ll = ThreadScratch().w;
@@ -321,6 +325,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
 }
 
 void ParticleFilter::ChangeFloor(const std::vector<int>& floor_ordinals, int delta) {
+  estimate_cached_ = false;
   if (!initialized() || delta == 0) return;
   std::map<int, int> by_ordinal;
   for (size_t f = 0; f < floor_ordinals.size() && f < floors_.size(); ++f) {
@@ -451,14 +456,21 @@ void ParticleFilter::Resample() {
 }
 
 FilterEstimate ParticleFilter::Estimate() const {
+  if (!estimate_cached_) {
+    estimate_ = ComputeEstimate();
+    estimate_cached_ = true;
+  }
+  return estimate_;
+}
+
+FilterEstimate ParticleFilter::ComputeEstimate() const {
   FilterEstimate e;
   if (!initialized()) return e;
-  std::map<int, double> floor_weight;
+  std::vector<double> floor_weight(floors_.size(), 0.0);
   for (size_t i = 0; i < x_.size(); ++i) floor_weight[floor_[i]] += w_[i];
-  auto best = std::max_element(floor_weight.begin(), floor_weight.end(),
-                               [](const auto& a, const auto& b) { return a.second < b.second; });
-  e.floor = best->first;
-  e.floor_probability = best->second;
+  const auto best = std::max_element(floor_weight.begin(), floor_weight.end());
+  e.floor = static_cast<int>(best - floor_weight.begin());
+  e.floor_probability = *best;
   double sw = 0, mx = 0, my = 0, hs = 0, hc = 0, ms = 0;
   const double yaw = WrapAngle(last_yaw_);  // offsets are in [-pi, pi]: SinCos's range
   for (size_t i = 0; i < x_.size(); ++i) {

@@ -111,6 +111,7 @@ WifiFix Refine(const WifiLikelihood& lik, const PreparedScan& prepared,
   const double step = o.fine_step_m;
   const int r = static_cast<int>(std::ceil(o.refine_radius_m / step));
   std::unordered_set<int64_t> seen;
+  std::vector<double> fx, fy;
   std::vector<Scored> fine;
   for (int c = 0; c < k; ++c) {
     const int ci = static_cast<int>(std::floor(coarse[c].x / step));
@@ -131,10 +132,15 @@ WifiFix Refine(const WifiLikelihood& lik, const PreparedScan& prepared,
           continue;
         }
         if (model.CoverageAt(prepared.floor, x, y) < o.min_coverage) continue;
-        fine.push_back({x, y, lik.LogProbabilityAt(prepared, x, y)});
+        fx.push_back(x);
+        fy.push_back(y);
       }
     }
   }
+  // One batch (AP by AP, each cell once), the same values as point by point.
+  std::vector<double> fll;
+  lik.LogProbabilities(prepared, fx, fy, &fll);
+  for (size_t i = 0; i < fx.size(); ++i) fine.push_back({fx[i], fy[i], fll[i]});
   for (int c = 0; c < k; ++c) fine.push_back(coarse[c]);
   const int kf = std::min<int>(o.top_k_fine, static_cast<int>(fine.size()));
   std::partial_sort(

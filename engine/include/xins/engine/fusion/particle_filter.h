@@ -182,7 +182,10 @@ class ParticleFilter {
   // floor's walkable area.
   void ChangeFloor(const std::vector<int>& floor_ordinals, int delta);
 
-  // Weighted mean on the most probable floor, with its spread.
+  // Weighted mean on the most probable floor, with its spread. Computed once
+  // per change of the particles and then cached, so calls are cheap; the cache
+  // makes concurrent calls on one filter unsafe (a session uses its filter on
+  // one thread at a time).
   FilterEstimate Estimate() const;
 
   // Effective sample size 1 / sum(w^2) of the normalised weights.
@@ -198,6 +201,7 @@ class ParticleFilter {
 
  private:
   void Normalize();
+  FilterEstimate ComputeEstimate() const;
   void MaybeResample();
   void Resample();
   int KldTarget(int bins) const;
@@ -216,6 +220,8 @@ class ParticleFilter {
   std::vector<int> floor_;
   double last_yaw_ = 0.0;
   bool collapsed_ = false;
+  mutable bool estimate_cached_ = false;
+  mutable FilterEstimate estimate_;
 };
 
 }  // namespace xins::engine
