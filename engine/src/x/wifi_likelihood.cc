@@ -161,36 +161,72 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
                                          const PreparedScan::Heard& h, double x,
                                          double y, bool bilinear, double outside_lp,
                                          double* heard_miss) const {
-  double t;
   if (!bilinear) {
-    // The hot path: the logs of a stored cell's quantised fields come from
-    // tables (the same values std::log gives), the outside-support term is
-    // precomputed per AP (h.outside_term) and per point (outside_lp).
-    uint32_t packed;
-    if (model_->LookupPacked(scan.floor, h.ap, x, y, &packed)) {
-      const CellLogTables& tables = Tables();
-      const WifiModel::Cell cell = WifiModel::Decode(packed);
-      const uint32_t k = packed >> 16;
-      if (options_.use_missed_aps && WifiModel::IsExpected(cell)) {
-        *heard_miss += tables.miss_log[k];
-      }
-      const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k] : log_min_p_heard_;
-      t = lp + HeardTermLogSigma(h.rssi - cell.mean_dbm, cell.sigma_db,
-                                 tables.log_sigma[(packed >> 8) & 0xff]);
-    } else {
-      t = outside_lp + h.outside_term;
+    uint32_t packed = 0;
+    const bool stored = model_->LookupPacked(scan.floor, h.ap, x, y, &packed);
+    return PackedHeardTerm(h, stored, packed, outside_lp, heard_miss);
+  }
+  WifiModel::Cell cell;
+  model_->Lookup(scan.floor, h.ap, x, y, true, &cell);
+  if (options_.use_missed_aps) {
+    WifiModel::Cell nearest;
+    *heard_miss += WifiModel::MissLog(
+        nearest, model_->Lookup(scan.floor, h.ap, x, y, false, &nearest));
+  }
+  const double t = LogPHeard(cell.p_heard) + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+  return h.weight * std::max(t, options_.min_term_log);
+}
+
+double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool stored,
+                                       uint32_t packed, double outside_lp,
+                                       double* heard_miss) const {
+  // The hot path: the logs of a stored cell's quantised fields come from
+  // tables (the same values std::log gives), the outside-support term is
+  // precomputed per AP (h.outside_term) and per point (outside_lp).
+  double t;
+  if (stored) {
+    const CellLogTables& tables = Tables();
+    const WifiModel::Cell cell = WifiModel::Decode(packed);
+    const uint32_t k = packed >> 16;
+    if (options_.use_missed_aps && WifiModel::IsExpected(cell)) {
+      *heard_miss += tables.miss_log[k];
     }
+    const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k] : log_min_p_heard_;
+    t = lp + HeardTermLogSigma(h.rssi - cell.mean_dbm, cell.sigma_db,
+                               tables.log_sigma[(packed >> 8) & 0xff]);
   } else {
-    WifiModel::Cell cell;
-    model_->Lookup(scan.floor, h.ap, x, y, true, &cell);
-    if (options_.use_missed_aps) {
-      WifiModel::Cell nearest;
-      *heard_miss += WifiModel::MissLog(
-          nearest, model_->Lookup(scan.floor, h.ap, x, y, false, &nearest));
-    }
-    t = LogPHeard(cell.p_heard) + HeardTerm(h.rssi - cell.mean_dbm, cell.sigma_db);
+    t = outside_lp + h.outside_term;
   }
   return h.weight * std::max(t, options_.min_term_log);
+}
+
+void WifiLikelihood::LatticeLogProbabilities(const PreparedScan& scan,
+                                             const WifiModel::Lattice& lattice,
+                                             const std::vector<int>& is,
+                                             const std::vector<int>& js,
+                                             std::vector<double>* out) const {
+  const size_t n = std::min(is.size(), js.size());
+  out->assign(n, 0.0);
+  if (scan.floor < 0 || scan.n_terms == 0) return;
+  const double step = lattice.step_m;
+  std::vector<double> xs(n), ys(n), heard_miss(n, 0.0), outside_lp(n);
+  std::vector<double>& sum = *out;
+  for (size_t k = 0; k < n; ++k) {
+    xs[k] = (is[k] + 0.5) * step;  // the lattice's points, as the lattice was built
+    ys[k] = (js[k] + 0.5) * step;
+    sum[k] = scan.absent_log;
+    outside_lp[k] = OutsideLogP(scan, xs[k], ys[k]);
+  }
+  // PointLogProbabilities' loop with the cells read from the lattice.
+  for (const PreparedScan::Heard& h : scan.heard) {
+    for (size_t k = 0; k < n; ++k) {
+      const uint32_t packed = lattice.At(scan.floor, h.ap, is[k], js[k]);
+      sum[k] += PackedHeardTerm(h, packed != 0, packed, outside_lp[k], &heard_miss[k]);
+    }
+  }
+  for (size_t k = 0; k < n; ++k) {
+    sum[k] = (sum[k] + MissedApsTerm(scan, xs[k], ys[k], heard_miss[k])) * scan.scale;
+  }
 }
 
 double WifiLikelihood::MissedApsTerm(const PreparedScan& scan, double x, double y,

@@ -37,6 +37,7 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
   const int nx = std::max(1, static_cast<int>(spec.width_m / step));
   const int ny = std::max(1, static_cast<int>(spec.height_m / step));
   std::vector<double> xs, ys, ll;
+  std::vector<int> is, js;
   for (int j = 0; j < ny; ++j) {
     const double y = (j + 0.5) * step;
     for (int i = 0; i < nx; ++i) {
@@ -51,11 +52,18 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
       }
       xs.push_back(x);
       ys.push_back(y);
+      is.push_back(i);
+      js.push_back(j);
     }
   }
   // Nearest-cell lookups: the grid step is several heat-map cells (survey role, 48 traces
-  // replayed: metric 14.44 against 14.57 with bilinear lookups, at a quarter of the lookups).
-  lik.LogProbabilities(prepared, xs, ys, &ll, /*nearest_cell=*/true);
+  // replayed: metric 14.44 against 14.57 with bilinear lookups, at a quarter of the lookups),
+  // read from the model's dense copy of this grid when it has one (the same values).
+  if (const WifiModel::Lattice* lattice = model.LatticeOf(step)) {
+    lik.LatticeLogProbabilities(prepared, *lattice, is, js, &ll);
+  } else {
+    lik.LogProbabilities(prepared, xs, ys, &ll, /*nearest_cell=*/true);
+  }
   out.reserve(xs.size());
   for (size_t k = 0; k < xs.size(); ++k) out.push_back({xs[k], ys[k], ll[k]});
   return out;

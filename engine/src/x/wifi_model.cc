@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <mutex>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -605,6 +607,60 @@ size_t WifiModel::NumStoredCells() const {
     for (const ApGrid& ap : f.aps) n += ap.cells.size();
   }
   return n;
+}
+
+const WifiModel::Lattice* WifiModel::LatticeOf(double step_m) const {
+  if (!(step_m > 0.0) || !std::isfinite(step_m)) return nullptr;
+  std::lock_guard<std::mutex> lock(lattices_->mu);
+  for (const auto& l : lattices_->built) {
+    if (l->step_m == step_m) return l.get();
+  }
+  if (static_cast<int>(lattices_->built.size()) >= kMaxLattices) return nullptr;
+  auto lat = std::make_unique<Lattice>();
+  lat->step_m = step_m;
+  lat->floors.resize(floors_.size());
+  for (size_t fi = 0; fi < floors_.size(); ++fi) {
+    const Floor& f = floors_[fi];
+    const double inv = 1.0 / f.cell;
+    // Lattice point i's cell, as LookupPacked computes it from x = (i + 1/2) s.
+    auto cell_of = [&](int i) { return static_cast<int>(((i + 0.5) * step_m) * inv); };
+    const int lnx = static_cast<int>(std::ceil(f.nx * f.cell / step_m)) + 1;
+    const int lny = static_cast<int>(std::ceil(f.ny * f.cell / step_m)) + 1;
+    for (const ApGrid& g : f.aps) {
+      Lattice::Ap a;
+      int i1 = 0, j1 = 0;
+      a.i0 = lnx;
+      for (int i = 0; i < lnx; ++i) {
+        const int c = cell_of(i);
+        if (c >= g.i0 && c < g.i0 + g.nx) {
+          a.i0 = std::min(a.i0, i);
+          i1 = i + 1;
+        }
+      }
+      a.j0 = lny;
+      for (int j = 0; j < lny; ++j) {
+        const int c = cell_of(j);
+        if (c >= g.j0 && c < g.j0 + g.ny) {
+          a.j0 = std::min(a.j0, j);
+          j1 = j + 1;
+        }
+      }
+      a.nx = std::max(0, i1 - a.i0);
+      a.ny = std::max(0, j1 - a.j0);
+      a.cells.assign(static_cast<size_t>(a.nx) * a.ny, 0);
+      for (int j = 0; j < a.ny; ++j) {
+        for (int i = 0; i < a.nx; ++i) {
+          uint32_t v;
+          if (Packed(g, cell_of(a.i0 + i), cell_of(a.j0 + j), &v)) {
+            a.cells[static_cast<size_t>(j) * a.nx + i] = v;
+          }
+        }
+      }
+      lat->floors[fi].push_back(std::move(a));
+    }
+  }
+  lattices_->built.push_back(std::move(lat));
+  return lattices_->built.back().get();
 }
 
 bool WifiModel::operator==(const WifiModel& o) const {

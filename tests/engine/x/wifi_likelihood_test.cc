@@ -308,6 +308,61 @@ TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
   EXPECT_EQ(checked, 4 * static_cast<int>(xs.size()));
 }
 
+// The WiFi search's coarse grids read the heat maps from the model's lattice copies
+// (WifiModel::LatticeOf); the values must be bit-for-bit LogProbabilities' at the same points,
+// for lattice steps that do and do not divide the cell size, on 1 m and 0.3 m grids.
+TEST_F(WifiLikelihoodTest, LatticeValuesEqualTheLookups) {
+  std::mt19937 rng(29);
+  WifiModelOptions fine;
+  fine.cell_size_m = 0.3;
+  WifiModel fine_model;
+  std::string why;
+  ASSERT_TRUE(WifiModel::Build({{0, "F1", world_.width, world_.height}},
+                               world_.Survey(0, 2.0, 0.5, &rng), fine, &fine_model, &why))
+      << why;
+  const WifiScan scan = world_.Sample(20, 12, 0.0, &rng);
+  int checked = 0, stored = 0;
+  for (const WifiModel* model : {&model_, &fine_model}) {
+    const WifiLikelihood lik(model);
+    const PreparedScan p = lik.Prepare(scan, 0, 0.0);
+    ASSERT_GT(p.n_terms, 3);
+    for (double step : {3.0, 9.0, 2.7, 0.5}) {
+      const WifiModel::Lattice* lattice = model->LatticeOf(step);
+      ASSERT_NE(lattice, nullptr);
+      EXPECT_EQ(model->LatticeOf(step), lattice);  // built once
+      std::vector<int> is, js;
+      std::vector<double> xs, ys;
+      for (int j = -1; (j + 0.5) * step < world_.height + step; ++j) {
+        for (int i = -1; (i + 0.5) * step < world_.width + step; ++i) {
+          is.push_back(i);
+          js.push_back(j);
+          xs.push_back((i + 0.5) * step);
+          ys.push_back((j + 0.5) * step);
+          for (int ap = 0; ap < model->num_aps(0); ++ap) {
+            uint32_t packed = 0;
+            const bool in = model->LookupPacked(0, ap, xs.back(), ys.back(), &packed);
+            ASSERT_EQ(lattice->At(0, ap, i, j), in ? packed : 0u) << step << " " << i << "," << j;
+            stored += in;
+          }
+        }
+      }
+      std::vector<double> from_lattice, from_lookups;
+      lik.LatticeLogProbabilities(p, *lattice, is, js, &from_lattice);
+      lik.LogProbabilities(p, xs, ys, &from_lookups, /*nearest_cell=*/true);
+      ASSERT_EQ(from_lattice.size(), xs.size());
+      for (size_t k = 0; k < xs.size(); ++k) {
+        ASSERT_EQ(from_lattice[k], from_lookups[k]) << step << ": " << xs[k] << ", " << ys[k];
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 1000);
+  EXPECT_GT(stored, 1000);
+  for (int k = 0; k < WifiModel::kMaxLattices; ++k) model_.LatticeOf(100.0 + k);
+  EXPECT_EQ(model_.LatticeOf(500.0), nullptr);  // bounded: the caller falls back to lookups
+  EXPECT_EQ(model_.LatticeOf(-1.0), nullptr);
+}
+
 TEST_F(WifiLikelihoodTest, OffsetIsRemovedBeforeComparing) {
   const WifiLikelihood lik(&model_);
   std::mt19937 rng(17);

@@ -134,6 +134,13 @@ class WifiLikelihood {
                         const std::vector<double>& y, std::vector<double>* out,
                         bool nearest_cell = false) const;
 
+  // LogProbabilities (nearest cells) at the lattice points ((is[k] + 1/2) s,
+  // (js[k] + 1/2) s) of `lattice` (WifiModel::LatticeOf(s)), bit-for-bit the
+  // same values, with every AP's cells read from the lattice's dense copy.
+  void LatticeLogProbabilities(const PreparedScan& scan, const WifiModel::Lattice& lattice,
+                               const std::vector<int>& is, const std::vector<int>& js,
+                               std::vector<double>* out) const;
+
   // XINS Algorithm 2's GetWiFiProbabilityAt(P, WiFi_P): exp of the tempered
   // log-likelihood (may underflow to 0 far from the scan's area; prefer the
   // log form in filters).
@@ -173,6 +180,9 @@ class WifiLikelihood {
                            double x, double y, bool bilinear, double outside_lp,
                            double* heard_miss) const;
   double OutsideLogP(const PreparedScan& scan, double x, double y) const;
+  // The nearest-cell heard term from a looked-up packed cell (stored or not).
+  double PackedHeardTerm(const PreparedScan::Heard& h, bool stored, uint32_t packed,
+                         double outside_lp, double* heard_miss) const;
   // LogProbabilities' AP-major loop over n points, without the per-cell sharing.
   void PointLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
                              size_t n, bool bilinear, double* sum) const;

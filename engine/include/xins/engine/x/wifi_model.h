@@ -60,6 +60,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -203,6 +205,34 @@ class WifiModel {
   static constexpr float kExpectedMeanDbm = -80.0f;
   static constexpr double kMissedMinProb = 0.05;
 
+  // The packed cells of every AP at the points ((i + 1/2) s, (j + 1/2) s) of
+  // a regular lattice of step s over a floor (the WiFi search's coarse grids,
+  // wifi_locate.h), dense per AP over the lattice points inside its support
+  // box: cells[(j - j0) * nx + (i - i0)], 0 where that cell is not stored (a
+  // stored cell's sigma code is >= 1, checked on load, so it is never 0). The same
+  // values LookupPacked gives at those points, read from a few contiguous
+  // bytes per AP instead of a tile each (the search's cache misses).
+  struct Lattice {
+    struct Ap {
+      int32_t i0 = 0, j0 = 0, nx = 0, ny = 0;
+      std::vector<uint32_t> cells;
+    };
+    double step_m = 0.0;
+    std::vector<std::vector<Ap>> floors;  // [floor][ap]
+    // The packed cell of `ap` at lattice point (i, j), 0 if none.
+    uint32_t At(int floor, int ap, int i, int j) const {
+      const Ap& a = floors[floor][ap];
+      const unsigned di = static_cast<unsigned>(i - a.i0), dj = static_cast<unsigned>(j - a.j0);
+      if (di >= static_cast<unsigned>(a.nx) || dj >= static_cast<unsigned>(a.ny)) return 0;
+      return a.cells[static_cast<size_t>(dj) * a.nx + di];
+    }
+  };
+  // The lattice of step s (> 0), built on first use and kept with the model
+  // (thread-safe; a few steps at most: nullptr after kMaxLattices distinct
+  // ones, and callers fall back to LookupPacked).
+  const Lattice* LatticeOf(double step_m) const;
+  static constexpr int kMaxLattices = 4;
+
   // Bytes held (grids, coverage, indexes).
   size_t MemoryBytes() const;
   size_t NumStoredCells() const;
@@ -246,6 +276,13 @@ class WifiModel {
   WifiModelOptions options_;
   std::vector<Floor> floors_;
   std::vector<ApId> all_ids_;  // Sorted union over floors (derived).
+  // LatticeOf's lattices (derived, not serialised); shared by copies of the
+  // model, whose content is the same.
+  struct Lattices {
+    std::mutex mu;
+    std::vector<std::unique_ptr<Lattice>> built;
+  };
+  std::shared_ptr<Lattices> lattices_ = std::make_shared<Lattices>();
 };
 
 }  // namespace xins::engine
