@@ -177,7 +177,7 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
   return h.weight * std::max(t, options_.min_term_log);
 }
 
-double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool stored,
+inline double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool stored,
                                        uint32_t packed, double outside_lp,
                                        double* heard_miss) const {
   // The hot path: the logs of a stored cell's quantised fields come from
