@@ -626,27 +626,24 @@ const WifiModel::Lattice* WifiModel::LatticeOf(double step_m) const {
     auto cell_of = [&](int i) { return static_cast<int>(((i + 0.5) * step_m) * inv); };
     const int lnx = static_cast<int>(std::ceil(f.nx * f.cell / step_m)) + 1;
     const int lny = static_cast<int>(std::ceil(f.ny * f.cell / step_m)) + 1;
+    // The lattice indices in [0, n) whose cells lie in [lo, lo + count): a range, as
+    // cell_of never decreases.
+    auto range = [&](int n, int lo, int count, int32_t* first, int32_t* size) {
+      int begin = n, end = 0;
+      for (int i = 0; i < n; ++i) {
+        const int c = cell_of(i);
+        if (c >= lo && c < lo + count) {
+          begin = std::min(begin, i);
+          end = i + 1;
+        }
+      }
+      *first = begin;
+      *size = std::max(0, end - begin);
+    };
     for (const ApGrid& g : f.aps) {
       Lattice::Ap a;
-      int i1 = 0, j1 = 0;
-      a.i0 = lnx;
-      for (int i = 0; i < lnx; ++i) {
-        const int c = cell_of(i);
-        if (c >= g.i0 && c < g.i0 + g.nx) {
-          a.i0 = std::min(a.i0, i);
-          i1 = i + 1;
-        }
-      }
-      a.j0 = lny;
-      for (int j = 0; j < lny; ++j) {
-        const int c = cell_of(j);
-        if (c >= g.j0 && c < g.j0 + g.ny) {
-          a.j0 = std::min(a.j0, j);
-          j1 = j + 1;
-        }
-      }
-      a.nx = std::max(0, i1 - a.i0);
-      a.ny = std::max(0, j1 - a.j0);
+      range(lnx, g.i0, g.nx, &a.i0, &a.nx);
+      range(lny, g.j0, g.ny, &a.j0, &a.ny);
       a.cells.assign(static_cast<size_t>(a.nx) * a.ny, 0);
       for (int j = 0; j < a.ny; ++j) {
         for (int i = 0; i < a.nx; ++i) {

@@ -51,6 +51,16 @@ class WifiLikelihoodTest : public ::testing::Test {
     }
   }
 
+  // The fixture's survey on a 0.3 m grid (a cell size that does not divide 1 m).
+  void BuildFineModel(std::mt19937* rng, WifiModel* out) const {
+    WifiModelOptions fine;
+    fine.cell_size_m = 0.3;
+    std::string why;
+    ASSERT_TRUE(WifiModel::Build({{0, "F1", world_.width, world_.height}},
+                                 world_.Survey(0, 2.0, 0.5, rng), fine, out, &why))
+        << why;
+  }
+
   SyntheticWorld world_;
   WifiModel model_;
 };
@@ -263,13 +273,8 @@ TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
 // bilinear lookups (no sharing).
 TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
   std::mt19937 rng(23);
-  WifiModelOptions fine;
-  fine.cell_size_m = 0.3;
   WifiModel fine_model;
-  std::string why;
-  ASSERT_TRUE(WifiModel::Build({{0, "F1", world_.width, world_.height}},
-                               world_.Survey(0, 2.0, 0.5, &rng), fine, &fine_model, &why))
-      << why;
+  ASSERT_NO_FATAL_FAILURE(BuildFineModel(&rng, &fine_model));
   std::normal_distribution<double> spread(0.0, 1.0);
   std::vector<double> xs, ys;
   for (int i = 0; i < 3000; ++i) {
@@ -313,13 +318,8 @@ TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
 // for lattice steps that do and do not divide the cell size, on 1 m and 0.3 m grids.
 TEST_F(WifiLikelihoodTest, LatticeValuesEqualTheLookups) {
   std::mt19937 rng(29);
-  WifiModelOptions fine;
-  fine.cell_size_m = 0.3;
   WifiModel fine_model;
-  std::string why;
-  ASSERT_TRUE(WifiModel::Build({{0, "F1", world_.width, world_.height}},
-                               world_.Survey(0, 2.0, 0.5, &rng), fine, &fine_model, &why))
-      << why;
+  ASSERT_NO_FATAL_FAILURE(BuildFineModel(&rng, &fine_model));
   const WifiScan scan = world_.Sample(20, 12, 0.0, &rng);
   int checked = 0, stored = 0;
   for (const WifiModel* model : {&model_, &fine_model}) {
