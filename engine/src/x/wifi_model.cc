@@ -598,6 +598,12 @@ size_t WifiModel::MemoryBytes() const {
                ap.tile_offset.capacity() * sizeof(int32_t);
     }
   }
+  std::lock_guard<std::mutex> lock(lattices_->mu);
+  for (const auto& l : lattices_->built) {  // the lattices built so far
+    for (const auto& floor : l->floors) {
+      for (const Lattice::Ap& a : floor) bytes += sizeof(a) + a.cells.capacity() * sizeof(uint32_t);
+    }
+  }
   return bytes;
 }
 

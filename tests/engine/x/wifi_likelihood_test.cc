@@ -321,6 +321,7 @@ TEST_F(WifiLikelihoodTest, LatticeValuesEqualTheLookups) {
   WifiModel fine_model;
   ASSERT_NO_FATAL_FAILURE(BuildFineModel(&rng, &fine_model));
   const WifiScan scan = world_.Sample(20, 12, 0.0, &rng);
+  const size_t bytes_before = model_.MemoryBytes();
   int checked = 0, stored = 0;
   for (const WifiModel* model : {&model_, &fine_model}) {
     const WifiLikelihood lik(model);
@@ -358,6 +359,7 @@ TEST_F(WifiLikelihoodTest, LatticeValuesEqualTheLookups) {
   }
   EXPECT_GT(checked, 1000);
   EXPECT_GT(stored, 1000);
+  EXPECT_GT(model_.MemoryBytes(), bytes_before);  // the lattices count
   for (int k = 0; k < WifiModel::kMaxLattices; ++k) model_.LatticeOf(100.0 + k);
   EXPECT_EQ(model_.LatticeOf(500.0), nullptr);  // bounded: the caller falls back to lookups
   EXPECT_EQ(model_.LatticeOf(-1.0), nullptr);

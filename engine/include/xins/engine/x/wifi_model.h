@@ -233,7 +233,7 @@ class WifiModel {
   const Lattice* LatticeOf(double step_m) const;
   static constexpr int kMaxLattices = 4;
 
-  // Bytes held (grids, coverage, indexes).
+  // Bytes held (grids, coverage, indexes, the lattices built so far).
   size_t MemoryBytes() const;
   size_t NumStoredCells() const;
 
