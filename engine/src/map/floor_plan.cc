@@ -530,11 +530,12 @@ int FloorPlan::CellIndexClamped(double x, double y) const {
 
 namespace {
 
-// SegCross without early exits: all four orientation tests, combined with &.
-// The hot loops use it: whether a step and a nearby wall's line straddle each
-// other is a coin toss, a mispredicted branch, while "they cross" is rare.
-inline bool SegCrossBranchFree(double ax, double ay, double bx, double by, double px,
-                               double py, double qx, double qy) {
+// Whether segments a-b and p-q cross (strictly), for the grid queries: all
+// four orientation tests, combined with & and no early exit. Whether a step
+// and a nearby wall's line straddle each other is a coin toss, a mispredicted
+// branch, while "they cross" is rare.
+inline bool SegCross(double ax, double ay, double bx, double by, double px,
+                     double py, double qx, double qy) {
   const double ux = bx - ax, uy = by - ay;
   const double vx = qx - px, vy = qy - py;
   const bool sp = ux * (py - ay) - uy * (px - ax) > 0.0;
@@ -542,18 +543,6 @@ inline bool SegCrossBranchFree(double ax, double ay, double bx, double by, doubl
   const bool sa = vx * (ay - py) - vy * (ax - px) > 0.0;
   const bool sb = vx * (by - py) - vy * (bx - px) > 0.0;
   return (sp != sq) & (sa != sb);
-}
-
-inline bool SegCross(double ax, double ay, double bx, double by, double px,
-                     double py, double qx, double qy) {
-  const double ux = bx - ax, uy = by - ay;
-  const bool sp = ux * (py - ay) - uy * (px - ax) > 0.0;
-  const bool sq = ux * (qy - ay) - uy * (qx - ax) > 0.0;
-  if (sp == sq) return false;
-  const double vx = qx - px, vy = qy - py;
-  const bool sa = vx * (ay - py) - vy * (ax - px) > 0.0;
-  const bool sb = vx * (by - py) - vy * (bx - px) > 0.0;
-  return sa != sb;
 }
 
 }  // namespace
@@ -666,7 +655,7 @@ double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
         const uint32_t end = block_begin_[c + 1];
         for (uint32_t k = block_begin_[c]; k < end; ++k) {
           const Seg& s = segs_[block_segs_[k]];
-          if (!SegCrossBranchFree(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by)) continue;
+          if (!SegCross(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by)) continue;
           if (s.cross == 0.0) return 0.0;
           product *= s.cross;
         }
