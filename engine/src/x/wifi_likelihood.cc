@@ -200,6 +200,41 @@ inline double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool
   return h.weight * std::max(t, options_.min_term_log);
 }
 
+template <typename HeardTermAt>
+void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const double* xs,
+                                           const double* ys, size_t n,
+                                           HeardTermAt heard_term, double* sum) const {
+  std::vector<double> heard_miss(n, 0.0), outside_lp(n, 0.0);
+  std::vector<uint8_t> finite(n);
+  for (size_t i = 0; i < n; ++i) {
+    finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
+    sum[i] = scan.absent_log;
+    if (finite[i]) outside_lp[i] = OutsideLogP(scan, xs[i], ys[i]);
+  }
+  // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
+  for (const PreparedScan::Heard& h : scan.heard) {
+    for (size_t i = 0; i < n; ++i) {
+      if (finite[i]) sum[i] += heard_term(h, i, outside_lp[i], &heard_miss[i]);
+    }
+  }
+  for (size_t i = 0; i < n; ++i) {
+    sum[i] = finite[i] ? sum[i] + MissedApsTerm(scan, xs[i], ys[i], heard_miss[i])
+                       : options_.min_term_log * scan.n_terms;
+    sum[i] *= scan.scale;
+  }
+}
+
+void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const double* xs,
+                                            const double* ys, size_t n, bool bilinear,
+                                            double* sum) const {
+  PointLogProbabilities(
+      scan, xs, ys, n,
+      [&](const PreparedScan::Heard& h, size_t i, double outside_lp, double* heard_miss) {
+        return WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, outside_lp, heard_miss);
+      },
+      sum);
+}
+
 void WifiLikelihood::LatticeLogProbabilities(const PreparedScan& scan,
                                              const WifiModel::Lattice& lattice,
                                              const std::vector<int>& is,
@@ -208,25 +243,19 @@ void WifiLikelihood::LatticeLogProbabilities(const PreparedScan& scan,
   const size_t n = std::min(is.size(), js.size());
   out->assign(n, 0.0);
   if (scan.floor < 0 || scan.n_terms == 0) return;
-  const double step = lattice.step_m;
-  std::vector<double> xs(n), ys(n), heard_miss(n, 0.0), outside_lp(n);
-  std::vector<double>& sum = *out;
+  std::vector<double> xs(n), ys(n);
   for (size_t k = 0; k < n; ++k) {
-    xs[k] = (is[k] + 0.5) * step;  // the lattice's points, as the lattice was built
-    ys[k] = (js[k] + 0.5) * step;
-    sum[k] = scan.absent_log;
-    outside_lp[k] = OutsideLogP(scan, xs[k], ys[k]);
+    xs[k] = (is[k] + 0.5) * lattice.step_m;  // the lattice's points, as the lattice was built
+    ys[k] = (js[k] + 0.5) * lattice.step_m;
   }
-  // PointLogProbabilities' loop with the cells read from the lattice.
-  for (const PreparedScan::Heard& h : scan.heard) {
-    for (size_t k = 0; k < n; ++k) {
-      const uint32_t packed = lattice.At(scan.floor, h.ap, is[k], js[k]);
-      sum[k] += PackedHeardTerm(h, packed != 0, packed, outside_lp[k], &heard_miss[k]);
-    }
-  }
-  for (size_t k = 0; k < n; ++k) {
-    sum[k] = (sum[k] + MissedApsTerm(scan, xs[k], ys[k], heard_miss[k])) * scan.scale;
-  }
+  // The lookups' sum, with the cells read from the lattice.
+  PointLogProbabilities(
+      scan, xs.data(), ys.data(), n,
+      [&](const PreparedScan::Heard& h, size_t k, double outside_lp, double* heard_miss) {
+        const uint32_t packed = lattice.At(scan.floor, h.ap, is[k], js[k]);
+        return PackedHeardTerm(h, packed != 0, packed, outside_lp, heard_miss);
+      },
+      out->data());
 }
 
 double WifiLikelihood::MissedApsTerm(const PreparedScan& scan, double x, double y,
@@ -264,7 +293,7 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
   if (scan.floor < 0 || scan.n_terms == 0) return;
   const bool bilinear = options_.bilinear && !nearest_cell;
   if (bilinear) {
-    PointLogProbabilities(scan, xs.data(), ys.data(), n, true, out->data());
+    LookupLogProbabilities(scan, xs.data(), ys.data(), n, true, out->data());
     return;
   }
   // Nearest-cell lookups: every term at a point on the grid depends on its cell only (the heat
@@ -300,34 +329,9 @@ void WifiLikelihood::LogProbabilities(const PreparedScan& scan,
     unique_of[i] = slot_unique[s];
   }
   uvalue.resize(ux.size());
-  PointLogProbabilities(scan, ux.data(), uy.data(), ux.size(), false, uvalue.data());
+  LookupLogProbabilities(scan, ux.data(), uy.data(), ux.size(), false, uvalue.data());
   for (size_t i = 0; i < n; ++i) {
     (*out)[i] = unique_of[i] != kEmpty ? uvalue[unique_of[i]] : LogProbabilityAt(scan, xs[i], ys[i]);
-  }
-}
-
-void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const double* xs,
-                                           const double* ys, size_t n, bool bilinear,
-                                           double* sum) const {
-  std::vector<double> heard_miss(n, 0.0), outside_lp(n, 0.0);
-  std::vector<uint8_t> finite(n);
-  for (size_t i = 0; i < n; ++i) {
-    finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
-    sum[i] = scan.absent_log;
-    if (finite[i]) outside_lp[i] = OutsideLogP(scan, xs[i], ys[i]);
-  }
-  // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
-  for (const PreparedScan::Heard& h : scan.heard) {
-    for (size_t i = 0; i < n; ++i) {
-      if (finite[i]) {
-        sum[i] += WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, outside_lp[i], &heard_miss[i]);
-      }
-    }
-  }
-  for (size_t i = 0; i < n; ++i) {
-    sum[i] = finite[i] ? sum[i] + MissedApsTerm(scan, xs[i], ys[i], heard_miss[i])
-                       : options_.min_term_log * scan.n_terms;
-    sum[i] *= scan.scale;
   }
 }
 

@@ -183,9 +183,15 @@ class WifiLikelihood {
   // The nearest-cell heard term from a looked-up packed cell (stored or not).
   double PackedHeardTerm(const PreparedScan::Heard& h, bool stored, uint32_t packed,
                          double outside_lp, double* heard_miss) const;
-  // LogProbabilities' AP-major loop over n points, without the per-cell sharing.
+  // The AP-major sum over n points (RawLogProbabilityAt's loop, transposed):
+  // heard_term(h, i, outside_lp, &heard_miss) gives AP h's weighted term at
+  // point i (the lookups' or the lattice's); non-finite points get the floor.
+  template <typename HeardTermAt>
   void PointLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
-                             size_t n, bool bilinear, double* sum) const;
+                             size_t n, HeardTermAt heard_term, double* sum) const;
+  // PointLogProbabilities with the heat maps looked up, without the per-cell sharing.
+  void LookupLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
+                              size_t n, bool bilinear, double* sum) const;
   double HeardTermLogSigma(double residual, double sigma, double log_sigma) const;
   // log max(p, p_min), p_heard as a cell holds it.
   double LogPHeard(float p) const;
