@@ -72,7 +72,8 @@ struct SessionEngine::Impl {
   Impl(const Venue& venue, const SessionOptions& o)
       : options(o),
         floor_ptrs(FloorPointers(venue)),
-        filter(floor_ptrs, FilterOptions(o), o.seed) {
+        filter(floor_ptrs, FilterOptions(o), o.seed),
+        calibrator(OnlineCalibrationOptions(), o.calibration, o.calibration_sets) {
     InsPipelineOptions ins_options;
     if (o.calibration) ins_options.accel_calibration = *o.calibration;
     ins = std::make_unique<InsPipeline>(ins_options);
@@ -105,8 +106,10 @@ struct SessionEngine::Impl {
   void Emit(int64_t t_us, std::vector<SessionEstimate>* out) {
     SessionEstimate e;
     e.t_us = t_us;
-    e.calibration = options.calibration ? CalibrationStateKind::kCalibrated
-                                        : CalibrationStateKind::kUncalibrated;
+    e.calibration = calibrator.calibration()  ? CalibrationStateKind::kCalibrated
+                    : calibrator.sets().empty() ? CalibrationStateKind::kUncalibrated
+                                                : CalibrationStateKind::kCollecting;
+    e.calibration_sets = static_cast<int>(calibrator.sets().size());
     if (options.mode == TrackMode::kWifiOnly) {
       if (!last_fix.valid) return;
       e.floor = last_fix.floor;
@@ -243,6 +246,7 @@ struct SessionEngine::Impl {
   std::vector<int> ordinals;
   ParticleFilter filter;
   std::unique_ptr<InsPipeline> ins;
+  OnlineCalibrator calibrator;
   InsOutput ins_out;
   std::unique_ptr<WifiLikelihood> likelihood;
   RssiOffsetEstimator rssi;
@@ -271,9 +275,20 @@ SessionEngine::SessionEngine(std::shared_ptr<const Venue> venue, const SessionOp
 
 SessionEngine::~SessionEngine() = default;
 
-std::optional<AccelCalibration> SessionEngine::calibration() const {
-  return impl_->options.calibration;
+void SessionEngine::FinishCalibration() {
+  if (impl_->options.refine_calibration && impl_->calibrator.Finish()) {
+    impl_->ins->SetAccelCalibration(*impl_->calibrator.calibration());
+  }
 }
+const std::optional<AccelCalibration>& SessionEngine::calibration() const {
+  return impl_->calibrator.calibration();
+}
+const std::vector<CalibrationSet>& SessionEngine::calibration_sets() const {
+  return impl_->calibrator.sets();
+}
+int SessionEngine::fresh_calibration_sets() const { return impl_->calibrator.fresh_sets(); }
+bool SessionEngine::calibration_refit() const { return impl_->calibrator.refit(); }
+double SessionEngine::calibration_residual() const { return impl_->calibrator.residual(); }
 double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
 double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
 int64_t SessionEngine::steps() const { return impl_->steps; }
@@ -309,7 +324,12 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
   const size_t estimates_before = estimates->size();
   for (const Item& it : items) {
     switch (it.kind) {
-      case kAccel: s.ins->AddAccelerometer(batch.accelerometer[it.i]); break;
+      case kAccel:
+        s.ins->AddAccelerometer(batch.accelerometer[it.i]);
+        if (s.options.refine_calibration && s.calibrator.Add(batch.accelerometer[it.i])) {
+          s.ins->SetAccelCalibration(*s.calibrator.calibration());
+        }
+        break;
       case kGyro: s.ins->AddGyroscope(batch.gyroscope[it.i]); break;
       case kMag: s.ins->AddMagnetometer(batch.magnetometer[it.i]); break;
       case kRot: s.ins->AddRotationVector(batch.rotation_vector[it.i]); break;

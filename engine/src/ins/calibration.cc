@@ -279,6 +279,22 @@ CalibrationSet MakeSet(const std::vector<Vector3Sample>& s, size_t begin,
   return set;
 }
 
+// The detector's test of one window of `count` samples, from its sums relative
+// to `ref`: sum and sumsq of (a - ref) per axis, msum and msumsq of
+// (|a| - gravity).
+bool IsQuietWindow(size_t count, const Eigen::Vector3d& ref,
+                   const Eigen::Vector3d& sum, const Eigen::Vector3d& sumsq,
+                   double msum, double msumsq, const QuasiStaticOptions& o) {
+  if (count < static_cast<size_t>(o.min_window_samples)) return false;
+  const double cn = static_cast<double>(count);
+  const Eigen::Vector3d var = (sumsq - sum.cwiseAbs2() / cn) / (cn - 1.0);
+  const double mvar = (msumsq - msum * msum / cn) / (cn - 1.0);
+  const Eigen::Vector3d mean = ref + sum / cn;
+  return (var.array() <= o.max_axis_stddev * o.max_axis_stddev).all() &&
+         mvar <= o.max_magnitude_stddev * o.max_magnitude_stddev &&
+         std::abs(mean.norm() - o.gravity) <= o.max_gravity_deviation;
+}
+
 // Detects static segments in one gap-free chunk [c0, c1) of cleaned samples.
 void DetectInChunk(const std::vector<Vector3Sample>& s, size_t c0, size_t c1,
                    const QuasiStaticOptions& o,
@@ -300,8 +316,6 @@ void DetectInChunk(const std::vector<Vector3Sample>& s, size_t c0, size_t c1,
   }
   const int64_t window_us =
       static_cast<int64_t>(std::llround(o.detector_window_s * 1e6));
-  const double max_axis_var = o.max_axis_stddev * o.max_axis_stddev;
-  const double max_mag_var = o.max_magnitude_stddev * o.max_magnitude_stddev;
 
   // Quiet windows [i, e_i) in chunk-local indices; runs of consecutive quiet
   // starts.
@@ -331,19 +345,8 @@ void DetectInChunk(const std::vector<Vector3Sample>& s, size_t c0, size_t c1,
     while (e < n && s[c0 + e].t_us < s[c0 + i].t_us + window_us) ++e;
     if (e >= n)
       break;  // The window [i, i + W) is not complete within the chunk.
-    const size_t count = e - i;
-    bool quiet = false;
-    if (count >= static_cast<size_t>(o.min_window_samples)) {
-      const double cn = static_cast<double>(count);
-      const Eigen::Vector3d sum = p1[e] - p1[i];
-      const Eigen::Vector3d var =
-          ((p2[e] - p2[i]) - sum.cwiseAbs2() / cn) / (cn - 1.0);
-      const double msum = q1[e] - q1[i];
-      const double mvar = ((q2[e] - q2[i]) - msum * msum / cn) / (cn - 1.0);
-      const Eigen::Vector3d mean = ref + sum / cn;
-      quiet = (var.array() <= max_axis_var).all() && mvar <= max_mag_var &&
-              std::abs(mean.norm() - o.gravity) <= o.max_gravity_deviation;
-    }
+    const bool quiet = IsQuietWindow(e - i, ref, p1[e] - p1[i], p2[e] - p2[i],
+                                     q1[e] - q1[i], q2[e] - q2[i], o);
     if (quiet) {
       if (!in_run) {
         in_run = true;
@@ -619,6 +622,101 @@ std::vector<CalibrationSet> MergeCalibrationSets(
   for (const CalibrationSet& set : fresh) consider(set);
   for (const CalibrationSet& set : stored) consider(set);
   return kept;
+}
+
+// ---------------------------------------------------------------------------
+bool OnlineCalibrationOptions::IsValid(std::string* why) const {
+  if (!detector.IsValid(why) || !calibration.IsValid(why) || !merge.IsValid(why)) return false;
+  if (!Positive(check_interval_s) || !Positive(max_buffer_s) ||
+      max_buffer_s < detector.min_duration_s + 2.0 * detector.edge_trim_s) {
+    return Fail(why, "need check_interval_s > 0 and max_buffer_s >= the detector's "
+                     "min_duration_s plus both edge trims");
+  }
+  if (max_buffer_samples < 2 * detector.min_window_samples) {
+    return Fail(why, "max_buffer_samples must hold two detector windows");
+  }
+  return true;
+}
+
+OnlineCalibrator::OnlineCalibrator(const OnlineCalibrationOptions& options,
+                                   std::optional<AccelCalibration> stored,
+                                   std::vector<CalibrationSet> stored_sets)
+    : options_(options.IsValid(nullptr) ? options : OnlineCalibrationOptions()),
+      calibration_(std::move(stored)),
+      stored_(std::move(stored_sets)) {
+  merged_ = MergeCalibrationSets(stored_, {}, options_.merge);
+}
+
+bool OnlineCalibrator::Add(const Vector3Sample& raw) {
+  if (!raw.v.allFinite() || (!buffer_.empty() && raw.t_us <= buffer_.back().t_us)) {
+    return false;
+  }
+  if (buffer_.empty()) {
+    next_check_us_ = raw.t_us + static_cast<int64_t>(options_.check_interval_s * 1e6);
+  }
+  buffer_.push_back(raw);
+  const bool full =
+      static_cast<int>(buffer_.size()) >= options_.max_buffer_samples ||
+      1e-6 * static_cast<double>(raw.t_us - buffer_.front().t_us) >= options_.max_buffer_s;
+  if (!full && raw.t_us < next_check_us_) return false;
+  next_check_us_ = raw.t_us + static_cast<int64_t>(options_.check_interval_s * 1e6);
+  if (!full && TailIsQuiet()) return false;  // A static segment may still be open.
+  return Detect(false);
+}
+
+bool OnlineCalibrator::Finish() { return Detect(true); }
+
+bool OnlineCalibrator::TailIsQuiet() const {
+  const int64_t window_us =
+      static_cast<int64_t>(std::llround(options_.detector.detector_window_s * 1e6));
+  const int64_t max_gap_us =
+      static_cast<int64_t>(std::llround(options_.detector.max_gap_s * 1e6));
+  const Vector3Sample& last = buffer_.back();
+  const Eigen::Vector3d ref = last.v;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sumsq = Eigen::Vector3d::Zero();
+  double msum = 0.0, msumsq = 0.0;
+  size_t count = 0;
+  for (size_t i = buffer_.size(); i-- > 0;) {
+    const Vector3Sample& s = buffer_[i];
+    if (s.t_us <= last.t_us - window_us) break;
+    if (i + 1 < buffer_.size() && buffer_[i + 1].t_us - s.t_us > max_gap_us) break;
+    const Eigen::Vector3d d = s.v - ref;
+    const double mag = s.v.norm() - options_.detector.gravity;
+    sum += d;
+    sumsq += d.cwiseAbs2();
+    msum += mag;
+    msumsq += mag * mag;
+    ++count;
+  }
+  return IsQuietWindow(count, ref, sum, sumsq, msum, msumsq, options_.detector);
+}
+
+bool OnlineCalibrator::Detect(bool all) {
+  if (buffer_.empty()) return false;
+  const QuasiStaticResult found = DetectQuasiStaticSets(buffer_, options_.detector);
+  // Keep the last detector window: a segment starting there is not lost.
+  const int64_t keep_from =
+      all ? buffer_.back().t_us + 1
+          : buffer_.back().t_us -
+                static_cast<int64_t>(std::llround(options_.detector.detector_window_s * 1e6));
+  buffer_.erase(buffer_.begin(),
+                std::find_if(buffer_.begin(), buffer_.end(),
+                             [&](const Vector3Sample& s) { return s.t_us >= keep_from; }));
+  return found.ok && Absorb(found.sets);
+}
+
+bool OnlineCalibrator::Absorb(const std::vector<CalibrationSet>& found) {
+  if (found.empty()) return false;
+  fresh_.insert(fresh_.end(), found.begin(), found.end());
+  merged_ = MergeCalibrationSets(stored_, fresh_, options_.merge);
+  if (static_cast<int>(merged_.size()) < options_.calibration.min_sets) return false;
+  const CalibrationResult fit = Calibrate(
+      merged_, options_.calibration, calibration_.value_or(AccelCalibration::Identity()));
+  if (!fit.ok) return false;
+  calibration_ = fit.calibration;
+  refit_ = true;
+  residual_ = fit.cost;
+  return true;
 }
 
 }  // namespace xins::engine

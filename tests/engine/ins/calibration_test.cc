@@ -4,16 +4,20 @@
 // seeded std::mt19937 generators in this file.
 #include "xins/engine/ins/calibration.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <iostream>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "Eigen/Core"
 #include "gtest/gtest.h"
+#include "xins/engine/fusion/session.h"
 #include "xins/engine/ins/minimizer.h"
 #include "xins/engine/ins/sensor_data.h"
 
@@ -716,6 +720,158 @@ TEST(QuasiStaticTest, EndToEndStreamToCalibration) {
   EXPECT_LE((result.calibration.bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
   EXPECT_LE((result.calibration.scale - truth.scale).cwiseAbs().maxCoeff(),
             0.005);
+}
+
+// ---------------------------------------------------------------------------
+// OnlineCalibratorTest: the same detector and fit, fed one sample at a time.
+
+// `periods` still periods of 7 s in random orientations, 2 s of motion between.
+SimulatedStream UseOfADay(int periods, const AccelCalibration& truth, std::mt19937* rng) {
+  std::vector<Segment> segments;
+  for (int k = 0; k < periods; ++k) {
+    segments.push_back({false, 2.0});
+    segments.push_back({true, 7.0});
+  }
+  segments.push_back({false, 2.0});
+  return Simulate(segments, truth, rng);
+}
+
+TEST(OnlineCalibratorTest, StreamingFindsTheBatchDetectorsSetsAndFitsOnceThereAreEnough) {
+  std::mt19937 rng(31);
+  const AccelCalibration truth = RandomDeviceError(&rng);
+  const SimulatedStream s = UseOfADay(12, truth, &rng);
+  const QuasiStaticResult batch = DetectQuasiStaticSets(s.samples);
+  ASSERT_EQ(batch.sets.size(), 12u);
+
+  OnlineCalibrator online(OnlineCalibrationOptions(), std::nullopt, {});
+  int changes = 0;
+  int64_t first_change_us = -1;
+  for (const Vector3Sample& x : s.samples) {
+    if (online.Add(x)) {
+      if (changes++ == 0) first_change_us = x.t_us;
+    }
+    // A still period and the seconds around it, never the whole stream.
+    EXPECT_LE(online.buffered_samples(), 11 * static_cast<int>(kRate));
+  }
+  online.Finish();
+  ASSERT_EQ(online.fresh_sets(), 12);
+  ASSERT_EQ(online.sets().size(), 12u);
+  for (const CalibrationSet& b : batch.sets) {
+    bool same = false;
+    for (const CalibrationSet& o : online.sets()) {
+      same |= o.start_us == b.start_us && o.end_us == b.end_us && (o.mean - b.mean).norm() < 1e-9;
+    }
+    EXPECT_TRUE(same) << "batch set at " << b.start_us * 1e-6 << " s";
+  }
+  // The first fit comes with the 7th set (CalibrationOptions::min_sets), within its period.
+  ASSERT_TRUE(online.calibration().has_value());
+  EXPECT_TRUE(online.refit());
+  EXPECT_GE(changes, 1);
+  EXPECT_GE(first_change_us, s.static_spans[6].second);
+  EXPECT_LE(first_change_us, s.static_spans[6].second + 3'000'000);
+  EXPECT_LE((online.calibration()->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
+  EXPECT_LE((online.calibration()->scale - truth.scale).cwiseAbs().maxCoeff(), 0.005);
+  EXPECT_GT(online.residual(), 0.0);
+}
+
+TEST(OnlineCalibratorTest, LaterSessionsRefineWhatEarlierOnesStored) {
+  std::mt19937 rng(32);
+  const AccelCalibration truth = RandomDeviceError(&rng);
+  // Session 1: five still periods, too few for the six unknowns' fit.
+  OnlineCalibrator first(OnlineCalibrationOptions(), std::nullopt, {});
+  for (const Vector3Sample& x : UseOfADay(5, truth, &rng).samples) EXPECT_FALSE(first.Add(x));
+  EXPECT_FALSE(first.Finish());
+  EXPECT_FALSE(first.calibration().has_value());
+  ASSERT_EQ(first.sets().size(), 5u);
+  // Session 2 starts from what session 1 stored and fits once they are seven together.
+  OnlineCalibrator second(OnlineCalibrationOptions(), std::nullopt, first.sets());
+  EXPECT_EQ(second.sets().size(), 5u);
+  for (const Vector3Sample& x : UseOfADay(7, truth, &rng).samples) second.Add(x);
+  second.Finish();
+  EXPECT_EQ(second.fresh_sets(), 7);
+  EXPECT_EQ(second.sets().size(), 12u);
+  ASSERT_TRUE(second.calibration().has_value());
+  EXPECT_LE((second.calibration()->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
+  EXPECT_LE((second.calibration()->scale - truth.scale).cwiseAbs().maxCoeff(), 0.005);
+  // Session 3 starts calibrated; without still periods it keeps the calibration untouched.
+  OnlineCalibrator third(OnlineCalibrationOptions(), second.calibration(), second.sets());
+  for (const Vector3Sample& x : Simulate({{false, 20.0}}, truth, &rng).samples) {
+    EXPECT_FALSE(third.Add(x));
+  }
+  EXPECT_FALSE(third.refit());
+  EXPECT_EQ(third.fresh_sets(), 0);
+  EXPECT_EQ(third.calibration()->bias, second.calibration()->bias);
+}
+
+TEST(OnlineCalibratorTest, ALongStillPeriodIsCutIntoBoundedSetsAndBadSamplesAreSkipped) {
+  std::mt19937 rng(33);
+  const AccelCalibration truth = RandomDeviceError(&rng);
+  SimulatedStream s = Simulate({{false, 2.0}, {true, 150.0}, {false, 2.0}}, truth, &rng);
+  s.samples[3000].v.x() = std::nan("");
+  s.samples[4000].t_us = s.samples[3990].t_us;  // backwards
+  OnlineCalibrationOptions o;
+  OnlineCalibrator online(o, std::nullopt, {});
+  int most = 0;
+  for (const Vector3Sample& x : s.samples) {
+    online.Add(x);
+    most = std::max(most, online.buffered_samples());
+  }
+  online.Finish();
+  EXPECT_LE(most, static_cast<int>(o.max_buffer_s * kRate) + 1);
+  // 150 s in 60 s pieces: three sets in one orientation, which the merge keeps once.
+  EXPECT_EQ(online.fresh_sets(), 3);
+  ASSERT_EQ(online.sets().size(), 1u);
+  EXPECT_LT((online.sets()[0].mean - s.static_means[0]).norm(), 0.01);
+  EXPECT_FALSE(online.calibration().has_value());
+}
+
+TEST(OnlineCalibratorTest, ASessionReportsCollectingThenCalibratedAndCanBeTurnedOff) {
+  std::mt19937 rng(34);
+  const AccelCalibration truth = RandomDeviceError(&rng);
+  std::vector<Floor> floors(1);
+  floors[0].name = "F1";
+  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
+  SessionOptions o;
+  o.mode = TrackMode::kPdrOnly;
+  InitialPosition init;
+  o.initial_position = init;
+  auto run = [&](SessionOptions options, int periods) {
+    auto session = std::make_unique<SessionEngine>(venue, options);
+    const SimulatedStream s = UseOfADay(periods, truth, &rng);
+    std::vector<SessionEstimate> est;
+    std::vector<Warning> warnings;
+    for (size_t i = 0; i < s.samples.size(); i += 10) {
+      SensorBatchInput b;
+      for (size_t j = i; j < std::min(i + 10, s.samples.size()); ++j) {
+        b.accelerometer.push_back(s.samples[j]);
+      }
+      session->Process(b, &est, &warnings);
+    }
+    session->FinishCalibration();
+    return std::make_pair(std::move(session), est);
+  };
+  auto [first, est1] = run(o, 4);
+  ASSERT_FALSE(est1.empty());
+  EXPECT_EQ(est1.front().calibration, CalibrationStateKind::kUncalibrated);
+  EXPECT_EQ(est1.back().calibration, CalibrationStateKind::kCollecting);
+  EXPECT_EQ(est1.back().calibration_sets, 4);
+  EXPECT_FALSE(first->calibration().has_value());
+  EXPECT_EQ(first->fresh_calibration_sets(), 4);
+
+  o.calibration_sets = first->calibration_sets();
+  auto [second, est2] = run(o, 8);
+  EXPECT_EQ(est2.front().calibration, CalibrationStateKind::kCollecting);
+  EXPECT_EQ(est2.back().calibration, CalibrationStateKind::kCalibrated);
+  EXPECT_EQ(est2.back().calibration_sets, 12);
+  ASSERT_TRUE(second->calibration().has_value());
+  EXPECT_TRUE(second->calibration_refit());
+  EXPECT_LE((second->calibration()->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
+
+  o.refine_calibration = false;
+  o.calibration_sets.clear();
+  auto [off, est3] = run(o, 8);
+  EXPECT_EQ(est3.back().calibration, CalibrationStateKind::kUncalibrated);
+  EXPECT_FALSE(off->calibration().has_value());
 }
 
 // ---------------------------------------------------------------------------

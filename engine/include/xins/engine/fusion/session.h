@@ -84,8 +84,12 @@ struct SessionOptions {
   uint64_t seed = 1;
   ParticleFilterOptions filter;
   std::optional<InitialPosition> initial_position;
-  // Accelerometer calibration of this device from earlier sessions, if any.
+  // Accelerometer calibration of this device from earlier sessions, if any, and the
+  // quasi-static sets they found (calibration.h). The session adds the sets it finds and,
+  // with refine_calibration, refits eq. (3) and applies the result from then on.
   std::optional<AccelCalibration> calibration;
+  std::vector<CalibrationSet> calibration_sets;
+  bool refine_calibration = true;
   // RSSI offset (dB) of this device model from earlier sessions, and the evidence behind it
   // (pseudo-scans; 0 = none, the estimator's own prior weight applies).
   double rssi_offset_db = 0.0;
@@ -139,8 +143,17 @@ class SessionEngine {
                std::vector<Warning>* warnings);
 
   const Venue& venue() const { return *venue_; }
-  // The calibration in use (refined in this session), for the store.
-  std::optional<AccelCalibration> calibration() const;
+  // End of the session's samples: a quasi-static segment still open becomes a calibration
+  // set (and may refit the calibration). Call before reading the calibration for the store.
+  void FinishCalibration();
+  // The calibration in use (the stored one, or this session's refit), for the store.
+  const std::optional<AccelCalibration>& calibration() const;
+  // The stored sets merged with this session's, for the store; how many this session found;
+  // eq. (3)'s cost of this session's refit (0 when it made none).
+  const std::vector<CalibrationSet>& calibration_sets() const;
+  int fresh_calibration_sets() const;
+  bool calibration_refit() const;
+  double calibration_residual() const;
   double rssi_offset_db() const;
   // Evidence behind rssi_offset_db(): the stored weight plus the scans this session folded in.
   double rssi_offset_weight() const;

@@ -20,6 +20,7 @@
 #define XINS_ENGINE_INS_CALIBRATION_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -311,6 +312,75 @@ std::vector<CalibrationSet> MergeCalibrationSets(
     const std::vector<CalibrationSet>& stored,
     const std::vector<CalibrationSet>& fresh,
     const MergeOptions& options = MergeOptions());
+
+// ---------------------------------------------------------------------------
+// Online refinement during a session (the paper's "non-intrusive" calibration:
+// the sets come from everyday use, the phone lying still now and then).
+// Raw accelerometer samples stream in; the quasi-static detector above runs on
+// a bounded buffer of the recent ones:
+//  - every check_interval_s of buffered time, the last detector window is
+//    tested; while it is quiet a static segment may still be open and the
+//    buffer grows (at most max_buffer_s or max_buffer_samples, beyond which the
+//    open segment is closed as one set and a new one begins);
+//  - once it is not quiet, DetectQuasiStaticSets runs on the buffer, its sets
+//    are kept, and the buffer is cut to its last detector window.
+// So memory is bounded and walking costs one short detection a second. Each new
+// set is merged with the stored ones (MergeCalibrationSets: fresh first) and,
+// once the merge holds calibration.min_sets, Calibrate refits eq. (3) from the
+// calibration in use (or the identity). A fit Calibrate refuses (too few
+// orientations, implausible) leaves the calibration as it was.
+struct OnlineCalibrationOptions {
+  QuasiStaticOptions detector;
+  CalibrationOptions calibration;
+  MergeOptions merge;
+  double check_interval_s = 1.0;
+  double max_buffer_s = 60.0;
+  int max_buffer_samples = 4096;
+  bool IsValid(std::string* why) const;
+};
+
+class OnlineCalibrator {
+ public:
+  // `stored` / `stored_sets`: what earlier sessions of this device left.
+  // Precondition: options.IsValid() (else the defaults are used).
+  OnlineCalibrator(const OnlineCalibrationOptions& options,
+                   std::optional<AccelCalibration> stored,
+                   std::vector<CalibrationSet> stored_sets);
+
+  // One raw sample (before eq. (1)). Non-finite or out-of-order samples are
+  // skipped by the detector. True when it completed a set and the refit changed
+  // the calibration.
+  bool Add(const Vector3Sample& raw);
+  // End of the stream: a static segment still open becomes a set. True when
+  // the calibration changed.
+  bool Finish();
+
+  // The calibration in use: the stored one, or the latest refit.
+  const std::optional<AccelCalibration>& calibration() const { return calibration_; }
+  // The sets to store: this session's merged with the stored ones.
+  const std::vector<CalibrationSet>& sets() const { return merged_; }
+  // Sets found in this session (before merging).
+  int fresh_sets() const { return static_cast<int>(fresh_.size()); }
+  // Samples held for the detector (bounded by the options).
+  int buffered_samples() const { return static_cast<int>(buffer_.size()); }
+  // Whether this session refit the calibration, and eq. (3)'s cost of the
+  // latest refit over its sets, (m/s^2)^2 (0 without one).
+  bool refit() const { return refit_; }
+  double residual() const { return residual_; }
+
+ private:
+  bool Detect(bool all);
+  bool Absorb(const std::vector<CalibrationSet>& found);
+  bool TailIsQuiet() const;
+
+  OnlineCalibrationOptions options_;
+  std::optional<AccelCalibration> calibration_;
+  std::vector<CalibrationSet> stored_, fresh_, merged_;
+  std::vector<Vector3Sample> buffer_;
+  int64_t next_check_us_ = 0;
+  bool refit_ = false;
+  double residual_ = 0.0;
+};
 
 }  // namespace xins::engine
 

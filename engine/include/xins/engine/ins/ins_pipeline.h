@@ -174,6 +174,12 @@ class InsPipeline {
   // first).
   void TakeOutput(InsOutput* out);
 
+  // Replaces the eq. (1) calibration for the samples from now on (a session's
+  // online refinement, calibration.h OnlineCalibrator). Ignored unless valid.
+  void SetAccelCalibration(const AccelCalibration& calibration) {
+    if (calibration.IsValid(nullptr)) options_.accel_calibration = calibration;
+  }
+
   // Per-walker step-length scale (StepLengthOptions::walker_scale), e.g.
   // refined by fusion from WiFi / map-constrained distances.
   void SetWalkerScale(double scale) { steps_.set_walker_scale(scale); }
