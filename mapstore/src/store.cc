@@ -110,6 +110,14 @@ constexpr Migration kMigrations[] = {
      "CREATE TABLE device_models("
      "    model TEXT PRIMARY KEY, rssi_offset_db REAL NOT NULL,"
      "    weight REAL NOT NULL, updated_unix_ms INTEGER NOT NULL);"},
+    {4, 2,
+     "CREATE TABLE device_calibration_sets("
+     "    device_id TEXT NOT NULL, idx INTEGER NOT NULL,"
+     "    mean_x REAL NOT NULL, mean_y REAL NOT NULL, mean_z REAL NOT NULL,"
+     "    stddev_x REAL NOT NULL, stddev_y REAL NOT NULL,"
+     "    stddev_z REAL NOT NULL, num_samples INTEGER NOT NULL,"
+     "    start_us INTEGER NOT NULL, end_us INTEGER NOT NULL,"
+     "    PRIMARY KEY(device_id, idx));"},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
                   Store::kCurrentSchemaVersion,

@@ -452,6 +452,20 @@ absl::Status ValidateCalibration(const DeviceCalibration& c) {
                      c.static_sets, " and residual ", c.residual,
                      " must both be >= 0 (and the residual finite)"));
   }
+  if (c.sets.size() > kMaxCalibrationSets) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("calibration of device '", c.device_id, "': ", c.sets.size(),
+                     " quasi-static sets; at most ", kMaxCalibrationSets, " are kept"));
+  }
+  for (size_t i = 0; i < c.sets.size(); ++i) {
+    const engine::CalibrationSet& set = c.sets[i];
+    if (!set.mean.allFinite() || !set.stddev.allFinite() || set.num_samples < 1 ||
+        set.end_us < set.start_us) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "calibration of device '", c.device_id, "': set ", i,
+          " needs a finite mean and spread, num_samples >= 1 and start_us <= end_us"));
+    }
+  }
   return absl::OkStatus();
 }
 
@@ -910,25 +924,51 @@ absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
   XINS_RETURN_IF_ERROR(
       ValidateDeviceKey("device_id", device_id, kMaxDeviceIdBytes));
   std::lock_guard<std::mutex> lock(*read_mu_);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> snapshot,
+                        Transaction::BeginRead(read_db_));
+  DeviceCalibration c;
+  c.device_id = std::string(device_id);
   XINS_ASSIGN_OR_RETURN(
-      Statement stmt,
+      Statement fit,
       Statement::Prepare(read_db_,
-                         "SELECT device_id, bias_x, bias_y, bias_z, scale_x, "
+                         "SELECT bias_x, bias_y, bias_z, scale_x, "
                          "scale_y, scale_z, static_sets, residual, "
                          "updated_unix_ms FROM device_calibrations "
                          "WHERE device_id = ?1"));
-  XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(device_id)));
-  XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
-  if (!row) return std::optional<DeviceCalibration>();
-  DeviceCalibration c;
-  c.device_id = stmt.ColumnText(0);
-  for (int i = 0; i < 3; ++i) {
-    c.bias[i] = stmt.ColumnDouble(1 + i);
-    c.scale[i] = stmt.ColumnDouble(4 + i);
+  XINS_RETURN_IF_ERROR(fit.BindText(1, AbslView(device_id)));
+  XINS_ASSIGN_OR_RETURN(c.fitted, fit.Step());
+  if (c.fitted) {
+    for (int i = 0; i < 3; ++i) {
+      c.bias[i] = fit.ColumnDouble(i);
+      c.scale[i] = fit.ColumnDouble(3 + i);
+    }
+    c.static_sets = static_cast<int>(fit.ColumnInt64(6));
+    c.residual = fit.ColumnDouble(7);
+    c.updated_unix_ms = fit.ColumnInt64(8);
   }
-  c.static_sets = static_cast<int>(stmt.ColumnInt64(7));
-  c.residual = stmt.ColumnDouble(8);
-  c.updated_unix_ms = stmt.ColumnInt64(9);
+  XINS_ASSIGN_OR_RETURN(
+      Statement sets,
+      Statement::Prepare(read_db_,
+                         "SELECT mean_x, mean_y, mean_z, stddev_x, stddev_y, "
+                         "stddev_z, num_samples, start_us, end_us FROM "
+                         "device_calibration_sets WHERE device_id = ?1 "
+                         "ORDER BY idx LIMIT ?2"));
+  XINS_RETURN_IF_ERROR(sets.BindText(1, AbslView(device_id)));
+  XINS_RETURN_IF_ERROR(sets.BindInt64(2, static_cast<int64_t>(kMaxCalibrationSets)));
+  while (true) {
+    XINS_ASSIGN_OR_RETURN(bool row, sets.Step());
+    if (!row) break;
+    engine::CalibrationSet set;
+    for (int i = 0; i < 3; ++i) {
+      set.mean[i] = sets.ColumnDouble(i);
+      set.stddev[i] = sets.ColumnDouble(3 + i);
+    }
+    set.num_samples = static_cast<int>(sets.ColumnInt64(6));
+    set.start_us = sets.ColumnInt64(7);
+    set.end_us = sets.ColumnInt64(8);
+    c.sets.push_back(set);
+  }
+  if (!c.fitted && c.sets.empty()) return std::optional<DeviceCalibration>();
   return std::optional<DeviceCalibration>(std::move(c));
 }
 
@@ -936,23 +976,55 @@ absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
   XINS_RETURN_IF_ERROR(ValidateCalibration(c));
   const int64_t now = NowUnixMs();
   std::lock_guard<std::mutex> lock(mu_);
-  XINS_ASSIGN_OR_RETURN(
-      Statement stmt,
-      Statement::Prepare(db_,
-                         "INSERT OR REPLACE INTO device_calibrations("
-                         "device_id, bias_x, bias_y, bias_z, scale_x, "
-                         "scale_y, scale_z, static_sets, residual, "
-                         "updated_unix_ms) VALUES "
-                         "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
-  XINS_RETURN_IF_ERROR(stmt.BindText(1, c.device_id));
-  for (int i = 0; i < 3; ++i) {
-    XINS_RETURN_IF_ERROR(stmt.BindDouble(2 + i, c.bias[i]));
-    XINS_RETURN_IF_ERROR(stmt.BindDouble(5 + i, c.scale[i]));
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
+                        Transaction::BeginImmediate(db_));
+  for (const char* sql : {"DELETE FROM device_calibrations WHERE device_id = ?1",
+                          "DELETE FROM device_calibration_sets WHERE device_id = ?1"}) {
+    XINS_ASSIGN_OR_RETURN(Statement stmt, Statement::Prepare(db_, sql));
+    XINS_RETURN_IF_ERROR(stmt.BindText(1, c.device_id));
+    XINS_RETURN_IF_ERROR(stmt.Run());
   }
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(8, c.static_sets));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(9, c.residual));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(10, now));
-  return stmt.Run();
+  if (c.fitted) {
+    XINS_ASSIGN_OR_RETURN(
+        Statement stmt,
+        Statement::Prepare(db_,
+                           "INSERT INTO device_calibrations("
+                           "device_id, bias_x, bias_y, bias_z, scale_x, "
+                           "scale_y, scale_z, static_sets, residual, "
+                           "updated_unix_ms) VALUES "
+                           "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
+    XINS_RETURN_IF_ERROR(stmt.BindText(1, c.device_id));
+    for (int i = 0; i < 3; ++i) {
+      XINS_RETURN_IF_ERROR(stmt.BindDouble(2 + i, c.bias[i]));
+      XINS_RETURN_IF_ERROR(stmt.BindDouble(5 + i, c.scale[i]));
+    }
+    XINS_RETURN_IF_ERROR(stmt.BindInt64(8, c.static_sets));
+    XINS_RETURN_IF_ERROR(stmt.BindDouble(9, c.residual));
+    XINS_RETURN_IF_ERROR(stmt.BindInt64(10, now));
+    XINS_RETURN_IF_ERROR(stmt.Run());
+  }
+  XINS_ASSIGN_OR_RETURN(
+      Statement insert,
+      Statement::Prepare(db_,
+                         "INSERT INTO device_calibration_sets(device_id, idx, "
+                         "mean_x, mean_y, mean_z, stddev_x, stddev_y, stddev_z, "
+                         "num_samples, start_us, end_us) VALUES "
+                         "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"));
+  for (size_t k = 0; k < c.sets.size(); ++k) {
+    const engine::CalibrationSet& set = c.sets[k];
+    insert.Reset();
+    XINS_RETURN_IF_ERROR(insert.BindText(1, c.device_id));
+    XINS_RETURN_IF_ERROR(insert.BindInt64(2, static_cast<int64_t>(k)));
+    for (int i = 0; i < 3; ++i) {
+      XINS_RETURN_IF_ERROR(insert.BindDouble(3 + i, set.mean[i]));
+      XINS_RETURN_IF_ERROR(insert.BindDouble(6 + i, set.stddev[i]));
+    }
+    XINS_RETURN_IF_ERROR(insert.BindInt64(9, set.num_samples));
+    XINS_RETURN_IF_ERROR(insert.BindInt64(10, set.start_us));
+    XINS_RETURN_IF_ERROR(insert.BindInt64(11, set.end_us));
+    XINS_RETURN_IF_ERROR(insert.Run());
+  }
+  return transaction->Commit();
 }
 
 absl::StatusOr<std::optional<DeviceModelState>> Store::GetDeviceModel(

@@ -151,6 +151,10 @@ void ToProtoEstimate(const engine::SessionEstimate& e, const engine::Venue& venu
   switch (e.calibration) {
     case engine::CalibrationStateKind::kCalibrated:
       cal->set_state(v1::CalibrationState::STATE_CALIBRATED);
+      for (int i = 0; i < 3; ++i) {
+        cal->add_bias(e.accel_calibration.bias[i]);
+        cal->add_scale(e.accel_calibration.scale[i]);
+      }
       break;
     case engine::CalibrationStateKind::kCollecting:
       cal->set_state(v1::CalibrationState::STATE_COLLECTING);

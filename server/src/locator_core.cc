@@ -38,10 +38,12 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
 
 TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
                            std::shared_ptr<const engine::Venue> v,
-                           const engine::SessionOptions& options, std::string model)
+                           const engine::SessionOptions& options, std::string id,
+                           std::string model)
     : strand(boost::asio::make_strand(*pool)),
       venue(v),
       engine(std::make_unique<engine::SessionEngine>(std::move(v), options)),
+      device_id(std::move(id)),
       device_model(std::move(model)),
       started_unix_ms(NowUnixMs()),
       pool_(pool),
@@ -52,6 +54,7 @@ TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* stor
 
 TrackSession::~TrackSession() {
   // No batch task holds the session any more: the engine is quiet.
+  if (store_) SaveCalibration();
   const double weight = engine->rssi_offset_weight();
   if (device_model.empty() || !store_ || !(weight > initial_rssi_weight_)) return;
   mapstore::DeviceModelState state;
@@ -59,6 +62,37 @@ TrackSession::~TrackSession() {
   state.rssi_offset_db = engine->rssi_offset_db();
   state.weight = weight;
   boost::asio::post(*pool_, [store = store_, state] { (void)store->PutDeviceModel(state); });
+}
+
+void TrackSession::SaveCalibration() {
+  engine->FinishCalibration();
+  if (device_id.empty() || engine->fresh_calibration_sets() == 0) return;
+  mapstore::DeviceCalibration c;
+  c.device_id = device_id;
+  c.sets = engine->calibration_sets();
+  const std::optional<engine::AccelCalibration>& fit = engine->calibration();
+  c.fitted = engine->calibration_refit();
+  if (c.fitted) {
+    for (int i = 0; i < 3; ++i) {
+      c.bias[i] = fit->bias[i];
+      c.scale[i] = fit->scale[i];
+    }
+    c.static_sets = static_cast<int>(c.sets.size());
+    c.residual = engine->calibration_residual();
+  }
+  boost::asio::post(*pool_, [store = store_, c = std::move(c)]() mutable {
+    if (!c.fitted) {
+      // New sets but no refit: the stored fit, if any, stays as it is.
+      auto stored = store->GetDeviceCalibration(c.device_id);
+      if (!stored.ok()) return;
+      if (stored->has_value() && (*stored)->fitted) {
+        std::vector<engine::CalibrationSet> sets = std::move(c.sets);
+        c = **stored;
+        c.sets = std::move(sets);
+      }
+    }
+    (void)store->PutDeviceCalibration(c);
+  });
 }
 
 std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
@@ -125,10 +159,13 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
   // What earlier sessions learnt about this phone and its model (best effort: a store error
   // only means starting from the defaults).
   if (auto cal = store->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
-    engine::AccelCalibration c;
-    c.bias = Eigen::Vector3d((*cal)->bias[0], (*cal)->bias[1], (*cal)->bias[2]);
-    c.scale = Eigen::Vector3d((*cal)->scale[0], (*cal)->scale[1], (*cal)->scale[2]);
-    options.calibration = c;
+    if ((*cal)->fitted) {
+      engine::AccelCalibration c;
+      c.bias = Eigen::Vector3d((*cal)->bias[0], (*cal)->bias[1], (*cal)->bias[2]);
+      c.scale = Eigen::Vector3d((*cal)->scale[0], (*cal)->scale[1], (*cal)->scale[2]);
+      options.calibration = c;
+    }
+    options.calibration_sets = std::move((*cal)->sets);
   }
   if (!start.device_model().empty()) {
     if (auto m = store->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
@@ -156,7 +193,8 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
 
   StartedSession out;
   out.session =
-      std::make_shared<TrackSession>(pool_, store_, venue, options, start.device_model());
+      std::make_shared<TrackSession>(pool_, store_, venue, options, start.device_id(),
+                                     start.device_model());
   out.started.set_venue_id(venue->id());
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());

@@ -95,7 +95,12 @@ TEST(Determinism, TheSameSeedGivesTheSameEstimatesThroughTheLibraryAndTheService
 
   const auto library = ThroughTheLibrary(o.db_path, start, walk);
   const auto service = ThroughTheService((*server)->grpc_port(), start, walk);
-  const auto service_again = ThroughTheService((*server)->grpc_port(), start, walk);
+  // A session stores what it learnt about its device (the quasi-static calibration sets the
+  // walk's standing still gave), and the next session of that device starts from it: the
+  // repeat is another phone, so that it starts from the same (empty) device state.
+  v1::TrackStart again = start;
+  again.set_device_id("determinism-phone-2");
+  const auto service_again = ThroughTheService((*server)->grpc_port(), again, walk);
   ASSERT_GT(library.size(), 100u);
   EXPECT_EQ(service.size(), library.size());
   for (size_t i = 0; i < std::min(service.size(), library.size()); ++i) {

@@ -258,6 +258,99 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(len(ids), n)
         self.assertIn("xins_sessions 0", self.metrics_soon("xins_sessions 0"))
 
+    def test_a_device_calibration_is_refined_by_its_later_sessions(self):
+        """XINS's non-intrusive calibration across sessions: the phone lies still now and then
+        (7 s in a random orientation, 2 s of handling between); its accelerometer has a bias and
+        scale error the test knows. Session 1 finds 4 quasi-static sets, too few for eq. (3)'s
+        six unknowns, and the store keeps them; session 2 starts from them, fits once there are
+        7, and stores the fit; session 3 starts calibrated."""
+        import math
+        import random
+        import sqlite3
+        l, c = base.pb["locator_pb2"], base.pb["common_pb2"]
+        bias, scale, g = (0.21, -0.14, 0.27), (1.02, 0.985, 1.01), 9.80665
+        rng = random.Random(5)
+
+        def unit():
+            while True:
+                v = [rng.gauss(0, 1) for _ in range(3)]
+                n = math.sqrt(sum(x * x for x in v))
+                if n > 1e-3:
+                    return [x / n for x in v]
+
+        def day(periods):
+            out, t = [], T0
+            for _ in range(periods):
+                axis, up = unit(), unit()
+                for i in range(100):  # handling: 2 m/s^2 at 2 Hz
+                    s = 2.0 * math.sin(2 * math.pi * 2.0 * i / 50.0)
+                    out.append((t, [g * u + s * a for u, a in zip(up, axis)]))
+                    t += 20_000
+                for i in range(350):
+                    out.append((t, [g * u for u in up]))
+                    t += 20_000
+            for i in range(100):
+                out.append((t, [0.0, 2.0 * math.sin(2 * math.pi * i / 25.0), g]))
+                t += 20_000
+            # What the sensor reports: a_raw = S^-1 a + b + noise (eq. 1 inverted).
+            return [(t, [a / k + b + rng.gauss(0, 0.02) for a, k, b in zip(v, scale, bias)])
+                    for t, v in out]
+
+        def session(periods):
+            start = l.TrackRequest(start=l.TrackStart(
+                venue_id="mall", device_id="calib-phone", device_model="Python grpcio",
+                options=l.TrackOptions(mode=l.TRACK_MODE_PDR_ONLY, initial_position=c.Estimate(
+                    floor="F1", x_m=5, y_m=5, uncertainty_m=1))))
+            st = Stream(self, start, timeout=120)
+            samples = day(periods)
+            for seq, k in enumerate(range(0, len(samples), 10), start=1):
+                b = l.SensorBatch(seq=seq)
+                for t, v in samples[k:k + 10]:
+                    b.accelerometer.append(c.Vector3Sample(t_us=t, x=v[0], y=v[1], z=v[2]))
+                st.send(l.TrackRequest(batch=b))
+            st.close()
+            self.assertEqual(st.join(120), self.grpc.StatusCode.OK, st.details)
+            return [r.estimate.estimate.calibration for r in st.responses
+                    if r.HasField("estimate")]
+
+        def stored(wanted_sets, fitted):
+            deadline = time.time() + 10
+            while True:  # the session's state is written on the worker pool as it ends
+                with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+                    n = db.execute("SELECT count(*) FROM device_calibration_sets "
+                                   "WHERE device_id = 'calib-phone'").fetchone()[0]
+                    fit = db.execute("SELECT bias_x, bias_y, bias_z, scale_x, scale_y, scale_z, "
+                                     "static_sets FROM device_calibrations "
+                                     "WHERE device_id = 'calib-phone'").fetchone()
+                if (n == wanted_sets and (fit is not None) == fitted) or time.time() > deadline:
+                    return n, fit
+                time.sleep(0.1)
+
+        C = c.CalibrationState
+        first = session(4)
+        self.assertEqual(first[0].state, C.STATE_UNCALIBRATED)
+        self.assertEqual(first[-1].state, C.STATE_COLLECTING)
+        self.assertEqual(first[-1].static_sets, 4)
+        self.assertEqual(stored(4, False), (4, None))
+
+        second = session(4)
+        self.assertEqual(second[0].state, C.STATE_COLLECTING, "starts from the stored sets")
+        self.assertEqual(second[0].static_sets, 4)
+        self.assertEqual(second[-1].state, C.STATE_CALIBRATED)
+        self.assertEqual(second[-1].static_sets, 8)
+        n, fit = stored(8, True)
+        self.assertEqual(n, 8)
+        self.assertIsNotNone(fit, "the fit is stored")
+        for i in range(3):
+            self.assertAlmostEqual(fit[i], bias[i], delta=0.03, msg=f"bias axis {i}")
+            self.assertAlmostEqual(fit[3 + i], scale[i], delta=0.005, msg=f"scale axis {i}")
+            self.assertAlmostEqual(second[-1].bias[i], fit[i], places=9)
+        self.assertEqual(fit[6], 8)
+
+        third = session(0)
+        self.assertEqual(third[0].state, C.STATE_CALIBRATED, "a later session starts calibrated")
+        self.assertEqual(list(third[0].scale), list(second[-1].scale))
+
     def test_max_sessions_is_resource_exhausted(self):
         streams = [Stream(self, self.start_request(f"p{i}")) for i in range(60)]
         for s in streams:

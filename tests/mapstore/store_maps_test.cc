@@ -915,6 +915,74 @@ TEST_F(StoreMapsTest, DeviceCalibrationUpsert) {
   EXPECT_EQ((*got)->bias[0], 0.1) << "a refused put changes nothing";
 }
 
+TEST_F(StoreMapsTest, DeviceCalibrationKeepsItsSetsAndACollectingDeviceHasNoFit) {
+  auto set = [](double x, double y, double z, int64_t t) {
+    engine::CalibrationSet s;
+    s.mean = Eigen::Vector3d(x, y, z);
+    s.stddev = Eigen::Vector3d(0.02, 0.021, 0.019);
+    s.num_samples = 300;
+    s.start_us = t;
+    s.end_us = t + 6'000'000;
+    return s;
+  };
+  // Collecting: five sets, no fit yet.
+  DeviceCalibration c;
+  c.device_id = "phone-2";
+  c.fitted = false;
+  for (int k = 0; k < 5; ++k) c.sets.push_back(set(0.1 * k, 9.8, -0.2 * k, k * 10'000'000LL));
+  ASSERT_TRUE(store_->PutDeviceCalibration(c).ok());
+  absl::StatusOr<std::optional<DeviceCalibration>> got =
+      store_->GetDeviceCalibration("phone-2");
+  ASSERT_TRUE(got.ok() && got->has_value()) << got.status();
+  EXPECT_FALSE((*got)->fitted);
+  ASSERT_EQ((*got)->sets.size(), 5u);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ((*got)->sets[k].mean, c.sets[k].mean) << "in order, exactly";
+    EXPECT_EQ((*got)->sets[k].stddev, c.sets[k].stddev);
+    EXPECT_EQ((*got)->sets[k].num_samples, 300);
+    EXPECT_EQ((*got)->sets[k].start_us, c.sets[k].start_us);
+    EXPECT_EQ((*got)->sets[k].end_us, c.sets[k].end_us);
+  }
+  EXPECT_EQ(Count("device_calibrations", "device_id = 'phone-2'"), "0");
+
+  // Fitted on seven: the put replaces the sets, not adds to them.
+  c.fitted = true;
+  c.bias[0] = 0.05;
+  c.static_sets = 7;
+  c.sets.push_back(set(3, 9, 1, 90'000'000));
+  c.sets.push_back(set(-3, 9, 1, 99'000'000));
+  ASSERT_TRUE(store_->PutDeviceCalibration(c).ok());
+  got = store_->GetDeviceCalibration("phone-2");
+  ASSERT_TRUE(got.ok() && got->has_value());
+  EXPECT_TRUE((*got)->fitted);
+  EXPECT_EQ((*got)->bias[0], 0.05);
+  EXPECT_EQ((*got)->sets.size(), 7u);
+  EXPECT_EQ(Count("device_calibration_sets", "device_id = 'phone-2'"), "7");
+
+  // Bad sets are refused and change nothing.
+  DeviceCalibration bad = c;
+  bad.sets[3].mean.y() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(store_->PutDeviceCalibration(bad).code(), absl::StatusCode::kInvalidArgument);
+  bad = c;
+  bad.sets[0].num_samples = 0;
+  EXPECT_EQ(store_->PutDeviceCalibration(bad).code(), absl::StatusCode::kInvalidArgument);
+  bad = c;
+  bad.sets[0].end_us = bad.sets[0].start_us - 1;
+  EXPECT_EQ(store_->PutDeviceCalibration(bad).code(), absl::StatusCode::kInvalidArgument);
+  bad = c;
+  bad.sets.assign(kMaxCalibrationSets + 1, set(0, 9.8, 0, 0));
+  EXPECT_EQ(store_->PutDeviceCalibration(bad).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Count("device_calibration_sets", "device_id = 'phone-2'"), "7");
+
+  // Back to collecting (e.g. the fit was judged wrong): the fit row goes.
+  c.fitted = false;
+  ASSERT_TRUE(store_->PutDeviceCalibration(c).ok());
+  got = store_->GetDeviceCalibration("phone-2");
+  ASSERT_TRUE(got.ok() && got->has_value());
+  EXPECT_FALSE((*got)->fitted);
+  EXPECT_EQ(Count("device_calibrations", "device_id = 'phone-2'"), "0");
+}
+
 TEST_F(StoreMapsTest, DeviceModelUpsert) {
   absl::StatusOr<std::optional<DeviceModelState>> none =
       store_->GetDeviceModel("Pixel 7");

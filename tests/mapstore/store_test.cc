@@ -815,7 +815,7 @@ TEST_F(StoreMigrationTest, UpgradesV1File) {
   WriteV1File();
   std::unique_ptr<Store> store = OpenOrDie(path_, FakeClockOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), Store::kCurrentSchemaVersion);
 
   absl::StatusOr<Venue> venue = store->GetVenue("old-mall");
   ASSERT_TRUE(venue.ok()) << venue.status();
@@ -832,7 +832,8 @@ TEST_F(StoreMigrationTest, UpgradesV1File) {
   EXPECT_EQ(store->GetVenue("old-mall")->published_version, 1);
 
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3");
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"),
+            std::to_string(Store::kCurrentSchemaVersion));
   EXPECT_EQ(raw.QueryText(
                 "SELECT value FROM meta WHERE key = 'last_compatible_version'"),
             "2");
@@ -847,7 +848,7 @@ TEST_F(StoreMigrationTest, UpgradedFileReopensWithoutMigrating) {
   ASSERT_NE(OpenOrDie(path_, StoreOptions()), nullptr);
   std::unique_ptr<Store> store = OpenOrDie(path_, StoreOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), Store::kCurrentSchemaVersion);
   EXPECT_TRUE(store->GetVenue("old-mall").ok());
 }
 
@@ -875,7 +876,8 @@ TEST_F(StoreMigrationTest, FailedStepRollsBackCompletely) {
 }
 
 TEST_F(StoreMigrationTest, NewerIncompatibleFileIsRefused) {
-  WriteFileWithVersions(4, 4);
+  WriteFileWithVersions(Store::kCurrentSchemaVersion + 1,
+                        Store::kCurrentSchemaVersion + 1);
   absl::StatusOr<std::unique_ptr<Store>> store = Store::Open(path_);
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.status().code(), absl::StatusCode::kFailedPrecondition)
@@ -886,18 +888,20 @@ TEST_F(StoreMigrationTest, NewerIncompatibleFileIsRefused) {
               HasSubstr("upgrade xinsd"));
   EXPECT_THAT(std::string(store.status().message()), HasSubstr(path_));
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "4");
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"),
+            std::to_string(Store::kCurrentSchemaVersion + 1));
 }
 
 TEST_F(StoreMigrationTest, NewerCompatibleFileOpensUnchanged) {
-  WriteFileWithVersions(4, Store::kCurrentSchemaVersion);
+  WriteFileWithVersions(Store::kCurrentSchemaVersion + 1, Store::kCurrentSchemaVersion);
   std::unique_ptr<Store> store = OpenOrDie(path_, StoreOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 4);
+  EXPECT_EQ(store->schema_version(), Store::kCurrentSchemaVersion + 1);
   EXPECT_TRUE(store->GetVenue("v").ok());
   EXPECT_TRUE(store->Publish("v", "", {}).ok());
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "4")
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"),
+            std::to_string(Store::kCurrentSchemaVersion + 1))
       << "a newer file is never downgraded";
 }
 
@@ -927,7 +931,7 @@ TEST_F(StoreMigrationTest, UpgradesV2FileKeepingItsData) {
   }
   std::unique_ptr<Store> store = OpenOrDie(path_, FakeClockOptions());
   ASSERT_NE(store, nullptr);
-  EXPECT_EQ(store->schema_version(), 3);
+  EXPECT_EQ(store->schema_version(), Store::kCurrentSchemaVersion);
 
   absl::StatusOr<Venue> venue = store->GetVenue("old-mall");
   ASSERT_TRUE(venue.ok()) << venue.status();
@@ -966,7 +970,8 @@ TEST_F(StoreMigrationTest, UpgradesV2FileKeepingItsData) {
   EXPECT_EQ(third->floors, 1);
 
   RawDb raw(path_);
-  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"), "3");
+  EXPECT_EQ(raw.QueryText("SELECT value FROM meta WHERE key = 'version'"),
+            std::to_string(Store::kCurrentSchemaVersion));
   EXPECT_EQ(raw.QueryText(
                 "SELECT value FROM meta WHERE key = 'last_compatible_version'"),
             "2");

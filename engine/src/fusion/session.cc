@@ -110,6 +110,7 @@ struct SessionEngine::Impl {
                     : calibrator.sets().empty() ? CalibrationStateKind::kUncalibrated
                                                 : CalibrationStateKind::kCollecting;
     e.calibration_sets = static_cast<int>(calibrator.sets().size());
+    if (calibrator.calibration()) e.accel_calibration = *calibrator.calibration();
     if (options.mode == TrackMode::kWifiOnly) {
       if (!last_fix.valid) return;
       e.floor = last_fix.floor;

@@ -110,6 +110,15 @@
 //   CREATE TABLE device_models(model TEXT PRIMARY KEY,
 //       rssi_offset_db REAL NOT NULL, weight REAL NOT NULL,
 //       updated_unix_ms INTEGER NOT NULL);
+// Schema v4 (last_compatible_version 2, as v3: older code ignores the table):
+//   CREATE TABLE device_calibration_sets(device_id TEXT NOT NULL,
+//       idx INTEGER NOT NULL, mean_x REAL NOT NULL, mean_y REAL NOT NULL,
+//       mean_z REAL NOT NULL, stddev_x REAL NOT NULL, stddev_y REAL NOT NULL,
+//       stddev_z REAL NOT NULL, num_samples INTEGER NOT NULL,
+//       start_us INTEGER NOT NULL, end_us INTEGER NOT NULL,
+//       PRIMARY KEY(device_id, idx));
+//   A device_calibrations row exists only for a fitted calibration; a device
+//   that is still collecting has sets only.
 // v3 keeps last_compatible_version 2. v2 code sees only the tables it knows,
 // all unchanged except map_versions, which gained two columns with defaults
 // (SQLite lets code that names its columns ignore new ones). v2 code can
@@ -188,6 +197,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "xins/engine/ins/calibration.h"
 #include "xins/engine/x/wifi_types.h"
 
 struct sqlite3;
@@ -249,6 +259,8 @@ inline constexpr size_t kMaxEntriesPerFingerprint = 2000;
 inline constexpr size_t kMaxDeviceModelBytes = 200;
 inline constexpr size_t kMaxFingerprintSourceBytes = 200;
 inline constexpr size_t kMaxDeviceIdBytes = 128;
+// Quasi-static sets kept per device (engine MergeOptions::max_sets is 50).
+inline constexpr size_t kMaxCalibrationSets = 200;
 // A fingerprint may lie this far outside its floor's [0, width_m] x
 // [0, height_m] extent (positions interpolated along detected steps can
 // overshoot a little); farther is INVALID_ARGUMENT ("off the floor").
@@ -330,14 +342,21 @@ using ModelBuilder =
         const MapContent& draft)>;
 
 // A phone's accelerometer calibration a_c = S (a_raw - b) (XINS eq. 1),
-// improved over sessions.
+// improved over sessions: the quasi-static sets its sessions found, and the
+// eq. (3) fit once they were enough (engine OnlineCalibrator).
 struct DeviceCalibration {
   // 1 to kMaxDeviceIdBytes bytes of valid UTF-8 without NUL bytes.
   std::string device_id;
+  // Whether bias, scale, static_sets and residual hold a fit; false while the
+  // sets are still too few (then those four are not stored).
+  bool fitted = true;
   double bias[3] = {0, 0, 0};   // m/s^2; finite.
   double scale[3] = {1, 1, 1};  // Diagonal of S; finite and > 0.
   int static_sets = 0;          // Quasi-static sets it was fitted on; >= 0.
   double residual = 0;          // Cost eq. 3 at the optimum; finite, >= 0.
+  // The sets kept for later refits (raw means; at most kMaxCalibrationSets,
+  // each finite, num_samples >= 1, start_us <= end_us). A put replaces them.
+  std::vector<engine::CalibrationSet> sets;
   int64_t updated_unix_ms = 0;  // Set by the store; ignored on input.
 };
 
@@ -390,10 +409,10 @@ absl::Status ValidateFloorName(std::string_view name);
 class Store {
  public:
   // The schema version this code writes.
-  static constexpr int kCurrentSchemaVersion = 3;
+  static constexpr int kCurrentSchemaVersion = 4;
   // The oldest code (schema) version that can read what this code writes
   // (Chromium sql::MetaTable semantics). Stored as meta
-  // 'last_compatible_version'. 2, not 3: see "Schema v3" above.
+  // 'last_compatible_version'. 2: see "Schema v3" and "Schema v4" above.
   static constexpr int kCompatibleSchemaVersion = 2;
   // Page sizes of ListVenues.
   static constexpr int kDefaultPageSize = 100;
@@ -524,7 +543,9 @@ class Store {
 
   // ---- Device state -------------------------------------------------------
   // std::nullopt if the device / model has none stored yet. Put* create or
-  // replace the row and set updated_unix_ms to now.
+  // replace the row and set updated_unix_ms to now; PutDeviceCalibration
+  // replaces the device's fit (or removes it, !fitted) and its sets in one
+  // transaction. updated_unix_ms is that of the fit (0 while collecting).
   absl::StatusOr<std::optional<DeviceCalibration>> GetDeviceCalibration(
       std::string_view device_id) const;
   absl::Status PutDeviceCalibration(const DeviceCalibration& calibration);

@@ -49,18 +49,21 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // whichever ends first.
 //
 // Device state improves over sessions: a session starts from its device's stored accelerometer
-// calibration and its device model's RSSI offset, and when it ends (the last reference drops)
-// the offset it refined is written back on the worker pool.
+// calibration (and quasi-static sets) and its device model's RSSI offset, and when it ends (the
+// last reference drops) what it refined is written back on the worker pool: the sets it found
+// with the stored ones and the calibration refit on them (engine OnlineCalibrator), and the
+// offset. Two sessions of one device at once: the last to end wins.
 class TrackSession {
  public:
   TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
                std::shared_ptr<const engine::Venue> venue, const engine::SessionOptions& options,
-               std::string device_model);
+               std::string device_id, std::string device_model);
   ~TrackSession();
 
   boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
   const std::shared_ptr<const engine::Venue> venue;
   const std::unique_ptr<engine::SessionEngine> engine;  // used on `strand` only
+  const std::string device_id;
   const std::string device_model;
   const int64_t started_unix_ms;
 
@@ -84,6 +87,9 @@ class TrackSession {
   std::unique_ptr<SessionRecorder> recorder;
 
  private:
+  // Writes this session's calibration sets and refit back (see the class comment).
+  void SaveCalibration();
+
   std::atomic<std::chrono::steady_clock::rep> last_active_{0};
   boost::asio::thread_pool* const pool_;
   mapstore::Store* const store_;

@@ -128,7 +128,8 @@ struct SessionEstimate {
   int next_wifi_scan_delay_ms = 0;
   int particles = 0;
   CalibrationStateKind calibration = CalibrationStateKind::kUncalibrated;
-  int calibration_sets = 0;
+  int calibration_sets = 0;           // The device's quasi-static sets so far.
+  AccelCalibration accel_calibration;  // In use; meaningful when kCalibrated.
 };
 
 inline constexpr int64_t kBeaconJoinWindowUs = 2000000;
