@@ -95,10 +95,13 @@ constexpr char kUsage[] =
     "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
-    "                   [--ramp S]\n"
+    "                   [--ramp S] [--start-at-first-waypoint]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
     "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE] TRACE...\n"
     "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
+    "  --start-at-first-waypoint  give each session its trace's first waypoint (and floor)\n"
+    "              as the initial position, 1 m uncertainty: what --mode pdr_only needs; the\n"
+    "              metric then measures tracking from a known start, not finding the start\n"
     "  --plot DIR  write DIR/<trace>-<FLOOR>.svg per trace and floor touched: floor plan,\n"
     "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
     "              admin token (--admin-token-file), else the plots have none\n";
@@ -116,6 +119,7 @@ struct Flags {
   double duration_s = 0;
   double ramp_s = 0;  // --ramp: workers start evenly over this many seconds
   bool obey_scan_hints = false;
+  bool start_at_first_waypoint = false;
   int min_particles = 0, max_particles = 0;  // 0 = server defaults; min = max = fixed count
   std::string plot_dir;
   std::string admin_token_file;
@@ -352,6 +356,17 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   src.start.mutable_options()->set_seed(flags.seed);
   src.start.mutable_options()->set_min_particles(flags.min_particles);
   src.start.mutable_options()->set_max_particles(flags.max_particles);
+  if (flags.start_at_first_waypoint) {
+    if (src.waypoints.empty() || src.truth_floor.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": --start-at-first-waypoint needs a trace with waypoints and a floor"));
+    }
+    v1::Estimate* init = src.start.mutable_options()->mutable_initial_position();
+    init->set_floor(src.truth_floor);
+    init->set_x_m(src.waypoints.front().x);
+    init->set_y_m(src.waypoints.front().y);
+    init->set_uncertainty_m(1.0);
+  }
   return src;
 }
 
@@ -478,6 +493,8 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
     };
     if (a == "--obey-scan-hints") {
       f->obey_scan_hints = true;
+    } else if (a == "--start-at-first-waypoint") {
+      f->start_at_first_waypoint = true;
     } else if (a == "--help" || a == "-h") {
       *why = "";
       return false;

@@ -5,6 +5,7 @@
 //                  [--bandwidth M] [--cell M] [--effective-aps N]
 //                  [--floor-score max|mean] [--beacons 0|1] [--min-fp N]
 //                  [--coarse M] [--max-age MS] [--timing 0|1]
+//                  [--prior-p P] [--prior-mean DBM] [--prior-sigma DB]
 //
 // Model: built from the `survey` role traces of DIR/split.tsv. Each scan's
 // position is interpolated LINEARLY IN TIME between the two waypoints around
@@ -56,6 +57,10 @@ struct Args {
   double coarse = 3.0;
   int max_age = 5000;
   int timing = 1;
+  // The heat map's prior where the survey says little (wifi_model.h: p0, m0, s0).
+  double prior_p = eng::WifiModelOptions().prior_p_heard;
+  double prior_mean = eng::WifiModelOptions().prior_mean_dbm;
+  double prior_sigma = eng::WifiModelOptions().prior_sigma_db;
 };
 
 int FloorOrdinal(const std::string& name) {
@@ -215,6 +220,12 @@ int main(int argc, char** argv) {
       args.max_age = std::atoi(v.c_str());
     else if (k == "--timing")
       args.timing = std::atoi(v.c_str());
+    else if (k == "--prior-p")
+      args.prior_p = std::atof(v.c_str());
+    else if (k == "--prior-mean")
+      args.prior_mean = std::atof(v.c_str());
+    else if (k == "--prior-sigma")
+      args.prior_sigma = std::atof(v.c_str());
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 2;
@@ -320,6 +331,9 @@ int main(int argc, char** argv) {
   mo.bandwidth_m = args.bandwidth;
   mo.cell_size_m = args.cell;
   mo.min_fingerprints_per_ap = args.min_fp;
+  mo.prior_p_heard = args.prior_p;
+  mo.prior_mean_dbm = args.prior_mean;
+  mo.prior_sigma_db = args.prior_sigma;
   mo.max_age_ms = args.max_age;
   mo.fresh_age_ms = std::min(2000, args.max_age - 1);
   auto build = [&](const std::vector<const TraceData*>& traces,

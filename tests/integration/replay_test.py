@@ -8,6 +8,7 @@ Python's XML parser and checked against the estimates (--out) and the trace's wa
 """
 import gzip
 import json
+import math
 import os
 import re
 import subprocess
@@ -165,6 +166,30 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
             r = self.replay("--ramp", bad, self.walk, ok=False)
             self.assertEqual(r.returncode, 2)
             self.assertIn("bad value", r.stderr)
+
+    def test_pdr_only_starts_at_the_first_waypoint_when_asked(self):
+        # pdr_only needs an initial position, which an ILC trace does not carry: refused with the
+        # server's reason, unless --start-at-first-waypoint gives the trace's first waypoint.
+        r = self.replay("--mode", "pdr_only", self.walk, ok=False)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("initial_position", r.stdout + r.stderr)
+        est = os.path.join(self.dir, "pdr.jsonl")
+        r = self.replay("--mode", "pdr_only", "--start-at-first-waypoint", "--out", est, self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual(summary["failed"], 0)
+        with open(est) as f:
+            first = json.loads(f.readline())
+        wp = None
+        with gzip.open(self.walk, "rt") as f:
+            for line in f:
+                p = line.rstrip("\n").split("\t")
+                if len(p) >= 4 and p[1] == "TYPE_WAYPOINT":
+                    wp = (float(p[2]), float(p[3]))
+                    break
+        self.assertEqual(first["floor"], "F1")
+        self.assertLess(math.hypot(first["x"] - wp[0], first["y"] - wp[1]), 1.5)
+        # Steps and walls from a known start track the simulated walk closely.
+        self.assertLess(summary["mean_error_m"], 3.0)
 
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")
