@@ -53,6 +53,7 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "recovery_check_interval_s must be in [0, 3600], recovery_check_uncertainty_m >= 0";
     return false;
   }
+  if (!wifi_flattening.IsValid(why)) return false;
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
@@ -224,7 +225,8 @@ struct SessionEngine::Impl {
       if (filter.initialized()) Emit(scan.t_us, estimates);
       return;
     }
-    const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db());
+    const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db(),
+                                 options.wifi_flattening);
     const FilterEstimate prior = filter.Estimate();
     const bool check = last_recovery_check_us < 0 || !prior.valid ||
                        prior.uncertainty_m >= options.recovery_check_uncertainty_m ||

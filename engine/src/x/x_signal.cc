@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 namespace xins::engine {
@@ -97,9 +98,20 @@ double PeerFixLikelihood::LogLikelihood(int floor, double x, double y) const {
   return lp;
 }
 
+bool CoverageFlattening::IsValid(std::string* why) const {
+  if (!(half_coverage >= 0.0) || !std::isfinite(half_coverage) || !(margin >= 0.0) ||
+      !std::isfinite(margin)) {
+    if (why) *why = "coverage flattening: half_coverage and margin must be finite and >= 0";
+    return false;
+  }
+  return true;
+}
+
 WifiScanLikelihood::WifiScanLikelihood(const WifiLikelihood* likelihood,
-                                       const WifiScan& scan, double offset_db)
-    : likelihood_(likelihood) {
+                                       const WifiScan& scan, double offset_db,
+                                       const CoverageFlattening& flattening)
+    : likelihood_(likelihood),
+      flattening_(flattening.IsValid(nullptr) ? flattening : CoverageFlattening()) {
   const int n = likelihood_->model().num_floors();
   prepared_.resize(n);
   for (int f = 0; f < n; ++f)
@@ -115,6 +127,26 @@ void WifiScanLikelihood::LogLikelihoods(const std::vector<int>& floor,
                                         const std::vector<double>& x,
                                         const std::vector<double>& y,
                                         std::vector<double>* out) const {
+  RawLogLikelihoods(floor, x, y, out);
+  if (!(flattening_.half_coverage > 0.0) || out->empty()) return;
+  double best = -std::numeric_limits<double>::infinity();
+  for (double v : *out) best = std::max(best, v);
+  if (!std::isfinite(best)) return;
+  const double floor_value = best - flattening_.margin;
+  const int floors = static_cast<int>(prepared_.size());
+  const WifiModel& model = likelihood_->model();
+  for (size_t i = 0; i < out->size(); ++i) {
+    if (floor[i] < 0 || floor[i] >= floors) continue;
+    const double w = model.CoverageAt(floor[i], x[i], y[i]);
+    const double c = w / (w + flattening_.half_coverage);
+    (*out)[i] = c * (*out)[i] + (1.0 - c) * floor_value;
+  }
+}
+
+void WifiScanLikelihood::RawLogLikelihoods(const std::vector<int>& floor,
+                                           const std::vector<double>& x,
+                                           const std::vector<double>& y,
+                                           std::vector<double>* out) const {
   const size_t n = std::min({floor.size(), x.size(), y.size()});
   const int floors = static_cast<int>(prepared_.size());
   if (n > 0 && n == x.size() && n == y.size() && floor[0] >= 0 && floor[0] < floors &&

@@ -1,6 +1,7 @@
 // Tests for engine/src/x/x_signal.cc: GPS and peer-fix likelihoods.
 #include "xins/engine/x/x_signal.h"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
@@ -103,6 +104,69 @@ TEST(XSignalTest, WifiCloudLikelihoodsEqualOnePointCalls) {
     informative += out[i] != 0.0;
   }
   EXPECT_GT(informative, 400);
+}
+
+// Coverage flattening (x_signal.h): surveyed only west of x = 30 m, a scan heard in the
+// unsurveyed east. Raw, every eastern particle trails the western ones by far (the prior's
+// "weak, rarely heard" pull); flattened, an unsurveyed particle sits `margin` below the
+// cloud's best and a surveyed one keeps most of its value, exactly as the formula says.
+TEST(XSignalTest, CoverageFlatteningLetsUnsurveyedParticlesBe) {
+  const testing::SyntheticWorld world = testing::EightApWorld();
+  std::mt19937 rng(11);
+  std::vector<Fingerprint> west;
+  for (const Fingerprint& fp : world.Survey(0, 2.0, 0.5, &rng)) {
+    if (fp.x_m < 30.0) west.push_back(fp);
+  }
+  auto model = std::make_shared<WifiModel>();
+  std::string why;
+  ASSERT_TRUE(WifiModel::Build({{0, "F1", 60, 40}}, west, {}, model.get(), &why)) << why;
+  const WifiLikelihood lik(model.get());
+  const WifiScan heard = world.Sample(50, 20, 0, &rng);
+  const WifiScanLikelihood raw(&lik, heard, 0.0);
+  const CoverageFlattening flat{2.0, 3.0};
+  ASSERT_TRUE(flat.IsValid(nullptr));
+  const WifiScanLikelihood flattened(&lik, heard, 0.0, flat);
+  std::vector<int> floor;
+  std::vector<double> x, y, r, f;
+  for (double px = 1; px < 60; px += 2) {
+    for (double py = 1; py < 40; py += 2) {
+      floor.push_back(0);
+      x.push_back(px);
+      y.push_back(py);
+    }
+  }
+  raw.LogLikelihoods(floor, x, y, &r);
+  flattened.LogLikelihoods(floor, x, y, &f);
+  ASSERT_EQ(f.size(), x.size());
+  const double best = *std::max_element(r.begin(), r.end());
+  double best_east = -1e300, best_west = -1e300;
+  int unsurveyed = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double w = model->CoverageAt(0, x[i], y[i]);
+    const double c = w / (w + 2.0);
+    EXPECT_NEAR(f[i], c * r[i] + (1 - c) * (best - 3.0), 1e-9) << x[i] << "," << y[i];
+    EXPECT_EQ(r[i], raw.LogLikelihood(0, x[i], y[i]));
+    EXPECT_EQ(flattened.LogLikelihood(0, x[i], y[i]), r[i]) << "one point: raw";
+    if (x[i] > 40) {
+      best_east = std::max(best_east, r[i]);
+      if (w == 0.0) {
+        ++unsurveyed;
+        EXPECT_EQ(f[i], best - 3.0);
+      }
+    } else if (x[i] < 28) {
+      best_west = std::max(best_west, r[i]);
+    }
+  }
+  EXPECT_GT(unsurveyed, 50);
+  EXPECT_LT(best_east, best_west - 6.0) << "raw, the survey's edge pulls";
+  // Off (the default), and invalid settings, leave the values raw.
+  for (const CoverageFlattening& bad : {CoverageFlattening{-1.0, 3.0},
+                                        CoverageFlattening{2.0, std::nan("")}}) {
+    EXPECT_FALSE(bad.IsValid(&why));
+    std::vector<double> v;
+    WifiScanLikelihood(&lik, heard, 0.0, bad).LogLikelihoods(floor, x, y, &v);
+    EXPECT_EQ(v, r);
+  }
 }
 
 }  // namespace

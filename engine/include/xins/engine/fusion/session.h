@@ -48,6 +48,7 @@
 #include "xins/engine/ins/warnings.h"
 #include "xins/engine/map/venue.h"
 #include "xins/engine/x/wifi_types.h"
+#include "xins/engine/x/x_signal.h"
 
 namespace xins::engine {
 
@@ -97,6 +98,8 @@ struct SessionOptions {
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
   // WiFi more against the INS, < 1 less.
   double wifi_weight = 1.0;
+  // How the filter's WiFi values give way where the survey is thin (x_signal.h).
+  CoverageFlattening wifi_flattening = {2.0, 3.0};
   // Report positions aligned to the walker's progress through the current
   // step (see the file comment); false reports the filter mean as it is.
   bool align_steps = true;

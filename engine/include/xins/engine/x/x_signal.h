@@ -97,20 +97,45 @@ class PeerFixLikelihood : public XSignalLikelihood {
   double log_other_floor_ = 0.0;
 };
 
+// Coverage flattening of a cloud's WiFi values (WifiScanLikelihood::LogLikelihoods).
+// Where the survey is thin, the heat map holds its prior (wifi_model.h: an AP weak
+// and rarely heard), said with confidence: wrong near an AP whose fingerprints lie
+// 10 m away, and a pull onto the surveyed paths for every particle that is not on
+// one. So, for a cloud with values l_i and best value l* = max_j l_j,
+//   l'_i = c_i l_i + (1 - c_i) (l* - margin),   c_i = W_i / (W_i + half_coverage),
+// W_i the survey's kernel weight at the particle (WifiModel::CoverageAt, about the
+// number of scans within the bandwidth): an unsurveyed particle is "plausible, margin
+// below the best", neither killed nor favoured by the scan, and steps and walls decide
+// there; a well surveyed one keeps its value. half_coverage 0 turns it off. A single
+// point (LogLikelihood) has no cloud and gets its raw value.
+// Chosen on the survey role only (heat maps from 204 survey traces, the other 48
+// replayed in full mode, three filter seeds each, mean metric): off 14.10; half_coverage
+// / margin 0.5 / 3: 12.98, 2 / 3: 12.67, 5 / 3: 12.81, 10 / 3: 14.07, 0.5 / 1: 13.12,
+// 0.5 / 6: 14.25, 2 / 2: 13.22, 5 / 2: 13.17.
+struct CoverageFlattening {
+  double half_coverage = 0.0;  // Kernel-weight units; 0: off.
+  double margin = 3.0;         // Tempered nats below the cloud's best.
+  bool IsValid(std::string* why) const;
+};
+
 // A WiFi scan as an X signal: the tempered log GetWiFiProbabilityAt, with
 // the scan prepared once against every floor (the heard-AP terms are the
 // same set on every floor, so values compare across floors).
 class WifiScanLikelihood : public XSignalLikelihood {
  public:
-  // `likelihood` must outlive this object.
+  // `likelihood` must outlive this object. Precondition: flattening.IsValid().
   WifiScanLikelihood(const WifiLikelihood* likelihood, const WifiScan& scan,
-                     double offset_db);
+                     double offset_db, const CoverageFlattening& flattening = {});
   double LogLikelihood(int floor, double x, double y) const override;
   void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                       const std::vector<double>& y, std::vector<double>* out) const override;
 
  private:
+  void RawLogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
+                         const std::vector<double>& y, std::vector<double>* out) const;
+
   const WifiLikelihood* likelihood_;
+  CoverageFlattening flattening_;
   std::vector<PreparedScan> prepared_;  // Per floor.
 };
 
