@@ -304,6 +304,10 @@ void Server::Shutdown() {
   s.io_work.reset();
   s.io.stop();
   if (s.io_thread.joinable()) s.io_thread.join();
+  // Sessions still registered (detached ones, or streams gRPC cancelled at the deadline) end
+  // now, while the pool runs: their strands are the pool's, and their device state is
+  // written on it.
+  s.sessions->Clear();
   s.pool->join();
   Log(LogLevel::kInfo, "stopped");
 }

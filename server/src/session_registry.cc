@@ -245,4 +245,13 @@ int SessionRegistry::TerminateAll(const absl::Status& status) {
   return TerminateWhere([](const Record&) { return true; }, status);
 }
 
+int SessionRegistry::Clear() {
+  std::map<std::string, Record> gone;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    gone.swap(sessions_);
+  }
+  return static_cast<int>(gone.size());  // destroyed here, without the lock
+}
+
 }  // namespace xins::server

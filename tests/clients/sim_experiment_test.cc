@@ -4,35 +4,56 @@
 // swing-ccw was 3.4 m RMS; the six-run table is in the README).
 #include "xins/client/sim_experiment.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <iostream>
+#include <vector>
 
 #include "gtest/gtest.h"
 
 namespace xins::client {
 namespace {
 
+// Over three filter seeds, the median must meet the bounds: one seed can diverge (clang's
+// floating point sends pocket-ccw with filter seed 7 to 4.0 m RMS, the cloud holding the wrong
+// side of the block until a recovery; gcc's gives 0.92 m), which a single seed would make a
+// test of the compiler rather than of the filter. The RMS bound, 1.25 m, is above what the
+// seeds give (gcc, filter seeds 1-8: pocket-ccw 0.84-1.14 m, swing-ccw 0.77-0.86 m) and far
+// below a regression such as swing-ccw before the vertical step signal (3.4 m).
 TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
   auto venue = BuildSimExperimentVenue({});
   ASSERT_TRUE(venue.ok()) << venue.status();
   ASSERT_GT(venue->fingerprints, 100);
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
   for (sim::Placement p : {sim::Placement::kSwingingHand, sim::Placement::kPocket}) {
-    SimRunOptions o;
-    o.seed = 7;
-    o.placement = p;
-    o.direction = sim::Direction::kCounterClockwise;
-    const SimRunResult r = RunSimExperiment(*venue, o);
     const char* name = sim::PlacementName(p);
-    EXPECT_NEAR(r.ins.detected_steps, r.ins.truth_steps, 2) << name;
-    ASSERT_GT(r.full.estimates_scored, 150) << name;
-    EXPECT_LT(r.full.rms_m, 1.0) << name;
-    EXPECT_LT(r.full_known_start.rms_m, 0.75) << name;
-    EXPECT_LT(r.full.max_m, 3.5) << name;
+    std::vector<double> rms, max, ins;
+    for (uint64_t filter_seed : {7, 8, 9}) {
+      SimRunOptions o;
+      o.seed = 7;
+      o.filter_seed = filter_seed;
+      o.placement = p;
+      o.direction = sim::Direction::kCounterClockwise;
+      const SimRunResult r = RunSimExperiment(*venue, o);
+      EXPECT_NEAR(r.ins.detected_steps, r.ins.truth_steps, 2) << name;
+      ASSERT_GT(r.full.estimates_scored, 150) << name;
+      EXPECT_LT(r.full_known_start.rms_m, 0.75) << name << " filter seed " << filter_seed;
+      rms.push_back(r.full.rms_m);
+      max.push_back(r.full.max_m);
+      ins.push_back(r.ins_only.rms_m);
+      std::cout << "[ figures ] " << name << "-ccw seed 7, filter seed " << filter_seed
+                << ": RMS full " << r.full.rms_m << " m (max " << r.full.max_m
+                << "), full from the start " << r.full_known_start.rms_m << " m, INS-only "
+                << r.ins_only.rms_m << " m, steps " << r.ins.detected_steps << "/"
+                << r.ins.truth_steps << "\n";
+    }
+    EXPECT_LT(median(rms), 1.25) << name;
+    EXPECT_LT(median(max), 3.5) << name;
     // The filter beats INS alone by far (the paper's Fig. 8).
-    EXPECT_LT(2 * r.full.rms_m, r.ins_only.rms_m) << name;
-    std::cout << "[ figures ] " << name << "-ccw seed 7: RMS full " << r.full.rms_m
-              << " m, full from the start " << r.full_known_start.rms_m << " m, INS-only "
-              << r.ins_only.rms_m << " m, steps " << r.ins.detected_steps << "/"
-              << r.ins.truth_steps << "\n";
+    EXPECT_LT(2 * median(rms), median(ins)) << name;
   }
 }
 

@@ -134,6 +134,23 @@ TEST(SessionRegistry, ResumeTakesOverAnAttachedSessionAndIgnoresTheStaleStream) 
   EXPECT_EQ(old_ends.statuses.size(), 1u);
 }
 
+TEST(SessionRegistry, ClearDropsEverySessionWithoutEndingStreams) {
+  SessionRegistry r(Options(10, 300));
+  Ends ends;
+  auto a = r.Add(GrpcEntry("mall", &ends));
+  auto b = r.Add(GrpcEntry("mall", &ends));
+  ASSERT_TRUE(a.ok() && b.ok());
+  r.Detach(b->started.session_id(), b->attachment);
+  EXPECT_EQ(r.Clear(), 2);
+  EXPECT_EQ(r.size(), 0u);
+  EXPECT_TRUE(ends.statuses.empty()) << "Clear ends no stream (TerminateAll does)";
+  EXPECT_EQ(r.Resume(a->started.session_id(), a->started.resume_token(), "grpc", ends.Fn())
+                .status()
+                .code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(r.Clear(), 0);
+}
+
 TEST(SessionRegistry, SweepExpiresDetachedSessionsAfterTheIdleTimeout) {
   SessionRegistry r(Options(10, 300));
   Ends ends;

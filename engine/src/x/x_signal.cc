@@ -111,16 +111,23 @@ WifiScanLikelihood::WifiScanLikelihood(const WifiLikelihood* likelihood,
                                        const WifiScan& scan, double offset_db,
                                        const CoverageFlattening& flattening)
     : likelihood_(likelihood),
-      flattening_(flattening.IsValid(nullptr) ? flattening : CoverageFlattening()) {
-  const int n = likelihood_->model().num_floors();
-  prepared_.resize(n);
-  for (int f = 0; f < n; ++f)
-    likelihood_->Prepare(scan, f, offset_db, &prepared_[f]);
+      flattening_(flattening.IsValid(nullptr) ? flattening : CoverageFlattening()),
+      scan_(scan),
+      offset_db_(offset_db),
+      prepared_(likelihood_->model().num_floors()),
+      is_prepared_(prepared_.size(), 0) {}
+
+const PreparedScan& WifiScanLikelihood::Prepared(int floor) const {
+  if (!is_prepared_[floor]) {
+    likelihood_->Prepare(scan_, floor, offset_db_, &prepared_[floor]);
+    is_prepared_[floor] = 1;
+  }
+  return prepared_[floor];
 }
 
 double WifiScanLikelihood::LogLikelihood(int floor, double x, double y) const {
   if (floor < 0 || floor >= static_cast<int>(prepared_.size())) return 0.0;
-  return likelihood_->LogProbabilityAt(prepared_[floor], x, y);
+  return likelihood_->LogProbabilityAt(Prepared(floor), x, y);
 }
 
 void WifiScanLikelihood::LogLikelihoods(const std::vector<int>& floor,
@@ -151,7 +158,7 @@ void WifiScanLikelihood::RawLogLikelihoods(const std::vector<int>& floor,
   const int floors = static_cast<int>(prepared_.size());
   if (n > 0 && n == x.size() && n == y.size() && floor[0] >= 0 && floor[0] < floors &&
       std::all_of(floor.begin(), floor.begin() + n, [&](int f) { return f == floor[0]; })) {
-    likelihood_->LogProbabilities(prepared_[floor[0]], x, y, out);  // one floor: no gather
+    likelihood_->LogProbabilities(Prepared(floor[0]), x, y, out);  // one floor: no gather
     return;
   }
   out->assign(n, 0.0);  // Unknown floors: 0, as LogLikelihood.
@@ -168,7 +175,7 @@ void WifiScanLikelihood::RawLogLikelihoods(const std::vector<int>& floor,
       fy.push_back(y[i]);
     }
     if (index.empty()) continue;
-    likelihood_->LogProbabilities(prepared_[f], fx, fy, &ll);
+    likelihood_->LogProbabilities(Prepared(f), fx, fy, &ll);
     for (size_t k = 0; k < index.size(); ++k) (*out)[index[k]] = ll[k];
   }
 }

@@ -119,8 +119,10 @@ struct CoverageFlattening {
 };
 
 // A WiFi scan as an X signal: the tempered log GetWiFiProbabilityAt, with
-// the scan prepared once against every floor (the heard-AP terms are the
-// same set on every floor, so values compare across floors).
+// the scan prepared against a floor on its first use there (the heard-AP terms
+// are the same set on every floor, so values compare across floors; a cloud is
+// mostly on one floor of many). The lazy preparation makes an object usable
+// from one thread at a time, as a filter uses it.
 class WifiScanLikelihood : public XSignalLikelihood {
  public:
   // `likelihood` must outlive this object. Precondition: flattening.IsValid().
@@ -134,9 +136,14 @@ class WifiScanLikelihood : public XSignalLikelihood {
   void RawLogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                          const std::vector<double>& y, std::vector<double>* out) const;
 
+  const PreparedScan& Prepared(int floor) const;  // 0 <= floor < num_floors
+
   const WifiLikelihood* likelihood_;
   CoverageFlattening flattening_;
-  std::vector<PreparedScan> prepared_;  // Per floor.
+  WifiScan scan_;
+  double offset_db_ = 0.0;
+  mutable std::vector<PreparedScan> prepared_;  // Per floor, once is_prepared_.
+  mutable std::vector<char> is_prepared_;
 };
 
 }  // namespace xins::engine
