@@ -707,7 +707,13 @@ bool OnlineCalibrator::Detect(bool all) {
 
 bool OnlineCalibrator::Absorb(const std::vector<CalibrationSet>& found) {
   if (found.empty()) return false;
-  fresh_.insert(fresh_.end(), found.begin(), found.end());
+  found_ += static_cast<int>(found.size());
+  // Newest first, as many as the merge can keep: a long session holds a bounded list, and
+  // its latest sets describe the sensor as it is now.
+  fresh_.insert(fresh_.begin(), found.rbegin(), found.rend());
+  if (static_cast<int>(fresh_.size()) > options_.merge.max_sets) {
+    fresh_.resize(options_.merge.max_sets);
+  }
   merged_ = MergeCalibrationSets(stored_, fresh_, options_.merge);
   if (static_cast<int>(merged_.size()) < options_.calibration.min_sets) return false;
   const CalibrationResult fit = Calibrate(

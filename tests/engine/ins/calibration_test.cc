@@ -825,6 +825,23 @@ TEST(OnlineCalibratorTest, ALongStillPeriodIsCutIntoBoundedSetsAndBadSamplesAreS
   EXPECT_FALSE(online.calibration().has_value());
 }
 
+TEST(OnlineCalibratorTest, ALongSessionKeepsItsNewestSetsBounded) {
+  std::mt19937 rng(35);
+  const AccelCalibration truth = RandomDeviceError(&rng);
+  OnlineCalibrator online(OnlineCalibrationOptions(), std::nullopt, {});
+  for (const Vector3Sample& x : UseOfADay(60, truth, &rng).samples) online.Add(x);
+  online.Finish();
+  EXPECT_EQ(online.fresh_sets(), 60);
+  const int max_sets = MergeOptions().max_sets;
+  ASSERT_LE(static_cast<int>(online.sets().size()), max_sets);
+  EXPECT_GE(static_cast<int>(online.sets().size()), max_sets - 5);  // a few near-duplicates
+  for (size_t k = 1; k < online.sets().size(); ++k) {
+    EXPECT_GT(online.sets()[k - 1].start_us, online.sets()[k].start_us) << "newest first";
+  }
+  ASSERT_TRUE(online.calibration().has_value());
+  EXPECT_LE((online.calibration()->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
+}
+
 TEST(OnlineCalibratorTest, ASessionReportsCollectingThenCalibratedAndCanBeTurnedOff) {
   std::mt19937 rng(34);
   const AccelCalibration truth = RandomDeviceError(&rng);

@@ -360,7 +360,7 @@ class OnlineCalibrator {
   // The sets to store: this session's merged with the stored ones.
   const std::vector<CalibrationSet>& sets() const { return merged_; }
   // Sets found in this session (before merging).
-  int fresh_sets() const { return static_cast<int>(fresh_.size()); }
+  int fresh_sets() const { return found_; }
   // Samples held for the detector (bounded by the options).
   int buffered_samples() const { return static_cast<int>(buffer_.size()); }
   // Whether this session refit the calibration, and eq. (3)'s cost of the
@@ -375,9 +375,12 @@ class OnlineCalibrator {
 
   OnlineCalibrationOptions options_;
   std::optional<AccelCalibration> calibration_;
-  std::vector<CalibrationSet> stored_, fresh_, merged_;
+  std::vector<CalibrationSet> stored_;
+  std::vector<CalibrationSet> fresh_;  // This session's, newest first, at most merge.max_sets.
+  std::vector<CalibrationSet> merged_;
   std::vector<Vector3Sample> buffer_;
   int64_t next_check_us_ = 0;
+  int found_ = 0;
   bool refit_ = false;
   double residual_ = 0.0;
 };
