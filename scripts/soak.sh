@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Soak (issue 7): xinsd under a bounded real-time load for a long time. Replays site2's test
-# walks with SESSIONS concurrent full-mode sessions at real-time speed, round after round,
+# walks with SESSIONS concurrent full-mode sessions at real-time speed (each round starting
+# them over its first 10 s, --ramp 10, as users arrive), round after round,
 # for MINUTES, sampling xinsd's RSS every 10 s. Passes when no session failed and the RSS at
 # the end (median of the last minute) is at most 5% above the RSS after the warm-up (median of
 # the minute after it). Not part of `make test`; needs `make build` and the shared data.
@@ -57,7 +58,7 @@ while (( $(date +%s) < end - 30 )); do
   left=$(( end - $(date +%s) ))
   len=$(( left < 300 ? left : 300 ))
   "$bin/xins-replay" --server "$grpc" --venue site2 --concurrency "$sessions" --speed realtime \
-    --duration "$len" --mode full "${traces[@]}" 2>> "$dir/replay.err" | tail -1 \
+    --duration "$len" --ramp 10 --mode full "${traces[@]}" 2>> "$dir/replay.err" | tail -1 \
     > "$dir/round-$round.json" || true
   f=$(grep -o '"failed":[0-9]*' "$dir/round-$round.json" | cut -d: -f2)
   p99=$(grep -o '"p99":[0-9.]*' "$dir/round-$round.json" | cut -d: -f2)
