@@ -40,7 +40,9 @@
 //
 // --obey-scan-hints drops the WiFi scans the server did not ask for: a scan is sent only when
 // at least next_wifi_scan_delay_ms (from the latest estimate) has passed since the last scan
-// sent. Energy: XINS "Discussion on the energy consumption" quotes Zhuang et al.'s measured
+// sent. Faster than real time, each batch then waits (up to 2 s) for its estimate before the
+// next one goes, once the session has answered any: the hint in force is the latest one, as
+// on a phone. Energy: XINS "Discussion on the energy consumption" quotes Zhuang et al.'s measured
 // X-signal invocation, a 4-5 s locking period at about 400 mW followed by a 10-12 s sensing
 // period at about 600 mW, and says WiFi follows the same pattern; we charge each scan the
 // midpoints, 4.5 s * 0.4 W + 11 s * 0.6 W = 8.4 J (kJoulesPerScan).
@@ -48,6 +50,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <condition_variable>
 #include <cctype>
 #include <chrono>
 #include <cmath>
@@ -398,10 +401,18 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
   std::vector<xc::TimedEstimate> estimates;
   std::vector<PlotSample> plot_samples;
   std::atomic<int> hint_ms{0};
+  // The newest batch an estimate answered (-1: none yet), for --obey-scan-hints.
+  int64_t answered_seq = -1;
+  std::condition_variable answered;
   xc::TrackClient::Callbacks callbacks;
   callbacks.on_estimate = [&](const v1::TrackEstimate& te_proto) {
     const v1::Estimate& e = te_proto.estimate();
     hint_ms = e.next_wifi_scan_delay_ms();
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      answered_seq = std::max<int64_t>(answered_seq, te_proto.batch_seq());
+    }
+    answered.notify_all();
     const auto now = Clock::now();
     xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
     {
@@ -462,6 +473,17 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
     }
     st = client->Send(b);
     if (!st.ok()) break;
+    if (flags.obey_scan_hints) {
+      // A phone decides on its next scan with the answer to its last batch in hand; faster
+      // than real time the answers would lag and the hints go unheeded. So wait (up to 2 s)
+      // for this batch's estimate once the session answers at all (every batch gets one
+      // then), and for a batch with a scan before that (the scan may start the filter).
+      std::unique_lock<std::mutex> lock(mu);
+      if (answered_seq >= 0 || b.wifi_size() > 0) {
+        answered.wait_for(lock, std::chrono::seconds(2),
+                          [&] { return answered_seq >= static_cast<int64_t>(b.seq()); });
+      }
+    }
     ++r.batches;
     ++*batches_counter;
   }

@@ -191,6 +191,22 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         # Steps and walls from a known start track the simulated walk closely.
         self.assertLess(summary["mean_error_m"], 3.0)
 
+    def test_scan_hints_are_obeyed_faster_than_real_time(self):
+        # The simulated walk is tracked within a meter or so, so the server asks for a scan
+        # every 20 s or so; at full speed the replay must still wait for each answer before it
+        # decides on the next scan (it used to send every batch before the first answer came,
+        # and so every scan).
+        full = json.loads(self.replay(self.walk).stdout.strip().splitlines()[-1])
+        r = self.replay("--obey-scan-hints", self.walk)
+        hinted = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual(hinted["failed"], 0)
+        self.assertEqual(hinted["scans_total"], full["scans_total"])
+        self.assertEqual(full["scans_sent"], full["scans_total"])
+        self.assertGreaterEqual(hinted["scans_sent"], 1)
+        # (3 of 21 sent here; 14 before the replay waited for the answers.)
+        self.assertLessEqual(4 * hinted["scans_sent"], hinted["scans_total"])
+        self.assertAlmostEqual(hinted["scan_energy_j"], 8.4 * hinted["scans_sent"], places=3)
+
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")
         open(a_file, "w").close()
