@@ -438,11 +438,11 @@ absl::Status ValidateCalibration(const DeviceCalibration& c) {
   XINS_RETURN_IF_ERROR(
       ValidateDeviceKey("device_id", c.device_id, kMaxDeviceIdBytes));
   for (int i = 0; i < 3; ++i) {
-    if (!std::isfinite(c.bias[i]) || !std::isfinite(c.scale[i]) ||
-        c.scale[i] <= 0) {
+    if (!std::isfinite(c.fit.bias[i]) || !std::isfinite(c.fit.scale[i]) ||
+        c.fit.scale[i] <= 0) {
       return absl::InvalidArgumentError(absl::StrCat(
           "calibration of device '", c.device_id, "': axis ", i, " has bias ",
-          c.bias[i], " and scale ", c.scale[i],
+          c.fit.bias[i], " and scale ", c.fit.scale[i],
           "; the bias must be finite and the scale finite and > 0"));
     }
   }
@@ -939,8 +939,8 @@ absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
   XINS_ASSIGN_OR_RETURN(c.fitted, fit.Step());
   if (c.fitted) {
     for (int i = 0; i < 3; ++i) {
-      c.bias[i] = fit.ColumnDouble(i);
-      c.scale[i] = fit.ColumnDouble(3 + i);
+      c.fit.bias[i] = fit.ColumnDouble(i);
+      c.fit.scale[i] = fit.ColumnDouble(3 + i);
     }
     c.static_sets = static_cast<int>(fit.ColumnInt64(6));
     c.residual = fit.ColumnDouble(7);
@@ -995,8 +995,8 @@ absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
                            "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"));
     XINS_RETURN_IF_ERROR(stmt.BindText(1, c.device_id));
     for (int i = 0; i < 3; ++i) {
-      XINS_RETURN_IF_ERROR(stmt.BindDouble(2 + i, c.bias[i]));
-      XINS_RETURN_IF_ERROR(stmt.BindDouble(5 + i, c.scale[i]));
+      XINS_RETURN_IF_ERROR(stmt.BindDouble(2 + i, c.fit.bias[i]));
+      XINS_RETURN_IF_ERROR(stmt.BindDouble(5 + i, c.fit.scale[i]));
     }
     XINS_RETURN_IF_ERROR(stmt.BindInt64(8, c.static_sets));
     XINS_RETURN_IF_ERROR(stmt.BindDouble(9, c.residual));

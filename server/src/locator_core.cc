@@ -73,10 +73,7 @@ void TrackSession::SaveCalibration() {
   const std::optional<engine::AccelCalibration>& fit = engine->calibration();
   c.fitted = engine->calibration_refit();
   if (c.fitted) {
-    for (int i = 0; i < 3; ++i) {
-      c.bias[i] = fit->bias[i];
-      c.scale[i] = fit->scale[i];
-    }
+    c.fit = *fit;
     c.static_sets = static_cast<int>(c.sets.size());
     c.residual = engine->calibration_residual();
   }
@@ -159,12 +156,7 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
   // What earlier sessions learnt about this phone and its model (best effort: a store error
   // only means starting from the defaults).
   if (auto cal = store->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
-    if ((*cal)->fitted) {
-      engine::AccelCalibration c;
-      c.bias = Eigen::Vector3d((*cal)->bias[0], (*cal)->bias[1], (*cal)->bias[2]);
-      c.scale = Eigen::Vector3d((*cal)->scale[0], (*cal)->scale[1], (*cal)->scale[2]);
-      options.calibration = c;
-    }
+    if ((*cal)->fitted) options.calibration = (*cal)->fit;
     options.calibration_sets = std::move((*cal)->sets);
   }
   if (!start.device_model().empty()) {

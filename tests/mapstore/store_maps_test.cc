@@ -858,12 +858,12 @@ TEST_F(StoreMapsTest, DeviceCalibrationUpsert) {
   now_ms_ = 100;
   DeviceCalibration c;
   c.device_id = "phone-1";
-  c.bias[0] = 0.1;
-  c.bias[1] = -0.2;
-  c.bias[2] = 0.3;
-  c.scale[0] = 1.01;
-  c.scale[1] = 0.99;
-  c.scale[2] = 1.002;
+  c.fit.bias[0] = 0.1;
+  c.fit.bias[1] = -0.2;
+  c.fit.bias[2] = 0.3;
+  c.fit.scale[0] = 1.01;
+  c.fit.scale[1] = 0.99;
+  c.fit.scale[2] = 1.002;
   c.static_sets = 12;
   c.residual = 0.004;
   c.updated_unix_ms = 42;  // Ignored.
@@ -874,30 +874,30 @@ TEST_F(StoreMapsTest, DeviceCalibrationUpsert) {
   ASSERT_TRUE(got->has_value());
   EXPECT_EQ((*got)->device_id, "phone-1");
   for (int i = 0; i < 3; ++i) {
-    EXPECT_EQ((*got)->bias[i], c.bias[i]) << i;
-    EXPECT_EQ((*got)->scale[i], c.scale[i]) << i;
+    EXPECT_EQ((*got)->fit.bias[i], c.fit.bias[i]) << i;
+    EXPECT_EQ((*got)->fit.scale[i], c.fit.scale[i]) << i;
   }
   EXPECT_EQ((*got)->static_sets, 12);
   EXPECT_EQ((*got)->residual, 0.004);
   EXPECT_EQ((*got)->updated_unix_ms, 100);
 
   now_ms_ = 200;
-  c.bias[2] = 0.5;
+  c.fit.bias[2] = 0.5;
   c.static_sets = 20;
   ASSERT_TRUE(store_->PutDeviceCalibration(c).ok());
   got = store_->GetDeviceCalibration("phone-1");
   ASSERT_TRUE(got.ok() && got->has_value());
-  EXPECT_EQ((*got)->bias[2], 0.5);
+  EXPECT_EQ((*got)->fit.bias[2], 0.5);
   EXPECT_EQ((*got)->static_sets, 20);
   EXPECT_EQ((*got)->updated_unix_ms, 200);
   EXPECT_EQ(Count("device_calibrations"), "1");
 
   DeviceCalibration bad = c;
-  bad.scale[1] = 0;
+  bad.fit.scale[1] = 0;
   EXPECT_EQ(store_->PutDeviceCalibration(bad).code(),
             absl::StatusCode::kInvalidArgument);
   bad = c;
-  bad.bias[0] = std::numeric_limits<double>::quiet_NaN();
+  bad.fit.bias[0] = std::numeric_limits<double>::quiet_NaN();
   EXPECT_EQ(store_->PutDeviceCalibration(bad).code(),
             absl::StatusCode::kInvalidArgument);
   bad = c;
@@ -912,7 +912,7 @@ TEST_F(StoreMapsTest, DeviceCalibrationUpsert) {
             absl::StatusCode::kInvalidArgument);
   got = store_->GetDeviceCalibration("phone-1");
   ASSERT_TRUE(got.ok() && got->has_value());
-  EXPECT_EQ((*got)->bias[0], 0.1) << "a refused put changes nothing";
+  EXPECT_EQ((*got)->fit.bias[0], 0.1) << "a refused put changes nothing";
 }
 
 TEST_F(StoreMapsTest, DeviceCalibrationKeepsItsSetsAndACollectingDeviceHasNoFit) {
@@ -947,7 +947,7 @@ TEST_F(StoreMapsTest, DeviceCalibrationKeepsItsSetsAndACollectingDeviceHasNoFit)
 
   // Fitted on seven: the put replaces the sets, not adds to them.
   c.fitted = true;
-  c.bias[0] = 0.05;
+  c.fit.bias[0] = 0.05;
   c.static_sets = 7;
   c.sets.push_back(set(3, 9, 1, 90'000'000));
   c.sets.push_back(set(-3, 9, 1, 99'000'000));
@@ -955,7 +955,7 @@ TEST_F(StoreMapsTest, DeviceCalibrationKeepsItsSetsAndACollectingDeviceHasNoFit)
   got = store_->GetDeviceCalibration("phone-2");
   ASSERT_TRUE(got.ok() && got->has_value());
   EXPECT_TRUE((*got)->fitted);
-  EXPECT_EQ((*got)->bias[0], 0.05);
+  EXPECT_EQ((*got)->fit.bias[0], 0.05);
   EXPECT_EQ((*got)->sets.size(), 7u);
   EXPECT_EQ(Count("device_calibration_sets", "device_id = 'phone-2'"), "7");
 

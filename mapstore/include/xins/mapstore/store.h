@@ -347,11 +347,11 @@ using ModelBuilder =
 struct DeviceCalibration {
   // 1 to kMaxDeviceIdBytes bytes of valid UTF-8 without NUL bytes.
   std::string device_id;
-  // Whether bias, scale, static_sets and residual hold a fit; false while the
-  // sets are still too few (then those four are not stored).
+  // Whether fit, static_sets and residual hold a fit; false while the sets
+  // are still too few (then those three are not stored).
   bool fitted = true;
-  double bias[3] = {0, 0, 0};   // m/s^2; finite.
-  double scale[3] = {1, 1, 1};  // Diagonal of S; finite and > 0.
+  // The engine's calibration: bias finite (m/s^2), scale finite and > 0.
+  engine::AccelCalibration fit;
   int static_sets = 0;          // Quasi-static sets it was fitted on; >= 0.
   double residual = 0;          // Cost eq. 3 at the optimum; finite, >= 0.
   // The sets kept for later refits (raw means; at most kMaxCalibrationSets,
