@@ -41,8 +41,8 @@
 // --obey-scan-hints drops the WiFi scans the server did not ask for: a scan is sent only when
 // at least next_wifi_scan_delay_ms (from the latest estimate) has passed since the last scan
 // sent. Faster than real time, each batch then waits (up to 2 s) for its estimate before the
-// next one goes, once the session has answered any: the hint in force is the latest one, as
-// on a phone. Energy: XINS "Discussion on the energy consumption" quotes Zhuang et al.'s measured
+// next one goes (before the first estimate, only a batch with a scan waits), so the hint in
+// force is the latest one, as on a phone. Energy: XINS "Discussion on the energy consumption" quotes Zhuang et al.'s measured
 // X-signal invocation, a 4-5 s locking period at about 400 mW followed by a 10-12 s sensing
 // period at about 600 mW, and says WiFi follows the same pattern; we charge each scan the
 // midpoints, 4.5 s * 0.4 W + 11 s * 0.6 W = 8.4 J (kJoulesPerScan).
@@ -50,10 +50,10 @@
 
 #include <algorithm>
 #include <atomic>
-#include <condition_variable>
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>

@@ -137,6 +137,10 @@ void ToProtoEstimate(const engine::SessionEstimate& e, const engine::Venue& venu
   if (e.floor >= 0 && e.floor < static_cast<int>(venue.floors().size())) {
     out->set_floor(venue.floors()[e.floor].name);
     out->set_floor_ordinal(venue.floors()[e.floor].ordinal);
+    const engine::LandmarkIndex& landmarks = venue.floors()[e.floor].landmarks;
+    if (e.landmark >= 0 && e.landmark < static_cast<int>(landmarks.size())) {
+      out->set_landmark_id(landmarks.landmarks()[e.landmark].id);
+    }
   }
   out->set_x_m(e.position.x());
   out->set_y_m(e.position.y());

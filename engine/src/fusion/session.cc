@@ -71,7 +71,8 @@ bool SessionOptions::IsValid(std::string* why) const {
 
 struct SessionEngine::Impl {
   Impl(const Venue& venue, const SessionOptions& o)
-      : options(o),
+      : venue(venue),
+        options(o),
         floor_ptrs(FloorPointers(venue)),
         filter(floor_ptrs, FilterOptions(o), o.seed),
         calibrator(OnlineCalibrationOptions(), o.calibration, o.calibration_sets) {
@@ -132,6 +133,11 @@ struct SessionEngine::Impl {
       e.uncertainty_m = f.uncertainty_m;
       e.particles = f.particles;
       e.next_wifi_scan_delay_ms = NextScanDelayMs(true, f.uncertainty_m);
+    }
+    // Algorithm 1 at the estimate, with the map alone (no WiFi candidates: S is empty there).
+    if (e.floor >= 0 && e.floor < static_cast<int>(venue.floors().size())) {
+      e.landmark = GetLandmark(e.position, LandmarkSupport(), InsHint(),
+                               venue.floors()[e.floor].landmarks, GetLandmarkOptions());
     }
     out->push_back(e);
   }
@@ -244,6 +250,7 @@ struct SessionEngine::Impl {
 
   const WifiModel* venue_wifi() const { return &likelihood->model(); }
 
+  const Venue& venue;  // SessionEngine::venue_ holds it for the Impl's life.
   SessionOptions options;
   std::vector<const FloorPlan*> floor_ptrs;
   std::vector<int> ordinals;

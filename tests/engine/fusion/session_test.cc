@@ -7,6 +7,7 @@
 #include <iostream>
 #include <memory>
 #include <random>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -80,6 +81,52 @@ Lag RunNorth(bool align) {
   lag.mean = s1 / lag.n;
   lag.rms = std::sqrt(s2 / lag.n);
   return lag;
+}
+
+// Each estimate names the landmark it lies in (Algorithm 1 with the map alone): a walk north
+// from (0, 0) crosses a junction polygon over y in [10, 14].
+TEST(SessionTest, EstimatesNameTheLandmarkTheyAreIn) {
+  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 6);
+  c.headings = {{0.0, 0.0}};
+  c.num_steps = 40;
+  const testing::WalkerTrace tr = testing::GenerateWalk(c);
+  std::vector<Floor> floors(1);
+  floors[0].name = "F1";
+  Landmark junction;
+  junction.id = "j1";
+  junction.kind = LandmarkKind::kAisleJunction;
+  junction.area.outer = {Vec2(-5, 10), Vec2(5, 10), Vec2(5, 14), Vec2(-5, 14)};
+  std::string why;
+  ASSERT_TRUE(LandmarkIndex::Build({junction}, {}, &floors[0].landmarks, &why)) << why;
+  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
+  SessionOptions o;
+  o.mode = TrackMode::kPdrOnly;
+  InitialPosition init;
+  init.position = Vec2(0, 0);
+  init.sigma_m = 0.05;
+  init.heading_rad = 0.0;
+  o.initial_position = init;
+  SessionEngine session(venue, o);
+  std::vector<SessionEstimate> est;
+  std::vector<Warning> warnings;
+  for (size_t i = 0; i < tr.accel.size(); i += 10) {
+    SensorBatchInput b;
+    for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
+      b.accelerometer.push_back(tr.accel[j]);
+      b.gyroscope.push_back(tr.gyro[j]);
+      b.magnetometer.push_back(tr.mag[j]);
+    }
+    session.Process(b, &est, &warnings);
+  }
+  ASSERT_GT(est.back().position.y(), 16.0) << "the walk must cross the junction";
+  int inside = 0, outside = 0;
+  for (const SessionEstimate& e : est) {
+    const bool in = std::abs(e.position.x()) < 5 && e.position.y() > 10 && e.position.y() < 14;
+    EXPECT_EQ(e.landmark, in ? 0 : -1) << e.position.transpose();
+    (in ? inside : outside) += 1;
+  }
+  EXPECT_GT(inside, 0);
+  EXPECT_GT(outside, 0);
 }
 
 TEST(SessionTest, PositionsFollowTheWalkerThroughEachStep) {

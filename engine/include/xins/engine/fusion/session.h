@@ -127,7 +127,7 @@ struct SessionEstimate {
   Vec2 position = Vec2::Zero();
   double heading_rad = 0.0;
   double uncertainty_m = 0.0;
-  int landmark = -1;
+  int landmark = -1;  // Index into the floor's landmarks (Algorithm 1 at position), or -1.
   int next_wifi_scan_delay_ms = 0;
   int particles = 0;
   CalibrationStateKind calibration = CalibrationStateKind::kUncalibrated;
