@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 
+#include "xins/engine/fusion/landmark_preference.h"
 #include "xins/engine/ins/ins_pipeline.h"
 #include "xins/engine/x/rssi_offset.h"
 #include "xins/engine/x/wifi_likelihood.h"
@@ -239,7 +240,10 @@ struct SessionEngine::Impl {
                        scan.t_us - last_recovery_check_us >=
                            static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
     if (check) last_recovery_check_us = scan.t_us;
-    filter.Observe(obs, options.wifi_weight,
+    const LandmarkPreference preferred(&obs, &venue);
+    const bool prefer = options.landmark_preference && options.mode == TrackMode::kFull;
+    filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
+                   options.wifi_weight,
                    check ? Hypotheses(scan) : std::vector<PositionHypothesis>());
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {

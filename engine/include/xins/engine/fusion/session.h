@@ -100,6 +100,11 @@ struct SessionOptions {
   double wifi_weight = 1.0;
   // How the filter's WiFi values give way where the survey is thin (x_signal.h).
   CoverageFlattening wifi_flattening = {2.0, 3.0};
+  // Algorithm 2's preference for particles in WiFi-supported landmarks
+  // (landmark_preference.h), in the full mode (it needs the map). On the 48
+  // held-out survey walks (5 filter seeds) `full` 13.29 against 13.71 without,
+  // from the first waypoint 11.97 against 12.03; xinsd CPU unchanged.
+  bool landmark_preference = true;
   // Report positions aligned to the walker's progress through the current
   // step (see the file comment); false reports the filter mean as it is.
   bool align_steps = true;
