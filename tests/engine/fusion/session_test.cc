@@ -18,6 +18,31 @@
 namespace xins::engine {
 namespace {
 
+// The walk's inertial samples through one session from a known start at (0, 0) facing north
+// (offset known: all particles walk where the phone points), in batches of 10 samples.
+std::vector<SessionEstimate> RunWalk(std::shared_ptr<const Venue> venue, SessionOptions o,
+                                     const testing::WalkerTrace& tr) {
+  o.mode = TrackMode::kPdrOnly;
+  InitialPosition init;
+  init.position = Vec2(0, 0);
+  init.sigma_m = 0.05;
+  init.heading_rad = 0.0;
+  o.initial_position = init;
+  SessionEngine session(std::move(venue), o);
+  std::vector<SessionEstimate> est;
+  std::vector<Warning> warnings;
+  for (size_t i = 0; i < tr.accel.size(); i += 10) {
+    SensorBatchInput b;
+    for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
+      b.accelerometer.push_back(tr.accel[j]);
+      b.gyroscope.push_back(tr.gyro[j]);
+      b.magnetometer.push_back(tr.mag[j]);
+    }
+    session.Process(b, &est, &warnings);
+  }
+  return est;
+}
+
 // Mean and RMS of (estimate's distance walked north) - (the distance the
 // detected steps cover by the estimate's time, the walk's true progress
 // measured in the INS's own step lengths), over estimates well inside the walk.
@@ -35,28 +60,11 @@ Lag RunNorth(bool align) {
   floors[0].name = "F1";
   auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
   SessionOptions o;
-  o.mode = TrackMode::kPdrOnly;
   o.align_steps = align;
   o.filter.sigma_length_frac = 0.0;
   o.filter.initial_scale_sigma = 0.0;
   o.filter.sigma_scale = 0.0;
-  InitialPosition init;
-  init.position = Vec2(0, 0);
-  init.sigma_m = 0.05;
-  init.heading_rad = 0.0;  // Offset known: all particles walk where the phone points.
-  o.initial_position = init;
-  SessionEngine session(venue, o);
-  std::vector<SessionEstimate> est;
-  std::vector<Warning> warnings;
-  for (size_t i = 0; i < tr.accel.size(); i += 10) {
-    SensorBatchInput b;
-    for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
-      b.accelerometer.push_back(tr.accel[j]);
-      b.gyroscope.push_back(tr.gyro[j]);
-      b.magnetometer.push_back(tr.mag[j]);
-    }
-    session.Process(b, &est, &warnings);
-  }
+  const std::vector<SessionEstimate> est = RunWalk(venue, o, tr);
   // True progress in steps at t: strikes passed + fraction of the current step.
   auto progress = [&](int64_t t) {
     for (size_t k = 0; k + 1 < tr.step_us.size(); ++k) {
@@ -99,25 +107,8 @@ TEST(SessionTest, EstimatesNameTheLandmarkTheyAreIn) {
   std::string why;
   ASSERT_TRUE(LandmarkIndex::Build({junction}, {}, &floors[0].landmarks, &why)) << why;
   auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
-  SessionOptions o;
-  o.mode = TrackMode::kPdrOnly;
-  InitialPosition init;
-  init.position = Vec2(0, 0);
-  init.sigma_m = 0.05;
-  init.heading_rad = 0.0;
-  o.initial_position = init;
-  SessionEngine session(venue, o);
-  std::vector<SessionEstimate> est;
-  std::vector<Warning> warnings;
-  for (size_t i = 0; i < tr.accel.size(); i += 10) {
-    SensorBatchInput b;
-    for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
-      b.accelerometer.push_back(tr.accel[j]);
-      b.gyroscope.push_back(tr.gyro[j]);
-      b.magnetometer.push_back(tr.mag[j]);
-    }
-    session.Process(b, &est, &warnings);
-  }
+  const SessionOptions o;
+  const std::vector<SessionEstimate> est = RunWalk(venue, o, tr);
   ASSERT_GT(est.back().position.y(), 16.0) << "the walk must cross the junction";
   int inside = 0, outside = 0;
   for (const SessionEstimate& e : est) {
