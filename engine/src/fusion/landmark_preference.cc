@@ -17,24 +17,35 @@ void LandmarkPreference::LogLikelihoods(const std::vector<int>& floor,
   for (double v : *out) best = std::max(best, v);
   if (!std::isfinite(best)) return;
   const int floors = static_cast<int>(venue_->floors().size());
-  for (int f = 0; f < floors; ++f) {
-    const LandmarkIndex& landmarks = venue_->floors()[f].landmarks;
-    if (landmarks.empty()) continue;
-    std::vector<WifiLocationCandidate> candidates;
-    for (size_t i = 0; i < n; ++i) {
-      if (floor[i] != f) continue;
-      const double possibility = std::exp((*out)[i] - best);
-      if (possibility >= options_.wifi_threshold) {
-        candidates.push_back({Vec2(x[i], y[i]), possibility});
-      }
+  auto landmarks_of = [&](int f) -> const LandmarkIndex* {
+    if (f < 0 || f >= floors || venue_->floors()[f].landmarks.empty()) return nullptr;
+    return &venue_->floors()[f].landmarks;
+  };
+  // One pass: S per floor, in particle order.
+  std::vector<std::vector<WifiLocationCandidate>> candidates(floors);
+  for (size_t i = 0; i < n; ++i) {
+    if (landmarks_of(floor[i]) == nullptr) continue;
+    const double possibility = std::exp((*out)[i] - best);
+    if (possibility >= options_.wifi_threshold) {
+      candidates[floor[i]].push_back({Vec2(x[i], y[i]), possibility});
     }
-    if (candidates.empty()) continue;  // No WiFi support on this floor.
-    const LandmarkSupport support = ComputeLandmarkSupport(candidates, landmarks, options_);
-    for (size_t i = 0; i < n; ++i) {
-      if (floor[i] != f) continue;
-      if (GetLandmark(Vec2(x[i], y[i]), support, InsHint(), landmarks, options_) >= 0) {
-        (*out)[i] = best;
-      }
+  }
+  // The floors where S supports some landmark (a floor without candidates has no WiFi
+  // support at all, and so no preference).
+  std::vector<LandmarkSupport> support(floors);
+  std::vector<char> any(floors, 0);
+  for (int f = 0; f < floors; ++f) {
+    if (candidates[f].empty()) continue;
+    support[f] = ComputeLandmarkSupport(candidates[f], *landmarks_of(f), options_);
+    any[f] = std::any_of(support[f].supported.begin(), support[f].supported.end(),
+                         [](uint8_t s) { return s != 0; });
+  }
+  // Second pass: only particles on such a floor are looked up.
+  for (size_t i = 0; i < n; ++i) {
+    const int f = floor[i];
+    if (f < 0 || f >= floors || !any[f]) continue;
+    if (GetLandmark(Vec2(x[i], y[i]), support[f], InsHint(), *landmarks_of(f), options_) >= 0) {
+      (*out)[i] = best;
     }
   }
 }
