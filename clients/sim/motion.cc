@@ -281,13 +281,13 @@ WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
   w.cadence_hz = o.cadence_hz > 0 ? o.cadence_hz : drawn_cadence;
   w.yaw_offset_rad = range(-0.25, 0.25);
   w.hand_pitch_rad = range(0.25, 0.6);
-  w.arm_amplitude_rad = range(0.3, 0.5);
+  w.arm_amplitude_rad = range(0.42, 0.7);
   w.thigh_amplitude_rad = range(0.3, 0.45);
   w.arm_length_m = range(0.55, 0.7);
   w.forward_amplitude = range(1.0, 1.6);
-  w.vertical_amplitude = range(1.2, 2.0);
+  w.vertical_amplitude = range(2.4, 4.0);
   w.lateral_amplitude = range(0.25, 0.45);
-  w.impact_amplitude = range(3.0, 5.0);
+  w.impact_amplitude = range(6.0, 10.0);
   w.toe_heel_gap_s = range(0.07, 0.1);
   w.stairs_step_length_m = range(0.28, 0.32);
 
@@ -486,7 +486,7 @@ WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
       // The swinging arm damps the body's vertical bounce at the hand.
       const double stairs_gain =
           (sp.stairs ? 1.3 : 1.0) *
-          (o.placement == Placement::kSwingingHand ? 0.5 : 1.0);
+          (o.placement == Placement::kSwingingHand ? 0.25 : 1.0);
       const double af = -w.forward_amplitude * st.env * std::sin(2 * kPi * u);
       double av =
           w.vertical_amplitude * stairs_gain * st.env * std::cos(2 * kPi * u);
@@ -497,7 +497,7 @@ WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
       const double kRoot2Pi = std::sqrt(2 * kPi);
       double area = 0;
       if (o.placement == Placement::kSwingingHand) {
-        const double a = 0.15 * w.impact_amplitude, sig = 0.05;
+        const double a = 0.075 * w.impact_amplitude, sig = 0.05;
         av += a * spike(tau, 0.12, sig);
         area = a * sig * kRoot2Pi;
       } else {

@@ -7,7 +7,9 @@
 //   step distance error = |sum of step lengths in the segment - segment length| / length
 //   heading errors against the segment's bearing: VEM (mod 180 deg: the closer candidate) and
 //   attitude yaw (mod 360), both as the circular mean over the segment's steps.
-// Also the attitude against the OS rotation vector (mean angle). Prints one JSON line per trace
+// Also the attitude against the OS rotation vector (mean angle), and the median over all steps of
+// the smoothed magnitude's peak-to-peak (the step-length model's input: steps.h) and cadence,
+// which is how the simulator's gait amplitudes are matched to real walks. Prints one JSON line per trace
 // and a summary line with the medians. The straight line between waypoints is shorter than the
 // walk where the surveyor curved, so the distance error is biased towards over-counting.
 #include <algorithm>
@@ -67,7 +69,7 @@ int main(int argc, char** argv) {
       if (c.size() >= 4 && (role.empty() || c[3] == role)) allowed.insert(c[2]);
     }
   }
-  std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle;
+  std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
   int used = 0;
   for (const std::string& path : traces) {
     if (!allowed.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
@@ -78,6 +80,10 @@ int main(int argc, char** argv) {
     xins::client::RunInsOnTrace(*trace, &ins);
     xins::engine::InsOutput out;
     ins.TakeOutput(&out);
+    for (const auto& s : out.steps) {
+      peak_to_peak.push_back(s.detail.peak_to_peak_mps2);
+      if (s.cadence_hz > 0) cadence.push_back(s.cadence_hz);
+    }
     if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
     const auto& w = trace->waypoints;
     for (size_t k = 1; k < w.size(); ++k) {
@@ -109,7 +115,9 @@ int main(int argc, char** argv) {
       "{\"traces\":%d,\"segments\":%zu,\"median_step_distance_error\":%.3f,"
       "\"median_step_distance_ratio\":%.3f,"
       "\"median_vem_heading_error_deg_mod180\":%.1f,\"median_attitude_yaw_error_deg\":%.1f,"
-      "\"median_rotation_vector_angle_deg\":%.1f}\n",
-      used, dist_err.size(), Median(dist_err), Median(dist_ratio), Median(vem_err), Median(yaw_err), Median(rv_angle));
+      "\"median_rotation_vector_angle_deg\":%.1f,\"median_step_peak_to_peak_mps2\":%.2f,"
+      "\"median_cadence_hz\":%.2f}\n",
+      used, dist_err.size(), Median(dist_err), Median(dist_ratio), Median(vem_err), Median(yaw_err), Median(rv_angle),
+      Median(peak_to_peak), Median(cadence));
   return used > 0 ? 0 : 1;
 }

@@ -18,8 +18,11 @@ namespace {
 // floating point sends pocket-ccw with filter seed 7 to 4.0 m RMS, the cloud holding the wrong
 // side of the block until a recovery; gcc's gives 0.92 m), which a single seed would make a
 // test of the compiler rather than of the filter. The RMS bound, 1.25 m, is above what the
-// seeds give (gcc, filter seeds 1-8: pocket-ccw 0.84-1.14 m, swing-ccw 0.77-0.86 m) and far
-// below a regression such as swing-ccw before the vertical step signal (3.4 m).
+// seeds give (gcc, filter seeds 1-9: pocket-ccw 0.83-1.18 m, swing-ccw 0.74-0.87 m; from the
+// true start 0.53-0.69 and 0.57-0.77 m) and far below a regression such as swing-ccw before the
+// vertical step signal (3.4 m). The walker's steps come out 9-14% short of the truth (the
+// step-length constant is fitted on real walks, the walker's length is drawn on its own), which
+// the filter's per-particle scale has to learn.
 TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
   auto venue = BuildSimExperimentVenue({});
   ASSERT_TRUE(venue.ok()) << venue.status();
@@ -40,7 +43,7 @@ TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
       const SimRunResult r = RunSimExperiment(*venue, o);
       EXPECT_NEAR(r.ins.detected_steps, r.ins.truth_steps, 2) << name;
       ASSERT_GT(r.full.estimates_scored, 150) << name;
-      EXPECT_LT(r.full_known_start.rms_m, 0.75) << name << " filter seed " << filter_seed;
+      EXPECT_LT(r.full_known_start.rms_m, 0.85) << name << " filter seed " << filter_seed;
       rms.push_back(r.full.rms_m);
       max.push_back(r.full.max_m);
       ins.push_back(r.ins_only.rms_m);

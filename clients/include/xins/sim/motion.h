@@ -30,7 +30,7 @@
 //    in the hand of a swinging arm, the impact of the toe-heel back to the
 //    ground is not evident." Static hand and pocket get two Gaussian spikes
 //    (toe at u = 0, heel toe_heel_gap_s later); the swinging hand one wide,
-//    weak spike, and half the vertical bounce (the arm damps it), so that
+//    weak spike, and a quarter of the vertical bounce (the arm damps it), so that
 //    its magnitude shows one peak per step (the arm's centripetal
 //    acceleration at the bottom of the swing), as in the paper's Fig. 5. The
 //    spikes' mean over the step is removed, so the mean vertical acceleration
@@ -48,6 +48,13 @@
 //  - kPocket: front trouser pocket, phone upright (y up, screen forward),
 //    0.2 m below the hip; the thigh swings theta = A_thigh cos(pi Phi + pi)
 //    and the phone rotates with it.
+// Amplitudes are matched to real walks: over the ILC 2.0 survey traces the
+// smoothed magnitude's peak-to-peak per step (the step-length model's input,
+// engine steps.h) has a median of 8.4 m/s^2, the simulated static hand 8.5,
+// swinging hand 9.8, pocket 7.2 (xins-ins-eval on 4 laps-2 walks each).
+// Before this match the simulator's walkers shook half as hard as people do
+// (4.2 m/s^2), which made a step-length constant fitted to it 23% long on
+// real walks.
 // Position along the path advances linearly in time within each step (a
 // step moves the body by its length), heading follows the path tangent
 // smoothed over +-0.6 m of arc (a corner takes about two steps).
@@ -110,13 +117,13 @@ struct WalkerParams {
   double step_jitter = 0.03;    // Relative sd of step period and length.
   double yaw_offset_rad = 0.0;  // Static hand: phone yaw vs heading.
   double hand_pitch_rad = 0.4;
-  double arm_amplitude_rad = 0.5;
+  double arm_amplitude_rad = 0.55;
   double thigh_amplitude_rad = 0.4;
   double arm_length_m = 0.6;
   double forward_amplitude = 1.2;   // A_f, m/s^2.
-  double vertical_amplitude = 1.5;  // A_v, m/s^2.
+  double vertical_amplitude = 3.2;  // A_v, m/s^2.
   double lateral_amplitude = 0.35;  // A_l, m/s^2.
-  double impact_amplitude = 4.0;    // Toe spike peak, m/s^2.
+  double impact_amplitude = 8.0;    // Toe spike peak, m/s^2.
   double toe_heel_gap_s = 0.08;
   double stairs_step_length_m = 0.3;  // One tread per step.
 };

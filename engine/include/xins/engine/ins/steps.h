@@ -54,7 +54,9 @@ enum class StepLengthModel { kWeinberg = 0, kCadence = 1 };
 
 struct StepLengthOptions {
   StepLengthModel model = StepLengthModel::kWeinberg;
-  double weinberg_k = 0.48;  // m / (m/s^2)^(1/4), for N = 5 smoothing.
+  // m / (m/s^2)^(1/4), for N = 5 smoothing: fitted on the ILC 2.0 survey walks
+  // (xins-ins-eval median step distance ratio 1.005 against the waypoints).
+  double weinberg_k = 0.39;
   double cadence_intercept_m = 0.25;
   double cadence_slope_m_s = 0.25;  // m per Hz: 1.8 Hz -> 0.7 m.
   double default_cadence_hz = 1.8;
