@@ -192,6 +192,9 @@ Venue MakeRectangleVenue(const VenueOptions& o) {
     floor.outline = outline;
     floor.obstacles = {block};
     floor.stairs = stairs;
+    const double k = c + 1.0;
+    floor.corners = {Rect(0, 0, k, k), Rect(wc - k, 0, wc, k), Rect(wc - k, hc - k, wc, hc),
+                     Rect(0, hc - k, k, hc)};
     v.floors.push_back(floor);
   }
 
@@ -248,13 +251,26 @@ std::string FloorGeoJson(const Venue& venue, int floor) {
     out += Feature(venue, f.obstacles[i],
                    "{\"type\": \"obstacle\", \"name\": " +
                        JsonString(i == 0 ? "block 5.35 x 13.35" : "obstacle") +
-                       ", \"crossing\": 0}");
+                       ", \"xins:cross\": 0}");
+  }
+  std::string connects;
+  for (size_t g = 0; g < venue.floors.size(); ++g) {
+    if (static_cast<int>(g) == floor) continue;
+    connects += (connects.empty() ? "" : ", ") + JsonString(venue.floors[g].name);
   }
   out += ",\n";
-  out += Feature(
-      venue, f.stairs,
-      "{\"type\": \"stairs\", \"landmark\": \"stairs\", \"name\": \"stairs\", "
-      "\"crossing\": 1}");
+  out += Feature(venue, f.stairs,
+                 "{\"type\": \"stairs\", \"xins:landmark\": \"stairs\", \"xins:id\": " +
+                     JsonString(f.name + "/stairs") + ", \"name\": \"stairs\", \"xins:connects\": [" +
+                     connects + "]}");
+  const char* corner_names[] = {"sw", "se", "ne", "nw"};
+  for (size_t i = 0; i < f.corners.size() && i < 4; ++i) {
+    out += ",\n";
+    out += Feature(venue, f.corners[i],
+                   "{\"type\": \"corner\", \"xins:landmark\": \"aisle_junction\", \"xins:id\": " +
+                       JsonString(f.name + "/corner-" + corner_names[i]) +
+                       ", \"name\": " + JsonString(std::string("corner ") + corner_names[i]) + "}");
+  }
   out += "\n]}\n";
   return out;
 }

@@ -5,6 +5,7 @@
 #include "xins/client/sim_experiment.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <iostream>
 #include <vector>
@@ -13,6 +14,40 @@
 
 namespace xins::client {
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The simulator's GeoJSON through the map store's importer: the block is a wall, the stairs
+// annex a walkable stairs landmark joining the floors, and the corridor's corners aisle
+// junctions with their two corridors.
+TEST(SimExperimentTest, TheVenueImportsWithItsLandmarks) {
+  auto venue = BuildSimExperimentVenue({});
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  const sim::Venue& sv = venue->sim;
+  ASSERT_EQ(venue->engine->floors().size(), sv.floors.size());
+  for (const engine::Floor& floor : venue->engine->floors()) {
+    SCOPED_TRACE(floor.name);
+    EXPECT_TRUE(floor.plan.IsWalkable(sv.stairs_bottom));
+    EXPECT_TRUE(floor.plan.IsWalkable(sv.stairs_top));
+    EXPECT_FALSE(floor.plan.IsWalkable((sv.block_min + sv.block_max) / 2));
+    const int stairs = floor.landmarks.FindAt(sv.stairs_bottom);
+    ASSERT_GE(stairs, 0);
+    EXPECT_EQ(floor.landmarks.landmarks()[stairs].kind, engine::LandmarkKind::kStairs);
+    EXPECT_EQ(floor.landmarks.landmarks()[stairs].connects_floors.size(), 1u);
+    // The north-east corner opens into the annex too (one wide branch south and south-east).
+    for (const Eigen::Vector2d& corner : {sv.centre_sw, sv.centre_se, sv.centre_nw}) {
+      const int i = floor.landmarks.FindAt(corner);
+      ASSERT_GE(i, 0);
+      const engine::Landmark& l = floor.landmarks.landmarks()[i];
+      EXPECT_EQ(l.kind, engine::LandmarkKind::kAisleJunction);
+      // The two corridors, along the walls.
+      ASSERT_EQ(l.axes_rad.size(), 2u) << l.id;
+      for (double a : l.axes_rad) {
+        EXPECT_NEAR(std::remainder(a, kPi / 2), 0.0, 0.01) << l.id << " " << a;
+      }
+    }
+  }
+}
 
 // Over three filter seeds, the median must meet the bounds: one seed can diverge (clang's
 // floating point sends pocket-ccw with filter seed 7 to 4.0 m RMS, the cloud holding the wrong

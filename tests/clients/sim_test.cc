@@ -87,7 +87,7 @@ TEST(SimVenueTest, GeoJsonMapsTheOutlineBoundingBoxOntoTheExtent) {
   for (int f = 0; f < 2; ++f) {
     const nlohmann::json g = nlohmann::json::parse(FloorGeoJson(v, f));
     ASSERT_EQ(g["type"], "FeatureCollection");
-    ASSERT_EQ(g["features"].size(), 3u);
+    ASSERT_EQ(g["features"].size(), 7u);  // outline, block, stairs, four corners
     EXPECT_EQ(g["features"][0]["properties"]["type"], "floor");
     EXPECT_EQ(g["features"][1]["properties"]["type"], "obstacle");
     EXPECT_EQ(g["features"][2]["properties"]["type"], "stairs");

@@ -268,6 +268,26 @@ void ParticleFilter::Step(const StepInput& step) {
   MaybeResample();
 }
 
+int ParticleFilter::SnapHeadings(const AxesAt& axes, double max_snap_rad) {
+  estimate_cached_ = false;
+  int moved = 0;
+  for (size_t i = 0; i < x_.size(); ++i) {
+    const double heading = last_yaw_ + offset_[i];
+    const std::vector<double>* a = axes(floor_[i], x_[i], y_[i], heading);
+    if (a == nullptr) continue;
+    double best = max_snap_rad;
+    bool found = false;
+    for (double axis : *a) {
+      const double d = WrapPi(WrapAngle(axis) - WrapAngle(heading));
+      if (std::abs(d) <= std::abs(best)) best = d, found = true;
+    }
+    if (!found) continue;
+    offset_[i] = WrapPi(offset_[i] + best);
+    ++moved;
+  }
+  return moved;
+}
+
 void ParticleFilter::Observe(const XSignalLikelihood& observation, double tempering,
                              const std::vector<PositionHypothesis>& recovery,
                              double recovery_fraction) {

@@ -55,6 +55,7 @@ bool SessionOptions::IsValid(std::string* why) const {
     return false;
   }
   if (!wifi_flattening.IsValid(why)) return false;
+  if (!turn.IsValid(why)) return false;
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
@@ -104,6 +105,10 @@ struct SessionEngine::Impl {
   }
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
+  bool UsesTurnConstraint() const {
+    return options.turn_constraint && options.filter.use_walls &&
+           (options.mode == TrackMode::kFull || options.mode == TrackMode::kPdrOnly);
+  }
   bool UsesX() const { return options.mode != TrackMode::kPdrOnly && likelihood != nullptr; }
 
   void Emit(int64_t t_us, std::vector<SessionEstimate>* out) {
@@ -178,6 +183,9 @@ struct SessionEngine::Impl {
       }
       const FilterEstimate before = filter.Estimate();
       filter.Step(in);
+      if (s.attitude_yaw_valid && turns.Add(in.yaw_rad) && UsesTurnConstraint()) {
+        ConstrainTurn(venue, options.turn, &filter);
+      }
       const FilterEstimate after = filter.Estimate();
       have_step_delta = before.valid && after.valid && before.floor == after.floor;
       if (have_step_delta) {
@@ -264,6 +272,7 @@ struct SessionEngine::Impl {
   InsOutput ins_out;
   std::unique_ptr<WifiLikelihood> likelihood;
   RssiOffsetEstimator rssi;
+  TurnDetector turns{options.turn};
   WifiFix last_fix;
   std::deque<WifiScan> recent_beacons;
   int64_t last_t_us = 0;

@@ -292,10 +292,12 @@ bool JunctionDerivationOptions::IsValid(std::string* why) const {
 
 namespace {
 
-// Branches of open rays of length `radius` (see the header); *num_open and
-// *num_rays receive the open count.
+// Branches of open rays of length `radius` (see the header); *num_open_out
+// receives the open count and `bearings` (optional) the compass bearing of
+// each branch's middle ray.
 int BranchesAt(const FloorPlan& plan, const Vec2& p, double radius,
-               const JunctionDerivationOptions& options, int* num_open_out) {
+               const JunctionDerivationOptions& options, int* num_open_out,
+               std::vector<double>* bearings = nullptr) {
   const int n = options.num_rays;
   uint8_t open[360];
   int num_open = 0;
@@ -318,7 +320,16 @@ int BranchesAt(const FloorPlan& plan, const Vec2& p, double radius,
     if (open[i]) {
       ++run;
     } else {
-      if (run >= options.min_branch_rays) ++branches;
+      if (run >= options.min_branch_rays) {
+        ++branches;
+        if (bearings) {
+          // Rays k - run .. k - 1 after `start`; math angle to compass bearing.
+          const double middle = 2.0 * kPi * (start + k - 0.5 * (run + 1)) / n;
+          double bearing = std::fmod(0.5 * kPi - middle, 2.0 * kPi);
+          if (bearing < 0.0) bearing += 2.0 * kPi;
+          bearings->push_back(bearing);
+        }
+      }
       run = 0;
     }
   }
@@ -344,6 +355,52 @@ int CountBranches(const FloorPlan& plan, const Vec2& p,
       BranchesAt(plan, p, 0.5 * options.probe_radius_m, options, &inner_open);
   if (inner_open == options.num_rays) return outer;  // A wide junction.
   return std::min(outer, inner);
+}
+
+std::vector<double> CorridorAxes(const FloorPlan& plan, const Vec2& p,
+                                 const JunctionDerivationOptions& options) {
+  std::vector<double> axes;
+  if (!plan.IsWalkable(p) || !options.IsValid(nullptr)) return axes;
+  int num_open = 0;
+  BranchesAt(plan, p, 0.5 * options.probe_radius_m, options, &num_open, &axes);
+  if (num_open == options.num_rays) {  // A wide junction: look further out.
+    axes.clear();
+    BranchesAt(plan, p, options.probe_radius_m, options, &num_open, &axes);
+  }
+  // Onto the walls: a middle ray is off the corridor's axis when p is off its
+  // centreline. Each bearing becomes the length-weighted axial mean of the
+  // walls within the probe radius that run within 30 deg of it.
+  const double radius = options.probe_radius_m;
+  for (double& bearing : axes) {
+    double c2 = 0.0, s2 = 0.0;
+    for (const WallSegment& w : plan.walls()) {
+      const Vec2 d = w.b - w.a;
+      const double len = d.norm();
+      if (!(len > 1e-6)) continue;
+      const double t = std::clamp((p - w.a).dot(d) / (len * len), 0.0, 1.0);
+      if ((w.a + t * d - p).norm() > radius) continue;
+      const double direction = std::atan2(d.x(), d.y());
+      double off = std::remainder(direction - bearing, kPi);  // axial difference
+      if (std::abs(off) > kPi / 6) continue;
+      c2 += len * std::cos(2.0 * off);
+      s2 += len * std::sin(2.0 * off);
+    }
+    if (c2 <= 0.0) continue;
+    bearing = std::fmod(bearing + 0.5 * std::atan2(s2, c2), 2.0 * kPi);
+    if (bearing < 0.0) bearing += 2.0 * kPi;
+  }
+  std::sort(axes.begin(), axes.end());
+  return axes;
+}
+
+void FillCorridorAxes(const FloorPlan& plan, const JunctionDerivationOptions& options,
+                      std::vector<Landmark>* landmarks) {
+  for (Landmark& l : *landmarks) {
+    if (l.kind != LandmarkKind::kAisleJunction || l.area.outer.empty()) continue;
+    Box2 box;
+    for (const Vec2& v : l.area.outer) box.Extend(v);
+    l.axes_rad = CorridorAxes(plan, 0.5 * (box.min + box.max), options);
+  }
 }
 
 std::vector<Landmark> DeriveCorridorJunctions(

@@ -198,5 +198,38 @@ TEST(LandmarksTest, DerivesJunctionsOfCorridors) {
   EXPECT_TRUE(DeriveCorridorJunctions(ell, options, "").empty());
 }
 
+// The corridors leaving a junction, as compass bearings (clockwise from north).
+TEST(LandmarksTest, CorridorAxesAreTheBranchBearings) {
+  const FloorPlan plus = Corridors(
+      {Vec2(0, 28.5), Vec2(28.5, 28.5), Vec2(28.5, 0), Vec2(31.5, 0),
+       Vec2(31.5, 28.5), Vec2(60, 28.5), Vec2(60, 31.5), Vec2(31.5, 31.5),
+       Vec2(31.5, 60), Vec2(28.5, 60), Vec2(28.5, 31.5), Vec2(0, 31.5)});
+  // L: from the west along y = 30, turning north at x = 30.
+  const FloorPlan ell =
+      Corridors({Vec2(0, 28.5), Vec2(31.5, 28.5), Vec2(31.5, 60),
+                 Vec2(28.5, 60), Vec2(28.5, 31.5), Vec2(0, 31.5)});
+  const JunctionDerivationOptions options;
+  constexpr double kDeg = 3.14159265358979323846 / 180;
+  auto expect_axes = [](const std::vector<double>& got, std::vector<double> want_deg) {
+    ASSERT_EQ(got.size(), want_deg.size());
+    for (size_t i = 0; i < got.size(); ++i) {
+      EXPECT_NEAR(got[i] / kDeg, want_deg[i], 3.0) << i;
+    }
+  };
+  expect_axes(CorridorAxes(plus, Vec2(30, 30), options), {0, 90, 180, 270});
+  expect_axes(CorridorAxes(ell, Vec2(30, 30), options), {0, 270});  // north and west
+  EXPECT_TRUE(CorridorAxes(plus, Vec2(100, 100), options).empty());  // not walkable
+
+  // FillCorridorAxes: junctions get theirs at their centre, other kinds none.
+  std::vector<Landmark> landmarks(2);
+  landmarks[0].kind = LandmarkKind::kAisleJunction;
+  landmarks[0].area.outer = {Vec2(28, 28), Vec2(32, 28), Vec2(32, 32), Vec2(28, 32)};
+  landmarks[1] = landmarks[0];
+  landmarks[1].kind = LandmarkKind::kDoor;
+  FillCorridorAxes(ell, options, &landmarks);
+  expect_axes(landmarks[0].axes_rad, {0, 270});
+  EXPECT_TRUE(landmarks[1].axes_rad.empty());
+}
+
 }  // namespace
 }  // namespace xins::engine

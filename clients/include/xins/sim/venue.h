@@ -17,9 +17,12 @@
 //    0   +--------------------------+
 //
 // The floor outline (first GeoJSON feature, {"type": "floor"}) is that
-// L-shaped polygon; the block is an obstacle ({"type": "obstacle"}, crossing
-// possibility 0: a solid wall). The annex is the stairs region on both
-// floors ({"type": "stairs"}: a landmark, walkable, not a wall). Floors are
+// L-shaped polygon; the block is an obstacle ({"type": "obstacle"},
+// "xins:cross": 0: a solid wall). The annex is the stairs region on both
+// floors ({"type": "stairs"}, "xins:landmark": "stairs": a landmark joining
+// the floors, walkable, not a wall), and the corridor's four corners are
+// aisle-junction landmarks (the map store gives them their corridor axes,
+// which the filter's turn constraint uses). Floors are
 // floor_height apart. The walker's corridor centreline is the rectangle
 // inset c/2 from the outline's main part.
 //
@@ -75,6 +78,9 @@ struct VenueFloor {
   Polygon outline;
   std::vector<Polygon> obstacles;  // obstacles[0] is the block.
   Polygon stairs;
+  // The corridor's corners, where the routine turns: squares of side
+  // corridor_width_m + 1 m in the outline's corners, SW, SE, NE, NW.
+  std::vector<Polygon> corners;
 };
 
 struct Venue {

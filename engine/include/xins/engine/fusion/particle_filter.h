@@ -62,6 +62,7 @@
 #define XINS_ENGINE_FUSION_PARTICLE_FILTER_H_
 
 #include <cstdint>
+#include <functional>
 #include <random>
 #include <string>
 #include <vector>
@@ -177,6 +178,16 @@ class ParticleFilter {
                const std::vector<PositionHypothesis>& recovery = {},
                double recovery_fraction = 0.3);
 
+  // The turn constraint (fusion/turn_constraint.h): each particle for which
+  // axes(floor, x, y, heading) returns corridor bearings (compass rad) has its
+  // walking direction (heading: the last step's yaw + offset_i) moved onto the
+  // nearest of them when that is within max_snap_rad, by changing offset_i (so
+  // later steps keep it). Weights and positions are untouched. Returns how
+  // many moved.
+  using AxesAt =
+      std::function<const std::vector<double>*(int floor, double x, double y, double heading)>;
+  int SnapHeadings(const AxesAt& axes, double max_snap_rad);
+
   // Moves every particle `delta` floors (a detected floor change). Particles
   // whose new floor does not exist stay; positions are projected onto the new
   // floor's walkable area.
@@ -197,6 +208,9 @@ class ParticleFilter {
   const std::vector<double>& x() const { return x_; }
   const std::vector<double>& y() const { return y_; }
   const std::vector<double>& weights() const { return w_; }
+  // Walking direction minus the last step's yaw, per particle (rad).
+  const std::vector<double>& offsets() const { return offset_; }
+  double last_yaw() const { return last_yaw_; }
   const std::vector<int>& floors() const { return floor_; }
 
  private:

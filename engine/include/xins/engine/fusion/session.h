@@ -43,6 +43,7 @@
 #include <vector>
 
 #include "xins/engine/fusion/particle_filter.h"
+#include "xins/engine/fusion/turn_constraint.h"
 #include "xins/engine/ins/calibration.h"
 #include "xins/engine/ins/sensor_data.h"
 #include "xins/engine/ins/warnings.h"
@@ -101,10 +102,22 @@ struct SessionOptions {
   // How the filter's WiFi values give way where the survey is thin (x_signal.h).
   CoverageFlattening wifi_flattening = {2.0, 3.0};
   // Algorithm 2's preference for particles in WiFi-supported landmarks
-  // (landmark_preference.h), in the full mode (it needs the map). On the 48
-  // held-out survey walks (5 filter seeds) `full` 13.29 against 13.71 without,
-  // from the first waypoint 11.97 against 12.03; xinsd CPU unchanged.
-  bool landmark_preference = true;
+  // (landmark_preference.h), in the full mode (it needs the map). Off: where
+  // landmarks cover much of the walkable area it pulls the cloud into them
+  // (the simulated routine, with its four corners declared: mean `full` RMS
+  // 0.79 m against 0.72 without), and on the 48 held-out survey walks (5
+  // filter seeds, with the turn constraint) `full` gives 13.59 against 13.25
+  // without (with Weinberg K 0.48 it was 13.29 against 13.71: noise).
+  bool landmark_preference = false;
+  // Landmarks constrain turns (turn_constraint.h): after a turn the INS
+  // detects, particles in an aisle junction are turned onto its nearest
+  // corridor. In the modes with the map (full, pdr_only; not with walls off).
+  // The simulated routine (corners declared): mean `full` RMS 0.72 m against
+  // 0.77 without, from the true start 0.59 against 0.64; the held-out survey
+  // walks: 13.25 against 13.32 (noise: 112 turns in 48 walks, a few percent
+  // of the particles in a junction at each).
+  bool turn_constraint = true;
+  TurnConstraintOptions turn;
   // Report positions aligned to the walker's progress through the current
   // step (see the file comment); false reports the filter mean as it is.
   bool align_steps = true;

@@ -91,6 +91,11 @@ struct Landmark {
   Polygon area;  // Meters, floor frame.
   std::vector<std::string> connects_floors;
   bool derived = false;
+  // Aisle junctions: the compass bearings (rad, clockwise from north, in
+  // [0, 2 pi), sorted) of the corridors leaving it, from FillCorridorAxes
+  // when the venue is built; the turn constraint (fusion/turn_constraint.h)
+  // snaps a turn made here onto one of them. Empty for other kinds.
+  std::vector<double> axes_rad;
 };
 
 struct LandmarkIndexOptions {
@@ -209,6 +214,22 @@ struct JunctionDerivationOptions {
 int CountBranches(const FloorPlan& plan, const Vec2& p,
                   const JunctionDerivationOptions& options,
                   double* closed_fraction);
+
+// The corridors leaving p: one compass bearing per branch (file comment) of
+// rays of length probe_radius_m / 2 (probe_radius_m when that circle is
+// entirely open: a wide junction), sorted. A branch's middle ray is off the
+// corridor's axis when p is off its centreline, so each bearing is then
+// turned onto the walls: the length-weighted axial mean of the wall segments
+// within probe_radius_m of p that run within 30 deg of it (kept as it is when
+// there are none). Empty when p is not walkable. An L-shaped corner has two,
+// a crossing four.
+std::vector<double> CorridorAxes(const FloorPlan& plan, const Vec2& p,
+                                 const JunctionDerivationOptions& options);
+
+// Sets axes_rad of every aisle junction (declared or derived) to the
+// CorridorAxes at the centre of its bounding box.
+void FillCorridorAxes(const FloorPlan& plan, const JunctionDerivationOptions& options,
+                      std::vector<Landmark>* landmarks);
 
 // Landmarks of kind kAisleJunction, derived = true, ids
 // id_prefix + "junction-" + k (k = 0, 1, ... in lattice order). Deterministic.

@@ -1,0 +1,78 @@
+#include "xins/engine/fusion/turn_constraint.h"
+
+#include <cmath>
+
+#include "xins/engine/fusion/fast_trig.h"
+
+namespace xins::engine {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Yaws are finite and of any branch; beyond 1e6 rad WrapPi stops being exact.
+double Wrap(double a) { return WrapPi(std::fmod(a, 2 * kPi)); }
+
+}  // namespace
+
+bool TurnConstraintOptions::IsValid(std::string* why) const {
+  auto fail = [why](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  for (double a : {start_rad, settle_rad, min_turn_rad, max_snap_rad}) {
+    if (!(a > 0 && a < kPi)) return fail("turn constraint angles must be in (0, pi)");
+  }
+  if (settle_rad > start_rad) return fail("settle_rad must be <= start_rad");
+  if (max_steps < 1) return fail("max_steps must be >= 1");
+  if (!(lookback_m >= 0 && lookback_m <= 20)) return fail("lookback_m must be in [0, 20]");
+  return true;
+}
+
+bool TurnDetector::Add(double yaw_rad, double* turn_rad) {
+  if (!std::isfinite(yaw_rad)) return false;
+  const double previous = last_;
+  const bool had_last = have_last_;
+  last_ = yaw_rad;
+  have_last_ = true;
+  if (!had_last) return false;
+  const double change = std::abs(Wrap(yaw_rad - previous));
+  if (!turning_) {
+    if (change > options_.start_rad) {
+      turning_ = true;
+      start_ = previous;
+      turn_steps_ = 1;
+    }
+    return false;
+  }
+  ++turn_steps_;
+  if (change >= options_.settle_rad && turn_steps_ < options_.max_steps) return false;
+  turning_ = false;
+  const double total = Wrap(yaw_rad - start_);
+  if (std::abs(total) < options_.min_turn_rad) return false;
+  if (turn_rad) *turn_rad = total;
+  return true;
+}
+
+int ConstrainTurn(const Venue& venue, const TurnConstraintOptions& options,
+                  ParticleFilter* filter) {
+  const std::vector<Floor>& floors = venue.floors();
+  const double lookback = options.lookback_m;
+  return filter->SnapHeadings(
+      [&floors, lookback](int floor, double x, double y,
+                          double heading) -> const std::vector<double>* {
+        if (floor < 0 || floor >= static_cast<int>(floors.size())) return nullptr;
+        const LandmarkIndex& index = floors[floor].landmarks;
+        if (index.empty()) return nullptr;
+        // Here, or where the particle was before its last steps (straight
+        // back along its new heading: the turn is over).
+        const Vec2 back(-std::sin(heading), -std::cos(heading));
+        for (double d = 0.0; d <= lookback + 1e-9; d += 1.0) {
+          const int i = index.FindAt(Vec2(x, y) + d * back);
+          if (i >= 0 && !index.landmarks()[i].axes_rad.empty()) return &index.landmarks()[i].axes_rad;
+        }
+        return nullptr;
+      },
+      options.max_snap_rad);
+}
+
+}  // namespace xins::engine
