@@ -53,8 +53,8 @@ TEST(SimExperimentTest, TheVenueImportsWithItsLandmarks) {
 // floating point sends pocket-ccw with filter seed 7 to 4.0 m RMS, the cloud holding the wrong
 // side of the block until a recovery; gcc's gives 0.92 m), which a single seed would make a
 // test of the compiler rather than of the filter. The RMS bound, 1.25 m, is above what the
-// seeds give (gcc, filter seeds 1-9: pocket-ccw 0.83-1.18 m, swing-ccw 0.74-0.87 m; from the
-// true start 0.53-0.69 and 0.57-0.77 m) and far below a regression such as swing-ccw before the
+// seeds give (gcc, filter seeds 1-9: pocket-ccw 0.87-1.03 m but 2.38 m for seed 3, swing-ccw
+// 0.68-0.76 m; from the true start 0.59-0.73 and 0.52-0.58 m) and far below a regression such as swing-ccw before the
 // vertical step signal (3.4 m). The walker's steps come out 9-14% short of the truth (the
 // step-length constant is fitted on real walks, the walker's length is drawn on its own), which
 // the filter's per-particle scale has to learn.
