@@ -54,6 +54,10 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "recovery_check_interval_s must be in [0, 3600], recovery_check_uncertainty_m >= 0";
     return false;
   }
+  if (!(trusted_start_sigma_m >= 0) || !std::isfinite(trusted_start_sigma_m)) {
+    if (why) *why = "trusted_start_sigma_m must be finite and >= 0";
+    return false;
+  }
   if (!wifi_flattening.IsValid(why)) return false;
   if (!turn.IsValid(why)) return false;
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
@@ -105,6 +109,9 @@ struct SessionEngine::Impl {
   }
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
+  bool TrustedStart() const {
+    return options.initial_position && options.initial_position->sigma_m <= options.trusted_start_sigma_m;
+  }
   bool UsesTurnConstraint() const {
     return options.turn_constraint && options.filter.use_walls &&
            (options.mode == TrackMode::kFull || options.mode == TrackMode::kPdrOnly);
@@ -248,11 +255,12 @@ struct SessionEngine::Impl {
                        scan.t_us - last_recovery_check_us >=
                            static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
     if (check) last_recovery_check_us = scan.t_us;
+    const bool recover = check && (!TrustedStart() || filter.collapsed());
     const LandmarkPreference preferred(&obs, &venue);
     const bool prefer = options.landmark_preference && options.mode == TrackMode::kFull;
     filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
                    options.wifi_weight,
-                   check ? Hypotheses(scan) : std::vector<PositionHypothesis>());
+                   recover ? Hypotheses(scan) : std::vector<PositionHypothesis>());
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);

@@ -156,10 +156,12 @@ class RecoveryCheckTest : public ::testing::Test {
 
   // Phone at rest; scans every second, heard at (10, 10) until 5 s, then at (50, 30).
   // Returns the estimates' distance to (50, 30) at 6.5 s and at 45 s.
-  std::pair<double, double> Run(double interval_s) {
+  // trusted_start_sigma_m 0: the start (0.5 m) does not exempt the session from the checks.
+  std::pair<double, double> Run(double interval_s, double trusted_start_sigma_m = 0.0) {
     SessionOptions o;
     o.mode = TrackMode::kPdrWifi;
     o.recovery_check_interval_s = interval_s;
+    o.trusted_start_sigma_m = trusted_start_sigma_m;
     InitialPosition init;
     init.position = Vec2(10, 10);
     init.sigma_m = 0.5;
@@ -206,6 +208,15 @@ TEST_F(RecoveryCheckTest, ASparseCheckRecoversOnceTheIntervalHasPassed) {
   const auto [at_6, at_45] = Run(30.0);
   EXPECT_GT(at_6, 30.0) << "recovered before the interval passed";
   EXPECT_LT(at_45, 6.0) << "did not recover at the next check";
+}
+
+// A session started from a known position (the default trusted_start_sigma_m, 10 m, against
+// the start's 0.5 m) believes its start over scans that say otherwise: no re-seed, however
+// often it would check. (The phone is at rest, so no step moves it either.)
+TEST_F(RecoveryCheckTest, AKnownStartIsNotReseededFromWifi) {
+  const auto [at_6, at_45] = Run(0.0, SessionOptions().trusted_start_sigma_m);
+  EXPECT_GT(at_6, 30.0);
+  EXPECT_GT(at_45, 30.0);
 }
 
 }  // namespace

@@ -132,6 +132,14 @@ struct SessionOptions {
   // 30 s: 12.85 / 15.21.
   double recovery_check_interval_s = 8.0;
   double recovery_check_uncertainty_m = 8.0;
+  // A session started from a position its client knows (initial_position with sigma_m at most
+  // this) makes no recovery checks while its filter lives: they exist to find a walker, and
+  // from a known start what they find is the heat maps' error, a re-seed 10-20 m off and often
+  // on another floor. Only a filter whose particles all hit walls (collapsed) is re-seeded.
+  // Chosen on the survey role (48 held-out walks started at their first waypoint, 1 m, five
+  // filter seeds): `full` 11.71 m mean error with the checks, 3.78 without (`pdr_only` 4.37).
+  // 0 keeps the checks for every session.
+  double trusted_start_sigma_m = 10.0;
 
   bool IsValid(std::string* why) const;
 };
