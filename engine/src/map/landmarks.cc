@@ -14,6 +14,12 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// An angle in [0, 2 pi).
+double WrapTwoPi(double a) {
+  a = std::fmod(a, 2.0 * kPi);
+  return a < 0.0 ? a + 2.0 * kPi : a;
+}
+
 std::string Lower(const std::string& s) {
   std::string out = s;
   for (char& c : out)
@@ -325,9 +331,7 @@ int BranchesAt(const FloorPlan& plan, const Vec2& p, double radius,
         if (bearings) {
           // Rays k - run .. k - 1 after `start`; math angle to compass bearing.
           const double middle = 2.0 * kPi * (start + k - 0.5 * (run + 1)) / n;
-          double bearing = std::fmod(0.5 * kPi - middle, 2.0 * kPi);
-          if (bearing < 0.0) bearing += 2.0 * kPi;
-          bearings->push_back(bearing);
+          bearings->push_back(WrapTwoPi(0.5 * kPi - middle));
         }
       }
       run = 0;
@@ -386,8 +390,7 @@ std::vector<double> CorridorAxes(const FloorPlan& plan, const Vec2& p,
       s2 += len * std::sin(2.0 * off);
     }
     if (c2 <= 0.0) continue;
-    bearing = std::fmod(bearing + 0.5 * std::atan2(s2, c2), 2.0 * kPi);
-    if (bearing < 0.0) bearing += 2.0 * kPi;
+    bearing = WrapTwoPi(bearing + 0.5 * std::atan2(s2, c2));
   }
   std::sort(axes.begin(), axes.end());
   return axes;
