@@ -115,7 +115,9 @@ TEST_P(SessionBadInputTest, NoWifiGivesNoMadeUpEstimateUnlessStartedFromAPositio
   }
   const Outcome started = Run(MakeVenue(true), true, true, false, false, false, true);
   EXPECT_TRUE(started.all_finite);
-  if (GetParam() != TrackMode::kWifiOnly) EXPECT_GT(started.estimates, 0);
+  if (GetParam() != TrackMode::kWifiOnly) {
+    EXPECT_GT(started.estimates, 0);
+  }
 }
 
 TEST_P(SessionBadInputTest, NoMagnetometerStillTracks) {
@@ -136,7 +138,9 @@ TEST_P(SessionBadInputTest, OnlyWifi) {
 TEST_P(SessionBadInputTest, AVenueWithoutHeatMaps) {
   const Outcome o = Run(MakeVenue(false), true, true, true);
   EXPECT_TRUE(o.all_finite);
-  if (GetParam() != TrackMode::kPdrOnly) EXPECT_EQ(o.estimates, 0);
+  if (GetParam() != TrackMode::kPdrOnly) {
+    EXPECT_EQ(o.estimates, 0);
+  }
   const Outcome started = Run(MakeVenue(false), true, true, true, false, false, true);
   EXPECT_TRUE(started.all_finite);
 }
@@ -144,17 +148,23 @@ TEST_P(SessionBadInputTest, AVenueWithoutHeatMaps) {
 TEST_P(SessionBadInputTest, ScansOfUnknownAps) {
   const Outcome o = Run(MakeVenue(true), true, true, true, /*unknown_aps=*/true);
   EXPECT_TRUE(o.all_finite);
-  if (GetParam() != TrackMode::kPdrOnly) EXPECT_EQ(o.estimates, 0);
+  if (GetParam() != TrackMode::kPdrOnly) {
+    EXPECT_EQ(o.estimates, 0);
+  }
   // A tracking filter is not killed by them: it keeps giving estimates.
   const Outcome started = Run(MakeVenue(true), true, true, true, true, false, true);
   EXPECT_TRUE(started.all_finite);
-  if (GetParam() != TrackMode::kWifiOnly) EXPECT_GT(started.estimates, 20);
+  if (GetParam() != TrackMode::kWifiOnly) {
+    EXPECT_GT(started.estimates, 20);
+  }
 }
 
 TEST_P(SessionBadInputTest, BatchesOutOfOrder) {
   const Outcome o = Run(MakeVenue(true), true, true, true, false, /*shuffle=*/true);
   EXPECT_TRUE(o.all_finite);
-  if (GetParam() != TrackMode::kPdrOnly) EXPECT_GT(o.estimates, 0);
+  if (GetParam() != TrackMode::kPdrOnly) {
+    EXPECT_GT(o.estimates, 0);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Modes, SessionBadInputTest,
