@@ -671,7 +671,6 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
     for (engine::Landmark& l : derived)
       result.landmarks.push_back(std::move(l));
   }
-  engine::FillCorridorAxes(result.plan, options.junctions, &result.landmarks);
   // Validates the landmarks (ids unique, polygons usable).
   engine::LandmarkIndex index;
   if (!engine::LandmarkIndex::Build(result.landmarks, {}, &index, &why))

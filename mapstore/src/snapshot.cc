@@ -89,6 +89,9 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent
       lm.connects_floors = l.connects_floors;
       landmarks.push_back(std::move(lm));
     }
+    // Every aisle junction, from the GeoJSON or the admin API, gets its corridors here, once
+    // its floor's landmarks are all known (the turn constraint uses them).
+    engine::FillCorridorAxes(floor.plan, options.import.junctions, &landmarks);
     std::string why;
     if (!engine::LandmarkIndex::Build(std::move(landmarks), engine::LandmarkIndexOptions(),
                                       &floor.landmarks, &why)) {

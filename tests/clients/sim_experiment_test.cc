@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "gtest/gtest.h"
+#include "xins/mapstore/snapshot.h"
+#include "xins/sim/venue.h"
 
 namespace xins::client {
 namespace {
@@ -47,6 +49,47 @@ TEST(SimExperimentTest, TheVenueImportsWithItsLandmarks) {
       }
     }
   }
+}
+
+// An aisle junction declared through the admin API (a landmark record, not a GeoJSON feature)
+// gets its corridors too: here a square on the west corridor, which runs north-south.
+TEST(SimExperimentTest, AJunctionDeclaredThroughTheAdminApiGetsItsCorridors) {
+  const sim::Venue sv = sim::MakeRectangleVenue();
+  mapstore::MapContent version;
+  version.venue_id = sv.options.site_id;
+  version.version = 1;
+  mapstore::FloorRecord floor;
+  floor.venue_id = version.venue_id;
+  floor.name = sv.floors[0].name;
+  floor.geojson = sim::FloorGeoJson(sv, 0);
+  floor.width_m = sv.width_m;
+  floor.height_m = sv.height_m;
+  version.floors.push_back(floor);
+  const Eigen::Vector2d centre((sv.centre_sw + sv.centre_nw) / 2);
+  std::string ring;
+  for (const Eigen::Vector2d& d : {Eigen::Vector2d(-1, -1), Eigen::Vector2d(1, -1),
+                                   Eigen::Vector2d(1, 1), Eigen::Vector2d(-1, 1),
+                                   Eigen::Vector2d(-1, -1)}) {
+    const Eigen::Vector2d ll = sv.ToLonLat(centre + d);
+    ring += std::string(ring.empty() ? "" : ",") + "[" + std::to_string(ll.x()) + "," +
+            std::to_string(ll.y()) + "]";
+  }
+  mapstore::LandmarkRecord junction;
+  junction.venue_id = version.venue_id;
+  junction.id = "west-corridor";
+  junction.floor = floor.name;
+  junction.kind = static_cast<int>(engine::LandmarkKind::kAisleJunction);
+  junction.geojson = "{\"type\":\"Polygon\",\"coordinates\":[[" + ring + "]]}";
+  version.landmarks.push_back(junction);
+  auto venue = mapstore::BuildVenue(version, mapstore::SnapshotOptions());
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  const engine::LandmarkIndex& index = (*venue)->floors()[0].landmarks;
+  const int i = index.FindById("west-corridor");
+  ASSERT_GE(i, 0);
+  const std::vector<double>& axes = index.landmarks()[i].axes_rad;
+  ASSERT_EQ(axes.size(), 2u);
+  EXPECT_NEAR(axes[0], 0.0, 0.01);  // north
+  EXPECT_NEAR(axes[1], kPi, 0.01);  // south
 }
 
 // Over three filter seeds, the median must meet the bounds: one seed can diverge (clang's
