@@ -112,10 +112,8 @@ struct SessionEngine::Impl {
   bool TrustedStart() const {
     return options.initial_position && options.initial_position->sigma_m <= options.trusted_start_sigma_m;
   }
-  bool UsesTurnConstraint() const {
-    return options.turn_constraint && options.filter.use_walls &&
-           (options.mode == TrackMode::kFull || options.mode == TrackMode::kPdrOnly);
-  }
+  // The filter's walls are on (not pdr_wifi, not turned off): the map constrains it.
+  bool UsesMap() const { return FilterOptions(options).use_walls; }
   bool UsesX() const { return options.mode != TrackMode::kPdrOnly && likelihood != nullptr; }
 
   void Emit(int64_t t_us, std::vector<SessionEstimate>* out) {
@@ -190,7 +188,7 @@ struct SessionEngine::Impl {
       }
       const FilterEstimate before = filter.Estimate();
       filter.Step(in);
-      if (s.attitude_yaw_valid && turns.Add(in.yaw_rad) && UsesTurnConstraint()) {
+      if (s.attitude_yaw_valid && turns.Add(in.yaw_rad) && options.turn_constraint && UsesMap()) {
         ConstrainTurn(venue, options.turn, &filter);
       }
       const FilterEstimate after = filter.Estimate();
@@ -257,7 +255,7 @@ struct SessionEngine::Impl {
     if (check) last_recovery_check_us = scan.t_us;
     const bool recover = check && (!TrustedStart() || filter.collapsed());
     const LandmarkPreference preferred(&obs, &venue);
-    const bool prefer = options.landmark_preference && options.mode == TrackMode::kFull;
+    const bool prefer = options.landmark_preference && UsesMap();
     filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
                    options.wifi_weight,
                    recover ? Hypotheses(scan) : std::vector<PositionHypothesis>());

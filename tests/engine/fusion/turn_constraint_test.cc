@@ -98,6 +98,14 @@ ParticleFilterOptions StillOffsets(int particles) {
   return o;
 }
 
+// A step of 1 cm with the INS's yaw: the particles turn where they stand.
+void TurnInPlace(ParticleFilter* pf, double yaw_deg) {
+  StepInput step;
+  step.length_m = 0.01;
+  step.yaw_rad = yaw_deg * kDeg;
+  pf->Step(step);
+}
+
 double HeadingDeg(const ParticleFilter& pf, int i) {
   double h = std::fmod((pf.last_yaw() + pf.offsets()[i]) / kDeg, 360.0);
   return h < 0 ? h + 360 : h;
@@ -112,10 +120,7 @@ TEST(TurnConstraintTest, AnEightyDegreeTurnAtAJunctionBecomesNinety) {
   ParticleFilter pf(floors, StillOffsets(400), 11);
   // Half at the crossing, half 15 m up the north corridor.
   ASSERT_TRUE(pf.Initialize({{0, Vec2(30, 30), 0.3, 1.0}, {0, Vec2(30, 45), 0.3, 1.0}}));
-  StepInput step;
-  step.length_m = 0.01;     // stay put
-  step.yaw_rad = 80 * kDeg;  // the INS says east-north-east
-  pf.Step(step);
+  TurnInPlace(&pf, 80);  // the INS says east-north-east
   const int moved = ConstrainTurn(venue, TurnConstraintOptions(), &pf);
   int at_crossing = 0;
   for (int i = 0; i < pf.size(); ++i) {
@@ -131,22 +136,18 @@ TEST(TurnConstraintTest, AnEightyDegreeTurnAtAJunctionBecomesNinety) {
   EXPECT_EQ(moved, at_crossing);
 
   // A heading 45 deg off every corridor is left alone.
-  step.yaw_rad = 45 * kDeg;
-  pf.Step(step);
+  TurnInPlace(&pf, 45);
   EXPECT_EQ(ConstrainTurn(venue, TurnConstraintOptions(), &pf), 0);
 }
 
 // The turn is reported a step or two after the junction: a particle 1.5 m
-// past it along its new heading still counts; one 4 m past does not.
+// past it along its new heading still counts; one 6 m past does not.
 TEST(TurnConstraintTest, LooksBackAlongTheNewHeading) {
   const Venue venue = PlusVenue();
   const std::vector<const FloorPlan*> floors = {&venue.floors()[0].plan};
   ParticleFilter pf(floors, StillOffsets(200), 5);
   ASSERT_TRUE(pf.Initialize({{0, Vec2(33.5, 30), 0.05, 1.0}, {0, Vec2(38, 30), 0.05, 1.0}}));
-  StepInput step;
-  step.length_m = 0.01;
-  step.yaw_rad = 82 * kDeg;
-  pf.Step(step);
+  TurnInPlace(&pf, 82);
   ConstrainTurn(venue, TurnConstraintOptions(), &pf);
   for (int i = 0; i < pf.size(); ++i) {
     const double expected = pf.x()[i] < 36 ? 90 : 82;
