@@ -1,5 +1,8 @@
 #include "xins/mapstore/snapshot.h"
 
+#include <iterator>
+#include <utility>
+
 #include "absl/strings/str_cat.h"
 
 namespace xins::mapstore {
@@ -123,18 +126,41 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> VenueCache::Get(const std::
   std::shared_ptr<Slot> slot;
   {
     std::lock_guard<std::mutex> lock(mu_);
+    // Forget the versions nobody uses any more.
+    for (auto it = slots_.begin(); it != slots_.end();) {
+      it = it->second->venue.expired() && it->first != std::make_pair(venue_id, version) &&
+                   it->second.use_count() == 1
+               ? slots_.erase(it)
+               : std::next(it);
+    }
     auto& s = slots_[{venue_id, version}];
     if (!s) s = std::make_shared<Slot>();
     slot = s;
   }
-  std::lock_guard<std::mutex> build(slot->build_mu);
-  if (slot->venue) return slot->venue;
-  auto content = store_->LoadVersion(venue_id, version);
-  if (!content.ok()) return content.status();
-  auto venue = BuildVenue(*content, options_);
-  if (!venue.ok()) return venue.status();
-  slot->venue = *venue;
-  return slot->venue;
+  std::shared_ptr<const engine::Venue> venue;
+  {
+    std::lock_guard<std::mutex> build(slot->build_mu);
+    venue = slot->venue.lock();
+    if (!venue) {
+      auto content = store_->LoadVersion(venue_id, version);
+      if (!content.ok()) return content.status();
+      auto built = BuildVenue(*content, options_);
+      if (!built.ok()) return built.status();
+      venue = *built;
+      slot->venue = venue;
+    }
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  auto [it, fresh] = newest_.try_emplace(venue_id, version, venue);
+  if (!fresh && version >= it->second.first) it->second = {version, venue};
+  return venue;
+}
+
+size_t VenueCache::live() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  size_t n = 0;
+  for (const auto& [key, slot] : slots_) n += !slot->venue.expired();
+  return n;
 }
 
 }  // namespace xins::mapstore

@@ -22,6 +22,7 @@
 #include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
 
 namespace xins::mapstore {
@@ -1100,6 +1101,44 @@ TEST(StoreMapsMemoryTest, InMemoryStoreUsesOneConnection) {
   absl::StatusOr<MapContent> loaded = (*store)->LoadVersion("mall", 1);
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ(loaded->models["wifi"], "w");
+}
+
+// VenueCache (snapshot.h): the newest version asked for is held; an older one
+// lives while a session pins it, is shared meanwhile, and is then released.
+TEST_F(StoreMapsTest, TheVenueCacheKeepsTheNewestVersionAndThePinnedOnes) {
+  FloorRecord floor = MakeFloor("F1", 0, 20, 20);
+  floor.geojson = R"({"type":"FeatureCollection","features":[
+    {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+     "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
+  ASSERT_TRUE(store_->PutFloor(floor).ok());
+  for (const char* note : {"v1", "v2", "v3"}) ASSERT_TRUE(store_->Publish("mall", note, {}).ok());
+  VenueCache cache(store_.get(), SnapshotOptions());
+  auto v1 = cache.Get("mall", 1);
+  ASSERT_TRUE(v1.ok()) << v1.status();
+  std::shared_ptr<const engine::Venue> pinned = *v1;  // a session on version 1
+  std::weak_ptr<const engine::Venue> v2;
+  {
+    auto got = cache.Get("mall", 2);
+    ASSERT_TRUE(got.ok()) << got.status();
+    v2 = *got;
+  }
+  EXPECT_FALSE(v2.expired());  // the newest so far: held without a session
+  ASSERT_TRUE(cache.Get("mall", 3).ok());
+  EXPECT_TRUE(v2.expired());   // superseded and unpinned: released
+  EXPECT_EQ(cache.live(), 2u);  // version 3, and version 1 for its session
+  auto again = cache.Get("mall", 1);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->get(), pinned.get());  // shared, not rebuilt
+  again->reset();
+  v1->reset();
+  pinned.reset();
+  EXPECT_EQ(cache.live(), 1u);
+  // An older version asked for later does not displace the newest.
+  std::weak_ptr<const engine::Venue> v3 = *cache.Get("mall", 3);
+  ASSERT_TRUE(cache.Get("mall", 2).ok());
+  EXPECT_FALSE(v3.expired());
+  EXPECT_FALSE(cache.Get("mall", 9).ok());
+  EXPECT_FALSE(cache.Get("nowhere", 1).ok());
 }
 
 }  // namespace

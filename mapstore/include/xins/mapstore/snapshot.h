@@ -7,8 +7,11 @@
 //   BuildVenue    the immutable engine::Venue of a published version: each floor's GeoJSON
 //                 imported into its FloorPlan (walls, walkable area) and landmarks (declared
 //                 ones, GeoJSON ones, derived corridor junctions), and the WiFi model loaded.
-//   VenueCache    one shared snapshot per (venue, version), built on first use and kept for
-//                 the life of the process (versions are few); admin uploads never touch it.
+//   VenueCache    one shared snapshot per (venue, version), built on first use; admin uploads
+//                 never touch it. It holds the newest version asked for of each venue; an
+//                 older one lives only while a session pins it (and a second session asking
+//                 for it meanwhile shares it), so a venue republished all day keeps one
+//                 snapshot plus those its running sessions use.
 #ifndef XINS_MAPSTORE_SNAPSHOT_H_
 #define XINS_MAPSTORE_SNAPSHOT_H_
 
@@ -53,16 +56,20 @@ class VenueCache {
   // the same version build it once.
   absl::StatusOr<std::shared_ptr<const engine::Venue>> Get(const std::string& venue_id,
                                                            int64_t version);
+  // Versions with a snapshot alive (held, or pinned by a session), for tests and metrics.
+  size_t live() const;
 
  private:
   struct Slot {
     std::mutex build_mu;
-    std::shared_ptr<const engine::Venue> venue;
+    std::weak_ptr<const engine::Venue> venue;
   };
   const Store* store_;
   const SnapshotOptions options_;
-  std::mutex mu_;
+  mutable std::mutex mu_;
   std::map<std::pair<std::string, int64_t>, std::shared_ptr<Slot>> slots_;
+  // Per venue: its newest version asked for, held.
+  std::map<std::string, std::pair<int64_t, std::shared_ptr<const engine::Venue>>> newest_;
 };
 
 }  // namespace xins::mapstore
