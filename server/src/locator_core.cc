@@ -36,6 +36,48 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
 
 }  // namespace
 
+namespace {
+
+// What a session refined, written back when it ends (see TrackSession): the calibration sets
+// it found with the stored ones and the refit on them, and its device model's RSSI offset.
+void SaveDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
+                     const std::string& device_id, const std::string& device_model,
+                     double initial_rssi_weight) {
+  engine->FinishCalibration();
+  if (!device_id.empty() && engine->fresh_calibration_sets() > 0) {
+    mapstore::DeviceCalibration c;
+    c.device_id = device_id;
+    c.sets = engine->calibration_sets();
+    c.fitted = engine->calibration_refit();
+    bool write = true;
+    if (c.fitted) {
+      c.fit = *engine->calibration();
+      c.static_sets = static_cast<int>(c.sets.size());
+      c.residual = engine->calibration_residual();
+    } else {
+      // New sets but no refit: the stored fit, if any, stays as it is (and nothing is
+      // written when it cannot be read: the put would drop it).
+      auto stored = store->GetDeviceCalibration(device_id);
+      write = stored.ok();
+      if (write && stored->has_value() && (*stored)->fitted) {
+        std::vector<engine::CalibrationSet> sets = std::move(c.sets);
+        c = **stored;
+        c.sets = std::move(sets);
+      }
+    }
+    if (write) (void)store->PutDeviceCalibration(c);
+  }
+  const double weight = engine->rssi_offset_weight();
+  if (device_model.empty() || !(weight > initial_rssi_weight)) return;
+  mapstore::DeviceModelState state;
+  state.model = device_model;
+  state.rssi_offset_db = engine->rssi_offset_db();
+  state.weight = weight;
+  (void)store->PutDeviceModel(state);
+}
+
+}  // namespace
+
 TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
                            std::shared_ptr<const engine::Venue> v,
                            const engine::SessionOptions& options, std::string id,
@@ -53,42 +95,13 @@ TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* stor
 }
 
 TrackSession::~TrackSession() {
-  // No batch task holds the session any more: the engine is quiet.
-  if (store_) SaveCalibration();
-  const double weight = engine->rssi_offset_weight();
-  if (device_model.empty() || !store_ || !(weight > initial_rssi_weight_)) return;
-  mapstore::DeviceModelState state;
-  state.model = device_model;
-  state.rssi_offset_db = engine->rssi_offset_db();
-  state.weight = weight;
-  boost::asio::post(*pool_, [store = store_, state] { (void)store->PutDeviceModel(state); });
-}
-
-void TrackSession::SaveCalibration() {
-  engine->FinishCalibration();
-  if (device_id.empty() || engine->fresh_calibration_sets() == 0) return;
-  mapstore::DeviceCalibration c;
-  c.device_id = device_id;
-  c.sets = engine->calibration_sets();
-  const std::optional<engine::AccelCalibration>& fit = engine->calibration();
-  c.fitted = engine->calibration_refit();
-  if (c.fitted) {
-    c.fit = *fit;
-    c.static_sets = static_cast<int>(c.sets.size());
-    c.residual = engine->calibration_residual();
-  }
-  boost::asio::post(*pool_, [store = store_, c = std::move(c)]() mutable {
-    if (!c.fitted) {
-      // New sets but no refit: the stored fit, if any, stays as it is.
-      auto stored = store->GetDeviceCalibration(c.device_id);
-      if (!stored.ok()) return;
-      if (stored->has_value() && (*stored)->fitted) {
-        std::vector<engine::CalibrationSet> sets = std::move(c.sets);
-        c = **stored;
-        c.sets = std::move(sets);
-      }
-    }
-    (void)store->PutDeviceCalibration(c);
+  // No batch task holds the session any more: the engine is quiet. Its last calibration refit
+  // and the store writes run on the worker pool, not on the thread that dropped the last
+  // reference (often a gRPC thread, which never runs filter work).
+  if (!store_) return;
+  boost::asio::post(*pool_, [engine = std::move(engine), store = store_, device_id = device_id,
+                             device_model = device_model, initial = initial_rssi_weight_] {
+    SaveDeviceState(engine.get(), store, device_id, device_model, initial);
   });
 }
 

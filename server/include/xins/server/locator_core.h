@@ -50,7 +50,8 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 //
 // Device state improves over sessions: a session starts from its device's stored accelerometer
 // calibration (and quasi-static sets) and its device model's RSSI offset, and when it ends (the
-// last reference drops) what it refined is written back on the worker pool: the sets it found
+// last reference drops) its engine moves to the worker pool, which finishes its calibration
+// and writes back what it refined: the sets it found
 // with the stored ones and the calibration refit on them (engine OnlineCalibrator), and the
 // offset. Two sessions of one device at once: the last to end wins.
 class TrackSession {
@@ -62,7 +63,8 @@ class TrackSession {
 
   boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
   const std::shared_ptr<const engine::Venue> venue;
-  const std::unique_ptr<engine::SessionEngine> engine;  // used on `strand` only
+  // Used on `strand` only; handed to the pool when the session ends.
+  std::unique_ptr<engine::SessionEngine> engine;
   const std::string device_id;
   const std::string device_model;
   const int64_t started_unix_ms;
@@ -87,9 +89,6 @@ class TrackSession {
   std::unique_ptr<SessionRecorder> recorder;
 
  private:
-  // Writes this session's calibration sets and refit back (see the class comment).
-  void SaveCalibration();
-
   std::atomic<std::chrono::steady_clock::rep> last_active_{0};
   boost::asio::thread_pool* const pool_;
   mapstore::Store* const store_;
