@@ -373,6 +373,45 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   return src;
 }
 
+// The sources of the traces a run replays. With --duration each trace is replayed again and
+// again (a session per pass), and parsing a gzipped trace into batches for every pass made the
+// client cost as much CPU as the server it loads (at 500 sessions, 71% of a core against
+// xinsd's 89%), so each path is loaded once then (errors too) and shared read-only by its
+// sessions. Without --duration each path plays once and nothing is kept.
+class SourceCache {
+ public:
+  explicit SourceCache(bool keep) : keep_(keep) {}
+
+  absl::StatusOr<std::shared_ptr<const Source>> Get(const Flags& flags, const std::string& path) {
+    if (!keep_) return Load(flags, path);
+    std::shared_ptr<Slot> slot;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      auto& s = slots_[path];
+      if (!s) s = std::make_shared<Slot>();
+      slot = s;
+    }
+    std::call_once(slot->once, [&] { slot->source = Load(flags, path); });
+    return slot->source;
+  }
+
+ private:
+  struct Slot {
+    std::once_flag once;
+    absl::StatusOr<std::shared_ptr<const Source>> source;
+  };
+  static absl::StatusOr<std::shared_ptr<const Source>> Load(const Flags& flags,
+                                                            const std::string& path) {
+    auto loaded = LoadSource(flags, path);
+    if (!loaded.ok()) return loaded.status();
+    return std::make_shared<const Source>(*std::move(loaded));
+  }
+
+  const bool keep_;
+  std::mutex mu_;
+  std::map<std::string, std::shared_ptr<Slot>> slots_;
+};
+
 std::string StatusText(const grpc::Status& st) {
   return absl::StrCat(absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())),
                       ": ", st.error_message());
@@ -382,19 +421,21 @@ std::string StatusText(const grpc::Status& st) {
 // how many sessions of this trace started before; each copy is another phone (device id
 // "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
 SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
-                        const std::shared_ptr<grpc::Channel>& channel, Output* out,
+                        SourceCache* sources, const std::shared_ptr<grpc::Channel>& channel,
+                        Output* out,
                         Plotter* plotter, std::atomic<int64_t>* batches_counter,
                         std::optional<Clock::time_point> deadline) {
   SessionResult r;
-  auto loaded = LoadSource(flags, path);
+  auto loaded = sources->Get(flags, path);
   if (!loaded.ok()) {
     r.trace_id = xc::TraceIdFromPath(path);
     r.error = std::string(loaded.status().message());
     return r;
   }
-  Source& src = *loaded;
+  const Source& src = **loaded;
   r.trace_id = src.id;
-  if (copy > 0) src.start.set_device_id(absl::StrCat(src.start.device_id(), "-", copy));
+  v1::TrackStart start = src.start;
+  if (copy > 0) start.set_device_id(absl::StrCat(start.device_id(), "-", copy));
 
   std::mutex mu;
   std::map<uint64_t, Clock::time_point> sent_at;
@@ -436,7 +477,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
         te_proto.batch_seq()));
   };
   grpc::Status st;
-  auto client = xc::TrackClient::Start(channel, src.start, callbacks, &st);
+  auto client = xc::TrackClient::Start(channel, start, callbacks, &st);
   if (!client) {
     r.error = absl::StrCat("cannot start a Track session: ", StatusText(st));
     return r;
@@ -446,11 +487,15 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
   const Clock::time_point wall0 = Clock::now();
   const int64_t trace0 = src.batches.empty() ? 0 : xc::BatchEndMs(src.batches.front());
   int64_t last_scan_sent_ms = -1;
-  for (v1::SensorBatch& b : src.batches) {
+  v1::SensorBatch thinned;  // a batch without the scans the hints did not ask for
+  for (const v1::SensorBatch& source_batch : src.batches) {
     if (deadline && Clock::now() >= *deadline) break;
-    r.scans_total += b.wifi_size();
-    if (flags.obey_scan_hints && b.wifi_size() > 0) {
-      auto* scans = b.mutable_wifi();
+    r.scans_total += source_batch.wifi_size();
+    const v1::SensorBatch* batch = &source_batch;
+    if (flags.obey_scan_hints && source_batch.wifi_size() > 0) {
+      thinned = source_batch;
+      batch = &thinned;
+      auto* scans = thinned.mutable_wifi();
       for (int i = 0; i < scans->size();) {
         const int64_t t = scans->Get(i).t_us() / 1000;
         if (last_scan_sent_ms < 0 || t - last_scan_sent_ms >= hint_ms.load()) {
@@ -461,6 +506,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
         }
       }
     }
+    const v1::SensorBatch& b = *batch;
     r.scans_sent += b.wifi_size();
     if (flags.speed > 0) {
       const double offset_ms = (xc::BatchEndMs(b) - trace0) / flags.speed;
@@ -630,6 +676,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   auto channel = grpc::CreateCustomChannel(flags.server, *credentials, args);
+  SourceCache sources(/*keep=*/flags.duration_s > 0);
   std::unique_ptr<Plotter> plotter;
   if (!flags.plot_dir.empty()) {
     std::error_code ec;
@@ -683,7 +730,8 @@ int main(int argc, char** argv) {
         const size_t i = next++;
         if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
         SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()],
-                                    i / flags.traces.size(), channel, &out, plotter.get(),
+                                    i / flags.traces.size(), &sources, channel, &out,
+                                    plotter.get(),
                                     &batches, deadline);
         ++done;
         if (!r.ok) {

@@ -167,6 +167,19 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
             self.assertEqual(r.returncode, 2)
             self.assertIn("bad value", r.stderr)
 
+    def test_looped_passes_replay_the_whole_trace_each_time(self):
+        # With --duration the trace is loaded once and shared by its passes; thinning the scans
+        # for --obey-scan-hints must not eat into the next pass's (scans_total counts each
+        # pass's scans before the thinning).
+        once = json.loads(self.replay("--obey-scan-hints", self.walk).stdout.strip().splitlines()[-1])
+        self.assertGreater(once["scans_total"], once["scans_sent"])
+        r = self.replay("--obey-scan-hints", "--duration", "3", self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual(summary["failed"], 0)
+        self.assertGreaterEqual(summary["sessions"], 3)
+        # Every pass but the last (cut at the deadline) saw all of the trace's scans.
+        self.assertGreaterEqual(summary["scans_total"], (summary["sessions"] - 1) * once["scans_total"])
+
     def test_pdr_only_starts_at_the_first_waypoint_when_asked(self):
         # pdr_only needs an initial position, which an ILC trace does not carry: refused with the
         # server's reason, unless --start-at-first-waypoint gives the trace's first waypoint.
