@@ -73,7 +73,7 @@ grpc::Status TrackClient::OpenOnce(bool resume) {
     return grpc::Status(grpc::StatusCode::INTERNAL,
                         "the server's first Track response was not TrackStarted");
   }
-  std::deque<v1::SensorBatch> resend;
+  std::deque<std::shared_ptr<const v1::TrackRequest>> resend;
   {
     std::lock_guard<std::mutex> lock(mu_);
     started_ = response.started();
@@ -83,10 +83,8 @@ grpc::Status TrackClient::OpenOnce(bool resume) {
   }
   if (callbacks_.on_started) callbacks_.on_started(response.started());
   reader_ = std::thread([this] { ReadLoop(); });
-  for (const v1::SensorBatch& b : resend) {
-    v1::TrackRequest r;
-    *r.mutable_batch() = b;
-    if (!stream_->Write(r)) break;  // broken again: the next Send or Finish sees it
+  for (const auto& r : resend) {
+    if (!stream_->Write(*r)) break;  // broken again: the next Send or Finish sees it
   }
   return grpc::Status::OK;
 }
@@ -130,28 +128,32 @@ void TrackClient::ReadLoop() {
 void TrackClient::Answered(uint64_t seq) {
   std::lock_guard<std::mutex> lock(mu_);
   answered_seq_ = std::max(answered_seq_, seq);
-  while (!unanswered_.empty() && unanswered_.front().seq() <= answered_seq_) {
+  while (!unanswered_.empty() && unanswered_.front()->batch().seq() <= answered_seq_) {
     unanswered_.pop_front();
   }
 }
 
 grpc::Status TrackClient::Send(const v1::SensorBatch& batch) {
+  auto request = std::make_shared<v1::TrackRequest>();
+  *request->mutable_batch() = batch;
+  return Send(std::move(request));
+}
+
+grpc::Status TrackClient::Send(std::shared_ptr<const v1::TrackRequest> request) {
   if (finished_ || !stream_) {
     return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "the Track stream has ended");
   }
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    unanswered_.push_back(batch);
-    while (unanswered_.size() > options_.max_unanswered) unanswered_.pop_front();
+  if (!request || !request->has_batch()) {
+    return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "Send needs a request with a batch");
   }
   bool broken;
   {
     std::lock_guard<std::mutex> lock(mu_);
+    unanswered_.push_back(request);
+    while (unanswered_.size() > options_.max_unanswered) unanswered_.pop_front();
     broken = reader_done_;
   }
-  v1::TrackRequest request;
-  *request.mutable_batch() = batch;
-  if (!broken && stream_->Write(request)) return grpc::Status::OK;
+  if (!broken && stream_->Write(*request)) return grpc::Status::OK;
 
   grpc::Status st = EndStream();
   if (st.error_code() != grpc::StatusCode::UNAVAILABLE) {

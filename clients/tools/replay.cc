@@ -327,10 +327,22 @@ class Plotter {
 struct Source {
   std::string id;
   v1::TrackStart start;
-  std::vector<v1::SensorBatch> batches;
+  // Each request holds one batch, built once and shared by every pass that sends it.
+  std::vector<std::shared_ptr<const v1::TrackRequest>> requests;
   std::vector<xc::TraceWaypoint> waypoints;
   std::string truth_floor;
 };
+
+std::vector<std::shared_ptr<const v1::TrackRequest>> Requests(std::vector<v1::SensorBatch> batches) {
+  std::vector<std::shared_ptr<const v1::TrackRequest>> out;
+  out.reserve(batches.size());
+  for (v1::SensorBatch& b : batches) {
+    auto r = std::make_shared<v1::TrackRequest>();
+    r->mutable_batch()->Swap(&b);
+    out.push_back(std::move(r));
+  }
+  return out;
+}
 
 absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   Source src;
@@ -341,7 +353,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
     src.id.resize(src.id.size() - std::string(".xrec.gz").size());
     src.start = std::move(rec->start);
     if (!flags.venue.empty()) src.start.set_venue_id(flags.venue);
-    src.batches = std::move(rec->batches);
+    src.requests = Requests(std::move(rec->batches));
     return src;
   }
   src.id = xc::TraceIdFromPath(path);
@@ -350,7 +362,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   src.truth_floor = xc::TruthFloor(path, *trace);
   xc::BatchOptions bo;
   bo.batch_ms = flags.batch_ms;
-  src.batches = xc::BatchesFromTrace(*trace, bo);
+  src.requests = Requests(xc::BatchesFromTrace(*trace, bo));
   src.waypoints = std::move(trace->waypoints);
   src.start.set_venue_id(flags.venue);
   src.start.set_device_id("replay-" + src.id);
@@ -485,17 +497,15 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
   const int64_t map_version = client->started().map_version();
 
   const Clock::time_point wall0 = Clock::now();
-  const int64_t trace0 = src.batches.empty() ? 0 : xc::BatchEndMs(src.batches.front());
+  const int64_t trace0 = src.requests.empty() ? 0 : xc::BatchEndMs(src.requests.front()->batch());
   int64_t last_scan_sent_ms = -1;
-  v1::SensorBatch thinned;  // a batch without the scans the hints did not ask for
-  for (const v1::SensorBatch& source_batch : src.batches) {
+  for (std::shared_ptr<const v1::TrackRequest> request : src.requests) {
     if (deadline && Clock::now() >= *deadline) break;
-    r.scans_total += source_batch.wifi_size();
-    const v1::SensorBatch* batch = &source_batch;
-    if (flags.obey_scan_hints && source_batch.wifi_size() > 0) {
-      thinned = source_batch;
-      batch = &thinned;
-      auto* scans = thinned.mutable_wifi();
+    r.scans_total += request->batch().wifi_size();
+    if (flags.obey_scan_hints && request->batch().wifi_size() > 0) {
+      // This session's own copy, without the scans the hints did not ask for.
+      auto thinned = std::make_shared<v1::TrackRequest>(*request);
+      auto* scans = thinned->mutable_batch()->mutable_wifi();
       for (int i = 0; i < scans->size();) {
         const int64_t t = scans->Get(i).t_us() / 1000;
         if (last_scan_sent_ms < 0 || t - last_scan_sent_ms >= hint_ms.load()) {
@@ -505,8 +515,9 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
           scans->DeleteSubrange(i, 1);
         }
       }
+      request = std::move(thinned);
     }
-    const v1::SensorBatch& b = *batch;
+    const v1::SensorBatch& b = request->batch();
     r.scans_sent += b.wifi_size();
     if (flags.speed > 0) {
       const double offset_ms = (xc::BatchEndMs(b) - trace0) / flags.speed;
@@ -517,7 +528,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
       std::lock_guard<std::mutex> lock(mu);
       sent_at[b.seq()] = Clock::now();
     }
-    st = client->Send(b);
+    st = client->Send(request);
     if (!st.ok()) break;
     if (flags.obey_scan_hints) {
       // A phone decides on its next scan with the answer to its last batch in hand; faster

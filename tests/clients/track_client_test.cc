@@ -188,6 +188,41 @@ TEST_F(TrackClientTest, ACutConnectionIsResumedAndEveryBatchAnswered) {
   for (uint64_t seq = 1; seq <= 8; ++seq) EXPECT_TRUE(seen.answered.count(seq)) << seq;
 }
 
+TEST_F(TrackClientTest, SharedRequestsAreSentAsTheyAreAndResentAfterACut) {
+  // The load-test path: requests built once, sent by reference; after a cut the unanswered
+  // ones are resent from the same objects, which stay as they were.
+  std::vector<std::shared_ptr<const v1::TrackRequest>> requests;
+  for (uint64_t seq = 1; seq <= 6; ++seq) {
+    auto r = std::make_shared<v1::TrackRequest>();
+    *r->mutable_batch() = Batch(seq, /*wifi=*/seq <= 2);
+    requests.push_back(std::move(r));
+  }
+  const std::string before = requests[4]->SerializeAsString();
+  Seen seen;
+  grpc::Status st;
+  auto client = TrackClient::Start(channel_, Start(), seen.Callbacks(), &st);
+  ASSERT_TRUE(client) << st.error_message();
+  for (int k = 0; k < 3; ++k) ASSERT_TRUE(client->Send(requests[k]).ok());
+  ASSERT_TRUE(WaitFor([&] { return seen.Has(3); }));
+  proxy_->Cut();
+  for (int k = 3; k < 6; ++k) {
+    st = client->Send(requests[k]);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+  }
+  st = client->Finish();
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  EXPECT_GE(client->reconnects(), 1);
+  for (uint64_t seq = 1; seq <= 6; ++seq) EXPECT_TRUE(seen.answered.count(seq)) << seq;
+  EXPECT_EQ(requests[4]->SerializeAsString(), before);
+  // A request without a batch is refused before anything is sent.
+  auto other = TrackClient::Start(channel_, Start(), seen.Callbacks(), &st);
+  ASSERT_TRUE(other) << st.error_message();
+  EXPECT_EQ(other->Send(std::make_shared<v1::TrackRequest>()).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(other->Send(nullptr).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_TRUE(other->Finish().ok());
+}
+
 TEST_F(TrackClientTest, AnUnknownVenueIsAFinalStatus) {
   Seen seen;
   v1::TrackStart start = Start();

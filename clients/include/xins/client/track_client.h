@@ -63,6 +63,9 @@ class TrackClient {
 
   // Sends one batch, reconnecting first if the stream broke. OK, or the final status.
   grpc::Status Send(const v1::SensorBatch& batch);
+  // The same for a request holding a batch, kept (not copied) until the server answers it: a
+  // caller that sends the same batches again and again (a load test) builds each once.
+  grpc::Status Send(std::shared_ptr<const v1::TrackRequest> request);
   // Half-closes and waits until the server has answered and ended the stream (reconnecting
   // to deliver unanswered batches if it broke). Returns the final status.
   grpc::Status Finish();
@@ -96,7 +99,7 @@ class TrackClient {
 
   mutable std::mutex mu_;
   v1::TrackStarted started_;
-  std::deque<v1::SensorBatch> unanswered_;
+  std::deque<std::shared_ptr<const v1::TrackRequest>> unanswered_;  // each holds a batch
   uint64_t answered_seq_ = 0;
   bool reader_done_ = false;
   int reconnects_ = 0;
