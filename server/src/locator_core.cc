@@ -40,7 +40,7 @@ namespace {
 
 // What a session refined, written back when it ends (see TrackSession): the calibration sets
 // it found with the stored ones and the refit on them, and its device model's RSSI offset.
-void SaveDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
+void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
                      const std::string& device_id, const std::string& device_model,
                      double initial_rssi_weight) {
   engine->FinishCalibration();
@@ -98,11 +98,16 @@ TrackSession::~TrackSession() {
   // No batch task holds the session any more: the engine is quiet. Its last calibration refit
   // and the store writes run on the worker pool, not on the thread that dropped the last
   // reference (often a gRPC thread, which never runs filter work).
-  if (!store_) return;
+  if (!store_ || device_state_saved_) return;
   boost::asio::post(*pool_, [engine = std::move(engine), store = store_, device_id = device_id,
                              device_model = device_model, initial = initial_rssi_weight_] {
-    SaveDeviceState(engine.get(), store, device_id, device_model, initial);
+    WriteDeviceState(engine.get(), store, device_id, device_model, initial);
   });
+}
+
+void TrackSession::SaveDeviceState() {
+  if (!store_ || device_state_saved_.exchange(true)) return;
+  WriteDeviceState(engine.get(), store_, device_id, device_model, initial_rssi_weight_);
 }
 
 std::optional<TrackSession::Last> TrackSession::LastEstimate() const {

@@ -172,6 +172,16 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     if (pending_batches_ != 0) return;
     if (drain_status_) {
       FinishLocked(*drain_status_);
+    } else if (client_done_ && session_ && !finishing_ && !ctx_->IsCancelled()) {
+      // A clean end: the session's device state is written (on its strand, after its last
+      // batch) before the final status, so the client's next session starts from it.
+      if (saving_) return;
+      saving_ = true;
+      boost::asio::post(session_->strand, [link = link_, session = session_] {
+        session->SaveDeviceState();
+        std::lock_guard<std::mutex> link_lock(link->mu);
+        if (link->reactor) link->reactor->FinishOnce(grpc::Status::OK);
+      });
     } else if (client_done_) {
       FinishLocked(grpc::Status::OK);
     }
@@ -309,6 +319,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   bool starting_ = false;
   bool finishing_ = false;
   bool client_done_ = false;
+  bool saving_ = false;  // a clean end's device-state write is on the session's strand
   bool reading_paused_ = false;
   bool end_session_ = false;
   int pending_batches_ = 0;

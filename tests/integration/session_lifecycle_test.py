@@ -313,32 +313,30 @@ class SessionLifecycleTest(base.XinsdFixture, unittest.TestCase):
             return [r.estimate.estimate.calibration for r in st.responses
                     if r.HasField("estimate")]
 
-        def stored(wanted_sets, fitted):
-            deadline = time.time() + 10
-            while True:  # the session's state is written on the worker pool as it ends
-                with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
-                    n = db.execute("SELECT count(*) FROM device_calibration_sets "
-                                   "WHERE device_id = 'calib-phone'").fetchone()[0]
-                    fit = db.execute("SELECT bias_x, bias_y, bias_z, scale_x, scale_y, scale_z, "
-                                     "static_sets FROM device_calibrations "
-                                     "WHERE device_id = 'calib-phone'").fetchone()
-                if (n == wanted_sets and (fit is not None) == fitted) or time.time() > deadline:
-                    return n, fit
-                time.sleep(0.1)
+        def stored():
+            # A stream the client closes has its device state written before its final status:
+            # read at once, no waiting (and the next session, started now, starts from it).
+            with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+                n = db.execute("SELECT count(*) FROM device_calibration_sets "
+                               "WHERE device_id = 'calib-phone'").fetchone()[0]
+                fit = db.execute("SELECT bias_x, bias_y, bias_z, scale_x, scale_y, scale_z, "
+                                 "static_sets FROM device_calibrations "
+                                 "WHERE device_id = 'calib-phone'").fetchone()
+            return n, fit
 
         C = c.CalibrationState
         first = session(4)
         self.assertEqual(first[0].state, C.STATE_UNCALIBRATED)
         self.assertEqual(first[-1].state, C.STATE_COLLECTING)
         self.assertEqual(first[-1].static_sets, 4)
-        self.assertEqual(stored(4, False), (4, None))
+        self.assertEqual(stored(), (4, None))
 
         second = session(4)
         self.assertEqual(second[0].state, C.STATE_COLLECTING, "starts from the stored sets")
         self.assertEqual(second[0].static_sets, 4)
         self.assertEqual(second[-1].state, C.STATE_CALIBRATED)
         self.assertEqual(second[-1].static_sets, 8)
-        n, fit = stored(8, True)
+        n, fit = stored()
         self.assertEqual(n, 8)
         self.assertIsNotNone(fit, "the fit is stored")
         for i in range(3):

@@ -50,8 +50,8 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 //
 // Device state improves over sessions: a session starts from its device's stored accelerometer
 // calibration (and quasi-static sets) and its device model's RSSI offset, and when it ends (the
-// last reference drops) its engine moves to the worker pool, which finishes its calibration
-// and writes back what it refined: the sets it found
+// last reference drops, unless SaveDeviceState ran before) its engine moves to the worker pool,
+// which finishes its calibration and writes back what it refined: the sets it found
 // with the stored ones and the calibration refit on them (engine OnlineCalibrator), and the
 // offset. Two sessions of one device at once: the last to end wins.
 class TrackSession {
@@ -88,8 +88,15 @@ class TrackSession {
   // Set when xinsd runs with --record-dir; used on `strand` only.
   std::unique_ptr<SessionRecorder> recorder;
 
+  // Writes back what the session refined (see the class comment) now, on `strand`, once its
+  // last batch is done: a Track stream the client closed does this before its final status,
+  // so a session started after that status starts from it. Later calls, and the destructor,
+  // then write nothing.
+  void SaveDeviceState();
+
  private:
   std::atomic<std::chrono::steady_clock::rep> last_active_{0};
+  std::atomic<bool> device_state_saved_{false};
   boost::asio::thread_pool* const pool_;
   mapstore::Store* const store_;
   const double initial_rssi_weight_;
