@@ -208,10 +208,19 @@ struct SessionEngine::Impl {
     if (!hyps.empty()) filter.Initialize(hyps);
   }
 
+  // The WiFi search for the filter's hypotheses: blobs around the peak of each floor's
+  // likelihood (the 8 best fine points; wifi_locate.h, top_k_fine).
+  static WifiLocateOptions HypothesisSearch() {
+    WifiLocateOptions o;
+    o.top_k_fine = 8;
+    return o;
+  }
+
   // WiFi fixes on every floor the scan makes plausible, weighted by floor.
   std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
     std::vector<PositionHypothesis> out;
-    for (const WifiFix& fix : LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05)) {
+    for (const WifiFix& fix :
+         LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05, HypothesisSearch())) {
       out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
                      fix.floor_probabilities[fix.floor]});
     }

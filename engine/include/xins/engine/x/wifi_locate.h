@@ -40,7 +40,13 @@ struct WifiLocateOptions {
   int top_k_coarse = 6;
   double fine_step_m = 1.0;
   double refine_radius_m = 4.0;
-  int top_k_fine = 8;
+  // The fix is the weighted mean of this many fine points: a posterior mean over more of the
+  // likelihood's mass errs less on average than one near its peak. Chosen on the survey role
+  // (xins-wifi-eval --mode cv, 5 folds): metric 17.51 with 8, 17.09 with 60 (mean error 15.36
+  // -> 14.94 m), 17.07 with 200; the same number of likelihood evaluations. The filter's
+  // hypotheses keep 8 (session.cc): their sigma grows with the spread, and wider initial
+  // clouds track worse (48 held-out walks, full mode, 5 seeds: 13.97 with 60 against 13.25).
+  int top_k_fine = 60;
   double min_sigma_m = 1.0;
   // Floors are first scored on a grid this many times coarser; those far behind the best are
   // not searched at coarse_step_m (<= 1 disables the prescreen). Survey role, 48 traces
