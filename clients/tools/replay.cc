@@ -333,6 +333,7 @@ struct Source {
   std::string truth_floor;
 };
 
+// One shared request per batch (the batches are moved in, not copied).
 std::vector<std::shared_ptr<const v1::TrackRequest>> Requests(std::vector<v1::SensorBatch> batches) {
   std::vector<std::shared_ptr<const v1::TrackRequest>> out;
   out.reserve(batches.size());
@@ -434,8 +435,7 @@ std::string StatusText(const grpc::Status& st) {
 // "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
 SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
                         SourceCache* sources, const std::shared_ptr<grpc::Channel>& channel,
-                        Output* out,
-                        Plotter* plotter, std::atomic<int64_t>* batches_counter,
+                        Output* out, Plotter* plotter, std::atomic<int64_t>* batches_counter,
                         std::optional<Clock::time_point> deadline) {
   SessionResult r;
   auto loaded = sources->Get(flags, path);

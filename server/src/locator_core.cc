@@ -34,10 +34,6 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
   return venues(venue->id, venue->published_version);
 }
 
-}  // namespace
-
-namespace {
-
 // What a session refined, written back when it ends (see TrackSession): the calibration sets
 // it found with the stored ones and the refit on them, and its device model's RSSI offset.
 void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
