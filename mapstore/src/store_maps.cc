@@ -919,18 +919,16 @@ absl::StatusOr<MapContent> Store::LoadVersion(std::string_view venue_id,
 
 // ---- Device state ---------------------------------------------------------
 
-absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
-    std::string_view device_id) const {
-  XINS_RETURN_IF_ERROR(
-      ValidateDeviceKey("device_id", device_id, kMaxDeviceIdBytes));
-  std::lock_guard<std::mutex> lock(*read_mu_);
-  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> snapshot,
-                        Transaction::BeginRead(read_db_));
+namespace {
+
+// A device's calibration as `db` sees it (inside the caller's transaction).
+absl::StatusOr<std::optional<DeviceCalibration>> ReadDeviceCalibration(
+    sqlite3* db, std::string_view device_id) {
   DeviceCalibration c;
   c.device_id = std::string(device_id);
   XINS_ASSIGN_OR_RETURN(
       Statement fit,
-      Statement::Prepare(read_db_,
+      Statement::Prepare(db,
                          "SELECT bias_x, bias_y, bias_z, scale_x, "
                          "scale_y, scale_z, static_sets, residual, "
                          "updated_unix_ms FROM device_calibrations "
@@ -948,7 +946,7 @@ absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
   }
   XINS_ASSIGN_OR_RETURN(
       Statement sets,
-      Statement::Prepare(read_db_,
+      Statement::Prepare(db,
                          "SELECT mean_x, mean_y, mean_z, stddev_x, stddev_y, "
                          "stddev_z, num_samples, start_us, end_us FROM "
                          "device_calibration_sets WHERE device_id = ?1 "
@@ -972,22 +970,18 @@ absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
   return std::optional<DeviceCalibration>(std::move(c));
 }
 
-absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
-  XINS_RETURN_IF_ERROR(ValidateCalibration(c));
-  const int64_t now = NowUnixMs();
-  std::lock_guard<std::mutex> lock(mu_);
-  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
-                        Transaction::BeginImmediate(db_));
+// Replaces a device's calibration rows with `c` (inside the caller's write transaction).
+absl::Status WriteDeviceCalibration(sqlite3* db, const DeviceCalibration& c, int64_t now) {
   for (const char* sql : {"DELETE FROM device_calibrations WHERE device_id = ?1",
                           "DELETE FROM device_calibration_sets WHERE device_id = ?1"}) {
-    XINS_ASSIGN_OR_RETURN(Statement stmt, Statement::Prepare(db_, sql));
+    XINS_ASSIGN_OR_RETURN(Statement stmt, Statement::Prepare(db, sql));
     XINS_RETURN_IF_ERROR(stmt.BindText(1, c.device_id));
     XINS_RETURN_IF_ERROR(stmt.Run());
   }
   if (c.fitted) {
     XINS_ASSIGN_OR_RETURN(
         Statement stmt,
-        Statement::Prepare(db_,
+        Statement::Prepare(db,
                            "INSERT INTO device_calibrations("
                            "device_id, bias_x, bias_y, bias_z, scale_x, "
                            "scale_y, scale_z, static_sets, residual, "
@@ -1005,7 +999,7 @@ absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
   }
   XINS_ASSIGN_OR_RETURN(
       Statement insert,
-      Statement::Prepare(db_,
+      Statement::Prepare(db,
                          "INSERT INTO device_calibration_sets(device_id, idx, "
                          "mean_x, mean_y, mean_z, stddev_x, stddev_y, stddev_z, "
                          "num_samples, start_us, end_us) VALUES "
@@ -1024,6 +1018,40 @@ absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
     XINS_RETURN_IF_ERROR(insert.BindInt64(11, set.end_us));
     XINS_RETURN_IF_ERROR(insert.Run());
   }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::optional<DeviceCalibration>> Store::GetDeviceCalibration(
+    std::string_view device_id) const {
+  XINS_RETURN_IF_ERROR(
+      ValidateDeviceKey("device_id", device_id, kMaxDeviceIdBytes));
+  std::lock_guard<std::mutex> lock(*read_mu_);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> snapshot,
+                        Transaction::BeginRead(read_db_));
+  return ReadDeviceCalibration(read_db_, device_id);
+}
+
+absl::Status Store::PutDeviceCalibration(const DeviceCalibration& c) {
+  return UpdateDeviceCalibration(
+      c.device_id, [&c](const std::optional<DeviceCalibration>&) { return c; });
+}
+
+absl::Status Store::UpdateDeviceCalibration(std::string_view device_id,
+                                            const CalibrationUpdate& update) {
+  XINS_RETURN_IF_ERROR(ValidateDeviceKey("device_id", device_id, kMaxDeviceIdBytes));
+  const int64_t now = NowUnixMs();
+  std::lock_guard<std::mutex> lock(mu_);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
+                        Transaction::BeginImmediate(db_));
+  XINS_ASSIGN_OR_RETURN(std::optional<DeviceCalibration> stored,
+                        ReadDeviceCalibration(db_, device_id));
+  std::optional<DeviceCalibration> next = update(stored);
+  if (!next) return absl::OkStatus();  // nothing to write (rolled back)
+  next->device_id = std::string(device_id);
+  XINS_RETURN_IF_ERROR(ValidateCalibration(*next));
+  XINS_RETURN_IF_ERROR(WriteDeviceCalibration(db_, *next, now));
   return transaction->Commit();
 }
 

@@ -4,6 +4,7 @@
 #include <random>
 
 #include "absl/strings/str_cat.h"
+#include "xins/engine/ins/calibration.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
 #include "xins/server/log.h"
@@ -41,27 +42,32 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
                      double initial_rssi_weight) {
   engine->FinishCalibration();
   if (!device_id.empty() && engine->fresh_calibration_sets() > 0) {
-    mapstore::DeviceCalibration c;
-    c.device_id = device_id;
-    c.sets = engine->calibration_sets();
-    c.fitted = engine->calibration_refit();
-    bool write = true;
-    if (c.fitted) {
-      c.fit = *engine->calibration();
-      c.static_sets = static_cast<int>(c.sets.size());
-      c.residual = engine->calibration_residual();
-    } else {
-      // New sets but no refit: the stored fit, if any, stays as it is (and nothing is
-      // written when it cannot be read: the put would drop it).
-      auto stored = store->GetDeviceCalibration(device_id);
-      write = stored.ok();
-      if (write && stored->has_value() && (*stored)->fitted) {
-        std::vector<engine::CalibrationSet> sets = std::move(c.sets);
-        c = **stored;
-        c.sets = std::move(sets);
-      }
-    }
-    if (write) (void)store->PutDeviceCalibration(c);
+    // Read and written in one transaction, merged with what is stored now: another session
+    // of the same device may have ended since this one loaded its state.
+    (void)store->UpdateDeviceCalibration(
+        device_id, [engine](const std::optional<mapstore::DeviceCalibration>& stored) {
+          mapstore::DeviceCalibration c;
+          // This session's sets first (fresh, then those it started from), then any another
+          // session stored meanwhile; MergeCalibrationSets drops repeats.
+          c.sets = engine::MergeCalibrationSets(
+              stored ? stored->sets : std::vector<engine::CalibrationSet>(),
+              engine->calibration_sets());
+          if (engine->calibration_refit()) {
+            c.fitted = true;
+            c.fit = *engine->calibration();
+            c.static_sets = static_cast<int>(engine->calibration_sets().size());
+            c.residual = engine->calibration_residual();
+          } else if (stored && stored->fitted) {
+            // New sets but no refit: the stored fit stays as it is.
+            c.fitted = true;
+            c.fit = stored->fit;
+            c.static_sets = stored->static_sets;
+            c.residual = stored->residual;
+          } else {
+            c.fitted = false;
+          }
+          return std::optional<mapstore::DeviceCalibration>(std::move(c));
+        });
   }
   const double weight = engine->rssi_offset_weight();
   if (device_model.empty() || !(weight > initial_rssi_weight)) return;

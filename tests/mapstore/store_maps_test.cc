@@ -14,6 +14,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <thread>
 #include <utility>
@@ -1101,6 +1102,57 @@ TEST(StoreMapsMemoryTest, InMemoryStoreUsesOneConnection) {
   absl::StatusOr<MapContent> loaded = (*store)->LoadVersion("mall", 1);
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ(loaded->models["wifi"], "w");
+}
+
+// UpdateDeviceCalibration reads and writes in one transaction: writers that
+// each add a set to what is stored all keep theirs, however they interleave.
+TEST_F(StoreMapsTest, ConcurrentCalibrationUpdatesKeepEveryWritersSets) {
+  constexpr int kWriters = 8, kEach = 3;
+  std::vector<std::thread> writers;
+  std::atomic<int> failures{0};
+  for (int w = 0; w < kWriters; ++w) {
+    writers.emplace_back([&, w] {
+      for (int k = 0; k < kEach; ++k) {
+        const int64_t id = w * kEach + k;
+        absl::Status st = store_->UpdateDeviceCalibration(
+            "shared-phone", [id](const std::optional<DeviceCalibration>& stored) {
+              DeviceCalibration c = stored.value_or(DeviceCalibration{});
+              c.fitted = false;
+              engine::CalibrationSet set;
+              set.mean = Eigen::Vector3d(0.1 * static_cast<double>(id), 9.8, 0);
+              set.num_samples = 100;
+              set.start_us = id;
+              set.end_us = id + 1;
+              c.sets.push_back(set);
+              return std::optional<DeviceCalibration>(c);
+            });
+        if (!st.ok()) ++failures;
+      }
+    });
+  }
+  for (std::thread& t : writers) t.join();
+  EXPECT_EQ(failures.load(), 0);
+  auto got = store_->GetDeviceCalibration("shared-phone");
+  ASSERT_TRUE(got.ok() && got->has_value()) << got.status();
+  std::set<int64_t> starts;
+  for (const auto& set : (*got)->sets) starts.insert(set.start_us);
+  EXPECT_EQ(starts.size(), static_cast<size_t>(kWriters * kEach));
+
+  // nullopt leaves the row as it is; an invalid result is refused and changes nothing.
+  EXPECT_TRUE(store_->UpdateDeviceCalibration("shared-phone", [](const auto&) {
+                      return std::optional<DeviceCalibration>();
+                    }).ok());
+  EXPECT_EQ(store_->UpdateDeviceCalibration("shared-phone", [](const auto& stored) {
+              DeviceCalibration c = *stored;
+              c.sets[0].mean.x() = NAN;
+              return std::optional<DeviceCalibration>(c);
+            }).code(),
+            absl::StatusCode::kInvalidArgument);
+  got = store_->GetDeviceCalibration("shared-phone");
+  ASSERT_TRUE(got.ok() && got->has_value());
+  EXPECT_EQ((*got)->sets.size(), static_cast<size_t>(kWriters * kEach));
+  EXPECT_EQ(store_->UpdateDeviceCalibration("", [](const auto& s) { return s; }).code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 // VenueCache (snapshot.h): the newest version asked for is held; an older one

@@ -549,6 +549,14 @@ class Store {
   absl::StatusOr<std::optional<DeviceCalibration>> GetDeviceCalibration(
       std::string_view device_id) const;
   absl::Status PutDeviceCalibration(const DeviceCalibration& calibration);
+  // Read, change and write a device's calibration in one write transaction: `update` gets
+  // what is stored (nullopt if nothing) and returns what to store (its device_id is set to
+  // `device_id`), or nullopt to leave it. Two sessions of one device that end together each
+  // see the other's sets, where a Get then a Put would drop the first writer's.
+  using CalibrationUpdate = std::function<std::optional<DeviceCalibration>(
+      const std::optional<DeviceCalibration>& stored)>;
+  absl::Status UpdateDeviceCalibration(std::string_view device_id,
+                                       const CalibrationUpdate& update);
   absl::StatusOr<std::optional<DeviceModelState>> GetDeviceModel(
       std::string_view model) const;
   absl::Status PutDeviceModel(const DeviceModelState& state);

@@ -53,7 +53,8 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // last reference drops, unless SaveDeviceState ran before) its engine moves to the worker pool,
 // which finishes its calibration and writes back what it refined: the sets it found
 // with the stored ones and the calibration refit on them (engine OnlineCalibrator), and the
-// offset. Two sessions of one device at once: the last to end wins.
+// offset. Two sessions of one device at once: each merges its sets with what the other stored
+// (Store::UpdateDeviceCalibration); the last refit to end is the fit.
 class TrackSession {
  public:
   TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
