@@ -156,6 +156,11 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> VenueCache::Get(const std::
   return venue;
 }
 
+void VenueCache::Forget(const std::string& venue_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  newest_.erase(venue_id);
+}
+
 size_t VenueCache::live() const {
   std::lock_guard<std::mutex> lock(mu_);
   size_t n = 0;

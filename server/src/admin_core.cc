@@ -74,6 +74,7 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
                      " live session(s); retry later or set force=true to end them"));
   }
   if (auto st = store_->DeleteVenue(req.venue_id()); !st.ok()) return st;
+  if (snapshots_) snapshots_->Forget(req.venue_id());
   v1::DeleteVenueResponse out;
   if (pinned > 0) {
     out.set_ended_sessions(sessions_->TerminateVenue(

@@ -194,10 +194,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
                           : static_cast<int>(kWorkerThreadsPerCore *
                                              std::max(1u, std::thread::hardware_concurrency()));
   s.pool = std::make_unique<boost::asio::thread_pool>(threads);
-  s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get());
+  s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
+  s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get(), s.venues.get());
   s.admin_service =
       std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
-  s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
   VenueLoader venues = [cache = s.venues.get()](const std::string& id, int64_t version) {
     return cache->Get(id, version);
   };

@@ -1191,6 +1191,10 @@ TEST_F(StoreMapsTest, TheVenueCacheKeepsTheNewestVersionAndThePinnedOnes) {
   EXPECT_FALSE(v3.expired());
   EXPECT_FALSE(cache.Get("mall", 9).ok());
   EXPECT_FALSE(cache.Get("nowhere", 1).ok());
+  // A deleted venue is not held any more.
+  cache.Forget("mall");
+  EXPECT_TRUE(v3.expired());
+  EXPECT_EQ(cache.live(), 0u);
 }
 
 }  // namespace

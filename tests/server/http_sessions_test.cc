@@ -90,6 +90,23 @@ class HttpSessionsTest : public ::testing::Test {
   std::unique_ptr<HttpSessions> sessions_;
 };
 
+TEST_F(HttpSessionsTest, DeletingAVenueReleasesItsSnapshot) {
+  // The serving snapshot of a venue is held until the venue is deleted through the admin API.
+  std::weak_ptr<const engine::Venue> snapshot;
+  {
+    auto got = cache_->Get("mall", 1);
+    ASSERT_TRUE(got.ok()) << got.status();
+    snapshot = *got;
+  }
+  EXPECT_FALSE(snapshot.expired());
+  AdminCore admin(store_.get(), &registry_, cache_.get());
+  v1::DeleteVenueRequest del;
+  del.set_venue_id("mall");
+  ASSERT_TRUE(admin.DeleteVenue(del).ok());
+  EXPECT_TRUE(snapshot.expired());
+  EXPECT_EQ(cache_->live(), 0u);
+}
+
 TEST_F(HttpSessionsTest, StartRegistersAnHttpSessionWithItsOwnToken) {
   auto started = Start();
   ASSERT_TRUE(started.ok()) << started.status();

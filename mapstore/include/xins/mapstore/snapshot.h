@@ -58,6 +58,8 @@ class VenueCache {
                                                            int64_t version);
   // Versions with a snapshot alive (held, or pinned by a session), for tests and metrics.
   size_t live() const;
+  // A deleted venue: its newest snapshot is no longer held (sessions still pinning one keep it).
+  void Forget(const std::string& venue_id);
 
  private:
   struct Slot {

@@ -14,9 +14,14 @@ namespace xins::server {
 
 class AdminCore {
  public:
+  // `snapshots` (may be null): the serving snapshot cache, told when a venue is deleted.
   AdminCore(mapstore::Store* store, SessionRegistry* sessions,
+            mapstore::VenueCache* snapshots = nullptr,
             mapstore::SnapshotOptions snapshot_options = {})
-      : store_(store), sessions_(sessions), snapshot_options_(std::move(snapshot_options)) {}
+      : store_(store),
+        sessions_(sessions),
+        snapshots_(snapshots),
+        snapshot_options_(std::move(snapshot_options)) {}
 
   absl::StatusOr<v1::Venue> CreateVenue(const v1::CreateVenueRequest& req);
   absl::StatusOr<v1::Venue> GetVenue(const v1::GetVenueRequest& req);
@@ -50,6 +55,7 @@ class AdminCore {
 
   mapstore::Store* store_;
   SessionRegistry* sessions_;
+  mapstore::VenueCache* snapshots_;
   const mapstore::SnapshotOptions snapshot_options_;
 };
 
