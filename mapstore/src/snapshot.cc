@@ -126,12 +126,11 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> VenueCache::Get(const std::
   std::shared_ptr<Slot> slot;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    // Forget the versions nobody uses any more.
+    // Forget the versions nobody uses any more (the one asked for, if among them, is
+    // rebuilt below either way).
     for (auto it = slots_.begin(); it != slots_.end();) {
-      it = it->second->venue.expired() && it->first != std::make_pair(venue_id, version) &&
-                   it->second.use_count() == 1
-               ? slots_.erase(it)
-               : std::next(it);
+      it = it->second->venue.expired() && it->second.use_count() == 1 ? slots_.erase(it)
+                                                                       : std::next(it);
     }
     auto& s = slots_[{venue_id, version}];
     if (!s) s = std::make_shared<Slot>();

@@ -47,25 +47,20 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
     (void)store->UpdateDeviceCalibration(
         device_id, [engine](const std::optional<mapstore::DeviceCalibration>& stored) {
           mapstore::DeviceCalibration c;
+          if (engine->calibration_refit()) {
+            c.fit = *engine->calibration();
+            c.static_sets = static_cast<int>(engine->calibration_sets().size());
+            c.residual = engine->calibration_residual();
+          } else if (stored && stored->fitted) {
+            c = *stored;  // new sets but no refit: the stored fit stays as it is
+          } else {
+            c.fitted = false;
+          }
           // This session's sets first (fresh, then those it started from), then any another
           // session stored meanwhile; MergeCalibrationSets drops repeats.
           c.sets = engine::MergeCalibrationSets(
               stored ? stored->sets : std::vector<engine::CalibrationSet>(),
               engine->calibration_sets());
-          if (engine->calibration_refit()) {
-            c.fitted = true;
-            c.fit = *engine->calibration();
-            c.static_sets = static_cast<int>(engine->calibration_sets().size());
-            c.residual = engine->calibration_residual();
-          } else if (stored && stored->fitted) {
-            // New sets but no refit: the stored fit stays as it is.
-            c.fitted = true;
-            c.fit = stored->fit;
-            c.static_sets = stored->static_sets;
-            c.residual = stored->residual;
-          } else {
-            c.fitted = false;
-          }
           return std::optional<mapstore::DeviceCalibration>(std::move(c));
         });
   }

@@ -110,7 +110,8 @@ struct SessionEngine::Impl {
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
   bool TrustedStart() const {
-    return options.initial_position && options.initial_position->sigma_m <= options.trusted_start_sigma_m;
+    return options.initial_position &&
+           options.initial_position->sigma_m <= options.trusted_start_sigma_m;
   }
   // The filter's walls are on (not pdr_wifi, not turned off): the map constrains it.
   bool UsesMap() const { return FilterOptions(options).use_walls; }
