@@ -434,9 +434,8 @@ bool IsValidModelKind(const std::string& kind) {
 
 // ---- Device state ---------------------------------------------------------
 
+// The fit and the sets (the device id is the caller's, validated before the read).
 absl::Status ValidateCalibration(const DeviceCalibration& c) {
-  XINS_RETURN_IF_ERROR(
-      ValidateDeviceKey("device_id", c.device_id, kMaxDeviceIdBytes));
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(c.fit.bias[i]) || !std::isfinite(c.fit.scale[i]) ||
         c.fit.scale[i] <= 0) {

@@ -566,11 +566,12 @@ class Router {
     const std::string authorization = req.Header("authorization");
     if (s.size() == 3) {
       if (req.method != "DELETE") return respond(MethodNotAllowed("DELETE", "/v1/sessions/{id}"));
-      absl::Status st = d_.sessions->End(id, authorization);
-      if (!st.ok()) return respond(Error(st));
-      HttpResponse r;
-      r.body = "{}\n";
-      return respond(r);
+      return d_.sessions->End(id, authorization, [respond = std::move(respond)](absl::Status st) {
+        if (!st.ok()) return respond(Error(st));
+        HttpResponse r;
+        r.body = "{}\n";
+        respond(r);
+      });
     }
     if (s.size() == 4 && s[3] == "batches") {
       if (req.method != "POST") {

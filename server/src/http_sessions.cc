@@ -171,14 +171,25 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
       });
 }
 
-absl::Status HttpSessions::End(const std::string& id, std::string_view authorization) {
+void HttpSessions::End(const std::string& id, std::string_view authorization,
+                       std::function<void(absl::Status)> done) {
+  absl::StatusOr<std::shared_ptr<Session>> found;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    auto found = FindLocked(id, authorization);
-    if (!found.ok()) return found.status();
+    found = FindLocked(id, authorization);
+  }
+  if (!found.ok()) {
+    done(found.status());
+    return;
   }
   Remove(id);
-  return absl::OkStatus();
+  std::shared_ptr<Session> session = *std::move(found);
+  auto& strand = session->track->strand;
+  // After the batches already posted to the strand.
+  boost::asio::post(strand, [session = std::move(session), done = std::move(done)] {
+    session->track->SaveDeviceState();
+    done(absl::OkStatus());
+  });
 }
 
 int HttpSessions::Sweep(Clock::time_point now) {

@@ -12,7 +12,6 @@ import os
 import queue
 import re
 import sys
-import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -155,13 +154,11 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                                       {"seq": str(seq), "wifi": [scan]}, token=token)
             self.assertEqual(code, 200, body)
         self.assertEqual(self.http("DELETE", f"/v1/sessions/{sid}", token=token)[0], 200)
-        # The session's end writes the model's offset back (on the worker pool).
-        row, deadline = None, time.time() + 10
-        while row is None and time.time() < deadline:
-            with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
-                row = db.execute("SELECT rssi_offset_db, weight FROM device_models "
-                                 "WHERE model = 'Loud Phone'").fetchone()
-            time.sleep(0.05)
+        # The DELETE answers once the session's end has written the model's offset back: read
+        # at once, no waiting (a session started now starts from it).
+        with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+            row = db.execute("SELECT rssi_offset_db, weight FROM device_models "
+                             "WHERE model = 'Loud Phone'").fetchone()
         self.assertIsNotNone(row, "no device model state was stored")
         self.assertGreater(row[0], 3.0)
         self.assertLess(row[0], 9.0)

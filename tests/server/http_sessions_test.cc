@@ -80,6 +80,12 @@ class HttpSessionsTest : public ::testing::Test {
     return done.get_future().get();
   }
 
+  absl::Status End(const std::string& id, const std::string& authorization) {
+    std::promise<absl::Status> done;
+    sessions_->End(id, authorization, [&](absl::Status st) { done.set_value(st); });
+    return done.get_future().get();
+  }
+
   std::string dir_;
   std::unique_ptr<mapstore::Store> store_;
   MetricsRegistry metrics_;
@@ -167,10 +173,10 @@ TEST_F(HttpSessionsTest, EndAndForcedTerminationRemoveTheSession) {
   auto a = Start();
   auto b = Start();
   ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_EQ(sessions_->End(a->session_id(), "Bearer wrong-token-000000000000").code(),
+  EXPECT_EQ(End(a->session_id(), "Bearer wrong-token-000000000000").code(),
             absl::StatusCode::kUnauthenticated);
-  EXPECT_TRUE(sessions_->End(a->session_id(), "Bearer " + a->resume_token()).ok());
-  EXPECT_EQ(sessions_->End(a->session_id(), "Bearer " + a->resume_token()).code(),
+  EXPECT_TRUE(End(a->session_id(), "Bearer " + a->resume_token()).ok());
+  EXPECT_EQ(End(a->session_id(), "Bearer " + a->resume_token()).code(),
             absl::StatusCode::kNotFound);
   EXPECT_EQ(registry_.size(), 1u);
 

@@ -12,7 +12,9 @@
 //   run in the order they arrive. At most Options::max_pending_batches wait per session: beyond
 //   that, RESOURCE_EXHAUSTED (HTTP 429), as a client that sends faster than its session keeps
 //   up. A batch over the limits is refused (RESOURCE_EXHAUSTED) and the session goes on.
-// - End: removes the session; batches in flight still complete.
+// - End: removes the session; batches in flight still complete, then what the session refined
+//   for its device (TrackSession::SaveDeviceState: calibration, RSSI offset) is written, and only
+//   then is `done` called: a session started after the answer starts from it.
 // - Idle: a session with no request for more than Options::idle_timeout is dropped (swept every
 //   few seconds on the io_context); its id then answers NOT_FOUND.
 // - Forced venue deletes and shutdown (SessionRegistry::Terminate*) end a session: its next
@@ -62,7 +64,9 @@ class HttpSessions {
   void Batch(const std::string& id, std::string_view authorization, const v1::SensorBatch& batch,
              std::function<void(absl::StatusOr<BatchResult>)> done);
 
-  absl::Status End(const std::string& id, std::string_view authorization);
+  // `done` is called exactly once: inline for errors, else from the session's strand.
+  void End(const std::string& id, std::string_view authorization,
+           std::function<void(absl::Status)> done);
 
   // Drops sessions idle since before now - idle_timeout; returns how many.
   int Sweep(Clock::time_point now);
