@@ -1,16 +1,20 @@
 // xins-ins-eval: the INS pipeline alone on recorded ILC 2.0 walks, against their waypoints
 // (issue 3's real-trace figures).
 //
-//   xins-ins-eval [--split split.tsv --role ROLE] TRACE...
+//   xins-ins-eval [--split split.tsv --role ROLE] [--min-segment-m M] [--weinberg-k K] TRACE...
 //
-// Per trace, between consecutive waypoints (segments of at least --min-segment-m, default 3 m):
+// Per trace (issue 3: "compute per trace, and report the medians"): the step distance from its
+// first waypoint to its last against the path length through its waypoints,
+//   trace step distance error = |sum of step lengths - sum of segment lengths| / path length
+// (one JSON line per trace). And per segment between consecutive waypoints (segments of at
+// least --min-segment-m, default 3 m), stricter, since no segment's error offsets another's:
 //   step distance error = |sum of step lengths in the segment - segment length| / length
 //   heading errors against the segment's bearing: VEM (mod 180 deg: the closer candidate) and
 //   attitude yaw (mod 360), both as the circular mean over the segment's steps.
 // Also the attitude against the OS rotation vector (mean angle), and the median over all steps of
 // the smoothed magnitude's peak-to-peak (the step-length model's input: steps.h) and cadence,
-// which is how the simulator's gait amplitudes are matched to real walks. Prints one JSON line per trace
-// and a summary line with the medians. The straight line between waypoints is shorter than the
+// which is how the simulator's gait amplitudes are matched to real walks. The summary line has
+// the medians (over traces for the trace figure, over segments for the others). The straight line between waypoints is shorter than the
 // walk where the surveyor curved, so the distance error is biased towards over-counting.
 #include <algorithm>
 #include <cmath>
@@ -44,14 +48,18 @@ double AngleDiffDeg(double a, double b, double period) {
 int main(int argc, char** argv) {
   std::string split, role;
   double min_segment = 3.0;
+  xins::engine::InsPipelineOptions options;  // --weinberg-k: the step-length constant (steps.h)
   std::vector<std::string> traces;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--split" && i + 1 < argc) split = argv[++i];
     else if (a == "--role" && i + 1 < argc) role = argv[++i];
     else if (a == "--min-segment-m" && i + 1 < argc) min_segment = std::atof(argv[++i]);
+    else if (a == "--weinberg-k" && i + 1 < argc) options.steps.length.weinberg_k = std::atof(argv[++i]);
     else if (a.rfind("--", 0) == 0) {
-      std::fprintf(stderr, "usage: xins-ins-eval [--split FILE --role ROLE] TRACE...\n");
+      std::fprintf(stderr,
+                   "usage: xins-ins-eval [--split FILE --role ROLE] [--min-segment-m M] "
+                   "[--weinberg-k K] TRACE...\n");
       return 2;
     } else {
       traces.push_back(a);
@@ -70,13 +78,14 @@ int main(int argc, char** argv) {
     }
   }
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
+  std::vector<double> trace_err, trace_ratio;
   int used = 0;
   for (const std::string& path : traces) {
     if (!allowed.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
     auto trace = xins::client::ReadTrace(path);
     if (!trace.ok() || trace->waypoints.size() < 2) continue;
     ++used;
-    xins::engine::InsPipeline ins;
+    xins::engine::InsPipeline ins(options);
     xins::client::RunInsOnTrace(*trace, &ins);
     xins::engine::InsOutput out;
     ins.TakeOutput(&out);
@@ -86,6 +95,19 @@ int main(int argc, char** argv) {
     }
     if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
     const auto& w = trace->waypoints;
+    double path_m = 0, walked_m = 0;
+    for (size_t k = 1; k < w.size(); ++k) path_m += std::hypot(w[k].x - w[k - 1].x, w[k].y - w[k - 1].y);
+    for (const auto& s : out.steps) {
+      if (s.t_us > w.front().t_ms * 1000 && s.t_us <= w.back().t_ms * 1000) walked_m += s.length_m;
+    }
+    if (path_m >= min_segment) {
+      trace_err.push_back(std::fabs(walked_m - path_m) / path_m);
+      trace_ratio.push_back(walked_m / path_m);
+      std::printf("{\"trace\":\"%s\",\"waypoints\":%zu,\"path_m\":%.2f,\"steps_m\":%.2f,"
+                  "\"step_distance_error\":%.3f}\n",
+                  xins::client::TraceIdFromPath(path).c_str(), w.size(), path_m, walked_m,
+                  trace_err.back());
+    }
     for (size_t k = 1; k < w.size(); ++k) {
       const double dx = w[k].x - w[k - 1].x, dy = w[k].y - w[k - 1].y;
       const double len = std::hypot(dx, dy);
@@ -111,13 +133,24 @@ int main(int argc, char** argv) {
       if (yaw_n) yaw_err.push_back(AngleDiffDeg(std::atan2(ye, yn) * 180 / kPi, bearing, 360));
     }
   }
+  // A median of nothing (no trace, no segment) is null, not NaN: the line stays JSON.
+  auto num = [](double v, int digits) {
+    if (!std::isfinite(v)) return std::string("null");
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
+    return std::string(buf);
+  };
   std::printf(
-      "{\"traces\":%d,\"segments\":%zu,\"median_step_distance_error\":%.3f,"
-      "\"median_step_distance_ratio\":%.3f,"
-      "\"median_vem_heading_error_deg_mod180\":%.1f,\"median_attitude_yaw_error_deg\":%.1f,"
-      "\"median_rotation_vector_angle_deg\":%.1f,\"median_step_peak_to_peak_mps2\":%.2f,"
-      "\"median_cadence_hz\":%.2f}\n",
-      used, dist_err.size(), Median(dist_err), Median(dist_ratio), Median(vem_err), Median(yaw_err), Median(rv_angle),
-      Median(peak_to_peak), Median(cadence));
+      "{\"traces\":%d,\"median_trace_step_distance_error\":%s,"
+      "\"median_trace_step_distance_ratio\":%s,\"segments\":%zu,"
+      "\"median_step_distance_error\":%s,\"median_step_distance_ratio\":%s,"
+      "\"median_vem_heading_error_deg_mod180\":%s,\"median_attitude_yaw_error_deg\":%s,"
+      "\"median_rotation_vector_angle_deg\":%s,\"median_step_peak_to_peak_mps2\":%s,"
+      "\"median_cadence_hz\":%s}\n",
+      used, num(Median(trace_err), 3).c_str(), num(Median(trace_ratio), 3).c_str(),
+      dist_err.size(), num(Median(dist_err), 3).c_str(), num(Median(dist_ratio), 3).c_str(),
+      num(Median(vem_err), 1).c_str(), num(Median(yaw_err), 1).c_str(),
+      num(Median(rv_angle), 1).c_str(), num(Median(peak_to_peak), 2).c_str(),
+      num(Median(cadence), 2).c_str());
   return used > 0 ? 0 : 1;
 }

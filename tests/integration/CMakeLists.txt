@@ -75,3 +75,9 @@ add_test(NAME FaultsIntegration
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/faults_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(FaultsIntegration PROPERTIES TIMEOUT 300)
+
+# xins-ins-eval (issue 3's INS figures) on a simulated walk: its per-trace lines and summary.
+add_test(NAME InsEvalTool
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/ins_eval_test.py
+          --bin-dir $<TARGET_FILE_DIR:xinsd>)
+set_tests_properties(InsEvalTool PROPERTIES TIMEOUT 120)

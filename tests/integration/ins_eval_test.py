@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""xins-ins-eval (issue 3's real-trace figures) on a simulated walk whose waypoints the simulator
+knows: one JSON line per trace (its step distance against the path through its waypoints) and a
+summary of medians; --weinberg-k scales every step.
+
+    ins_eval_test.py --bin-dir build/bin
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+BIN = None
+
+
+def run(*args):
+    p = subprocess.run([os.path.join(BIN, args[0]), *args[1:]], capture_output=True, text=True,
+                       timeout=120)
+    return p.returncode, [json.loads(l) for l in p.stdout.splitlines() if l.strip()], p.stderr
+
+
+class InsEvalTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.TemporaryDirectory()
+        cls.trace = os.path.join(cls.dir.name, "walk.txt.gz")
+        code, _, err = run("xins-sim", "walk", "--seed", "3", "--placement", "hand",
+                           "--direction", "cw", "--laps", "2", "--out", cls.trace, "--truth",
+                           os.path.join(cls.dir.name, "truth.jsonl"))
+        assert code == 0, err
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.dir.cleanup()
+
+    def test_per_trace_line_and_summary(self):
+        code, lines, err = run("xins-ins-eval", self.trace)
+        self.assertEqual(code, 0, err)
+        self.assertEqual(len(lines), 2, lines)
+        trace, summary = lines
+        self.assertEqual(trace["trace"], "walk")
+        self.assertGreater(trace["waypoints"], 10)
+        # Two laps of the paper's 5.35 m x 13.35 m block and its corridor: tens of meters.
+        self.assertGreater(trace["path_m"], 50)
+        self.assertAlmostEqual(trace["step_distance_error"],
+                               abs(trace["steps_m"] - trace["path_m"]) / trace["path_m"], places=2)
+        self.assertLess(trace["step_distance_error"], 0.15)
+        self.assertEqual(summary["traces"], 1)
+        self.assertEqual(summary["median_trace_step_distance_error"],
+                         trace["step_distance_error"])
+        self.assertGreater(summary["segments"], 5)
+        self.assertLess(summary["median_attitude_yaw_error_deg"], 15)
+
+    def test_the_step_constant_scales_the_steps(self):
+        _, base, _ = run("xins-ins-eval", self.trace)
+        code, doubled, err = run("xins-ins-eval", "--weinberg-k", "0.78", self.trace)
+        self.assertEqual(code, 0, err)
+        # 0.78 is twice the default 0.39 (steps.h); no step reaches the 1.4 m clamp.
+        self.assertAlmostEqual(doubled[0]["steps_m"], 2 * base[0]["steps_m"], delta=0.1)
+
+    def test_bad_flags_and_no_usable_trace_fail(self):
+        code, _, err = run("xins-ins-eval", "--bogus", self.trace)
+        self.assertEqual(code, 2)
+        self.assertIn("usage", err)
+        # Nothing to evaluate: exit 1, and the summary is still JSON (null medians).
+        code, lines, _ = run("xins-ins-eval", os.path.join(self.dir.name, "missing.txt.gz"))
+        self.assertEqual(code, 1)
+        self.assertEqual(lines[-1]["traces"], 0)
+        self.assertIsNone(lines[-1]["median_trace_step_distance_error"])
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin-dir", required=True)
+    args, rest = ap.parse_known_args()
+    BIN = args.bin_dir
+    unittest.main(argv=[sys.argv[0]] + rest)
