@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -13,6 +14,7 @@
 
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
@@ -105,6 +107,38 @@ absl::StatusOr<std::string> ReadPemFile(const std::string& path, const char* fla
         "cert.pem`)"));
   }
   return ss.str();
+}
+
+// Builds the snapshot of every published venue's newest version into `cache`, so that the first
+// session of a venue does not wait for it (site2's nine floors take about 3 s: the GeoJSON
+// import, the corridor junctions and the 150 MB WiFi model). Logs each one, with its time.
+void WarmVenueCache(const mapstore::Store* store, mapstore::VenueCache* cache) {
+  std::string token;
+  do {
+    auto page = store->ListVenues(mapstore::Store::kMaxPageSize, token);
+    if (!page.ok()) {
+      Log(LogLevel::kWarning, "cannot list the venues to load them",
+          {{"error", page.status().ToString()}});
+      return;
+    }
+    for (const mapstore::Venue& v : page->venues) {
+      if (v.published_version <= 0) continue;
+      const auto t0 = std::chrono::steady_clock::now();
+      auto venue = cache->Get(v.id, v.published_version);
+      const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                          std::chrono::steady_clock::now() - t0).count();
+      if (venue.ok()) {
+        Log(LogLevel::kInfo, "venue loaded",
+            {{"venue", v.id}, {"version", std::to_string(v.published_version)},
+             {"ms", std::to_string(ms)}});
+      } else {
+        Log(LogLevel::kWarning, "venue does not load",
+            {{"venue", v.id}, {"version", std::to_string(v.published_version)},
+             {"error", venue.status().ToString()}});
+      }
+    }
+    token = page->next_page_token;
+  } while (!token.empty());
 }
 
 }  // namespace
@@ -275,6 +309,11 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   s.http_port = *http_port;
   s.io_work.emplace(s.io.get_executor());
   s.io_thread = std::thread([&io = s.io] { io.run(); });
+
+  // Sessions that start meanwhile wait for (and share) the build of their venue.
+  boost::asio::post(*s.pool, [store = s.store.get(), cache = s.venues.get()] {
+    WarmVenueCache(store, cache);
+  });
 
   s.ready = true;
   Log(LogLevel::kInfo, "listening",

@@ -93,6 +93,15 @@ class Xinsd:
         return "".join(self.lines)
 
 
+def parse_json_line(line):
+    """A log line as a dict ({} when it is not JSON)."""
+    try:
+        event = json.loads(line)
+    except ValueError:
+        return {}
+    return event if isinstance(event, dict) else {}
+
+
 def curl(url, token=None, method="GET"):
     """Returns (status, body) using the curl binary."""
     cmd = ["curl", "-sS", "-X", method, "-o", "-", "-w", "\n%{http_code}", url]
@@ -343,6 +352,25 @@ class XinsdTest(XinsdFixture, unittest.TestCase):
         resp = self.admin.ListVenues(pb["admin_pb2"].ListVenuesRequest(), metadata=self.auth(),
                                      timeout=10)
         self.assertEqual([(v.id, v.published_version) for v in resp.venues], [("persist", 1)])
+
+    def test_published_venues_are_loaded_at_start_not_by_their_first_session(self):
+        self.create_venue("warm", publish=True)
+        self.create_venue("draft-only")
+        self.assertEqual(self.server.stop(signal.SIGTERM), 0, self.server.log())
+        self.channel.close()
+        self.server = Xinsd(self.dir).start()
+        self.connect()
+        loaded, deadline = [], time.time() + 20
+        while not loaded and time.time() < deadline:
+            loaded = [e for e in map(parse_json_line, self.server.lines[:])
+                      if e.get("msg") == "venue loaded"]
+            time.sleep(0.05)
+        self.assertEqual([(e["venue"], e["version"]) for e in loaded], [("warm", "1")],
+                         self.server.log())
+        self.assertGreaterEqual(int(loaded[0]["ms"]), 0)
+        # A session then starts on the loaded snapshot.
+        stream = self.locator.Track(iter([self.start_msg("warm")]), timeout=10)
+        self.assertTrue(next(stream).HasField("started"))
 
     def test_sighup_rereads_the_token(self):
         a = pb["admin_pb2"]
