@@ -101,6 +101,9 @@ absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req)
       req.venue_id(), req.note(),
       [&options](const mapstore::MapContent& draft) { return mapstore::BuildModels(draft, options); });
   if (!version.ok()) return version.status();
+  // The new version's snapshot, built now: its first session does not wait for it, and a
+  // publish's answer means the version is ready to serve.
+  if (snapshots_ != nullptr) (void)snapshots_->Get(req.venue_id(), version->version);
   return ToProto(*version);
 }
 

@@ -113,6 +113,21 @@ TEST_F(HttpSessionsTest, DeletingAVenueReleasesItsSnapshot) {
   EXPECT_EQ(cache_->live(), 0u);
 }
 
+TEST_F(HttpSessionsTest, PublishingBuildsTheNewVersionsSnapshot) {
+  AdminCore admin(store_.get(), &registry_, cache_.get());
+  EXPECT_EQ(cache_->live(), 0u);
+  v1::PublishRequest publish;
+  publish.set_venue_id("mall");
+  auto v2 = admin.Publish(publish);
+  ASSERT_TRUE(v2.ok()) << v2.status();
+  EXPECT_EQ(v2->version(), 2);
+  EXPECT_EQ(cache_->live(), 1u);  // held, before any session asked for it
+  auto started = Start();
+  ASSERT_TRUE(started.ok()) << started.status();
+  EXPECT_EQ(started->map_version(), 2);
+  EXPECT_EQ(cache_->live(), 1u);  // the same snapshot
+}
+
 TEST_F(HttpSessionsTest, StartRegistersAnHttpSessionWithItsOwnToken) {
   auto started = Start();
   ASSERT_TRUE(started.ok()) << started.status();

@@ -14,7 +14,8 @@ namespace xins::server {
 
 class AdminCore {
  public:
-  // `snapshots` (may be null): the serving snapshot cache, told when a venue is deleted.
+  // `snapshots` (may be null): the serving snapshot cache: a publish builds the new version's
+  // snapshot in it before answering, and a deleted venue's is released.
   AdminCore(mapstore::Store* store, SessionRegistry* sessions,
             mapstore::VenueCache* snapshots = nullptr,
             mapstore::SnapshotOptions snapshot_options = {})
