@@ -14,8 +14,9 @@
 // Also the attitude against the OS rotation vector (mean angle), and the median over all steps of
 // the smoothed magnitude's peak-to-peak (the step-length model's input: steps.h) and cadence,
 // which is how the simulator's gait amplitudes are matched to real walks. The summary line has
-// the medians (over traces for the trace figure, over segments for the others). The straight line between waypoints is shorter than the
-// walk where the surveyor curved, so the distance error is biased towards over-counting.
+// the medians (over traces for the trace figure, over segments for the others). The straight
+// line between waypoints is shorter than the walk where the surveyor curved, so the distance
+// error is biased towards over-counting.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>

@@ -110,7 +110,7 @@ absl::StatusOr<std::string> ReadPemFile(const std::string& path, const char* fla
 }
 
 // Builds the snapshot of every published venue's newest version into `cache`, so that the first
-// session of a venue does not wait for it (site2's nine floors take about 3 s: the GeoJSON
+// session of a venue does not wait for it (site2's nine floors take about 4 s: the GeoJSON
 // import, the corridor junctions and the 150 MB WiFi model). Logs each one, with its time.
 void WarmVenueCache(const mapstore::Store* store, mapstore::VenueCache* cache) {
   std::string token;
