@@ -96,24 +96,12 @@ int main(int argc, char** argv) {
     }
     if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
     const auto& w = trace->waypoints;
+    // The trace's path and steps are the sums over all its segments; the segment figures use
+    // those of at least min_segment only.
     double path_m = 0, walked_m = 0;
-    for (size_t k = 1; k < w.size(); ++k) path_m += std::hypot(w[k].x - w[k - 1].x, w[k].y - w[k - 1].y);
-    for (const auto& s : out.steps) {
-      if (s.t_us > w.front().t_ms * 1000 && s.t_us <= w.back().t_ms * 1000) walked_m += s.length_m;
-    }
-    if (path_m >= min_segment) {
-      trace_err.push_back(std::fabs(walked_m - path_m) / path_m);
-      trace_ratio.push_back(walked_m / path_m);
-      std::printf("{\"trace\":\"%s\",\"waypoints\":%zu,\"path_m\":%.2f,\"steps_m\":%.2f,"
-                  "\"step_distance_error\":%.3f}\n",
-                  xins::client::TraceIdFromPath(path).c_str(), w.size(), path_m, walked_m,
-                  trace_err.back());
-    }
     for (size_t k = 1; k < w.size(); ++k) {
       const double dx = w[k].x - w[k - 1].x, dy = w[k].y - w[k - 1].y;
       const double len = std::hypot(dx, dy);
-      if (len < min_segment) continue;
-      const double bearing = std::fmod(std::atan2(dx, dy) * 180 / kPi + 360, 360);
       double steps_len = 0, ve = 0, vn = 0, ye = 0, yn = 0;
       int vem_n = 0, yaw_n = 0;
       for (const auto& s : out.steps) {
@@ -128,10 +116,22 @@ int main(int argc, char** argv) {
           ye += std::sin(a), yn += std::cos(a), ++yaw_n;
         }
       }
+      path_m += len;
+      walked_m += steps_len;
+      if (len < min_segment) continue;
+      const double bearing = std::fmod(std::atan2(dx, dy) * 180 / kPi + 360, 360);
       dist_err.push_back(std::fabs(steps_len - len) / len);
       dist_ratio.push_back(steps_len / len);
       if (vem_n) vem_err.push_back(AngleDiffDeg(std::atan2(ve, vn) * 90 / kPi, bearing, 180));
       if (yaw_n) yaw_err.push_back(AngleDiffDeg(std::atan2(ye, yn) * 180 / kPi, bearing, 360));
+    }
+    if (path_m >= min_segment) {
+      trace_err.push_back(std::fabs(walked_m - path_m) / path_m);
+      trace_ratio.push_back(walked_m / path_m);
+      std::printf("{\"trace\":\"%s\",\"waypoints\":%zu,\"path_m\":%.2f,\"steps_m\":%.2f,"
+                  "\"step_distance_error\":%.3f}\n",
+                  xins::client::TraceIdFromPath(path).c_str(), w.size(), path_m, walked_m,
+                  trace_err.back());
     }
   }
   // A median of nothing (no trace, no segment) is null, not NaN: the line stays JSON.
