@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "xins/engine/map/venue.h"
 #include "xins/server/convert.h"
+#include "xins/server/log.h"
 
 namespace xins::server {
 
@@ -102,8 +103,15 @@ absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req)
       [&options](const mapstore::MapContent& draft) { return mapstore::BuildModels(draft, options); });
   if (!version.ok()) return version.status();
   // The new version's snapshot, built now: its first session does not wait for it, and a
-  // publish's answer means the version is ready to serve.
-  if (snapshots_ != nullptr) (void)snapshots_->Get(req.venue_id(), version->version);
+  // publish's answer means the version is ready to serve. The version is committed either
+  // way; a snapshot that does not build is logged, and its sessions get the error.
+  if (snapshots_ != nullptr) {
+    if (auto snapshot = snapshots_->Get(req.venue_id(), version->version); !snapshot.ok()) {
+      Log(LogLevel::kWarning, "published version does not load",
+          {{"venue", req.venue_id()}, {"version", std::to_string(version->version)},
+           {"error", snapshot.status().ToString()}});
+    }
+  }
   return ToProto(*version);
 }
 

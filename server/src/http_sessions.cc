@@ -175,14 +175,17 @@ void HttpSessions::End(const std::string& id, std::string_view authorization,
                        std::function<void(absl::Status)> done) {
   absl::StatusOr<std::shared_ptr<Session>> found;
   {
+    // Looked up and removed under one lock: of two racing DELETEs, one ends the session and
+    // the other finds it gone.
     std::lock_guard<std::mutex> lock(mu_);
     found = FindLocked(id, authorization);
+    if (found.ok()) sessions_.erase(id);
   }
   if (!found.ok()) {
     done(found.status());
     return;
   }
-  Remove(id);
+  registry_->Remove(id);
   std::shared_ptr<Session> session = *std::move(found);
   auto& strand = session->track->strand;
   // After the batches already posted to the strand.

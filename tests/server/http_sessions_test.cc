@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <boost/asio/thread_pool.hpp>
+#include <atomic>
 #include <filesystem>
 #include <future>
 #include <thread>
@@ -182,6 +183,36 @@ TEST_F(HttpSessionsTest, UseKeepsASessionAlive) {
   EXPECT_TRUE(Batch(a->session_id(), "Bearer " + a->resume_token(), 2).ok());
   EXPECT_EQ(Batch(b->session_id(), "Bearer " + b->resume_token(), 1).code(),
             absl::StatusCode::kNotFound);
+}
+
+TEST_F(HttpSessionsTest, OfRacingDeletesExactlyOneEndsTheSession) {
+  // Four clients DELETE each session at once: one gets OK, the others NOT_FOUND, never two OKs.
+  for (int round = 0; round < 16; ++round) {
+    auto s = Start();
+    ASSERT_TRUE(s.ok()) << s.status();
+    const std::string auth = "Bearer " + s->resume_token();
+    std::atomic<bool> go{false};
+    std::vector<absl::Status> results(4);
+    std::vector<std::thread> clients;
+    for (size_t c = 0; c < results.size(); ++c) {
+      clients.emplace_back([&, c] {
+        while (!go.load()) std::this_thread::yield();
+        results[c] = End(s->session_id(), auth);
+      });
+    }
+    go = true;
+    for (auto& c : clients) c.join();
+    int ok = 0;
+    for (const absl::Status& st : results) {
+      if (st.ok()) {
+        ++ok;
+      } else {
+        EXPECT_EQ(st.code(), absl::StatusCode::kNotFound) << st;
+      }
+    }
+    EXPECT_EQ(ok, 1) << "round " << round;
+  }
+  EXPECT_EQ(sessions_->size(), 0u);
 }
 
 TEST_F(HttpSessionsTest, EndAndForcedTerminationRemoveTheSession) {
