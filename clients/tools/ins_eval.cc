@@ -1,7 +1,9 @@
 // xins-ins-eval: the INS pipeline alone on recorded ILC 2.0 walks, against their waypoints
 // (issue 3's real-trace figures).
 //
-//   xins-ins-eval [--split split.tsv --role ROLE] [--min-segment-m M] [--weinberg-k K] TRACE...
+//   xins-ins-eval [--split split.tsv --role ROLE] [--min-segment-m M] [--weinberg-k K]
+//                 [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] [--steps-out FILE]
+//                 TRACE...
 //
 // Per trace (issue 3: "compute per trace, and report the medians"): the step distance from its
 // first waypoint to its last against the path length through its waypoints,
@@ -16,7 +18,9 @@
 // which is how the simulator's gait amplitudes are matched to real walks. The summary line has
 // the medians (over traces for the trace figure, over segments for the others). The straight
 // line between waypoints is shorter than the walk where the surveyor curved, so the distance
-// error is biased towards over-counting.
+// error is biased towards over-counting. --steps-out writes the steps between each trace's first
+// and last waypoint as JSON lines (trace, t_ms, length_m, peak_to_peak_mps2, cadence_hz), the
+// step-length model's inputs, for fitting it to the survey walks.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -47,7 +51,7 @@ double AngleDiffDeg(double a, double b, double period) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string split, role;
+  std::string split, role, steps_out;
   double min_segment = 3.0;
   xins::engine::InsPipelineOptions options;  // --weinberg-k: the step-length constant (steps.h)
   std::vector<std::string> traces;
@@ -57,10 +61,14 @@ int main(int argc, char** argv) {
     else if (a == "--role" && i + 1 < argc) role = argv[++i];
     else if (a == "--min-segment-m" && i + 1 < argc) min_segment = std::atof(argv[++i]);
     else if (a == "--weinberg-k" && i + 1 < argc) options.steps.length.weinberg_k = std::atof(argv[++i]);
+    else if (a == "--weinberg-intercept" && i + 1 < argc) options.steps.length.weinberg_intercept_m = std::atof(argv[++i]);
+    else if (a == "--weinberg-cadence" && i + 1 < argc) options.steps.length.weinberg_cadence_m_s = std::atof(argv[++i]);
+    else if (a == "--steps-out" && i + 1 < argc) steps_out = argv[++i];
     else if (a.rfind("--", 0) == 0) {
       std::fprintf(stderr,
                    "usage: xins-ins-eval [--split FILE --role ROLE] [--min-segment-m M] "
-                   "[--weinberg-k K] TRACE...\n");
+                   "[--weinberg-k K] [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] "
+                   "[--steps-out FILE] TRACE...\n");
       return 2;
     } else {
       traces.push_back(a);
@@ -80,6 +88,11 @@ int main(int argc, char** argv) {
   }
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
   std::vector<double> trace_err, trace_ratio;
+  std::FILE* steps_file = nullptr;
+  if (!steps_out.empty() && (steps_file = std::fopen(steps_out.c_str(), "w")) == nullptr) {
+    std::fprintf(stderr, "xins-ins-eval: cannot write %s\n", steps_out.c_str());
+    return 2;
+  }
   int used = 0;
   for (const std::string& path : traces) {
     if (!allowed.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
@@ -96,6 +109,17 @@ int main(int argc, char** argv) {
     }
     if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
     const auto& w = trace->waypoints;
+    if (steps_file != nullptr) {
+      const std::string id = xins::client::TraceIdFromPath(path);
+      for (const auto& s : out.steps) {
+        if (s.t_us <= w.front().t_ms * 1000 || s.t_us > w.back().t_ms * 1000) continue;
+        std::fprintf(steps_file,
+                     "{\"trace\":\"%s\",\"t_ms\":%lld,\"length_m\":%.4f,"
+                     "\"peak_to_peak_mps2\":%.4f,\"cadence_hz\":%.4f}\n",
+                     id.c_str(), static_cast<long long>(s.t_us / 1000), s.length_m,
+                     s.detail.peak_to_peak_mps2, s.cadence_hz);
+      }
+    }
     // The trace's path and steps are the sums over all its segments; the segment figures use
     // those of at least min_segment only.
     double path_m = 0, walked_m = 0;
@@ -134,6 +158,7 @@ int main(int argc, char** argv) {
                   trace_err.back());
     }
   }
+  if (steps_file != nullptr) std::fclose(steps_file);
   // A median of nothing (no trace, no segment) is null, not NaN: the line stays JSON.
   auto num = [](double v, int digits) {
     if (!std::isfinite(v)) return std::string("null");

@@ -55,11 +55,32 @@ class InsEvalTest(unittest.TestCase):
         self.assertLess(summary["median_attitude_yaw_error_deg"], 15)
 
     def test_the_step_constant_scales_the_steps(self):
-        _, base, _ = run("xins-ins-eval", self.trace)
-        code, doubled, err = run("xins-ins-eval", "--weinberg-k", "0.78", self.trace)
+        # Weinberg's own model (no intercept, no cadence term): the constant scales every step;
+        # no step reaches the 0.2 or 1.4 m clamps.
+        plain = ["--weinberg-intercept", "0", "--weinberg-cadence", "0"]
+        code, base, err = run("xins-ins-eval", *plain, "--weinberg-k", "0.39", self.trace)
         self.assertEqual(code, 0, err)
-        # 0.78 is twice the default 0.39 (steps.h); no step reaches the 1.4 m clamp.
+        code, doubled, err = run("xins-ins-eval", *plain, "--weinberg-k", "0.78", self.trace)
+        self.assertEqual(code, 0, err)
         self.assertAlmostEqual(doubled[0]["steps_m"], 2 * base[0]["steps_m"], delta=0.1)
+        # The default model (steps.h) is not that one.
+        _, default, _ = run("xins-ins-eval", self.trace)
+        self.assertNotAlmostEqual(default[0]["steps_m"], base[0]["steps_m"], delta=0.5)
+
+    def test_steps_out_lists_the_steps_that_the_trace_figure_adds_up(self):
+        out = os.path.join(self.dir.name, "steps.jsonl")
+        code, lines, err = run("xins-ins-eval", "--steps-out", out, self.trace)
+        self.assertEqual(code, 0, err)
+        with open(out) as f:
+            steps = [json.loads(l) for l in f]
+        self.assertGreater(len(steps), 50)
+        self.assertEqual({s["trace"] for s in steps}, {"walk"})
+        self.assertAlmostEqual(sum(s["length_m"] for s in steps), lines[0]["steps_m"], delta=0.05)
+        times = [s["t_ms"] for s in steps]
+        self.assertEqual(times, sorted(times))
+        for s in steps:
+            self.assertGreater(s["peak_to_peak_mps2"], 0)
+            self.assertGreaterEqual(s["cadence_hz"], 0)
 
     def test_bad_flags_and_no_usable_trace_fail(self):
         code, _, err = run("xins-ins-eval", "--bogus", self.trace)

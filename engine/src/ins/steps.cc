@@ -17,6 +17,10 @@ bool StepLengthOptions::IsValid(std::string* why) const {
   if (!(weinberg_k > 0.0) || !std::isfinite(weinberg_k)) {
     return Fail(why, "weinberg_k must be finite and > 0");
   }
+  if (!std::isfinite(weinberg_intercept_m) || !std::isfinite(weinberg_cadence_m_s) ||
+      !(reference_cadence_hz > 0.0) || !std::isfinite(reference_cadence_hz)) {
+    return Fail(why, "Weinberg intercept, cadence term and reference cadence must be finite");
+  }
   if (!std::isfinite(cadence_intercept_m) ||
       !std::isfinite(cadence_slope_m_s)) {
     return Fail(why, "cadence model coefficients must be finite");
@@ -47,7 +51,12 @@ double StepLength(const StepLengthOptions& o, double peak_to_peak_mps2,
         (peak_to_peak_mps2 > 0.0 && std::isfinite(peak_to_peak_mps2))
             ? peak_to_peak_mps2
             : 0.0;
-    length = o.walker_scale * o.weinberg_k * std::sqrt(std::sqrt(p2p));
+    const double f = (cadence_hz > 0.0 && std::isfinite(cadence_hz))
+                         ? std::clamp(cadence_hz, 1.0, 3.0)
+                         : o.reference_cadence_hz;
+    length = o.walker_scale *
+             (o.weinberg_intercept_m + o.weinberg_k * std::sqrt(std::sqrt(p2p)) +
+              o.weinberg_cadence_m_s * (f - o.reference_cadence_hz));
   }
   if (!std::isfinite(length)) length = o.min_length_m;
   return std::clamp(length, o.min_length_m, o.max_length_m);

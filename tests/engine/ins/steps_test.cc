@@ -163,10 +163,19 @@ TEST(StepsTest, NoStepsWhenStaticOrTrembling) {
 
 TEST(StepsTest, StepLengthModel) {
   StepLengthOptions o;
-  // Weinberg: monotone in the peak-to-peak, fourth root.
+  // Weinberg: monotone in the peak-to-peak, fourth root; the intercept and
+  // the cadence term add.
   const double l1 = StepLength(o, 2.0, 1.8), l2 = StepLength(o, 8.0, 1.8);
   EXPECT_GT(l2, l1);
-  EXPECT_NEAR(l2 / l1, std::pow(4.0, 0.25), 1e-9);
+  EXPECT_NEAR(l2 - l1, o.weinberg_k * (std::pow(8.0, 0.25) - std::pow(2.0, 0.25)), 1e-9);
+  EXPECT_NEAR(StepLength(o, 8.0, 2.2) - l2, o.weinberg_cadence_m_s * 0.4, 1e-9);
+  // Cadence clamped to [1, 3] Hz; unknown (a bout start) is the reference.
+  EXPECT_NEAR(StepLength(o, 8.0, 9.0), StepLength(o, 8.0, 3.0), 1e-12);
+  EXPECT_NEAR(StepLength(o, 8.0, 0.0), StepLength(o, 8.0, o.reference_cadence_hz), 1e-12);
+  StepLengthOptions plain = o;  // Weinberg's own model
+  plain.weinberg_intercept_m = plain.weinberg_cadence_m_s = 0.0;
+  EXPECT_NEAR(StepLength(plain, 8.0, 1.2) / StepLength(plain, 2.0, 2.5), std::pow(4.0, 0.25),
+              1e-9);
   // The walker scale multiplies.
   StepLengthOptions s = o;
   s.walker_scale = 1.2;

@@ -25,9 +25,18 @@
 //
 // Step length (the paper only says "approximately as ... Constandache [4]";
 // we provide two models, each times a per-walker scale that fusion refines):
-//  - kWeinberg (default; Weinberg 2002):
-//      L = walker_scale * weinberg_k * (s_max - s_min)^(1/4),
-//    s_max / s_min the extremes of the smoothed magnitude over the step.
+//  - kWeinberg (default; Weinberg 2002, with an intercept and a cadence term):
+//      L = walker_scale * (weinberg_intercept_m + weinberg_k * (s_max - s_min)^(1/4)
+//                          + weinberg_cadence_m_s * (f - reference_cadence_hz)),
+//    s_max / s_min the extremes of the smoothed magnitude over the step, f the
+//    step's cadence (the previous interval's inverse, clamped to [1, 3] Hz;
+//    reference_cadence_hz at a bout start). Intercept 0 and cadence term 0 is
+//    Weinberg's model. The three coefficients were fitted to the ILC 2.0
+//    survey walks (each walk's step distance against its path through the
+//    waypoints, the median error minimised; five-fold cross-validated on the
+//    survey role: 8.5% with K alone, 6.7% with all three). The cadence term
+//    is negative: a step that comes early is more often a spurious spike
+//    than a longer stride, so it counts for less.
 //  - kCadence (linear in step frequency f, Hz):
 //      L = walker_scale * (cadence_intercept_m + cadence_slope_m_s * f),
 //    f the previous interval's inverse, default_cadence_hz for a bout start.
@@ -54,9 +63,11 @@ enum class StepLengthModel { kWeinberg = 0, kCadence = 1 };
 
 struct StepLengthOptions {
   StepLengthModel model = StepLengthModel::kWeinberg;
-  // m / (m/s^2)^(1/4), for N = 5 smoothing: fitted on the ILC 2.0 survey walks
-  // (xins-ins-eval median step distance ratio 1.005 against the waypoints).
-  double weinberg_k = 0.39;
+  // For N = 5 smoothing; fitted on the ILC 2.0 survey walks (see above).
+  double weinberg_k = 0.412;              // m / (m/s^2)^(1/4)
+  double weinberg_intercept_m = -0.062;
+  double weinberg_cadence_m_s = -0.20;    // m per Hz of cadence above the reference
+  double reference_cadence_hz = 1.95;     // the survey walks' median
   double cadence_intercept_m = 0.25;
   double cadence_slope_m_s = 0.25;  // m per Hz: 1.8 Hz -> 0.7 m.
   double default_cadence_hz = 1.8;
