@@ -6,6 +6,7 @@
 #include <map>
 #include <vector>
 
+#include "step_kernel.h"
 #include "xins/engine/fusion/fast_trig.h"
 
 namespace xins::engine {
@@ -199,42 +200,26 @@ void ParticleFilter::Step(const StepInput& step) {
   // Pass 1: four normals per particle, one plane each.
   t.noise.resize(4 * n);
   rng_.FillNormal(t.noise.data(), t.noise.size());
-  const double* __restrict g_offset = t.noise.data();
-  const double* __restrict g_scale = g_offset + n;
-  const double* __restrict g_length = g_scale + n;
-  const double* __restrict g_heading = g_length + n;
-  // Pass 2: propagation (eqs. 4-6), branch-free. The VEM factor needs
-  // cos 2 (theta - alpha) = cos 2theta cos 2alpha + sin 2theta sin 2alpha,
-  // with (cos 2theta, sin 2theta) = (c^2 - s^2, 2 s c) from the step's (s, c).
-  const double yaw = WrapAngle(step.yaw_rad);  // keeps |theta| small for SinCos
-  const double cos2a = std::cos(2 * step.vem_axis_rad), sin2a = std::sin(2 * step.vem_axis_rad);
+  // Pass 2: propagation (eqs. 4-6), branch-free and vectorised (step_kernel.h). The VEM
+  // factor needs cos 2 (theta - alpha), from the step's (sin, cos) of theta.
+  PropagationInput in;
+  in.n = n;
+  in.noise = t.noise.data();
+  in.yaw = WrapAngle(step.yaw_rad);  // keeps |theta| small for SinCos
+  in.length = step.length_m;
+  in.cos2a = std::cos(2 * step.vem_axis_rad);
+  in.sin2a = std::sin(2 * step.vem_axis_rad);
+  in.sigma_offset = o.sigma_offset_rad;
+  in.sigma_scale = o.sigma_scale;
+  in.sigma_length = o.sigma_length_frac;
+  in.sigma_heading = o.sigma_heading_rad;
+  in.min_scale = o.min_scale;
+  in.max_scale = o.max_scale;
   t.x.resize(n);
   t.y.resize(n);
   t.vem_cos.resize(n);
-  // Raw restrict pointers and local constants: nothing aliases, so the
-  // compiler may keep everything in registers (and vectorise).
-  double* __restrict offset = offset_.data();
-  double* __restrict scale = scale_.data();
-  const double* __restrict x = x_.data();
-  const double* __restrict y = y_.data();
-  double* __restrict bx = t.x.data();
-  double* __restrict by = t.y.data();
-  double* __restrict vem_cos = t.vem_cos.data();
-  const double sigma_offset = o.sigma_offset_rad, sigma_scale = o.sigma_scale;
-  const double sigma_length = o.sigma_length_frac, sigma_heading = o.sigma_heading_rad;
-  const double min_scale = o.min_scale, max_scale = o.max_scale, length = step.length_m;
-  for (size_t i = 0; i < n; ++i) {
-    const double off = WrapPi(offset[i] + sigma_offset * g_offset[i]);
-    const double sc = std::min(max_scale, std::max(min_scale, scale[i] + sigma_scale * g_scale[i]));
-    const double l = std::max(0.0, length * sc * (1 + sigma_length * g_length[i]));
-    double s, c;
-    SinCos(yaw + off + sigma_heading * g_heading[i], &s, &c);
-    offset[i] = off;
-    scale[i] = sc;
-    bx[i] = x[i] + l * s;
-    by[i] = y[i] + l * c;
-    vem_cos[i] = (c * c - s * s) * cos2a + 2 * s * c * sin2a;
-  }
+  PropagateParticles(in, offset_.data(), scale_.data(), x_.data(), y_.data(), t.x.data(),
+                     t.y.data(), t.vem_cos.data());
   // Pass 3: correction (Algorithm 3): walls, then VEM.
   const bool use_vem = o.vem_kappa > 0 && step.vem_confidence > 0 &&
                        std::isfinite(step.vem_axis_rad);
