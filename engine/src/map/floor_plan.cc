@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace xins::engine {
@@ -14,6 +15,26 @@ constexpr double kRasterEpsCells = 1e-6;
 // Passable walls de-duplicated on the stack per query; beyond this many
 // distinct passable crossings a query falls back to the brute-force scan.
 constexpr int kMaxCounted = 16;
+// Clearance grid (see the header): kClearanceSub x kClearanceSub fine cells
+// per index cell, each holding in whole centimetres how far every point of it
+// is from the nearest wall, capped at kClearanceCapM; not built beyond
+// kMaxClearanceCells fine cells or kMaxClearanceWork distance evaluations
+// (a plan dense with walls, where it would not help anyway).
+constexpr int kClearanceSub = 4;
+constexpr double kClearanceUnitM = 0.01;
+constexpr double kClearanceCapM = 1.5;
+constexpr size_t kMaxClearanceCells = size_t{16} << 20;
+constexpr size_t kMaxClearanceWork = size_t{64} << 20;
+
+// Squared distance from p to the segment (a, b).
+double PointSegmentDistance2(double px, double py, double ax, double ay, double bx, double by) {
+  const double ux = bx - ax, uy = by - ay;
+  const double len2 = ux * ux + uy * uy;
+  double t = len2 > 0.0 ? ((px - ax) * ux + (py - ay) * uy) / len2 : 0.0;
+  t = std::clamp(t, 0.0, 1.0);
+  const double dx = ax + t * ux - px, dy = ay + t * uy - py;
+  return dx * dx + dy * dy;
+}
 
 bool Finite(const Vec2& p) {
   return std::isfinite(p.x()) && std::isfinite(p.y());
@@ -495,6 +516,58 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
       plan.cell_base_walkable_[c] = outline_inside[c] && solid_count[c] == 0;
   }
 
+  // ---- clearance: a lower bound of the distance to the nearest wall ----
+  // Only where walkable space may be (elsewhere 0: no shortcut). A wall
+  // within kClearanceCapM + half a fine cell's diagonal of a fine cell's
+  // centre is listed in an index cell within r cells of the centre's.
+  if (num_cells * kClearanceSub * kClearanceSub <= kMaxClearanceCells) {
+    const int fnx = nx * kClearanceSub;
+    plan.clearance_nx_ = fnx;
+    plan.clearance_ny_ = ny * kClearanceSub;
+    plan.inv_clearance_cell_ = plan.inv_cell_ * kClearanceSub;
+    plan.clearance_.assign(num_cells * kClearanceSub * kClearanceSub, 0);
+    const double fine = cell / kClearanceSub;
+    const double half_diag = fine * std::sqrt(0.5);
+    const int r = static_cast<int>(std::ceil((kClearanceCapM + half_diag) / cell));
+    std::vector<uint32_t> ids;
+    size_t work = 0;
+    for (int j = 0; j < ny && !plan.clearance_.empty(); ++j) {
+      for (int i = 0; i < nx; ++i) {
+        const size_t c = static_cast<size_t>(j) * nx + i;
+        if (!plan.cell_base_walkable_[c]) continue;
+        ids.clear();
+        for (int y = std::max(0, j - r); y <= std::min(ny - 1, j + r); ++y) {
+          for (int x = std::max(0, i - r); x <= std::min(nx - 1, i + r); ++x) {
+            const size_t n = static_cast<size_t>(y) * nx + x;
+            ids.insert(ids.end(), plan.cell_segs_.begin() + plan.cell_begin_[n],
+                       plan.cell_segs_.begin() + plan.cell_begin_[n + 1]);
+          }
+        }
+        std::sort(ids.begin(), ids.end());
+        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+        work += ids.size() * kClearanceSub * kClearanceSub;
+        if (work > kMaxClearanceWork) {
+          std::vector<uint8_t>().swap(plan.clearance_);
+          break;
+        }
+        for (int fj = 0; fj < kClearanceSub; ++fj) {
+          for (int fi = 0; fi < kClearanceSub; ++fi) {
+            const Vec2 p = center(c, (fi + 0.5) / kClearanceSub, (fj + 0.5) / kClearanceSub);
+            double d2 = std::numeric_limits<double>::infinity();
+            for (uint32_t id : ids) {
+              const Seg& g = plan.segs_[id];
+              d2 = std::min(d2, PointSegmentDistance2(p.x(), p.y(), g.ax, g.ay, g.bx, g.by));
+            }
+            const double clear = std::min(std::sqrt(d2) - half_diag, kClearanceCapM);
+            plan.clearance_[static_cast<size_t>(j * kClearanceSub + fj) * fnx +
+                            i * kClearanceSub + fi] =
+                clear > 0.0 ? static_cast<uint8_t>(std::floor(clear / kClearanceUnitM)) : 0;
+          }
+        }
+      }
+    }
+  }
+
   // ---- area and sampler cells ----
   int m = options.area_subsamples;
   while (m > 1 && static_cast<double>(plan.cell_walk_.size()) * m * m > 64e6)
@@ -624,9 +697,22 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
+double FloorPlan::ClearanceAt(const Vec2& p) const {
+  const double fx = (p.x() - origin_.x()) * inv_clearance_cell_;
+  const double fy = (p.y() - origin_.y()) * inv_clearance_cell_;
+  if (!(fx >= 0.0 && fy >= 0.0 && fx < clearance_nx_ && fy < clearance_ny_)) return 0.0;
+  return clearance_[static_cast<size_t>(fy) * clearance_nx_ + static_cast<size_t>(fx)] *
+         kClearanceUnitM;
+}
+
 double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;
+  if (!clearance_.empty()) {  // a step shorter than a's clearance crosses nothing
+    const double clear = ClearanceAt(a);
+    const double dx = b.x() - a.x(), dy = b.y() - a.y();
+    if (dx * dx + dy * dy < clear * clear) return 1.0;
+  }
   const double x0 = (a.x() - origin_.x()) * inv_cell_;
   const double y0 = (a.y() - origin_.y()) * inv_cell_;
   const double x1 = (b.x() - origin_.x()) * inv_cell_;

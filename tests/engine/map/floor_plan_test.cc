@@ -57,6 +57,51 @@ TEST(FloorPlanTest, SolidWallIsZeroOpenSpaceIsOne) {
   EXPECT_EQ(plan.GetCrossPossibility(Vec2(1, 1), Vec2(INFINITY, 2)), 0.0);
 }
 
+TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
+  // A wall line at x = 10 (and, off-grid-aligned, one at y = 6.37) in the room: steps that stop
+  // just short of a wall and steps that reach just past it, from starts at every distance up to
+  // the 1.5 m cap and beyond, in every fine cell's position. The shortcut answers 1 only for steps
+  // shorter than a lower bound of the start's distance to the walls, so it agrees with the walls.
+  FloorPlanSpec spec = Room();
+  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
+  spec.lines.push_back(WallLine{{Vec2(12, 6.37), Vec2(19, 6.37)}, 0.5, 1});
+  const FloorPlan plan = MustBuild(spec);
+  // The grid's clearance is a lower bound of the distance to the nearest wall, and a tight one
+  // (within a fine cell's diagonal and the centimetre rounding) below the 1.5 m cap.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> ux(0.01, 19.99), uy(0.01, 9.99);
+  int open_space = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const Vec2 p(ux(rng), uy(rng));
+    double d = 1e300;
+    for (const WallSegment& w : plan.walls())
+      d = std::min(d, (ClosestPointOnSegment(p, w.a, w.b) - p).norm());
+    const double c = plan.ClearanceAt(p);
+    EXPECT_LE(c, d) << p.transpose();
+    EXPECT_GE(c, std::min(d, 1.5) - 0.25 * std::sqrt(2.0) - 0.011) << p.transpose();
+    open_space += c >= 1.0;
+  }
+  EXPECT_GT(open_space, 5000);
+  EXPECT_EQ(plan.ClearanceAt(Vec2(-5, 3)), 0.0);  // off the grid
+  int short_of = 0, past = 0;
+  for (double x = 7.0; x < 10.0; x += 0.0371) {
+    for (double y = 2.0; y < 8.0; y += 0.4137) {
+      const double d = 10.0 - x;
+      EXPECT_EQ(plan.GetCrossPossibility(Vec2(x, y), Vec2(x + d - 1e-9, y)), 1.0) << x;
+      EXPECT_EQ(plan.GetCrossPossibility(Vec2(x, y), Vec2(x + d + 1e-9, y)), 0.0) << x;
+      ++short_of, ++past;
+    }
+  }
+  for (double y = 4.0; y < 6.37; y += 0.0293) {
+    const double d = 6.37 - y;
+    EXPECT_EQ(plan.GetCrossPossibility(Vec2(15.3, y), Vec2(15.3, y + d + 1e-9)), 0.5) << y;
+    EXPECT_EQ(plan.GetCrossPossibility(Vec2(15.3, y), Vec2(15.3, y + d - 1e-9)), 1.0) << y;
+  }
+  EXPECT_GT(short_of + past, 1000);
+  // Far from every wall, long steps are still checked against the walls.
+  EXPECT_EQ(plan.GetCrossPossibility(Vec2(5, 5), Vec2(11, 5)), 0.0);
+}
+
 TEST(FloorPlanTest, TablesMultiply) {
   const double c = 0.5;
   FloorPlanSpec spec = Room();

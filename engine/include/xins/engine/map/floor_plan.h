@@ -38,8 +38,13 @@
 // a solid wall is crossed. Passable walls listed in several cells are
 // de-duplicated with a small stack array (no per-query stamp, no shared
 // mutable state), so queries never allocate and one plan can be shared by
-// all sessions' threads (all methods are const). Measured on ILC site2 F1
-// (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step, ~90 ns per 5 m one.
+// all sessions' threads (all methods are const). Before any of that, a
+// clearance grid (4 x 4 fine cells per cell, one byte each: a lower bound in
+// centimetres of the distance from the fine cell to the nearest wall, capped
+// at 1.5 m) answers 1 at once for a step shorter than its start's clearance,
+// which can cross nothing: the answer is the same, without the wall lists.
+// Measured on ILC site2 F1 (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step
+// without the clearance grid, ~90 ns per 5 m one.
 // Build cost is bounded on hostile input by FloorPlanOptions' caps.
 //
 // IsWalkable uses the same grid: each cell keeps a reference point whose
@@ -171,6 +176,10 @@ class FloorPlan {
   const std::vector<WallSegment>& walls() const { return walls_; }
   const FloorPlanSpec& spec() const { return spec_; }
   bool empty() const { return walls_.empty(); }
+  // The clearance grid's lower bound of the distance from p to the nearest
+  // wall (m, at most 1.5; file comment): 0 outside the grid, where nothing is
+  // walkable, or without the grid.
+  double ClearanceAt(const Vec2& p) const;
 
   // Uniform [0, 1) from a URBG, identical on every standard library.
   template <typename Urbg>
@@ -221,6 +230,13 @@ class FloorPlan {
   std::vector<CellWalk> cell_walk_;
   std::vector<WalkEntry> walk_entries_;
   std::vector<Seg> walk_segs_;
+  // Clearance (see the file comment): per fine cell, in centimetres, a lower
+  // bound of the distance from any of its points to the nearest wall, capped
+  // at 1.5 m; 0 where nothing is walkable; empty beyond the size cap.
+  std::vector<uint8_t> clearance_;
+  int clearance_nx_ = 0;
+  int clearance_ny_ = 0;
+  double inv_clearance_cell_ = 0.0;
   // Cells that may hold walkable space (for the sampler).
   std::vector<int32_t> sample_cells_;
   double walkable_area_m2_ = 0.0;
