@@ -697,7 +697,7 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
-double FloorPlan::ClearanceAt(const Vec2& p) const {
+inline double FloorPlan::ClearanceAtInline(const Vec2& p) const {
   const double fx = (p.x() - origin_.x()) * inv_clearance_cell_;
   const double fy = (p.y() - origin_.y()) * inv_clearance_cell_;
   if (!(fx >= 0.0 && fy >= 0.0 && fx < clearance_nx_ && fy < clearance_ny_)) return 0.0;
@@ -705,11 +705,13 @@ double FloorPlan::ClearanceAt(const Vec2& p) const {
          kClearanceUnitM;
 }
 
+double FloorPlan::ClearanceAt(const Vec2& p) const { return ClearanceAtInline(p); }
+
 double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;
   if (!clearance_.empty()) {  // a step shorter than a's clearance crosses nothing
-    const double clear = ClearanceAt(a);
+    const double clear = ClearanceAtInline(a);
     const double dx = b.x() - a.x(), dy = b.y() - a.y();
     if (dx * dx + dy * dy < clear * clear) return 1.0;
   }

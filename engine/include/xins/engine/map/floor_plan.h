@@ -203,6 +203,7 @@ class FloorPlan {
   };
 
   int CellIndexClamped(double x, double y) const;
+  double ClearanceAtInline(const Vec2& p) const;
   bool CellWalkable(int cell, const Vec2& p) const;
   bool TryVisitCell(int cell, const Vec2& a, const Vec2& b, double* product,
                     uint32_t* counted, int* num_counted, bool* overflow) const;
