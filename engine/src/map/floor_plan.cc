@@ -546,8 +546,9 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
         std::sort(ids.begin(), ids.end());
         ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
         work += ids.size() * kClearanceSub * kClearanceSub;
-        if (work > kMaxClearanceWork) {
+        if (work > kMaxClearanceWork) {  // no grid: ClearanceAt answers 0
           std::vector<uint8_t>().swap(plan.clearance_);
+          plan.clearance_nx_ = plan.clearance_ny_ = 0;
           break;
         }
         for (int fj = 0; fj < kClearanceSub; ++fj) {
