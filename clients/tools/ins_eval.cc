@@ -53,7 +53,7 @@ double AngleDiffDeg(double a, double b, double period) {
 int main(int argc, char** argv) {
   std::string split, role, steps_out;
   double min_segment = 3.0;
-  xins::engine::InsPipelineOptions options;  // --weinberg-k: the step-length constant (steps.h)
+  xins::engine::InsPipelineOptions options;  // --weinberg-*: the step-length model (steps.h)
   std::vector<std::string> traces;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

@@ -51,8 +51,9 @@
 // Speed (issue 7, "Filter kernel"). A step makes three passes over the
 // structure of arrays: the 4 n normals (ziggurat, random.h); the propagation,
 // branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
-// and the VEM cosine from the same (sin, cos); then the wall checks and the
-// weights, the one branchy pass. Resampling draws from Walker's alias table
+// and the VEM cosine from the same (sin, cos), compiled to vectorise
+// (src/fusion/step_kernel.h); then the wall checks (their clearance shortcut:
+// floor_plan.h) and the weights, the one branchy pass. Resampling draws from Walker's alias table
 // (O(1) per draw) and keeps KLD's occupied bins in a stamped open-addressing
 // set. The buffers that live within one call are per thread, so a filter's
 // memory is its particles' (44 bytes each), trimmed after the cloud shrinks.

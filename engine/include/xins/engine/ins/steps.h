@@ -35,8 +35,10 @@
 //    survey walks (each walk's step distance against its path through the
 //    waypoints, the median error minimised; five-fold cross-validated on the
 //    survey role: 8.5% with K alone, 6.7% with all three). The cadence term
-//    is negative: a step that comes early is more often a spurious spike
-//    than a longer stride, so it counts for less.
+//    is negative on those walks: steps at a higher cadence add up to less
+//    than Weinberg's term predicts (quicker walkers taking relatively short
+//    steps, or early spikes that are not strides; the fit cannot tell), and
+//    steps after a long interval to more.
 //  - kCadence (linear in step frequency f, Hz):
 //      L = walker_scale * (cadence_intercept_m + cadence_slope_m_s * f),
 //    f the previous interval's inverse, default_cadence_hz for a bout start.
