@@ -275,7 +275,7 @@ WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
   // Per-walker parameters. Always draw every value (so forcing one option
   // does not shift the others' random streams).
   WalkerParams& w = truth.params;
-  const double drawn_length = range(0.6, 0.8);
+  const double drawn_length = range(0.55, 0.75);
   const double drawn_cadence = range(1.6, 2.1);
   w.step_length_m = o.step_length_m > 0 ? o.step_length_m : drawn_length;
   w.cadence_hz = o.cadence_hz > 0 ? o.cadence_hz : drawn_cadence;

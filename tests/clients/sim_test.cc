@@ -235,8 +235,8 @@ TEST(SimWalkTest, StepsMatchTheConfiguredLengthAndCadence) {
     const WalkTruth t = SimulateWalk(
         v, Walk(seed, Placement::kPocket, Direction::kClockwise, 3));
     const WalkerParams& w = t.params;
-    EXPECT_GE(w.step_length_m, 0.6);
-    EXPECT_LE(w.step_length_m, 0.8);
+    EXPECT_GE(w.step_length_m, 0.55);
+    EXPECT_LE(w.step_length_m, 0.75);
     EXPECT_GE(w.cadence_hz, 1.6);
     EXPECT_LE(w.cadence_hz, 2.1);
     lengths_seen.push_back(w.step_length_m);

@@ -136,7 +136,7 @@ struct WalkOptions {
   // After the laps: cross to the annex, climb to the next floor, walk one
   // lap there (same direction) back to the stairs' exit.
   bool stairs = false;
-  double step_length_m = 0.0;   // 0: drawn uniformly in [0.6, 0.8].
+  double step_length_m = 0.0;   // 0: drawn uniformly in [0.55, 0.75].
   double cadence_hz = 0.0;      // 0: drawn uniformly in [1.6, 2.1].
   double stand_before_s = 4.0;  // Standing still before the first step.
   double stand_after_s = 2.0;
