@@ -19,7 +19,7 @@ bool StepLengthOptions::IsValid(std::string* why) const {
   }
   if (!std::isfinite(weinberg_intercept_m) || !std::isfinite(weinberg_cadence_m_s) ||
       !(reference_cadence_hz > 0.0) || !std::isfinite(reference_cadence_hz)) {
-    return Fail(why, "Weinberg intercept, cadence term and reference cadence must be finite");
+    return Fail(why, "Weinberg intercept and cadence term must be finite, the reference cadence > 0");
   }
   if (!std::isfinite(cadence_intercept_m) ||
       !std::isfinite(cadence_slope_m_s)) {

@@ -21,20 +21,9 @@ constexpr int kMaxCounted = 16;
 // kMaxClearanceCells fine cells or kMaxClearanceWork distance evaluations
 // (a plan dense with walls, where it would not help anyway).
 constexpr int kClearanceSub = 4;
-constexpr double kClearanceUnitM = 0.01;
 constexpr double kClearanceCapM = 1.5;
 constexpr size_t kMaxClearanceCells = size_t{16} << 20;
 constexpr size_t kMaxClearanceWork = size_t{64} << 20;
-
-// Squared distance from p to the segment (a, b).
-double PointSegmentDistance2(double px, double py, double ax, double ay, double bx, double by) {
-  const double ux = bx - ax, uy = by - ay;
-  const double len2 = ux * ux + uy * uy;
-  double t = len2 > 0.0 ? ((px - ax) * ux + (py - ay) * uy) / len2 : 0.0;
-  t = std::clamp(t, 0.0, 1.0);
-  const double dx = ax + t * ux - px, dy = ay + t * uy - py;
-  return dx * dx + dy * dy;
-}
 
 bool Finite(const Vec2& p) {
   return std::isfinite(p.x()) && std::isfinite(p.y());
@@ -556,8 +545,8 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
             const Vec2 p = center(c, (fi + 0.5) / kClearanceSub, (fj + 0.5) / kClearanceSub);
             double d2 = std::numeric_limits<double>::infinity();
             for (uint32_t id : ids) {
-              const Seg& g = plan.segs_[id];
-              d2 = std::min(d2, PointSegmentDistance2(p.x(), p.y(), g.ax, g.ay, g.bx, g.by));
+              const WallSegment& w = plan.walls_[id];
+              d2 = std::min(d2, (ClosestPointOnSegment(p, w.a, w.b) - p).squaredNorm());
             }
             const double clear = std::min(std::sqrt(d2) - half_diag, kClearanceCapM);
             plan.clearance_[static_cast<size_t>(j * kClearanceSub + fj) * fnx +
@@ -698,21 +687,11 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
-inline double FloorPlan::ClearanceAtInline(const Vec2& p) const {
-  const double fx = (p.x() - origin_.x()) * inv_clearance_cell_;
-  const double fy = (p.y() - origin_.y()) * inv_clearance_cell_;
-  if (!(fx >= 0.0 && fy >= 0.0 && fx < clearance_nx_ && fy < clearance_ny_)) return 0.0;
-  return clearance_[static_cast<size_t>(fy) * clearance_nx_ + static_cast<size_t>(fx)] *
-         kClearanceUnitM;
-}
-
-double FloorPlan::ClearanceAt(const Vec2& p) const { return ClearanceAtInline(p); }
-
 double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;
-  if (!clearance_.empty()) {  // a step shorter than a's clearance crosses nothing
-    const double clear = ClearanceAtInline(a);
+  {  // a step shorter than a's clearance (0 without a grid) crosses nothing
+    const double clear = ClearanceAt(a);
     const double dx = b.x() - a.x(), dy = b.y() - a.y();
     if (dx * dx + dy * dy < clear * clear) return 1.0;
   }

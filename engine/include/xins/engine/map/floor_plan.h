@@ -179,7 +179,13 @@ class FloorPlan {
   // The clearance grid's lower bound of the distance from p to the nearest
   // wall (m, at most 1.5; file comment): 0 outside the grid, where nothing is
   // walkable, or without the grid.
-  double ClearanceAt(const Vec2& p) const;
+  double ClearanceAt(const Vec2& p) const {
+    const double fx = (p.x() - origin_.x()) * inv_clearance_cell_;
+    const double fy = (p.y() - origin_.y()) * inv_clearance_cell_;
+    if (!(fx >= 0.0 && fy >= 0.0 && fx < clearance_nx_ && fy < clearance_ny_)) return 0.0;
+    return clearance_[static_cast<size_t>(fy) * clearance_nx_ + static_cast<size_t>(fx)] *
+           kClearanceUnitM;
+  }
 
   // Uniform [0, 1) from a URBG, identical on every standard library.
   template <typename Urbg>
@@ -203,7 +209,6 @@ class FloorPlan {
   };
 
   int CellIndexClamped(double x, double y) const;
-  double ClearanceAtInline(const Vec2& p) const;
   bool CellWalkable(int cell, const Vec2& p) const;
   bool TryVisitCell(int cell, const Vec2& a, const Vec2& b, double* product,
                     uint32_t* counted, int* num_counted, bool* overflow) const;
@@ -234,6 +239,7 @@ class FloorPlan {
   // Clearance (see the file comment): per fine cell, in centimetres, a lower
   // bound of the distance from any of its points to the nearest wall, capped
   // at 1.5 m; 0 where nothing is walkable; empty beyond the size cap.
+  static constexpr double kClearanceUnitM = 0.01;  // one step of clearance_
   std::vector<uint8_t> clearance_;
   int clearance_nx_ = 0;
   int clearance_ny_ = 0;
