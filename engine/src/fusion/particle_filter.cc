@@ -32,9 +32,9 @@ int64_t FloorToInt(double v) {
 // that live only within one call are the thread's, not each filter's, and a
 // server with thousands of sessions keeps one set per worker thread.
 struct Scratch {
-  std::vector<double> noise, x, y, offset, scale, vem_cos, w, alias_prob;
+  std::vector<double> noise, x, y, offset, scale, vem_cos, w, wall_p, alias_prob;
   std::vector<int> floor;
-  std::vector<uint32_t> alias, small, large;
+  std::vector<uint32_t> open, alias, small, large;
   // KLD-sampling's set of occupied bins: open addressing, stamped per
   // resampling so that it is never cleared; grown at half load.
   struct BinSlot {
@@ -226,13 +226,27 @@ void ParticleFilter::Step(const StepInput& step) {
   const double kappa = o.vem_kappa * std::clamp(step.vem_confidence, 0.0, 1.0);
   std::vector<double>& new_w = t.w;
   new_w.resize(n);
+  // The walls in two passes: the steps that the clearance grid clears, listed without a branch,
+  // and the wall lists for the others only (most steps are clear, but which is unpredictable).
+  std::vector<double>& wall_p = t.wall_p;
+  wall_p.assign(n, 1.0);
+  if (o.use_walls) {
+    t.open.resize(n);
+    size_t m = 0;
+    for (size_t i = 0; i < n; ++i) {
+      t.open[m] = static_cast<uint32_t>(i);
+      m += !floors_[floor_[i]]->StepIsClear(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+    }
+    for (size_t k = 0; k < m; ++k) {
+      const size_t i = t.open[k];
+      const double p =
+          floors_[floor_[i]]->WallCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+      wall_p[i] = p > 0 ? p : o.wall_crossing_floor;
+    }
+  }
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
-    double p = 1.0;
-    if (o.use_walls) {
-      p = floors_[floor_[i]]->GetCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
-      if (p <= 0) p = o.wall_crossing_floor;
-    }
+    double p = wall_p[i];
     if (use_vem && p > 0) p *= std::exp(kappa * (t.vem_cos[i] - 1));
     new_w[i] = w_[i] * p;
     sum += new_w[i];

@@ -687,14 +687,9 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
-double FloorPlan::GetCrossPossibility(const Vec2& a, const Vec2& b) const {
+double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;
-  {  // a step shorter than a's clearance (0 without a grid) crosses nothing
-    const double clear = ClearanceAt(a);
-    const double dx = b.x() - a.x(), dy = b.y() - a.y();
-    if (dx * dx + dy * dy < clear * clear) return 1.0;
-  }
   const double x0 = (a.x() - origin_.x()) * inv_cell_;
   const double y0 = (a.y() - origin_.y()) * inv_cell_;
   const double x1 = (b.x() - origin_.x()) * inv_cell_;

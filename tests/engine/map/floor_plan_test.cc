@@ -100,6 +100,24 @@ TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
   EXPECT_GT(short_of + past, 1000);
   // Far from every wall, long steps are still checked against the walls.
   EXPECT_EQ(plan.GetCrossPossibility(Vec2(5, 5), Vec2(11, 5)), 0.0);
+  // StepIsClear (the discs about both ends) only clears steps that cross nothing, and it
+  // clears steps longer than their start's clearance, where the end's disc is needed.
+  std::uniform_real_distribution<double> angle(0, 2 * M_PI), length(0, 3);
+  int cleared = 0, cleared_by_the_end = 0;
+  for (int k = 0; k < 50000; ++k) {
+    const Vec2 a(ux(rng), uy(rng));
+    const double l = length(rng), t = angle(rng);
+    const Vec2 b = a + l * Vec2(std::cos(t), std::sin(t));
+    if (!plan.StepIsClear(a, b)) continue;
+    ++cleared;
+    cleared_by_the_end += l >= plan.ClearanceAt(a);
+    EXPECT_EQ(plan.GetCrossPossibilityBruteForce(a, b), 1.0) << a.transpose() << " " << l;
+    EXPECT_EQ(plan.WallCrossPossibility(a, b), 1.0) << a.transpose() << " " << l;
+  }
+  EXPECT_GT(cleared, 5000);
+  EXPECT_GT(cleared_by_the_end, 1000);
+  EXPECT_FALSE(plan.StepIsClear(Vec2(NAN, 5), Vec2(5, 5)));
+  EXPECT_FALSE(plan.StepIsClear(Vec2(5, 5), Vec2(5, INFINITY)));
 }
 
 TEST(FloorPlanTest, TablesMultiply) {

@@ -48,12 +48,13 @@
 // hypotheses the caller gives (Recover) or, with none, by keeping the
 // pre-step particles.
 //
-// Speed (issue 7, "Filter kernel"). A step makes three passes over the
+// Speed (issue 7, "Filter kernel"). A step makes four passes over the
 // structure of arrays: the 4 n normals (ziggurat, random.h); the propagation,
 // branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
 // and the VEM cosine from the same (sin, cos), compiled to vectorise
-// (src/fusion/step_kernel.h); then the wall checks (their clearance shortcut:
-// floor_plan.h) and the weights, the one branchy pass. Resampling draws from Walker's alias table
+// (src/fusion/step_kernel.h); the walls, first the clearance grid's test
+// (FloorPlan::StepIsClear) listing without a branch the steps it does not
+// clear, then the wall lists for those only; then the weights. Resampling draws from Walker's alias table
 // (O(1) per draw) and keeps KLD's occupied bins in a stamped open-addressing
 // set. The buffers that live within one call are per thread, so a filter's
 // memory is its particles' (44 bytes each), trimmed after the cloud shrinks.

@@ -41,8 +41,11 @@
 // all sessions' threads (all methods are const). Before any of that, a
 // clearance grid (4 x 4 fine cells per cell, one byte each: a lower bound in
 // centimetres of the distance from the fine cell to the nearest wall, capped
-// at 1.5 m) answers 1 at once for a step shorter than its start's clearance,
-// which can cross nothing: the answer is the same, without the wall lists.
+// at 1.5 m) answers 1 at once for a step a->b with |ab| < c(a) + c(b): every
+// point of the step is then strictly within c(a) of a or within c(b) of b,
+// inside a disc that holds no wall, so it crosses nothing and the answer is
+// the same, without the wall lists (one disc alone, |ab| < c(a), answers 58%
+// of FilterStepF1's queries; the two, 73%).
 // Measured on ILC site2 F1 (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step
 // without the clearance grid, ~90 ns per 5 m one.
 // Build cost is bounded on hostile input by FloorPlanOptions' caps.
@@ -140,7 +143,24 @@ class FloorPlan {
   // possibilities of all walls that the step a->b crosses; 1 if none, 0 if a
   // solid wall is crossed. Non-finite input gives 0. Thread-safe, no
   // allocation.
-  double GetCrossPossibility(const Vec2& a, const Vec2& b) const;
+  double GetCrossPossibility(const Vec2& a, const Vec2& b) const {
+    return StepIsClear(a, b) ? 1.0 : WallCrossPossibility(a, b);
+  }
+
+  // True when the clearance discs about a and b cover the step (file
+  // comment): it crosses no wall, and GetCrossPossibility is 1. False may
+  // still cross nothing; false for non-finite input. For callers that sort
+  // their steps first (the particle filter) and ask WallCrossPossibility for
+  // the rest.
+  bool StepIsClear(const Vec2& a, const Vec2& b) const {
+    const double clear = ClearanceAt(a) + ClearanceAt(b);  // 0 without a grid
+    const double dx = b.x() - a.x(), dy = b.y() - a.y();
+    return dx * dx + dy * dy < clear * clear;
+  }
+
+  // GetCrossPossibility from the wall lists alone, without the clearance
+  // shortcut: the same value.
+  double WallCrossPossibility(const Vec2& a, const Vec2& b) const;
 
   // Same value by testing every wall (the reference for tests). O(walls).
   double GetCrossPossibilityBruteForce(const Vec2& a, const Vec2& b) const;
