@@ -200,8 +200,10 @@ BENCHMARK(BM_DeriveJunctionsF1)->Unit(benchmark::kMillisecond);
 // A fixed-size cloud of n particles random-walking site2 F1 (plan: F1 with every k-th
 // feature), one Step per iteration; with `wifi`, every step also weighs every particle by a
 // WiFi scan heard at the cloud's mean (the heat maps below), the worst case of a scan per step.
+// The walk's steps carry a VEM axis (the walking direction, confidence 0.8), as the INS gives.
+// With `wifi`, every scan_every-th step also weighs the cloud by a scan.
 void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int n,
-                    const engine::WifiLikelihood* wifi);
+                    const engine::WifiLikelihood* wifi, int scan_every = 1);
 
 void BM_FilterStepF1(benchmark::State& state) {
   RunFilterSteps(state, F1(1.0), static_cast<int>(state.range(0)), nullptr);
@@ -298,15 +300,22 @@ void BM_WifiLikelihoodCloudF1(benchmark::State& state) {
 BENCHMARK(BM_WifiLikelihoodCloudF1)->Arg(500)->Arg(2000);
 
 // The filter kernel (issue 7): particle-steps with wall checks and WiFi weighting on site2 F1,
-// a scan at every step. items/s are particle-steps per second.
+// a scan at every step (the worst case). items/s are particle-steps per second.
 void BM_FilterKernelF1(benchmark::State& state) {
   const engine::WifiLikelihood lik(&Wifi().model);
   RunFilterSteps(state, F1(1.0), static_cast<int>(state.range(0)), &lik);
 }
 BENCHMARK(BM_FilterKernelF1)->Arg(500)->Arg(2000)->Arg(5000);
 
+// The same with a scan every 4th step, as phones scan (every ~2 s, a step every ~0.55 s).
+void BM_FilterKernelScanEvery4F1(benchmark::State& state) {
+  const engine::WifiLikelihood lik(&Wifi().model);
+  RunFilterSteps(state, F1(1.0), static_cast<int>(state.range(0)), &lik, 4);
+}
+BENCHMARK(BM_FilterKernelScanEvery4F1)->Arg(2000);
+
 void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int n,
-                    const engine::WifiLikelihood* wifi) {
+                    const engine::WifiLikelihood* wifi, int scan_every) {
   engine::ParticleFilterOptions o;
   o.min_particles = o.max_particles = o.initial_particles = n;
   std::vector<const engine::FloorPlan*> floors = {&plan};
@@ -325,12 +334,25 @@ void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int 
   std::map<std::pair<int, int>, engine::WifiScan> scans;
   std::mt19937_64 scan_rng(9);
   int64_t unique_cells = 0;
+  // The walk restarts every kWalkSteps steps, so that the places the cloud visits (and the walls
+  // near them) do not depend on how many iterations the framework chooses to run.
+  constexpr int64_t kWalkSteps = 256;
+  int64_t walked = 0;
   for (auto _ : state) {
+    if (++walked % kWalkSteps == 0) {
+      state.PauseTiming();
+      rng.seed(1);
+      yaw = 0;
+      filter.Initialize({h});
+      state.ResumeTiming();
+    }
     step.t_us += 550000;
     yaw += turn(rng);
     step.yaw_rad = yaw;
+    step.vem_axis_rad = yaw;
+    step.vem_confidence = 0.8;
     filter.Step(step);
-    if (wifi != nullptr) {
+    if (wifi != nullptr && walked % scan_every == 0) {
       state.PauseTiming();
       const engine::FilterEstimate e = filter.Estimate();
       const std::pair<int, int> key(static_cast<int>(e.position.x() / 2),
@@ -357,7 +379,7 @@ void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int 
   state.SetItemsProcessed(state.iterations() * n);
   if (wifi != nullptr) {
     state.counters["cells_per_scan"] =
-        static_cast<double>(unique_cells) / std::max<int64_t>(1, state.iterations());
+        static_cast<double>(unique_cells) * scan_every / std::max<int64_t>(1, state.iterations());
   }
 }
 
