@@ -32,7 +32,7 @@ int64_t FloorToInt(double v) {
 // that live only within one call are the thread's, not each filter's, and a
 // server with thousands of sessions keeps one set per worker thread.
 struct Scratch {
-  std::vector<double> noise, x, y, offset, scale, vem_cos, w, wall_p, alias_prob;
+  std::vector<double> noise, x, y, offset, scale, vem_w, w, wall_p, alias_prob;
   std::vector<int> floor;
   std::vector<uint32_t> open, alias, small, large;
   // KLD-sampling's set of occupied bins: open addressing, stamped per
@@ -200,15 +200,20 @@ void ParticleFilter::Step(const StepInput& step) {
   // Pass 1: four normals per particle, one plane each.
   t.noise.resize(4 * n);
   rng_.FillNormal(t.noise.data(), t.noise.size());
-  // Pass 2: propagation (eqs. 4-6), branch-free and vectorised (step_kernel.h). The VEM
-  // factor needs cos 2 (theta - alpha), from the step's (sin, cos) of theta.
+  // Pass 2: propagation (eqs. 4-6), branch-free and vectorised (step_kernel.h), with the VEM
+  // weight exp(kappa (cos 2 (theta - alpha) - 1)) from the step's (sin, cos) of theta.
+  const bool use_vem = o.vem_kappa > 0 && step.vem_confidence > 0 &&
+                       std::isfinite(step.vem_axis_rad);
   PropagationInput in;
   in.n = n;
   in.noise = t.noise.data();
   in.yaw = WrapAngle(step.yaw_rad);  // keeps |theta| small for SinCos
   in.length = step.length_m;
-  in.cos2a = std::cos(2 * step.vem_axis_rad);
-  in.sin2a = std::sin(2 * step.vem_axis_rad);
+  in.cos2a = use_vem ? std::cos(2 * step.vem_axis_rad) : 1.0;  // finite when unused
+  in.sin2a = use_vem ? std::sin(2 * step.vem_axis_rad) : 0.0;
+  // kappa <= 300 keeps the exponent, kappa (cos - 1) >= -2 kappa, in Exp's range.
+  in.vem_kappa =
+      use_vem ? std::min(300.0, o.vem_kappa * std::clamp(step.vem_confidence, 0.0, 1.0)) : 0.0;
   in.sigma_offset = o.sigma_offset_rad;
   in.sigma_scale = o.sigma_scale;
   in.sigma_length = o.sigma_length_frac;
@@ -217,13 +222,10 @@ void ParticleFilter::Step(const StepInput& step) {
   in.max_scale = o.max_scale;
   t.x.resize(n);
   t.y.resize(n);
-  t.vem_cos.resize(n);
+  t.vem_w.resize(n);
   PropagateParticles(in, offset_.data(), scale_.data(), x_.data(), y_.data(), t.x.data(),
-                     t.y.data(), t.vem_cos.data());
+                     t.y.data(), t.vem_w.data());
   // Pass 3: correction (Algorithm 3): walls, then VEM.
-  const bool use_vem = o.vem_kappa > 0 && step.vem_confidence > 0 &&
-                       std::isfinite(step.vem_axis_rad);
-  const double kappa = o.vem_kappa * std::clamp(step.vem_confidence, 0.0, 1.0);
   std::vector<double>& new_w = t.w;
   new_w.resize(n);
   // The walls in two passes: the steps that the clearance grid clears, listed without a branch,
@@ -246,8 +248,7 @@ void ParticleFilter::Step(const StepInput& step) {
   }
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {
-    double p = wall_p[i];
-    if (use_vem && p > 0) p *= std::exp(kappa * (t.vem_cos[i] - 1));
+    const double p = wall_p[i] * t.vem_w[i];
     new_w[i] = w_[i] * p;
     sum += new_w[i];
     if (!(p > 0)) {  // dead: leave it where it was, with no weight, until resampled
@@ -329,11 +330,9 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     Normalize();
   }
   if (!std::isfinite(best)) return;  // nothing can explain it; ignore the observation
+  WeighByLikelihood(n, ll.data(), best, w_.data());  // vectorised (step_kernel.h)
   double sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    w_[i] *= std::exp(ll[i] - best);
-    sum += w_[i];
-  }
+  for (size_t i = 0; i < n; ++i) sum += w_[i];
   if (!(sum > 0)) {
     w_.assign(n, 1.0 / n);
     return;

@@ -1,6 +1,9 @@
 #include "xins/engine/fusion/random.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include "step_kernel.h"
 
 namespace xins::engine {
 namespace {
@@ -30,19 +33,23 @@ const Ziggurat& Table() {
 }  // namespace
 
 FilterRng::FilterRng(uint64_t seed) {
-  for (uint64_t& s : s_) {  // splitmix64
+  auto splitmix64 = [&seed] {
     seed += 0x9e3779b97f4a7c15ULL;
     uint64_t z = seed;
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    s = z ^ (z >> 31);
+    return z ^ (z >> 31);
+  };
+  for (uint64_t& s : s_) s = splitmix64();
+  for (int j = 0; j < 4; ++j) {
+    for (int w = 0; w < 4; ++w) lane_[w][j] = splitmix64();
   }
 }
 
-// The rest of a ziggurat draw whose first attempt (layer i, signed uniform u,
-// x = u x_i) missed the layer's core rectangle: the tail or the wedge test,
-// then, if that rejects too, a fresh Normal().
-double FilterRng::NormalAfterMiss(int i, double u, double x) {
+// The rest of a ziggurat draw whose first attempt (layer i, x = u x_i for a
+// signed uniform u) missed the layer's core rectangle: the tail or the wedge
+// test, then, if that rejects too, a fresh Normal().
+double FilterRng::NormalAfterMiss(int i, double x) {
   const Ziggurat& t = Table();
   if (i == 0) {  // the tail beyond R
     double a, b;
@@ -50,7 +57,7 @@ double FilterRng::NormalAfterMiss(int i, double u, double x) {
       a = -std::log(1.0 - Uniform()) / kR;
       b = -std::log(1.0 - Uniform());
     } while (b + b < a * a);
-    return u < 0 ? -(kR + a) : kR + a;
+    return x < 0 ? -(kR + a) : kR + a;
   }
   // The wedge between the rectangle and the curve.
   if (t.f[i] + Uniform() * (t.f[i + 1] - t.f[i]) < std::exp(-0.5 * x * x)) return x;
@@ -64,18 +71,26 @@ double FilterRng::Normal() {
   const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
   const double x = u * t.x[i];
   if (std::fabs(x) < t.x[i + 1]) return x;  // inside the layer's core rectangle
-  return NormalAfterMiss(i, u, x);
+  return NormalAfterMiss(i, x);
 }
 
 void FilterRng::FillNormal(double* out, size_t n) {
   const Ziggurat& t = Table();
-  for (size_t k = 0; k < n; ++k) {  // Normal(), with the table looked up once
-    const uint64_t bits = (*this)();
-    const int i = static_cast<int>(bits & (kLayers - 1));
-    const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
-    const double x = u * t.x[i];
-    out[k] = std::fabs(x) < t.x[i + 1] ? x : NormalAfterMiss(i, u, x);
+  constexpr size_t kChunk = 256;  // a multiple of the 4 generators
+  uint8_t layer[kChunk], miss[kChunk];
+  size_t k = 0;
+  for (; k + 4 <= n; k += kChunk) {
+    const size_t m = std::min(kChunk, (n - k) & ~size_t{3});
+    ZigguratFirstAttempts(lane_, t.x, m, out + k, layer, miss);
+    for (size_t j = 0; j < m; ++j) {
+      if (miss[j]) out[k + j] = NormalAfterMiss(layer[j], out[k + j]);
+    }
+    if (m < kChunk) {
+      k += m;
+      break;
+    }
   }
+  for (; k < n; ++k) out[k] = Normal();  // the last n % 4
 }
 
 const double* FilterRng::LayerEdges() { return Table().x; }

@@ -1,6 +1,8 @@
 #include "step_kernel.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstring>
 
 #include "xins/engine/fusion/fast_trig.h"
 
@@ -18,8 +20,8 @@ void Propagate(size_t n, const double* __restrict g_offset, const double* __rest
                const double* __restrict g_length, const double* __restrict g_heading,
                double* __restrict offset, double* __restrict scale,
                const double* __restrict x, const double* __restrict y, double* __restrict bx,
-               double* __restrict by, double* __restrict vem_cos, double yaw, double length,
-               double cos2a, double sin2a, double sigma_offset, double sigma_scale,
+               double* __restrict by, double* __restrict vem_w, double yaw, double length,
+               double cos2a, double sin2a, double kappa, double sigma_offset, double sigma_scale,
                double sigma_length, double sigma_heading, double min_scale, double max_scale) {
   for (size_t i = 0; i < n; ++i) {
     const double off = WrapPi(offset[i] + sigma_offset * g_offset[i]);
@@ -32,18 +34,80 @@ void Propagate(size_t n, const double* __restrict g_offset, const double* __rest
     bx[i] = x[i] + l * s;
     by[i] = y[i] + l * c;
     // cos 2 (theta - alpha) = cos 2theta cos 2alpha + sin 2theta sin 2alpha.
-    vem_cos[i] = (c * c - s * s) * cos2a + 2 * s * c * sin2a;
+    vem_w[i] = Exp(kappa * (((c * c - s * s) * cos2a + 2 * s * c * sin2a) - 1));
   }
+}
+
+// Four lanes in GCC's vector extensions (gcc and clang): the loop-vectoriser does not take the
+// four generators' straight-line code, and these lower to AVX2 or to SSE2 pairs in each clone.
+typedef uint64_t U64x4 __attribute__((vector_size(32)));
+typedef int64_t I64x4 __attribute__((vector_size(32)));
+typedef double F64x4 __attribute__((vector_size(32)));
+
+XINS_KERNEL_CLONES
+void FirstAttempts(uint64_t (*__restrict lane)[4], const double* __restrict edges, size_t n,
+                   double* __restrict out, uint8_t* __restrict layer, uint8_t* __restrict miss) {
+  U64x4 s0, s1, s2, s3;
+  std::memcpy(&s0, lane[0], sizeof s0);
+  std::memcpy(&s1, lane[1], sizeof s1);
+  std::memcpy(&s2, lane[2], sizeof s2);
+  std::memcpy(&s3, lane[3], sizeof s3);
+  const U64x4 one_exponent = {0x3FF0000000000000ull, 0x3FF0000000000000ull,
+                              0x3FF0000000000000ull, 0x3FF0000000000000ull};
+  for (size_t k = 0; k < n; k += 4) {
+    // xoshiro256++, four generators side by side.
+    const U64x4 sum = s0 + s3;
+    const U64x4 bits = ((sum << 23) | (sum >> 41)) + s0;
+    const U64x4 t = s1 << 17;
+    s2 ^= s0;
+    s3 ^= s1;
+    s1 ^= s2;
+    s0 ^= s3;
+    s2 ^= t;
+    s3 = (s3 << 45) | (s3 >> 19);
+    // u = 2 m - 3 in [-1, 1), m the mantissa of bits >> 12 in [1, 2).
+    const U64x4 mantissa = (bits >> 12) | one_exponent;
+    F64x4 m;
+    std::memcpy(&m, &mantissa, sizeof m);
+    const U64x4 i = bits & 127;
+    const F64x4 edge = {edges[i[0]], edges[i[1]], edges[i[2]], edges[i[3]]};
+    const F64x4 core = {edges[i[0] + 1], edges[i[1] + 1], edges[i[2] + 1], edges[i[3] + 1]};
+    const F64x4 x = (2.0 * m - 3.0) * edge;
+    const I64x4 inside = (x < core) & (x > -core);  // -1 inside the core rectangle, else 0
+    std::memcpy(out + k, &x, sizeof x);
+    for (int j = 0; j < 4; ++j) {
+      layer[k + j] = static_cast<uint8_t>(i[j]);
+      miss[k + j] = static_cast<uint8_t>(inside[j] + 1);
+    }
+  }
+  std::memcpy(lane[0], &s0, sizeof s0);
+  std::memcpy(lane[1], &s1, sizeof s1);
+  std::memcpy(lane[2], &s2, sizeof s2);
+  std::memcpy(lane[3], &s3, sizeof s3);
+}
+
+XINS_KERNEL_CLONES
+void Weigh(size_t n, double* __restrict ll, double best, double* __restrict w) {
+  // Two loops: with the clamp and Exp in one, gcc 12 does not vectorise it.
+  for (size_t i = 0; i < n; ++i) ll[i] = std::max(ll[i] - best, -600.0);
+  for (size_t i = 0; i < n; ++i) w[i] *= Exp(ll[i]);
 }
 
 }  // namespace
 
+void WeighByLikelihood(size_t n, double* ll, double best, double* w) { Weigh(n, ll, best, w); }
+
+void ZigguratFirstAttempts(uint64_t (*lane)[4], const double* edges, size_t n, double* out,
+                           uint8_t* layer, uint8_t* miss) {
+  FirstAttempts(lane, edges, n, out, layer, miss);
+}
+
 void PropagateParticles(const PropagationInput& in, double* offset, double* scale,
                         const double* x, const double* y, double* bx, double* by,
-                        double* vem_cos) {
+                        double* vem_w) {
   const size_t n = in.n;
   Propagate(n, in.noise, in.noise + n, in.noise + 2 * n, in.noise + 3 * n, offset, scale, x, y,
-            bx, by, vem_cos, in.yaw, in.length, in.cos2a, in.sin2a, in.sigma_offset,
+            bx, by, vem_w, in.yaw, in.length, in.cos2a, in.sin2a, in.vem_kappa, in.sigma_offset,
             in.sigma_scale, in.sigma_length, in.sigma_heading, in.min_scale, in.max_scale);
 }
 

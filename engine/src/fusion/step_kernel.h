@@ -1,5 +1,6 @@
-// The particle filter's propagation loop (eqs. 4-6; particle_filter.h, "Speed"), in a
-// translation unit of its own so that it can be compiled for vectorisation: -O3 (gcc 12's -O2
+// The particle filter's vectorised loops (particle_filter.h, "Speed"): the propagation (eqs.
+// 4-6) and the first attempts of its bulk ziggurat normals (random.h), in a
+// translation unit of their own so that they can be compiled for vectorisation: -O3 (gcc 12's -O2
 // cost model refuses the loop) and, on x86-64 with gcc, a second AVX2 clone picked at load time
 // (target_clones) beside the baseline SSE2 one. Both clones compute every particle with the
 // same IEEE operations in the same order (no FMA contraction: -ffp-contract=off for this file),
@@ -8,6 +9,7 @@
 #define XINS_ENGINE_SRC_FUSION_STEP_KERNEL_H_
 
 #include <cstddef>
+#include <cstdint>
 
 namespace xins::engine {
 
@@ -18,15 +20,32 @@ struct PropagationInput {
   double yaw = 0;  // the step's attitude yaw, wrapped to [-pi, pi]
   double length = 0;
   double cos2a = 1, sin2a = 0;  // cos and sin of twice the VEM axis
+  double vem_kappa = 0;         // the VEM weight's concentration (0: every weight 1)
   double sigma_offset = 0, sigma_scale = 0, sigma_length = 0, sigma_heading = 0;
   double min_scale = 0, max_scale = 0;
 };
 
 // For each particle i: offset[i] and scale[i] take their random-walk step (in place); the end
-// of the step (bx[i], by[i]) from (x[i], y[i]); vem_cos[i] = cos 2 (theta_i - alpha).
+// of the step (bx[i], by[i]) from (x[i], y[i]); vem_w[i] = exp(kappa (cos 2 (theta_i - alpha) - 1))
+// (fast_trig.h's Exp).
 void PropagateParticles(const PropagationInput& in, double* offset, double* scale,
                         const double* x, const double* y, double* bx, double* by,
-                        double* vem_cos);
+                        double* vem_w);
+
+// The WiFi correction's weight update (Algorithm 3, particle_filter.cc's Observe): w[i] *=
+// exp(ll[i] - best) with fast_trig.h's Exp, the exponent clamped at -600 (a particle more than
+// 600 nats below the best keeps e^-600 of its weight, which no draw picks, instead of 0, so
+// that later products stay normal numbers). ll is overwritten with the clamped exponents.
+void WeighByLikelihood(size_t n, double* ll, double best, double* w);
+
+// The first attempts of n ziggurat draws (random.h, FillNormal) from four interleaved
+// xoshiro256++ generators, lane[w][j] their state word w of generator j, draw k from generator
+// k % 4 (n a multiple of 4): with bits its 64 bits, layer i = bits & 127 and the signed uniform
+// u = 2 m - 3 from the mantissa m in [1, 2) of bits >> 12, out[k] = u x_i and layer[k] = i;
+// miss[k] = 1 when |out[k]| >= x_{i+1} (outside the layer's core rectangle: the caller finishes
+// that draw), else 0. edges: the table's x_0 .. x_128.
+void ZigguratFirstAttempts(uint64_t (*lane)[4], const double* edges, size_t n, double* out,
+                           uint8_t* layer, uint8_t* miss);
 
 }  // namespace xins::engine
 

@@ -71,5 +71,23 @@ TEST(FastTrigTest, WrapPiLandsInMinusPiToPi) {
   EXPECT_NEAR(WrapPi(-3 * kPi / 2), kPi / 2, 1e-15);
 }
 
+TEST(FastTrigTest, ExpMatchesLibm) {
+  std::mt19937_64 rng(3);
+  double worst = 0;
+  for (double range : {1.0, 5.0, 50.0, 700.0}) {
+    std::uniform_real_distribution<double> u(-range, range);
+    for (int i = 0; i < 200000; ++i) {
+      const double z = u(rng);
+      worst = std::max(worst, std::abs(Exp(z) / std::exp(z) - 1));
+    }
+  }
+  EXPECT_LT(worst, 1e-15);
+  EXPECT_EQ(Exp(0.0), 1.0);
+  EXPECT_GT(Exp(-700.0), 0.0);
+  EXPECT_TRUE(std::isnan(Exp(NAN)));
+  EXPECT_NEAR(Exp(-700.0) / std::exp(-700.0), 1.0, 1e-15);
+  for (int k = -20; k <= 20; ++k) EXPECT_NEAR(Exp(k * std::log(2.0)), std::ldexp(1.0, k), std::ldexp(1.0, k) * 1e-15) << k;
+}
+
 }  // namespace
 }  // namespace xins::engine

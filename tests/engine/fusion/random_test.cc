@@ -2,6 +2,7 @@
 // ziggurat normals, against the distribution they must have.
 #include "xins/engine/fusion/random.h"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -24,43 +25,68 @@ TEST(FilterRngTest, ZigguratLayersHaveEqualArea) {
   EXPECT_NEAR(FilterRng::kR * f[1] + tail, FilterRng::kV, 1e-9);
 }
 
-TEST(FilterRngTest, NormalsHaveTheMomentsAndTailsOfN01) {
-  FilterRng rng(42);
-  const int n = 2000000;
+// Moments and tail frequencies of n draws against N(0, 1).
+void ExpectStandardNormal(const std::vector<double>& z) {
+  const double n = static_cast<double>(z.size());
   double m1 = 0, m2 = 0, m4 = 0;
   int beyond1 = 0, beyond3 = 0, beyond_r = 0;
-  for (int k = 0; k < n; ++k) {
-    const double z = rng.Normal();
-    ASSERT_TRUE(std::isfinite(z));
-    m1 += z;
-    m2 += z * z;
-    m4 += z * z * z * z;
-    beyond1 += std::fabs(z) > 1.0;
-    beyond3 += std::fabs(z) > 3.0;
-    beyond_r += std::fabs(z) > FilterRng::kR;
+  for (double v : z) {
+    ASSERT_TRUE(std::isfinite(v));
+    m1 += v;
+    m2 += v * v;
+    m4 += v * v * v * v;
+    beyond1 += std::fabs(v) > 1.0;
+    beyond3 += std::fabs(v) > 3.0;
+    beyond_r += std::fabs(v) > FilterRng::kR;
   }
   m1 /= n;
   m2 /= n;
   m4 /= n;
-  EXPECT_NEAR(m1, 0.0, 0.003);  // standard error 0.0007
+  EXPECT_NEAR(m1, 0.0, 0.003);  // standard error 0.0007 at 2e6 draws
   EXPECT_NEAR(m2, 1.0, 0.005);  // 0.001
   EXPECT_NEAR(m4, 3.0, 0.03);   // 0.007
-  EXPECT_NEAR(beyond1 / static_cast<double>(n), 0.317311, 0.0015);
-  EXPECT_NEAR(beyond3 / static_cast<double>(n), 0.0026998, 0.00015);
-  EXPECT_NEAR(beyond_r / static_cast<double>(n), 0.000576, 0.00006);  // the tail path
+  EXPECT_NEAR(beyond1 / n, 0.317311, 0.0015);
+  EXPECT_NEAR(beyond3 / n, 0.0026998, 0.00015);
+  EXPECT_NEAR(beyond_r / n, 0.000576, 0.00006);  // the tail path
 }
 
-TEST(FilterRngTest, FillNormalDrawsWhatNormalDraws) {
-  FilterRng a(9), b(9);
-  std::vector<double> bulk(100000);
-  a.FillNormal(bulk.data(), bulk.size());
-  int tails = 0;
-  for (double v : bulk) {
-    ASSERT_EQ(v, b.Normal());
-    tails += std::fabs(v) > FilterRng::kR;
+TEST(FilterRngTest, NormalsHaveTheMomentsAndTailsOfN01) {
+  FilterRng rng(42);
+  std::vector<double> z(2000000);
+  for (double& v : z) v = rng.Normal();
+  ExpectStandardNormal(z);
+}
+
+TEST(FilterRngTest, BulkNormalsHaveTheMomentsAndTailsOfN01) {
+  FilterRng rng(42);
+  std::vector<double> z(2000000);
+  // In calls of the filter's sizes, some not a multiple of the 4 generators or of a chunk.
+  const size_t sizes[] = {8000, 4001, 257, 3, 1024};
+  for (size_t k = 0, c = 0; k < z.size(); ++c) {
+    const size_t m = std::min(sizes[c % 5], z.size() - k);
+    rng.FillNormal(z.data() + k, m);
+    k += m;
   }
-  EXPECT_GT(tails, 0);  // the slow path ran too
-  EXPECT_EQ(a(), b());  // and both consumed the same bits
+  ExpectStandardNormal(z);
+  // Neighbouring draws (different generators) are uncorrelated.
+  double lag1 = 0, lag4 = 0;
+  for (size_t k = 4; k < z.size(); ++k) {
+    lag1 += z[k] * z[k - 1];
+    lag4 += z[k] * z[k - 4];
+  }
+  EXPECT_NEAR(lag1 / z.size(), 0.0, 0.003);
+  EXPECT_NEAR(lag4 / z.size(), 0.0, 0.003);
+}
+
+TEST(FilterRngTest, BulkNormalsRepeatWithTheSeed) {
+  FilterRng a(9), b(9), c(10);
+  std::vector<double> x(10007), y(10007), z(10007);
+  a.FillNormal(x.data(), x.size());
+  b.FillNormal(y.data(), y.size());
+  c.FillNormal(z.data(), z.size());
+  EXPECT_EQ(x, y);
+  EXPECT_NE(x, z);
+  EXPECT_EQ(a(), b());  // the misses took the same bits from the main stream
 }
 
 TEST(FilterRngTest, UniformsCoverTheUnitIntervalAndSeedsRepeat) {

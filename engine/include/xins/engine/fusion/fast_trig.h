@@ -19,6 +19,15 @@
 // Absolute error below 1e-13 for |t| <= 1e5 (fast_trig_test checks it
 // against std::sin/std::cos); for larger |t| the reduction loses bits, so
 // callers keep their angles small.
+//
+// Exp(z): e^z for |z| <= 700 (callers keep it there: outside, the result is
+// wrong, and a clamp here stopped gcc 12 vectorising its loop; NaN gives
+// NaN), by z = k ln 2 + r (Cody-Waite,
+// ln 2 in a 32-bit head and a tail), |r| <= ln 2 / 2, the Taylor polynomial
+// of e^r to r^12 (truncation below 2e-16 relative), and 2^k built in the
+// exponent bits from the shifted value's low mantissa bits (the RoundToEven
+// trick), so it vectorises. Relative error below 1e-15 against std::exp
+// (fast_trig_test); Exp(0) is 1 exactly.
 #ifndef XINS_ENGINE_FUSION_FAST_TRIG_H_
 #define XINS_ENGINE_FUSION_FAST_TRIG_H_
 
@@ -68,6 +77,26 @@ inline void SinCos(double t, double* s, double* c) {
   const double b = (q & 1u) ? sr : cr;  // cos
   *s = (q & 2u) ? -a : a;
   *c = ((q + 1u) & 2u) ? -b : b;
+}
+
+inline double Exp(double z) {
+  constexpr double kInvLn2 = 1.44269504088896340736;
+  constexpr double kLn2Hi = 0.693147180369123816490;  // ln 2, 32 bits
+  constexpr double kLn2Lo = 1.90821492927058770002e-10;  // ln 2 - kLn2Hi
+  const double shifted = z * kInvLn2 + kRoundShift;
+  const double k = shifted - kRoundShift;
+  const double r = (z - k * kLn2Hi) - k * kLn2Lo;
+  const double p =
+      1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 +
+            r * (1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (1.0 / 362880 +
+            r * (1.0 / 3628800 + r * (1.0 / 39916800 + r * (1.0 / 479001600))))))))))));
+  // 2^k: k's two's complement sits in the low mantissa bits of `shifted`.
+  uint64_t bits;
+  std::memcpy(&bits, &shifted, sizeof bits);
+  const uint64_t scale_bits = (bits + 1023u) << 52;
+  double scale;
+  std::memcpy(&scale, &scale_bits, sizeof scale);
+  return p * scale;
 }
 
 }  // namespace xins::engine

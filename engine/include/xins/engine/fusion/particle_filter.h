@@ -49,12 +49,14 @@
 // pre-step particles.
 //
 // Speed (issue 7, "Filter kernel"). A step makes four passes over the
-// structure of arrays: the 4 n normals (ziggurat, random.h); the propagation,
+// structure of arrays: the 4 n normals (ziggurat, random.h, from four
+// interleaved generators whose first attempts vectorise); the propagation,
 // branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
-// and the VEM cosine from the same (sin, cos), compiled to vectorise
-// (src/fusion/step_kernel.h); the walls, first the clearance grid's test
+// and the VEM weight from the same (sin, cos) and a polynomial Exp, compiled
+// to vectorise (src/fusion/step_kernel.h); the walls, first the clearance grid's test
 // (FloorPlan::StepIsClear) listing without a branch the steps it does not
-// clear, then the wall lists for those only; then the weights. Resampling draws from Walker's alias table
+// clear, then the wall lists for those only; then the weights. A WiFi
+// correction's weight update is vectorised the same way. Resampling draws from Walker's alias table
 // (O(1) per draw) and keeps KLD's occupied bins in a stamped open-addressing
 // set. The buffers that live within one call are per thread, so a filter's
 // memory is its particles' (44 bytes each), trimmed after the cloud shrinks.

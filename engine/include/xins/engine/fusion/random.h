@@ -43,7 +43,11 @@ class FilterRng {
   }
   double Uniform() { return static_cast<double>((*this)() >> 11) * 0x1.0p-53; }
   double Normal();
-  // n draws of Normal() into out, the same values in the same order.
+  // n standard normals into out, by the same ziggurat as Normal() but from
+  // four more xoshiro256++ generators of this one's, interleaved so that the
+  // first attempts vectorise (src/fusion/step_kernel.h); the draws that miss
+  // the core (about 1.2%) are finished, in order, from operator()'s stream.
+  // Deterministic given the seed and the calls; not the values of n Normal()s.
   void FillNormal(double* out, size_t n);
 
   // Layer edges x_0 > x_1 = R > ... > x_127 > x_128 = 0 (x_0 = V / f(R): the
@@ -56,8 +60,10 @@ class FilterRng {
 
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-  double NormalAfterMiss(int i, double u, double x);
+  // The rest of a draw whose first attempt x (layer i) missed the core.
+  double NormalAfterMiss(int i, double x);
   uint64_t s_[4];
+  uint64_t lane_[4][4];  // FillNormal's generators: lane_[w][j] is word w of generator j
 };
 
 }  // namespace xins::engine
