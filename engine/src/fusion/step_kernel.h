@@ -1,5 +1,5 @@
 // The particle filter's vectorised loops (particle_filter.h, "Speed"): the propagation (eqs.
-// 4-6) and the first attempts of its bulk ziggurat normals (random.h), in a
+// 4-6), the WiFi weight update and the first attempts of its bulk ziggurat normals (random.h), in a
 // translation unit of their own so that they can be compiled for vectorisation: -O3 (gcc 12's -O2
 // cost model refuses the loop) and, on x86-64 with gcc, a second AVX2 clone picked at load time
 // (target_clones) beside the baseline SSE2 one. Both clones compute every particle with the
@@ -34,8 +34,8 @@ void PropagateParticles(const PropagationInput& in, double* offset, double* scal
 
 // The WiFi correction's weight update (Algorithm 3, particle_filter.cc's Observe): w[i] *=
 // exp(ll[i] - best) with fast_trig.h's Exp, the exponent clamped at -600 (a particle more than
-// 600 nats below the best keeps e^-600 of its weight, which no draw picks, instead of 0, so
-// that later products stay normal numbers). ll is overwritten with the clamped exponents.
+// 600 nats below the best, or impossible (ll = -inf), keeps e^-600 of its weight, which no draw
+// picks, so that later products stay normal numbers). ll is overwritten with the exponents.
 void WeighByLikelihood(size_t n, double* ll, double best, double* w);
 
 // The first attempts of n ziggurat draws (random.h, FillNormal) from four interleaved

@@ -1,7 +1,10 @@
 // Tests for engine/include/xins/engine/fusion/fast_trig.h against libm.
 #include "xins/engine/fusion/fast_trig.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <initializer_list>
 #include <random>
 
 #include "gtest/gtest.h"
@@ -26,18 +29,24 @@ TEST(FastTrigTest, RoundToEvenRoundsHalfwayToEven) {
   }
 }
 
-TEST(FastTrigTest, SinCosMatchesLibmOverTheFiltersRange) {
-  std::mt19937_64 rng(2);
+// The largest error(t) over 200000 uniform t in each [-range, range].
+template <typename Error>
+double WorstOver(uint64_t seed, std::initializer_list<double> ranges, Error error) {
+  std::mt19937_64 rng(seed);
   double worst = 0;
-  for (double range : {1.0, 10.0, 100.0, 1e5}) {
+  for (double range : ranges) {
     std::uniform_real_distribution<double> u(-range, range);
-    for (int i = 0; i < 200000; ++i) {
-      const double t = u(rng);
-      double s, c;
-      SinCos(t, &s, &c);
-      worst = std::max({worst, std::abs(s - std::sin(t)), std::abs(c - std::cos(t))});
-    }
+    for (int i = 0; i < 200000; ++i) worst = std::max(worst, error(u(rng)));
   }
+  return worst;
+}
+
+TEST(FastTrigTest, SinCosMatchesLibmOverTheFiltersRange) {
+  const double worst = WorstOver(2, {1.0, 10.0, 100.0, 1e5}, [](double t) {
+    double s, c;
+    SinCos(t, &s, &c);
+    return std::max(std::abs(s - std::sin(t)), std::abs(c - std::cos(t)));
+  });
   EXPECT_LT(worst, 1e-13);
   // Quadrant boundaries and exact values.
   for (int k = -8; k <= 8; ++k) {
@@ -72,21 +81,16 @@ TEST(FastTrigTest, WrapPiLandsInMinusPiToPi) {
 }
 
 TEST(FastTrigTest, ExpMatchesLibm) {
-  std::mt19937_64 rng(3);
-  double worst = 0;
-  for (double range : {1.0, 5.0, 50.0, 700.0}) {
-    std::uniform_real_distribution<double> u(-range, range);
-    for (int i = 0; i < 200000; ++i) {
-      const double z = u(rng);
-      worst = std::max(worst, std::abs(Exp(z) / std::exp(z) - 1));
-    }
-  }
+  const double worst = WorstOver(3, {1.0, 5.0, 50.0, 700.0},
+                                 [](double z) { return std::abs(Exp(z) / std::exp(z) - 1); });
   EXPECT_LT(worst, 1e-15);
   EXPECT_EQ(Exp(0.0), 1.0);
   EXPECT_GT(Exp(-700.0), 0.0);
   EXPECT_TRUE(std::isnan(Exp(NAN)));
   EXPECT_NEAR(Exp(-700.0) / std::exp(-700.0), 1.0, 1e-15);
-  for (int k = -20; k <= 20; ++k) EXPECT_NEAR(Exp(k * std::log(2.0)), std::ldexp(1.0, k), std::ldexp(1.0, k) * 1e-15) << k;
+  for (int k = -20; k <= 20; ++k) {
+    EXPECT_NEAR(Exp(k * std::log(2.0)), std::ldexp(1.0, k), std::ldexp(1.0, k) * 1e-15) << k;
+  }
 }
 
 }  // namespace

@@ -44,8 +44,9 @@
 // at 1.5 m) answers 1 at once for a step a->b with |ab| < c(a) + c(b): every
 // point of the step is then strictly within c(a) of a or within c(b) of b,
 // inside a disc that holds no wall, so it crosses nothing and the answer is
-// the same, without the wall lists (one disc alone, |ab| < c(a), answers 58%
-// of FilterStepF1's queries; the two, 73%).
+// the same, without the wall lists (on map_bench's FilterStepF1 walk, before
+// its walks restarted, the disc about a alone cleared 58% of the queries, the
+// two 62%).
 // Measured on ILC site2 F1 (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step
 // without the clearance grid, ~90 ns per 5 m one.
 // Build cost is bounded on hostile input by FloorPlanOptions' caps.
