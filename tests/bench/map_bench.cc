@@ -198,10 +198,9 @@ BENCHMARK(BM_DeriveJunctionsF1)->Unit(benchmark::kMillisecond);
 // check per particle, weights, KLD bookkeeping; resampling when the ESS drops). items/s are
 // particle-steps per second: ns per particle-step = 1e9 / items_per_second.
 // A fixed-size cloud of n particles random-walking site2 F1 (plan: F1 with every k-th
-// feature), one Step per iteration; with `wifi`, every step also weighs every particle by a
-// WiFi scan heard at the cloud's mean (the heat maps below), the worst case of a scan per step.
-// The walk's steps carry a VEM axis (the walking direction, confidence 0.8), as the INS gives.
-// With `wifi`, every scan_every-th step also weighs the cloud by a scan.
+// feature), one Step per iteration; the steps carry a VEM axis (the walking direction,
+// confidence 0.8), as the INS gives. With `wifi`, every scan_every-th step also weighs every
+// particle by a WiFi scan heard at the cloud's mean (the heat maps below).
 void RunFilterSteps(benchmark::State& state, const engine::FloorPlan& plan, int n,
                     const engine::WifiLikelihood* wifi, int scan_every = 1);
 

@@ -225,7 +225,7 @@ void ParticleFilter::Step(const StepInput& step) {
   t.vem_w.resize(n);
   PropagateParticles(in, offset_.data(), scale_.data(), x_.data(), y_.data(), t.x.data(),
                      t.y.data(), t.vem_w.data());
-  // Pass 3: correction (Algorithm 3): walls, then VEM.
+  // Pass 3: correction (Algorithm 3): the walls, then the weights with pass 2's VEM factor.
   std::vector<double>& new_w = t.w;
   new_w.resize(n);
   // The walls in two passes: the steps that the clearance grid clears, listed without a branch,

@@ -78,19 +78,15 @@ void FilterRng::FillNormal(double* out, size_t n) {
   const Ziggurat& t = Table();
   constexpr size_t kChunk = 256;  // a multiple of the 4 generators
   uint8_t layer[kChunk], miss[kChunk];
-  size_t k = 0;
-  for (; k + 4 <= n; k += kChunk) {
-    const size_t m = std::min(kChunk, (n - k) & ~size_t{3});
+  const size_t bulk = n & ~size_t{3};  // the generators' share; the last n % 4 from Normal()
+  for (size_t k = 0; k < bulk; k += kChunk) {
+    const size_t m = std::min(kChunk, bulk - k);
     ZigguratFirstAttempts(lane_, t.x, m, out + k, layer, miss);
     for (size_t j = 0; j < m; ++j) {
       if (miss[j]) out[k + j] = NormalAfterMiss(layer[j], out[k + j]);
     }
-    if (m < kChunk) {
-      k += m;
-      break;
-    }
   }
-  for (; k < n; ++k) out[k] = Normal();  // the last n % 4
+  for (size_t k = bulk; k < n; ++k) out[k] = Normal();
 }
 
 const double* FilterRng::LayerEdges() { return Table().x; }
