@@ -119,6 +119,9 @@ bool ParticleFilterOptions::IsValid(std::string* why) const {
   }
   if (!(min_scale > 0 && max_scale >= min_scale)) return fail("need 0 < min_scale <= max_scale");
   if (!(recovery_margin >= 0)) return fail("recovery_margin must be >= 0");
+  if (!(recovery_penalty >= 0 && recovery_penalty <= 700)) {
+    return fail("recovery_penalty must be in [0, 700] nats");
+  }
   if (!(offset_prior_weight >= 0 && offset_prior_weight <= 1)) {
     return fail("offset_prior_weight must be in [0, 1]");
   }
@@ -314,6 +317,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     double total = 0;
     for (const auto& h : recovery) total += std::max(0.0, h.weight);
     const size_t k = std::isfinite(best) ? static_cast<size_t>(recovery_fraction * n) : n;
+    const double seeded_weight = std::exp(-options_.recovery_penalty) / static_cast<double>(n);
     for (size_t j = 0; j < k && total > 0; ++j) {
       const size_t i = static_cast<size_t>(Uniform() * n) % n;
       int floor;
@@ -322,7 +326,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
       x_[i] = p.x();
       y_[i] = p.y();
       floor_[i] = floor;
-      w_[i] = 1.0 / n;
+      w_[i] = seeded_weight;
       ll[i] = tempering * observation.LogLikelihood(floor, p.x(), p.y());
       if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
       best = std::max(best, ll[i]);

@@ -3,6 +3,7 @@
 // standing in for WiFi. Truth is known exactly.
 #include "xins/engine/fusion/particle_filter.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -254,6 +255,49 @@ TEST(ParticleFilterTest, RecoversWhenInitialisedInTheWrongPlace) {
   EXPECT_LT((pf.Estimate().position - truth).norm(), 2.0);
 }
 
+// Two places a scan fits: the tracked one (A) and another (B), the peak, whose fit is
+// better by `advantage` nats.
+class TwoPlaces : public XSignalLikelihood {
+ public:
+  TwoPlaces(Vec2 a, Vec2 b, double advantage) : a_(a), b_(b), advantage_(advantage) {}
+  double LogLikelihood(int, double x, double y) const override {
+    const Vec2 p(x, y);
+    return std::max(-0.5 * (p - a_).squaredNorm(), advantage_ - 0.5 * (p - b_).squaredNorm());
+  }
+
+ private:
+  Vec2 a_, b_;
+  double advantage_;
+};
+
+// The weight within 2 m of `p` after one scan that fits B 3.5 nats better than the cloud at A
+// (more than recovery_margin, so particles are re-seeded at B).
+double WeightNearBAfterOneScan(double recovery_penalty) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  ParticleFilterOptions o;
+  o.offset_known = true;
+  o.recovery_penalty = recovery_penalty;
+  ParticleFilter pf(floors, o, 5);
+  const Vec2 a(1.0, 8.0), b(8.3, 16.3);
+  EXPECT_TRUE(pf.Initialize({{0, a, 0.3, 1.0}}));
+  pf.Observe(TwoPlaces(a, b, 3.5), 1.0, {{0, b, 0.5, 1.0}});
+  double near_b = 0;
+  for (int i = 0; i < pf.size(); ++i) {
+    if ((Vec2(pf.x()[i], pf.y()[i]) - b).norm() < 2.0) near_b += pf.weights()[i];
+  }
+  return near_b;
+}
+
+TEST(ParticleFilterTest, ReseededParticlesMustOutFitTheCloudByThePenalty) {
+  // Weighed like the cloud, the re-seeded 30% take nearly all the weight (0.3 e^3.5 against
+  // 0.7); with the default penalty of 3 nats, 0.3 e^0.5 against 0.7: under half.
+  EXPECT_GT(WeightNearBAfterOneScan(0.0), 0.85);
+  const double with_penalty = WeightNearBAfterOneScan(ParticleFilterOptions().recovery_penalty);
+  EXPECT_GT(with_penalty, 0.2);  // still there, for the next scans to confirm
+  EXPECT_LT(with_penalty, 0.5);
+}
+
 TEST(ParticleFilterTest, ChangeFloorMovesParticlesToTheNextOrdinal) {
   const FloorPlan plan = CorridorPlan();
   std::vector<const FloorPlan*> floors = {&plan, &plan};
@@ -298,6 +342,10 @@ TEST(ParticleFilterOptionsTest, RejectsBadSettings) {
   o.sigma_offset_rad = 7.0;  // more than a turn per step: SinCos's range is not meant for it
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("2 pi"), std::string::npos) << why;
+  o = ParticleFilterOptions();
+  o.recovery_penalty = NAN;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("recovery_penalty"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -131,6 +131,17 @@ struct ParticleFilterOptions {
   // Observe re-seeds from the recovery hypotheses when the best particle's
   // log-likelihood trails the best hypothesis' by more than this (tempered nats).
   double recovery_margin = 3.0;
+  // A re-seeded particle starts with exp(-recovery_penalty) times the mean
+  // weight (the prior odds of "the walker is elsewhere"), so one scan that the
+  // WiFi peak fits a little better than the cloud does not move the estimate
+  // there: it has to fit better by this much more, or keep fitting better over
+  // the next scans while the cloud's own particles fall behind (Thrun et al.'s
+  // Mixture-MCL weighs such samples by the prior density at them for the same
+  // reason). 0 weighs them like the cloud. Chosen on the survey role (two folds
+  // of ~50 held-out walks, heat maps from the rest, `full`, no start, seeds 1-6):
+  // metric 17.25 with 0, 16.86 with 3; 2 and 3 with a check at every scan
+  // 16.60 / 16.57 (seeds 1-3), at twice the search cost.
+  double recovery_penalty = 3.0;
   // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
   bool use_walls = true;
   // Weight floor for a particle that crosses a solid wall, instead of 0; 0
