@@ -119,8 +119,9 @@ bool ParticleFilterOptions::IsValid(std::string* why) const {
   }
   if (!(min_scale > 0 && max_scale >= min_scale)) return fail("need 0 < min_scale <= max_scale");
   if (!(recovery_margin >= 0)) return fail("recovery_margin must be >= 0");
-  if (!(recovery_penalty >= 0 && recovery_penalty <= 700)) {
-    return fail("recovery_penalty must be in [0, 700] nats");
+  if (!(recovery_penalty >= 0 && recovery_penalty <= 350) ||
+      !(recovery_floor_penalty >= 0 && recovery_floor_penalty <= 350)) {
+    return fail("recovery_penalty and recovery_floor_penalty must be in [0, 350] nats");
   }
   if (!(offset_prior_weight >= 0 && offset_prior_weight <= 1)) {
     return fail("offset_prior_weight must be in [0, 1]");
@@ -318,6 +319,11 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     for (const auto& h : recovery) total += std::max(0.0, h.weight);
     const size_t k = std::isfinite(best) ? static_cast<size_t>(recovery_fraction * n) : n;
     const double seeded_weight = std::exp(-options_.recovery_penalty) / static_cast<double>(n);
+    // (With no particle left that explains the observation, the whole cloud is re-seeded and
+    // its floor means nothing.)
+    const double other_floor_factor =
+        std::isfinite(best) ? std::exp(-options_.recovery_floor_penalty) : 1.0;
+    const int cloud_floor = MostProbableFloor(nullptr);
     for (size_t j = 0; j < k && total > 0; ++j) {
       const size_t i = static_cast<size_t>(Uniform() * n) % n;
       int floor;
@@ -326,7 +332,7 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
       x_[i] = p.x();
       y_[i] = p.y();
       floor_[i] = floor;
-      w_[i] = seeded_weight;
+      w_[i] = floor == cloud_floor ? seeded_weight : seeded_weight * other_floor_factor;
       ll[i] = tempering * observation.LogLikelihood(floor, p.x(), p.y());
       if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
       best = std::max(best, ll[i]);
@@ -485,14 +491,18 @@ FilterEstimate ParticleFilter::Estimate() const {
   return estimate_;
 }
 
-FilterEstimate ParticleFilter::ComputeEstimate() const {
-  FilterEstimate e;
-  if (!initialized()) return e;
+int ParticleFilter::MostProbableFloor(double* probability) const {
   std::vector<double> floor_weight(floors_.size(), 0.0);
   for (size_t i = 0; i < x_.size(); ++i) floor_weight[floor_[i]] += w_[i];
   const auto best = std::max_element(floor_weight.begin(), floor_weight.end());
-  e.floor = static_cast<int>(best - floor_weight.begin());
-  e.floor_probability = *best;
+  if (probability) *probability = *best;
+  return static_cast<int>(best - floor_weight.begin());
+}
+
+FilterEstimate ParticleFilter::ComputeEstimate() const {
+  FilterEstimate e;
+  if (!initialized()) return e;
+  e.floor = MostProbableFloor(&e.floor_probability);
   double sw = 0, mx = 0, my = 0, hs = 0, hc = 0, ms = 0;
   const double yaw = WrapAngle(last_yaw_);  // offsets are in [-pi, pi]: SinCos's range
   for (size_t i = 0; i < x_.size(); ++i) {

@@ -270,21 +270,23 @@ class TwoPlaces : public XSignalLikelihood {
   double advantage_;
 };
 
-// The weight within 2 m of `p` after one scan that fits B 3.5 nats better than the cloud at A
-// (more than recovery_margin, so particles are re-seeded at B).
-double WeightNearBAfterOneScan(double recovery_penalty) {
+// The weight within 2 m of B (on floor b_floor) after one scan that fits B 3.5 nats better than
+// the cloud at A on floor 0 (more than recovery_margin, so particles are re-seeded at B).
+double WeightNearBAfterOneScan(double recovery_penalty, int b_floor = 0) {
   const FloorPlan plan = CorridorPlan();
-  std::vector<const FloorPlan*> floors = {&plan};
+  std::vector<const FloorPlan*> floors = {&plan, &plan};
   ParticleFilterOptions o;
   o.offset_known = true;
   o.recovery_penalty = recovery_penalty;
   ParticleFilter pf(floors, o, 5);
   const Vec2 a(1.0, 8.0), b(8.3, 16.3);
   EXPECT_TRUE(pf.Initialize({{0, a, 0.3, 1.0}}));
-  pf.Observe(TwoPlaces(a, b, 3.5), 1.0, {{0, b, 0.5, 1.0}});
+  pf.Observe(TwoPlaces(a, b, 3.5), 1.0, {{b_floor, b, 0.5, 1.0}});
   double near_b = 0;
   for (int i = 0; i < pf.size(); ++i) {
-    if ((Vec2(pf.x()[i], pf.y()[i]) - b).norm() < 2.0) near_b += pf.weights()[i];
+    if (pf.floors()[i] == b_floor && (Vec2(pf.x()[i], pf.y()[i]) - b).norm() < 2.0) {
+      near_b += pf.weights()[i];
+    }
   }
   return near_b;
 }
@@ -296,6 +298,9 @@ TEST(ParticleFilterTest, ReseededParticlesMustOutFitTheCloudByThePenalty) {
   const double with_penalty = WeightNearBAfterOneScan(ParticleFilterOptions().recovery_penalty);
   EXPECT_GT(with_penalty, 0.2);  // still there, for the next scans to confirm
   EXPECT_LT(with_penalty, 0.5);
+  // The same place on the floor above starts recovery_floor_penalty (6 nats) further down.
+  EXPECT_LT(WeightNearBAfterOneScan(ParticleFilterOptions().recovery_penalty, 1), 0.01);
+  EXPECT_GT(WeightNearBAfterOneScan(0.0, 1), 0.02);  // even without the same-floor penalty
 }
 
 TEST(ParticleFilterTest, ChangeFloorMovesParticlesToTheNextOrdinal) {
@@ -346,6 +351,9 @@ TEST(ParticleFilterOptionsTest, RejectsBadSettings) {
   o.recovery_penalty = NAN;
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("recovery_penalty"), std::string::npos) << why;
+  o = ParticleFilterOptions();
+  o.recovery_floor_penalty = -1;
+  EXPECT_FALSE(o.IsValid(&why));
 }
 
 }  // namespace

@@ -142,6 +142,13 @@ struct ParticleFilterOptions {
   // metric 17.25 with 0, 16.86 with 3; 2 and 3 with a check at every scan
   // 16.60 / 16.57 (seeds 1-3), at twice the search cost.
   double recovery_penalty = 3.0;
+  // A re-seed onto another floor than the cloud's most probable one starts
+  // this much further down: the floor changes without a detected floor change
+  // only when the cloud was on the wrong floor, and scans of one floor often
+  // fit the floor above or below nearly as well (an atrium). Survey role as
+  // above, seeds 1-6, with the penalty of 3: 16.86 with 0, 16.67 with 3, 16.54
+  // with 6 (floor accuracy 0.873 -> 0.885), 16.85 with 12 (seeds 1-3).
+  double recovery_floor_penalty = 6.0;
   // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
   bool use_walls = true;
   // Weight floor for a particle that crosses a solid wall, instead of 0; 0
@@ -231,6 +238,8 @@ class ParticleFilter {
  private:
   void Normalize();
   FilterEstimate ComputeEstimate() const;
+  // The floor index holding the most weight, and that weight (if asked).
+  int MostProbableFloor(double* probability) const;
   void MaybeResample();
   void Resample();
   int KldTarget(int bins) const;
