@@ -43,10 +43,14 @@
 // posterior needs few particles; a spread one (start-up, ambiguity) many.
 //
 // Lifecycle: Initialize from position hypotheses (WiFi), spread over the
-// walkable area; when every particle dies (a wall-step collapse or an X signal
-// far from all particles) the filter recovers by re-seeding from the
-// hypotheses the caller gives (Recover) or, with none, by keeping the
-// pre-step particles.
+// walkable area. Recovery re-seeds from the hypotheses the caller passes to
+// Observe: the whole cloud when no particle can explain the observation, a
+// fraction of it when the best particle trails the best hypothesis by more
+// than recovery_margin. Those start at exp(-recovery_penalty) of the mean
+// weight, exp(-recovery_penalty - recovery_floor_penalty) on another floor
+// than the cloud's, so they take over on evidence, not on one scan. A step
+// that every particle walks into a wall is undone (the pre-step particles
+// stay).
 //
 // Speed (issue 7, "Filter kernel"). A step makes four passes over the
 // structure of arrays: the 4 n normals (ziggurat, random.h, from four
@@ -193,9 +197,11 @@ class ParticleFilter {
 
   // Multiplies weights by exp(tempering * LogLikelihood) of an X signal (WiFi
   // scan, iBeacons, GPS or peer fix; x/x_signal.h). If the weights
-  // collapse (the observation is far from every particle) and `recovery` is
-  // not empty, a fraction `recovery_fraction` of the particles is re-seeded
-  // from the hypotheses before weighting.
+  // collapse (the observation is far from every particle: all of them) or the
+  // best particle trails the best hypothesis by more than recovery_margin (a
+  // fraction `recovery_fraction`), and `recovery` is not empty, particles are
+  // re-seeded from the hypotheses before weighting, at the penalised weights
+  // of the file comment.
   void Observe(const XSignalLikelihood& observation, double tempering,
                const std::vector<PositionHypothesis>& recovery = {},
                double recovery_fraction = 0.3);
