@@ -179,6 +179,28 @@ void BM_IsWalkable(benchmark::State& state) {
 }
 BENCHMARK(BM_IsWalkable);
 
+// Points off the walkable area (in a shop or a wall, within 4 m of a walkable point) projected
+// back onto it within 10 m, as a floor change or a WiFi hypothesis in a shop does.
+void BM_ProjectToWalkableF1(benchmark::State& state) {
+  const engine::FloorPlan& plan = F1(1.0);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> off(-4.0, 4.0);
+  std::vector<Vec2> points;
+  for (const auto& s : Steps(plan, 0.7, 1 << 16)) {
+    const Vec2 p = s.first + Vec2(off(rng), off(rng));
+    if (!plan.IsWalkable(p)) points.push_back(p);
+    if (points.size() == 4096) break;
+  }
+  size_t i = 0;
+  for (auto _ : state) {
+    Vec2 q;
+    benchmark::DoNotOptimize(plan.ProjectToWalkable(points[i++ % points.size()], 10.0, &q));
+    benchmark::DoNotOptimize(q);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_ProjectToWalkableF1);
+
 void BM_BuildF1(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(LoadF1(1.0).walls().size());
 }

@@ -839,13 +839,18 @@ bool FloorPlan::ProjectToWalkable(const Vec2& p, double max_distance_m,
           consider(cell_segs_[k]);
       }
   }
-  std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& l, const Candidate& r) {
-              return l.d < r.d || (l.d == r.d && l.seg < r.seg);
-            });
+  // Nearest first (ties by segment id), popped from a heap: the first candidate nearly always
+  // gives a walkable point, so sorting them all was wasted work.
+  const auto farther = [](const Candidate& l, const Candidate& r) {
+    return r.d < l.d || (l.d == r.d && r.seg < l.seg);
+  };
+  std::make_heap(candidates.begin(), candidates.end(), farther);
   static constexpr double kNudges[] = {0.01, 0.03, 0.05};
   uint32_t last = UINT32_MAX;
-  for (const Candidate& c : candidates) {
+  while (!candidates.empty()) {
+    std::pop_heap(candidates.begin(), candidates.end(), farther);
+    const Candidate c = candidates.back();
+    candidates.pop_back();
     if (c.seg == last) continue;
     last = c.seg;
     const WallSegment& w = walls_[c.seg];
