@@ -61,9 +61,11 @@ class FaultsTest(base.XinsdFixture, unittest.TestCase):
         create_surveyed_venue(self, "mall")
 
     def tearDown(self):
-        super().tearDown()
+        # Unmount first (lazily: xinsd may still hold its files open), so that the fixture's
+        # removal of the directory does not stop at a mount point and leave it behind.
         for m in reversed(self.mounts):
             subprocess.run(["umount", "-l", m], capture_output=True)
+        super().tearDown()
 
     def start_xinsd(self):
         return base.Xinsd(self.dir, db=os.path.join(self.dir, self.db_dir, "xins.db")).start()
