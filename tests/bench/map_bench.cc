@@ -24,6 +24,7 @@
 #include "xins/engine/map/floor_plan.h"
 #include "xins/engine/fusion/particle_filter.h"
 #include "xins/engine/map/landmarks.h"
+#include "xins/engine/x/wifi_locate.h"
 #include "xins/engine/x/wifi_model.h"
 #include "xins/engine/x/x_signal.h"
 
@@ -319,6 +320,31 @@ void BM_WifiLikelihoodCloudF1(benchmark::State& state) {
   state.counters["heard_aps"] = static_cast<double>(scan.entries.size());
 }
 BENCHMARK(BM_WifiLikelihoodCloudF1)->Arg(500)->Arg(2000);
+
+// The session's WiFi search for filter hypotheses (at start and at each recovery check, the
+// largest cost per scan in xinsd): LocateEachFloor with the session's options (top_k_fine 8) for
+// scans at 64 walkable points of F1, one floor's prescreen, focused coarse grid and refinement.
+// items/s are scans searched per second, per floor.
+void BM_LocateEachFloorF1(benchmark::State& state) {
+  const F1Wifi& wifi = Wifi();
+  const engine::WifiLikelihood lik(&wifi.model);
+  std::mt19937_64 rng(11);
+  std::vector<engine::WifiScan> scans;
+  while (scans.size() < 64) {
+    Vec2 p;
+    if (!F1(1.0).SampleWalkablePoint(rng, &p)) std::abort();
+    scans.push_back(wifi.ScanAt(p, &rng));
+  }
+  engine::WifiLocateOptions o;
+  o.top_k_fine = 8;
+  size_t k = 0;
+  for (auto _ : state) {
+    auto fixes = engine::LocateEachFloor(lik, scans[k++ % scans.size()], 0.0, 0.05, o);
+    benchmark::DoNotOptimize(fixes.data());
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_LocateEachFloorF1);
 
 // The filter kernel (issue 7): particle-steps with wall checks and WiFi weighting on site2 F1,
 // a scan at every step (the worst case). items/s are particle-steps per second.

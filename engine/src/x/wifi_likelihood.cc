@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace xins::engine {
@@ -23,6 +26,7 @@ struct CellLogTables {
   std::vector<double> log_p;     // log p_heard, per 16-bit code.
   std::vector<double> miss_log;  // WifiModel::MissPenalty, per 16-bit code.
   std::vector<double> log_sigma; // log sigma, per 8-bit code.
+  std::vector<double> inv_sigma; // 1 / sigma, per 8-bit code.
 };
 
 const CellLogTables& Tables() {
@@ -36,12 +40,57 @@ const CellLogTables& Tables() {
       t->miss_log[k] = WifiModel::MissPenalty(p);
     }
     t->log_sigma.resize(256);
+    t->inv_sigma.resize(256);
     for (uint32_t k = 0; k < 256; ++k) {
-      t->log_sigma[k] = std::log(static_cast<double>(WifiModel::Decode(k << 8).sigma_db));
+      const double sigma = WifiModel::Decode(k << 8).sigma_db;
+      t->log_sigma[k] = std::log(sigma);
+      t->inv_sigma[k] = 1.0 / sigma;
     }
     return t;
   }();
   return *tables;
+}
+
+// The Student-t kernel -0.5 (nu + 1) log1p(z^2 / nu) for 0 <= z < kStudentZMax, a cubic per
+// 1/kStudentKnotsPerUnit of z (Hermite: exact values and slopes at the knots; 4 coefficients
+// per interval, 16 KB). Max error 7.4e-8 at nu = 4, 1.8e-7 at nu = 2, 1.2e-6 at nu = 1 (below
+// that the likelihood computes it exactly). It replaces a log1p (~10 ns) and a division per
+// heard term with 4 loads and 3 FMAs; a sum of ~100 terms moves by less than 1e-5.
+constexpr int kStudentKnotsPerUnit = 16;
+constexpr double kStudentZMax = 32.0;
+constexpr double kStudentMinNu = 1.0;
+
+double StudentKernel(double nu, double z) { return -0.5 * (nu + 1.0) * std::log1p(z * z / nu); }
+
+std::shared_ptr<const std::vector<double>> BuildStudentTable(double nu) {
+  const int n = static_cast<int>(kStudentZMax) * kStudentKnotsPerUnit;
+  const double h = 1.0 / kStudentKnotsPerUnit;
+  auto slope = [nu](double z) { return -(nu + 1.0) * z / (nu + z * z); };
+  auto c = std::make_shared<std::vector<double>>(4 * static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const double f0 = StudentKernel(nu, k * h), f1 = StudentKernel(nu, (k + 1) * h);
+    const double d0 = slope(k * h) * h, d1 = slope((k + 1) * h) * h;
+    double* q = c->data() + 4 * k;  // f(k h + t h) = q0 + t (q1 + t (q2 + t q3)), t in [0, 1)
+    q[0] = f0;
+    q[1] = d0;
+    q[2] = 3.0 * (f1 - f0) - 2.0 * d0 - d1;
+    q[3] = 2.0 * (f0 - f1) + d0 + d1;
+  }
+  return c;
+}
+
+// One table per nu, shared by every likelihood (sessions) that uses it.
+std::shared_ptr<const std::vector<double>> StudentTableFor(double nu) {
+  if (!(nu >= kStudentMinNu)) return nullptr;
+  static std::mutex mu;
+  static std::vector<std::pair<double, std::shared_ptr<const std::vector<double>>>> cache;
+  std::lock_guard<std::mutex> lock(mu);
+  for (const auto& [v, table] : cache) {
+    if (v == nu) return table;
+  }
+  auto table = BuildStudentTable(nu);
+  if (cache.size() < 8) cache.emplace_back(nu, table);
+  return table;
 }
 
 }  // namespace
@@ -74,6 +123,20 @@ WifiLikelihood::WifiLikelihood(const WifiModel* model,
   t_norm_ = std::lgamma(0.5 * (nu + 1.0)) - std::lgamma(0.5 * nu) -
             0.5 * std::log(nu * kPi);
   log_min_p_heard_ = std::log(options_.min_p_heard);
+  if (options_.density == WifiLikelihoodOptions::Density::kStudentT) {
+    student_table_ = StudentTableFor(nu);
+  }
+}
+
+inline double WifiLikelihood::StudentLogKernel(double z) const {
+  const double az = std::fabs(z) * kStudentKnotsPerUnit;
+  if (student_table_ && az < kStudentZMax * kStudentKnotsPerUnit) {  // false for NaN
+    const int k = static_cast<int>(az);
+    const double t = az - k;
+    const double* q = student_table_->data() + 4 * k;
+    return q[0] + t * (q[1] + t * (q[2] + t * q[3]));
+  }
+  return StudentKernel(options_.student_nu, z);
 }
 
 double WifiLikelihood::LogPHeard(float p) const {
@@ -85,19 +148,14 @@ double WifiLikelihood::EntryWeight(int32_t age_ms) const {
 }
 
 double WifiLikelihood::HeardTerm(double residual, double sigma) const {
-  return HeardTermLogSigma(residual, sigma, std::log(sigma));
+  return HeardTermOfZ(residual / sigma, std::log(sigma));
 }
 
-double WifiLikelihood::HeardTermLogSigma(double residual, double sigma, double log_sigma) const {
-  const double z = residual / sigma;
-  double lp;
+inline double WifiLikelihood::HeardTermOfZ(double z, double log_sigma) const {
   if (options_.density == WifiLikelihoodOptions::Density::kGaussian) {
-    lp = -0.5 * std::log(2.0 * kPi) - log_sigma - 0.5 * z * z;
-  } else {
-    const double nu = options_.student_nu;
-    lp = t_norm_ - log_sigma - 0.5 * (nu + 1.0) * std::log1p(z * z / nu);
+    return -0.5 * std::log(2.0 * kPi) - log_sigma - 0.5 * z * z;
   }
-  return lp;
+  return t_norm_ - log_sigma + StudentLogKernel(z);
 }
 
 PreparedScan WifiLikelihood::Prepare(const WifiScan& scan, int floor,
@@ -192,8 +250,8 @@ inline double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool
       *heard_miss += tables.miss_log[k];
     }
     const double lp = cell.p_heard > options_.min_p_heard ? tables.log_p[k] : log_min_p_heard_;
-    t = lp + HeardTermLogSigma(h.rssi - cell.mean_dbm, cell.sigma_db,
-                               tables.log_sigma[(packed >> 8) & 0xff]);
+    const uint32_t s = (packed >> 8) & 0xff;
+    t = lp + HeardTermOfZ((h.rssi - cell.mean_dbm) * tables.inv_sigma[s], tables.log_sigma[s]);
   } else {
     t = outside_lp + h.outside_term;
   }

@@ -52,6 +52,7 @@
 #define XINS_ENGINE_X_WIFI_LIKELIHOOD_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -192,7 +193,10 @@ class WifiLikelihood {
   // PointLogProbabilities with the heat maps looked up, without the per-cell sharing.
   void LookupLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
                               size_t n, bool bilinear, double* sum) const;
-  double HeardTermLogSigma(double residual, double sigma, double log_sigma) const;
+  // log f of a standardised residual z = r / sigma, given log sigma.
+  double HeardTermOfZ(double z, double log_sigma) const;
+  // -0.5 (nu + 1) log1p(z^2 / nu), from student_table_ where it has one (.cc: its accuracy).
+  double StudentLogKernel(double z) const;
   // log max(p, p_min), p_heard as a cell holds it.
   double LogPHeard(float p) const;
   double MissedApsTerm(const PreparedScan& scan, double x, double y, double heard_miss) const;
@@ -201,6 +205,7 @@ class WifiLikelihood {
   WifiLikelihoodOptions options_;
   double t_norm_ = 0.0;  // Student-t log normaliser without log(sigma).
   double log_min_p_heard_ = 0.0;  // log p_min.
+  std::shared_ptr<const std::vector<double>> student_table_;  // null: exact log1p
 };
 
 }  // namespace xins::engine
