@@ -15,8 +15,12 @@
 // Other statuses are final: Send and Finish return them (e.g. NOT_FOUND when the session
 // expired while disconnected, ABORTED when another stream took the session over).
 //
-// Callbacks run on the client's reader thread, one at a time, in stream order. Send and Finish
-// must be called from one thread (or serialised by the caller).
+// The stream runs on gRPC's callback API: no thread of its own. Send queues the batch and
+// returns (it waits only while Options::max_queued_writes batches are still unwritten, the
+// back-pressure of a server that stops reading). Callbacks run on gRPC's threads, one at a time,
+// in stream order, and must not block for long or call back into the client. Start, Send and
+// Finish must be called from one thread (or serialised by the caller); they are where a broken
+// stream is noticed and resumed, on the caller's thread.
 #ifndef XINS_CLIENT_TRACK_CLIENT_H_
 #define XINS_CLIENT_TRACK_CLIENT_H_
 
@@ -26,7 +30,6 @@
 #include <functional>
 #include <memory>
 #include <mutex>
-#include <thread>
 
 #include <grpcpp/grpcpp.h>
 
@@ -46,6 +49,7 @@ class TrackClient {
     std::chrono::milliseconds initial_backoff{100};
     std::chrono::milliseconds max_backoff{5000};
     size_t max_unanswered = 256;  // resend window, batches
+    size_t max_queued_writes = 64;  // Send waits while this many are not yet written
     // Per stream; zero = none. A deadline ends the stream with DEADLINE_EXCEEDED (final).
     std::chrono::milliseconds stream_deadline{0};
   };
@@ -75,15 +79,19 @@ class TrackClient {
   int reconnects() const;
 
  private:
+  class Call;  // one stream: a grpc::ClientBidiReactor (track_client.cc)
+
   TrackClient(std::shared_ptr<grpc::Channel> channel, v1::TrackStart start, Callbacks callbacks,
               Options options);
-  // Opens a stream with `start_` (or the resume of started_), waits for TrackStarted, starts
-  // the reader and resends the unanswered batches. Retries UNAVAILABLE with backoff.
+  // Opens a stream with `start_` (or the resume of started_), waits for TrackStarted and
+  // queues the unanswered batches again. Retries UNAVAILABLE with backoff.
   grpc::Status Connect(bool resume);
   grpc::Status OpenOnce(bool resume);
-  // Joins the reader and returns the stream's final status.
+  // Waits until the stream has ended and returns its final status.
   grpc::Status EndStream();
-  void ReadLoop();
+  // From the stream's reactions.
+  void OnStarted(const v1::TrackStarted& started);
+  void OnResponse(const v1::TrackResponse& response);
   void Answered(uint64_t seq);
 
   const std::shared_ptr<grpc::Channel> channel_;
@@ -92,16 +100,13 @@ class TrackClient {
   const Callbacks callbacks_;
   const Options options_;
 
-  std::unique_ptr<grpc::ClientContext> ctx_;
-  std::unique_ptr<grpc::ClientReaderWriter<v1::TrackRequest, v1::TrackResponse>> stream_;
-  std::thread reader_;
+  std::unique_ptr<Call> call_;  // the current stream; null once ended
   bool finished_ = false;
 
   mutable std::mutex mu_;
   v1::TrackStarted started_;
   std::deque<std::shared_ptr<const v1::TrackRequest>> unanswered_;  // each holds a batch
   uint64_t answered_seq_ = 0;
-  bool reader_done_ = false;
   int reconnects_ = 0;
 };
 
