@@ -21,30 +21,39 @@ bool Fail(std::string* why, const std::string& message) {
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 bool Prob(double v) { return std::isfinite(v) && v > 0.0 && v < 1.0; }
 
-// log k of a 16-bit p_heard code k >= 1 (p = k / 65535), without a 65536-entry table: such a
-// table (with its partner for the missed-AP penalty, 1 MB) missed the caches at nearly every
-// term under load, 12% of xinsd's CPU. k = 2^e m with m in [1, 2), m = m_j (1 + r) where
-// m_j = 1 + j/256 keeps m's top 8 fraction bits and r is in [0, 1/256):
-// log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (4 KB of table, in L1).
-struct LogCodeTable {
+// Tables of a packed cell's quantised fields (WifiModel::Decode), in one struct so that a term
+// pays one static-initialisation check for all of them:
+// - log k of a 16-bit p_heard code k >= 1 (p = k / 65535) without a 65536-entry table: such a
+//   table (with its partner for the missed-AP penalty, 1 MB) missed the caches at nearly every
+//   term under load, 12% of xinsd's CPU. k = 2^e m with m in [1, 2), m = m_j (1 + r) where
+//   m_j = 1 + j/256 keeps m's top 8 fraction bits and r is in [0, 1/256):
+//   log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (LogOfCode);
+// - log and inverse of every 8-bit sigma code.
+// 8 KB in all, in L1.
+struct CodeTables {
   double log_m[256];
   double inv_m[256];
+  double log_sigma[256];
+  double inv_sigma[256];
 };
 
-const LogCodeTable& LogCodes() {
-  static const LogCodeTable* const table = [] {
-    auto* t = new LogCodeTable;
+const CodeTables& Codes() {
+  static const CodeTables* const tables = [] {
+    auto* t = new CodeTables;
     for (int j = 0; j < 256; ++j) {
       const double m = 1.0 + j / 256.0;
       t->log_m[j] = std::log(m);
       t->inv_m[j] = 1.0 / m;
+      const double sigma = WifiModel::Decode(static_cast<uint32_t>(j) << 8).sigma_db;
+      t->log_sigma[j] = std::log(sigma);
+      t->inv_sigma[j] = 1.0 / sigma;
     }
     return t;
   }();
-  return *table;
+  return *tables;
 }
 
-inline double LogOfCode(uint32_t k) {
+inline double LogOfCode(const CodeTables& t, uint32_t k) {
   constexpr double kLn2 = 0.69314718055994530942;
   uint64_t bits;
   const double d = static_cast<double>(k);
@@ -54,38 +63,21 @@ inline double LogOfCode(uint32_t k) {
   const uint64_t mbits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;
   double m;
   std::memcpy(&m, &mbits, sizeof m);
-  const LogCodeTable& t = LogCodes();
   const double r = m * t.inv_m[j] - 1.0;
   return e * kLn2 + t.log_m[j] + r * (1.0 - r * (0.5 - r * (1.0 / 3.0)));
 }
 
 const double kLogCodeScale = std::log(65535.0);
+const double kMissFloorLog = std::log(WifiModel::kMissedMinProb);
 
 // log p_heard and the missed-AP penalty log max(1 - p_heard, kMissedMinProb) of a code.
-inline double LogPOfCode(uint32_t k) { return LogOfCode(k) - kLogCodeScale; }
-inline double MissLogOfCode(uint32_t k) {
-  static const double floor_log = std::log(WifiModel::kMissedMinProb);
-  const uint32_t q = 65535u - k;
-  return q > WifiModel::kMissedMinProb * 65535.0 ? LogOfCode(q) - kLogCodeScale : floor_log;
+inline double LogPOfCode(const CodeTables& t, uint32_t k) {
+  return LogOfCode(t, k) - kLogCodeScale;
 }
-
-// log and inverse of every quantised sigma (WifiModel::Decode), per 8-bit code.
-struct SigmaTables {
-  double log_sigma[256];
-  double inv_sigma[256];
-};
-
-const SigmaTables& Sigmas() {
-  static const SigmaTables* const tables = [] {
-    auto* t = new SigmaTables;
-    for (uint32_t k = 0; k < 256; ++k) {
-      const double sigma = WifiModel::Decode(k << 8).sigma_db;
-      t->log_sigma[k] = std::log(sigma);
-      t->inv_sigma[k] = 1.0 / sigma;
-    }
-    return t;
-  }();
-  return *tables;
+inline double MissLogOfCode(const CodeTables& t, uint32_t k) {
+  const uint32_t q = 65535u - k;
+  return q > WifiModel::kMissedMinProb * 65535.0 ? LogOfCode(t, q) - kLogCodeScale
+                                                 : kMissFloorLog;
 }
 
 // The Student-t kernel -0.5 (nu + 1) log1p(z^2 / nu) for 0 <= z < kStudentZMax, a cubic per
@@ -276,18 +268,20 @@ inline double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool
                                        uint32_t packed, double outside_lp,
                                        double* heard_miss) const {
   // The hot path: the logs of a stored cell's quantised fields come from
-  // small tables (LogOfCode, Sigmas; within 1e-10 of std::log), the Student-t
+  // small tables (CodeTables; within 1e-10 of std::log), the Student-t
   // kernel from its cubic table, the outside-support term is precomputed per
   // AP (h.outside_term) and per point (outside_lp).
   double t;
   if (stored) {
-    const SigmaTables& sigmas = Sigmas();
+    const CodeTables& codes = Codes();
     const WifiModel::Cell cell = WifiModel::Decode(packed);
     const uint32_t k = packed >> 16;
-    if (options_.use_missed_aps && WifiModel::IsExpected(cell)) *heard_miss += MissLogOfCode(k);
-    const double lp = cell.p_heard > options_.min_p_heard ? LogPOfCode(k) : log_min_p_heard_;
+    if (options_.use_missed_aps && WifiModel::IsExpected(cell)) {
+      *heard_miss += MissLogOfCode(codes, k);
+    }
+    const double lp = cell.p_heard > options_.min_p_heard ? LogPOfCode(codes, k) : log_min_p_heard_;
     const uint32_t s = (packed >> 8) & 0xff;
-    t = lp + HeardTermOfZ((h.rssi - cell.mean_dbm) * sigmas.inv_sigma[s], sigmas.log_sigma[s]);
+    t = lp + HeardTermOfZ((h.rssi - cell.mean_dbm) * codes.inv_sigma[s], codes.log_sigma[s]);
   } else {
     t = outside_lp + h.outside_term;
   }
