@@ -1,5 +1,7 @@
 #include "xins/engine/x/wifi_likelihood.h"
 
+#include "wifi_terms.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -21,75 +23,15 @@ bool Fail(std::string* why, const std::string& message) {
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 bool Prob(double v) { return std::isfinite(v) && v > 0.0 && v < 1.0; }
 
-// Tables of a packed cell's quantised fields (WifiModel::Decode), in one struct so that a term
-// pays one static-initialisation check for all of them:
-// - log k of a 16-bit p_heard code k >= 1 (p = k / 65535) without a 65536-entry table: such a
-//   table (with its partner for the missed-AP penalty, 1 MB) missed the caches at nearly every
-//   term under load, 12% of xinsd's CPU. k = 2^e m with m in [1, 2), m = m_j (1 + r) where
-//   m_j = 1 + j/256 keeps m's top 8 fraction bits and r is in [0, 1/256):
-//   log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (LogOfCode);
-// - log and inverse of every 8-bit sigma code.
-// 8 KB in all, in L1.
-struct CodeTables {
-  double log_m[256];
-  double inv_m[256];
-  double log_sigma[256];
-  double inv_sigma[256];
-};
-
-const CodeTables& Codes() {
-  static const CodeTables* const tables = [] {
-    auto* t = new CodeTables;
-    for (int j = 0; j < 256; ++j) {
-      const double m = 1.0 + j / 256.0;
-      t->log_m[j] = std::log(m);
-      t->inv_m[j] = 1.0 / m;
-      const double sigma = WifiModel::Decode(static_cast<uint32_t>(j) << 8).sigma_db;
-      t->log_sigma[j] = std::log(sigma);
-      t->inv_sigma[j] = 1.0 / sigma;
-    }
-    return t;
-  }();
-  return *tables;
-}
-
-inline double LogOfCode(const CodeTables& t, uint32_t k) {
-  constexpr double kLn2 = 0.69314718055994530942;
-  uint64_t bits;
-  const double d = static_cast<double>(k);
-  std::memcpy(&bits, &d, sizeof bits);
-  const int e = static_cast<int>(bits >> 52) - 1023;
-  const int j = static_cast<int>((bits >> 44) & 0xff);
-  const uint64_t mbits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;
-  double m;
-  std::memcpy(&m, &mbits, sizeof m);
-  const double r = m * t.inv_m[j] - 1.0;
-  return e * kLn2 + t.log_m[j] + r * (1.0 - r * (0.5 - r * (1.0 / 3.0)));
-}
-
-const double kLogCodeScale = std::log(65535.0);
-const double kMissFloorLog = std::log(WifiModel::kMissedMinProb);
-
-// log p_heard and the missed-AP penalty log max(1 - p_heard, kMissedMinProb) of a code.
-inline double LogPOfCode(const CodeTables& t, uint32_t k) {
-  return LogOfCode(t, k) - kLogCodeScale;
-}
-inline double MissLogOfCode(const CodeTables& t, uint32_t k) {
-  const uint32_t q = 65535u - k;
-  return q > WifiModel::kMissedMinProb * 65535.0 ? LogOfCode(t, q) - kLogCodeScale
-                                                 : kMissFloorLog;
-}
-
 // The Student-t kernel -0.5 (nu + 1) log1p(z^2 / nu) for 0 <= z < kStudentZMax, a cubic per
 // 1/kStudentKnotsPerUnit of z (Hermite: exact values and slopes at the knots; 4 coefficients
 // per interval, 16 KB). Max error 7.4e-8 at nu = 4, 1.8e-7 at nu = 2, 1.2e-6 at nu = 1 (below
 // that the likelihood computes it exactly). It replaces a log1p (~10 ns) and a division per
 // heard term with 4 loads and 3 FMAs; a sum of ~100 terms moves by less than 1e-5.
-constexpr int kStudentKnotsPerUnit = 16;
-constexpr double kStudentZMax = 32.0;
+using wifi_terms::kStudentKnotsPerUnit;
+using wifi_terms::kStudentZMax;
+using wifi_terms::StudentKernel;
 constexpr double kStudentMinNu = 1.0;
-
-double StudentKernel(double nu, double z) { return -0.5 * (nu + 1.0) * std::log1p(z * z / nu); }
 
 std::shared_ptr<const std::vector<double>> BuildStudentTable(double nu) {
   const int n = static_cast<int>(kStudentZMax) * kStudentKnotsPerUnit;
@@ -244,14 +186,33 @@ double WifiLikelihood::OutsideLogP(const PreparedScan& scan, double x, double y)
   return LogPHeard(static_cast<float>(model_->OutsideSupportPHeard(scan.floor, x, y)));
 }
 
+wifi_terms::TermParams WifiLikelihood::TermsOf(const PreparedScan::Heard& h) const {
+  wifi_terms::TermParams p;
+  p.rssi = h.rssi;
+  p.weight = h.weight;
+  p.outside_term = h.outside_term;
+  p.min_term_log = options_.min_term_log;
+  p.min_p_heard = options_.min_p_heard;
+  p.log_min_p_heard = log_min_p_heard_;
+  p.use_missed = options_.use_missed_aps;
+  p.gaussian = options_.density == WifiLikelihoodOptions::Density::kGaussian;
+  p.t_norm = t_norm_;
+  p.student = student_table_ ? student_table_->data() : nullptr;
+  p.student_nu = options_.student_nu;
+  return p;
+}
+
 double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
                                          const PreparedScan::Heard& h, double x,
                                          double y, bool bilinear, double outside_lp,
                                          double* heard_miss) const {
   if (!bilinear) {
     uint32_t packed = 0;
-    const bool stored = model_->LookupPacked(scan.floor, h.ap, x, y, &packed);
-    return PackedHeardTerm(h, stored, packed, outside_lp, heard_miss);
+    if (!model_->LookupPacked(scan.floor, h.ap, x, y, &packed)) packed = 0;
+    double miss;
+    const double t = wifi_terms::OnePackedTerm(TermsOf(h), packed, outside_lp, &miss);
+    *heard_miss += miss;
+    return t;
   }
   WifiModel::Cell cell;
   model_->Lookup(scan.floor, h.ap, x, y, true, &cell);
@@ -264,46 +225,33 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
   return h.weight * std::max(t, options_.min_term_log);
 }
 
-inline double WifiLikelihood::PackedHeardTerm(const PreparedScan::Heard& h, bool stored,
-                                       uint32_t packed, double outside_lp,
-                                       double* heard_miss) const {
-  // The hot path: the logs of a stored cell's quantised fields come from
-  // small tables (CodeTables; within 1e-10 of std::log), the Student-t
-  // kernel from its cubic table, the outside-support term is precomputed per
-  // AP (h.outside_term) and per point (outside_lp).
-  double t;
-  if (stored) {
-    const CodeTables& codes = Codes();
-    const WifiModel::Cell cell = WifiModel::Decode(packed);
-    const uint32_t k = packed >> 16;
-    if (options_.use_missed_aps && WifiModel::IsExpected(cell)) {
-      *heard_miss += MissLogOfCode(codes, k);
-    }
-    const double lp = cell.p_heard > options_.min_p_heard ? LogPOfCode(codes, k) : log_min_p_heard_;
-    const uint32_t s = (packed >> 8) & 0xff;
-    t = lp + HeardTermOfZ((h.rssi - cell.mean_dbm) * codes.inv_sigma[s], codes.log_sigma[s]);
-  } else {
-    t = outside_lp + h.outside_term;
-  }
-  return h.weight * std::max(t, options_.min_term_log);
-}
-
-template <typename HeardTermAt>
+template <typename PackedAt>
 void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const double* xs,
-                                           const double* ys, size_t n,
-                                           HeardTermAt heard_term, double* sum) const {
-  std::vector<double> heard_miss(n, 0.0), outside_lp(n, 0.0);
-  std::vector<uint8_t> finite(n);
+                                           const double* ys, size_t n, PackedAt packed_at,
+                                           double* sum) const {
+  // Per-thread scratch: a search or a cloud update calls this a few times per scan.
+  thread_local std::vector<double> heard_miss, outside_lp, term, miss_term;
+  thread_local std::vector<uint32_t> packed;
+  thread_local std::vector<uint8_t> finite, flag;
+  heard_miss.assign(n, 0.0);
+  outside_lp.assign(n, 0.0);
+  term.resize(n);
+  miss_term.resize(n);
+  packed.resize(n);
+  finite.resize(n);
+  flag.resize(n);
   for (size_t i = 0; i < n; ++i) {
     finite[i] = std::isfinite(xs[i]) && std::isfinite(ys[i]);
     sum[i] = scan.absent_log;
     if (finite[i]) outside_lp[i] = OutsideLogP(scan, xs[i], ys[i]);
   }
-  // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed).
+  // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed): the AP's cells at every
+  // point, then its terms in one batch (a non-finite point's sums are replaced below).
   for (const PreparedScan::Heard& h : scan.heard) {
-    for (size_t i = 0; i < n; ++i) {
-      if (finite[i]) sum[i] += heard_term(h, i, outside_lp[i], &heard_miss[i]);
-    }
+    for (size_t i = 0; i < n; ++i) packed[i] = finite[i] ? packed_at(h, i) : 0;
+    wifi_terms::AccumulatePackedTerms(TermsOf(h), n, packed.data(), outside_lp.data(), sum,
+                                      heard_miss.data(), term.data(), miss_term.data(),
+                                      flag.data());
   }
   for (size_t i = 0; i < n; ++i) {
     sum[i] = finite[i] ? sum[i] + MissedApsTerm(scan, xs[i], ys[i], heard_miss[i])
@@ -315,10 +263,15 @@ void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const doubl
 void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const double* xs,
                                             const double* ys, size_t n, bool bilinear,
                                             double* sum) const {
+  if (bilinear) {
+    for (size_t i = 0; i < n; ++i) sum[i] = LogProbabilityAt(scan, xs[i], ys[i]);
+    return;
+  }
   PointLogProbabilities(
       scan, xs, ys, n,
-      [&](const PreparedScan::Heard& h, size_t i, double outside_lp, double* heard_miss) {
-        return WeightedHeardTerm(scan, h, xs[i], ys[i], bilinear, outside_lp, heard_miss);
+      [&](const PreparedScan::Heard& h, size_t i) {
+        uint32_t packed = 0;
+        return model_->LookupPacked(scan.floor, h.ap, xs[i], ys[i], &packed) ? packed : 0u;
       },
       sum);
 }
@@ -339,9 +292,8 @@ void WifiLikelihood::LatticeLogProbabilities(const PreparedScan& scan,
   // The lookups' sum, with the cells read from the lattice.
   PointLogProbabilities(
       scan, xs.data(), ys.data(), n,
-      [&](const PreparedScan::Heard& h, size_t k, double outside_lp, double* heard_miss) {
-        const uint32_t packed = lattice.At(scan.floor, h.ap, is[k], js[k]);
-        return PackedHeardTerm(h, packed != 0, packed, outside_lp, heard_miss);
+      [&](const PreparedScan::Heard& h, size_t k) {
+        return lattice.At(scan.floor, h.ap, is[k], js[k]);
       },
       out->data());
 }

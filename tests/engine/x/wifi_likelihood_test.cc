@@ -269,8 +269,10 @@ TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
 
 // LogProbabilities shares one evaluation between the points of a cell (nearest-cell lookups);
 // every value must still be bit-for-bit the one-point call's, for a tight cloud (dozens of points
-// per cell), points on cell edges, off the grid and not finite, on 1 m and 0.3 m grids, and with
-// bilinear lookups (no sharing).
+// per cell), points on cell edges, off the grid and not finite, on 1 m and 0.3 m grids, with
+// bilinear lookups (no sharing), and for the batch terms' other paths (wifi_terms.h): the
+// Gaussian density, a Student nu without a kernel table (below 1), and residuals beyond the
+// table (a device offset of -150 dB puts every heard RSSI far above the maps).
 TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
   std::mt19937 rng(23);
   WifiModel fine_model;
@@ -292,25 +294,30 @@ TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
     xs.push_back(x);
     ys.push_back(y);
   }
-  WifiLikelihoodOptions bilinear;
+  WifiLikelihoodOptions bilinear, gaussian, no_table;
   bilinear.bilinear = true;
+  gaussian.density = WifiLikelihoodOptions::Density::kGaussian;
+  no_table.student_nu = 0.5;
   const WifiScan scan = world_.Sample(25, 15, 0.0, &rng);
   int checked = 0;
   for (const WifiModel* model : {&model_, &fine_model}) {
-    for (const WifiLikelihoodOptions& o : {WifiLikelihoodOptions(), bilinear}) {
-      const WifiLikelihood lik(model, o);
-      const PreparedScan p = lik.Prepare(scan, 0, 0.0);
-      ASSERT_GT(p.n_terms, 3);
-      std::vector<double> batch;
-      lik.LogProbabilities(p, xs, ys, &batch);
-      ASSERT_EQ(batch.size(), xs.size());
-      for (size_t i = 0; i < xs.size(); ++i) {
-        ASSERT_EQ(batch[i], lik.LogProbabilityAt(p, xs[i], ys[i])) << xs[i] << ", " << ys[i];
-        ++checked;
+    for (const WifiLikelihoodOptions& o : {WifiLikelihoodOptions(), bilinear, gaussian, no_table}) {
+      for (double offset_db : {0.0, -150.0}) {
+        const WifiLikelihood lik(model, o);
+        const PreparedScan p = lik.Prepare(scan, 0, offset_db);
+        ASSERT_GT(p.n_terms, 3);
+        std::vector<double> batch;
+        lik.LogProbabilities(p, xs, ys, &batch);
+        ASSERT_EQ(batch.size(), xs.size());
+        for (size_t i = 0; i < xs.size(); ++i) {
+          ASSERT_EQ(batch[i], lik.LogProbabilityAt(p, xs[i], ys[i]))
+              << xs[i] << ", " << ys[i] << " offset " << offset_db;
+          ++checked;
+        }
       }
     }
   }
-  EXPECT_EQ(checked, 4 * static_cast<int>(xs.size()));
+  EXPECT_EQ(checked, 16 * static_cast<int>(xs.size()));
 }
 
 // The WiFi search's coarse grids read the heat maps from the model's lattice copies

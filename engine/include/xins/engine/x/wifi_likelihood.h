@@ -61,6 +61,10 @@
 
 namespace xins::engine {
 
+namespace wifi_terms {
+struct TermParams;
+}
+
 struct WifiLikelihoodOptions {
   enum class Density { kGaussian, kStudentT };
   Density density = Density::kStudentT;
@@ -181,16 +185,17 @@ class WifiLikelihood {
                            double x, double y, bool bilinear, double outside_lp,
                            double* heard_miss) const;
   double OutsideLogP(const PreparedScan& scan, double x, double y) const;
-  // The nearest-cell heard term from a looked-up packed cell (stored or not).
-  double PackedHeardTerm(const PreparedScan::Heard& h, bool stored, uint32_t packed,
-                         double outside_lp, double* heard_miss) const;
-  // The AP-major sum over n points (RawLogProbabilityAt's loop, transposed):
-  // heard_term(h, i, outside_lp, &heard_miss) gives AP h's weighted term at
-  // point i (the lookups' or the lattice's); non-finite points get the floor.
-  template <typename HeardTermAt>
+  // A heard AP's term parameters (src/x/wifi_terms.h: the nearest-cell term of a packed cell,
+  // one point at a time or in batches).
+  wifi_terms::TermParams TermsOf(const PreparedScan::Heard& h) const;
+  // The AP-major sum over n points (RawLogProbabilityAt's loop, transposed), with the
+  // nearest-cell terms: packed_at(h, i) gives AP h's packed cell at point i (the lookups' or
+  // the lattice's; 0 where not stored); non-finite points get the floor.
+  template <typename PackedAt>
   void PointLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
-                             size_t n, HeardTermAt heard_term, double* sum) const;
-  // PointLogProbabilities with the heat maps looked up, without the per-cell sharing.
+                             size_t n, PackedAt packed_at, double* sum) const;
+  // The sum at each point with the heat maps looked up (bilinear: one point at a time),
+  // without the per-cell sharing.
   void LookupLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
                               size_t n, bool bilinear, double* sum) const;
   // log f of a standardised residual z = r / sigma, given log sigma.

@@ -1,0 +1,168 @@
+// The WiFi likelihood's heard-AP term from a packed heat-map cell (wifi_likelihood.h: one AP's
+// log p_heard + log f(r - mu; sigma), floored at min_term_log and weighted by staleness, plus the
+// missed-AP penalty that the cell's per-cell sum counts for that AP), in one branch-free form
+// shared by the one-point path and a batch kernel over many points (AccumulatePackedTerms, in
+// wifi_terms.cc, compiled to vectorise like fusion/step_kernel.cc: -O3, no FMA contraction, an
+// AVX2 clone beside the baseline one). Every path computes a term with the same IEEE operations
+// in the same order, so one point and a batch give the same bits on every machine.
+//
+// The terms are the largest cost of xinsd: the session's WiFi search (wifi_locate.h) and every
+// particle update evaluate ~100 heard APs at hundreds of points per scan.
+#ifndef XINS_ENGINE_SRC_X_WIFI_TERMS_H_
+#define XINS_ENGINE_SRC_X_WIFI_TERMS_H_
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+#include "xins/engine/x/wifi_model.h"
+
+namespace xins::engine::wifi_terms {
+
+// Tables of a packed cell's quantised fields (WifiModel::Decode), in one struct so that a term
+// pays one static-initialisation check for all of them:
+// - log k of a 16-bit p_heard code k >= 1 (p = k / 65535) without a 65536-entry table: such a
+//   table (with its partner for the missed-AP penalty, 1 MB) missed the caches at nearly every
+//   term under load, 12% of xinsd's CPU. k = 2^e m with m in [1, 2), m = m_j (1 + r) where
+//   m_j = 1 + j/256 keeps m's top 8 fraction bits and r is in [0, 1/256):
+//   log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (LogOfCode);
+// - log and inverse of every 8-bit sigma code.
+// 8 KB in all, in L1.
+struct CodeTables {
+  double log_m[256];
+  double inv_m[256];
+  double log_sigma[256];
+  double inv_sigma[256];
+};
+const CodeTables& Codes();
+
+constexpr double kLn2 = 0.69314718055994530942;
+inline const double kLogCodeScale = std::log(65535.0);
+inline const double kMissFloorLog = std::log(WifiModel::kMissedMinProb);
+// Student-t kernel table (wifi_likelihood.cc builds it): a cubic per 1/kStudentKnotsPerUnit of
+// |z| below kStudentZMax, 4 coefficients each.
+constexpr int kStudentKnotsPerUnit = 16;
+constexpr double kStudentZMax = 32.0;
+
+inline double LogOfCode(const CodeTables& t, uint32_t k) {
+  uint64_t bits;
+  const double d = static_cast<double>(k);
+  std::memcpy(&bits, &d, sizeof bits);
+  const int e = static_cast<int>(bits >> 52) - 1023;
+  const int j = static_cast<int>((bits >> 44) & 0xff);
+  const uint64_t mbits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;
+  double m;
+  std::memcpy(&m, &mbits, sizeof m);
+  const double r = m * t.inv_m[j] - 1.0;
+  return e * kLn2 + t.log_m[j] + r * (1.0 - r * (0.5 - r * (1.0 / 3.0)));
+}
+
+// One heard AP of a prepared scan, with the likelihood's options.
+struct TermParams {
+  float rssi = 0;             // offset-corrected
+  double weight = 1;          // staleness weight
+  double outside_term = 0;    // the heard term outside the AP's support, less outside_lp
+  double min_term_log = 0;    // floor of a term
+  double min_p_heard = 0;     // p_heard at or below this counts as ...
+  double log_min_p_heard = 0; // ... log of it
+  bool use_missed = true;     // add the missed-AP share of expected cells
+  bool gaussian = false;      // Gaussian density instead of Student-t
+  double t_norm = 0;          // Student-t log normaliser without log sigma
+  const double* student = nullptr;  // the kernel table; null: exact log1p always
+  double student_nu = 4;
+};
+
+// -0.5 (nu + 1) log1p(z^2 / nu), exactly.
+inline double StudentKernel(double nu, double z) {
+  return -0.5 * (nu + 1.0) * std::log1p(z * z / nu);
+}
+
+// AP p's weighted term at a point whose cell of its heat map packs `packed` (0: not stored
+// there; a stored cell never packs 0, its sigma code is at least the model's minimum), with
+// outside_lp the point's log p_heard outside any support; student is StudentTable(p, c).
+// *miss gets the missed-AP log to add (0 when the cell does not expect the AP). *exact is set
+// when the Student kernel is beyond its table (|z| >= kStudentZMax, or no table): the caller
+// recomputes that term with ExactPackedTerm. Branch-free, so that the batch loop vectorises.
+template <bool kGaussian>
+inline double PackedTerm(const TermParams& p, const CodeTables& c, const double* student,
+                         uint32_t packed, double outside_lp, double* miss, bool* exact) {
+  const bool stored = packed != 0;
+  const uint32_t k = packed >> 16;
+  const uint32_t s = (packed >> 8) & 0xff;
+  const float mean = static_cast<float>(packed & 0xff) * 0.5f - 128.0f;
+  const float p_heard = static_cast<float>(k) * (1.0f / 65535.0f);
+  // (& rather than &&, and both sides of each choice computed, every load unconditional: no
+  // branch, so that the loop vectorises.)
+  const bool expected = p.use_missed & stored & (p_heard >= WifiModel::kExpectedPHeard) &
+                        (mean >= WifiModel::kExpectedMeanDbm);
+  const uint32_t q = 65535u - k;
+  const double log_q = LogOfCode(c, q) - kLogCodeScale;
+  const double miss_log = q > WifiModel::kMissedMinProb * 65535.0 ? log_q : kMissFloorLog;
+  *miss = expected ? miss_log : 0.0;
+  const double log_k = LogOfCode(c, k) - kLogCodeScale;
+  const double lp = static_cast<double>(p_heard) > p.min_p_heard ? log_k : p.log_min_p_heard;
+  const double log_sigma = c.log_sigma[s];
+  const double z = static_cast<double>(p.rssi - mean) * c.inv_sigma[s];
+  double heard;
+  if (kGaussian) {
+    heard = -0.5 * std::log(2.0 * 3.14159265358979323846) - log_sigma - 0.5 * z * z;
+    *exact = false;
+  } else {
+    const double az = std::fabs(z) * kStudentKnotsPerUnit;
+    const bool in_table = (p.student != nullptr) & (az < kStudentZMax * kStudentKnotsPerUnit);
+    const double a = in_table ? az : 0.0;  // false for NaN
+    const int knot = static_cast<int>(a);
+    const double t = a - knot;
+    const double* qk = student + 4 * knot;
+    heard = p.t_norm - log_sigma + (qk[0] + t * (qk[1] + t * (qk[2] + t * qk[3])));
+    *exact = stored & !in_table;
+  }
+  const double term = stored ? lp + heard : outside_lp + p.outside_term;
+  return p.weight * std::max(term, p.min_term_log);
+}
+
+// The table PackedTerm reads for the Student kernel: p's, or (none: every term exact) any
+// 4 readable doubles.
+inline const double* StudentTable(const TermParams& p, const CodeTables& c) {
+  return p.student != nullptr ? p.student : c.log_m;
+}
+
+// One term, exact where PackedTerm flags it.
+inline double OnePackedTerm(const TermParams& p, uint32_t packed, double outside_lp,
+                            double* miss);
+
+// PackedTerm for a term it flagged: the Student kernel from log1p.
+inline double ExactPackedTerm(const TermParams& p, const CodeTables& c, uint32_t packed) {
+  const uint32_t k = packed >> 16;
+  const uint32_t s = (packed >> 8) & 0xff;
+  const float mean = static_cast<float>(packed & 0xff) * 0.5f - 128.0f;
+  const float p_heard = static_cast<float>(k) * (1.0f / 65535.0f);
+  const double lp = static_cast<double>(p_heard) > p.min_p_heard ? LogOfCode(c, k) - kLogCodeScale
+                                                                 : p.log_min_p_heard;
+  const double z = static_cast<double>(p.rssi - mean) * c.inv_sigma[s];
+  const double heard = p.t_norm - c.log_sigma[s] + StudentKernel(p.student_nu, z);
+  return p.weight * std::max(lp + heard, p.min_term_log);
+}
+
+// For i < n: sum[i] += AP p's term at point i (packed[i], outside_lp[i]) and miss[i] += its
+// missed-AP log, the same bits as PackedTerm / ExactPackedTerm one point at a time. term and
+// flag are scratch of n.
+void AccumulatePackedTerms(const TermParams& p, size_t n, const uint32_t* packed,
+                           const double* outside_lp, double* sum, double* miss, double* term,
+                           double* miss_term, uint8_t* flag);
+
+inline double OnePackedTerm(const TermParams& p, uint32_t packed, double outside_lp,
+                            double* miss) {
+  const CodeTables& c = Codes();
+  bool exact;
+  const double t = p.gaussian
+                       ? PackedTerm<true>(p, c, StudentTable(p, c), packed, outside_lp, miss, &exact)
+                       : PackedTerm<false>(p, c, StudentTable(p, c), packed, outside_lp, miss, &exact);
+  return exact ? ExactPackedTerm(p, c, packed) : t;
+}
+
+}  // namespace xins::engine::wifi_terms
+
+#endif  // XINS_ENGINE_SRC_X_WIFI_TERMS_H_
