@@ -5,15 +5,10 @@
 #include <cstring>
 
 #include "xins/engine/fusion/fast_trig.h"
+#include "../kernel_clones.h"
 
 namespace xins::engine {
 namespace {
-
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define XINS_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define XINS_KERNEL_CLONES
-#endif
 
 XINS_KERNEL_CLONES
 void Propagate(size_t n, const double* __restrict g_offset, const double* __restrict g_scale,

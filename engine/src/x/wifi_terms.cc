@@ -1,13 +1,9 @@
 #include "wifi_terms.h"
 
+#include "../kernel_clones.h"
+
 namespace xins::engine::wifi_terms {
 namespace {
-
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define XINS_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define XINS_KERNEL_CLONES
-#endif
 
 // Inlined into each clone of Accumulate; p by value, so that its fields are loop invariants
 // (loaded once, before the loop) rather than loads that a store might alias.
@@ -30,7 +26,7 @@ void Accumulate(const TermParams& params, const CodeTables& codes, size_t n,
                 double* __restrict sum, double* __restrict miss, double* __restrict term,
                 double* __restrict miss_term, uint8_t* __restrict flag) {
   const TermParams p = params;
-  // Pass 1, vectorised: every term with the table kernel, and which need the exact one.
+  // Pass 1: every term with the table kernel, and which need the exact one.
   if (p.gaussian) {
     Terms<true>(p, codes, n, packed, outside_lp, term, miss_term, flag);
   } else {

@@ -2,9 +2,13 @@
 // log p_heard + log f(r - mu; sigma), floored at min_term_log and weighted by staleness, plus the
 // missed-AP penalty that the cell's per-cell sum counts for that AP), in one branch-free form
 // shared by the one-point path and a batch kernel over many points (AccumulatePackedTerms, in
-// wifi_terms.cc, compiled to vectorise like fusion/step_kernel.cc: -O3, no FMA contraction, an
-// AVX2 clone beside the baseline one). Every path computes a term with the same IEEE operations
-// in the same order, so one point and a batch give the same bits on every machine.
+// wifi_terms.cc, compiled like fusion/step_kernel.cc: -O3, no FMA contraction, an AVX2 clone
+// beside the baseline one). Every path computes a term with the same IEEE operations in the
+// same order, so one point and a batch give the same bits on every machine. gcc 12 does not
+// vectorise the batch's term loop (it does not if-convert it); written four lanes at a time in
+// GCC's vector extensions it gained about 1% (README, Engine kernels), so it stays scalar: the
+// batch's gain is the AP's cells read in one pass before its terms (cloud likelihood 1.00 ->
+// 0.84 ms in map_bench).
 //
 // The terms are the largest cost of xinsd: the session's WiFi search (wifi_locate.h) and every
 // particle update evaluate ~100 heard APs at hundreds of points per scan.
@@ -84,7 +88,7 @@ inline double StudentKernel(double nu, double z) {
 // outside_lp the point's log p_heard outside any support; student is StudentTable(p, c).
 // *miss gets the missed-AP log to add (0 when the cell does not expect the AP). *exact is set
 // when the Student kernel is beyond its table (|z| >= kStudentZMax, or no table): the caller
-// recomputes that term with ExactPackedTerm. Branch-free, so that the batch loop vectorises.
+// recomputes that term with ExactPackedTerm. Branch-free.
 template <bool kGaussian>
 inline double PackedTerm(const TermParams& p, const CodeTables& c, const double* student,
                          uint32_t packed, double outside_lp, double* miss, bool* exact) {
@@ -94,7 +98,7 @@ inline double PackedTerm(const TermParams& p, const CodeTables& c, const double*
   const float mean = static_cast<float>(packed & 0xff) * 0.5f - 128.0f;
   const float p_heard = static_cast<float>(k) * (1.0f / 65535.0f);
   // (& rather than &&, and both sides of each choice computed, every load unconditional: no
-  // branch, so that the loop vectorises.)
+  // branch to mispredict.)
   const bool expected = p.use_missed & stored & (p_heard >= WifiModel::kExpectedPHeard) &
                         (mean >= WifiModel::kExpectedMeanDbm);
   const uint32_t q = 65535u - k;

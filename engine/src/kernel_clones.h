@@ -1,0 +1,14 @@
+// XINS_KERNEL_CLONES: the engine's hot loops (fusion/step_kernel.cc, x/wifi_terms.cc), with gcc
+// on x86-64, get a second AVX2 clone beside the baseline one, picked at load time
+// (target_clones). Those files are compiled without FMA contraction (engine/CMakeLists.txt), so
+// both clones give the same bits.
+#ifndef XINS_ENGINE_SRC_KERNEL_CLONES_H_
+#define XINS_ENGINE_SRC_KERNEL_CLONES_H_
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define XINS_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define XINS_KERNEL_CLONES
+#endif
+
+#endif  // XINS_ENGINE_SRC_KERNEL_CLONES_H_
