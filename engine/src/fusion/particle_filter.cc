@@ -137,7 +137,9 @@ ParticleFilter::ParticleFilter(const std::vector<const FloorPlan*>& floors,
     : floors_(floors), options_(options), rng_(seed) {}
 
 bool ParticleFilter::SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
-                                          double total_weight, int* floor, Vec2* p) {
+                                          double total_weight,
+                                          std::vector<Projection>* projected, int* floor,
+                                          Vec2* p) {
   double u = Uniform() * total_weight;
   size_t k = 0;
   for (; k + 1 < h.size(); ++k) {
@@ -155,7 +157,14 @@ bool ParticleFilter::SampleFromHypotheses(const std::vector<PositionHypothesis>&
       return true;
     }
   }
-  if (plan->ProjectToWalkable(hyp.position, 3 * hyp.sigma_m + 5.0, p)) return true;
+  Projection& proj = (*projected)[k];
+  if (proj.state == 0) {
+    proj.state = plan->ProjectToWalkable(hyp.position, 3 * hyp.sigma_m + 5.0, &proj.point) ? 1 : -1;
+  }
+  if (proj.state > 0) {
+    *p = proj.point;
+    return true;
+  }
   return plan->SampleWalkablePoint(rng_, p);
 }
 
@@ -174,10 +183,11 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
   offset_.clear();
   scale_.clear();
   floor_.clear();
+  std::vector<Projection> projected(hypotheses.size());
   for (int i = 0; i < n * 3 && static_cast<int>(x_.size()) < n; ++i) {
     int floor = 0;
     Vec2 p;
-    if (!SampleFromHypotheses(hypotheses, total, &floor, &p)) continue;
+    if (!SampleFromHypotheses(hypotheses, total, &projected, &floor, &p)) continue;
     x_.push_back(p.x());
     y_.push_back(p.y());
     floor_.push_back(floor);
@@ -324,11 +334,12 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     const double other_floor_factor =
         std::isfinite(best) ? std::exp(-options_.recovery_floor_penalty) : 1.0;
     const int cloud_floor = MostProbableFloor(nullptr);
+    std::vector<Projection> projected(recovery.size());
     for (size_t j = 0; j < k && total > 0; ++j) {
       const size_t i = static_cast<size_t>(Uniform() * n) % n;
       int floor;
       Vec2 p;
-      if (!SampleFromHypotheses(recovery, total, &floor, &p)) continue;
+      if (!SampleFromHypotheses(recovery, total, &projected, &floor, &p)) continue;
       x_[i] = p.x();
       y_[i] = p.y();
       floor_[i] = floor;

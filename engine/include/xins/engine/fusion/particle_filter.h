@@ -249,8 +249,18 @@ class ParticleFilter {
   void MaybeResample();
   void Resample();
   int KldTarget(int bins) const;
+  // A hypothesis's fallback point: its centre projected onto the walkable area, computed for
+  // the first draw that needs it and kept for the others of the same call (deterministic; a
+  // blob mostly off the walkable area needed it for most of its thousands of draws, and the
+  // projection gathers and sorts the walls around it: 14% of xinsd's CPU while sessions start).
+  struct Projection {
+    int8_t state = 0;  // 0 not computed, 1 found, -1 none
+    Vec2 point = Vec2::Zero();
+  };
+  // projected: one per hypothesis of h, reused across the draws of one call.
   bool SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
-                            double total_weight, int* floor, Vec2* p);
+                            double total_weight, std::vector<Projection>* projected,
+                            int* floor, Vec2* p);
   double Gaussian() { return rng_.Normal(); }
   double Uniform() { return rng_.Uniform(); }
 
