@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# The measurements behind the README's figures, repeatable: site2's heat maps imported from
+# a split's survey role once (cached), then each run on a fresh copy of that store with its own
+# xinsd, so that no device state carries over from run to run. Not part of `make test`; needs
+# `make build` and the shared data.
+#   scripts/eval.sh accuracy [--split FILE] [--role ROLE] [REPLAY ARGS...]
+#       replays the role's traces (default: split.tsv's test role) one session at a time at
+#       full speed, prints xinsd's CPU seconds and ../shared/tools/score-estimates' summary
+#       (e.g. --mode full --seed 1; --mode wifi_only)
+#   scripts/eval.sh load N [REPLAY ARGS...]
+#       N real-time full-mode sessions for 60 s on the test traces (e.g. --ramp 10), prints the
+#       replay's summary line, xinsd's CPU seconds and peak RSS, and the client's CPU
+#   scripts/eval.sh val-splits DIR
+#       writes DIR/split-v1.tsv and split-v2.tsv: split.tsv with every 5th survey trace of a
+#       floor (from the 1st, from the 3rd) in a `val` role, for tuning on held-out survey walks
+#       (heat maps from the rest: --split DIR/split-v1.tsv --role val)
+# Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=build/bin
+data=${XINS_DATA:-$(cd .. && pwd)/shared/data/ilc20}
+[[ -d $data ]] || data=/work/shared/data/ilc20
+scorer=${XINS_SCORER:-$(dirname "$data")/../tools/score-estimates}
+dir=${EVAL_DIR:-/tmp/xins-eval}
+mkdir -p "$dir"
+for b in xinsd xins-survey xins-replay; do
+  [[ -x $bin/$b ]] || { echo "eval: no $bin/$b; run make build first" >&2; exit 1; }
+done
+[[ -f $data/split.tsv ]] || { echo "eval: no recorded data at $data (set XINS_DATA)" >&2; exit 1; }
+[[ -f $dir/token ]] || head -c 32 /dev/urandom | base64 | tr -d '/+=\n' > "$dir/token"
+
+pid=
+stop_xinsd() { [[ -n $pid ]] && { kill "$pid" 2>/dev/null || true; wait "$pid" 2>/dev/null || true; }; pid=; }
+trap stop_xinsd EXIT
+# start_xinsd DB: xinsd on DB with free ports; sets pid and grpc; waits for its venues.
+start_xinsd() {
+  "$bin/xinsd" --db "$1" --admin-token-file "$dir/token" --grpc-listen 127.0.0.1:0 \
+    --http-listen 127.0.0.1:0 --max-sessions 100000 --max-sessions-per-client 100000 \
+    2> "$1.log" &
+  pid=$!
+  grpc=
+  for _ in $(seq 200); do
+    grpc=$(grep -o '"grpc":"[^"]*"' "$1.log" | head -1 | cut -d'"' -f4) && [[ -n $grpc ]] && break
+    sleep 0.1
+  done
+  [[ -n $grpc ]] || { echo "eval: xinsd did not start:" >&2; cat "$1.log" >&2; exit 1; }
+}
+wait_venue() {
+  for _ in $(seq 300); do grep -q '"venue loaded"' "$1.log" && return; sleep 0.1; done
+}
+cpu_s() { awk '{printf "%.2f", ($14 + $15) / 100}' "/proc/$pid/stat"; }
+# store SPLIT: the cached store with site2 imported from SPLIT's survey role; prints its path.
+store() {
+  local split=$1 db
+  db="$dir/site2-$(md5sum < "$split" | cut -c1-12).db"
+  if [[ ! -f $db ]]; then
+    echo "eval: importing site2's survey role of $split into $db ..." >&2
+    start_xinsd "$db.tmp"
+    "$bin/xins-survey" import-ilc --server "$grpc" --token-file "$dir/token" --venue site2 \
+      --split "$split" --role survey "$data/site2" > "$db.import.log" 2>&1 \
+      || { echo "eval: import failed:" >&2; tail "$db.import.log" >&2; exit 1; }
+    stop_xinsd
+    for s in -wal -shm ""; do [[ -f $db.tmp$s ]] && mv "$db.tmp$s" "$db$s"; done
+  fi
+  echo "$db"
+}
+# fresh SPLIT: a copy of store SPLIT to run on; prints its path.
+fresh() {
+  local src run
+  src=$(store "$1")
+  run="$dir/run-$$.db"
+  rm -f "$run" "$run-wal" "$run-shm"
+  [[ -f $src-wal ]] && cp "$src-wal" "$run-wal"
+  cp "$src" "$run"
+  echo "$run"
+}
+traces() {  # traces SPLIT ROLE
+  awk -F'\t' -v d="$data" -v r="$2" '$1=="site2" && $4==r {
+    print d "/" $1 "/" $2 "/traces/" $3 ".txt.gz" }' "$1"
+}
+
+cmd=${1:-}
+shift || true
+case $cmd in
+  accuracy)
+    split=$data/split.tsv role=test
+    while [[ $# -gt 0 ]]; do
+      case $1 in
+        --split) split=$2; shift 2 ;;
+        --role) role=$2; shift 2 ;;
+        *) break ;;
+      esac
+    done
+    db=$(fresh "$split")
+    start_xinsd "$db"
+    wait_venue "$db"
+    mapfile -t tr < <(traces "$split" "$role")
+    out="$dir/estimates-$$.jsonl"
+    "$bin/xins-replay" --server "$grpc" --venue site2 --concurrency 1 --speed max --out "$out" \
+      "$@" "${tr[@]}" > "$out.log" 2>&1 || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
+    echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out"
+    stop_xinsd
+    "$scorer" "$out" "$data/site2" --split "$split" --role "$role" | tail -1
+    rm -f "$db" "$db-wal" "$db-shm" "$db.log"
+    ;;
+  load)
+    n=${1:?usage: scripts/eval.sh load N [REPLAY ARGS...]}
+    shift
+    db=$(fresh "$data/split.tsv")
+    start_xinsd "$db"
+    wait_venue "$db"
+    mapfile -t tr < <(traces "$data/split.tsv" test)
+    c0=$(cpu_s)
+    /usr/bin/time -f 'client_cpu_s=%U+%S' -o "$db.time" "$bin/xins-replay" --server "$grpc" \
+      --venue site2 --concurrency "$n" --speed realtime --duration 60 --mode full "$@" \
+      "${tr[@]}" > "$db.replay" 2> "$db.replay.err" \
+      || { echo "eval: replay failed:" >&2; tail "$db.replay.err" >&2; exit 1; }
+    c1=$(cpu_s)
+    tail -1 "$db.replay"
+    echo "xinsd_cpu_s=$(echo "$c1 - $c0" | bc) peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$pid/status") $(cat "$db.time")"
+    stop_xinsd
+    rm -f "$db" "$db-wal" "$db-shm" "$db".*
+    ;;
+  val-splits)
+    out=${1:?usage: scripts/eval.sh val-splits DIR}
+    mkdir -p "$out"
+    for v in 1 2; do
+      awk -F'\t' -v OFS='\t' -v off=$(( v == 1 ? 0 : 2 )) 'NR == 1 { print; next }
+        $4 == "survey" { c[$2]++; if ((c[$2] - 1) % 5 == off) $4 = "val" } { print }' \
+        "$data/split.tsv" > "$out/split-v$v.tsv"
+    done
+    echo "eval: $out/split-v1.tsv, $out/split-v2.tsv"
+    ;;
+  *)
+    sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//' >&2
+    exit 2
+    ;;
+esac
