@@ -1,7 +1,5 @@
 #include "xins/engine/x/wifi_likelihood.h"
 
-#include "wifi_terms.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -10,6 +8,8 @@
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "wifi_terms.h"
 
 namespace xins::engine {
 namespace {

@@ -252,7 +252,8 @@ class ParticleFilter {
   // A hypothesis's fallback point: its centre projected onto the walkable area, computed for
   // the first draw that needs it and kept for the others of the same call (deterministic; a
   // blob mostly off the walkable area needed it for most of its thousands of draws, and the
-  // projection gathers and sorts the walls around it: 14% of xinsd's CPU while sessions start).
+  // projection gathers and sorts the walls around it: Initialize, mostly that, was 14% of
+  // xinsd's samples while 500 sessions started at once, 7% after).
   struct Projection {
     int8_t state = 0;  // 0 not computed, 1 found, -1 none
     Vec2 point = Vec2::Zero();
