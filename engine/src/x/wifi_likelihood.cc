@@ -102,10 +102,7 @@ WifiLikelihood::WifiLikelihood(const WifiModel* model,
 inline double WifiLikelihood::StudentLogKernel(double z) const {
   const double az = std::fabs(z) * kStudentKnotsPerUnit;
   if (student_table_ && az < kStudentZMax * kStudentKnotsPerUnit) {  // false for NaN
-    const int k = static_cast<int>(az);
-    const double t = az - k;
-    const double* q = student_table_->data() + 4 * k;
-    return q[0] + t * (q[1] + t * (q[2] + t * q[3]));
+    return wifi_terms::StudentFromTable(student_table_->data(), az);
   }
   return StudentKernel(options_.student_nu, z);
 }
@@ -124,7 +121,7 @@ double WifiLikelihood::HeardTerm(double residual, double sigma) const {
 
 inline double WifiLikelihood::HeardTermOfZ(double z, double log_sigma) const {
   if (options_.density == WifiLikelihoodOptions::Density::kGaussian) {
-    return -0.5 * std::log(2.0 * kPi) - log_sigma - 0.5 * z * z;
+    return wifi_terms::GaussianHeardTerm(z, log_sigma);
   }
   return t_norm_ - log_sigma + StudentLogKernel(z);
 }
@@ -186,6 +183,12 @@ double WifiLikelihood::OutsideLogP(const PreparedScan& scan, double x, double y)
   return LogPHeard(static_cast<float>(model_->OutsideSupportPHeard(scan.floor, x, y)));
 }
 
+uint32_t WifiLikelihood::PackedCellAt(const PreparedScan& scan, int ap, double x,
+                                      double y) const {
+  uint32_t packed = 0;
+  return model_->LookupPacked(scan.floor, ap, x, y, &packed) ? packed : 0u;
+}
+
 wifi_terms::TermParams WifiLikelihood::TermsOf(const PreparedScan::Heard& h) const {
   wifi_terms::TermParams p;
   p.rssi = h.rssi;
@@ -207,10 +210,9 @@ double WifiLikelihood::WeightedHeardTerm(const PreparedScan& scan,
                                          double y, bool bilinear, double outside_lp,
                                          double* heard_miss) const {
   if (!bilinear) {
-    uint32_t packed = 0;
-    if (!model_->LookupPacked(scan.floor, h.ap, x, y, &packed)) packed = 0;
     double miss;
-    const double t = wifi_terms::OnePackedTerm(TermsOf(h), packed, outside_lp, &miss);
+    const double t =
+        wifi_terms::OnePackedTerm(TermsOf(h), PackedCellAt(scan, h.ap, x, y), outside_lp, &miss);
     *heard_miss += miss;
     return t;
   }
@@ -269,10 +271,7 @@ void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const doub
   }
   PointLogProbabilities(
       scan, xs, ys, n,
-      [&](const PreparedScan::Heard& h, size_t i) {
-        uint32_t packed = 0;
-        return model_->LookupPacked(scan.floor, h.ap, xs[i], ys[i], &packed) ? packed : 0u;
-      },
+      [&](const PreparedScan::Heard& h, size_t i) { return PackedCellAt(scan, h.ap, xs[i], ys[i]); },
       sum);
 }
 

@@ -83,6 +83,20 @@ inline double StudentKernel(double nu, double z) {
   return -0.5 * (nu + 1.0) * std::log1p(z * z / nu);
 }
 
+// The same from the kernel's table at a = |z| kStudentKnotsPerUnit, for 0 <= a <
+// kStudentZMax kStudentKnotsPerUnit.
+inline double StudentFromTable(const double* table, double a) {
+  const int knot = static_cast<int>(a);
+  const double t = a - knot;
+  const double* q = table + 4 * knot;
+  return q[0] + t * (q[1] + t * (q[2] + t * q[3]));
+}
+
+// The Gaussian density's heard term log f(z sigma; sigma) of a standardised residual z.
+inline double GaussianHeardTerm(double z, double log_sigma) {
+  return -0.5 * std::log(2.0 * 3.14159265358979323846) - log_sigma - 0.5 * z * z;
+}
+
 // AP p's weighted term at a point whose cell of its heat map packs `packed` (0: not stored
 // there; a stored cell never packs 0, its sigma code is at least the model's minimum), with
 // outside_lp the point's log p_heard outside any support; student is StudentTable(p, c).
@@ -111,16 +125,13 @@ inline double PackedTerm(const TermParams& p, const CodeTables& c, const double*
   const double z = static_cast<double>(p.rssi - mean) * c.inv_sigma[s];
   double heard;
   if (kGaussian) {
-    heard = -0.5 * std::log(2.0 * 3.14159265358979323846) - log_sigma - 0.5 * z * z;
+    heard = GaussianHeardTerm(z, log_sigma);
     *exact = false;
   } else {
     const double az = std::fabs(z) * kStudentKnotsPerUnit;
     const bool in_table = (p.student != nullptr) & (az < kStudentZMax * kStudentKnotsPerUnit);
     const double a = in_table ? az : 0.0;  // false for NaN
-    const int knot = static_cast<int>(a);
-    const double t = a - knot;
-    const double* qk = student + 4 * knot;
-    heard = p.t_norm - log_sigma + (qk[0] + t * (qk[1] + t * (qk[2] + t * qk[3])));
+    heard = p.t_norm - log_sigma + StudentFromTable(student, a);
     *exact = stored & !in_table;
   }
   const double term = stored ? lp + heard : outside_lp + p.outside_term;
@@ -132,10 +143,6 @@ inline double PackedTerm(const TermParams& p, const CodeTables& c, const double*
 inline const double* StudentTable(const TermParams& p, const CodeTables& c) {
   return p.student != nullptr ? p.student : c.log_m;
 }
-
-// One term, exact where PackedTerm flags it.
-inline double OnePackedTerm(const TermParams& p, uint32_t packed, double outside_lp,
-                            double* miss);
 
 // PackedTerm for a term it flagged: the Student kernel from log1p.
 inline double ExactPackedTerm(const TermParams& p, const CodeTables& c, uint32_t packed) {
@@ -157,6 +164,7 @@ void AccumulatePackedTerms(const TermParams& p, size_t n, const uint32_t* packed
                            const double* outside_lp, double* sum, double* miss, double* term,
                            double* miss_term, uint8_t* flag);
 
+// One term, exact where PackedTerm flags it.
 inline double OnePackedTerm(const TermParams& p, uint32_t packed, double outside_lp,
                             double* miss) {
   const CodeTables& c = Codes();

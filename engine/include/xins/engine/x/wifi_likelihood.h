@@ -188,6 +188,9 @@ class WifiLikelihood {
   // A heard AP's term parameters (src/x/wifi_terms.h: the nearest-cell term of a packed cell,
   // one point at a time or in batches).
   wifi_terms::TermParams TermsOf(const PreparedScan::Heard& h) const;
+  // AP `ap`'s packed heat-map cell at (x, y) (nearest cell), 0 where its map stores nothing
+  // (wifi_terms.h's convention).
+  uint32_t PackedCellAt(const PreparedScan& scan, int ap, double x, double y) const;
   // The AP-major sum over n points (RawLogProbabilityAt's loop, transposed), with the
   // nearest-cell terms: packed_at(h, i) gives AP h's packed cell at point i (the lookups' or
   // the lattice's; 0 where not stored); non-finite points get the floor.
