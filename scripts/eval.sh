@@ -17,49 +17,30 @@
 # Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=build/bin
-data=${XINS_DATA:-$(cd .. && pwd)/shared/data/ilc20}
-[[ -d $data ]] || data=/work/shared/data/ilc20
+XINS_TOOL=eval
+. scripts/lib/xinsd.sh
 scorer=${XINS_SCORER:-$(dirname "$data")/../tools/score-estimates}
 dir=${EVAL_DIR:-/tmp/xins-eval}
 mkdir -p "$dir"
-for b in xinsd xins-survey xins-replay; do
-  [[ -x $bin/$b ]] || { echo "eval: no $bin/$b; run make build first" >&2; exit 1; }
-done
-[[ -f $data/split.tsv ]] || { echo "eval: no recorded data at $data (set XINS_DATA)" >&2; exit 1; }
-[[ -f $dir/token ]] || head -c 32 /dev/urandom | base64 | tr -d '/+=\n' > "$dir/token"
+xins_check
+xins_token "$dir/token"
+trap xins_stop EXIT
 
-pid=
-stop_xinsd() { [[ -n $pid ]] && { kill "$pid" 2>/dev/null || true; wait "$pid" 2>/dev/null || true; }; pid=; }
-trap stop_xinsd EXIT
-# start_xinsd DB: xinsd on DB with free ports; sets pid and grpc; waits for its venues.
+# start_xinsd DB: xinsd on DB (its log DB.log), then waits for its venues to load.
 start_xinsd() {
-  "$bin/xinsd" --db "$1" --admin-token-file "$dir/token" --grpc-listen 127.0.0.1:0 \
-    --http-listen 127.0.0.1:0 --max-sessions 100000 --max-sessions-per-client 100000 \
-    2> "$1.log" &
-  pid=$!
-  grpc=
-  for _ in $(seq 200); do
-    grpc=$(grep -o '"grpc":"[^"]*"' "$1.log" | head -1 | cut -d'"' -f4) && [[ -n $grpc ]] && break
-    sleep 0.1
-  done
-  [[ -n $grpc ]] || { echo "eval: xinsd did not start:" >&2; cat "$1.log" >&2; exit 1; }
-}
-wait_venue() {
+  xins_start "$1" "$1.log" "$dir/token" --max-sessions 100000 --max-sessions-per-client 100000
   for _ in $(seq 300); do grep -q '"venue loaded"' "$1.log" && return; sleep 0.1; done
 }
-cpu_s() { awk '{printf "%.2f", ($14 + $15) / 100}' "/proc/$pid/stat"; }
+cpu_s() { awk '{printf "%.2f", ($14 + $15) / 100}' "/proc/$xinsd_pid/stat"; }
 # store SPLIT: the cached store with site2 imported from SPLIT's survey role; prints its path.
 store() {
   local split=$1 db
   db="$dir/site2-$(md5sum < "$split" | cut -c1-12).db"
   if [[ ! -f $db ]]; then
     echo "eval: importing site2's survey role of $split into $db ..." >&2
-    start_xinsd "$db.tmp"
-    "$bin/xins-survey" import-ilc --server "$grpc" --token-file "$dir/token" --venue site2 \
-      --split "$split" --role survey "$data/site2" > "$db.import.log" 2>&1 \
-      || { echo "eval: import failed:" >&2; tail "$db.import.log" >&2; exit 1; }
-    stop_xinsd
+    xins_start "$db.tmp" "$db.tmp.log" "$dir/token"
+    xins_import "$split" "$dir/token" "$db.import.log"
+    xins_stop
     for s in -wal -shm ""; do [[ -f $db.tmp$s ]] && mv "$db.tmp$s" "$db$s"; done
   fi
   echo "$db"
@@ -73,10 +54,6 @@ fresh() {
   [[ -f $src-wal ]] && cp "$src-wal" "$run-wal"
   cp "$src" "$run"
   echo "$run"
-}
-traces() {  # traces SPLIT ROLE
-  awk -F'\t' -v d="$data" -v r="$2" '$1=="site2" && $4==r {
-    print d "/" $1 "/" $2 "/traces/" $3 ".txt.gz" }' "$1"
 }
 
 cmd=${1:-}
@@ -93,13 +70,12 @@ case $cmd in
     done
     db=$(fresh "$split")
     start_xinsd "$db"
-    wait_venue "$db"
-    mapfile -t tr < <(traces "$split" "$role")
+    mapfile -t tr < <(xins_traces "$split" "$role")
     out="$dir/estimates-$$.jsonl"
     "$bin/xins-replay" --server "$grpc" --venue site2 --concurrency 1 --speed max --out "$out" \
       "$@" "${tr[@]}" > "$out.log" 2>&1 || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
     echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out"
-    stop_xinsd
+    xins_stop
     "$scorer" "$out" "$data/site2" --split "$split" --role "$role" | tail -1
     rm -f "$db" "$db-wal" "$db-shm" "$db.log"
     ;;
@@ -108,8 +84,7 @@ case $cmd in
     shift
     db=$(fresh "$data/split.tsv")
     start_xinsd "$db"
-    wait_venue "$db"
-    mapfile -t tr < <(traces "$data/split.tsv" test)
+    mapfile -t tr < <(xins_traces "$data/split.tsv" test)
     c0=$(cpu_s)
     /usr/bin/time -f 'client_cpu_s=%U+%S' -o "$db.time" "$bin/xins-replay" --server "$grpc" \
       --venue site2 --concurrency "$n" --speed realtime --duration 60 --mode full "$@" \
@@ -117,8 +92,8 @@ case $cmd in
       || { echo "eval: replay failed:" >&2; tail "$db.replay.err" >&2; exit 1; }
     c1=$(cpu_s)
     tail -1 "$db.replay"
-    echo "xinsd_cpu_s=$(echo "$c1 - $c0" | bc) peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$pid/status") $(cat "$db.time")"
-    stop_xinsd
+    echo "xinsd_cpu_s=$(echo "$c1 - $c0" | bc) peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$xinsd_pid/status") $(cat "$db.time")"
+    xins_stop
     rm -f "$db" "$db-wal" "$db-shm" "$db".*
     ;;
   val-splits)

@@ -14,35 +14,20 @@ minutes=${1:-30}
 sessions=${2:-200}
 warmup=${3:-5}
 ((minutes > warmup + 1)) || { echo "soak: MINUTES must exceed WARMUP_MINUTES + 1" >&2; exit 2; }
-bin=build/bin
-data=${XINS_DATA:-$(cd .. && pwd)/shared/data/ilc20}
-[[ -d $data ]] || data=/work/shared/data/ilc20
-for b in xinsd xins-survey xins-replay; do
-  [[ -x $bin/$b ]] || { echo "soak: no $bin/$b; run make build first" >&2; exit 1; }
-done
-[[ -f $data/split.tsv ]] || { echo "soak: no recorded data at $data (set XINS_DATA)" >&2; exit 1; }
+XINS_TOOL=soak
+. scripts/lib/xinsd.sh
+xins_check
 dir=${SOAK_DIR:-$(mktemp -d /tmp/xins-soak.XXXXXX)}
 mkdir -p "$dir"
 echo "soak: $minutes min, $sessions sessions, warm-up $warmup min; files in $dir"
-head -c 32 /dev/urandom | base64 | tr -d '/+=\n' > "$dir/token"
-
-"$bin/xinsd" --db "$dir/xins.db" --admin-token-file "$dir/token" --grpc-listen 127.0.0.1:0 \
-  --http-listen 127.0.0.1:0 --max-sessions $((sessions * 2)) 2> "$dir/xinsd.log" &
-pid=$!
-trap 'kill $pid 2>/dev/null || true; wait $pid 2>/dev/null || true' EXIT
-grpc=
-for _ in $(seq 100); do
-  grpc=$(grep -o '"grpc":"[^"]*"' "$dir/xinsd.log" | head -1 | cut -d'"' -f4) && [[ -n $grpc ]] && break
-  sleep 0.1
-done
-[[ -n $grpc ]] || { echo "soak: xinsd did not start:" >&2; cat "$dir/xinsd.log" >&2; exit 1; }
+xins_token "$dir/token"
+trap xins_stop EXIT
+xins_start "$dir/xins.db" "$dir/xinsd.log" "$dir/token" --max-sessions $((sessions * 2))
+pid=$xinsd_pid
 
 echo "soak: importing site2's survey walks (xins-survey import-ilc) ..."
-"$bin/xins-survey" import-ilc --server "$grpc" --token-file "$dir/token" --venue site2 \
-  --split "$data/split.tsv" --role survey "$data/site2" > "$dir/import.log" 2>&1 \
-  || { echo "soak: import failed:" >&2; tail "$dir/import.log" >&2; exit 1; }
-mapfile -t traces < <(awk -F'\t' -v d="$data" '$1=="site2" && $4=="test" {
-  print d "/" $1 "/" $2 "/traces/" $3 ".txt.gz" }' "$data/split.tsv")
+xins_import "$data/split.tsv" "$dir/token" "$dir/import.log"
+mapfile -t traces < <(xins_traces "$data/split.tsv" test)
 
 t0=$(date +%s)
 ( while kill -0 $pid 2>/dev/null; do
