@@ -419,6 +419,25 @@ int main(int argc, char** argv) {
     std::printf("locate: %.1f ms per scan (all floors)\n",
                 std::chrono::duration<double, std::milli>(l1 - l0).count() /
                     std::max(1, n));
+    // The filter's hypothesis search (session.cc: at start and at each recovery check), the
+    // median of 5 passes over the same scans (a noisy shared machine).
+    eng::WifiLocateOptions each;
+    each.top_k_fine = 8;
+    size_t fixes = 0;
+    std::vector<double> pass_ms;
+    for (int pass = 0; pass < 5; ++pass) {
+      fixes = 0;
+      const auto e0 = std::chrono::steady_clock::now();
+      for (const TraceData& t : test) {
+        for (size_t k = 0; k < t.scans.size() && k < 3; ++k)
+          fixes += eng::LocateEachFloor(lik, t.scans[k], 0.0, 0.05, each).size();
+      }
+      pass_ms.push_back(std::chrono::duration<double, std::milli>(
+                            std::chrono::steady_clock::now() - e0).count());
+    }
+    std::sort(pass_ms.begin(), pass_ms.end());
+    std::printf("locate each floor: %.2f ms per scan (%.2f floors per scan)\n",
+                pass_ms[2] / std::max(1, n), static_cast<double>(fixes) / std::max(1, n));
   }
   Score score;
   Evaluate(model, test, args, &score);

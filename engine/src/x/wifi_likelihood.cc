@@ -233,13 +233,15 @@ void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const doubl
                                            double* sum) const {
   // Per-thread scratch: a search or a cloud update calls this a few times per scan.
   thread_local std::vector<double> heard_miss, outside_lp, term, miss_term;
-  thread_local std::vector<uint32_t> packed;
+  thread_local std::vector<uint32_t> packed, index, stored;
   thread_local std::vector<uint8_t> finite, flag;
   heard_miss.assign(n, 0.0);
   outside_lp.assign(n, 0.0);
   term.resize(n);
   miss_term.resize(n);
   packed.resize(n);
+  index.resize(n);
+  stored.resize(n);
   finite.resize(n);
   flag.resize(n);
   for (size_t i = 0; i < n; ++i) {
@@ -253,7 +255,7 @@ void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const doubl
     for (size_t i = 0; i < n; ++i) packed[i] = finite[i] ? packed_at(h, i) : 0;
     wifi_terms::AccumulatePackedTerms(TermsOf(h), n, packed.data(), outside_lp.data(), sum,
                                       heard_miss.data(), term.data(), miss_term.data(),
-                                      flag.data());
+                                      flag.data(), index.data(), stored.data());
   }
   for (size_t i = 0; i < n; ++i) {
     sum[i] = finite[i] ? sum[i] + MissedApsTerm(scan, xs[i], ys[i], heard_miss[i])

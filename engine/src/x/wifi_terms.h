@@ -8,7 +8,9 @@
 // vectorise the batch's term loop (it does not if-convert it); written four lanes at a time in
 // GCC's vector extensions it gained about 1% (README, Engine kernels), so it stays scalar: the
 // batch's gain is the AP's cells read in one pass before its terms (cloud likelihood 1.00 ->
-// 0.84 ms in map_bench).
+// 0.84 ms in map_bench), and the points outside the AP's support (about half of a WiFi search's
+// on site2) taking the constant outside term alone (xins-wifi-eval's session search, median of
+// 3 runs: 2.90 -> 2.26 ms per scan).
 //
 // The terms are the largest cost of xinsd: the session's WiFi search (wifi_locate.h) and every
 // particle update evaluate ~100 heard APs at hundreds of points per scan.
@@ -158,11 +160,11 @@ inline double ExactPackedTerm(const TermParams& p, const CodeTables& c, uint32_t
 }
 
 // For i < n: sum[i] += AP p's term at point i (packed[i], outside_lp[i]) and miss[i] += its
-// missed-AP log, the same bits as PackedTerm / ExactPackedTerm one point at a time. term and
-// flag are scratch of n.
+// missed-AP log, the same bits as PackedTerm / ExactPackedTerm one point at a time. term,
+// miss_term, flag, index and stored are scratch of n.
 void AccumulatePackedTerms(const TermParams& p, size_t n, const uint32_t* packed,
                            const double* outside_lp, double* sum, double* miss, double* term,
-                           double* miss_term, uint8_t* flag);
+                           double* miss_term, uint8_t* flag, uint32_t* index, uint32_t* stored);
 
 // One term, exact where PackedTerm flags it.
 inline double OnePackedTerm(const TermParams& p, uint32_t packed, double outside_lp,

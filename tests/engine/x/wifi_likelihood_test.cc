@@ -269,7 +269,8 @@ TEST_F(WifiLikelihoodTest, TransitPossibilityFollowsAlgorithm2) {
 
 // LogProbabilities shares one evaluation between the points of a cell (nearest-cell lookups);
 // every value must still be bit-for-bit the one-point call's, for a tight cloud (dozens of points
-// per cell), points on cell edges, off the grid and not finite, on 1 m and 0.3 m grids, with
+// per cell), points on cell edges, all over the floor (inside and outside the APs' supports),
+// off the grid and not finite, on 1 m and 0.3 m grids, with
 // bilinear lookups (no sharing), and for the batch terms' other paths (wifi_terms.h): the
 // Gaussian density, a Student nu without a kernel table (below 1), and residuals beyond the
 // table (a device offset of -150 dB puts every heard RSSI far above the maps).
@@ -286,6 +287,12 @@ TEST_F(WifiLikelihoodTest, BatchOverACloudEqualsOnePointCalls) {
   for (int k = 0; k < 40; ++k) {  // cell edges of both grids
     xs.push_back(0.3 * k);
     ys.push_back(1.0 * k / 2);
+  }
+  for (double y = 0.7; y < world_.height; y += 2.5) {  // the whole floor: outside APs' supports
+    for (double x = 0.7; x < world_.width; x += 2.5) {
+      xs.push_back(x);
+      ys.push_back(y);
+    }
   }
   const double nan = std::nan(""), inf = std::numeric_limits<double>::infinity();
   for (auto [x, y] : std::vector<std::pair<double, double>>{
