@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "xins/engine/x/wifi_locate.h"
 
 namespace xins::mapstore {
 
@@ -115,6 +116,7 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent
     if (model->num_floors() != static_cast<int>(floors.size())) {
       return absl::DataLossError("the WiFi model's floors do not match the version's floors");
     }
+    engine::PrepareSearch(*model);  // the sessions' searches use the default grids
     wifi = std::move(model);
   }
   return std::make_shared<const engine::Venue>(version.venue_id, version.version,

@@ -23,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "xins/engine/x/wifi_locate.h"
 #include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
 
@@ -1198,4 +1199,37 @@ TEST_F(StoreMapsTest, TheVenueCacheKeepsTheNewestVersionAndThePinnedOnes) {
 }
 
 }  // namespace
+// A loaded snapshot's WiFi model comes with the lattices the sessions' searches read
+// (engine::PrepareSearch): the first search must not build them under the model's lock while
+// every other session's search waits.
+TEST_F(StoreMapsTest, ALoadedVenueHasItsSearchLatticesBuilt) {
+  FloorRecord floor = MakeFloor("F1", 0, 20, 20);
+  floor.geojson = R"({"type":"FeatureCollection","features":[
+    {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+     "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
+  ASSERT_TRUE(store_->PutFloor(floor).ok());
+  std::vector<FingerprintRecord> survey;
+  for (double y = 1; y < 20; y += 2) {
+    for (double x = 1; x < 20; x += 2) survey.push_back(MakeFingerprint("F1", x, y));
+  }
+  ASSERT_TRUE(store_->AddFingerprints("mall", "Pixel 7", "grid", survey).ok());
+  const SnapshotOptions options;
+  ASSERT_TRUE(store_
+                  ->Publish("mall", "with heat maps",
+                            [&](const MapContent& draft) { return BuildModels(draft, options); })
+                  .ok());
+  VenueCache cache(store_.get(), options);
+  auto venue = cache.Get("mall", 1);
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  const engine::WifiModel* model = (*venue)->wifi_model();
+  ASSERT_NE(model, nullptr);
+  const size_t bytes = model->MemoryBytes();
+  const engine::WifiLocateOptions search;
+  EXPECT_NE(model->LatticeOf(search.coarse_step_m), nullptr);
+  EXPECT_NE(model->LatticeOf(search.coarse_step_m * search.prescreen_step_factor), nullptr);
+  EXPECT_EQ(model->MemoryBytes(), bytes);  // nothing built by those calls
+  EXPECT_NE(model->LatticeOf(5.0), nullptr);
+  EXPECT_GT(model->MemoryBytes(), bytes);  // while another step is built on first use
+}
+
 }  // namespace xins::mapstore

@@ -371,4 +371,10 @@ WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
   return fix;
 }
 
+void PrepareSearch(const WifiModel& model, const WifiLocateOptions& options) {
+  const WifiLocateOptions o = Checked(options);
+  model.LatticeOf(o.coarse_step_m);
+  if (o.prescreen_step_factor > 1.0) model.LatticeOf(o.coarse_step_m * o.prescreen_step_factor);
+}
+
 }  // namespace xins::engine

@@ -100,6 +100,12 @@ std::vector<WifiFix> LocateEachFloor(const WifiLikelihood& likelihood,
 WifiFix Locate(const WifiLikelihood& likelihood, const WifiScan& scan,
                double offset_db, const WifiLocateOptions& options = {});
 
+// Builds the lattices of `model` (WifiModel::LatticeOf) that searches with `options` read: the
+// coarse grid's and the prescreen's. A venue's loader calls it, so that the first search does
+// not build them under the model's lock while every other session's search waits (site2: its
+// nine floors' two lattices, a few hundred ms, in the middle of the first sessions' starts).
+void PrepareSearch(const WifiModel& model, const WifiLocateOptions& options = {});
+
 }  // namespace xins::engine
 
 #endif  // XINS_ENGINE_X_WIFI_LOCATE_H_
