@@ -14,7 +14,8 @@
 #       writes DIR/split-v1.tsv and split-v2.tsv: split.tsv with every 5th survey trace of a
 #       floor (from the 1st, from the 3rd) in a `val` role, for tuning on held-out survey walks
 #       (heat maps from the rest: --split DIR/split-v1.tsv --role val)
-# Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval).
+# Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval); $XINSD_ARGS adds flags
+# to the measured xinsd (e.g. XINSD_ARGS="--worker-threads 4").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 XINS_TOOL=eval
@@ -28,7 +29,9 @@ trap xins_stop EXIT
 
 # start_xinsd DB: xinsd on DB (its log DB.log), then waits for its venues to load.
 start_xinsd() {
-  xins_start "$1" "$1.log" "$dir/token" --max-sessions 100000 --max-sessions-per-client 100000
+  # shellcheck disable=SC2086  # XINSD_ARGS: more xinsd flags, split on spaces
+  xins_start "$1" "$1.log" "$dir/token" --max-sessions 100000 --max-sessions-per-client 100000 \
+    ${XINSD_ARGS:-}
   for _ in $(seq 300); do grep -q '"venue loaded"' "$1.log" && return; sleep 0.1; done
 }
 cpu_s() { awk '{printf "%.2f", ($14 + $15) / 100}' "/proc/$xinsd_pid/stat"; }
