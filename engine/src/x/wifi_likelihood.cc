@@ -271,9 +271,20 @@ void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const doub
     for (size_t i = 0; i < n; ++i) sum[i] = LogProbabilityAt(scan, xs[i], ys[i]);
     return;
   }
+  // Each point's cell once, for every AP's lookup (the same cells as PackedCellAt).
+  thread_local std::vector<int> ci, cj;
+  ci.resize(n);
+  cj.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    ci[i] = model_->CellIndex(scan.floor, xs[i]);
+    cj[i] = model_->CellIndex(scan.floor, ys[i]);
+  }
   PointLogProbabilities(
       scan, xs, ys, n,
-      [&](const PreparedScan::Heard& h, size_t i) { return PackedCellAt(scan, h.ap, xs[i], ys[i]); },
+      [&](const PreparedScan::Heard& h, size_t i) {
+        uint32_t packed = 0;
+        return model_->LookupPackedAtCell(scan.floor, h.ap, ci[i], cj[i], &packed) ? packed : 0u;
+      },
       sum);
 }
 

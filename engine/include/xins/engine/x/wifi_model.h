@@ -164,6 +164,22 @@ class WifiModel {
     if (!(fx >= 0.0 && fy >= 0.0 && fx < g.nx && fy < g.ny)) return false;
     return Packed(g, g.i0 + static_cast<int>(fx), g.j0 + static_cast<int>(fy), packed);
   }
+  // LookupPacked with the point's cell found once for all APs: CellIndex gives the floor's
+  // cell index of coordinate x (or y), -1 when negative, not finite or beyond 2^30 cells;
+  // LookupPackedAtCell then gives what LookupPacked gives at the point (for 0 <= v = x / cell
+  // < 2^30 and an integer box start b <= v, v - b is exact, so floor(v - b) + b = floor(v)).
+  int CellIndex(int floor, double x) const {
+    const double v = x * (1.0 / floors_[floor].cell);  // LookupPacked's arithmetic
+    return v >= 0.0 && v < 1073741824.0 ? static_cast<int>(v) : -1;
+  }
+  bool LookupPackedAtCell(int floor, int ap, int i, int j, uint32_t* packed) const {
+    const ApGrid& g = floors_[floor].aps[ap];
+    if (i < 0 || j < 0 || static_cast<unsigned>(i - g.i0) >= static_cast<unsigned>(g.nx) ||
+        static_cast<unsigned>(j - g.j0) >= static_cast<unsigned>(g.ny)) {
+      return false;
+    }
+    return Packed(g, i, j, packed);
+  }
   // A packed cell's fields: mean in 0.5 dB steps from -128 dBm (bits 0-7),
   // sigma in 0.25 dB steps (bits 8-15), p_heard in 1/65535 steps (bits 16-31).
   static Cell Decode(uint32_t v) {
