@@ -201,6 +201,15 @@ class StoreMapsTest : public ::testing::Test {
     ASSERT_EQ(*added, 5);
   }
 
+  // Floor F1 with a real GeoJSON outline (about 22 m square), which snapshots import.
+  void PutSquareFloor() {
+    FloorRecord floor = MakeFloor("F1", 0, 20, 20);
+    floor.geojson = R"({"type":"FeatureCollection","features":[
+      {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+       "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
+    ASSERT_TRUE(store_->PutFloor(floor).ok());
+  }
+
   std::string Count(const std::string& table, const std::string& where = "") {
     RawDb raw(path_);
     return raw.QueryText(absl::StrCat("SELECT count(*) FROM ", table,
@@ -1159,11 +1168,7 @@ TEST_F(StoreMapsTest, ConcurrentCalibrationUpdatesKeepEveryWritersSets) {
 // VenueCache (snapshot.h): the newest version asked for is held; an older one
 // lives while a session pins it, is shared meanwhile, and is then released.
 TEST_F(StoreMapsTest, TheVenueCacheKeepsTheNewestVersionAndThePinnedOnes) {
-  FloorRecord floor = MakeFloor("F1", 0, 20, 20);
-  floor.geojson = R"({"type":"FeatureCollection","features":[
-    {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
-     "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
-  ASSERT_TRUE(store_->PutFloor(floor).ok());
+  ASSERT_NO_FATAL_FAILURE(PutSquareFloor());
   for (const char* note : {"v1", "v2", "v3"}) ASSERT_TRUE(store_->Publish("mall", note, {}).ok());
   VenueCache cache(store_.get(), SnapshotOptions());
   auto v1 = cache.Get("mall", 1);
@@ -1198,16 +1203,11 @@ TEST_F(StoreMapsTest, TheVenueCacheKeepsTheNewestVersionAndThePinnedOnes) {
   EXPECT_EQ(cache.live(), 0u);
 }
 
-}  // namespace
 // A loaded snapshot's WiFi model comes with the lattices the sessions' searches read
 // (engine::PrepareSearch): the first search must not build them under the model's lock while
 // every other session's search waits.
 TEST_F(StoreMapsTest, ALoadedVenueHasItsSearchLatticesBuilt) {
-  FloorRecord floor = MakeFloor("F1", 0, 20, 20);
-  floor.geojson = R"({"type":"FeatureCollection","features":[
-    {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
-     "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
-  ASSERT_TRUE(store_->PutFloor(floor).ok());
+  ASSERT_NO_FATAL_FAILURE(PutSquareFloor());
   std::vector<FingerprintRecord> survey;
   for (double y = 1; y < 20; y += 2) {
     for (double x = 1; x < 20; x += 2) survey.push_back(MakeFingerprint("F1", x, y));
@@ -1232,4 +1232,5 @@ TEST_F(StoreMapsTest, ALoadedVenueHasItsSearchLatticesBuilt) {
   EXPECT_GT(model->MemoryBytes(), bytes);  // while another step is built on first use
 }
 
+}  // namespace
 }  // namespace xins::mapstore
