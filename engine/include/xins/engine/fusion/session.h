@@ -122,9 +122,10 @@ struct SessionOptions {
   // step (see the file comment); false reports the filter mean as it is.
   bool align_steps = true;
   // How often a tracking filter re-checks, against a search of every floor's heat map, that it
-  // has not lost the walker (ParticleFilter::Observe's recovery hypotheses). That search costs
-  // ~90% of a session's CPU on a large venue (9 floors of ~230 m x 220 m: tens of ms a scan),
-  // the particle update a few percent. A scan closer than this to the last check is applied
+  // has not lost the walker (ParticleFilter::Observe's recovery hypotheses). That search is
+  // the largest cost of a session on a large venue (site2's 9 floors of ~230 m x 220 m: about
+  // 2 ms a scan, `xins-wifi-eval`; a quarter of xinsd's CPU under 500 real-time sessions, the
+  // particle updates about half of that). A scan closer than this to the last check is applied
   // without recovery hypotheses, unless the filter's uncertainty is at least
   // recovery_check_uncertainty_m; 0 checks at every scan. Chosen on the survey role only
   // (heat maps from 204 survey traces, 48 others replayed, full mode): every scan 12.64 m mean
