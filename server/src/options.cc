@@ -15,7 +15,7 @@ std::string ServerUsage() {
          "  --http-listen HOST:PORT   HTTP address for /healthz, /metrics, /v1 (default "
          "127.0.0.1:8080)\n"
          "  --admin-token-file FILE   bearer token for MapAdmin (default var/admin-token)\n"
-         "  --worker-threads N        session/admin worker threads (default: 8 per core)\n"
+         "  --worker-threads N        session/admin worker threads (default: 4 per core)\n"
          "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
          "  --log-level LEVEL         debug|info|warning|error (default info)\n"
          "  --max-sessions N          live sessions, Track and HTTP (default 10000)\n"
