@@ -95,7 +95,7 @@ case $cmd in
       || { echo "eval: replay failed:" >&2; tail "$db.replay.err" >&2; exit 1; }
     c1=$(cpu_s)
     tail -1 "$db.replay"
-    echo "xinsd_cpu_s=$(echo "$c1 - $c0" | bc) peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$xinsd_pid/status") $(cat "$db.time")"
+    echo "xinsd_cpu_s=$(awk -v a="$c0" -v b="$c1" 'BEGIN { printf "%.2f", b - a }') peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$xinsd_pid/status") $(cat "$db.time")"
     xins_stop
     rm -f "$db" "$db-wal" "$db-shm" "$db".*
     ;;
