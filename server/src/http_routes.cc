@@ -76,7 +76,7 @@ absl::Status ParseJsonText(const std::string& text, google::protobuf::Message* m
     std::string where = "not valid JSON";
     try {
       const nlohmann::json ignored = nlohmann::json::parse(text);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range (1e99999)
       where = e.what();
     }
     return absl::InvalidArgumentError(absl::StrCat("malformed ", what, " for ", type, ": ", where));
