@@ -271,7 +271,7 @@ void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const doub
     for (size_t i = 0; i < n; ++i) sum[i] = LogProbabilityAt(scan, xs[i], ys[i]);
     return;
   }
-  // Each point's cell once, for every AP's lookup (the same cells as PackedCellAt).
+  // Each point's cell once, for every AP's lookup (PackedCellAt in its two steps).
   thread_local std::vector<int> ci, cj;
   ci.resize(n);
   cj.resize(n);

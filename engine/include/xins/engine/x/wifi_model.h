@@ -157,19 +157,14 @@ class WifiModel {
   // (the likelihood's hot path turns its fields into logs by table).
   // Inline: it is the innermost call of every likelihood.
   bool LookupPacked(int floor, int ap, double x, double y, uint32_t* packed) const {
-    const Floor& f = floors_[floor];
-    const ApGrid& g = f.aps[ap];
-    const double inv = 1.0 / f.cell;
-    const double fx = x * inv - g.i0, fy = y * inv - g.j0;
-    if (!(fx >= 0.0 && fy >= 0.0 && fx < g.nx && fy < g.ny)) return false;
-    return Packed(g, g.i0 + static_cast<int>(fx), g.j0 + static_cast<int>(fy), packed);
+    return LookupPackedAtCell(floor, ap, CellIndex(floor, x), CellIndex(floor, y), packed);
   }
-  // LookupPacked with the point's cell found once for all APs: CellIndex gives the floor's
-  // cell index of coordinate x (or y), -1 when negative, not finite or beyond 2^30 cells;
-  // LookupPackedAtCell then gives what LookupPacked gives at the point (for 0 <= v = x / cell
-  // < 2^30 and an integer box start b <= v, v - b is exact, so floor(v - b) + b = floor(v)).
+  // LookupPacked in two steps, so that a batch finds each point's cell once for all APs:
+  // CellIndex is the floor's cell index of coordinate x (or y), x / cell rounded down, -1 when
+  // negative, not finite or beyond 2^30 cells; LookupPackedAtCell the AP's packed cell there if
+  // its support box holds it and it is stored.
   int CellIndex(int floor, double x) const {
-    const double v = x * (1.0 / floors_[floor].cell);  // LookupPacked's arithmetic
+    const double v = x * (1.0 / floors_[floor].cell);
     return v >= 0.0 && v < 1073741824.0 ? static_cast<int>(v) : -1;
   }
   bool LookupPackedAtCell(int floor, int ap, int i, int j, uint32_t* packed) const {
