@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "xins/client/ilc_trace.h"
+#include "xins/engine/fusion/session.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
 #include "xins/engine/x/wifi_model.h"
@@ -421,8 +422,7 @@ int main(int argc, char** argv) {
                     std::max(1, n));
     // The filter's hypothesis search (session.cc: at start and at each recovery check), the
     // median of 5 passes over the same scans (a noisy shared machine).
-    eng::WifiLocateOptions each;
-    each.top_k_fine = 8;
+    const eng::WifiLocateOptions each = eng::SessionOptions().hypothesis_search;
     size_t fixes = 0;
     std::vector<double> pass_ms;
     for (int pass = 0; pass < 5; ++pass) {

@@ -4,6 +4,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "xins/engine/fusion/session.h"
 #include "xins/engine/x/wifi_locate.h"
 
 namespace xins::mapstore {
@@ -116,7 +117,9 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent
     if (model->num_floors() != static_cast<int>(floors.size())) {
       return absl::DataLossError("the WiFi model's floors do not match the version's floors");
     }
-    engine::PrepareSearch(*model);  // the sessions' searches use the default grids
+    // The grids of Locate (the Locate RPC, wifi_only) and of the sessions' hypothesis search.
+    engine::PrepareSearch(*model);
+    engine::PrepareSearch(*model, engine::SessionOptions().hypothesis_search);
     wifi = std::move(model);
   }
   return std::make_shared<const engine::Venue>(version.venue_id, version.version,

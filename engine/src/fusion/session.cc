@@ -60,6 +60,7 @@ bool SessionOptions::IsValid(std::string* why) const {
   }
   if (!wifi_flattening.IsValid(why)) return false;
   if (!turn.IsValid(why)) return false;
+  if (!hypothesis_search.IsValid(why)) return false;
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
@@ -209,19 +210,11 @@ struct SessionEngine::Impl {
     if (!hyps.empty()) filter.Initialize(hyps);
   }
 
-  // The WiFi search for the filter's hypotheses: blobs around the peak of each floor's
-  // likelihood (the 8 best fine points; wifi_locate.h, top_k_fine).
-  static WifiLocateOptions HypothesisSearch() {
-    WifiLocateOptions o;
-    o.top_k_fine = 8;
-    return o;
-  }
-
   // WiFi fixes on every floor the scan makes plausible, weighted by floor.
   std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
     std::vector<PositionHypothesis> out;
     for (const WifiFix& fix :
-         LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05, HypothesisSearch())) {
+         LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05, options.hypothesis_search)) {
       out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
                      fix.floor_probabilities[fix.floor]});
     }
@@ -257,11 +250,7 @@ struct SessionEngine::Impl {
     }
     const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db(),
                                  options.wifi_flattening);
-    const FilterEstimate prior = filter.Estimate();
-    const bool check = last_recovery_check_us < 0 || !prior.valid ||
-                       prior.uncertainty_m >= options.recovery_check_uncertainty_m ||
-                       scan.t_us - last_recovery_check_us >=
-                           static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
+    const bool check = RecoveryCheckDue(scan.t_us);
     if (check) last_recovery_check_us = scan.t_us;
     const bool recover = check && (!TrustedStart() || filter.collapsed());
     const LandmarkPreference preferred(&obs, &venue);
@@ -274,6 +263,23 @@ struct SessionEngine::Impl {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
     }
     Emit(scan.t_us, estimates);
+  }
+
+  // Whether a scan at t_us meets a recovery check (session.h, recovery_check_interval_s).
+  bool RecoveryCheckDue(int64_t t_us) const {
+    const FilterEstimate prior = filter.Estimate();
+    return last_recovery_check_us < 0 || !prior.valid ||
+           prior.uncertainty_m >= options.recovery_check_uncertainty_m ||
+           t_us - last_recovery_check_us >=
+               static_cast<int64_t>(options.recovery_check_interval_s * 1e6);
+  }
+
+  bool MaySearch(const SensorBatchInput& batch) const {
+    if (!UsesX() || batch.wifi.empty()) return false;
+    if (options.mode == TrackMode::kWifiOnly || !filter.initialized()) return true;
+    if (TrustedStart() && !filter.collapsed()) return false;
+    return std::any_of(batch.wifi.begin(), batch.wifi.end(),
+                       [&](const WifiScan& scan) { return RecoveryCheckDue(scan.t_us); });
   }
 
   const WifiModel* venue_wifi() const { return &likelihood->model(); }
@@ -331,6 +337,9 @@ double SessionEngine::calibration_residual() const { return impl_->calibrator.re
 double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
 double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
 int64_t SessionEngine::steps() const { return impl_->steps; }
+bool SessionEngine::MaySearch(const SensorBatchInput& batch) const {
+  return impl_->MaySearch(batch);
+}
 
 void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
                             std::vector<Warning>* warnings) {

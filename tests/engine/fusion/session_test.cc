@@ -194,8 +194,26 @@ class RecoveryCheckTest : public ::testing::Test {
     return {at_6, at_45};
   }
 
+  // One second of the phone at rest ending at t_us, with a scan heard at (10, 10) at t_us if
+  // `scan`.
+  SensorBatchInput RestingBatch(int64_t t_us, bool scan) {
+    SensorBatchInput b;
+    for (int j = 0; j < 50; ++j) {
+      const int64_t ts = t_us - 1000000 + j * 20000;
+      b.accelerometer.push_back({ts, Eigen::Vector3d(0, 0, 9.81)});
+      b.gyroscope.push_back({ts, Eigen::Vector3d::Zero()});
+      b.magnetometer.push_back({ts, Eigen::Vector3d(0, 20, -40)});
+    }
+    if (scan) {
+      b.wifi.push_back(world_.Sample(10, 10, 0.0, &rng_));
+      b.wifi.back().t_us = t_us;
+    }
+    return b;
+  }
+
   testing::SyntheticWorld world_;
   std::shared_ptr<const Venue> venue_;
+  std::mt19937 rng_{7};
 };
 
 TEST_F(RecoveryCheckTest, CheckingEveryScanRecoversAtOnce) {
@@ -217,6 +235,45 @@ TEST_F(RecoveryCheckTest, AKnownStartIsNotReseededFromWifi) {
   const auto [at_6, at_45] = Run(0.0, SessionOptions().trusted_start_sigma_m);
   EXPECT_GT(at_6, 30.0);
   EXPECT_GT(at_45, 30.0);
+}
+
+// SessionEngine::MaySearch names the batches that run the all-floor search: a scan that
+// initialises the filter or meets a recovery check, every scan in wifi_only, none without a
+// scan, none in pdr_only, and none for a known start.
+TEST_F(RecoveryCheckTest, MaySearchNamesTheScansThatSearch) {
+  std::vector<SessionEstimate> est;
+  std::vector<Warning> warnings;
+  {
+    SessionOptions o;
+    o.mode = TrackMode::kPdrWifi;
+    o.recovery_check_interval_s = 30.0;
+    SessionEngine session(venue_, o);  // no start: the first scan initialises the filter
+    EXPECT_FALSE(session.MaySearch(RestingBatch(1000000, false)));
+    session.Process(RestingBatch(1000000, false), &est, &warnings);
+    EXPECT_TRUE(session.MaySearch(RestingBatch(2000000, true)));
+    session.Process(RestingBatch(2000000, true), &est, &warnings);  // initialised
+    EXPECT_TRUE(session.MaySearch(RestingBatch(3000000, true)));  // the first check
+    session.Process(RestingBatch(3000000, true), &est, &warnings);
+    for (int64_t t = 4; t < 32; ++t) {
+      session.Process(RestingBatch(t * 1000000, true), &est, &warnings);
+    }
+    ASSERT_FALSE(est.empty());
+    ASSERT_LT(est.back().uncertainty_m, o.recovery_check_uncertainty_m);
+    EXPECT_FALSE(session.MaySearch(RestingBatch(32000000, true)));  // 29 s after the check
+    EXPECT_FALSE(session.MaySearch(RestingBatch(33000000, false)));
+    EXPECT_TRUE(session.MaySearch(RestingBatch(33000000, true)));  // 30 s after it
+  }
+  for (TrackMode mode : {TrackMode::kWifiOnly, TrackMode::kPdrOnly, TrackMode::kPdrWifi}) {
+    SessionOptions o;
+    o.mode = mode;
+    InitialPosition init;  // a known start (trusted_start_sigma_m's default)
+    init.position = Vec2(10, 10);
+    init.sigma_m = 0.5;
+    o.initial_position = init;
+    SessionEngine session(venue_, o);
+    EXPECT_EQ(session.MaySearch(RestingBatch(1000000, true)), mode == TrackMode::kWifiOnly)
+        << static_cast<int>(mode);
+  }
 }
 
 }  // namespace

@@ -48,6 +48,7 @@
 #include "xins/engine/ins/sensor_data.h"
 #include "xins/engine/ins/warnings.h"
 #include "xins/engine/map/venue.h"
+#include "xins/engine/x/wifi_locate.h"
 #include "xins/engine/x/wifi_types.h"
 #include "xins/engine/x/x_signal.h"
 
@@ -133,6 +134,21 @@ struct SessionOptions {
   // 30 s: 12.85 / 15.21.
   double recovery_check_interval_s = 8.0;
   double recovery_check_uncertainty_m = 8.0;
+  // That search (wifi_locate.h LocateEachFloor): the filter's hypotheses are blobs around the
+  // 8 best fine points of each plausible floor (their sigma grows with the spread, and wider
+  // initial clouds track worse: 48 held-out walks, full mode, 5 seeds, 13.97 with 60 against
+  // 13.25), on a 2 m fine grid, since a hypothesis is at least 3 m wide anyway. Chosen on the
+  // held-out survey walks (scripts/eval.sh val-splits, both folds, seeds 1-6): metric 15.81
+  // with the 2 m grid against 15.90 with 1 m, and the search 17% cheaper (1.57 -> 1.31 ms a
+  // scan, xins-wifi-eval's "locate each floor"). A 12 m prescreen (prescreen_step_factor 4)
+  // gave 15.57 but split the folds (14.77 against 13.60, 16.03 against 18.02) and 15 m gave
+  // 16.83: not taken.
+  WifiLocateOptions hypothesis_search = [] {
+    WifiLocateOptions o;
+    o.top_k_fine = 8;
+    o.fine_step_m = 2.0;
+    return o;
+  }();
   // A session started from a position its client knows (initial_position with sigma_m at most
   // this) makes no recovery checks while its filter lives: they exist to find a walker, and
   // from a known start what they find is the heat maps' error, a re-seed 10-20 m off and often
@@ -172,6 +188,12 @@ class SessionEngine {
 
   void Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
                std::vector<Warning>* warnings);
+  // Whether Process(batch) may run the all-floor WiFi search (a scan that initialises the
+  // filter, or meets a recovery check, or any scan in wifi_only): a batch that costs
+  // milliseconds where the others cost tens of microseconds, which xinsd schedules apart. A
+  // guess from the state before the batch (the check itself looks at the state at its scan);
+  // it changes nothing in how the batch is processed.
+  bool MaySearch(const SensorBatchInput& batch) const;
 
   const Venue& venue() const { return *venue_; }
   // End of the session's samples: a quasi-static segment still open becomes a calibration
