@@ -15,6 +15,7 @@ add_library(xins_server STATIC
   src/options.cc
   src/recorder.cc
   src/server.cc
+  src/session_queue.cc
   src/session_registry.cc
   src/status.cc
   ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cc

@@ -156,11 +156,9 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
   }
   std::optional<v1::SensorBatch> raw;
   if (core_->recording()) raw = batch;
-  boost::asio::post(
-      session->track->strand,
-      [core = core_, session, input = std::move(input), raw = std::move(raw),
-       warnings = std::move(warnings), done = std::move(done)]() mutable {
-        BatchResult result = core->ProcessBatch(session->track.get(), input, raw ? &*raw : nullptr);
+  core_->PostBatch(
+      session->track, std::move(input), std::move(raw),
+      [session, warnings = std::move(warnings), done = std::move(done)](BatchResult result) mutable {
         // Converter warnings first, as Track writes them.
         warnings.insert(warnings.end(), std::make_move_iterator(result.warnings.begin()),
                         std::make_move_iterator(result.warnings.end()));
@@ -187,9 +185,9 @@ void HttpSessions::End(const std::string& id, std::string_view authorization,
   }
   registry_->Remove(id);
   std::shared_ptr<Session> session = *std::move(found);
-  auto& strand = session->track->strand;
-  // After the batches already posted to the strand.
-  boost::asio::post(strand, [session = std::move(session), done = std::move(done)] {
+  // After the batches already queued.
+  std::shared_ptr<SessionQueue> queue = session->track->queue;
+  queue->Post([session = std::move(session), done = std::move(done)] {
     session->track->SaveDeviceState();
     done(absl::OkStatus());
   });

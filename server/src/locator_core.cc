@@ -1,5 +1,7 @@
 #include "xins/server/locator_core.h"
 
+#include <boost/asio/post.hpp>
+
 #include <algorithm>
 #include <random>
 
@@ -75,17 +77,17 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
 
 }  // namespace
 
-TrackSession::TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
+TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store,
                            std::shared_ptr<const engine::Venue> v,
                            const engine::SessionOptions& options, std::string id,
                            std::string model)
-    : strand(boost::asio::make_strand(*pool)),
+    : queue(std::make_shared<SessionQueue>(lanes)),
       venue(v),
       engine(std::make_unique<engine::SessionEngine>(std::move(v), options)),
       device_id(std::move(id)),
       device_model(std::move(model)),
       started_unix_ms(NowUnixMs()),
-      pool_(pool),
+      pool_(lanes->workers()),
       store_(store),
       initial_rssi_weight_(engine->rssi_offset_weight()) {
   Touch();
@@ -200,7 +202,7 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
 
   StartedSession out;
   out.session =
-      std::make_shared<TrackSession>(pool_, store_, venue, options, start.device_id(),
+      std::make_shared<TrackSession>(lanes_, store_, venue, options, start.device_id(),
                                      start.device_model());
   out.started.set_venue_id(venue->id());
   out.started.set_map_version(venue->version());
@@ -239,6 +241,20 @@ absl::Status LocatorCore::ConvertBatch(const v1::SensorBatch& batch,
   absl::Status st = ToEngineBatch(batch, limits_, out, warnings);
   CountDropped(metrics_, *warnings, before);
   return st;
+}
+
+void LocatorCore::PostBatch(std::shared_ptr<TrackSession> session, engine::SensorBatchInput input,
+                            std::optional<v1::SensorBatch> raw,
+                            std::function<void(BatchResult)> done) {
+  // The input is read by the queue's question (at the task's turn) and by the task.
+  auto batch = std::make_shared<const engine::SensorBatchInput>(std::move(input));
+  TrackSession* s = session.get();
+  s->queue->Post(
+      [this, session = std::move(session), batch, raw = std::move(raw), done = std::move(done)] {
+        done(ProcessBatch(session.get(), *batch, raw ? &*raw : nullptr));
+      },
+      // Asked while the task above is queued, so the session is alive.
+      [s, batch] { return s->engine->MaySearch(*batch); });
 }
 
 BatchResult LocatorCore::ProcessBatch(TrackSession* session,

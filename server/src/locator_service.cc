@@ -8,7 +8,6 @@
 
 #include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
-#include <boost/asio/strand.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "xins/server/status.h"
@@ -173,11 +172,11 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     if (drain_status_) {
       FinishLocked(*drain_status_);
     } else if (client_done_ && session_ && !finishing_ && !ctx_->IsCancelled()) {
-      // A clean end: the session's device state is written (on its strand, after its last
+      // A clean end: the session's device state is written (in its queue, after its last
       // batch) before the final status, so the client's next session starts from it.
       if (saving_) return;
       saving_ = true;
-      boost::asio::post(session_->strand, [link = link_, session = session_] {
+      session_->queue->Post([link = link_, session = session_] {
         session->SaveDeviceState();
         std::lock_guard<std::mutex> link_lock(link->mu);
         if (link->reactor) link->reactor->FinishOnce(grpc::Status::OK);
@@ -226,9 +225,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       WriteLocked(std::move(r));
     }
     ++pending_batches_;
-    boost::asio::post(session_->strand, [core = service_->core_, link = link_, session = session_,
-                                         input = std::move(input), raw = std::move(raw)]() {
-      BatchResult result = core->ProcessBatch(session.get(), input, raw ? &*raw : nullptr);
+    service_->core_->PostBatch(session_, std::move(input), std::move(raw),
+                               [link = link_](BatchResult result) {
       std::vector<v1::TrackResponse> responses;
       responses.reserve(result.warnings.size() + result.estimates.size());
       for (auto& w : result.warnings) {
@@ -319,7 +317,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   bool starting_ = false;
   bool finishing_ = false;
   bool client_done_ = false;
-  bool saving_ = false;  // a clean end's device-state write is on the session's strand
+  bool saving_ = false;  // a clean end's device-state write is in the session's queue
   bool reading_paused_ = false;
   bool end_session_ = false;
   int pending_batches_ = 0;

@@ -16,6 +16,9 @@ std::string ServerUsage() {
          "127.0.0.1:8080)\n"
          "  --admin-token-file FILE   bearer token for MapAdmin (default var/admin-token)\n"
          "  --worker-threads N        session/admin worker threads (default: 4 per core)\n"
+         "  --search-threads N        threads for the batches that search every floor's WiFi\n"
+         "                            heat maps, at lower priority (default: 1 per core;\n"
+         "                            0 = run them on the worker threads)\n"
          "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
          "  --log-level LEVEL         debug|info|warning|error (default info)\n"
          "  --max-sessions N          live sessions, Track and HTTP (default 10000)\n"
@@ -63,6 +66,7 @@ bool ServerOptions::IsValid(std::string* why) const {
     if (!hp.ok()) return fail(std::string(hp.status().message()));
   }
   if (worker_threads < 0 || worker_threads > 256) return fail("--worker-threads must be 0..256");
+  if (search_threads < -1 || search_threads > 256) return fail("--search-threads must be 0..256");
   if (shutdown_grace_s < 0 || shutdown_grace_s > 600) return fail("--shutdown-grace-s must be 0..600");
   if (max_sessions < 1) return fail("--max-sessions must be at least 1");
   if (max_sessions_per_client < 1) return fail("--max-sessions-per-client must be at least 1");
@@ -97,6 +101,7 @@ absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& a
       {"--http-listen", str_flag(&o.http_listen)},
       {"--admin-token-file", str_flag(&o.admin_token_file)},
       {"--worker-threads", int_flag(&o.worker_threads)},
+      {"--search-threads", int_flag(&o.search_threads)},
       {"--shutdown-grace-s", int_flag(&o.shutdown_grace_s)},
       {"--log-level", str_flag(&o.log_level)},
       {"--max-sessions", int_flag(&o.max_sessions)},

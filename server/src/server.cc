@@ -151,6 +151,7 @@ struct Server::Impl {
   std::unique_ptr<AdminAuth> auth;
   std::unique_ptr<SessionRegistry> sessions;
   std::unique_ptr<boost::asio::thread_pool> pool;
+  std::unique_ptr<SessionLanes> lanes;
   std::unique_ptr<AdminCore> admin_core;
   std::unique_ptr<AdminService> admin_service;
   std::unique_ptr<LocatorCore> locator_core;
@@ -228,6 +229,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
                           : static_cast<int>(kWorkerThreadsPerCore *
                                              std::max(1u, std::thread::hardware_concurrency()));
   s.pool = std::make_unique<boost::asio::thread_pool>(threads);
+  s.lanes = std::make_unique<SessionLanes>(
+      s.pool.get(), options.search_threads >= 0
+                        ? options.search_threads
+                        : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
   s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
   s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get(), s.venues.get());
   s.admin_service =
@@ -236,7 +241,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
     return cache->Get(id, version);
   };
   s.locator_core = std::make_unique<LocatorCore>(s.store.get(), std::move(venues), &s.metrics,
-                                                 s.pool.get(), BatchLimits{}, options.record_dir);
+                                                 s.lanes.get(), BatchLimits{}, options.record_dir);
   s.locator_service = std::make_unique<LocatorService>(
       s.locator_core.get(), s.sessions.get(), &s.metrics,
       std::chrono::seconds(options.start_timeout_s));
@@ -344,9 +349,10 @@ void Server::Shutdown() {
   s.io.stop();
   if (s.io_thread.joinable()) s.io_thread.join();
   // Sessions still registered (detached ones, or streams gRPC cancelled at the deadline) end
-  // now, while the pool runs: their strands are the pool's, and their device state is
-  // written on it.
+  // now, while the pools run: their queues' tasks finish, and their device state is written on
+  // the worker pool.
   s.sessions->Clear();
+  s.lanes->Drain();
   s.pool->join();
   Log(LogLevel::kInfo, "stopped");
 }

@@ -61,7 +61,7 @@ FuzzVenue& SharedStore() {
     v->locator = std::make_unique<server::LocatorCore>(
         v->store.get(),
         [v](const std::string& id, int64_t version) { return v->cache->Get(id, version); },
-        &v->metrics, &v->pool);
+        &v->metrics, &v->lanes);
     std::atexit([] { std::filesystem::remove_all(SharedStore().dir); });
     return v;
   }();

@@ -40,6 +40,7 @@ struct FuzzVenue {
   server::MetricsRegistry metrics;
   server::SessionRegistry registry{FuzzRegistryOptions()};
   boost::asio::thread_pool pool{2};
+  server::SessionLanes lanes{&pool, 1};
   std::unique_ptr<server::AdminCore> admin;
   std::unique_ptr<mapstore::VenueCache> cache;
   std::unique_ptr<server::LocatorCore> locator;

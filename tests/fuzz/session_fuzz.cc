@@ -2,11 +2,13 @@
 // feeds it (server/src/locator_service.cc): the input is a stream of length-delimited
 // xins.v1.TrackRequest messages; the first must be a start (checked by ValidateStart; its
 // venue is pinned to the fuzz venue so the engine runs), the rest batches, each converted
-// under the service's limits and run through LocatorCore::ProcessBatch on a real SQLite store
+// under the service's limits and run through LocatorCore::PostBatch (the session's queue, its
+// search lane when the engine may search; each awaited in turn) on a real SQLite store
 // holding site2 F1 (fuzz_venue.h). Checked: every estimate is on a floor of the venue, with
 // finite position, heading and uncertainty.
 #include <cmath>
 #include <cstdint>
+#include <future>
 
 #include "fuzz_check.h"
 #include "fuzz_venue.h"
@@ -21,13 +23,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!xins::server::ValidateStart(start).ok()) return 0;
   auto started = venue.locator->StartSession(start);
   XINS_FUZZ_CHECK(started.ok(), started.status().ToString());
-  xins::server::TrackSession* session = started->session.get();
   for (size_t i = 1; i < requests.size(); ++i) {
     if (!requests[i].has_batch()) break;  // the service ends the stream here
     xins::engine::SensorBatchInput input;
     std::vector<xins::v1::TrackWarning> warnings;
     if (!venue.locator->ConvertBatch(requests[i].batch(), &input, &warnings).ok()) break;
-    const xins::server::BatchResult result = venue.locator->ProcessBatch(session, input);
+    std::promise<xins::server::BatchResult> done;
+    venue.locator->PostBatch(started->session, std::move(input), std::nullopt,
+                             [&](xins::server::BatchResult r) { done.set_value(std::move(r)); });
+    const xins::server::BatchResult result = done.get_future().get();
     for (const auto& e : result.estimates) {
       const auto& est = e.estimate();
       XINS_FUZZ_CHECK(est.floor() == xins::fuzz::kFloor, est.floor());

@@ -51,13 +51,14 @@ class HttpSessionsTest : public ::testing::Test {
     core_ = std::make_unique<LocatorCore>(
         store_.get(),
         [this](const std::string& id, int64_t version) { return cache_->Get(id, version); },
-        &metrics_, &pool_);
+        &metrics_, &lanes_);
     HttpSessions::Options options;
     options.idle_timeout = std::chrono::seconds(300);
     sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, options);
   }
 
   void TearDown() override {
+    lanes_.Drain();
     pool_.join();
     sessions_.reset();
   }
@@ -92,6 +93,7 @@ class HttpSessionsTest : public ::testing::Test {
   MetricsRegistry metrics_;
   SessionRegistry registry_;
   boost::asio::thread_pool pool_{2};
+  SessionLanes lanes_{&pool_, 1};
   std::unique_ptr<mapstore::VenueCache> cache_;
   std::unique_ptr<LocatorCore> core_;
   std::unique_ptr<HttpSessions> sessions_;

@@ -7,7 +7,7 @@
 //   enforces --max-sessions (RESOURCE_EXHAUSTED, HTTP 429). A start with resume fields is
 //   INVALID_ARGUMENT: HTTP sessions live between requests and need no resume.
 // - Batch: the caller presents `authorization: Bearer <resume_token>` (checked by the
-//   registry, in constant time). The batch is converted with Track's limits, then processed on the session's strand;
+//   registry, in constant time). The batch is converted with Track's limits, then processed in the session's queue;
 //   `done` is called from there with the batch's warnings and estimates. Batches of one session
 //   run in the order they arrive. At most Options::max_pending_batches wait per session: beyond
 //   that, RESOURCE_EXHAUSTED (HTTP 429), as a client that sends faster than its session keeps
@@ -60,11 +60,11 @@ class HttpSessions {
              std::function<void(absl::StatusOr<v1::TrackStarted>)> done);
 
   // `done` is called exactly once: inline for errors found before the engine,
-  // else from the session's strand.
+  // else from the thread that ran the session's task.
   void Batch(const std::string& id, std::string_view authorization, const v1::SensorBatch& batch,
              std::function<void(absl::StatusOr<BatchResult>)> done);
 
-  // `done` is called exactly once: inline for errors, else from the session's strand.
+  // `done` is called exactly once: inline for errors, else from the thread that ran the session's task.
   void End(const std::string& id, std::string_view authorization,
            std::function<void(absl::Status)> done);
 

@@ -5,11 +5,14 @@
 //   StartSession   a TrackStart checked on its own (ValidateStart), then against the store: the
 //                  venue must exist (NOT_FOUND) and have a published version
 //                  (FAILED_PRECONDITION); the session pins that version's immutable snapshot
-//                  and gets an engine::SessionEngine configured from start.options, on its own
-//                  strand of the worker pool. May block on SQLite: call it on the pool.
-//   ProcessBatch   one converted batch through the session's engine; call it on the session's
-//                  strand only. It records the newest estimate (TrackSession::LastEstimate,
-//                  for operators' GET /v1/sessions) and counts the batch in the metrics.
+//                  and gets an engine::SessionEngine configured from start.options, with its
+//                  own SessionQueue (session_queue.h). May block on SQLite: call it on the
+//                  worker pool.
+//   PostBatch      one converted batch through the session's engine, queued after the
+//                  session's earlier tasks (on the search lane when the engine may search). It
+//                  records the newest estimate (TrackSession::LastEstimate, for operators' GET
+//                  /v1/sessions), counts the batch in the metrics, and hands the result to
+//                  `done` on the thread that ran it.
 //   Locate         the WiFi-only fix of one scan (engine/x/wifi_locate.h Locate) against the
 //                  venue's published version: NOT_FOUND for an unknown venue,
 //                  FAILED_PRECONDITION without a published version or a survey, and NOT_FOUND
@@ -17,7 +20,6 @@
 #ifndef XINS_SERVER_LOCATOR_CORE_H_
 #define XINS_SERVER_LOCATOR_CORE_H_
 
-#include <boost/asio/strand.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <atomic>
 #include <chrono>
@@ -35,6 +37,7 @@
 #include "xins/server/convert.h"
 #include "xins/server/metrics.h"
 #include "xins/server/recorder.h"
+#include "xins/server/session_queue.h"
 #include "xins/v1/locator.pb.h"
 
 namespace xins::server {
@@ -44,7 +47,7 @@ namespace xins::server {
 using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::Venue>>(
     const std::string& venue_id, int64_t version)>;
 
-// A session's engine and the strand it runs on. Shared by its adapter (a Track
+// A session's engine and the queue its tasks run in. Shared by its adapter (a Track
 // reactor or an HTTP session) and the batch tasks in flight, so it outlives
 // whichever ends first.
 //
@@ -57,14 +60,15 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // (Store::UpdateDeviceCalibration); the last refit to end is the fit.
 class TrackSession {
  public:
-  TrackSession(boost::asio::thread_pool* pool, mapstore::Store* store,
+  TrackSession(SessionLanes* lanes, mapstore::Store* store,
                std::shared_ptr<const engine::Venue> venue, const engine::SessionOptions& options,
                std::string device_id, std::string device_model);
   ~TrackSession();
 
-  boost::asio::strand<boost::asio::thread_pool::executor_type> strand;
+  // Every task that uses the engine goes through it.
+  const std::shared_ptr<SessionQueue> queue;
   const std::shared_ptr<const engine::Venue> venue;
-  // Used on `strand` only; handed to the pool when the session ends.
+  // Used by `queue`'s tasks only; handed to the worker pool when the session ends.
   std::unique_ptr<engine::SessionEngine> engine;
   const std::string device_id;
   const std::string device_model;
@@ -86,11 +90,11 @@ class TrackSession {
     return std::chrono::steady_clock::time_point(std::chrono::steady_clock::duration(last_active_.load()));
   }
 
-  // Set when xinsd runs with --record-dir; used on `strand` only.
+  // Set when xinsd runs with --record-dir; used by `queue`'s tasks only.
   std::unique_ptr<SessionRecorder> recorder;
 
-  // Writes back what the session refined (see the class comment) now, on `strand`, once its
-  // last batch is done: a Track stream the client closed does this before its final status,
+  // Writes back what the session refined (see the class comment) now, as a task of `queue`,
+  // once its last batch is done: a Track stream the client closed does this before its final status,
   // so a session started after that status starts from it. Later calls, and the destructor,
   // then write nothing.
   void SaveDeviceState();
@@ -136,17 +140,16 @@ class LocatorCore {
  public:
   // record_dir: xinsd --record-dir (recorder.h); empty = sessions are not recorded.
   LocatorCore(mapstore::Store* store, VenueLoader venues, MetricsRegistry* metrics,
-              boost::asio::thread_pool* pool, BatchLimits limits = {},
-              std::string record_dir = "")
+              SessionLanes* lanes, BatchLimits limits = {}, std::string record_dir = "")
       : store_(store),
         venues_(std::move(venues)),
         metrics_(metrics),
-        pool_(pool),
+        lanes_(lanes),
         limits_(limits),
         record_dir_(std::move(record_dir)) {}
 
   const BatchLimits& limits() const { return limits_; }
-  boost::asio::thread_pool* pool() const { return pool_; }
+  boost::asio::thread_pool* pool() const { return lanes_->workers(); }
   // Whether ProcessBatch wants the batch's protobuf (to record it).
   bool recording() const { return !record_dir_.empty(); }
 
@@ -157,18 +160,20 @@ class LocatorCore {
   absl::Status ConvertBatch(const v1::SensorBatch& batch, engine::SensorBatchInput* out,
                             std::vector<v1::TrackWarning>* warnings);
 
-  // On session->strand only. `raw` is the batch as received, for the recording (may be null
-  // when !recording()).
-  BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
-                           const v1::SensorBatch* raw = nullptr);
+  // `raw` is the batch as received, for the recording (nullopt when !recording()).
+  void PostBatch(std::shared_ptr<TrackSession> session, engine::SensorBatchInput input,
+                 std::optional<v1::SensorBatch> raw, std::function<void(BatchResult)> done);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
 
  private:
+  BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
+                           const v1::SensorBatch* raw);
+
   mapstore::Store* store_;
   VenueLoader venues_;
   MetricsRegistry* metrics_;
-  boost::asio::thread_pool* pool_;
+  SessionLanes* lanes_;
   const BatchLimits limits_;
   const std::string record_dir_;
 };

@@ -4,7 +4,7 @@
 // on the worker pool (the store lookup may block), the session is registered, pinned to the
 // venue's published map version (its immutable engine::Venue snapshot), and TrackStarted is
 // written. Each batch is validated and converted on the gRPC thread (cheap), then processed
-// by the session's engine::SessionEngine on the session's strand of the worker pool, so gRPC
+// by the session's engine::SessionEngine in the session's queue (session_queue.h), so gRPC
 // threads never run filter work and a session's batches run in order, one at a time.
 //
 // Back-pressure: at most kMaxPendingBatches batches wait for the engine and at most

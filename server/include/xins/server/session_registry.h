@@ -122,7 +122,7 @@ class SessionRegistry {
   int TerminateAll(const absl::Status& status);
   // Drops every session still held (outside the lock), attached or not, without ending any
   // stream; returns how many. Shutdown calls it once the RPCs are over and before the worker
-  // pool stops, so that each session's last references go while the pool (its strand, its
+  // pool stops, so that each session's last references go while the pool (its queue, its
   // device-state write) is still there.
   int Clear();
 
