@@ -48,7 +48,7 @@ test-sanitize: sanitize-build
 # or pass absl::Status between threads (http_sessions_test): Debian's libgrpc and libabsl are
 # not instrumented, so TSan reports their handoffs as races (README, Sanitizers and fuzzing).
 TSAN_DIR ?= build-tsan
-TSAN_TARGETS = store_test store_maps_test session_registry_test
+TSAN_TARGETS = store_test store_maps_test session_registry_test session_queue_test
 test-tsan: deps
 	@$(CLANG_CONFIGURE) -B $(TSAN_DIR) -DXINS_SANITIZE=thread >/dev/null
 	@cmake --build $(TSAN_DIR) -j$(JOBS) --target $(TSAN_TARGETS)

@@ -13,3 +13,5 @@ xins_add_test(NAME recorder_test SOURCES recorder_test.cc LIBS xins_server)
 xins_add_test(NAME http_parse_test SOURCES http_parse_test.cc LIBS xins_server)
 # JsonQuote: escapes and always-valid JSON for hand-written bodies.
 xins_add_test(NAME json_test SOURCES json_test.cc LIBS xins_server)
+# SessionQueue: a session's tasks in order, one at a time, the searching ones on the search lane.
+xins_add_test(NAME session_queue_test SOURCES session_queue_test.cc LIBS xins_server)
