@@ -230,9 +230,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
                                              std::max(1u, std::thread::hardware_concurrency()));
   s.pool = std::make_unique<boost::asio::thread_pool>(threads);
   s.lanes = std::make_unique<SessionLanes>(
-      s.pool.get(), options.search_threads >= 0
-                        ? options.search_threads
-                        : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+      s.pool.get(), options.search_threads >= 0 ? options.search_threads : threads);
   s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
   s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get(), s.venues.get());
   s.admin_service =

@@ -1,25 +1,16 @@
 #include "xins/server/session_queue.h"
 
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-
 #include <boost/asio/post.hpp>
 #include <utility>
 
 namespace xins::server {
 namespace {
 
-// The calling thread (a search-lane thread) at nice kSearchNice, once; best effort (Linux
-// takes a thread id for PRIO_PROCESS).
-void LowerThisThread() {
-  thread_local bool lowered = false;
-  if (lowered) return;
-  lowered = true;
-  (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), kSearchNice);
-}
+thread_local bool in_search_lane = false;
 
 }  // namespace
+
+bool SessionLanes::InSearchLane() { return in_search_lane; }
 
 SessionLanes::SessionLanes(boost::asio::thread_pool* workers, int search_threads)
     : workers_(workers) {
@@ -66,8 +57,9 @@ void SessionQueue::Schedule(bool worker) {
     boost::asio::post(*lanes_->workers(), [self = shared_from_this()] { self->RunFront(false); });
   } else {
     boost::asio::post(*lanes_->search(), [self = shared_from_this()] {
-      LowerThisThread();
+      in_search_lane = true;
       self->RunFront(true);
+      in_search_lane = false;
     });
   }
 }

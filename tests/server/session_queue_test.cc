@@ -1,11 +1,7 @@
 // Tests for server/src/session_queue.cc: a session's tasks run one at a time and in order
-// whichever lane runs them, the searching ones on the lower-priority search lane, the question
+// whichever lane runs them, the searching ones on the search lane, the question
 // asked at the task's turn, and Drain waiting for everything queued.
 #include "xins/server/session_queue.h"
-
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
 
 #include <array>
 #include <atomic>
@@ -20,8 +16,6 @@
 
 namespace xins::server {
 namespace {
-
-int ThisThreadNice() { return getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid))); }
 
 TEST(SessionQueueTest, TasksRunOneAtATimeInOrderAcrossBothLanes) {
   boost::asio::thread_pool workers(4);
@@ -44,7 +38,7 @@ TEST(SessionQueueTest, TasksRunOneAtATimeInOrderAcrossBothLanes) {
           [&, q, i] {
             if (running[q].fetch_add(1) != 0) ++overlaps;
             ran[q].push_back(i);
-            if (i % 3 == 0) searched += ThisThreadNice() >= kSearchNice;
+            searched += SessionLanes::InSearchLane();
             running[q].fetch_sub(1);
           },
           [i] { return i % 3 == 0; });
@@ -59,7 +53,7 @@ TEST(SessionQueueTest, TasksRunOneAtATimeInOrderAcrossBothLanes) {
     ASSERT_EQ(ran[q].size(), static_cast<size_t>(kTasks)) << q;
     for (int i = 0; i < kTasks; ++i) ASSERT_EQ(ran[q][i], i) << "queue " << q;
   }
-  EXPECT_EQ(searched.load(), kQueues * kTasks / 3) << "a searching task ran on a worker";
+  EXPECT_EQ(searched.load(), kQueues * kTasks / 3) << "tasks ran on the wrong lane";
   workers.join();
 }
 
@@ -69,19 +63,19 @@ TEST(SessionQueueTest, TheQuestionIsAskedAfterTheTasksBeforeIt) {
   auto queue = std::make_shared<SessionQueue>(&lanes);
   int state = 0;  // the session's state: set by the first task, read by the second's question
   bool asked_after = false;
-  std::atomic<int> nice_of_second{-100};
+  std::atomic<bool> second_in_lane{false};
   queue->Post([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     state = 1;
   });
-  queue->Post([&] { nice_of_second = ThisThreadNice(); },
+  queue->Post([&] { second_in_lane = SessionLanes::InSearchLane(); },
               [&] {
                 asked_after = state == 1;
                 return state == 1;
               });
   lanes.Drain();
   EXPECT_TRUE(asked_after);
-  EXPECT_GE(nice_of_second.load(), kSearchNice);
+  EXPECT_TRUE(second_in_lane.load());
   workers.join();
 }
 
@@ -90,16 +84,14 @@ TEST(SessionQueueTest, WithoutASearchLaneEverythingRunsOnTheWorkers) {
   SessionLanes lanes(&workers, 0);
   EXPECT_EQ(lanes.search(), nullptr);
   auto queue = std::make_shared<SessionQueue>(&lanes);
-  const int worker_nice = [&] {
-    std::atomic<int> n{0};
-    queue->Post([&] { n = ThisThreadNice(); });
-    lanes.Drain();
-    return n.load();
-  }();
-  std::atomic<int> nice{-100};
-  queue->Post([&] { nice = ThisThreadNice(); }, [] { return true; });
+  std::atomic<bool> in_lane{true}, asked{false};
+  queue->Post([&] { in_lane = SessionLanes::InSearchLane(); }, [&] {
+    asked = true;
+    return true;
+  });
   lanes.Drain();
-  EXPECT_EQ(nice.load(), worker_nice);
+  EXPECT_FALSE(in_lane.load());
+  EXPECT_FALSE(asked.load()) << "no lane to choose: the question is not asked";
   workers.join();
 }
 

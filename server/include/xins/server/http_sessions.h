@@ -7,11 +7,12 @@
 //   enforces --max-sessions (RESOURCE_EXHAUSTED, HTTP 429). A start with resume fields is
 //   INVALID_ARGUMENT: HTTP sessions live between requests and need no resume.
 // - Batch: the caller presents `authorization: Bearer <resume_token>` (checked by the
-//   registry, in constant time). The batch is converted with Track's limits, then processed in the session's queue;
-//   `done` is called from there with the batch's warnings and estimates. Batches of one session
-//   run in the order they arrive. At most Options::max_pending_batches wait per session: beyond
-//   that, RESOURCE_EXHAUSTED (HTTP 429), as a client that sends faster than its session keeps
-//   up. A batch over the limits is refused (RESOURCE_EXHAUSTED) and the session goes on.
+//   registry, in constant time). The batch is converted with Track's limits, then processed
+//   in the session's queue (session_queue.h); `done` is called from there with the batch's
+//   warnings and estimates. Batches of one session run in the order they arrive. At most
+//   Options::max_pending_batches wait per session: beyond that, RESOURCE_EXHAUSTED (HTTP 429),
+//   as a client that sends faster than its session keeps up. A batch over the limits is
+//   refused (RESOURCE_EXHAUSTED) and the session goes on.
 // - End: removes the session; batches in flight still complete, then what the session refined
 //   for its device (TrackSession::SaveDeviceState: calibration, RSSI offset) is written, and only
 //   then is `done` called: a session started after the answer starts from it.

@@ -40,8 +40,8 @@ struct ServerOptions {
   // Worker threads for session and admin work (Boost.Asio pool); 0 = kWorkerThreadsPerCore
   // per hardware core.
   int worker_threads = 0;
-  // Threads of the search lane (session_queue.h), at nice kSearchNice; -1 = one per hardware
-  // core, 0 = no lane (searching batches wait in the worker pool's queue like the others).
+  // Threads of the search lane (session_queue.h); -1 = as many as the worker threads, 0 = no
+  // lane (searching batches wait in the worker pool's queue like the others).
   int search_threads = -1;
   // Seconds that SIGTERM/SIGINT waits for open calls before cancelling them.
   int shutdown_grace_s = 5;

@@ -1,17 +1,20 @@
 // How a session's work is scheduled: its tasks (batches, its device-state write) run one at a
 // time, in the order posted, so that its engine is used by one thread at a time, like an asio
 // strand; but a batch that will run the all-floor WiFi search (engine SessionEngine::MaySearch:
-// a session's first scans, its recovery checks, every scan in wifi_only) runs on a separate
-// search lane, whose threads run at a lower OS priority (nice kSearchNice).
+// a session's first scans, its recovery checks, every scan in wifi_only) runs on a search lane:
+// a second pool with its own FIFO queue and as many threads as the workers.
 //
 // Why. That search costs about a millisecond; a batch without it, tens of microseconds. On one
-// FIFO pool, every session's next batch waited behind every search queued before it: when 500
-// sessions start together, their first scans (and, two seconds later, their first recovery
-// checks) arrive within a second, and each such burst put every batch of that second 100-300
-// ms late (batch p99 113-153 ms, `scripts/eval.sh load 500`). With the lane, the searching
-// batches wait for the CPU the others leave, and the others do not wait for them. A session's
-// later batches still wait for its own search (order), so the answers are the same as on one
-// pool: scheduling changes when a task runs, never what it computes.
+// FIFO pool, every batch waited behind every search queued before it: when 500 sessions start
+// together, their first scans (and, two seconds later, their first recovery checks) arrive
+// within a second, and each such burst put the batches of that second 100-300 ms late. With
+// the lane, the workers' queue holds only the short tasks, and their threads, asleep most of
+// the time, are the ones Linux's scheduler runs first when they wake, ahead of the searching
+// threads. A session's later batches still wait for its own search (order), so the answers
+// are the same as on one pool: scheduling changes when a task runs, never what it computes.
+// The lane is not at a lower OS priority, nor smaller: with 2 threads (nice 0, 5 or 10), 1,000
+// ramped sessions starved it (batch p99 0.16-3.1 s), its share of the CPU being below the
+// searches' third of the load. Figures: README, Load.
 //
 // Shutdown: Drain() waits until every queue is idle, before the worker pool is joined (a task
 // on the search lane hands the queue back to the worker pool when it ends).
@@ -27,8 +30,6 @@
 
 namespace xins::server {
 
-inline constexpr int kSearchNice = 10;
-
 class SessionLanes {
  public:
   // `workers` runs every task but the searching ones; search_threads 0: no search lane (the
@@ -41,6 +42,8 @@ class SessionLanes {
   boost::asio::thread_pool* workers() const { return workers_; }
   // Null without a search lane.
   boost::asio::thread_pool* search() const { return search_.get(); }
+  // Whether the calling thread is running a task of a search lane.
+  static bool InSearchLane();
   // Blocks until no queue has a task queued or running.
   void Drain();
 
