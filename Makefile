@@ -44,7 +44,7 @@ test-sanitize: sanitize-build
 	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
 
 # ThreadSanitizer on xins' own concurrency: the map store and its snapshot cache under
-# concurrent readers and writers, and the session registry. Not the tests that go through gRPC
+# concurrent readers and writers, the session registry, and the session queue. Not the tests that go through gRPC
 # or pass absl::Status between threads (http_sessions_test): Debian's libgrpc and libabsl are
 # not instrumented, so TSan reports their handoffs as races (README, Sanitizers and fuzzing).
 TSAN_DIR ?= build-tsan

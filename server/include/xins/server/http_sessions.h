@@ -65,7 +65,8 @@ class HttpSessions {
   void Batch(const std::string& id, std::string_view authorization, const v1::SensorBatch& batch,
              std::function<void(absl::StatusOr<BatchResult>)> done);
 
-  // `done` is called exactly once: inline for errors, else from the thread that ran the session's task.
+  // `done` is called exactly once: inline for errors, else from the thread that ran the
+  // session's task.
   void End(const std::string& id, std::string_view authorization,
            std::function<void(absl::Status)> done);
 

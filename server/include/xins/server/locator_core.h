@@ -94,8 +94,8 @@ class TrackSession {
   std::unique_ptr<SessionRecorder> recorder;
 
   // Writes back what the session refined (see the class comment) now, as a task of `queue`,
-  // once its last batch is done: a Track stream the client closed does this before its final status,
-  // so a session started after that status starts from it. Later calls, and the destructor,
+  // once its last batch is done: a Track stream the client closed does this before its final
+  // status, so a session started after that status starts from it. Later calls, and the destructor,
   // then write nothing.
   void SaveDeviceState();
 

@@ -13,8 +13,8 @@
 // threads. A session's later batches still wait for its own search (order), so the answers
 // are the same as on one pool: scheduling changes when a task runs, never what it computes.
 // The lane is not at a lower OS priority, nor smaller: with 2 threads (nice 0, 5 or 10), 1,000
-// ramped sessions starved it (batch p99 0.16-3.1 s), its share of the CPU being below the
-// searches' third of the load. Figures: README, Load.
+// ramped sessions starved it (batch p99 0.16-3.1 s): 2 threads of 10 got less of the CPU than
+// the searches' quarter of the load there. Figures: README, Load.
 //
 // Shutdown: Drain() waits until every queue is idle, before the worker pool is joined (a task
 // on the search lane hands the queue back to the worker pool when it ends).
