@@ -172,18 +172,9 @@ class RecoveryCheckTest : public ::testing::Test {
     std::vector<Warning> warnings;
     double at_6 = -1, at_45 = -1;
     for (int k = 1; k <= 45; ++k) {
-      const int64_t t = k * 1000000LL;
-      SensorBatchInput b;
-      for (int j = 0; j < 50; ++j) {
-        const int64_t ts = t - 1000000 + j * 20000;
-        b.accelerometer.push_back({ts, Eigen::Vector3d(0, 0, 9.81)});
-        b.gyroscope.push_back({ts, Eigen::Vector3d::Zero()});
-        b.magnetometer.push_back({ts, Eigen::Vector3d(0, 20, -40)});
-      }
       const bool moved = k > 5;
-      WifiScan scan = world_.Sample(moved ? 50 : 10, moved ? 30 : 10, 0.0, &rng);
-      scan.t_us = t;
-      b.wifi.push_back(scan);
+      const SensorBatchInput b =
+          RestingBatch(k * 1000000LL, &rng, moved ? Vec2(50, 30) : Vec2(10, 10));
       est.clear();
       session.Process(b, &est, &warnings);
       if (est.empty()) continue;
@@ -194,9 +185,10 @@ class RecoveryCheckTest : public ::testing::Test {
     return {at_6, at_45};
   }
 
-  // One second of the phone at rest ending at t_us, with a scan heard at (10, 10) at t_us if
-  // `scan`.
-  SensorBatchInput RestingBatch(int64_t t_us, bool scan) {
+  // One second of the phone at rest ending at t_us; with `rng`, a scan at t_us heard at
+  // `heard_at`.
+  SensorBatchInput RestingBatch(int64_t t_us, std::mt19937* rng = nullptr,
+                                Vec2 heard_at = Vec2(10, 10)) {
     SensorBatchInput b;
     for (int j = 0; j < 50; ++j) {
       const int64_t ts = t_us - 1000000 + j * 20000;
@@ -204,8 +196,8 @@ class RecoveryCheckTest : public ::testing::Test {
       b.gyroscope.push_back({ts, Eigen::Vector3d::Zero()});
       b.magnetometer.push_back({ts, Eigen::Vector3d(0, 20, -40)});
     }
-    if (scan) {
-      b.wifi.push_back(world_.Sample(10, 10, 0.0, &rng_));
+    if (rng != nullptr) {
+      b.wifi.push_back(world_.Sample(heard_at.x(), heard_at.y(), 0.0, rng));
       b.wifi.back().t_us = t_us;
     }
     return b;
@@ -248,20 +240,20 @@ TEST_F(RecoveryCheckTest, MaySearchNamesTheScansThatSearch) {
     o.mode = TrackMode::kPdrWifi;
     o.recovery_check_interval_s = 30.0;
     SessionEngine session(venue_, o);  // no start: the first scan initialises the filter
-    EXPECT_FALSE(session.MaySearch(RestingBatch(1000000, false)));
-    session.Process(RestingBatch(1000000, false), &est, &warnings);
-    EXPECT_TRUE(session.MaySearch(RestingBatch(2000000, true)));
-    session.Process(RestingBatch(2000000, true), &est, &warnings);  // initialised
-    EXPECT_TRUE(session.MaySearch(RestingBatch(3000000, true)));  // the first check
-    session.Process(RestingBatch(3000000, true), &est, &warnings);
+    EXPECT_FALSE(session.MaySearch(RestingBatch(1000000)));
+    session.Process(RestingBatch(1000000), &est, &warnings);
+    EXPECT_TRUE(session.MaySearch(RestingBatch(2000000, &rng_)));
+    session.Process(RestingBatch(2000000, &rng_), &est, &warnings);  // initialised
+    EXPECT_TRUE(session.MaySearch(RestingBatch(3000000, &rng_)));  // the first check
+    session.Process(RestingBatch(3000000, &rng_), &est, &warnings);
     for (int64_t t = 4; t < 32; ++t) {
-      session.Process(RestingBatch(t * 1000000, true), &est, &warnings);
+      session.Process(RestingBatch(t * 1000000, &rng_), &est, &warnings);
     }
     ASSERT_FALSE(est.empty());
     ASSERT_LT(est.back().uncertainty_m, o.recovery_check_uncertainty_m);
-    EXPECT_FALSE(session.MaySearch(RestingBatch(32000000, true)));  // 29 s after the check
-    EXPECT_FALSE(session.MaySearch(RestingBatch(33000000, false)));
-    EXPECT_TRUE(session.MaySearch(RestingBatch(33000000, true)));  // 30 s after it
+    EXPECT_FALSE(session.MaySearch(RestingBatch(32000000, &rng_)));  // 29 s after the check
+    EXPECT_FALSE(session.MaySearch(RestingBatch(33000000)));
+    EXPECT_TRUE(session.MaySearch(RestingBatch(33000000, &rng_)));  // 30 s after it
   }
   for (TrackMode mode : {TrackMode::kWifiOnly, TrackMode::kPdrOnly, TrackMode::kPdrWifi}) {
     SessionOptions o;
@@ -271,7 +263,7 @@ TEST_F(RecoveryCheckTest, MaySearchNamesTheScansThatSearch) {
     init.sigma_m = 0.5;
     o.initial_position = init;
     SessionEngine session(venue_, o);
-    EXPECT_EQ(session.MaySearch(RestingBatch(1000000, true)), mode == TrackMode::kWifiOnly)
+    EXPECT_EQ(session.MaySearch(RestingBatch(1000000, &rng_)), mode == TrackMode::kWifiOnly)
         << static_cast<int>(mode);
   }
 }
