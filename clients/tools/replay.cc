@@ -28,6 +28,8 @@
 // summary last: {"sessions":..,"failed":..,"batches":..,"estimates":..,"reconnects":..,
 // "latency_ms":{"p50":..,"p90":..,"p99":..,"max":..,"samples":..},...,"wall_s":..}. Latency is
 // from sending a batch to the first estimate that answers it (TrackEstimate.batch_seq).
+// --latency-log writes each of those samples as a JSON line, {"trace":ID,"batch_seq":N,
+// "sent_unix_ms":..,"latency_ms":..}, to see when the slow batches were sent.
 //
 // --plot DIR writes, per trace and per floor its estimates (or its waypoints) touched,
 // DIR/<trace>-<FLOOR>.svg (xins/client/svg_plot.h): the floor plan of the map version the
@@ -100,14 +102,17 @@ constexpr char kUsage[] =
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
     "                   [--ramp S] [--start-at-first-waypoint]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
-    "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE] TRACE...\n"
+    "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE]\n"
+    "                   [--latency-log FILE.jsonl] TRACE...\n"
     "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
     "  --start-at-first-waypoint  give each session its trace's first waypoint (and floor)\n"
     "              as the initial position, 1 m uncertainty: what --mode pdr_only needs; the\n"
     "              metric then measures tracking from a known start, not finding the start\n"
     "  --plot DIR  write DIR/<trace>-<FLOOR>.svg per trace and floor touched: floor plan,\n"
     "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
-    "              admin token (--admin-token-file), else the plots have none\n";
+    "              admin token (--admin-token-file), else the plots have none\n"
+    "  --latency-log FILE  one JSON line per answered batch: trace, batch_seq, sent_unix_ms,\n"
+    "              latency_ms (when the slow batches were sent: bursts, stalls)\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
@@ -117,6 +122,7 @@ struct Flags {
   double speed = 0;  // 0 = max
   int batch_ms = 200;
   std::string out;
+  std::string latency_log;  // --latency-log
   v1::TrackMode mode = v1::TRACK_MODE_FULL;
   uint64_t seed = 1;
   double duration_s = 0;
@@ -435,7 +441,8 @@ std::string StatusText(const grpc::Status& st) {
 // "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
 SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
                         SourceCache* sources, const std::shared_ptr<grpc::Channel>& channel,
-                        Output* out, Plotter* plotter, std::atomic<int64_t>* batches_counter,
+                        Output* out, Output* latency_log, Plotter* plotter,
+                        std::atomic<int64_t>* batches_counter,
                         std::optional<Clock::time_point> deadline) {
   SessionResult r;
   auto loaded = sources->Get(flags, path);
@@ -472,9 +479,15 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
       std::lock_guard<std::mutex> lock(mu);
       auto it = sent_at.find(te_proto.batch_seq());
       if (it != sent_at.end()) {
-        r.latencies_ms.push_back(
-            std::chrono::duration<double, std::milli>(now - it->second).count());
+        const double ms = std::chrono::duration<double, std::milli>(now - it->second).count();
+        r.latencies_ms.push_back(ms);
         sent_at.erase(it);
+        const double unix_ms = std::chrono::duration<double, std::milli>(
+                                   std::chrono::system_clock::now().time_since_epoch())
+                                   .count();
+        latency_log->Write(absl::StrFormat(
+            "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
+            JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - ms, ms));
       }
       estimates.push_back(te);
       if (plotter) {
@@ -590,6 +603,7 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
       else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
       else if (a == "--out") f->out = *v;
+      else if (a == "--latency-log") f->latency_log = *v;
       else if (a == "--plot") {
         f->plot_dir = *v;
         ok = !v->empty();
@@ -674,10 +688,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "xins-replay: %s\n%s", why.c_str(), kUsage);
     return 2;
   }
-  Output out(flags.out);
-  if (!flags.out.empty() && !out.ok()) {
-    std::fprintf(stderr, "xins-replay: cannot write %s\n", flags.out.c_str());
-    return 2;
+  Output out(flags.out), latency_log(flags.latency_log);
+  for (const auto& [path, output] : {std::pair<const std::string*, const Output*>{&flags.out, &out},
+                                      {&flags.latency_log, &latency_log}}) {
+    if (!path->empty() && !output->ok()) {
+      std::fprintf(stderr, "xins-replay: cannot write %s\n", path->c_str());
+      return 2;
+    }
   }
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(16 << 20);
@@ -742,6 +759,7 @@ int main(int argc, char** argv) {
         if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
         SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()],
                                     i / flags.traces.size(), &sources, channel, &out,
+                                    &latency_log,
                                     plotter.get(),
                                     &batches, deadline);
         ++done;

@@ -13,6 +13,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 import unittest
 import xml.etree.ElementTree as ET
 
@@ -166,6 +167,31 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
             r = self.replay("--ramp", bad, self.walk, ok=False)
             self.assertEqual(r.returncode, 2)
             self.assertIn("bad value", r.stderr)
+
+    def test_latency_log_has_a_line_per_answered_batch(self):
+        # --latency-log: one JSON line per latency sample of the summary, with the batch's
+        # sequence number, its send time within the run, and the latency the histogram counts.
+        log = os.path.join(self.dir, "latency.jsonl")
+        t0 = time.time() * 1000
+        r = self.replay("--latency-log", log, self.walk)
+        t1 = time.time() * 1000
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        with open(log) as f:
+            lines = [json.loads(line) for line in f]
+        self.assertEqual(len(lines), summary["latency_ms"]["samples"])
+        self.assertGreater(len(lines), 0)
+        self.assertEqual({e["trace"] for e in lines}, {"walk7"})
+        seqs = [e["batch_seq"] for e in lines]
+        self.assertEqual(len(set(seqs)), len(seqs), "a batch answered twice")
+        for e in lines:
+            self.assertTrue(t0 <= e["sent_unix_ms"] <= t1, e)
+            self.assertGreaterEqual(e["latency_ms"], 0)
+        self.assertAlmostEqual(max(e["latency_ms"] for e in lines), summary["latency_ms"]["max"],
+                               delta=0.01)
+        r = self.replay("--latency-log", os.path.join(self.dir, "no", "such", "dir.jsonl"),
+                        self.walk, ok=False)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("cannot write", r.stderr)
 
     def test_looped_passes_replay_the_whole_trace_each_time(self):
         # With --duration the trace is loaded once and shared by its passes; thinning the scans
