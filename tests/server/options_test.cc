@@ -48,6 +48,21 @@ TEST(ServerFlagsTest, TlsTakesACertificateAndItsKey) {
   EXPECT_FALSE(ParseServerFlags({})->tls());
 }
 
+// --search-threads (session_queue.h): unset follows the worker threads (-1); 0 turns the lane
+// off; beyond 256 or below 0 it is refused with the flag's name.
+TEST(ServerFlagsTest, SearchThreads) {
+  EXPECT_EQ(ParseServerFlags({})->search_threads, -1);
+  auto o = ParseServerFlags({"--search-threads", "0"});
+  ASSERT_TRUE(o.ok()) << o.status();
+  EXPECT_EQ(o->search_threads, 0);
+  EXPECT_EQ(ParseServerFlags({"--search-threads=12"})->search_threads, 12);
+  for (const char* bad : {"-2", "257", "x"}) {
+    auto r = ParseServerFlags({"--search-threads", bad});
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(r.status().message().find("--search-threads"), std::string::npos) << bad;
+  }
+}
+
 TEST(ServerFlagsTest, SessionAndMemoryLimits) {
   auto o = ParseServerFlags({"--max-sessions-per-client", "3", "--grpc-memory-mib=512"});
   ASSERT_TRUE(o.ok()) << o.status();
