@@ -166,19 +166,24 @@ std::string JsonEscape(const std::string& s) {
   return out;
 }
 
+// A JSON-lines file the flags asked for (--out, --latency-log), or nothing when the path is
+// empty: callers skip formatting their lines then (every estimate of a load test would pay).
 class Output {
  public:
-  explicit Output(const std::string& path) {
-    if (!path.empty()) file_.open(path, std::ios::trunc);
+  explicit Output(std::string path) : path_(std::move(path)) {
+    if (!path_.empty()) file_.open(path_, std::ios::trunc);
   }
-  bool ok() const { return !file_.fail(); }
+  const std::string& path() const { return path_; }
+  bool wanted() const { return !path_.empty(); }
+  // False when the file was asked for and cannot be written.
+  bool ok() const { return !wanted() || !file_.fail(); }
   void Write(const std::string& line) {
-    if (!file_.is_open()) return;
     std::lock_guard<std::mutex> lock(mu_);
     file_ << line << '\n';
   }
 
  private:
+  const std::string path_;
   std::mutex mu_;
   std::ofstream file_;
 };
@@ -475,31 +480,36 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
     answered.notify_all();
     const auto now = Clock::now();
     xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
+    std::optional<double> latency_ms;  // when this estimate is the batch's first answer
     {
       std::lock_guard<std::mutex> lock(mu);
       auto it = sent_at.find(te_proto.batch_seq());
       if (it != sent_at.end()) {
-        const double ms = std::chrono::duration<double, std::milli>(now - it->second).count();
-        r.latencies_ms.push_back(ms);
+        latency_ms = std::chrono::duration<double, std::milli>(now - it->second).count();
+        r.latencies_ms.push_back(*latency_ms);
         sent_at.erase(it);
-        const double unix_ms = std::chrono::duration<double, std::milli>(
-                                   std::chrono::system_clock::now().time_since_epoch())
-                                   .count();
-        latency_log->Write(absl::StrFormat(
-            "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
-            JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - ms, ms));
       }
       estimates.push_back(te);
       if (plotter) {
         plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
       }
     }
-    out->Write(absl::StrFormat(
-        "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
-        "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
-        JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
-        e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
-        te_proto.batch_seq()));
+    if (latency_ms && latency_log->wanted()) {
+      const double unix_ms = std::chrono::duration<double, std::milli>(
+                                 std::chrono::system_clock::now().time_since_epoch())
+                                 .count();
+      latency_log->Write(absl::StrFormat(
+          "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
+          JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
+    }
+    if (out->wanted()) {
+      out->Write(absl::StrFormat(
+          "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
+          "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
+          JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
+          e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
+          te_proto.batch_seq()));
+    }
   };
   grpc::Status st;
   auto client = xc::TrackClient::Start(channel, start, callbacks, &st);
@@ -689,10 +699,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   Output out(flags.out), latency_log(flags.latency_log);
-  for (const auto& [path, output] : {std::pair<const std::string*, const Output*>{&flags.out, &out},
-                                      {&flags.latency_log, &latency_log}}) {
-    if (!path->empty() && !output->ok()) {
-      std::fprintf(stderr, "xins-replay: cannot write %s\n", path->c_str());
+  for (const Output* o : {&out, &latency_log}) {
+    if (!o->ok()) {
+      std::fprintf(stderr, "xins-replay: cannot write %s\n", o->path().c_str());
       return 2;
     }
   }
