@@ -95,8 +95,8 @@ class TrackSession {
 
   // Writes back what the session refined (see the class comment) now, as a task of `queue`,
   // once its last batch is done: a Track stream the client closed does this before its final
-  // status, so a session started after that status starts from it. Later calls, and the destructor,
-  // then write nothing.
+  // status, so a session started after that status starts from it. Later calls, and the
+  // destructor, then write nothing.
   void SaveDeviceState();
 
  private:
@@ -150,7 +150,7 @@ class LocatorCore {
 
   const BatchLimits& limits() const { return limits_; }
   boost::asio::thread_pool* pool() const { return lanes_->workers(); }
-  // Whether ProcessBatch wants the batch's protobuf (to record it).
+  // Whether PostBatch wants the batch's protobuf (to record it).
   bool recording() const { return !record_dir_.empty(); }
 
   absl::StatusOr<StartedSession> StartSession(const v1::TrackStart& start);

@@ -19,7 +19,9 @@ namespace xins::server {
 // `scripts/eval.sh load N --ramp 10`, p99 ms, 2026-12-18): 900 sessions with 4 threads 28, 8:
 // 33.8 / 32.0 / 47.3, 16: 68.4 / 69.4 / 132.7; 1,000 (saturated) with 4: 641, 8: 175, 16:
 // 146 / 213; 500 unramped with 8: 131, 16: 118. (Earlier, at 25 / 50 / 100 sessions when a
-// search took 15-30 ms: 2 threads 45 / 101 / 420, 8: 35 / 54 / 572, 16: 31 / 46 / 181.)
+// search took 15-30 ms: 2 threads 45 / 101 / 420, 8: 35 / 54 / 572, 16: 31 / 46 / 181.) All
+// measured before the search lane (session_queue.h), which now runs the searching batches on
+// threads of its own, as many as these.
 inline constexpr unsigned kWorkerThreadsPerCore = 4;
 
 // gRPC transport limits (server.cc): the largest message xinsd reads (a batch within

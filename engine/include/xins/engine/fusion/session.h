@@ -139,7 +139,7 @@ struct SessionOptions {
   // initial clouds track worse: 48 held-out walks, full mode, 5 seeds, 13.97 with 60 against
   // 13.25), on a 2 m fine grid, since a hypothesis is at least 3 m wide anyway. Chosen on the
   // held-out survey walks (scripts/eval.sh val-splits, both folds, seeds 1-6): metric 15.81
-  // with the 2 m grid against 15.90 with 1 m, and the search 17% cheaper (1.57 -> 1.31 ms a
+  // with the 2 m grid against 15.90 with 1 m, and the search 17% cheaper (1.57 -> 1.32 ms a
   // scan, xins-wifi-eval's "locate each floor"). A 12 m prescreen (prescreen_step_factor 4)
   // gave 15.57 but split the folds (14.77 against 13.60, 16.03 against 18.02) and 15 m gave
   // 16.83: not taken.
