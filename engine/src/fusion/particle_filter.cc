@@ -450,41 +450,48 @@ void ParticleFilter::Resample() {
     const size_t j = std::min(static_cast<size_t>(u), n - 1);
     return u - j < prob[j] ? j : alias[j];
   };
-  // KLD-sampling: draw until the count reaches the bound for the bins seen.
+  // KLD-sampling: draw until the count reaches the bound for the bins seen. The bound only
+  // grows, so the draws come in chunks of (bound - count): none of a chunk could have stopped
+  // the loop early, and the draws, their order and the stopping point are those of one draw at
+  // a time. Each chunk is drawn, then binned; the particles are gathered at the end.
   t.NewBinSet();
   const double inv_bin = 1.0 / options_.bin_size_m;
   const double inv_heading = 1.0 / options_.bin_heading_rad;
   const double yaw = WrapAngle(last_yaw_);
-  const int max_particles = options_.max_particles;
-  int target = options_.fixed_count ? static_cast<int>(n) : options_.min_particles;
-  t.x.clear();
-  t.y.clear();
-  t.offset.clear();
-  t.scale.clear();
-  t.floor.clear();
-  while (static_cast<int>(t.x.size()) < max_particles) {
-    const size_t i = draw();
-    t.x.push_back(x_[i]);
-    t.y.push_back(y_[i]);
-    t.offset.push_back(offset_[i]);
-    t.scale.push_back(scale_[i]);
-    t.floor.push_back(floor_[i]);
-    if (!options_.fixed_count) {
+  const size_t max_particles = static_cast<size_t>(options_.max_particles);
+  size_t target = options_.fixed_count ? n : static_cast<size_t>(options_.min_particles);
+  std::vector<uint32_t>& pick = t.open;
+  pick.clear();
+  while (pick.size() < std::min(target, max_particles)) {
+    const size_t from = pick.size();
+    pick.resize(std::min(target, max_particles));
+    for (size_t k = from; k < pick.size(); ++k) pick[k] = static_cast<uint32_t>(draw());
+    if (options_.fixed_count) break;
+    for (size_t k = from; k < pick.size(); ++k) {
+      const size_t i = pick[k];
       const uint64_t bx = static_cast<uint64_t>(FloorToInt(x_[i] * inv_bin));
       const uint64_t by = static_cast<uint64_t>(FloorToInt(y_[i] * inv_bin));
       const uint64_t bh =
           static_cast<uint64_t>(FloorToInt((WrapPi(yaw + offset_[i]) + kPi) * inv_heading));
       const uint64_t key = ((bx & 0xFFFFF) << 40) ^ ((by & 0xFFFFF) << 20) ^
                            ((bh & 0xFF) << 12) ^ static_cast<uint64_t>(floor_[i] & 0xFFF);
-      if (t.InsertBin(key)) target = std::max(options_.min_particles, KldTarget(t.bin_count));
+      if (t.InsertBin(key)) {
+        target = std::max(target, static_cast<size_t>(std::max(options_.min_particles,
+                                                               KldTarget(t.bin_count))));
+      }
     }
-    if (static_cast<int>(t.x.size()) >= target) break;
   }
-  x_.assign(t.x.begin(), t.x.end());
-  y_.assign(t.y.begin(), t.y.end());
-  offset_.assign(t.offset.begin(), t.offset.end());
-  scale_.assign(t.scale.begin(), t.scale.end());
-  floor_.assign(t.floor.begin(), t.floor.end());
+  const size_t m = pick.size();
+  auto gather = [&](auto* member, auto* scratch) {
+    scratch->resize(m);
+    for (size_t k = 0; k < m; ++k) (*scratch)[k] = (*member)[pick[k]];
+    member->swap(*scratch);
+  };
+  gather(&x_, &t.x);
+  gather(&y_, &t.y);
+  gather(&offset_, &t.offset);
+  gather(&scale_, &t.scale);
+  gather(&floor_, &t.floor);
   w_.assign(x_.size(), 1.0 / x_.size());
   Fit(&x_);
   Fit(&y_);
