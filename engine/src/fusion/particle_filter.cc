@@ -249,9 +249,16 @@ void ParticleFilter::Step(const StepInput& step) {
   if (o.use_walls) {
     t.open.resize(n);
     size_t m = 0;
-    for (size_t i = 0; i < n; ++i) {
-      t.open[m] = static_cast<uint32_t>(i);
-      m += !floors_[floor_[i]]->StepIsClear(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+    bool one_floor = true;  // the usual case: one batch call on that floor's plan
+    for (size_t i = 0; i < n; ++i) one_floor &= floor_[i] == floor_[0];
+    if (one_floor && n > 0) {
+      m = floors_[floor_[0]]->ListUnclearSteps(n, x_.data(), y_.data(), t.x.data(), t.y.data(),
+                                               t.open.data());
+    } else {
+      for (size_t i = 0; i < n; ++i) {
+        t.open[m] = static_cast<uint32_t>(i);
+        m += !floors_[floor_[i]]->StepIsClear(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+      }
     }
     for (size_t k = 0; k < m; ++k) {
       const size_t i = t.open[k];

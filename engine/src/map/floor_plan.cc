@@ -687,6 +687,30 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
+size_t FloorPlan::ListUnclearSteps(size_t n, const double* __restrict ax,
+                                   const double* __restrict ay, const double* __restrict bx,
+                                   const double* __restrict by, uint32_t* __restrict open) const {
+  // ClearanceAt's arithmetic with its fields in locals (a store to open could otherwise alias
+  // them, and each step would reload them).
+  const double ox = origin_.x(), oy = origin_.y(), inv = inv_clearance_cell_;
+  const double cnx = clearance_nx_, cny = clearance_ny_;
+  const size_t stride = static_cast<size_t>(clearance_nx_);
+  const uint8_t* const grid = clearance_.data();
+  auto clearance = [&](double x, double y) {
+    const double fx = (x - ox) * inv, fy = (y - oy) * inv;
+    if (!(fx >= 0.0 && fy >= 0.0 && fx < cnx && fy < cny)) return 0.0;
+    return grid[static_cast<size_t>(fy) * stride + static_cast<size_t>(fx)] * kClearanceUnitM;
+  };
+  size_t m = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double clear = clearance(ax[i], ay[i]) + clearance(bx[i], by[i]);
+    const double dx = bx[i] - ax[i], dy = by[i] - ay[i];
+    open[m] = static_cast<uint32_t>(i);
+    m += !(dx * dx + dy * dy < clear * clear);
+  }
+  return m;
+}
+
 double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;

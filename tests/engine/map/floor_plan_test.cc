@@ -120,6 +120,32 @@ TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
   EXPECT_FALSE(plan.StepIsClear(Vec2(5, 5), Vec2(5, INFINITY)));
 }
 
+TEST(FloorPlanTest, ListUnclearStepsListsWhatStepIsClearDoesNotClear) {
+  // The filter's batch form: the same answer for every step, including starts and ends off the
+  // grid and non-finite ones, listed in order.
+  FloorPlanSpec spec = Room();
+  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
+  const FloorPlan plan = MustBuild(spec);
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-2, 2);
+  std::vector<double> ax, ay, bx, by;
+  std::vector<uint32_t> expected;
+  for (uint32_t i = 0; i < 5000; ++i) {
+    ax.push_back(ux(rng));
+    ay.push_back(uy(rng));
+    bx.push_back(ax.back() + step(rng));
+    by.push_back(i % 97 == 0 ? NAN : ay.back() + step(rng));
+    if (!plan.StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]))) expected.push_back(i);
+  }
+  std::vector<uint32_t> open(ax.size());
+  const size_t m =
+      plan.ListUnclearSteps(ax.size(), ax.data(), ay.data(), bx.data(), by.data(), open.data());
+  open.resize(m);
+  EXPECT_EQ(open, expected);
+  EXPECT_GT(m, 500u);              // both kinds occur
+  EXPECT_LT(m, ax.size() - 500u);
+}
+
 TEST(FloorPlanTest, TablesMultiply) {
   const double c = 0.5;
   FloorPlanSpec spec = Room();

@@ -159,6 +159,13 @@ class FloorPlan {
     return dx * dx + dy * dy < clear * clear;
   }
 
+  // StepIsClear for n steps (ax[i], ay[i]) -> (bx[i], by[i]) on this plan at
+  // once: lists in open[0..m) the indices i, ascending, of the steps it does
+  // not clear, and returns m (the particle filter's first wall pass; the
+  // same arithmetic, with the grid's fields loaded once).
+  size_t ListUnclearSteps(size_t n, const double* ax, const double* ay, const double* bx,
+                          const double* by, uint32_t* open) const;
+
   // GetCrossPossibility from the wall lists alone, without the clearance
   // shortcut: the same value.
   double WallCrossPossibility(const Vec2& a, const Vec2& b) const;
