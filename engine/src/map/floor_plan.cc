@@ -711,6 +711,46 @@ size_t FloorPlan::ListUnclearSteps(size_t n, const double* __restrict ax,
   return m;
 }
 
+void FloorPlan::WallCrossPossibilities(size_t m, const uint32_t* __restrict index,
+                                       const double* __restrict ax, const double* __restrict ay,
+                                       const double* __restrict bx, const double* __restrict by,
+                                       double* __restrict out) const {
+  // WallCrossPossibility's fast path (below), in the same order of tests and operations;
+  // every other step goes to it.
+  const double ox = origin_.x(), oy = origin_.y(), inv = inv_cell_;
+  const int nx = nx_, ny = ny_;
+  const double dnx = nx, dny = ny;
+  const uint32_t* const begin = block_begin_.data();
+  const uint32_t* const list = block_segs_.data();
+  const Seg* const segs = segs_.data();
+  const bool blocks = !block_begin_.empty();
+  for (size_t k = 0; k < m; ++k) {
+    const size_t i = index[k];
+    const double x0 = (ax[i] - ox) * inv, y0 = (ay[i] - oy) * inv;
+    const double x1 = (bx[i] - ox) * inv, y1 = (by[i] - oy) * inv;
+    // In the grid (false for non-finite), a != b, and within one 2 x 2 block.
+    if (blocks && (ax[i] != bx[i] || ay[i] != by[i]) && x0 >= 0.0 && y0 >= 0.0 && x1 >= 0.0 &&
+        y1 >= 0.0 && x0 < dnx && x1 < dnx && y0 < dny && y1 < dny) {
+      const int cax = static_cast<int>(x0), cay = static_cast<int>(y0);
+      const int cbx = static_cast<int>(x1), cby = static_cast<int>(y1);
+      const int cx0 = std::min(cax, cbx), cy0 = std::min(cay, cby);
+      if (std::max(cax, cbx) - cx0 <= 1 && std::max(cay, cby) - cy0 <= 1) {
+        const size_t c = static_cast<size_t>(cy0) * nx + cx0;
+        double product = 1.0;
+        for (uint32_t j = begin[c], end = begin[c + 1]; j < end; ++j) {
+          const Seg& s = segs[list[j]];
+          if (!SegCross(ax[i], ay[i], bx[i], by[i], s.ax, s.ay, s.bx, s.by)) continue;
+          product *= s.cross;
+          if (s.cross == 0.0) break;
+        }
+        out[i] = product;
+        continue;
+      }
+    }
+    out[i] = WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
+  }
+}
+
 double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;

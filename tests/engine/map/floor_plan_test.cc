@@ -146,6 +146,46 @@ TEST(FloorPlanTest, ListUnclearStepsListsWhatStepIsClearDoesNotClear) {
   EXPECT_LT(m, ax.size() - 500u);
 }
 
+TEST(FloorPlanTest, WallCrossPossibilitiesAgreeWithOneStepAtATime) {
+  // The batch over listed steps: short steps (one block), long ones, steps off the grid, a
+  // zero step and non-finite ones, across a solid wall and a passable one; unlisted entries
+  // are left alone.
+  FloorPlanSpec spec = Room();
+  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
+  spec.lines.push_back(WallLine{{Vec2(12, 6.37), Vec2(19, 6.37)}, 0.5, 1});
+  const FloorPlan plan = MustBuild(spec);
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-1, 1), far(-8, 8);
+  std::vector<double> ax, ay, bx, by;
+  std::vector<uint32_t> index;
+  for (uint32_t i = 0; i < 20000; ++i) {
+    ax.push_back(ux(rng));
+    ay.push_back(uy(rng));
+    const bool long_step = i % 5 == 0;
+    bx.push_back(ax.back() + (long_step ? far(rng) : step(rng)));
+    by.push_back(ay.back() + (long_step ? far(rng) : step(rng)));
+    if (i % 101 == 0) by.back() = NAN;
+    if (i % 103 == 0) bx.back() = ax.back(), by.back() = ay.back();
+    if (i % 3 != 0) index.push_back(i);
+  }
+  std::vector<double> out(ax.size(), -7.0);
+  plan.WallCrossPossibilities(index.size(), index.data(), ax.data(), ay.data(), bx.data(),
+                              by.data(), out.data());
+  int solid = 0, passable = 0;
+  for (uint32_t i = 0; i < ax.size(); ++i) {
+    if (i % 3 == 0) {
+      EXPECT_EQ(out[i], -7.0);
+      continue;
+    }
+    const double one = plan.WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
+    EXPECT_EQ(out[i], one) << i;
+    solid += one == 0.0;
+    passable += one > 0.0 && one < 1.0;
+  }
+  EXPECT_GT(solid, 1000);
+  EXPECT_GT(passable, 100);
+}
+
 TEST(FloorPlanTest, TablesMultiply) {
   const double c = 0.5;
   FloorPlanSpec spec = Room();

@@ -170,6 +170,14 @@ class FloorPlan {
   // shortcut: the same value.
   double WallCrossPossibility(const Vec2& a, const Vec2& b) const;
 
+  // WallCrossPossibility for the steps i = index[k], k < m, of the arrays
+  // (the particle filter's second wall pass, after ListUnclearSteps):
+  // out[i] = WallCrossPossibility((ax[i], ay[i]), (bx[i], by[i])), the
+  // usual short step's one block list read with the grid's fields in locals.
+  void WallCrossPossibilities(size_t m, const uint32_t* index, const double* ax,
+                              const double* ay, const double* bx, const double* by,
+                              double* out) const;
+
   // Same value by testing every wall (the reference for tests). O(walls).
   double GetCrossPossibilityBruteForce(const Vec2& a, const Vec2& b) const;
 
