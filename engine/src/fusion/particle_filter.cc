@@ -78,6 +78,11 @@ struct Scratch {
   }
 };
 
+// The effective sample size 1 / sum w^2 of normalised weights from that sum (0 for 0).
+double EssOfSquares(double sum_of_squares) {
+  return sum_of_squares > 0 ? 1.0 / sum_of_squares : 0.0;
+}
+
 Scratch& ThreadScratch() {
   thread_local Scratch scratch;
   return scratch;
@@ -289,11 +294,15 @@ void ParticleFilter::Step(const StepInput& step) {
     return;
   }
   collapsed_ = false;
-  std::copy(t.x.begin(), t.x.end(), x_.begin());
-  std::copy(t.y.begin(), t.y.end(), y_.begin());
+  x_.swap(t.x);  // the moved cloud; the scratch takes the old buffers
+  y_.swap(t.y);
   const double inv_sum = 1.0 / sum;
-  for (size_t i = 0; i < n; ++i) w_[i] = new_w[i] * inv_sum;
-  MaybeResample();
+  double s2 = 0;  // EffectiveSampleSize's sum, in the same order
+  for (size_t i = 0; i < n; ++i) {
+    w_[i] = new_w[i] * inv_sum;
+    s2 += w_[i] * w_[i];
+  }
+  MaybeResample(EssOfSquares(s2));
 }
 
 int ParticleFilter::SnapHeadings(const AxesAt& axes, double max_snap_rad) {
@@ -412,12 +421,14 @@ void ParticleFilter::Normalize() {
 double ParticleFilter::EffectiveSampleSize() const {
   double s2 = 0;
   for (double w : w_) s2 += w * w;
-  return s2 > 0 ? 1.0 / s2 : 0.0;
+  return EssOfSquares(s2);
 }
 
-void ParticleFilter::MaybeResample() {
-  if (EffectiveSampleSize() < options_.resample_ess_fraction * x_.size()) Resample();
+void ParticleFilter::MaybeResample(double ess) {
+  if (ess < options_.resample_ess_fraction * x_.size()) Resample();
 }
+
+void ParticleFilter::MaybeResample() { MaybeResample(EffectiveSampleSize()); }
 
 int ParticleFilter::KldTarget(int bins) const {
   if (bins <= 1) return options_.min_particles;

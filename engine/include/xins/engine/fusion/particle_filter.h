@@ -247,6 +247,7 @@ class ParticleFilter {
   // The floor index holding the most weight, and that weight (if asked).
   int MostProbableFloor(double* probability) const;
   void MaybeResample();
+  void MaybeResample(double ess);  // with the effective sample size already known
   void Resample();
   int KldTarget(int bins) const;
   // A hypothesis's fallback point: its centre projected onto the walkable area, computed for
