@@ -32,9 +32,9 @@ int64_t FloorToInt(double v) {
 // that live only within one call are the thread's, not each filter's, and a
 // server with thousands of sessions keeps one set per worker thread.
 struct Scratch {
-  std::vector<double> noise, x, y, offset, scale, vem_w, w, wall_p, alias_prob;
+  std::vector<double> noise, x, y, offset, scale, vem_w, w, wall_p, cdf;
   std::vector<int> floor;
-  std::vector<uint32_t> open, alias, small, large;
+  std::vector<uint32_t> open;
   // KLD-sampling's set of occupied bins: open addressing, stamped per
   // resampling so that it is never cleared; grown at half load.
   struct BinSlot {
@@ -442,43 +442,29 @@ int ParticleFilter::KldTarget(int bins) const {
 void ParticleFilter::Resample() {
   const size_t n = x_.size();
   Scratch& t = ThreadScratch();
-  // Walker's alias table (Vose's construction): one uniform per draw. Cell j
-  // keeps particle j with probability prob[j], else gives alias[j].
-  std::vector<double>& prob = t.alias_prob;
-  std::vector<uint32_t>& alias = t.alias;
-  prob.resize(n);
-  alias.resize(n);
-  t.small.clear();
-  t.large.clear();
+  // Systematic draws (one uniform per chunk of k: the points (u + j) / k of the weights'
+  // cumulative sum, walked in one pass). cdf[j] is the sum of w_[0..j].
+  std::vector<double>& cdf = t.cdf;
+  cdf.resize(n);
   double total = 0;
-  for (double w : w_) total += w;
-  const double to_scaled = total > 0 ? n / total : 0.0;  // no weight at all: keep everyone
-  for (size_t j = 0; j < n; ++j) {
-    prob[j] = total > 0 ? w_[j] * to_scaled : 1.0;
-    alias[j] = static_cast<uint32_t>(j);
-    (prob[j] < 1.0 ? t.small : t.large).push_back(static_cast<uint32_t>(j));
-  }
-  while (!t.small.empty() && !t.large.empty()) {
-    const uint32_t s = t.small.back(), l = t.large.back();
-    t.small.pop_back();
-    alias[s] = l;
-    prob[l] -= 1.0 - prob[s];
-    if (prob[l] < 1.0) {
-      t.large.pop_back();
-      t.small.push_back(l);
+  for (size_t j = 0; j < n; ++j) cdf[j] = total += w_[j];
+  const bool no_weight = !(total > 0);  // keep everyone alike
+  auto draw_chunk = [&](uint32_t* out, size_t k) {
+    const double step = (no_weight ? static_cast<double>(n) : total) / static_cast<double>(k);
+    double u = Uniform() * step;
+    size_t j = 0;
+    for (size_t d = 0; d < k; ++d, u += step) {
+      if (no_weight) {
+        out[d] = static_cast<uint32_t>(std::min(static_cast<size_t>(u), n - 1));
+        continue;
+      }
+      while (j + 1 < n && cdf[j] <= u) ++j;
+      out[d] = static_cast<uint32_t>(j);
     }
-  }
-  for (uint32_t j : t.small) prob[j] = 1.0;  // rounding leftovers
-  for (uint32_t j : t.large) prob[j] = 1.0;
-  auto draw = [&]() -> size_t {
-    const double u = Uniform() * n;
-    const size_t j = std::min(static_cast<size_t>(u), n - 1);
-    return u - j < prob[j] ? j : alias[j];
   };
   // KLD-sampling: draw until the count reaches the bound for the bins seen. The bound only
-  // grows, so the draws come in chunks of (bound - count): none of a chunk could have stopped
-  // the loop early, and the draws, their order and the stopping point are those of one draw at
-  // a time. Each chunk is drawn, then binned; the particles are gathered at the end.
+  // grows, so the draws come in chunks of (bound - count), each a systematic sample of the
+  // whole cloud; each chunk is drawn, then binned; the particles are gathered at the end.
   t.NewBinSet();
   const double inv_bin = 1.0 / options_.bin_size_m;
   const double inv_heading = 1.0 / options_.bin_heading_rad;
@@ -490,7 +476,7 @@ void ParticleFilter::Resample() {
   while (pick.size() < std::min(target, max_particles)) {
     const size_t from = pick.size();
     pick.resize(std::min(target, max_particles));
-    for (size_t k = from; k < pick.size(); ++k) pick[k] = static_cast<uint32_t>(draw());
+    draw_chunk(pick.data() + from, pick.size() - from);
     if (options_.fixed_count) break;
     for (size_t k = from; k < pick.size(); ++k) {
       const size_t i = pick[k];

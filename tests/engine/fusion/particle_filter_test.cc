@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -203,6 +204,50 @@ TEST(ParticleFilterTest, KldAdaptsTheParticleCountWithinBounds) {
   o.initial_particles = 1000;
   const RunResult fixed = RunLaps(plan, o, 5, 2, 0.0);
   EXPECT_EQ(fixed.final_particles, 1000);
+}
+
+// A likelihood of x alone: a Gaussian of 1 m about x = 4.
+struct XGaussian : XSignalLikelihood {
+  double LogLikelihood(int, double x, double) const override {
+    return -0.5 * (x - 4.0) * (x - 4.0);
+  }
+};
+
+TEST(ParticleFilterTest, ResamplingIsSystematic) {
+  // After a correction that forces resampling, a fixed-count cloud of n holds each particle
+  // floor(n w) or ceil(n w) times (systematic sampling; independent draws would give a particle
+  // of n w = 0.5 three copies now and then, and drop some of n w = 1.5).
+  const FloorPlan plan = CorridorPlan();
+  ParticleFilterOptions o;
+  o.fixed_count = true;
+  o.min_particles = o.initial_particles = o.max_particles = 2000;
+  ParticleFilter filter({&plan}, o, 3);
+  PositionHypothesis h;
+  h.position = Vec2(1.0, 8.0);
+  h.sigma_m = 3.0;
+  ASSERT_TRUE(filter.Initialize({h}));
+  const size_t n = static_cast<size_t>(filter.size());
+  ASSERT_EQ(n, 2000u);
+  const std::vector<double> x0 = filter.x(), y0 = filter.y();
+  std::vector<double> w(n);
+  double total = 0;
+  for (size_t i = 0; i < n; ++i) total += w[i] = std::exp(XGaussian().LogLikelihood(0, x0[i], 0));
+  filter.Observe(XGaussian(), 1.0);
+  ASSERT_EQ(static_cast<size_t>(filter.size()), n);
+  std::map<std::pair<double, double>, int> copies;
+  for (size_t i = 0; i < n; ++i) ++copies[{filter.x()[i], filter.y()[i]}];
+  int checked = 0, several = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double expected = n * w[i] / total;
+    const auto it = copies.find({x0[i], y0[i]});
+    const int c = it == copies.end() ? 0 : it->second;
+    EXPECT_GE(c, std::floor(expected - 1e-6)) << i << " expected " << expected;
+    EXPECT_LE(c, std::ceil(expected + 1e-6)) << i << " expected " << expected;
+    ++checked;
+    several += c >= 2;
+  }
+  EXPECT_EQ(checked, 2000);
+  EXPECT_GT(several, 100);  // the correction did resample
 }
 
 TEST(ParticleFilterTest, DeterministicGivenTheSeed) {

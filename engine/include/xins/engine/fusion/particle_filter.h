@@ -41,6 +41,8 @@
 // k = the number of histogram bins (bin_size_m x bin_size_m x bin_heading x
 // floor) with support, clamped to [min_particles, max_particles]. A converged
 // posterior needs few particles; a spread one (start-up, ambiguity) many.
+// The draws are systematic (Kitagawa 1996; "Speed" below), made in chunks of
+// (bound - count) until the count meets the bound of the bins seen so far.
 //
 // Lifecycle: Initialize from position hypotheses (WiFi), spread over the
 // walkable area. Recovery re-seeds from the hypotheses the caller passes to
@@ -60,9 +62,12 @@
 // to vectorise (src/fusion/step_kernel.h); the walls, first the clearance grid's test
 // (FloorPlan::StepIsClear) listing without a branch the steps it does not
 // clear, then the wall lists for those only; then the weights. A WiFi
-// correction's weight update is vectorised the same way. Resampling draws from Walker's alias table
-// (O(1) per draw) and keeps KLD's occupied bins in a stamped open-addressing
-// set. The buffers that live within one call are per thread, so a filter's
+// correction's weight update is vectorised the same way. Resampling is
+// systematic (one uniform per chunk of draws, the chunk's evenly spaced
+// points walked along the cumulative weights in one pass; lower variance than
+// independent draws, and branch-light), KLD's bound met chunk by chunk, each
+// chunk the bound less the count so far, with KLD's occupied bins in a stamped
+// open-addressing set. The buffers that live within one call are per thread, so a filter's
 // memory is its particles' (44 bytes each), trimmed after the cloud shrinks.
 //
 // Deterministic given the seed: one FilterRng (random.h), no global state.
