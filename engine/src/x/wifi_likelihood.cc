@@ -252,7 +252,7 @@ void WifiLikelihood::PointLogProbabilities(const PreparedScan& scan, const doubl
   // The heard terms, AP by AP (RawLogProbabilityAt's loop, transposed): the AP's cells at every
   // point, then its terms in one batch (a non-finite point's sums are replaced below).
   for (const PreparedScan::Heard& h : scan.heard) {
-    for (size_t i = 0; i < n; ++i) packed[i] = finite[i] ? packed_at(h, i) : 0;
+    packed_at(h, packed.data());
     wifi_terms::AccumulatePackedTerms(TermsOf(h), n, packed.data(), outside_lp.data(), sum,
                                       heard_miss.data(), term.data(), miss_term.data(),
                                       flag.data(), index.data(), stored.data());
@@ -281,9 +281,8 @@ void WifiLikelihood::LookupLogProbabilities(const PreparedScan& scan, const doub
   }
   PointLogProbabilities(
       scan, xs, ys, n,
-      [&](const PreparedScan::Heard& h, size_t i) {
-        uint32_t packed = 0;
-        return model_->LookupPackedAtCell(scan.floor, h.ap, ci[i], cj[i], &packed) ? packed : 0u;
+      [&](const PreparedScan::Heard& h, uint32_t* packed) {
+        model_->LookupPackedAtCells(scan.floor, h.ap, n, ci.data(), cj.data(), packed);
       },
       sum);
 }
@@ -304,8 +303,8 @@ void WifiLikelihood::LatticeLogProbabilities(const PreparedScan& scan,
   // The lookups' sum, with the cells read from the lattice.
   PointLogProbabilities(
       scan, xs.data(), ys.data(), n,
-      [&](const PreparedScan::Heard& h, size_t k) {
-        return lattice.At(scan.floor, h.ap, is[k], js[k]);
+      [&](const PreparedScan::Heard& h, uint32_t* packed) {
+        lattice.AtMany(scan.floor, h.ap, n, is.data(), js.data(), packed);
       },
       out->data());
 }

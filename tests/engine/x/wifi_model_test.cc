@@ -124,6 +124,39 @@ TEST(WifiModelTest, KeepsOnlyApsWithEnoughFingerprintsAndStoresSupportOnly) {
   EXPECT_GT(model.MemoryBytes(), model.NumStoredCells() * 4);
 }
 
+TEST(WifiModelTest, BatchLookupsAgreeWithOneCellAtATime) {
+  // LookupPackedAtCells and Lattice::AtMany (the likelihood's per-AP batches) against
+  // LookupPackedAtCell and At, over cells inside, at the edge of and outside each AP's support,
+  // negative ones included.
+  SyntheticWorld world = EightApWorld();
+  std::mt19937 rng(6);
+  std::vector<Fingerprint> fps = world.Survey(0, 2.0, 0.5, &rng);
+  for (int k = 0; k < 6; ++k) fps[k].scan.entries.push_back({99, -60, 2412, 0});  // a small support
+  WifiModelOptions o;
+  o.min_fingerprints_per_ap = 2;
+  const WifiModel model = BuildOrDie(world, fps, o);
+  const WifiModel::Lattice* lattice = model.LatticeOf(2.0);
+  ASSERT_NE(lattice, nullptr);
+  std::uniform_int_distribution<int> ci(-3, model.grid_nx(0) + 3), cj(-3, model.grid_ny(0) + 3);
+  std::vector<int> is, js;
+  for (int k = 0; k < 5000; ++k) is.push_back(ci(rng)), js.push_back(cj(rng));
+  int stored = 0, none = 0;
+  for (int ap = 0; ap < model.num_aps(0); ++ap) {
+    std::vector<uint32_t> batch(is.size()), lattice_batch(is.size());
+    model.LookupPackedAtCells(0, ap, is.size(), is.data(), js.data(), batch.data());
+    lattice->AtMany(0, ap, is.size(), is.data(), js.data(), lattice_batch.data());
+    for (size_t k = 0; k < is.size(); ++k) {
+      uint32_t one = 0;
+      if (!model.LookupPackedAtCell(0, ap, is[k], js[k], &one)) one = 0;
+      EXPECT_EQ(batch[k], one) << ap << " " << is[k] << " " << js[k];
+      EXPECT_EQ(lattice_batch[k], lattice->At(0, ap, is[k], js[k]));
+      ++(one != 0 ? stored : none);
+    }
+  }
+  EXPECT_GT(stored, 1000);
+  EXPECT_GT(none, 1000);
+}
+
 TEST(WifiModelTest, StaleEntriesAreDropped) {
   const SyntheticWorld world = EightApWorld();
   std::mt19937 rng(5);

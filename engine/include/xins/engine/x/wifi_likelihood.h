@@ -192,8 +192,9 @@ class WifiLikelihood {
   // (wifi_terms.h's convention).
   uint32_t PackedCellAt(const PreparedScan& scan, int ap, double x, double y) const;
   // The AP-major sum over n points (RawLogProbabilityAt's loop, transposed), with the
-  // nearest-cell terms: packed_at(h, i) gives AP h's packed cell at point i (the lookups' or
-  // the lattice's; 0 where not stored); non-finite points get the floor.
+  // nearest-cell terms: packed_at(h, packed) writes AP h's packed cell at every point (the
+  // lookups' or the lattice's; 0 where not stored, as at a non-finite point, whose sum is the
+  // floor anyway).
   template <typename PackedAt>
   void PointLogProbabilities(const PreparedScan& scan, const double* xs, const double* ys,
                              size_t n, PackedAt packed_at, double* sum) const;

@@ -175,6 +175,28 @@ class WifiModel {
     }
     return Packed(g, i, j, packed);
   }
+  // LookupPackedAtCell at n cells (i[k], j[k]) of one AP, with its grid's fields loaded once:
+  // out[k] the packed cell, 0 where none is stored.
+  void LookupPackedAtCells(int floor, int ap, size_t n, const int* __restrict i,
+                           const int* __restrict j, uint32_t* __restrict out) const {
+    const ApGrid& g = floors_[floor].aps[ap];
+    constexpr int T = kTileCells;
+    const int32_t i0 = g.i0, j0 = g.j0, t0 = g.t0, u0 = g.u0;
+    const unsigned nx = static_cast<unsigned>(g.nx), ny = static_cast<unsigned>(g.ny);
+    const size_t tnx = static_cast<size_t>(g.tnx);
+    const int32_t* const tiles = g.tile_offset.data();
+    const uint32_t* const cells = g.cells.data();
+    for (size_t k = 0; k < n; ++k) {
+      const int ci = i[k], cj = j[k];
+      if (ci < 0 || cj < 0 || static_cast<unsigned>(ci - i0) >= nx ||
+          static_cast<unsigned>(cj - j0) >= ny) {
+        out[k] = 0;
+        continue;
+      }
+      const int32_t off = tiles[static_cast<size_t>(cj / T - u0) * tnx + (ci / T - t0)];
+      out[k] = off < 0 ? 0u : cells[off + (cj % T) * T + (ci % T)];
+    }
+  }
   // A packed cell's fields: mean in 0.5 dB steps from -128 dBm (bits 0-7),
   // sigma in 0.25 dB steps (bits 8-15), p_heard in 1/65535 steps (bits 16-31).
   static Cell Decode(uint32_t v) {
@@ -236,6 +258,18 @@ class WifiModel {
       const unsigned di = static_cast<unsigned>(i - a.i0), dj = static_cast<unsigned>(j - a.j0);
       if (di >= static_cast<unsigned>(a.nx) || dj >= static_cast<unsigned>(a.ny)) return 0;
       return a.cells[static_cast<size_t>(dj) * a.nx + di];
+    }
+    // At for n points (i[k], j[k]) of one AP, with its fields loaded once.
+    void AtMany(int floor, int ap, size_t n, const int* __restrict i, const int* __restrict j,
+                uint32_t* __restrict out) const {
+      const Ap& a = floors[floor][ap];
+      const int32_t i0 = a.i0, j0 = a.j0;
+      const unsigned nx = static_cast<unsigned>(a.nx), ny = static_cast<unsigned>(a.ny);
+      const uint32_t* const cells = a.cells.data();
+      for (size_t k = 0; k < n; ++k) {
+        const unsigned di = static_cast<unsigned>(i[k] - i0), dj = static_cast<unsigned>(j[k] - j0);
+        out[k] = di < nx && dj < ny ? cells[static_cast<size_t>(dj) * nx + di] : 0u;
+      }
     }
   };
   // The lattice of step s (> 0), built on first use and kept with the model
