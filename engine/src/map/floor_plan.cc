@@ -724,30 +724,52 @@ void FloorPlan::WallCrossPossibilities(size_t m, const uint32_t* __restrict inde
   const uint32_t* const list = block_segs_.data();
   const Seg* const segs = segs_.data();
   const bool blocks = !block_begin_.empty();
-  for (size_t k = 0; k < m; ++k) {
-    const size_t i = index[k];
-    const double x0 = (ax[i] - ox) * inv, y0 = (ay[i] - oy) * inv;
-    const double x1 = (bx[i] - ox) * inv, y1 = (by[i] - oy) * inv;
-    // In the grid (false for non-finite), a != b, and within one 2 x 2 block.
-    if (blocks && (ax[i] != bx[i] || ay[i] != by[i]) && x0 >= 0.0 && y0 >= 0.0 && x1 >= 0.0 &&
-        y1 >= 0.0 && x0 < dnx && x1 < dnx && y0 < dny && y1 < dny) {
-      const int cax = static_cast<int>(x0), cay = static_cast<int>(y0);
-      const int cbx = static_cast<int>(x1), cby = static_cast<int>(y1);
+  // In chunks, two passes: without a branch, each step's block (or none: the general path) and
+  // its list, empty lists answered at once (1: half the blocks a filter's step meets hold no
+  // wall) and the rest listed; then the walls of those.
+  constexpr size_t kChunk = 256;
+  uint32_t pending[kChunk], first[kChunk], last[kChunk];
+  uint8_t general[kChunk];
+  for (size_t k0 = 0; k0 < m; k0 += kChunk) {
+    const size_t km = std::min(kChunk, m - k0);
+    size_t pm = 0;
+    for (size_t k = k0; k < k0 + km; ++k) {
+      const size_t i = index[k];
+      const double x0 = (ax[i] - ox) * inv, y0 = (ay[i] - oy) * inv;
+      const double x1 = (bx[i] - ox) * inv, y1 = (by[i] - oy) * inv;
+      // In the grid (false for non-finite) and a != b ...
+      const bool in_grid = blocks & ((ax[i] != bx[i]) | (ay[i] != by[i])) & (x0 >= 0.0) &
+                           (y0 >= 0.0) & (x1 >= 0.0) & (y1 >= 0.0) & (x0 < dnx) & (x1 < dnx) &
+                           (y0 < dny) & (y1 < dny);
+      const int cax = static_cast<int>(in_grid ? x0 : 0.0), cay = static_cast<int>(in_grid ? y0 : 0.0);
+      const int cbx = static_cast<int>(in_grid ? x1 : 0.0), cby = static_cast<int>(in_grid ? y1 : 0.0);
       const int cx0 = std::min(cax, cbx), cy0 = std::min(cay, cby);
-      if (std::max(cax, cbx) - cx0 <= 1 && std::max(cay, cby) - cy0 <= 1) {
-        const size_t c = static_cast<size_t>(cy0) * nx + cx0;
-        double product = 1.0;
-        for (uint32_t j = begin[c], end = begin[c + 1]; j < end; ++j) {
-          const Seg& s = segs[list[j]];
-          if (!SegCross(ax[i], ay[i], bx[i], by[i], s.ax, s.ay, s.bx, s.by)) continue;
-          product *= s.cross;
-          if (s.cross == 0.0) break;
-        }
-        out[i] = product;
+      // ... and within one 2 x 2 block.
+      const bool fast = in_grid & (std::max(cax, cbx) - cx0 <= 1) & (std::max(cay, cby) - cy0 <= 1);
+      const size_t c = static_cast<size_t>(cy0) * nx + cx0;  // 0 when not in the grid
+      const uint32_t b = blocks ? begin[c] : 0, e = blocks ? begin[c + 1] : 0;
+      out[i] = 1.0;
+      pending[pm] = static_cast<uint32_t>(i);
+      first[pm] = b;
+      last[pm] = e;
+      general[pm] = !fast;
+      pm += !fast | (b != e);
+    }
+    for (size_t q = 0; q < pm; ++q) {
+      const size_t i = pending[q];
+      if (general[q]) {
+        out[i] = WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
         continue;
       }
+      double product = 1.0;
+      for (uint32_t j = first[q]; j < last[q]; ++j) {
+        const Seg& s = segs[list[j]];
+        if (!SegCross(ax[i], ay[i], bx[i], by[i], s.ax, s.ay, s.bx, s.by)) continue;
+        product *= s.cross;
+        if (s.cross == 0.0) break;
+      }
+      out[i] = product;
     }
-    out[i] = WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
   }
 }
 
