@@ -57,15 +57,21 @@ TEST(FloorPlanTest, SolidWallIsZeroOpenSpaceIsOne) {
   EXPECT_EQ(plan.GetCrossPossibility(Vec2(1, 1), Vec2(INFINITY, 2)), 0.0);
 }
 
+// The room with a solid wall line at x = 10 and, off the grid's alignment, a passable one at
+// y = 6.37.
+FloorPlanSpec RoomWithTwoWalls() {
+  FloorPlanSpec spec = Room();
+  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
+  spec.lines.push_back(WallLine{{Vec2(12, 6.37), Vec2(19, 6.37)}, 0.5, 1});
+  return spec;
+}
+
 TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
   // A wall line at x = 10 (and, off-grid-aligned, one at y = 6.37) in the room: steps that stop
   // just short of a wall and steps that reach just past it, from starts at every distance up to
   // the 1.5 m cap and beyond, in every fine cell's position. The shortcut answers 1 only for steps
   // shorter than a lower bound of the start's distance to the walls, so it agrees with the walls.
-  FloorPlanSpec spec = Room();
-  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
-  spec.lines.push_back(WallLine{{Vec2(12, 6.37), Vec2(19, 6.37)}, 0.5, 1});
-  const FloorPlan plan = MustBuild(spec);
+  const FloorPlan plan = MustBuild(RoomWithTwoWalls());
   // The grid's clearance is a lower bound of the distance to the nearest wall, and a tight one
   // (within a fine cell's diagonal and the centimetre rounding) below the 1.5 m cap.
   std::mt19937_64 rng(5);
@@ -123,9 +129,7 @@ TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
 TEST(FloorPlanTest, ListUnclearStepsListsWhatStepIsClearDoesNotClear) {
   // The filter's batch form: the same answer for every step, including starts and ends off the
   // grid and non-finite ones, listed in order.
-  FloorPlanSpec spec = Room();
-  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
-  const FloorPlan plan = MustBuild(spec);
+  const FloorPlan plan = MustBuild(RoomWithTwoWalls());
   std::mt19937_64 rng(8);
   std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-2, 2);
   std::vector<double> ax, ay, bx, by;
@@ -150,10 +154,7 @@ TEST(FloorPlanTest, WallCrossPossibilitiesAgreeWithOneStepAtATime) {
   // The batch over listed steps: short steps (one block), long ones, steps off the grid, a
   // zero step and non-finite ones, across a solid wall and a passable one; unlisted entries
   // are left alone.
-  FloorPlanSpec spec = Room();
-  spec.lines.push_back(WallLine{{Vec2(10, 1), Vec2(10, 9)}, 0.0, 0});
-  spec.lines.push_back(WallLine{{Vec2(12, 6.37), Vec2(19, 6.37)}, 0.5, 1});
-  const FloorPlan plan = MustBuild(spec);
+  const FloorPlan plan = MustBuild(RoomWithTwoWalls());
   std::mt19937_64 rng(9);
   std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-1, 1), far(-8, 8);
   std::vector<double> ax, ay, bx, by;
