@@ -687,26 +687,25 @@ inline bool FloorPlan::TryVisitCell(int cell, const Vec2& a, const Vec2& b,
   return true;
 }
 
+inline double FloorPlan::BlockListProduct(uint32_t first, uint32_t last, double ax, double ay,
+                                          double bx, double by) const {
+  double product = 1.0;
+  for (uint32_t k = first; k < last; ++k) {
+    const Seg& s = segs_[block_segs_[k]];
+    if (!SegCross(ax, ay, bx, by, s.ax, s.ay, s.bx, s.by)) continue;
+    if (s.cross == 0.0) return 0.0;
+    product *= s.cross;
+  }
+  return product;
+}
+
 size_t FloorPlan::ListUnclearSteps(size_t n, const double* __restrict ax,
                                    const double* __restrict ay, const double* __restrict bx,
                                    const double* __restrict by, uint32_t* __restrict open) const {
-  // ClearanceAt's arithmetic with its fields in locals (a store to open could otherwise alias
-  // them, and each step would reload them).
-  const double ox = origin_.x(), oy = origin_.y(), inv = inv_clearance_cell_;
-  const double cnx = clearance_nx_, cny = clearance_ny_;
-  const size_t stride = static_cast<size_t>(clearance_nx_);
-  const uint8_t* const grid = clearance_.data();
-  auto clearance = [&](double x, double y) {
-    const double fx = (x - ox) * inv, fy = (y - oy) * inv;
-    if (!(fx >= 0.0 && fy >= 0.0 && fx < cnx && fy < cny)) return 0.0;
-    return grid[static_cast<size_t>(fy) * stride + static_cast<size_t>(fx)] * kClearanceUnitM;
-  };
   size_t m = 0;
   for (size_t i = 0; i < n; ++i) {
-    const double clear = clearance(ax[i], ay[i]) + clearance(bx[i], by[i]);
-    const double dx = bx[i] - ax[i], dy = by[i] - ay[i];
     open[m] = static_cast<uint32_t>(i);
-    m += !(dx * dx + dy * dy < clear * clear);
+    m += !StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
   }
   return m;
 }
@@ -721,8 +720,6 @@ void FloorPlan::WallCrossPossibilities(size_t m, const uint32_t* __restrict inde
   const int nx = nx_, ny = ny_;
   const double dnx = nx, dny = ny;
   const uint32_t* const begin = block_begin_.data();
-  const uint32_t* const list = block_segs_.data();
-  const Seg* const segs = segs_.data();
   const bool blocks = !block_begin_.empty();
   // In chunks, two passes: without a branch, each step's block (or none: the general path) and
   // its list, empty lists answered at once (1: half the blocks a filter's step meets hold no
@@ -761,14 +758,7 @@ void FloorPlan::WallCrossPossibilities(size_t m, const uint32_t* __restrict inde
         out[i] = WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
         continue;
       }
-      double product = 1.0;
-      for (uint32_t j = first[q]; j < last[q]; ++j) {
-        const Seg& s = segs[list[j]];
-        if (!SegCross(ax[i], ay[i], bx[i], by[i], s.ax, s.ay, s.bx, s.by)) continue;
-        product *= s.cross;
-        if (s.cross == 0.0) break;
-      }
-      out[i] = product;
+      out[i] = BlockListProduct(first[q], last[q], ax[i], ay[i], bx[i], by[i]);
     }
   }
 }
@@ -801,14 +791,7 @@ double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
     if (cx1 - cx0 <= 1 && cy1 - cy0 <= 1) {
       if (!block_begin_.empty()) {  // one list: the block's walls, each once
         const size_t c = static_cast<size_t>(cy0) * nx_ + cx0;
-        const uint32_t end = block_begin_[c + 1];
-        for (uint32_t k = block_begin_[c]; k < end; ++k) {
-          const Seg& s = segs_[block_segs_[k]];
-          if (!SegCross(a.x(), a.y(), b.x(), b.y(), s.ax, s.ay, s.bx, s.by)) continue;
-          if (s.cross == 0.0) return 0.0;
-          product *= s.cross;
-        }
-        return product;
+        return BlockListProduct(block_begin_[c], block_begin_[c + 1], a.x(), a.y(), b.x(), b.y());
       }
       for (int cy = cy0; cy <= cy1; ++cy) {
         for (int cx = cx0; cx <= cx1; ++cx) {

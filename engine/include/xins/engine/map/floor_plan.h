@@ -246,6 +246,10 @@ class FloorPlan {
 
   int CellIndexClamped(double x, double y) const;
   bool CellWalkable(int cell, const Vec2& p) const;
+  // The product of the crossing possibilities of the walls in block_segs_[first, last) that
+  // a->b crosses; 0 at the first solid one (WallCrossPossibility's one-block fast path).
+  double BlockListProduct(uint32_t first, uint32_t last, double ax, double ay, double bx,
+                          double by) const;
   bool TryVisitCell(int cell, const Vec2& a, const Vec2& b, double* product,
                     uint32_t* counted, int* num_counted, bool* overflow) const;
 

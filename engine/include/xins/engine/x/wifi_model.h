@@ -169,32 +169,16 @@ class WifiModel {
   }
   bool LookupPackedAtCell(int floor, int ap, int i, int j, uint32_t* packed) const {
     const ApGrid& g = floors_[floor].aps[ap];
-    if (i < 0 || j < 0 || static_cast<unsigned>(i - g.i0) >= static_cast<unsigned>(g.nx) ||
-        static_cast<unsigned>(j - g.j0) >= static_cast<unsigned>(g.ny)) {
-      return false;
-    }
-    return Packed(g, i, j, packed);
+    return InSupportBox(g, i, j) && Packed(g, i, j, packed);
   }
-  // LookupPackedAtCell at n cells (i[k], j[k]) of one AP, with its grid's fields loaded once:
-  // out[k] the packed cell, 0 where none is stored.
+  // LookupPackedAtCell at n cells (i[k], j[k]) of one AP, the grid found once: out[k] the packed
+  // cell, 0 where none is stored.
   void LookupPackedAtCells(int floor, int ap, size_t n, const int* __restrict i,
                            const int* __restrict j, uint32_t* __restrict out) const {
     const ApGrid& g = floors_[floor].aps[ap];
-    constexpr int T = kTileCells;
-    const int32_t i0 = g.i0, j0 = g.j0, t0 = g.t0, u0 = g.u0;
-    const unsigned nx = static_cast<unsigned>(g.nx), ny = static_cast<unsigned>(g.ny);
-    const size_t tnx = static_cast<size_t>(g.tnx);
-    const int32_t* const tiles = g.tile_offset.data();
-    const uint32_t* const cells = g.cells.data();
     for (size_t k = 0; k < n; ++k) {
-      const int ci = i[k], cj = j[k];
-      if (ci < 0 || cj < 0 || static_cast<unsigned>(ci - i0) >= nx ||
-          static_cast<unsigned>(cj - j0) >= ny) {
-        out[k] = 0;
-        continue;
-      }
-      const int32_t off = tiles[static_cast<size_t>(cj / T - u0) * tnx + (ci / T - t0)];
-      out[k] = off < 0 ? 0u : cells[off + (cj % T) * T + (ci % T)];
+      uint32_t v;
+      out[k] = InSupportBox(g, i[k], j[k]) && Packed(g, i[k], j[k], &v) ? v : 0u;
     }
   }
   // A packed cell's fields: mean in 0.5 dB steps from -128 dBm (bits 0-7),
@@ -253,23 +237,17 @@ class WifiModel {
     double step_m = 0.0;
     std::vector<std::vector<Ap>> floors;  // [floor][ap]
     // The packed cell of `ap` at lattice point (i, j), 0 if none.
-    uint32_t At(int floor, int ap, int i, int j) const {
-      const Ap& a = floors[floor][ap];
-      const unsigned di = static_cast<unsigned>(i - a.i0), dj = static_cast<unsigned>(j - a.j0);
-      if (di >= static_cast<unsigned>(a.nx) || dj >= static_cast<unsigned>(a.ny)) return 0;
-      return a.cells[static_cast<size_t>(dj) * a.nx + di];
-    }
-    // At for n points (i[k], j[k]) of one AP, with its fields loaded once.
+    uint32_t At(int floor, int ap, int i, int j) const { return At(floors[floor][ap], i, j); }
+    // At for n points (i[k], j[k]) of one AP, the AP found once.
     void AtMany(int floor, int ap, size_t n, const int* __restrict i, const int* __restrict j,
                 uint32_t* __restrict out) const {
       const Ap& a = floors[floor][ap];
-      const int32_t i0 = a.i0, j0 = a.j0;
-      const unsigned nx = static_cast<unsigned>(a.nx), ny = static_cast<unsigned>(a.ny);
-      const uint32_t* const cells = a.cells.data();
-      for (size_t k = 0; k < n; ++k) {
-        const unsigned di = static_cast<unsigned>(i[k] - i0), dj = static_cast<unsigned>(j[k] - j0);
-        out[k] = di < nx && dj < ny ? cells[static_cast<size_t>(dj) * nx + di] : 0u;
-      }
+      for (size_t k = 0; k < n; ++k) out[k] = At(a, i[k], j[k]);
+    }
+    static uint32_t At(const Ap& a, int i, int j) {
+      const unsigned di = static_cast<unsigned>(i - a.i0), dj = static_cast<unsigned>(j - a.j0);
+      if (di >= static_cast<unsigned>(a.nx) || dj >= static_cast<unsigned>(a.ny)) return 0;
+      return a.cells[static_cast<size_t>(dj) * a.nx + di];
     }
   };
   // The lattice of step s (> 0), built on first use and kept with the model
@@ -308,6 +286,11 @@ class WifiModel {
   };
 
   void BuildIndexes();
+  // Whether absolute cell (i, j) is in the AP's support box.
+  static bool InSupportBox(const ApGrid& g, int i, int j) {
+    return i >= 0 && j >= 0 && static_cast<unsigned>(i - g.i0) < static_cast<unsigned>(g.nx) &&
+           static_cast<unsigned>(j - g.j0) < static_cast<unsigned>(g.ny);
+  }
   // Packed value of absolute cell (i, j) of `ap` if stored (caller checks
   // that (i, j) is in the AP's cell box).
   static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value) {
