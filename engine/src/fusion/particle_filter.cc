@@ -448,16 +448,15 @@ void ParticleFilter::Resample() {
   cdf.resize(n);
   double total = 0;
   for (size_t j = 0; j < n; ++j) cdf[j] = total += w_[j];
-  const bool no_weight = !(total > 0);  // keep everyone alike
+  if (!(total > 0)) {  // no weight at all: keep everyone alike
+    for (size_t j = 0; j < n; ++j) cdf[j] = static_cast<double>(j + 1);
+    total = static_cast<double>(n);
+  }
   auto draw_chunk = [&](uint32_t* out, size_t k) {
-    const double step = (no_weight ? static_cast<double>(n) : total) / static_cast<double>(k);
+    const double step = total / static_cast<double>(k);
     double u = Uniform() * step;
     size_t j = 0;
     for (size_t d = 0; d < k; ++d, u += step) {
-      if (no_weight) {
-        out[d] = static_cast<uint32_t>(std::min(static_cast<size_t>(u), n - 1));
-        continue;
-      }
       while (j + 1 < n && cdf[j] <= u) ++j;
       out[d] = static_cast<uint32_t>(j);
     }
