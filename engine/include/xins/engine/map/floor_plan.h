@@ -161,8 +161,8 @@ class FloorPlan {
 
   // StepIsClear for n steps (ax[i], ay[i]) -> (bx[i], by[i]) on this plan at
   // once: lists in open[0..m) the indices i, ascending, of the steps it does
-  // not clear, and returns m (the particle filter's first wall pass; the
-  // same arithmetic, with the grid's fields loaded once).
+  // not clear, and returns m (the particle filter's first wall pass, one
+  // call for the cloud).
   size_t ListUnclearSteps(size_t n, const double* ax, const double* ay, const double* bx,
                           const double* by, uint32_t* open) const;
 
@@ -172,8 +172,8 @@ class FloorPlan {
 
   // WallCrossPossibility for the steps i = index[k], k < m, of the arrays
   // (the particle filter's second wall pass, after ListUnclearSteps):
-  // out[i] = WallCrossPossibility((ax[i], ay[i]), (bx[i], by[i])), the
-  // usual short step's one block list read with the grid's fields in locals.
+  // out[i] = WallCrossPossibility((ax[i], ay[i]), (bx[i], by[i])); the
+  // usual short steps' blocks found first, the empty ones answered at once.
   void WallCrossPossibilities(size_t m, const uint32_t* index, const double* ax,
                               const double* ay, const double* bx, const double* by,
                               double* out) const;
