@@ -5,12 +5,15 @@
 // wifi_terms.cc, compiled like fusion/step_kernel.cc: -O3, no FMA contraction, an AVX2 clone
 // beside the baseline one). Every path computes a term with the same IEEE operations in the
 // same order, so one point and a batch give the same bits on every machine. gcc 12 does not
-// vectorise the batch's term loop (it does not if-convert it); written four lanes at a time in
-// GCC's vector extensions it gained about 1% (README, Engine kernels), so it stays scalar: the
-// batch's gain is the AP's cells read in one pass before its terms (cloud likelihood 1.00 ->
-// 0.84 ms in map_bench), and the points outside the AP's support (about half of a WiFi search's
-// on site2) taking the constant outside term alone (xins-wifi-eval's session search, median of
-// 3 runs: 2.90 -> 2.26 ms per scan).
+// vectorise the batch's term loop (it does not if-convert it), and GCC's vector extensions
+// gained about 1%, because they read the tables by gathers; so on a CPU with AVX2 the Student
+// terms run four lanes at a time in intrinsics that load each lane's table entries (the
+// (log, inverse) pairs below, the kernel's 4 coefficients) and transpose them (map_bench's
+// cloud likelihood 1.47x; README, Engine kernels), every other CPU and the Gaussian density the
+// scalar loop. The batch's other gains: the AP's cells read in one pass before its terms (cloud
+// likelihood 1.00 -> 0.84 ms in map_bench), and the points outside the AP's support (about half
+// of a WiFi search's on site2) taking the constant outside term alone (xins-wifi-eval's session
+// search, median of 3 runs: 2.90 -> 2.26 ms per scan).
 //
 // The terms are the largest cost of xinsd: the session's WiFi search (wifi_locate.h) and every
 // particle update evaluate ~100 heard APs at hundreds of points per scan.
@@ -36,11 +39,13 @@ namespace xins::engine::wifi_terms {
 //   log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (LogOfCode);
 // - log and inverse of every 8-bit sigma code.
 // 8 KB in all, in L1.
+// Each entry is a (log, inverse) pair, adjacent so that one 16-byte load reads both.
 struct CodeTables {
-  double log_m[256];
-  double inv_m[256];
-  double log_sigma[256];
-  double inv_sigma[256];
+  struct Pair {
+    double log, inv;
+  };
+  alignas(16) Pair m[256];      // of m_j
+  alignas(16) Pair sigma[256];  // of sigma code j
 };
 const CodeTables& Codes();
 
@@ -61,8 +66,8 @@ inline double LogOfCode(const CodeTables& t, uint32_t k) {
   const uint64_t mbits = (bits & 0x000FFFFFFFFFFFFFull) | 0x3FF0000000000000ull;
   double m;
   std::memcpy(&m, &mbits, sizeof m);
-  const double r = m * t.inv_m[j] - 1.0;
-  return e * kLn2 + t.log_m[j] + r * (1.0 - r * (0.5 - r * (1.0 / 3.0)));
+  const double r = m * t.m[j].inv - 1.0;
+  return e * kLn2 + t.m[j].log + r * (1.0 - r * (0.5 - r * (1.0 / 3.0)));
 }
 
 // One heard AP of a prepared scan, with the likelihood's options.
@@ -123,8 +128,8 @@ inline double PackedTerm(const TermParams& p, const CodeTables& c, const double*
   *miss = expected ? miss_log : 0.0;
   const double log_k = LogOfCode(c, k) - kLogCodeScale;
   const double lp = static_cast<double>(p_heard) > p.min_p_heard ? log_k : p.log_min_p_heard;
-  const double log_sigma = c.log_sigma[s];
-  const double z = static_cast<double>(p.rssi - mean) * c.inv_sigma[s];
+  const double log_sigma = c.sigma[s].log;
+  const double z = static_cast<double>(p.rssi - mean) * c.sigma[s].inv;
   double heard;
   if (kGaussian) {
     heard = GaussianHeardTerm(z, log_sigma);
@@ -143,7 +148,7 @@ inline double PackedTerm(const TermParams& p, const CodeTables& c, const double*
 // The table PackedTerm reads for the Student kernel: p's, or (none: every term exact) any
 // 4 readable doubles.
 inline const double* StudentTable(const TermParams& p, const CodeTables& c) {
-  return p.student != nullptr ? p.student : c.log_m;
+  return p.student != nullptr ? p.student : &c.m[0].log;
 }
 
 // PackedTerm for a term it flagged: the Student kernel from log1p.
@@ -154,8 +159,8 @@ inline double ExactPackedTerm(const TermParams& p, const CodeTables& c, uint32_t
   const float p_heard = static_cast<float>(k) * (1.0f / 65535.0f);
   const double lp = static_cast<double>(p_heard) > p.min_p_heard ? LogOfCode(c, k) - kLogCodeScale
                                                                  : p.log_min_p_heard;
-  const double z = static_cast<double>(p.rssi - mean) * c.inv_sigma[s];
-  const double heard = p.t_norm - c.log_sigma[s] + StudentKernel(p.student_nu, z);
+  const double z = static_cast<double>(p.rssi - mean) * c.sigma[s].inv;
+  const double heard = p.t_norm - c.sigma[s].log + StudentKernel(p.student_nu, z);
   return p.weight * std::max(lp + heard, p.min_term_log);
 }
 
