@@ -479,6 +479,8 @@ void ParticleFilter::Resample() {
     if (options_.fixed_count) break;
     for (size_t k = from; k < pick.size(); ++k) {
       const size_t i = pick[k];
+      // A systematic sample lists a particle's copies together; the first put its bin in.
+      if (k > 0 && i == pick[k - 1]) continue;
       const uint64_t bx = static_cast<uint64_t>(FloorToInt(x_[i] * inv_bin));
       const uint64_t by = static_cast<uint64_t>(FloorToInt(y_[i] * inv_bin));
       const uint64_t bh =
