@@ -11,4 +11,18 @@
 #define XINS_KERNEL_CLONES
 #endif
 
+// XINS_KERNEL_AVX2: hand-written AVX2 paths (intrinsics in functions with the avx2 target
+// attribute, gcc and clang on x86-64), taken when CpuHasAvx2(); each keeps its scalar twin's
+// IEEE operations in the same order, so the bits do not depend on the path.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define XINS_KERNEL_AVX2 1
+#include <immintrin.h>
+namespace xins::engine {
+inline bool CpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+}  // namespace xins::engine
+#endif
+
 #endif  // XINS_ENGINE_SRC_KERNEL_CLONES_H_

@@ -1,5 +1,7 @@
 #include "xins/engine/map/floor_plan.h"
 
+#include "../kernel_clones.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -608,6 +610,37 @@ inline bool SegCross(double ax, double ay, double bx, double by, double px,
   return (sp != sq) & (sa != sb);
 }
 
+#ifdef XINS_KERNEL_AVX2
+// The clearance grid's fields, broadcast for ClearanceAt4.
+struct ClearanceGrid4 {
+  __m256d ox, oy, inv, dnx, dny;
+  __m128i nx;
+  __m256d unit;
+  const uint8_t* bytes;
+};
+
+// FloorPlan::ClearanceAt at four points, the same operations per lane (off the grid: 0, and no
+// byte read; in it the cell index is below 2^31, the grid being capped at kMaxClearanceCells).
+__attribute__((target("avx2"), always_inline)) inline __m256d ClearanceAt4(
+    const ClearanceGrid4& g, __m256d x, __m256d y) {
+  const __m256d fx = _mm256_mul_pd(_mm256_sub_pd(x, g.ox), g.inv);
+  const __m256d fy = _mm256_mul_pd(_mm256_sub_pd(y, g.oy), g.inv);
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d in = _mm256_and_pd(
+      _mm256_and_pd(_mm256_cmp_pd(fx, zero, _CMP_GE_OQ), _mm256_cmp_pd(fy, zero, _CMP_GE_OQ)),
+      _mm256_and_pd(_mm256_cmp_pd(fx, g.dnx, _CMP_LT_OQ), _mm256_cmp_pd(fy, g.dny, _CMP_LT_OQ)));
+  const __m128i cx = _mm256_cvttpd_epi32(_mm256_and_pd(in, fx));
+  const __m128i cy = _mm256_cvttpd_epi32(_mm256_and_pd(in, fy));
+  alignas(16) int32_t cell[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(cell), _mm_add_epi32(_mm_mullo_epi32(cy, g.nx), cx));
+  const int inside = _mm256_movemask_pd(in);
+  const __m128i bytes = _mm_setr_epi32(
+      inside & 1 ? g.bytes[cell[0]] : 0, inside & 2 ? g.bytes[cell[1]] : 0,
+      inside & 4 ? g.bytes[cell[2]] : 0, inside & 8 ? g.bytes[cell[3]] : 0);
+  return _mm256_mul_pd(_mm256_cvtepi32_pd(bytes), g.unit);
+}
+#endif
+
 }  // namespace
 
 bool FloorPlan::CellWalkable(int cell, const Vec2& p) const {
@@ -699,11 +732,45 @@ inline double FloorPlan::BlockListProduct(uint32_t first, uint32_t last, double 
   return product;
 }
 
+#ifdef XINS_KERNEL_AVX2
+// ListUnclearSteps four steps at a time: StepIsClear's operations on each lane (ClearanceAt's
+// cell, its byte times kClearanceUnitM, the two added, the squared length compared), the cells'
+// bytes read lane by lane. Returns how many steps it took (a multiple of 4) and their count of
+// unclear ones in *m.
+__attribute__((target("avx2"))) size_t FloorPlan::ListUnclearStepsAvx2(
+    size_t n, const double* __restrict ax, const double* __restrict ay,
+    const double* __restrict bx, const double* __restrict by, uint32_t* __restrict open,
+    size_t* m_out) const {
+  const ClearanceGrid4 g{_mm256_set1_pd(origin_.x()),    _mm256_set1_pd(origin_.y()),
+                         _mm256_set1_pd(inv_clearance_cell_), _mm256_set1_pd(clearance_nx_),
+                         _mm256_set1_pd(clearance_ny_),     _mm_set1_epi32(clearance_nx_),
+                         _mm256_set1_pd(kClearanceUnitM),   clearance_.data()};
+  size_t m = 0, i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const __m256d xa = _mm256_loadu_pd(ax + i), ya = _mm256_loadu_pd(ay + i);
+    const __m256d xb = _mm256_loadu_pd(bx + i), yb = _mm256_loadu_pd(by + i);
+    const __m256d clear = _mm256_add_pd(ClearanceAt4(g, xa, ya), ClearanceAt4(g, xb, yb));
+    const __m256d dx = _mm256_sub_pd(xb, xa), dy = _mm256_sub_pd(yb, ya);
+    const __m256d len2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+    const int unclear = _mm256_movemask_pd(_mm256_cmp_pd(len2, _mm256_mul_pd(clear, clear), _CMP_LT_OQ)) ^ 0xf;
+    for (int j = 0; j < 4; ++j) {
+      open[m] = static_cast<uint32_t>(i + j);
+      m += (unclear >> j) & 1;
+    }
+  }
+  *m_out = m;
+  return i;
+}
+#endif
+
 size_t FloorPlan::ListUnclearSteps(size_t n, const double* __restrict ax,
                                    const double* __restrict ay, const double* __restrict bx,
                                    const double* __restrict by, uint32_t* __restrict open) const {
-  size_t m = 0;
-  for (size_t i = 0; i < n; ++i) {
+  size_t m = 0, i = 0;
+#ifdef XINS_KERNEL_AVX2
+  if (CpuHasAvx2()) i = ListUnclearStepsAvx2(n, ax, ay, bx, by, open, &m);
+#endif
+  for (; i < n; ++i) {
     open[m] = static_cast<uint32_t>(i);
     m += !StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
   }

@@ -2,15 +2,10 @@
 
 #include "../kernel_clones.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define XINS_WIFI_TERMS_AVX2 1
-#endif
-
 namespace xins::engine::wifi_terms {
 namespace {
 
-#ifdef XINS_WIFI_TERMS_AVX2
+#ifdef XINS_KERNEL_AVX2
 // The (log, inverse) pairs at four table indices: one 16-byte load each, then the logs in one
 // vector and the inverses in another, lane k from index[k].
 __attribute__((target("avx2"), always_inline)) inline void LoadPairs(
@@ -137,11 +132,6 @@ __attribute__((target("avx2"))) size_t StudentTermsAvx2(const TermParams& p,
   }
   return i;
 }
-
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has;
-}
 #endif
 
 // Inlined into each clone of Accumulate; p by value, so that its fields are loop invariants
@@ -185,8 +175,8 @@ void Accumulate(const TermParams& params, const CodeTables& codes, size_t n,
     Terms<true>(p, codes, m, stored, term, miss_term, flag);
   } else {
     size_t done = 0;
-#ifdef XINS_WIFI_TERMS_AVX2
-    if (HasAvx2()) done = StudentTermsAvx2(p, codes, m, stored, term, miss_term, flag);
+#ifdef XINS_KERNEL_AVX2
+    if (CpuHasAvx2()) done = StudentTermsAvx2(p, codes, m, stored, term, miss_term, flag);
 #endif
     Terms<false>(p, codes, m - done, stored + done, term + done, miss_term + done, flag + done);
   }

@@ -127,18 +127,19 @@ TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
 }
 
 TEST(FloorPlanTest, ListUnclearStepsListsWhatStepIsClearDoesNotClear) {
-  // The filter's batch form: the same answer for every step, including starts and ends off the
-  // grid and non-finite ones, listed in order.
+  // The filter's batch form (four lanes at a time on a CPU with AVX2, the rest one by one): the
+  // same answer for every step, including starts and ends off the grid, far off it and
+  // non-finite ones, listed in order; a count that is not a multiple of 4.
   const FloorPlan plan = MustBuild(RoomWithTwoWalls());
   std::mt19937_64 rng(8);
   std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-2, 2);
   std::vector<double> ax, ay, bx, by;
   std::vector<uint32_t> expected;
-  for (uint32_t i = 0; i < 5000; ++i) {
-    ax.push_back(ux(rng));
+  for (uint32_t i = 0; i < 5003; ++i) {
+    ax.push_back(i % 89 == 0 ? NAN : i % 83 == 0 ? 1e300 : i % 79 == 0 ? -INFINITY : ux(rng));
     ay.push_back(uy(rng));
-    bx.push_back(ax.back() + step(rng));
-    by.push_back(i % 97 == 0 ? NAN : ay.back() + step(rng));
+    bx.push_back(std::isfinite(ax.back()) ? ax.back() + step(rng) : 3.0);
+    by.push_back(i % 97 == 0 ? NAN : i % 73 == 0 ? -3e9 : ay.back() + step(rng));
     if (!plan.StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]))) expected.push_back(i);
   }
   std::vector<uint32_t> open(ax.size());

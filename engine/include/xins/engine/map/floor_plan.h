@@ -279,6 +279,9 @@ class FloorPlan {
   // Clearance (see the file comment): per fine cell, in centimetres, a lower
   // bound of the distance from any of its points to the nearest wall, capped
   // at 1.5 m; 0 where nothing is walkable; empty beyond the size cap.
+  // ListUnclearSteps' AVX2 path (floor_plan.cc): the first steps, a multiple of 4; *m unclear.
+  size_t ListUnclearStepsAvx2(size_t n, const double* ax, const double* ay, const double* bx,
+                              const double* by, uint32_t* open, size_t* m) const;
   static constexpr double kClearanceUnitM = 0.01;  // one step of clearance_
   std::vector<uint8_t> clearance_;
   int clearance_nx_ = 0;
