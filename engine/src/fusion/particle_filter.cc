@@ -247,37 +247,28 @@ void ParticleFilter::Step(const StepInput& step) {
   // Pass 3: correction (Algorithm 3): the walls, then the weights with pass 2's VEM factor.
   std::vector<double>& new_w = t.w;
   new_w.resize(n);
-  // The walls in two passes: the steps that the clearance grid clears, listed without a branch,
-  // and the wall lists for the others only (most steps are clear, but which is unpredictable);
-  // on one floor, each pass is one call on its plan (FloorPlan::ListUnclearSteps,
-  // WallCrossPossibilities), the same values as per particle.
+  // The walls: on one floor, the usual case, one call on its plan for the whole cloud
+  // (FloorPlan::CrossPossibilities: the clearance test first, the wall lists only for the steps
+  // it does not clear), else one per particle; the same values either way.
   std::vector<double>& wall_p = t.wall_p;
-  wall_p.assign(n, 1.0);
   if (o.use_walls) {
-    t.open.resize(n);
-    size_t m = 0;
-    bool one_floor = true;  // the usual case: batch calls on that floor's plan
+    wall_p.resize(n);
+    bool one_floor = true;
     for (size_t i = 0; i < n; ++i) one_floor &= floor_[i] == floor_[0];
     if (one_floor && n > 0) {
-      const FloorPlan& plan = *floors_[floor_[0]];
-      m = plan.ListUnclearSteps(n, x_.data(), y_.data(), t.x.data(), t.y.data(), t.open.data());
-      plan.WallCrossPossibilities(m, t.open.data(), x_.data(), y_.data(), t.x.data(), t.y.data(),
-                                  wall_p.data());
+      floors_[floor_[0]]->CrossPossibilities(n, x_.data(), y_.data(), t.x.data(), t.y.data(),
+                                             wall_p.data());
     } else {
       for (size_t i = 0; i < n; ++i) {
-        t.open[m] = static_cast<uint32_t>(i);
-        m += !floors_[floor_[i]]->StepIsClear(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
-      }
-      for (size_t k = 0; k < m; ++k) {
-        const size_t i = t.open[k];
         wall_p[i] =
-            floors_[floor_[i]]->WallCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
+            floors_[floor_[i]]->GetCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
       }
     }
-    for (size_t k = 0; k < m; ++k) {
-      double& p = wall_p[t.open[k]];
-      if (!(p > 0)) p = o.wall_crossing_floor;
+    for (size_t i = 0; i < n; ++i) {
+      if (!(wall_p[i] > 0)) wall_p[i] = o.wall_crossing_floor;
     }
+  } else {
+    wall_p.assign(n, 1.0);
   }
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {

@@ -732,100 +732,135 @@ inline double FloorPlan::BlockListProduct(uint32_t first, uint32_t last, double 
   return product;
 }
 
+// A step's entry for CrossPossibilities' second pass: WallCrossPossibility's one-block fast
+// path (in the grid, false for non-finite; a != b; within one 2 x 2 block), in the same order
+// of tests and operations: *first and *last its block's list, *general when the step takes the
+// general path instead. True when the step needs the second pass (the general path, or a block
+// that lists a wall: half the blocks a filter's step meets hold none).
+inline bool FloorPlan::StepBlock(double ax, double ay, double bx, double by, uint32_t* first,
+                                 uint32_t* last, uint8_t* general) const {
+  const double ox = origin_.x(), oy = origin_.y(), inv = inv_cell_;
+  const double x0 = (ax - ox) * inv, y0 = (ay - oy) * inv;
+  const double x1 = (bx - ox) * inv, y1 = (by - oy) * inv;
+  const bool blocks = !block_begin_.empty();
+  const double dnx = nx_, dny = ny_;
+  const bool in_grid = blocks & ((ax != bx) | (ay != by)) & (x0 >= 0.0) & (y0 >= 0.0) &
+                       (x1 >= 0.0) & (y1 >= 0.0) & (x0 < dnx) & (x1 < dnx) & (y0 < dny) &
+                       (y1 < dny);
+  const int cax = static_cast<int>(in_grid ? x0 : 0.0), cay = static_cast<int>(in_grid ? y0 : 0.0);
+  const int cbx = static_cast<int>(in_grid ? x1 : 0.0), cby = static_cast<int>(in_grid ? y1 : 0.0);
+  const int cx0 = std::min(cax, cbx), cy0 = std::min(cay, cby);
+  const bool fast = in_grid & (std::max(cax, cbx) - cx0 <= 1) & (std::max(cay, cby) - cy0 <= 1);
+  const size_t c = static_cast<size_t>(cy0) * nx_ + cx0;  // 0 when not in the grid
+  *first = blocks ? block_begin_[c] : 0;
+  *last = blocks ? block_begin_[c + 1] : 0;
+  *general = !fast;
+  return !fast | (*first != *last);
+}
+
 #ifdef XINS_KERNEL_AVX2
-// ListUnclearSteps four steps at a time: StepIsClear's operations on each lane (ClearanceAt's
-// cell, its byte times kClearanceUnitM, the two added, the squared length compared), the cells'
-// bytes read lane by lane. Returns how many steps it took (a multiple of 4) and their count of
-// unclear ones in *m.
-__attribute__((target("avx2"))) size_t FloorPlan::ListUnclearStepsAvx2(
-    size_t n, const double* __restrict ax, const double* __restrict ay,
-    const double* __restrict bx, const double* __restrict by, uint32_t* __restrict open,
-    size_t* m_out) const {
+// CrossPossibilities' first pass four steps at a time, for steps [i, end) of a chunk: StepIsClear
+// and StepBlock's operations on each lane (the clearance cells' bytes and the blocks' list
+// bounds read lane by lane); the steps that need the second pass listed at pending + *pm. Returns
+// the first step it did not take (the rest of end - i modulo 4).
+__attribute__((target("avx2"))) size_t FloorPlan::ListPendingAvx2(
+    size_t i, size_t end, const double* __restrict ax, const double* __restrict ay,
+    const double* __restrict bx, const double* __restrict by, double* __restrict out,
+    uint32_t* __restrict pending, uint32_t* __restrict first, uint32_t* __restrict last,
+    uint8_t* __restrict general, size_t* pm_io) const {
   const ClearanceGrid4 g{_mm256_set1_pd(origin_.x()),    _mm256_set1_pd(origin_.y()),
                          _mm256_set1_pd(inv_clearance_cell_), _mm256_set1_pd(clearance_nx_),
                          _mm256_set1_pd(clearance_ny_),     _mm_set1_epi32(clearance_nx_),
                          _mm256_set1_pd(kClearanceUnitM),   clearance_.data()};
-  size_t m = 0, i = 0;
-  for (; i + 4 <= n; i += 4) {
+  const __m256d ox = _mm256_set1_pd(origin_.x()), oy = _mm256_set1_pd(origin_.y());
+  const __m256d inv = _mm256_set1_pd(inv_cell_);
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d dnx = _mm256_set1_pd(nx_), dny = _mm256_set1_pd(ny_);
+  const __m128i nx = _mm_set1_epi32(nx_), one = _mm_set1_epi32(1);
+  const bool blocks = !block_begin_.empty();
+  const int has_blocks = blocks ? 0xf : 0;
+  const uint32_t* const begin = block_begin_.data();
+  const __m256d ones = _mm256_set1_pd(1.0);
+  size_t pm = *pm_io;
+  for (; i + 4 <= end; i += 4) {
     const __m256d xa = _mm256_loadu_pd(ax + i), ya = _mm256_loadu_pd(ay + i);
     const __m256d xb = _mm256_loadu_pd(bx + i), yb = _mm256_loadu_pd(by + i);
+    _mm256_storeu_pd(out + i, ones);
+    // StepIsClear.
     const __m256d clear = _mm256_add_pd(ClearanceAt4(g, xa, ya), ClearanceAt4(g, xb, yb));
     const __m256d dx = _mm256_sub_pd(xb, xa), dy = _mm256_sub_pd(yb, ya);
     const __m256d len2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-    const int unclear = _mm256_movemask_pd(_mm256_cmp_pd(len2, _mm256_mul_pd(clear, clear), _CMP_LT_OQ)) ^ 0xf;
+    const int unclear =
+        _mm256_movemask_pd(_mm256_cmp_pd(len2, _mm256_mul_pd(clear, clear), _CMP_LT_OQ)) ^ 0xf;
+    if (unclear == 0) continue;
+    // StepBlock.
+    const __m256d x0 = _mm256_mul_pd(_mm256_sub_pd(xa, ox), inv);
+    const __m256d y0 = _mm256_mul_pd(_mm256_sub_pd(ya, oy), inv);
+    const __m256d x1 = _mm256_mul_pd(_mm256_sub_pd(xb, ox), inv);
+    const __m256d y1 = _mm256_mul_pd(_mm256_sub_pd(yb, oy), inv);
+    const __m256d moved = _mm256_or_pd(_mm256_cmp_pd(xa, xb, _CMP_NEQ_UQ),
+                                       _mm256_cmp_pd(ya, yb, _CMP_NEQ_UQ));
+    const __m256d low = _mm256_and_pd(
+        _mm256_and_pd(_mm256_cmp_pd(x0, zero, _CMP_GE_OQ), _mm256_cmp_pd(y0, zero, _CMP_GE_OQ)),
+        _mm256_and_pd(_mm256_cmp_pd(x1, zero, _CMP_GE_OQ), _mm256_cmp_pd(y1, zero, _CMP_GE_OQ)));
+    const __m256d high = _mm256_and_pd(
+        _mm256_and_pd(_mm256_cmp_pd(x0, dnx, _CMP_LT_OQ), _mm256_cmp_pd(x1, dnx, _CMP_LT_OQ)),
+        _mm256_and_pd(_mm256_cmp_pd(y0, dny, _CMP_LT_OQ), _mm256_cmp_pd(y1, dny, _CMP_LT_OQ)));
+    const __m256d in = _mm256_and_pd(moved, _mm256_and_pd(low, high));
+    const int in_grid = _mm256_movemask_pd(in) & has_blocks;
+    const __m128i cax = _mm256_cvttpd_epi32(_mm256_and_pd(in, x0));
+    const __m128i cay = _mm256_cvttpd_epi32(_mm256_and_pd(in, y0));
+    const __m128i cbx = _mm256_cvttpd_epi32(_mm256_and_pd(in, x1));
+    const __m128i cby = _mm256_cvttpd_epi32(_mm256_and_pd(in, y1));
+    const __m128i cx0 = _mm_min_epi32(cax, cbx), cy0 = _mm_min_epi32(cay, cby);
+    const __m128i wide = _mm_or_si128(_mm_cmpgt_epi32(_mm_sub_epi32(_mm_max_epi32(cax, cbx), cx0), one),
+                                      _mm_cmpgt_epi32(_mm_sub_epi32(_mm_max_epi32(cay, cby), cy0), one));
+    const int fast = in_grid & ~_mm_movemask_ps(_mm_castsi128_ps(wide));
+    alignas(16) int32_t cell[4];
+    _mm_store_si128(reinterpret_cast<__m128i*>(cell), _mm_add_epi32(_mm_mullo_epi32(cy0, nx), cx0));
     for (int j = 0; j < 4; ++j) {
-      open[m] = static_cast<uint32_t>(i + j);
-      m += (unclear >> j) & 1;
+      const uint32_t b = blocks ? begin[cell[j]] : 0, e = blocks ? begin[cell[j] + 1] : 0;
+      const bool is_fast = (fast >> j) & 1;
+      pending[pm] = static_cast<uint32_t>(i + j);
+      first[pm] = b;
+      last[pm] = e;
+      general[pm] = !is_fast;
+      pm += ((unclear >> j) & 1) & (!is_fast | (b != e));
     }
   }
-  *m_out = m;
+  *pm_io = pm;
   return i;
 }
 #endif
 
-size_t FloorPlan::ListUnclearSteps(size_t n, const double* __restrict ax,
+void FloorPlan::CrossPossibilities(size_t n, const double* __restrict ax,
                                    const double* __restrict ay, const double* __restrict bx,
-                                   const double* __restrict by, uint32_t* __restrict open) const {
-  size_t m = 0, i = 0;
-#ifdef XINS_KERNEL_AVX2
-  if (CpuHasAvx2()) i = ListUnclearStepsAvx2(n, ax, ay, bx, by, open, &m);
-#endif
-  for (; i < n; ++i) {
-    open[m] = static_cast<uint32_t>(i);
-    m += !StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
-  }
-  return m;
-}
-
-void FloorPlan::WallCrossPossibilities(size_t m, const uint32_t* __restrict index,
-                                       const double* __restrict ax, const double* __restrict ay,
-                                       const double* __restrict bx, const double* __restrict by,
-                                       double* __restrict out) const {
-  // WallCrossPossibility's fast path (below), in the same order of tests and operations;
-  // every other step goes to it.
-  const double ox = origin_.x(), oy = origin_.y(), inv = inv_cell_;
-  const int nx = nx_, ny = ny_;
-  const double dnx = nx, dny = ny;
-  const uint32_t* const begin = block_begin_.data();
-  const bool blocks = !block_begin_.empty();
-  // In chunks, two passes: without a branch, each step's block (or none: the general path) and
-  // its list, empty lists answered at once (1: half the blocks a filter's step meets hold no
-  // wall) and the rest listed; then the walls of those.
+                                   const double* __restrict by, double* __restrict out) const {
+  // In chunks, two passes: without a branch, each step's clearance test and block (or none: the
+  // general path), the steps that clear or meet an empty block answered at once (1) and the
+  // rest listed; then the walls of those.
   constexpr size_t kChunk = 256;
   uint32_t pending[kChunk], first[kChunk], last[kChunk];
   uint8_t general[kChunk];
-  for (size_t k0 = 0; k0 < m; k0 += kChunk) {
-    const size_t km = std::min(kChunk, m - k0);
-    size_t pm = 0;
-    for (size_t k = k0; k < k0 + km; ++k) {
-      const size_t i = index[k];
-      const double x0 = (ax[i] - ox) * inv, y0 = (ay[i] - oy) * inv;
-      const double x1 = (bx[i] - ox) * inv, y1 = (by[i] - oy) * inv;
-      // In the grid (false for non-finite) and a != b ...
-      const bool in_grid = blocks & ((ax[i] != bx[i]) | (ay[i] != by[i])) & (x0 >= 0.0) &
-                           (y0 >= 0.0) & (x1 >= 0.0) & (y1 >= 0.0) & (x0 < dnx) & (x1 < dnx) &
-                           (y0 < dny) & (y1 < dny);
-      const int cax = static_cast<int>(in_grid ? x0 : 0.0), cay = static_cast<int>(in_grid ? y0 : 0.0);
-      const int cbx = static_cast<int>(in_grid ? x1 : 0.0), cby = static_cast<int>(in_grid ? y1 : 0.0);
-      const int cx0 = std::min(cax, cbx), cy0 = std::min(cay, cby);
-      // ... and within one 2 x 2 block.
-      const bool fast = in_grid & (std::max(cax, cbx) - cx0 <= 1) & (std::max(cay, cby) - cy0 <= 1);
-      const size_t c = static_cast<size_t>(cy0) * nx + cx0;  // 0 when not in the grid
-      const uint32_t b = blocks ? begin[c] : 0, e = blocks ? begin[c + 1] : 0;
+  for (size_t i0 = 0; i0 < n; i0 += kChunk) {
+    const size_t end = std::min(n, i0 + kChunk);
+    size_t pm = 0, i = i0;
+#ifdef XINS_KERNEL_AVX2
+    if (CpuHasAvx2()) {
+      i = ListPendingAvx2(i0, end, ax, ay, bx, by, out, pending, first, last, general, &pm);
+    }
+#endif
+    for (; i < end; ++i) {
       out[i] = 1.0;
+      const bool clear = StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
       pending[pm] = static_cast<uint32_t>(i);
-      first[pm] = b;
-      last[pm] = e;
-      general[pm] = !fast;
-      pm += !fast | (b != e);
+      const bool walls = StepBlock(ax[i], ay[i], bx[i], by[i], &first[pm], &last[pm], &general[pm]);
+      pm += !clear & walls;
     }
     for (size_t q = 0; q < pm; ++q) {
-      const size_t i = pending[q];
-      if (general[q]) {
-        out[i] = WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
-        continue;
-      }
-      out[i] = BlockListProduct(first[q], last[q], ax[i], ay[i], bx[i], by[i]);
+      const size_t k = pending[q];
+      out[k] = general[q] ? WallCrossPossibility(Vec2(ax[k], ay[k]), Vec2(bx[k], by[k]))
+                          : BlockListProduct(first[q], last[q], ax[k], ay[k], bx[k], by[k]);
     }
   }
 }

@@ -126,66 +126,41 @@ TEST(FloorPlanTest, TheClearanceShortcutNeverHidesANearWall) {
   EXPECT_FALSE(plan.StepIsClear(Vec2(5, 5), Vec2(5, INFINITY)));
 }
 
-TEST(FloorPlanTest, ListUnclearStepsListsWhatStepIsClearDoesNotClear) {
-  // The filter's batch form (four lanes at a time on a CPU with AVX2, the rest one by one): the
-  // same answer for every step, including starts and ends off the grid, far off it and
-  // non-finite ones, listed in order; a count that is not a multiple of 4.
-  const FloorPlan plan = MustBuild(RoomWithTwoWalls());
-  std::mt19937_64 rng(8);
-  std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-2, 2);
-  std::vector<double> ax, ay, bx, by;
-  std::vector<uint32_t> expected;
-  for (uint32_t i = 0; i < 5003; ++i) {
-    ax.push_back(i % 89 == 0 ? NAN : i % 83 == 0 ? 1e300 : i % 79 == 0 ? -INFINITY : ux(rng));
-    ay.push_back(uy(rng));
-    bx.push_back(std::isfinite(ax.back()) ? ax.back() + step(rng) : 3.0);
-    by.push_back(i % 97 == 0 ? NAN : i % 73 == 0 ? -3e9 : ay.back() + step(rng));
-    if (!plan.StepIsClear(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]))) expected.push_back(i);
-  }
-  std::vector<uint32_t> open(ax.size());
-  const size_t m =
-      plan.ListUnclearSteps(ax.size(), ax.data(), ay.data(), bx.data(), by.data(), open.data());
-  open.resize(m);
-  EXPECT_EQ(open, expected);
-  EXPECT_GT(m, 500u);              // both kinds occur
-  EXPECT_LT(m, ax.size() - 500u);
-}
-
-TEST(FloorPlanTest, WallCrossPossibilitiesAgreeWithOneStepAtATime) {
-  // The batch over listed steps: short steps (one block), long ones, steps off the grid, a
-  // zero step and non-finite ones, across a solid wall and a passable one; unlisted entries
-  // are left alone.
+TEST(FloorPlanTest, CrossPossibilitiesAgreeWithOneStepAtATime) {
+  // The filter's batch form (the first pass four steps at a time on a CPU with AVX2): the same
+  // bits as GetCrossPossibility for every step: short steps (one block), long ones, steps off
+  // the grid and far off it, zero steps and non-finite ones, across a solid wall and a
+  // passable one, clear by the clearance grid or not; a count that is neither a multiple of 4
+  // nor of the chunk.
   const FloorPlan plan = MustBuild(RoomWithTwoWalls());
   std::mt19937_64 rng(9);
   std::uniform_real_distribution<double> ux(-1, 21), uy(-1, 11), step(-1, 1), far(-8, 8);
   std::vector<double> ax, ay, bx, by;
-  std::vector<uint32_t> index;
-  for (uint32_t i = 0; i < 20000; ++i) {
-    ax.push_back(ux(rng));
+  for (uint32_t i = 0; i < 20003; ++i) {
+    ax.push_back(i % 89 == 0 ? NAN : i % 83 == 0 ? 1e300 : i % 79 == 0 ? -INFINITY : ux(rng));
     ay.push_back(uy(rng));
     const bool long_step = i % 5 == 0;
-    bx.push_back(ax.back() + (long_step ? far(rng) : step(rng)));
+    bx.push_back(std::isfinite(ax.back()) ? ax.back() + (long_step ? far(rng) : step(rng)) : 3.0);
     by.push_back(ay.back() + (long_step ? far(rng) : step(rng)));
     if (i % 101 == 0) by.back() = NAN;
+    if (i % 73 == 0) by.back() = -3e9;
     if (i % 103 == 0) bx.back() = ax.back(), by.back() = ay.back();
-    if (i % 3 != 0) index.push_back(i);
   }
   std::vector<double> out(ax.size(), -7.0);
-  plan.WallCrossPossibilities(index.size(), index.data(), ax.data(), ay.data(), bx.data(),
-                              by.data(), out.data());
-  int solid = 0, passable = 0;
+  plan.CrossPossibilities(ax.size(), ax.data(), ay.data(), bx.data(), by.data(), out.data());
+  int solid = 0, passable = 0, clear = 0;
   for (uint32_t i = 0; i < ax.size(); ++i) {
-    if (i % 3 == 0) {
-      EXPECT_EQ(out[i], -7.0);
-      continue;
-    }
-    const double one = plan.WallCrossPossibility(Vec2(ax[i], ay[i]), Vec2(bx[i], by[i]));
-    EXPECT_EQ(out[i], one) << i;
+    const Vec2 a(ax[i], ay[i]), b(bx[i], by[i]);
+    const double one = plan.GetCrossPossibility(a, b);
+    ASSERT_EQ(out[i], one) << i;
     solid += one == 0.0;
     passable += one > 0.0 && one < 1.0;
+    clear += plan.StepIsClear(a, b);
   }
-  EXPECT_GT(solid, 1000);
+  EXPECT_GT(solid, 1000);  // every kind occurs
   EXPECT_GT(passable, 100);
+  EXPECT_GT(clear, 1000);
+  EXPECT_LT(clear, static_cast<int>(ax.size()) - 5000);
 }
 
 TEST(FloorPlanTest, TablesMultiply) {

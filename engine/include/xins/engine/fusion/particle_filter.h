@@ -59,10 +59,10 @@
 // interleaved generators whose first attempts vectorise); the propagation,
 // branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
 // and the VEM weight from the same (sin, cos) and a polynomial Exp, compiled
-// to vectorise (src/fusion/step_kernel.h); the walls, first the clearance grid's test
-// (FloorPlan::StepIsClear) listing without a branch the steps it does not
-// clear, then the wall lists for those only (on one floor, one call each on
-// its plan: ListUnclearSteps, WallCrossPossibilities); then the weights. A WiFi
+// to vectorise (src/fusion/step_kernel.h); the walls, on one floor one call on
+// its plan for the cloud (FloorPlan::CrossPossibilities: the clearance grid's
+// test and the step's block for every step, four at a time with AVX2, then the
+// wall lists of the steps not cleared); then the weights. A WiFi
 // correction's weight update is vectorised the same way. Resampling is
 // systematic (one uniform per chunk of draws, the chunk's evenly spaced
 // points walked along the cumulative weights in one pass; lower variance than

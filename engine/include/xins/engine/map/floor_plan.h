@@ -150,33 +150,24 @@ class FloorPlan {
 
   // True when the clearance discs about a and b cover the step (file
   // comment): it crosses no wall, and GetCrossPossibility is 1. False may
-  // still cross nothing; false for non-finite input. For callers that sort
-  // their steps first (the particle filter) and ask WallCrossPossibility for
-  // the rest.
+  // still cross nothing; false for non-finite input.
   bool StepIsClear(const Vec2& a, const Vec2& b) const {
     const double clear = ClearanceAt(a) + ClearanceAt(b);  // 0 without a grid
     const double dx = b.x() - a.x(), dy = b.y() - a.y();
     return dx * dx + dy * dy < clear * clear;
   }
 
-  // StepIsClear for n steps (ax[i], ay[i]) -> (bx[i], by[i]) on this plan at
-  // once: lists in open[0..m) the indices i, ascending, of the steps it does
-  // not clear, and returns m (the particle filter's first wall pass, one
-  // call for the cloud).
-  size_t ListUnclearSteps(size_t n, const double* ax, const double* ay, const double* bx,
-                          const double* by, uint32_t* open) const;
-
   // GetCrossPossibility from the wall lists alone, without the clearance
   // shortcut: the same value.
   double WallCrossPossibility(const Vec2& a, const Vec2& b) const;
 
-  // WallCrossPossibility for the steps i = index[k], k < m, of the arrays
-  // (the particle filter's second wall pass, after ListUnclearSteps):
-  // out[i] = WallCrossPossibility((ax[i], ay[i]), (bx[i], by[i])); the
-  // usual short steps' blocks found first, the empty ones answered at once.
-  void WallCrossPossibilities(size_t m, const uint32_t* index, const double* ax,
-                              const double* ay, const double* bx, const double* by,
-                              double* out) const;
+  // GetCrossPossibility for n steps (ax[i], ay[i]) -> (bx[i], by[i]) on this
+  // plan at once (the particle filter's wall pass, one call for the cloud):
+  // out[i], the same values. In chunks, the clearance test and the step's
+  // block for every step first (four at a time on a CPU with AVX2), then the
+  // walls of the steps that need them.
+  void CrossPossibilities(size_t n, const double* ax, const double* ay, const double* bx,
+                          const double* by, double* out) const;
 
   // Same value by testing every wall (the reference for tests). O(walls).
   double GetCrossPossibilityBruteForce(const Vec2& a, const Vec2& b) const;
@@ -250,6 +241,12 @@ class FloorPlan {
   // a->b crosses; 0 at the first solid one (WallCrossPossibility's one-block fast path).
   double BlockListProduct(uint32_t first, uint32_t last, double ax, double ay, double bx,
                           double by) const;
+  // CrossPossibilities' first pass (floor_plan.cc): one step's block, and its AVX2 form.
+  bool StepBlock(double ax, double ay, double bx, double by, uint32_t* first, uint32_t* last,
+                 uint8_t* general) const;
+  size_t ListPendingAvx2(size_t i, size_t end, const double* ax, const double* ay,
+                         const double* bx, const double* by, double* out, uint32_t* pending,
+                         uint32_t* first, uint32_t* last, uint8_t* general, size_t* pm) const;
   bool TryVisitCell(int cell, const Vec2& a, const Vec2& b, double* product,
                     uint32_t* counted, int* num_counted, bool* overflow) const;
 
@@ -279,9 +276,6 @@ class FloorPlan {
   // Clearance (see the file comment): per fine cell, in centimetres, a lower
   // bound of the distance from any of its points to the nearest wall, capped
   // at 1.5 m; 0 where nothing is walkable; empty beyond the size cap.
-  // ListUnclearSteps' AVX2 path (floor_plan.cc): the first steps, a multiple of 4; *m unclear.
-  size_t ListUnclearStepsAvx2(size_t n, const double* ax, const double* ay, const double* bx,
-                              const double* by, uint32_t* open, size_t* m) const;
   static constexpr double kClearanceUnitM = 0.01;  // one step of clearance_
   std::vector<uint8_t> clearance_;
   int clearance_nx_ = 0;
