@@ -264,22 +264,14 @@ void ParticleFilter::Step(const StepInput& step) {
             floors_[floor_[i]]->GetCrossPossibility(Vec2(x_[i], y_[i]), Vec2(t.x[i], t.y[i]));
       }
     }
-    for (size_t i = 0; i < n; ++i) {
-      if (!(wall_p[i] > 0)) wall_p[i] = o.wall_crossing_floor;
-    }
   } else {
     wall_p.assign(n, 1.0);
   }
-  double sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    const double p = wall_p[i] * t.vem_w[i];
-    new_w[i] = w_[i] * p;
-    sum += new_w[i];
-    if (!(p > 0)) {  // dead: leave it where it was, with no weight, until resampled
-      t.x[i] = x_[i];
-      t.y[i] = y_[i];
-    }
-  }
+  // The weights with pass 2's VEM factor, a solid wall's 0 raised to wall_crossing_floor; a
+  // particle left with no weight stays where it was until resampled (vectorised, step_kernel.h).
+  const double sum = WeighStep(n, wall_p.data(), o.wall_crossing_floor, t.vem_w.data(),
+                               w_.data(), new_w.data(), x_.data(), y_.data(), t.x.data(),
+                               t.y.data());
   if (!(sum > 0) || !std::isfinite(sum)) {
     collapsed_ = true;  // every particle hit a wall: keep the pre-step cloud
     return;
@@ -287,13 +279,8 @@ void ParticleFilter::Step(const StepInput& step) {
   collapsed_ = false;
   x_.swap(t.x);  // the moved cloud; the scratch takes the old buffers
   y_.swap(t.y);
-  const double inv_sum = 1.0 / sum;
-  double s2 = 0;  // EffectiveSampleSize's sum, in the same order
-  for (size_t i = 0; i < n; ++i) {
-    w_[i] = new_w[i] * inv_sum;
-    s2 += w_[i] * w_[i];
-  }
-  MaybeResample(EssOfSquares(s2));
+  // EffectiveSampleSize's sum, in the same order.
+  MaybeResample(EssOfSquares(NormalizeWeights(n, new_w.data(), 1.0 / sum, w_.data())));
 }
 
 int ParticleFilter::SnapHeadings(const AxesAt& axes, double max_snap_rad) {

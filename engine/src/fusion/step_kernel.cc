@@ -82,6 +82,34 @@ void FirstAttempts(uint64_t (*__restrict lane)[4], const double* __restrict edge
 }
 
 XINS_KERNEL_CLONES
+double StepWeights(size_t n, double* __restrict wall_p, double wall_floor,
+                   const double* __restrict vem_w, const double* __restrict w,
+                   double* __restrict new_w, const double* __restrict x, const double* __restrict y,
+                   double* __restrict bx, double* __restrict by) {
+  // The element-wise part vectorised, the sum in particle order after it.
+  for (size_t i = 0; i < n; ++i) {
+    const double wall = wall_p[i] > 0 ? wall_p[i] : wall_floor;
+    wall_p[i] = wall;
+    const double p = wall * vem_w[i];
+    new_w[i] = w[i] * p;
+    const bool alive = p > 0;
+    bx[i] = alive ? bx[i] : x[i];
+    by[i] = alive ? by[i] : y[i];
+  }
+  double sum = 0;
+  for (size_t i = 0; i < n; ++i) sum += new_w[i];
+  return sum;
+}
+
+XINS_KERNEL_CLONES
+double Normalized(size_t n, const double* __restrict in, double inv_sum, double* __restrict out) {
+  for (size_t i = 0; i < n; ++i) out[i] = in[i] * inv_sum;
+  double s2 = 0;
+  for (size_t i = 0; i < n; ++i) s2 += out[i] * out[i];
+  return s2;
+}
+
+XINS_KERNEL_CLONES
 void Weigh(size_t n, double* __restrict ll, double best, double* __restrict w) {
   // Two loops: with the clamp and Exp in one, gcc 12 does not vectorise it.
   for (size_t i = 0; i < n; ++i) ll[i] = std::max(ll[i] - best, -600.0);
@@ -91,6 +119,16 @@ void Weigh(size_t n, double* __restrict ll, double best, double* __restrict w) {
 }  // namespace
 
 void WeighByLikelihood(size_t n, double* ll, double best, double* w) { Weigh(n, ll, best, w); }
+
+double WeighStep(size_t n, double* wall_p, double wall_floor, const double* vem_w,
+                 const double* w, double* new_w, const double* x, const double* y, double* bx,
+                 double* by) {
+  return StepWeights(n, wall_p, wall_floor, vem_w, w, new_w, x, y, bx, by);
+}
+
+double NormalizeWeights(size_t n, const double* w, double inv_sum, double* out) {
+  return Normalized(n, w, inv_sum, out);
+}
 
 void ZigguratFirstAttempts(uint64_t (*lane)[4], const double* edges, size_t n, double* out,
                            uint8_t* layer, uint8_t* miss) {

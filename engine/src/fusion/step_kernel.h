@@ -32,6 +32,17 @@ void PropagateParticles(const PropagationInput& in, double* offset, double* scal
                         const double* x, const double* y, double* bx, double* by,
                         double* vem_w);
 
+// The step's correction (Algorithm 3, particle_filter.cc's Step), for i < n: wall_p[i] becomes
+// wall_floor where it is not > 0 (a solid wall, or NaN); p = wall_p[i] vem_w[i]; new_w[i] =
+// w[i] p; a particle with p not > 0 stays where it was ((bx[i], by[i]) = (x[i], y[i])). Returns
+// the sum of new_w in particle order.
+double WeighStep(size_t n, double* wall_p, double wall_floor, const double* vem_w,
+                 const double* w, double* new_w, const double* x, const double* y, double* bx,
+                 double* by);
+
+// out[i] = w[i] inv_sum; returns the sum of out[i]^2 in order (the effective sample size's).
+double NormalizeWeights(size_t n, const double* w, double inv_sum, double* out);
+
 // The WiFi correction's weight update (Algorithm 3, particle_filter.cc's Observe): w[i] *=
 // exp(ll[i] - best) with fast_trig.h's Exp, the exponent clamped at -600 (a particle more than
 // 600 nats below the best, or impossible (ll = -inf), keeps e^-600 of its weight, which no draw

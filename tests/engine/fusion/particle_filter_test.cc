@@ -288,6 +288,54 @@ TEST(ParticleFilterTest, AStepIntoAWallForEveryParticleIsUndone) {
   EXPECT_FALSE(pf.collapsed());
 }
 
+TEST(ParticleFilterTest, ParticlesThatHitASolidWallStayWithNoWeight) {
+  // Algorithm 3's w = p_wall w for the particles of one step, some into the block's wall: with
+  // wall_crossing_floor 0 they keep their place and lose all weight, the others move the step;
+  // with a floor of 0.1 they move too, at a tenth of the others' weight.
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  for (double wall_floor : {0.0, 0.1}) {
+    ParticleFilterOptions o;
+    o.offset_known = true;
+    o.initial_offset_sigma_rad = 0;
+    o.sigma_heading_rad = o.sigma_offset_rad = 0;
+    o.sigma_length_frac = o.sigma_scale = o.initial_scale_sigma = 0;
+    o.resample_ess_fraction = 0;  // keep the cloud as it is, to look at it
+    o.wall_crossing_floor = wall_floor;
+    ParticleFilter pf(floors, o, 3);
+    // Across the west corridor (x in [0, 2]); 0.9 m east takes those east of 1.1 into the block.
+    ASSERT_TRUE(pf.Initialize({{0, Vec2(1.0, 8.0), 0.4, 1.0}}));
+    const std::vector<double> x0 = pf.x(), y0 = pf.y();
+    StepInput s;
+    s.length_m = 0.9;
+    s.yaw_rad = kPi / 2;
+    pf.Step(s);
+    ASSERT_FALSE(pf.collapsed());
+    int hit = 0, free = 0;
+    double hit_w = -1, free_w = -1;
+    for (int i = 0; i < pf.size(); ++i) {
+      EXPECT_EQ(pf.y()[i], y0[i]);
+      const bool crosses = x0[i] + 0.9 > kCorridor;
+      if (crosses && wall_floor == 0) {
+        EXPECT_EQ(pf.x()[i], x0[i]) << i;
+        EXPECT_EQ(pf.weights()[i], 0.0) << i;
+      } else {
+        EXPECT_NEAR(pf.x()[i], x0[i] + 0.9, 1e-9) << i;
+        double& w = crosses ? hit_w : free_w;
+        if (w < 0) w = pf.weights()[i];
+        EXPECT_DOUBLE_EQ(pf.weights()[i], w) << i;
+      }
+      hit += crosses;
+      free += !crosses;
+    }
+    EXPECT_GT(hit, 100);
+    EXPECT_GT(free, 100);
+    if (wall_floor > 0) {
+      EXPECT_NEAR(hit_w / free_w, wall_floor, 1e-12);
+    }
+  }
+}
+
 TEST(ParticleFilterTest, RecoversWhenInitialisedInTheWrongPlace) {
   const FloorPlan plan = CorridorPlan();
   std::vector<const FloorPlan*> floors = {&plan};
