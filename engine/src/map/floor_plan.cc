@@ -813,8 +813,9 @@ __attribute__((target("avx2"))) size_t FloorPlan::ListPendingAvx2(
     const __m128i cbx = _mm256_cvttpd_epi32(_mm256_and_pd(in, x1));
     const __m128i cby = _mm256_cvttpd_epi32(_mm256_and_pd(in, y1));
     const __m128i cx0 = _mm_min_epi32(cax, cbx), cy0 = _mm_min_epi32(cay, cby);
-    const __m128i wide = _mm_or_si128(_mm_cmpgt_epi32(_mm_sub_epi32(_mm_max_epi32(cax, cbx), cx0), one),
-                                      _mm_cmpgt_epi32(_mm_sub_epi32(_mm_max_epi32(cay, cby), cy0), one));
+    const __m128i span_x = _mm_sub_epi32(_mm_max_epi32(cax, cbx), cx0);
+    const __m128i span_y = _mm_sub_epi32(_mm_max_epi32(cay, cby), cy0);
+    const __m128i wide = _mm_or_si128(_mm_cmpgt_epi32(span_x, one), _mm_cmpgt_epi32(span_y, one));
     const int fast = in_grid & ~_mm_movemask_ps(_mm_castsi128_ps(wide));
     alignas(16) int32_t cell[4];
     _mm_store_si128(reinterpret_cast<__m128i*>(cell), _mm_add_epi32(_mm_mullo_epi32(cy0, nx), cx0));

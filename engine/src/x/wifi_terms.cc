@@ -10,10 +10,12 @@ namespace {
 // vector and the inverses in another, lane k from index[k].
 __attribute__((target("avx2"), always_inline)) inline void LoadPairs(
     const CodeTables::Pair* table, const int32_t* index, __m256d* log, __m256d* inv) {
-  const __m256d a = _mm256_insertf128_pd(
-      _mm256_castpd128_pd256(_mm_load_pd(&table[index[0]].log)), _mm_load_pd(&table[index[2]].log), 1);
-  const __m256d b = _mm256_insertf128_pd(
-      _mm256_castpd128_pd256(_mm_load_pd(&table[index[1]].log)), _mm_load_pd(&table[index[3]].log), 1);
+  const __m256d a =
+      _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_load_pd(&table[index[0]].log)),
+                           _mm_load_pd(&table[index[2]].log), 1);
+  const __m256d b =
+      _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_load_pd(&table[index[1]].log)),
+                           _mm_load_pd(&table[index[3]].log), 1);
   *log = _mm256_unpacklo_pd(a, b);
   *inv = _mm256_unpackhi_pd(a, b);
 }
@@ -40,17 +42,17 @@ __attribute__((target("avx2"), always_inline)) inline __m256d LogOfCodeAvx2(
   LoadPairs(codes.m, index, &log_m, &inv_m);
   const __m256d one = _mm256_set1_pd(1.0);
   const __m256d r = _mm256_sub_pd(_mm256_mul_pd(m, inv_m), one);
-  const __m256d poly = _mm256_mul_pd(
-      r, _mm256_sub_pd(one, _mm256_mul_pd(r, _mm256_sub_pd(_mm256_set1_pd(0.5),
-                                                           _mm256_mul_pd(r, _mm256_set1_pd(1.0 / 3.0))))));
+  const __m256d cubic = _mm256_sub_pd(_mm256_set1_pd(0.5),
+                                      _mm256_mul_pd(r, _mm256_set1_pd(1.0 / 3.0)));
+  const __m256d poly = _mm256_mul_pd(r, _mm256_sub_pd(one, _mm256_mul_pd(r, cubic)));
   return _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(e, _mm256_set1_pd(kLn2)), log_m), poly);
 }
 
 // Terms<false> (the Student kernel, every point stored) four points at a time in AVX2: the same
 // IEEE operations as PackedTerm<false> on each lane, in the same order (no FMA: this file is
 // compiled without contraction, and the intrinsics name each operation), so the bits are the
-// scalar loop's; the tables are read lane by lane (gathers measured slower here). The remainder below a multiple of 4 takes the
-// scalar loop.
+// scalar loop's; the tables are read lane by lane (gathers measured slower here). The remainder
+// below a multiple of 4 takes the scalar loop.
 __attribute__((target("avx2"))) size_t StudentTermsAvx2(const TermParams& p,
                                                         const CodeTables& codes, size_t n,
                                                         const uint32_t* __restrict packed,
@@ -73,7 +75,8 @@ __attribute__((target("avx2"))) size_t StudentTermsAvx2(const TermParams& p,
   const __m256d log_min_p_heard = _mm256_set1_pd(p.log_min_p_heard);
   const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7FFFFFFFFFFFFFFFll));
   const __m256d knots = _mm256_set1_pd(kStudentKnotsPerUnit);
-  const __m256d table_end = _mm256_set1_pd(p.student != nullptr ? kStudentZMax * kStudentKnotsPerUnit : 0.0);
+  const __m256d table_end =
+      _mm256_set1_pd(p.student != nullptr ? kStudentZMax * kStudentKnotsPerUnit : 0.0);
   const __m256d t_norm = _mm256_set1_pd(p.t_norm);
   const __m256d min_term = _mm256_set1_pd(p.min_term_log);
   const __m256d weight = _mm256_set1_pd(p.weight);
@@ -82,15 +85,18 @@ __attribute__((target("avx2"))) size_t StudentTermsAvx2(const TermParams& p,
     const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(packed + i));
     const __m128i k = _mm_srli_epi32(c, 16);
     const __m128i s = _mm_and_si128(_mm_srli_epi32(c, 8), low8);
-    const __m128 mean = _mm_sub_ps(_mm_mul_ps(_mm_cvtepi32_ps(_mm_and_si128(c, low8)), half_f), mean0);
+    const __m128 mean =
+        _mm_sub_ps(_mm_mul_ps(_mm_cvtepi32_ps(_mm_and_si128(c, low8)), half_f), mean0);
     const __m128 p_heard = _mm_mul_ps(_mm_cvtepi32_ps(k), inv_code_f);
     const __m128i expected = _mm_and_si128(
         use_missed, _mm_castps_si128(_mm_and_ps(_mm_cmpge_ps(p_heard, expected_p),
                                                 _mm_cmpge_ps(mean, expected_mean))));
     const __m256d q = _mm256_cvtepi32_pd(_mm_sub_epi32(all16, k));
     const __m256d log_q = _mm256_sub_pd(LogOfCodeAvx2(codes, q), code_scale);
-    const __m256d miss_log = _mm256_blendv_pd(miss_floor, log_q, _mm256_cmp_pd(q, miss_min, _CMP_GT_OQ));
-    const __m256d miss = _mm256_and_pd(_mm256_castsi256_pd(_mm256_cvtepi32_epi64(expected)), miss_log);
+    const __m256d miss_log =
+        _mm256_blendv_pd(miss_floor, log_q, _mm256_cmp_pd(q, miss_min, _CMP_GT_OQ));
+    const __m256d miss =
+        _mm256_and_pd(_mm256_castsi256_pd(_mm256_cvtepi32_epi64(expected)), miss_log);
     _mm256_storeu_pd(miss_term + i, miss);
     const __m256d log_k = _mm256_sub_pd(LogOfCodeAvx2(codes, _mm256_cvtepi32_pd(k)), code_scale);
     const __m256d lp = _mm256_blendv_pd(
@@ -118,8 +124,9 @@ __attribute__((target("avx2"))) size_t StudentTermsAvx2(const TermParams& p,
     const __m256d q1 = _mm256_permute2f128_pd(t1, t3, 0x20);
     const __m256d q2 = _mm256_permute2f128_pd(t0, t2, 0x31);
     const __m256d q3 = _mm256_permute2f128_pd(t1, t3, 0x31);
+    const __m256d inner = _mm256_add_pd(q2, _mm256_mul_pd(t, q3));
     const __m256d kernel = _mm256_add_pd(
-        q0, _mm256_mul_pd(t, _mm256_add_pd(q1, _mm256_mul_pd(t, _mm256_add_pd(q2, _mm256_mul_pd(t, q3))))));
+        q0, _mm256_mul_pd(t, _mm256_add_pd(q1, _mm256_mul_pd(t, inner))));
     const __m256d heard = _mm256_add_pd(_mm256_sub_pd(t_norm, log_sigma), kernel);
     const __m256d sum = _mm256_add_pd(lp, heard);
     _mm256_storeu_pd(term + i, _mm256_mul_pd(weight, _mm256_max_pd(min_term, sum)));
