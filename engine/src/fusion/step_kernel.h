@@ -1,9 +1,10 @@
 // The particle filter's vectorised loops (particle_filter.h, "Speed"): the propagation (eqs.
-// 4-6), the WiFi weight update and the first attempts of its bulk ziggurat normals (random.h), in a
-// translation unit of their own so that they can be compiled for vectorisation: -O3 (gcc 12's -O2
-// cost model refuses the loop) and, on x86-64 with gcc, a second AVX2 clone picked at load time
-// (target_clones) beside the baseline SSE2 one. Both clones compute every particle with the
-// same IEEE operations in the same order (no FMA contraction: -ffp-contract=off for this file),
+// 4-6), the step's and the WiFi correction's weight updates and the first attempts of its bulk
+// ziggurat normals (random.h), in a translation unit of their own so that they can be compiled
+// for vectorisation: -O3 (gcc 12's -O2 cost model refuses the loops) and, on x86-64 with gcc,
+// AVX-512 and AVX2 clones picked at load time (target_clones, kernel_clones.h) beside the
+// baseline SSE2 one. Every clone computes every particle with the same IEEE operations in the
+// same order (no FMA contraction: -ffp-contract=off for this file; sums stay in particle order),
 // so the results are the same bits on every machine and in every build.
 #ifndef XINS_ENGINE_SRC_FUSION_STEP_KERNEL_H_
 #define XINS_ENGINE_SRC_FUSION_STEP_KERNEL_H_
