@@ -2,8 +2,8 @@
 // log p_heard + log f(r - mu; sigma), floored at min_term_log and weighted by staleness, plus the
 // missed-AP penalty that the cell's per-cell sum counts for that AP), in one branch-free form
 // shared by the one-point path and a batch kernel over many points (AccumulatePackedTerms, in
-// wifi_terms.cc, compiled like fusion/step_kernel.cc: -O3, no FMA contraction, an AVX2 clone
-// beside the baseline one). Every path computes a term with the same IEEE operations in the
+// wifi_terms.cc, compiled like fusion/step_kernel.cc: -O3, no FMA contraction, AVX-512 and AVX2
+// clones beside the baseline one). Every path computes a term with the same IEEE operations in the
 // same order, so one point and a batch give the same bits on every machine. gcc 12 does not
 // vectorise the batch's term loop (it does not if-convert it), and GCC's vector extensions
 // gained about 1%, because they read the tables by gathers; so on a CPU with AVX2 the Student
