@@ -294,10 +294,14 @@ class WifiModel {
   // Packed value of absolute cell (i, j) of `ap` if stored (caller checks
   // that (i, j) is in the AP's cell box).
   static bool Packed(const ApGrid& ap, int i, int j, uint32_t* value) {
-    constexpr int T = kTileCells;
-    const int32_t off = ap.tile_offset[static_cast<size_t>(j / T - ap.u0) * ap.tnx + (i / T - ap.t0)];
+    // i, j >= 0 here: as unsigned, / and % by the power of 2 are a shift and a mask.
+    constexpr unsigned T = kTileCells;
+    const unsigned ui = static_cast<unsigned>(i), uj = static_cast<unsigned>(j);
+    const int32_t off =
+        ap.tile_offset[static_cast<size_t>(static_cast<int>(uj / T) - ap.u0) * ap.tnx +
+                       (static_cast<int>(ui / T) - ap.t0)];
     if (off < 0) return false;
-    *value = ap.cells[off + (j % T) * T + (i % T)];
+    *value = ap.cells[off + (uj % T) * T + (ui % T)];
     return true;
   }
 
