@@ -82,14 +82,13 @@ void FirstAttempts(uint64_t (*__restrict lane)[4], const double* __restrict edge
 }
 
 XINS_KERNEL_CLONES
-double StepWeights(size_t n, double* __restrict wall_p, double wall_floor,
+double StepWeights(size_t n, const double* __restrict wall_p, double wall_floor,
                    const double* __restrict vem_w, const double* __restrict w,
                    double* __restrict new_w, const double* __restrict x, const double* __restrict y,
                    double* __restrict bx, double* __restrict by) {
   // The element-wise part vectorised, the sum in particle order after it.
   for (size_t i = 0; i < n; ++i) {
     const double wall = wall_p[i] > 0 ? wall_p[i] : wall_floor;
-    wall_p[i] = wall;
     const double p = wall * vem_w[i];
     new_w[i] = w[i] * p;
     const bool alive = p > 0;
@@ -120,7 +119,7 @@ void Weigh(size_t n, double* __restrict ll, double best, double* __restrict w) {
 
 void WeighByLikelihood(size_t n, double* ll, double best, double* w) { Weigh(n, ll, best, w); }
 
-double WeighStep(size_t n, double* wall_p, double wall_floor, const double* vem_w,
+double WeighStep(size_t n, const double* wall_p, double wall_floor, const double* vem_w,
                  const double* w, double* new_w, const double* x, const double* y, double* bx,
                  double* by) {
   return StepWeights(n, wall_p, wall_floor, vem_w, w, new_w, x, y, bx, by);

@@ -33,11 +33,11 @@ void PropagateParticles(const PropagationInput& in, double* offset, double* scal
                         const double* x, const double* y, double* bx, double* by,
                         double* vem_w);
 
-// The step's correction (Algorithm 3, particle_filter.cc's Step), for i < n: wall_p[i] becomes
-// wall_floor where it is not > 0 (a solid wall, or NaN); p = wall_p[i] vem_w[i]; new_w[i] =
-// w[i] p; a particle with p not > 0 stays where it was ((bx[i], by[i]) = (x[i], y[i])). Returns
-// the sum of new_w in particle order.
-double WeighStep(size_t n, double* wall_p, double wall_floor, const double* vem_w,
+// The step's correction (Algorithm 3, particle_filter.cc's Step), for i < n: with wall the
+// step's wall factor wall_p[i], or wall_floor where that is not > 0 (a solid wall, or NaN),
+// p = wall vem_w[i] and new_w[i] = w[i] p; a particle with p not > 0 stays where it was
+// ((bx[i], by[i]) = (x[i], y[i])). Returns the sum of new_w in particle order.
+double WeighStep(size_t n, const double* wall_p, double wall_floor, const double* vem_w,
                  const double* w, double* new_w, const double* x, const double* y, double* bx,
                  double* by);
 
