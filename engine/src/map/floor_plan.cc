@@ -732,11 +732,11 @@ inline double FloorPlan::BlockListProduct(uint32_t first, uint32_t last, double 
   return product;
 }
 
-// A step's entry for CrossPossibilities' second pass: WallCrossPossibility's one-block fast
-// path (in the grid, false for non-finite; a != b; within one 2 x 2 block), in the same order
-// of tests and operations: *first and *last its block's list, *general when the step takes the
-// general path instead. True when the step needs the second pass (the general path, or a block
-// that lists a wall: half the blocks a filter's step meets hold none).
+// A step's one-block fast path, WallCrossPossibility's and CrossPossibilities' first pass (in
+// the grid, false for non-finite; a != b; within one 2 x 2 block; the block lists built):
+// *first and *last its block's list, *general when the step takes WallCrossPossibility's other
+// paths instead. True when the step needs its walls read (those paths, or a block that lists a
+// wall: half the blocks a filter's step meets hold none).
 inline bool FloorPlan::StepBlock(double ax, double ay, double bx, double by, uint32_t* first,
                                  uint32_t* last, uint8_t* general) const {
   const double ox = origin_.x(), oy = origin_.y(), inv = inv_cell_;
@@ -869,6 +869,12 @@ void FloorPlan::CrossPossibilities(size_t n, const double* __restrict ax,
 double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
   if (!Finite(a) || !Finite(b)) return 0.0;
   if (nx_ == 0 || a == b) return 1.0;
+  {  // The particle filter's usual case: a step within one 2 x 2 block, one list of its walls.
+    uint32_t first, last;
+    uint8_t general;
+    StepBlock(a.x(), a.y(), b.x(), b.y(), &first, &last, &general);
+    if (!general) return BlockListProduct(first, last, a.x(), a.y(), b.x(), b.y());
+  }
   const double x0 = (a.x() - origin_.x()) * inv_cell_;
   const double y0 = (a.y() - origin_.y()) * inv_cell_;
   const double x1 = (b.x() - origin_.x()) * inv_cell_;
@@ -881,10 +887,10 @@ double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
     return TryVisitCell(cy * nx_ + cx, a, b, &product, counted, &num_counted,
                         &overflow);
   };
-  // Fast path, the particle filter's usual case: a step inside the grid
-  // spanning at most 2 x 2 cells. Scanning the cells of its bounding box
-  // (a superset of the cells it touches) is exact: every wall that the
-  // step crosses is listed in a cell the step touches.
+  // Without the block lists (beyond their size cap), the same short steps: a step inside the
+  // grid spanning at most 2 x 2 cells. Scanning the cells of its bounding box (a superset of
+  // the cells it touches) is exact: every wall that the step crosses is listed in a cell the
+  // step touches.
   if (x0 >= 0.0 && y0 >= 0.0 && x1 >= 0.0 && y1 >= 0.0 && x0 < nx_ &&
       x1 < nx_ && y0 < ny_ && y1 < ny_) {
     const int ax = static_cast<int>(x0), ay = static_cast<int>(y0);
@@ -892,10 +898,6 @@ double FloorPlan::WallCrossPossibility(const Vec2& a, const Vec2& b) const {
     const int cx0 = std::min(ax, bx), cx1 = std::max(ax, bx);
     const int cy0 = std::min(ay, by), cy1 = std::max(ay, by);
     if (cx1 - cx0 <= 1 && cy1 - cy0 <= 1) {
-      if (!block_begin_.empty()) {  // one list: the block's walls, each once
-        const size_t c = static_cast<size_t>(cy0) * nx_ + cx0;
-        return BlockListProduct(block_begin_[c], block_begin_[c + 1], a.x(), a.y(), b.x(), b.y());
-      }
       for (int cy = cy0; cy <= cy1; ++cy) {
         for (int cx = cx0; cx <= cx1; ++cx) {
           if (!visit(cx, cy))
