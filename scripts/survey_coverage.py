@@ -54,10 +54,10 @@ def path_distance(x, y, paths):
     return best
 
 
-def estimate_at(rows, t):
-    """Position and floor at time t from sorted (t, x, y, floor) rows, as score-estimates reads
-    them: before the first, the first; after the last, the last; else linear in time."""
-    ts = [r[0] for r in rows]
+def estimate_at(rows, ts, t):
+    """Position and floor at time t from sorted (t, x, y, floor) rows and their times ts, as
+    score-estimates reads them: before the first, the first; after the last, the last; else
+    linear in time."""
     i = bisect.bisect_right(ts, t)
     if i == 0:
         return rows[0][1:]
@@ -116,11 +116,12 @@ def main():
     distances = []
     for trace, floor, wps in walks:
         rows = estimates.get(trace)
+        ts = [r[0] for r in rows] if rows else []
         for t, x, y in wps:
             d = path_distance(x, y, paths[floor])
             distances.append(d)
             if rows:
-                ex, ey, ef = estimate_at(rows, t)
+                ex, ey, ef = estimate_at(rows, ts, t)
                 band = next(k for k, (lo, hi) in enumerate(bands) if lo <= d < hi)
                 by_band[band].append((math.hypot(ex - x, ey - y), ef == floor))
     if not distances:
