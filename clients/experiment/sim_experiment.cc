@@ -222,6 +222,8 @@ ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::Wal
   so.seed = options.filter_seed;
   so.filter = options.filter;
   so.filter.use_walls = so.filter.use_walls && use_walls;
+  so.walker_scale = options.walker_scale;
+  so.walker_scale_steps = options.walker_scale_steps;
   if (mode == engine::TrackMode::kPdrOnly || known_start) {
     engine::InitialPosition init;
     init.floor = truth.waypoints.empty() ? 0 : truth.waypoints.front().floor;
@@ -241,6 +243,8 @@ ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::Wal
     }
   }
   m.steps_detected = session.steps();
+  m.walker_scale = session.walker_scale();
+  m.walker_scale_steps = session.walker_scale_steps();
   Score(truth, truth.waypoints, &m);
   return m;
 }
@@ -338,6 +342,22 @@ SimRunResult RunSimExperiment(const SimExperimentVenue& venue, const SimRunOptio
       RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kPdrOnly, options, false);
   r.pdr_map = RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kPdrOnly, options);
   r.ins = DiagnoseIns(r.truth, rec);
+
+  sim::WalkOptions earlier_walk = w;
+  earlier_walk.direction = w.direction == sim::Direction::kClockwise
+                               ? sim::Direction::kCounterClockwise
+                               : sim::Direction::kClockwise;
+  const sim::WalkTruth earlier_truth = sim::SimulateWalk(venue.sim, earlier_walk);
+  r.earlier = RunSessionOnRecording(venue, earlier_truth,
+                                    SimulateRecording(venue.sim, earlier_truth, options.seed),
+                                    engine::TrackMode::kFull, options);
+  SimRunOptions returning = options;
+  returning.walker_scale = r.earlier.walker_scale;
+  returning.walker_scale_steps = r.earlier.walker_scale_steps;
+  r.returning_full =
+      RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kFull, returning);
+  r.returning_known_start =
+      RunSessionOnRecording(venue, r.truth, rec, engine::TrackMode::kFull, returning, true, true);
   return r;
 }
 

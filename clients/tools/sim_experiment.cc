@@ -63,7 +63,9 @@ nlohmann::json ModeJson(const xc::ModeResult& m) {
           {"waypoint_mean_m", m.waypoint_mean_m},
           {"final_error_m", m.final_error_m},
           {"estimates", m.estimates_scored},
-          {"steps", m.steps_detected}};
+          {"steps", m.steps_detected},
+          {"walker_scale", m.walker_scale},
+          {"walker_scale_steps", m.walker_scale_steps}};
 }
 
 nlohmann::json TrackJson(const std::vector<xc::TrackPoint>& track) {
@@ -191,9 +193,10 @@ int main(int argc, char** argv) {
                             {"laps", base.laps},
                             {"survey_fingerprints", venue->fingerprints},
                             {"runs", nlohmann::json::array()}};
-  std::printf("%-11s %8s %8s %8s %8s | %8s | %8s %8s | %8s | %6s %6s %6s %7s %7s %6s %6s\n",
-              "run", "full rms", "mean", "max", "wp mean", "start rms", "ins rms", "ins max",
-              "pdr+map",
+  std::printf("%-11s %8s %8s %8s %8s | %8s | %8s %8s %6s | %8s %8s | %8s | %6s %6s %6s %7s %7s "
+              "%6s %6s\n",
+              "run", "full rms", "mean", "max", "wp mean", "start rms", "ret rms", "ret strt",
+              "scale", "ins rms", "ins max", "pdr+map",
               "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
   for (const std::string& name : runs) {
     const size_t dash = name.find('-');
@@ -204,9 +207,11 @@ int main(int argc, char** argv) {
     }
     const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
     std::printf(
-        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f | %8.2f | %6d %6d %6.3f %7.1f %7.1f %6.1f %6.2f\n",
-        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m, r.full_known_start.rms_m,
-        r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m, r.ins.detected_steps,
+        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f %6.3f | %8.2f %8.2f | %8.2f | %6d %6d "
+        "%6.3f %7.1f %7.1f %6.1f %6.2f\n",
+        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
+        r.full_known_start.rms_m, r.returning_full.rms_m, r.returning_known_start.rms_m,
+        r.earlier.walker_scale, r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m, r.ins.detected_steps,
         r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
         r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg,
         r.ins.step_phase);
@@ -216,6 +221,9 @@ int main(int argc, char** argv) {
                         {"direction", xs::DirectionName(o.direction)},
                         {"full", ModeJson(r.full)},
                         {"full_known_start", ModeJson(r.full_known_start)},
+                        {"earlier_session", ModeJson(r.earlier)},
+                        {"returning_full", ModeJson(r.returning_full)},
+                        {"returning_full_known_start", ModeJson(r.returning_known_start)},
                         {"ins_only", ModeJson(r.ins_only)},
                         {"pdr_only_walls", ModeJson(r.pdr_map)},
                         {"ins",
@@ -240,7 +248,10 @@ int main(int argc, char** argv) {
                                      {"ins_only", TrackJson(r.ins_only.estimates)},
                                      {"pdr_only_walls", TrackJson(r.pdr_map.estimates)},
                                      {"full", TrackJson(r.full.estimates)},
-                                     {"full_known_start", TrackJson(r.full_known_start.estimates)}};
+                                     {"full_known_start", TrackJson(r.full_known_start.estimates)},
+                                     {"returning_full", TrackJson(r.returning_full.estimates)},
+                                     {"returning_full_known_start",
+                                      TrackJson(r.returning_known_start.estimates)}};
       const std::string base_path = out_dir + "/" + name;
       if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return 1;
       if (!WritePlot(base_path + ".svg", *venue, r, name)) return 1;

@@ -118,6 +118,10 @@ constexpr Migration kMigrations[] = {
      "    stddev_z REAL NOT NULL, num_samples INTEGER NOT NULL,"
      "    start_us INTEGER NOT NULL, end_us INTEGER NOT NULL,"
      "    PRIMARY KEY(device_id, idx));"},
+    {5, 2,
+     "CREATE TABLE device_walkers("
+     "    device_id TEXT PRIMARY KEY, step_scale REAL NOT NULL,"
+     "    steps REAL NOT NULL, updated_unix_ms INTEGER NOT NULL);"},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
                   Store::kCurrentSchemaVersion,

@@ -480,6 +480,19 @@ absl::Status ValidateDeviceModelState(const DeviceModelState& m) {
   return absl::OkStatus();
 }
 
+absl::Status ValidateDeviceWalkerState(const DeviceWalkerState& w) {
+  XINS_RETURN_IF_ERROR(ValidateDeviceKey("device_id", w.device_id, kMaxDeviceIdBytes));
+  if (!(w.step_scale >= DeviceWalkerState::kMinStepScale &&
+        w.step_scale <= DeviceWalkerState::kMaxStepScale) ||
+      !(w.steps >= 0) || !std::isfinite(w.steps)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "device '", w.device_id, "': step_scale ", w.step_scale, " must be in [",
+        DeviceWalkerState::kMinStepScale, ", ", DeviceWalkerState::kMaxStepScale,
+        "] and steps ", w.steps, " finite and >= 0"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status ValidateFloorName(std::string_view name) {
@@ -1089,6 +1102,42 @@ absl::Status Store::PutDeviceModel(const DeviceModelState& m) {
   XINS_RETURN_IF_ERROR(stmt.BindText(1, m.model));
   XINS_RETURN_IF_ERROR(stmt.BindDouble(2, m.rssi_offset_db));
   XINS_RETURN_IF_ERROR(stmt.BindDouble(3, m.weight));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(4, now));
+  return stmt.Run();
+}
+
+absl::StatusOr<std::optional<DeviceWalkerState>> Store::GetDeviceWalker(
+    std::string_view device_id) const {
+  XINS_RETURN_IF_ERROR(ValidateDeviceKey("device_id", device_id, kMaxDeviceIdBytes));
+  std::lock_guard<std::mutex> lock(*read_mu_);
+  XINS_ASSIGN_OR_RETURN(
+      Statement stmt,
+      Statement::Prepare(read_db_,
+                         "SELECT device_id, step_scale, steps, updated_unix_ms "
+                         "FROM device_walkers WHERE device_id = ?1"));
+  XINS_RETURN_IF_ERROR(stmt.BindText(1, AbslView(device_id)));
+  XINS_ASSIGN_OR_RETURN(bool row, stmt.Step());
+  if (!row) return std::optional<DeviceWalkerState>();
+  DeviceWalkerState w;
+  w.device_id = stmt.ColumnText(0);
+  w.step_scale = stmt.ColumnDouble(1);
+  w.steps = stmt.ColumnDouble(2);
+  w.updated_unix_ms = stmt.ColumnInt64(3);
+  return std::optional<DeviceWalkerState>(std::move(w));
+}
+
+absl::Status Store::PutDeviceWalker(const DeviceWalkerState& w) {
+  XINS_RETURN_IF_ERROR(ValidateDeviceWalkerState(w));
+  const int64_t now = NowUnixMs();
+  std::lock_guard<std::mutex> lock(mu_);
+  XINS_ASSIGN_OR_RETURN(
+      Statement stmt,
+      Statement::Prepare(db_,
+                         "INSERT OR REPLACE INTO device_walkers(device_id, step_scale, "
+                         "steps, updated_unix_ms) VALUES (?1, ?2, ?3, ?4)"));
+  XINS_RETURN_IF_ERROR(stmt.BindText(1, w.device_id));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(2, w.step_scale));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(3, w.steps));
   XINS_RETURN_IF_ERROR(stmt.BindInt64(4, now));
   return stmt.Run();
 }

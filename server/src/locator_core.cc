@@ -38,7 +38,8 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
 }
 
 // What a session refined, written back when it ends (see TrackSession): the calibration sets
-// it found with the stored ones and the refit on them, and its device model's RSSI offset.
+// it found with the stored ones and the refit on them, its walker's step-length scale, and its
+// device model's RSSI offset.
 void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
                      const std::string& device_id, const std::string& device_model,
                      double initial_rssi_weight) {
@@ -65,6 +66,14 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
               engine->calibration_sets());
           return std::optional<mapstore::DeviceCalibration>(std::move(c));
         });
+  }
+  if (!device_id.empty() && engine->walker_scale_fresh_steps() > 0) {
+    mapstore::DeviceWalkerState walker;
+    walker.device_id = device_id;
+    walker.step_scale = std::clamp(engine->walker_scale(), mapstore::DeviceWalkerState::kMinStepScale,
+                                   mapstore::DeviceWalkerState::kMaxStepScale);
+    walker.steps = engine->walker_scale_steps();
+    (void)store->PutDeviceWalker(walker);
   }
   const double weight = engine->rssi_offset_weight();
   if (device_model.empty() || !(weight > initial_rssi_weight)) return;
@@ -176,6 +185,10 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
     if ((*cal)->fitted) options.calibration = (*cal)->fit;
     options.calibration_sets = std::move((*cal)->sets);
   }
+  if (auto w = store->GetDeviceWalker(start.device_id()); w.ok() && w->has_value()) {
+    options.walker_scale = (*w)->step_scale;
+    options.walker_scale_steps = (*w)->steps;
+  }
   if (!start.device_model().empty()) {
     if (auto m = store->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
       options.rssi_offset_db = (*m)->rssi_offset_db;
@@ -208,6 +221,8 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());
   out.started.set_seed(options.seed);
+  out.started.set_step_scale(options.walker_scale);
+  out.started.set_step_scale_steps(options.walker_scale_steps);
   if (!record_dir_.empty()) {
     auto recorder = SessionRecorder::Create(record_dir_, start);
     if (!recorder.ok()) {

@@ -122,13 +122,23 @@ TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
       EXPECT_NEAR(r.ins.detected_steps, r.ins.truth_steps, 2) << name;
       ASSERT_GT(r.full.estimates_scored, 150) << name;
       EXPECT_LT(r.full_known_start.rms_m, 0.85) << name << " filter seed " << filter_seed;
+      // The walker's earlier session (the other direction, from WiFi) learnt its step-length
+      // scale: the truth over the INS's lengths (1.10 swinging, 1.18 pocket; 1.08-1.17 learnt
+      // over filter seeds 7-9), and from it the same walk tracks better from the start (0.44 -
+      // 0.53 m against 0.50 - 0.71).
+      const double true_scale = r.ins.truth_mean_step_m / r.ins.mean_step_length_m;
+      EXPECT_NEAR(r.earlier.walker_scale / true_scale, 1.0, 0.06) << name;
+      EXPECT_GT(r.earlier.walker_scale_steps, 100) << name;
+      EXPECT_LT(r.returning_known_start.rms_m, 0.6) << name << " filter seed " << filter_seed;
       rms.push_back(r.full.rms_m);
       max.push_back(r.full.max_m);
       ins.push_back(r.ins_only.rms_m);
       std::cout << "[ figures ] " << name << "-ccw seed 7, filter seed " << filter_seed
                 << ": RMS full " << r.full.rms_m << " m (max " << r.full.max_m
                 << "), full from the start " << r.full_known_start.rms_m << " m, INS-only "
-                << r.ins_only.rms_m << " m, steps " << r.ins.detected_steps << "/"
+                << r.ins_only.rms_m << " m, returning walker from the start "
+                << r.returning_known_start.rms_m << " m (scale " << r.earlier.walker_scale
+                << " learnt, " << true_scale << " true), steps " << r.ins.detected_steps << "/"
                 << r.ins.truth_steps << "\n";
     }
     EXPECT_LT(median(rms), 1.25) << name;

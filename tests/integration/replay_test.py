@@ -11,6 +11,7 @@ import json
 import math
 import os
 import re
+import sqlite3
 import subprocess
 import sys
 import time
@@ -245,6 +246,27 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         # (3 of 21 sent here; 14 before the replay waited for the answers.)
         self.assertLessEqual(4 * hinted["scans_sent"], hinted["scans_total"])
         self.assertAlmostEqual(hinted["scan_energy_j"], 8.4 * hinted["scans_sent"], places=3)
+
+    def test_a_returning_walker_starts_from_its_learnt_step_scale(self):
+        # The walk's session stores its walker's step-length scale (device_walkers, keyed by the
+        # replay's device id) when its stream closes; the device's next session starts from it
+        # and says so in TrackStarted.
+        l = base.pb["locator_pb2"]
+        fresh = next(iter(self.locator.Track(iter([l.TrackRequest(start=l.TrackStart(
+            venue_id="sim", device_id="new-phone"))]), timeout=30)))
+        self.assertEqual((fresh.started.step_scale, fresh.started.step_scale_steps), (1.0, 0.0))
+        self.replay(self.walk)
+        with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+            rows = db.execute("SELECT device_id, step_scale, steps FROM device_walkers").fetchall()
+        self.assertEqual(len(rows), 1, rows)
+        device, scale, steps = rows[0]
+        self.assertTrue(device.startswith("replay-"), device)
+        self.assertGreater(steps, 50)
+        self.assertTrue(0.7 < scale < 1.5, scale)
+        again = next(iter(self.locator.Track(iter([l.TrackRequest(start=l.TrackStart(
+            venue_id="sim", device_id=device))]), timeout=30)))
+        self.assertEqual(again.started.step_scale, scale)
+        self.assertEqual(again.started.step_scale_steps, steps)
 
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")

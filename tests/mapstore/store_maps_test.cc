@@ -1034,6 +1034,45 @@ TEST_F(StoreMapsTest, DeviceModelUpsert) {
             absl::StatusCode::kInvalidArgument);
 }
 
+TEST_F(StoreMapsTest, DeviceWalkerUpsert) {
+  absl::StatusOr<std::optional<DeviceWalkerState>> none = store_->GetDeviceWalker("phone-1");
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_FALSE(none->has_value());
+  now_ms_ = 300;
+  DeviceWalkerState w;
+  w.device_id = "phone-1";
+  w.step_scale = 1.12;
+  w.steps = 118;
+  ASSERT_TRUE(store_->PutDeviceWalker(w).ok());
+  w.step_scale = 1.15;
+  w.steps = 240;
+  now_ms_ = 400;
+  ASSERT_TRUE(store_->PutDeviceWalker(w).ok());
+  absl::StatusOr<std::optional<DeviceWalkerState>> got = store_->GetDeviceWalker("phone-1");
+  ASSERT_TRUE(got.ok()) << got.status();
+  ASSERT_TRUE(got->has_value());
+  EXPECT_EQ((*got)->device_id, "phone-1");
+  EXPECT_EQ((*got)->step_scale, 1.15);
+  EXPECT_EQ((*got)->steps, 240);
+  EXPECT_EQ((*got)->updated_unix_ms, 400);
+  EXPECT_EQ(Count("device_walkers"), "1");
+
+  DeviceWalkerState bad = w;
+  bad.steps = -1;
+  EXPECT_EQ(store_->PutDeviceWalker(bad).code(), absl::StatusCode::kInvalidArgument);
+  for (double scale : {0.0, 0.29, 3.1, std::numeric_limits<double>::quiet_NaN()}) {
+    bad = w;
+    bad.step_scale = scale;
+    EXPECT_EQ(store_->PutDeviceWalker(bad).code(), absl::StatusCode::kInvalidArgument) << scale;
+  }
+  bad = w;
+  bad.device_id = "";
+  EXPECT_EQ(store_->PutDeviceWalker(bad).code(), absl::StatusCode::kInvalidArgument);
+  got = store_->GetDeviceWalker("phone-1");
+  ASSERT_TRUE(got.ok() && got->has_value());
+  EXPECT_EQ((*got)->step_scale, 1.15) << "a refused put leaves the stored state";
+}
+
 TEST_F(StoreMapsTest, ReadsDoNotWaitForAPublishInProgress) {
   ASSERT_TRUE(store_->PutFloor(MakeFloor("F1", 0)).ok());
   ASSERT_TRUE(store_->Publish("mall", "first", {}).ok());

@@ -65,6 +65,15 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
   }
+  if (!(walker_scale > 0) || !std::isfinite(walker_scale) || !(walker_scale_steps >= 0) ||
+      !std::isfinite(walker_scale_steps) || !(min_walker_scale_steps >= 0) ||
+      !(stored_scale_sigma >= 0) || !std::isfinite(stored_scale_sigma)) {
+    if (why) {
+      *why = "walker_scale must be finite and > 0, walker_scale_steps, min_walker_scale_steps "
+             "and stored_scale_sigma finite and >= 0";
+    }
+    return false;
+  }
   if (!(rssi_offset_weight >= 0) || !std::isfinite(rssi_offset_weight)) {
     if (why) *why = "rssi_offset_weight must be finite and >= 0";
     return false;
@@ -86,6 +95,7 @@ struct SessionEngine::Impl {
     InsPipelineOptions ins_options;
     if (o.calibration) ins_options.accel_calibration = *o.calibration;
     ins = std::make_unique<InsPipeline>(ins_options);
+    ins->SetWalkerScale(o.walker_scale);
     for (const Floor& f : venue.floors()) ordinals.push_back(f.ordinal);
     if (venue.wifi_model() && venue.wifi_model()->num_floors() == static_cast<int>(floor_ptrs.size())) {
       likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model());
@@ -106,7 +116,12 @@ struct SessionEngine::Impl {
     ParticleFilterOptions f = o.filter;
     if (o.mode == TrackMode::kPdrWifi) f.use_walls = false;
     if (o.initial_position && o.initial_position->heading_rad) f.offset_known = true;
+    if (HasStoredScale(o)) f.initial_scale_sigma = o.stored_scale_sigma;
     return f;
+  }
+
+  static bool HasStoredScale(const SessionOptions& o) {
+    return o.walker_scale_steps > 0 && o.walker_scale_steps >= o.min_walker_scale_steps;
   }
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
@@ -194,6 +209,10 @@ struct SessionEngine::Impl {
         ConstrainTurn(venue, options.turn, &filter);
       }
       const FilterEstimate after = filter.Estimate();
+      if (after.valid && (UsesMap() || UsesX())) {
+        ++constrained_steps;
+        session_scale = after.mean_scale;
+      }
       have_step_delta = before.valid && after.valid && before.floor == after.floor;
       if (have_step_delta) {
         step_delta = after.position - before.position;
@@ -306,6 +325,9 @@ struct SessionEngine::Impl {
   int64_t last_scan_us = -1;
   int64_t last_recovery_check_us = -1;
   int64_t steps = 0;
+  // Steps the map or WiFi constrained, and the filter's mean scale after the last of them.
+  int64_t constrained_steps = 0;
+  double session_scale = 1.0;
   bool pdr_initialized = false;
 };
 
@@ -337,6 +359,19 @@ double SessionEngine::calibration_residual() const { return impl_->calibrator.re
 double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
 double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
 int64_t SessionEngine::steps() const { return impl_->steps; }
+double SessionEngine::walker_scale() const {
+  const Impl& s = *impl_;
+  const double stored = std::min(s.options.walker_scale_steps, kMaxWalkerScaleSteps);
+  const double fresh = static_cast<double>(s.constrained_steps);
+  if (!(stored + fresh > 0)) return s.options.walker_scale;
+  const double mine = s.options.walker_scale * s.session_scale;
+  return (stored * s.options.walker_scale + fresh * mine) / (stored + fresh);
+}
+int64_t SessionEngine::walker_scale_fresh_steps() const { return impl_->constrained_steps; }
+double SessionEngine::walker_scale_steps() const {
+  return std::min(impl_->options.walker_scale_steps + impl_->constrained_steps,
+                  kMaxWalkerScaleSteps);
+}
 bool SessionEngine::MaySearch(const SensorBatchInput& batch) const {
   return impl_->MaySearch(batch);
 }

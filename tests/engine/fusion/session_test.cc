@@ -120,6 +120,58 @@ TEST(SessionTest, EstimatesNameTheLandmarkTheyAreIn) {
   EXPECT_GT(outside, 0);
 }
 
+// A stored walker scale multiplies the INS's step lengths; the session reports the scale pooled
+// with its own steps, their count capped at kMaxWalkerScaleSteps.
+TEST(SessionTest, AStoredWalkerScaleLengthensTheSteps) {
+  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 5);
+  c.headings = {{0.0, 0.0}};
+  c.num_steps = 40;
+  const testing::WalkerTrace tr = testing::GenerateWalk(c);
+  std::vector<Floor> floors(1);
+  floors[0].name = "F1";
+  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
+  SessionOptions o;
+  o.filter.sigma_length_frac = 0.0;
+  o.filter.initial_scale_sigma = 0.0;
+  o.filter.sigma_scale = 0.0;
+  o.stored_scale_sigma = 0.0;
+  const double plain = RunWalk(venue, o, tr).back().position.y();
+  ASSERT_GT(plain, 15.0);
+  o.walker_scale = 1.25;
+  o.walker_scale_steps = 300;
+  EXPECT_NEAR(RunWalk(venue, o, tr).back().position.y() / plain, 1.25, 0.01);
+
+  // The pooled scale: no spread, so this session's own is the stored one.
+  o.mode = TrackMode::kPdrOnly;
+  o.initial_position = InitialPosition{0, Vec2(0, 0), 0.05, 0.0};
+  for (double stored_steps : {300.0, 1e6}) {
+    o.walker_scale_steps = stored_steps;
+    SessionEngine session(venue, o);
+    EXPECT_EQ(session.walker_scale_fresh_steps(), 0);
+    std::vector<SessionEstimate> est;
+    std::vector<Warning> warnings;
+    for (size_t i = 0; i < tr.accel.size(); i += 10) {
+      SensorBatchInput b;
+      for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
+        b.accelerometer.push_back(tr.accel[j]);
+        b.gyroscope.push_back(tr.gyro[j]);
+        b.magnetometer.push_back(tr.mag[j]);
+      }
+      session.Process(b, &est, &warnings);
+    }
+    EXPECT_NEAR(session.walker_scale_fresh_steps(), c.num_steps, 2);
+    EXPECT_NEAR(session.walker_scale(), 1.25, 1e-9);
+    EXPECT_EQ(session.walker_scale_steps(),
+              std::min(stored_steps + session.walker_scale_fresh_steps(), kMaxWalkerScaleSteps));
+  }
+
+  // Refused: a scale that is not a positive finite number.
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    o.walker_scale = bad;
+    EXPECT_FALSE(o.IsValid(nullptr)) << bad;
+  }
+}
+
 TEST(SessionTest, PositionsFollowTheWalkerThroughEachStep) {
   const Lag raw = RunNorth(false), aligned = RunNorth(true);
   ASSERT_GT(aligned.n, 100);

@@ -71,6 +71,10 @@ struct SimRunOptions {
   int batch_ms = 200;
   engine::ParticleFilterOptions filter;  // Defaults = what xinsd uses.
   double pdr_initial_sigma_m = 0.3;
+  // The walker's step-length scale from an earlier session, and its steps
+  // (engine::SessionOptions::walker_scale; 0 steps: none, a new walker).
+  double walker_scale = 1.0;
+  double walker_scale_steps = 0;
 };
 
 struct TrackPoint {
@@ -86,6 +90,9 @@ struct ModeResult {
   double waypoint_mean_m = 0;
   double final_error_m = 0;
   int64_t steps_detected = 0;
+  // What the session would store for the walker (SessionEngine::walker_scale).
+  double walker_scale = 1.0;
+  double walker_scale_steps = 0;
 };
 
 // INS against the truth, per detected step (diagnostics).
@@ -113,10 +120,18 @@ struct SimRunResult {
   ModeResult full_known_start;  // full, from the true start (as pdr_only).
   ModeResult ins_only;  // pdr_only, walls off.
   ModeResult pdr_map;   // pdr_only, walls on (as xinsd).
+  // The same walker returning: its earlier session (the same walker, device
+  // and seed walking the routine the other way round, `full` from WiFi) left
+  // its step-length scale in the store (`earlier`), and this walk's `full`
+  // and `full` from the true start begin from it.
+  ModeResult earlier;
+  ModeResult returning_full;
+  ModeResult returning_known_start;
   InsDiagnostics ins;
 };
 
-// Simulates the walk and runs it in `full` and `pdr_only` mode.
+// Simulates the walk and runs it in `full` and `pdr_only` mode, and the
+// returning walker's sessions (SimRunResult::earlier).
 SimRunResult RunSimExperiment(const SimExperimentVenue& venue, const SimRunOptions& options);
 
 // One mode only (the recording as SimulateSensors made it); `use_walls` false

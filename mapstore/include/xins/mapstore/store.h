@@ -119,6 +119,10 @@
 //       PRIMARY KEY(device_id, idx));
 //   A device_calibrations row exists only for a fitted calibration; a device
 //   that is still collecting has sets only.
+// Schema v5 (last_compatible_version 2, as v4: older code ignores the table):
+//   CREATE TABLE device_walkers(device_id TEXT PRIMARY KEY,
+//       step_scale REAL NOT NULL, steps REAL NOT NULL,
+//       updated_unix_ms INTEGER NOT NULL);
 // v3 keeps last_compatible_version 2. v2 code sees only the tables it knows,
 // all unchanged except map_versions, which gained two columns with defaults
 // (SQLite lets code that names its columns ignore new ones). v2 code can
@@ -370,6 +374,18 @@ struct DeviceModelState {
   int64_t updated_unix_ms = 0;  // Set by the store; ignored on input.
 };
 
+// The step-length scale of a phone's walker (engine SessionOptions::walker_scale),
+// pooled over the device's sessions: a returning walker's first straight walk
+// starts from it instead of everyone's step-length model.
+struct DeviceWalkerState {
+  // 1 to kMaxDeviceIdBytes bytes of valid UTF-8 without NUL bytes.
+  std::string device_id;
+  double step_scale = 1.0;      // Finite, in [kMinStepScale, kMaxStepScale].
+  double steps = 0;             // Evidence: the steps behind it; finite, >= 0.
+  int64_t updated_unix_ms = 0;  // Set by the store; ignored on input.
+  static constexpr double kMinStepScale = 0.3, kMaxStepScale = 3.0;
+};
+
 // One page of ListVenues. next_page_token is empty on the last page.
 struct VenuePage {
   std::vector<Venue> venues;
@@ -409,10 +425,10 @@ absl::Status ValidateFloorName(std::string_view name);
 class Store {
  public:
   // The schema version this code writes.
-  static constexpr int kCurrentSchemaVersion = 4;
+  static constexpr int kCurrentSchemaVersion = 5;
   // The oldest code (schema) version that can read what this code writes
   // (Chromium sql::MetaTable semantics). Stored as meta
-  // 'last_compatible_version'. 2: see "Schema v3" and "Schema v4" above.
+  // 'last_compatible_version'. 2: see "Schema v3", "Schema v4" and "Schema v5" above.
   static constexpr int kCompatibleSchemaVersion = 2;
   // Page sizes of ListVenues.
   static constexpr int kDefaultPageSize = 100;
@@ -560,6 +576,9 @@ class Store {
   absl::StatusOr<std::optional<DeviceModelState>> GetDeviceModel(
       std::string_view model) const;
   absl::Status PutDeviceModel(const DeviceModelState& state);
+  absl::StatusOr<std::optional<DeviceWalkerState>> GetDeviceWalker(
+      std::string_view device_id) const;
+  absl::Status PutDeviceWalker(const DeviceWalkerState& state);
 
  private:
   Store(std::string path, StoreOptions options, sqlite3* db, sqlite3* read_db,

@@ -97,6 +97,23 @@ struct SessionOptions {
   // (pseudo-scans; 0 = none, the estimator's own prior weight applies).
   double rssi_offset_db = 0.0;
   double rssi_offset_weight = 0.0;
+  // The walker's step-length scale (steps.h StepLengthOptions::walker_scale) learnt by this
+  // device's earlier sessions, and the evidence behind it (their steps that the map or WiFi
+  // constrained; 0 = none: the step-length model's 1.0). The INS multiplies its step lengths
+  // by it; with evidence (at least min_walker_scale_steps) the filter's per-particle scales
+  // start from it with the narrower spread stored_scale_sigma instead of
+  // filter.initial_scale_sigma, since the scale the filter must learn is then the session's
+  // deviation from this walker's, not from everyone's. A new walker's first straight walk
+  // is where a scale error shows: the filter learns it only at the first turn or wall.
+  // stored_scale_sigma was chosen on the simulated routine with walk seeds 11-13 (18 runs of
+  // `xins-sim-experiment --seed S --filter-seed S`; the README reports seed 7): mean RMS of
+  // `full` from the true start 0.455 m for a new walker, and for the walker returning with
+  // the scale its earlier session learnt 0.431 / 0.436 / 0.435 / 0.444 / 0.489 m with a spread
+  // of 0.02 / 0.04 / 0.06 / 0.08 / 0.12 (the last is initial_scale_sigma's).
+  double walker_scale = 1.0;
+  double walker_scale_steps = 0.0;
+  double min_walker_scale_steps = 20.0;
+  double stored_scale_sigma = 0.04;
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
   // WiFi more against the INS, < 1 less.
   double wifi_weight = 1.0;
@@ -179,6 +196,7 @@ struct SessionEstimate {
 };
 
 inline constexpr int64_t kBeaconJoinWindowUs = 2000000;
+inline constexpr double kMaxWalkerScaleSteps = 2000.0;
 
 class SessionEngine {
  public:
@@ -211,6 +229,16 @@ class SessionEngine {
   // Evidence behind rssi_offset_db(): the stored weight plus the scans this session folded in.
   double rssi_offset_weight() const;
   int64_t steps() const;
+  // The walker's step-length scale for the store, pooled over sessions: the stored
+  // options.walker_scale and this session's (that times its filter's mean per-particle scale
+  // after its last constrained step), weighted by their steps; and that weight (the stored
+  // options.walker_scale_steps plus this session's constrained steps, at most
+  // kMaxWalkerScaleSteps, so that a walker's changed gait shows within a few sessions).
+  // Constrained: tracked in a mode with the map or WiFi (not pdr_only with walls off).
+  double walker_scale() const;
+  double walker_scale_steps() const;
+  // This session's constrained steps (0: it has nothing to add to the stored scale).
+  int64_t walker_scale_fresh_steps() const;
 
  private:
   struct Impl;
