@@ -507,6 +507,28 @@ int ParticleFilter::MostProbableFloor(double* probability) const {
   return static_cast<int>(best - floor_weight.begin());
 }
 
+Vec2 ParticleFilter::LocalMode(int floor, Vec2 from, double radius_m) const {
+  const double r2 = radius_m * radius_m;
+  constexpr double kTolerance2 =
+      ParticleFilterOptions::kModeToleranceM * ParticleFilterOptions::kModeToleranceM;
+  for (int it = 0; it < ParticleFilterOptions::kModeIterations; ++it) {
+    double sw = 0, sx = 0, sy = 0;
+    for (size_t i = 0; i < x_.size(); ++i) {
+      const double dx = x_[i] - from.x(), dy = y_[i] - from.y();
+      if (floor_[i] != floor || dx * dx + dy * dy > r2) continue;
+      sw += w_[i];
+      sx += w_[i] * x_[i];
+      sy += w_[i] * y_[i];
+    }
+    if (!(sw > 0)) break;
+    const Vec2 next(sx / sw, sy / sw);
+    const bool settled = (next - from).squaredNorm() < kTolerance2;
+    from = next;
+    if (settled) break;
+  }
+  return from;
+}
+
 FilterEstimate ParticleFilter::ComputeEstimate() const {
   FilterEstimate e;
   if (!initialized()) return e;
@@ -533,11 +555,18 @@ FilterEstimate ParticleFilter::ComputeEstimate() const {
     if (floor_[i] != e.floor) continue;
     var += w_[i] * ((x_[i] - mx) * (x_[i] - mx) + (y_[i] - my) * (y_[i] - my));
   }
+  const double spread = std::sqrt(std::max(0.0, var / sw));
+  Vec2 at(mx, my);
+  if (options_.mode_if_mean_unwalkable && !floors_[e.floor]->IsWalkable(at)) {
+    at = LocalMode(e.floor, at, std::max(ParticleFilterOptions::kModeMinRadiusM,
+                                             ParticleFilterOptions::kModeRadiusPerSpread * spread));
+  }
   e.valid = true;
-  e.position = Vec2(mx, my);
+  e.position = at;
   e.heading_rad = std::atan2(hs, hc);
   if (e.heading_rad < 0) e.heading_rad += 2 * kPi;
-  e.uncertainty_m = std::sqrt(std::max(0.0, var / sw));
+  // The RMS distance from the estimate: the spread about the mean and the mode's offset.
+  e.uncertainty_m = std::sqrt(spread * spread + (at - Vec2(mx, my)).squaredNorm());
   e.particles = static_cast<int>(x_.size());
   e.mean_scale = ms / sw;
   return e;

@@ -348,6 +348,34 @@ TEST(ParticleFilterTest, RecoversWhenInitialisedInTheWrongPlace) {
   EXPECT_LT((pf.Estimate().position - truth).norm(), 2.0);
 }
 
+// A cloud split by the block, in the corridor's two arms either side of a corner (west arm
+// and south arm of the south-west corner, as a walker's first scans there place it), has its
+// weighted mean inside the block: the estimate is then the local mode, in the corridor.
+TEST(ParticleFilterTest, AnEstimateInsideTheBlockMovesToTheCloudsMode) {
+  const FloorPlan plan = CorridorPlan();
+  std::vector<const FloorPlan*> floors = {&plan};
+  const Vec2 west(1.0, 6.0), south(5.0, 1.0);
+  for (bool mode : {false, true}) {
+    ParticleFilterOptions o;
+    o.mode_if_mean_unwalkable = mode;
+    ParticleFilter pf(floors, o, 5);
+    ASSERT_TRUE(pf.Initialize({{0, west, 0.4, 1.5}, {0, south, 0.4, 1.0}}));
+    const FilterEstimate e = pf.Estimate();
+    ASSERT_TRUE(e.valid);
+    const Vec2 mean = (1.5 * west + south) / 2.5;  // about the particles' mean
+    ASSERT_FALSE(plan.IsWalkable(mean));
+    if (!mode) {
+      EXPECT_LT((e.position - mean).norm(), 0.3) << e.position.transpose();
+      EXPECT_FALSE(plan.IsWalkable(e.position));
+      continue;
+    }
+    EXPECT_TRUE(plan.IsWalkable(e.position)) << e.position.transpose();
+    EXPECT_LT((e.position - west).norm(), 1.0) << "the heavier arm: " << e.position.transpose();
+    // The uncertainty is the RMS distance from the estimate, so it grew by the offset.
+    EXPECT_GT(e.uncertainty_m, (e.position - mean).norm());
+  }
+}
+
 // Two places a scan fits: the tracked one (A) and another (B), the peak, whose fit is
 // better by `advantage` nats.
 class TwoPlaces : public XSignalLikelihood {

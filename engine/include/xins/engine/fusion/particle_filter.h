@@ -159,6 +159,25 @@ struct ParticleFilterOptions {
   // above, seeds 1-6, with the penalty of 3: 16.86 with 0, 16.67 with 3, 16.54
   // with 6 (floor accuracy 0.873 -> 0.885), 16.85 with 12 (seeds 1-3).
   double recovery_floor_penalty = 6.0;
+  // The estimate is the weighted mean of the particles on the most probable floor, unless
+  // that mean lies where nobody can walk (inside a wall, an obstacle or outside the floor:
+  // the mean of a cloud split around a corner or an obstacle, such as a cloud from the first
+  // scans in a corridor's corner, whose mean lies in the block the corridor goes round). Then
+  // it is the local mode the mean-shift finds from that mean (flat kernel of radius
+  // max(kModeMinRadiusM, kModeRadiusPerSpread * spread), at most kModeIterations steps).
+  // Chosen on the simulated routine (xins-sim-experiment walk seeds 11-13, 18 runs): mean
+  // `full` RMS 0.787 m with the mean alone, 0.613 with the mode (radius factors 0.3 / 0.5 /
+  // 0.7 / 1.0: 0.648 / 0.613 / 0.618 / 0.653; 3 iterations instead of 10: 0.639; the mode
+  // for every cloud wider than 1.5 m, walkable mean or not, 0.666, and for every cloud,
+  // 0.705, with the runs from the true start worse, 0.455 -> 0.522); from the true start
+  // unchanged, 0.455 (a tight cloud's mean is walkable). On the held-out survey walks
+  // (scripts/eval.sh val-splits, both folds, filter seeds 1-6) neutral: metric 15.78 without,
+  // 15.82 with it (15.79 with 3 iterations).
+  bool mode_if_mean_unwalkable = true;
+  static constexpr double kModeMinRadiusM = 0.5;
+  static constexpr double kModeRadiusPerSpread = 0.5;
+  static constexpr int kModeIterations = 10;
+  static constexpr double kModeToleranceM = 0.01;
   // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
   bool use_walls = true;
   // Weight floor for a particle that crosses a solid wall, instead of 0; 0
@@ -175,8 +194,9 @@ struct FilterEstimate {
   double floor_probability = 0.0;
   Vec2 position = Vec2::Zero();
   double heading_rad = 0.0;  // walking direction, clockwise from north
-  // sqrt of the trace of the position covariance on the chosen floor (m):
-  // the RMS distance of the particles from the estimate.
+  // The RMS distance (m) of the particles on the chosen floor from the estimate: the square
+  // root of the trace of their position covariance, and of the mode's offset from the mean
+  // when the estimate is the mode (ParticleFilterOptions::mode_if_mean_unwalkable).
   double uncertainty_m = 0.0;
   int particles = 0;
   double mean_scale = 1.0;
@@ -250,6 +270,8 @@ class ParticleFilter {
  private:
   void Normalize();
   FilterEstimate ComputeEstimate() const;
+  // The mean-shift local mode of the particles on `floor` from `from` (flat kernel).
+  Vec2 LocalMode(int floor, Vec2 from, double radius_m) const;
   // The floor index holding the most weight, and that weight (if asked).
   int MostProbableFloor(double* probability) const;
   void MaybeResample();
