@@ -18,17 +18,8 @@
 namespace xins::engine {
 namespace {
 
-// The walk's inertial samples through one session from a known start at (0, 0) facing north
-// (offset known: all particles walk where the phone points), in batches of 10 samples.
-std::vector<SessionEstimate> RunWalk(std::shared_ptr<const Venue> venue, SessionOptions o,
-                                     const testing::WalkerTrace& tr) {
-  o.mode = TrackMode::kPdrOnly;
-  InitialPosition init;
-  init.position = Vec2(0, 0);
-  init.sigma_m = 0.05;
-  init.heading_rad = 0.0;
-  o.initial_position = init;
-  SessionEngine session(std::move(venue), o);
+// The walk's inertial samples through `session` in batches of 10 samples; its estimates.
+std::vector<SessionEstimate> Feed(SessionEngine* session, const testing::WalkerTrace& tr) {
   std::vector<SessionEstimate> est;
   std::vector<Warning> warnings;
   for (size_t i = 0; i < tr.accel.size(); i += 10) {
@@ -38,9 +29,23 @@ std::vector<SessionEstimate> RunWalk(std::shared_ptr<const Venue> venue, Session
       b.gyroscope.push_back(tr.gyro[j]);
       b.magnetometer.push_back(tr.mag[j]);
     }
-    session.Process(b, &est, &warnings);
+    session->Process(b, &est, &warnings);
   }
   return est;
+}
+
+// The walk's inertial samples through one session from a known start at (0, 0) facing north
+// (offset known: all particles walk where the phone points).
+std::vector<SessionEstimate> RunWalk(std::shared_ptr<const Venue> venue, SessionOptions o,
+                                     const testing::WalkerTrace& tr) {
+  o.mode = TrackMode::kPdrOnly;
+  InitialPosition init;
+  init.position = Vec2(0, 0);
+  init.sigma_m = 0.05;
+  init.heading_rad = 0.0;
+  o.initial_position = init;
+  SessionEngine session(std::move(venue), o);
+  return Feed(&session, tr);
 }
 
 // Mean and RMS of (estimate's distance walked north) - (the distance the
@@ -148,17 +153,7 @@ TEST(SessionTest, AStoredWalkerScaleLengthensTheSteps) {
     o.walker_scale_steps = stored_steps;
     SessionEngine session(venue, o);
     EXPECT_EQ(session.walker_scale_fresh_steps(), 0);
-    std::vector<SessionEstimate> est;
-    std::vector<Warning> warnings;
-    for (size_t i = 0; i < tr.accel.size(); i += 10) {
-      SensorBatchInput b;
-      for (size_t j = i; j < std::min(i + 10, tr.accel.size()); ++j) {
-        b.accelerometer.push_back(tr.accel[j]);
-        b.gyroscope.push_back(tr.gyro[j]);
-        b.magnetometer.push_back(tr.mag[j]);
-      }
-      session.Process(b, &est, &warnings);
-    }
+    Feed(&session, tr);
     EXPECT_NEAR(session.walker_scale_fresh_steps(), c.num_steps, 2);
     EXPECT_NEAR(session.walker_scale(), 1.25, 1e-9);
     EXPECT_EQ(session.walker_scale_steps(),
