@@ -66,11 +66,12 @@ bool SessionOptions::IsValid(std::string* why) const {
     return false;
   }
   if (!(walker_scale > 0) || !std::isfinite(walker_scale) || !(walker_scale_steps >= 0) ||
-      !std::isfinite(walker_scale_steps) || !(min_walker_scale_steps >= 0) ||
-      !(stored_scale_sigma >= 0) || !std::isfinite(stored_scale_sigma)) {
+      !std::isfinite(walker_scale_steps) || !(walker_scale_prior_steps > 0) ||
+      !std::isfinite(walker_scale_prior_steps) || !(stored_scale_sigma >= 0) ||
+      !std::isfinite(stored_scale_sigma)) {
     if (why) {
-      *why = "walker_scale must be finite and > 0, walker_scale_steps, min_walker_scale_steps "
-             "and stored_scale_sigma finite and >= 0";
+      *why = "walker_scale and walker_scale_prior_steps must be finite and > 0, "
+             "walker_scale_steps and stored_scale_sigma finite and >= 0";
     }
     return false;
   }
@@ -116,12 +117,14 @@ struct SessionEngine::Impl {
     ParticleFilterOptions f = o.filter;
     if (o.mode == TrackMode::kPdrWifi) f.use_walls = false;
     if (o.initial_position && o.initial_position->heading_rad) f.offset_known = true;
-    if (HasStoredScale(o)) f.initial_scale_sigma = o.stored_scale_sigma;
+    if (o.walker_scale_steps > 0) {
+      const double k = o.walker_scale_prior_steps;
+      f.initial_scale_sigma = std::min(
+          f.initial_scale_sigma,
+          std::max(o.stored_scale_sigma,
+                   f.initial_scale_sigma * std::sqrt(k / (k + o.walker_scale_steps))));
+    }
     return f;
-  }
-
-  static bool HasStoredScale(const SessionOptions& o) {
-    return o.walker_scale_steps > 0 && o.walker_scale_steps >= o.min_walker_scale_steps;
   }
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }

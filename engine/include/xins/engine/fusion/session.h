@@ -100,19 +100,19 @@ struct SessionOptions {
   // The walker's step-length scale (steps.h StepLengthOptions::walker_scale) learnt by this
   // device's earlier sessions, and the evidence behind it (their steps that the map or WiFi
   // constrained; 0 = none: the step-length model's 1.0). The INS multiplies its step lengths
-  // by it; with evidence (at least min_walker_scale_steps) the filter's per-particle scales
-  // start from it with the narrower spread stored_scale_sigma instead of
-  // filter.initial_scale_sigma, since the scale the filter must learn is then the session's
-  // deviation from this walker's, not from everyone's. A new walker's first straight walk
-  // is where a scale error shows: the filter learns it only at the first turn or wall.
-  // stored_scale_sigma was chosen on the simulated routine with walk seeds 11-13 (18 runs of
-  // `xins-sim-experiment --seed S --filter-seed S`; the README reports seed 7): mean RMS of
-  // `full` from the true start 0.455 m for a new walker, and for the walker returning with
-  // the scale its earlier session learnt 0.431 / 0.436 / 0.435 / 0.444 / 0.489 m with a spread
-  // of 0.02 / 0.04 / 0.06 / 0.08 / 0.12 (the last is initial_scale_sigma's).
+  // by it, and the filter's per-particle scales (the session's deviation from it) start with
+  // the spread filter.initial_scale_sigma * sqrt(k / (k + walker_scale_steps)), k =
+  // walker_scale_prior_steps, but at least stored_scale_sigma: a scale from one short walk
+  // is trusted less than one from many. A new walker's first straight walk is where a scale
+  // error shows: the filter learns it only at the first turn or wall. stored_scale_sigma was
+  // chosen on the simulated routine with walk seeds 11-13 (18 runs of `xins-sim-experiment
+  // --seed S --filter-seed S`; the README reports seed 7), with the spread fixed at it: mean
+  // RMS of `full` from the true start 0.455 m for a new walker, and for the walker returning
+  // with the scale its earlier session learnt 0.431 / 0.436 / 0.435 / 0.444 / 0.489 m with a
+  // spread of 0.02 / 0.04 / 0.06 / 0.08 / 0.12 (the last is initial_scale_sigma's).
   double walker_scale = 1.0;
   double walker_scale_steps = 0.0;
-  double min_walker_scale_steps = 20.0;
+  double walker_scale_prior_steps = 20.0;
   double stored_scale_sigma = 0.04;
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
   // WiFi more against the INS, < 1 less.
