@@ -211,7 +211,8 @@ int main(int argc, char** argv) {
         "%6.3f %7.1f %7.1f %6.1f %6.2f\n",
         name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
         r.full_known_start.rms_m, r.returning_full.rms_m, r.returning_known_start.rms_m,
-        r.earlier.walker_scale, r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m, r.ins.detected_steps,
+        r.earlier.walker_scale, r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m,
+        r.ins.detected_steps,
         r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
         r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg,
         r.ins.step_phase);

@@ -3,6 +3,7 @@
 #include <boost/asio/post.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -70,8 +71,9 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
   if (!device_id.empty() && engine->walker_scale_fresh_steps() > 0) {
     mapstore::DeviceWalkerState walker;
     walker.device_id = device_id;
-    walker.step_scale = std::clamp(engine->walker_scale(), mapstore::DeviceWalkerState::kMinStepScale,
-                                   mapstore::DeviceWalkerState::kMaxStepScale);
+    walker.step_scale =
+        std::clamp(engine->walker_scale(), mapstore::DeviceWalkerState::kMinStepScale,
+                   mapstore::DeviceWalkerState::kMaxStepScale);
     walker.steps = engine->walker_scale_steps();
     (void)store->PutDeviceWalker(walker);
   }
@@ -186,8 +188,14 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
     options.calibration_sets = std::move((*cal)->sets);
   }
   if (auto w = store->GetDeviceWalker(start.device_id()); w.ok() && w->has_value()) {
-    options.walker_scale = (*w)->step_scale;
-    options.walker_scale_steps = (*w)->steps;
+    // A row out of range (written by something else than xinsd) is ignored, not an error.
+    const mapstore::DeviceWalkerState& walker = **w;
+    if (walker.step_scale >= mapstore::DeviceWalkerState::kMinStepScale &&
+        walker.step_scale <= mapstore::DeviceWalkerState::kMaxStepScale &&
+        walker.steps >= 0 && std::isfinite(walker.steps)) {
+      options.walker_scale = walker.step_scale;
+      options.walker_scale_steps = walker.steps;
+    }
   }
   if (!start.device_model().empty()) {
     if (auto m = store->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {

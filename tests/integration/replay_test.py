@@ -267,6 +267,12 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
             venue_id="sim", device_id=device))]), timeout=30)))
         self.assertEqual(again.started.step_scale, scale)
         self.assertEqual(again.started.step_scale_steps, steps)
+        # A row out of range (not written by xinsd) is ignored: the device starts afresh.
+        with sqlite3.connect(self.server.db) as db:
+            db.execute("UPDATE device_walkers SET step_scale = 99 WHERE device_id = ?", (device,))
+        odd = next(iter(self.locator.Track(iter([l.TrackRequest(start=l.TrackStart(
+            venue_id="sim", device_id=device))]), timeout=30)))
+        self.assertEqual((odd.started.step_scale, odd.started.step_scale_steps), (1.0, 0.0))
 
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")

@@ -558,8 +558,9 @@ FilterEstimate ParticleFilter::ComputeEstimate() const {
   const double spread = std::sqrt(std::max(0.0, var / sw));
   Vec2 at(mx, my);
   if (options_.mode_if_mean_unwalkable && !floors_[e.floor]->IsWalkable(at)) {
-    at = LocalMode(e.floor, at, std::max(ParticleFilterOptions::kModeMinRadiusM,
-                                             ParticleFilterOptions::kModeRadiusPerSpread * spread));
+    const double radius = std::max(ParticleFilterOptions::kModeMinRadiusM,
+                                   ParticleFilterOptions::kModeRadiusPerSpread * spread);
+    at = LocalMode(e.floor, at, radius);
   }
   e.valid = true;
   e.position = at;
