@@ -557,7 +557,9 @@ FilterEstimate ParticleFilter::ComputeEstimate() const {
   }
   const double spread = std::sqrt(std::max(0.0, var / sw));
   Vec2 at(mx, my);
-  if (options_.mode_if_mean_unwalkable && !floors_[e.floor]->IsWalkable(at)) {
+  // (A floor without a plan has no walkable area: nothing to test the mean against.)
+  const FloorPlan& plan = *floors_[e.floor];
+  if (options_.mode_if_mean_unwalkable && plan.walkable_area_m2() > 0 && !plan.IsWalkable(at)) {
     const double radius = std::max(ParticleFilterOptions::kModeMinRadiusM,
                                    ParticleFilterOptions::kModeRadiusPerSpread * spread);
     at = LocalMode(e.floor, at, radius);

@@ -376,6 +376,18 @@ TEST(ParticleFilterTest, AnEstimateInsideTheBlockMovesToTheCloudsMode) {
   }
 }
 
+// On a floor without a plan nothing is walkable by the plan's test, and there is no wall to be
+// in: the estimate stays the weighted mean.
+TEST(ParticleFilterTest, WithoutAPlanTheEstimateIsTheMean) {
+  const FloorPlan none;
+  std::vector<const FloorPlan*> floors = {&none};
+  ParticleFilter pf(floors, ParticleFilterOptions(), 5);
+  ASSERT_TRUE(pf.Initialize({{0, Vec2(1.0, 6.0), 0.4, 1.5}, {0, Vec2(5.0, 1.0), 0.4, 1.0}}));
+  const FilterEstimate e = pf.Estimate();
+  ASSERT_TRUE(e.valid);
+  EXPECT_LT((e.position - Vec2(2.6, 4.0)).norm(), 0.3) << e.position.transpose();
+}
+
 // Two places a scan fits: the tracked one (A) and another (B), the peak, whose fit is
 // better by `advantage` nats.
 class TwoPlaces : public XSignalLikelihood {
