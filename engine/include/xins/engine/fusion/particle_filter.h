@@ -160,11 +160,12 @@ struct ParticleFilterOptions {
   // with 6 (floor accuracy 0.873 -> 0.885), 16.85 with 12 (seeds 1-3).
   double recovery_floor_penalty = 6.0;
   // The estimate is the weighted mean of the particles on the most probable floor, unless
-  // that mean lies where nobody can walk (inside a wall, an obstacle or outside the floor:
-  // the mean of a cloud split around a corner or an obstacle, such as a cloud from the first
-  // scans in a corridor's corner, whose mean lies in the block the corridor goes round). Then
-  // it is the local mode the mean-shift finds from that mean (flat kernel of radius
-  // max(kModeMinRadiusM, kModeRadiusPerSpread * spread), at most kModeIterations steps).
+  // that floor has a plan and the mean lies where nobody can walk (in a wall, an obstacle or
+  // outside the floor: the mean of a cloud split around a corner or an obstacle, such as a
+  // cloud from the first scans in a corridor's corner, whose mean lies in the block the
+  // corridor goes round). Then it is the local mode the mean-shift finds from that mean
+  // (flat kernel of radius max(kModeMinRadiusM, kModeRadiusPerSpread * spread), at most
+  // kModeIterations steps).
   // Chosen on the simulated routine (xins-sim-experiment walk seeds 11-13, 18 runs): mean
   // `full` RMS 0.787 m with the mean alone, 0.613 with the mode (radius factors 0.3 / 0.5 /
   // 0.7 / 1.0: 0.648 / 0.613 / 0.618 / 0.653; 3 iterations instead of 10: 0.639; the mode
