@@ -111,7 +111,7 @@ TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
   };
   for (sim::Placement p : {sim::Placement::kSwingingHand, sim::Placement::kPocket}) {
     const char* name = sim::PlacementName(p);
-    std::vector<double> rms, max, ins;
+    std::vector<double> rms, max, ins, learnt;
     for (uint64_t filter_seed : {7, 8, 9}) {
       SimRunOptions o;
       o.seed = 7;
@@ -123,11 +123,13 @@ TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
       ASSERT_GT(r.full.estimates_scored, 150) << name;
       EXPECT_LT(r.full_known_start.rms_m, 0.85) << name << " filter seed " << filter_seed;
       // The walker's earlier session (the other direction, from WiFi) learnt its step-length
-      // scale: the truth over the INS's lengths (1.10 swinging, 1.18 pocket; 1.08-1.17 learnt
-      // over filter seeds 7-9), and from it the same walk tracks better from the start (0.44 -
-      // 0.53 m against 0.50 - 0.71).
+      // scale: the truth over the INS's lengths (1.10 swinging, 1.18 pocket, where the model's
+      // is 1; learnt over filter seeds 7-9 by gcc's build 1.08-1.17, by clang's 1.09-1.18 but
+      // 1.10 for pocket with seed 7), and from it the same walk tracks better from the start
+      // (0.44 - 0.55 m against 0.50 - 0.71).
       const double true_scale = r.ins.truth_mean_step_m / r.ins.mean_step_length_m;
-      EXPECT_NEAR(r.earlier.walker_scale / true_scale, 1.0, 0.06) << name;
+      learnt.push_back(r.earlier.walker_scale / true_scale);
+      EXPECT_NEAR(learnt.back(), 1.0, 0.1) << name << " filter seed " << filter_seed;
       EXPECT_GT(r.earlier.walker_scale_steps, 100) << name;
       EXPECT_LT(r.returning_known_start.rms_m, 0.6) << name << " filter seed " << filter_seed;
       rms.push_back(r.full.rms_m);
@@ -143,6 +145,7 @@ TEST(SimExperimentTest, SwingAndPocketCounterclockwiseAgainstTruth) {
     }
     EXPECT_LT(median(rms), 1.25) << name;
     EXPECT_LT(median(max), 3.5) << name;
+    EXPECT_NEAR(median(learnt), 1.0, 0.04) << name;
     // The filter beats INS alone by far (the paper's Fig. 8).
     EXPECT_LT(2 * median(rms), median(ins)) << name;
   }
