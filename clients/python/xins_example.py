@@ -130,7 +130,8 @@ def main():
                 s = resp.started
                 print(json.dumps({"started": {"session_id": s.session_id,
                                               "map_version": s.map_version,
-                                              "mode": l.TrackMode.Name(s.mode)}}))
+                                              "mode": l.TrackMode.Name(s.mode),
+                                              "step_scale": s.step_scale}}))
             elif kind == "estimate":
                 print(json.dumps({"estimate": estimate_json(resp.estimate.estimate),
                                   "batch_seq": resp.estimate.batch_seq}))

@@ -43,6 +43,7 @@ class PythonExampleTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(kinds[1], "started")
         self.assertEqual(lines[1]["started"]["mode"], "TRACK_MODE_FULL")
         self.assertGreater(lines[1]["started"]["map_version"], 0)
+        self.assertEqual(lines[1]["started"]["step_scale"], 1.0, "a new device's scale")
         fix = lines[0]["locate"]
         self.assertTrue(math.isfinite(fix["x_m"]) and math.isfinite(fix["y_m"]), fix)
         estimates = [o["estimate"] for o in lines if "estimate" in o]
