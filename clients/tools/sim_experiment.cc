@@ -38,7 +38,13 @@ namespace xs = xins::sim;
 constexpr char kUsage[] =
     "usage: xins-sim-experiment [--out DIR] [--seed N] [--laps K] [--filter-seed N]\n"
     "                           [--runs hand-cw,hand-ccw,swing-cw,swing-ccw,pocket-cw,"
-    "pocket-ccw]\n";
+    "pocket-ccw]\n"
+    "                           [--filter NAME=VALUE,...]  (ParticleFilterOptions: "
+    "initial_scale_sigma,\n"
+    "                           sigma_scale, sigma_length_frac, sigma_heading_rad, "
+    "sigma_offset_rad,\n"
+    "                           vem_kappa, max_particles, min_particles, "
+    "mode_if_mean_unwalkable)\n";
 
 int Usage(const std::string& why = "") {
   if (!why.empty()) std::fprintf(stderr, "xins-sim-experiment: %s\n", why.c_str());
@@ -169,6 +175,7 @@ int main(int argc, char** argv) {
         else if (k == "vem_kappa") f.vem_kappa = x;
         else if (k == "max_particles") f.max_particles = static_cast<int>(x);
         else if (k == "min_particles") f.min_particles = static_cast<int>(x);
+        else if (k == "mode_if_mean_unwalkable") f.mode_if_mean_unwalkable = x != 0;
         else return Usage("unknown filter option " + k);
       }
     } else if (a == "--runs") {
