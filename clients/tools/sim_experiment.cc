@@ -110,9 +110,11 @@ bool WritePlot(const std::string& path, const xc::SimExperimentVenue& venue,
   for (const auto& m : run.truth.samples) truth.push_back(m.position.head<2>());
   char title[200];
   std::snprintf(title, sizeof(title),
-                "%s, seed %llu: RMS full %.2f m, full from the start %.2f m, INS-only %.2f m",
+                "%s, seed %llu: RMS full %.2f m, full from the start %.2f m (returning walker "
+                "%.2f m), INS-only %.2f m",
                 name.c_str(), static_cast<unsigned long long>(run.options.seed),
-                run.full.rms_m, run.full_known_start.rms_m, run.ins_only.rms_m);
+                run.full.rms_m, run.full_known_start.rms_m, run.returning_known_start.rms_m,
+                run.ins_only.rms_m);
   xc::SvgPlotOptions options;
   options.pixels_per_m = 24.0;
   options.title = title;
@@ -127,6 +129,8 @@ bool WritePlot(const std::string& path, const xc::SimExperimentVenue& venue,
   dashed.dashed = true;
   plot.AddPath("filter (full, from the start)", "#8d99ae", track(run.full_known_start.estimates),
                dashed);
+  plot.AddPath("filter (full, from the start, returning walker)", "#f4a261",
+               track(run.returning_known_start.estimates), dashed);
   const absl::Status st = plot.Write(path);
   if (!st.ok()) {
     std::fprintf(stderr, "xins-sim-experiment: %s\n", std::string(st.message()).c_str());
