@@ -103,7 +103,7 @@ constexpr char kUsage[] =
     "                   [--ramp S] [--start-at-first-waypoint]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
     "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE]\n"
-    "                   [--latency-log FILE.jsonl] TRACE...\n"
+    "                   [--latency-log FILE.jsonl] [--device-id ID] TRACE...\n"
     "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
     "  --start-at-first-waypoint  give each session its trace's first waypoint (and floor)\n"
     "              as the initial position, 1 m uncertainty: what --mode pdr_only needs; the\n"
@@ -112,7 +112,10 @@ constexpr char kUsage[] =
     "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
     "              admin token (--admin-token-file), else the plots have none\n"
     "  --latency-log FILE  one JSON line per answered batch: trace, batch_seq, sent_unix_ms,\n"
-    "              latency_ms (when the slow batches were sent: bursts, stalls)\n";
+    "              latency_ms (when the slow batches were sent: bursts, stalls)\n"
+    "  --device-id ID  every trace's session as this one phone (default: each trace its own,\n"
+    "              replay-<trace>), so that each session starts from what the earlier ones\n"
+    "              stored for it (calibration, step-length scale): one user's walks in order\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
@@ -132,6 +135,7 @@ struct Flags {
   int min_particles = 0, max_particles = 0;  // 0 = server defaults; min = max = fixed count
   std::string plot_dir;
   std::string admin_token_file;
+  std::string device_id;  // --device-id; empty: replay-<trace id>
   std::vector<std::string> traces;
 };
 
@@ -377,7 +381,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   src.requests = Requests(xc::BatchesFromTrace(*trace, bo));
   src.waypoints = std::move(trace->waypoints);
   src.start.set_venue_id(flags.venue);
-  src.start.set_device_id("replay-" + src.id);
+  src.start.set_device_id(flags.device_id.empty() ? "replay-" + src.id : flags.device_id);
   src.start.set_device_model(trace->header.model.empty() ? "unknown" : trace->header.model);
   src.start.mutable_options()->set_mode(flags.mode);
   src.start.mutable_options()->set_seed(flags.seed);
@@ -619,6 +623,10 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
         ok = !v->empty();
       }
       else if (a == "--admin-token-file") f->admin_token_file = *v;
+      else if (a == "--device-id") {
+        f->device_id = *v;
+        ok = !v->empty() && v->size() <= 128;
+      }
       else if (a == "--min-particles") ok = absl::SimpleAtoi(*v, &f->min_particles) && f->min_particles >= 0;
       else if (a == "--max-particles") ok = absl::SimpleAtoi(*v, &f->max_particles) && f->max_particles >= 0;
       else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);

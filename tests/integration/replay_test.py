@@ -274,6 +274,13 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
             venue_id="sim", device_id=device))]), timeout=30)))
         self.assertEqual((odd.started.step_scale, odd.started.step_scale_steps), (1.0, 0.0))
 
+        # --device-id replays every trace as one phone: its second walk adds to the first's.
+        self.replay("--device-id", "one-phone", self.walk, self.walk)
+        with sqlite3.connect(f"file:{self.server.db}?mode=ro", uri=True) as db:
+            (both,) = db.execute("SELECT steps FROM device_walkers "
+                                 "WHERE device_id = 'one-phone'").fetchone()
+        self.assertEqual(both, 2 * steps)
+
     def test_plot_flag_errors_are_usage_errors(self):
         a_file = os.path.join(self.dir, "a-file")
         open(a_file, "w").close()
