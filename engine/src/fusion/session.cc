@@ -133,7 +133,7 @@ struct SessionEngine::Impl {
            options.initial_position->sigma_m <= options.trusted_start_sigma_m;
   }
   // The filter's walls are on (not pdr_wifi, not turned off): the map constrains it.
-  bool UsesMap() const { return FilterOptions(options).use_walls; }
+  bool UsesMap() const { return filter.options().use_walls; }
   bool UsesX() const { return options.mode != TrackMode::kPdrOnly && likelihood != nullptr; }
 
   void Emit(int64_t t_us, std::vector<SessionEstimate>* out) {

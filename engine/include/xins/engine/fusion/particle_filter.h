@@ -211,6 +211,7 @@ class ParticleFilter {
 
   bool initialized() const { return !x_.empty(); }
   int size() const { return static_cast<int>(x_.size()); }
+  const ParticleFilterOptions& options() const { return options_; }
 
   // Draws options.initial_particles particles from the hypotheses (mixture of
   // Gaussians, rejected until walkable; projected onto the walkable area
