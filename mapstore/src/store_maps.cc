@@ -482,9 +482,7 @@ absl::Status ValidateDeviceModelState(const DeviceModelState& m) {
 
 absl::Status ValidateDeviceWalkerState(const DeviceWalkerState& w) {
   XINS_RETURN_IF_ERROR(ValidateDeviceKey("device_id", w.device_id, kMaxDeviceIdBytes));
-  if (!(w.step_scale >= DeviceWalkerState::kMinStepScale &&
-        w.step_scale <= DeviceWalkerState::kMaxStepScale) ||
-      !(w.steps >= 0) || !std::isfinite(w.steps)) {
+  if (!w.ValuesInRange()) {
     return absl::InvalidArgumentError(absl::StrCat(
         "device '", w.device_id, "': step_scale ", w.step_scale, " must be in [",
         DeviceWalkerState::kMinStepScale, ", ", DeviceWalkerState::kMaxStepScale,

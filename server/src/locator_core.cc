@@ -3,7 +3,6 @@
 #include <boost/asio/post.hpp>
 
 #include <algorithm>
-#include <cmath>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -189,12 +188,9 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
   }
   if (auto w = store->GetDeviceWalker(start.device_id()); w.ok() && w->has_value()) {
     // A row out of range (written by something else than xinsd) is ignored, not an error.
-    const mapstore::DeviceWalkerState& walker = **w;
-    if (walker.step_scale >= mapstore::DeviceWalkerState::kMinStepScale &&
-        walker.step_scale <= mapstore::DeviceWalkerState::kMaxStepScale &&
-        walker.steps >= 0 && std::isfinite(walker.steps)) {
-      options.walker_scale = walker.step_scale;
-      options.walker_scale_steps = walker.steps;
+    if ((*w)->ValuesInRange()) {
+      options.walker_scale = (*w)->step_scale;
+      options.walker_scale_steps = (*w)->steps;
     }
   }
   if (!start.device_model().empty()) {

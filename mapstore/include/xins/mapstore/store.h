@@ -190,6 +190,7 @@
 #define XINS_MAPSTORE_INCLUDE_XINS_MAPSTORE_STORE_H_
 
 #include <cstdint>
+#include <limits>
 #include <functional>
 #include <map>
 #include <memory>
@@ -384,6 +385,11 @@ struct DeviceWalkerState {
   double steps = 0;             // Evidence: the steps behind it; finite, >= 0.
   int64_t updated_unix_ms = 0;  // Set by the store; ignored on input.
   static constexpr double kMinStepScale = 0.3, kMaxStepScale = 3.0;
+  // step_scale and steps as above (PutDeviceWalker refuses others).
+  bool ValuesInRange() const {
+    return step_scale >= kMinStepScale && step_scale <= kMaxStepScale && steps >= 0 &&
+           steps < std::numeric_limits<double>::infinity();
+  }
 };
 
 // One page of ListVenues. next_page_token is empty on the last page.
