@@ -34,18 +34,43 @@ std::vector<SessionEstimate> Feed(SessionEngine* session, const testing::WalkerT
   return est;
 }
 
-// The walk's inertial samples through one session from a known start at (0, 0) facing north
-// (offset known: all particles walk where the phone points).
+// `o` as a pdr_only session from a known start at (0, 0) facing north (offset known: all
+// particles walk where the phone points).
+SessionOptions FromTheOrigin(SessionOptions o) {
+  o.mode = TrackMode::kPdrOnly;
+  o.initial_position = InitialPosition{0, Vec2(0, 0), 0.05, 0.0};
+  return o;
+}
+
+// The walk's inertial samples through one session FromTheOrigin(o).
 std::vector<SessionEstimate> RunWalk(std::shared_ptr<const Venue> venue, SessionOptions o,
                                      const testing::WalkerTrace& tr) {
-  o.mode = TrackMode::kPdrOnly;
-  InitialPosition init;
-  init.position = Vec2(0, 0);
-  init.sigma_m = 0.05;
-  init.heading_rad = 0.0;
-  o.initial_position = init;
-  SessionEngine session(std::move(venue), o);
+  SessionEngine session(std::move(venue), FromTheOrigin(std::move(o)));
   return Feed(&session, tr);
+}
+
+// A walk of `steps` steps north, the phone in a steady hand.
+testing::WalkerTrace NorthWalk(int seed, int steps) {
+  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, seed);
+  c.headings = {{0.0, 0.0}};
+  c.num_steps = steps;
+  return testing::GenerateWalk(c);
+}
+
+// A venue of one floor, F1, without a plan.
+std::shared_ptr<const Venue> PlainVenue() {
+  std::vector<Floor> floors(1);
+  floors[0].name = "F1";
+  return std::make_shared<const Venue>("v", 1, std::move(floors));
+}
+
+// Options whose steps are the INS's lengths exactly: no length noise, one scale for all.
+SessionOptions ExactLengths() {
+  SessionOptions o;
+  o.filter.sigma_length_frac = 0.0;
+  o.filter.initial_scale_sigma = 0.0;
+  o.filter.sigma_scale = 0.0;
+  return o;
 }
 
 // Mean and RMS of (estimate's distance walked north) - (the distance the
@@ -57,19 +82,11 @@ struct Lag {
 };
 
 Lag RunNorth(bool align) {
-  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 5);
-  c.headings = {{0.0, 0.0}};  // North.
-  c.num_steps = 60;
-  const testing::WalkerTrace tr = testing::GenerateWalk(c);
-  std::vector<Floor> floors(1);
-  floors[0].name = "F1";
-  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
-  SessionOptions o;
+  constexpr int kSteps = 60;
+  const testing::WalkerTrace tr = NorthWalk(5, kSteps);
+  SessionOptions o = ExactLengths();
   o.align_steps = align;
-  o.filter.sigma_length_frac = 0.0;
-  o.filter.initial_scale_sigma = 0.0;
-  o.filter.sigma_scale = 0.0;
-  const std::vector<SessionEstimate> est = RunWalk(venue, o, tr);
+  const std::vector<SessionEstimate> est = RunWalk(PlainVenue(), o, tr);
   // True progress in steps at t: strikes passed + fraction of the current step.
   auto progress = [&](int64_t t) {
     for (size_t k = 0; k + 1 < tr.step_us.size(); ++k) {
@@ -81,7 +98,7 @@ Lag RunNorth(bool align) {
     return double(tr.step_us.size());
   };
   // The INS step length: the final distance over the steps taken.
-  const double step_m = est.back().position.norm() / c.num_steps;
+  const double step_m = est.back().position.norm() / kSteps;
   Lag lag;
   double s1 = 0, s2 = 0;
   for (const SessionEstimate& e : est) {
@@ -99,10 +116,7 @@ Lag RunNorth(bool align) {
 // Each estimate names the landmark it lies in (Algorithm 1 with the map alone): a walk north
 // from (0, 0) crosses a junction polygon over y in [10, 14].
 TEST(SessionTest, EstimatesNameTheLandmarkTheyAreIn) {
-  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 6);
-  c.headings = {{0.0, 0.0}};
-  c.num_steps = 40;
-  const testing::WalkerTrace tr = testing::GenerateWalk(c);
+  const testing::WalkerTrace tr = NorthWalk(6, 40);
   std::vector<Floor> floors(1);
   floors[0].name = "F1";
   Landmark junction;
@@ -128,17 +142,10 @@ TEST(SessionTest, EstimatesNameTheLandmarkTheyAreIn) {
 // A stored walker scale multiplies the INS's step lengths; the session reports the scale pooled
 // with its own steps, their count capped at kMaxWalkerScaleSteps.
 TEST(SessionTest, AStoredWalkerScaleLengthensTheSteps) {
-  testing::WalkerConfig c = testing::ConfigFor(testing::Placement::kSteadyHand, 5);
-  c.headings = {{0.0, 0.0}};
-  c.num_steps = 40;
-  const testing::WalkerTrace tr = testing::GenerateWalk(c);
-  std::vector<Floor> floors(1);
-  floors[0].name = "F1";
-  auto venue = std::make_shared<const Venue>("v", 1, std::move(floors));
-  SessionOptions o;
-  o.filter.sigma_length_frac = 0.0;
-  o.filter.initial_scale_sigma = 0.0;
-  o.filter.sigma_scale = 0.0;
+  constexpr int kSteps = 40;
+  const testing::WalkerTrace tr = NorthWalk(5, kSteps);
+  const std::shared_ptr<const Venue> venue = PlainVenue();
+  SessionOptions o = ExactLengths();
   o.stored_scale_sigma = 0.0;
   const double plain = RunWalk(venue, o, tr).back().position.y();
   ASSERT_GT(plain, 15.0);
@@ -147,14 +154,12 @@ TEST(SessionTest, AStoredWalkerScaleLengthensTheSteps) {
   EXPECT_NEAR(RunWalk(venue, o, tr).back().position.y() / plain, 1.25, 0.01);
 
   // The pooled scale: no spread, so this session's own is the stored one.
-  o.mode = TrackMode::kPdrOnly;
-  o.initial_position = InitialPosition{0, Vec2(0, 0), 0.05, 0.0};
   for (double stored_steps : {300.0, 1e6}) {
     o.walker_scale_steps = stored_steps;
-    SessionEngine session(venue, o);
+    SessionEngine session(venue, FromTheOrigin(o));
     EXPECT_EQ(session.walker_scale_fresh_steps(), 0);
     Feed(&session, tr);
-    EXPECT_NEAR(session.walker_scale_fresh_steps(), c.num_steps, 2);
+    EXPECT_NEAR(session.walker_scale_fresh_steps(), kSteps, 2);
     EXPECT_NEAR(session.walker_scale(), 1.25, 1e-9);
     EXPECT_EQ(session.walker_scale_steps(),
               std::min(stored_steps + session.walker_scale_fresh_steps(), kMaxWalkerScaleSteps));
