@@ -9,6 +9,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
+// A step is confirmed StepOptions::min_step_interval_s (0.3 s) plus half the smoothing
+// window after its spike: the pointing heading is kept that long and then some.
+constexpr int64_t kYawKeepUs = 2000000;
 
 int Index(SensorStream s) { return static_cast<int>(s); }
 
@@ -175,8 +178,9 @@ void InsPipeline::AddAccelerometer(const AccelerometerSample& sample) {
       ++stats_.floor_changes;
     }
     if (attitude_out_.heading_valid) {
-      yaw_sum_east_ += std::sin(attitude_out_.heading_deg * kDegToRad);
-      yaw_sum_north_ += std::cos(attitude_out_.heading_deg * kDegToRad);
+      yaw_samples_.push_back({sample.t_us, std::sin(attitude_out_.heading_deg * kDegToRad),
+                              std::cos(attitude_out_.heading_deg * kDegToRad)});
+      while (sample.t_us - yaw_samples_.front().t_us > kYawKeepUs) yaw_samples_.pop_front();
     }
   }
   double step_signal = a.norm();
@@ -202,14 +206,20 @@ void InsPipeline::EmitStep(const StepEvent& step) {
   s.vem_energy = v.energy;
   s.yaw_absolute = attitude_out_.valid && attitude_out_.yaw_absolute;
   s.attitude_degraded = attitude_out_.degraded;
-  if (std::hypot(yaw_sum_east_, yaw_sum_north_) > 1e-9) {
+  double east = 0.0, north = 0.0;
+  for (const YawSample& y : yaw_samples_) {
+    if (y.t_us < step.t_us) continue;  // the previous step's stretch
+    east += y.east;
+    north += y.north;
+  }
+  yaw_samples_.clear();
+  if (std::hypot(east, north) > 1e-9) {
     s.attitude_yaw_valid = true;
-    s.attitude_yaw_deg = HeadingDegFromEastNorth(yaw_sum_east_, yaw_sum_north_);
+    s.attitude_yaw_deg = HeadingDegFromEastNorth(east, north);
   } else if (attitude_out_.valid && attitude_out_.heading_valid) {
     s.attitude_yaw_valid = true;
     s.attitude_yaw_deg = attitude_out_.heading_deg;
   }
-  yaw_sum_east_ = yaw_sum_north_ = 0.0;
   if (s.vem_valid && s.attitude_yaw_valid) {
     const double d0 =
         std::abs(WrapDeg180(s.vem_heading_deg[0] - s.attitude_yaw_deg));

@@ -218,6 +218,40 @@ TEST(InsPipelineTest, SteadyHandYawAndPreferredCandidate) {
             << "%\n";
 }
 
+// A step is walked from its spike to the next (fusion/session.h, "Time alignment"), so its
+// walking yaw comes from that stretch: the first step after a sharp turn ending at a heel strike
+// already points the new way, and the step before it the old way. (Averaged over the samples
+// since the previous step's confirmation, as before, the first step after the turn came out
+// about halfway between the two.)
+TEST(InsPipelineTest, AStepsYawIsTakenOverTheStepItself) {
+  testing::WalkerConfig c = testing::ConfigFor(Placement::kSteadyHand, 62);
+  c.step_jitter = 0.0;  // Heel strikes every 1 / step_hz exactly.
+  c.num_steps = 40;
+  c.turn_s = 0.1;  // 900 deg/s: within the gyroscope's range.
+  const int kTurnStep = 20;
+  const double t_turn = kTurnStep / c.step_hz;  // That heel strike; the turn ends there.
+  c.headings = {{0.0, 0.0}, {t_turn - c.turn_s, 90.0}};
+  const testing::WalkerTrace tr = testing::GenerateWalk(c);
+  InsPipeline p;
+  const InsOutput out = RunTrace(&p, tr);
+  const int64_t turn_us = tr.walk_start_us + static_cast<int64_t>(t_turn * 1e6);
+  const InsStep* before = nullptr;
+  const InsStep* after = nullptr;
+  for (const InsStep& s : out.steps) {
+    if (s.t_us < turn_us - 100000) before = &s;
+    if (s.t_us >= turn_us - 100000 && after == nullptr) after = &s;
+  }
+  ASSERT_NE(before, nullptr);
+  ASSERT_NE(after, nullptr);
+  ASSERT_TRUE(before->attitude_yaw_valid && after->attitude_yaw_valid);
+  EXPECT_LT(std::abs(after->t_us - turn_us), 100000) << "the turn's own step was not found";
+  EXPECT_LT(HeadingErrorDeg(before->attitude_yaw_deg, 0.0), 10.0);
+  EXPECT_LT(HeadingErrorDeg(after->attitude_yaw_deg, 90.0), 10.0);
+  std::cout << "[ figures ] sharp turn at a heel strike: yaw of the step before "
+            << before->attitude_yaw_deg << " deg (walked 0), of the turn's step "
+            << after->attitude_yaw_deg << " deg (walked 90)\n";
+}
+
 TEST(InsPipelineTest, TurnsAroundTheBlock) {
   testing::WalkerConfig c = testing::ConfigFor(Placement::kSwingingHand, 61);
   c.num_steps = 96;

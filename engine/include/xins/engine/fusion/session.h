@@ -29,7 +29,9 @@
 // (kMaxLead = 0.8 steps); more than 2.5 periods after the last step the
 // walker has stopped and the estimate is P_k. P_k - P_{k-1} is the mean's
 // displacement by the step itself. Only the reported position moves; the
-// particles do not.
+// particles do not. The step's direction is likewise the attitude yaw over
+// [t_k, confirmation] (InsStep::attitude_yaw_deg), the part of its stretch
+// known when it is filtered.
 
 // Each carries the recommended delay before the next WiFi scan (XINS
 // contribution 4): short while the posterior is wide, long while it is tight.

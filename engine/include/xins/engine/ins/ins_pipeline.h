@@ -40,6 +40,7 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -108,8 +109,17 @@ struct InsStep {
   std::array<double, 2> vem_heading_deg = {0.0, 180.0};
   double vem_linearity = 0.0;  // VemEstimate::linearity, [0, 1].
   double vem_energy = 0.0;     // (m/s^2)^2.
-  // The attitude's pointing heading (attitude.h), circular mean over the
-  // samples since the previous step.
+  // The attitude's pointing heading (attitude.h), circular mean over the samples from the
+  // step's spike (t_us) to its confirmation: the stretch the step is walked in (it covers
+  // [t_us, t_us + 1 / cadence], fusion/session.h "Time alignment"), as far as it is known when
+  // the step is reported. The mean over all the samples since the previous step's
+  // confirmation, as it was, is centred about 0.16 s before the step's stretch, so the filter
+  // turned that much late at every corner and fell ~0.2 m behind. Simulated routine
+  // (xins-sim-experiment, walk and filter seeds 11-13, mean RMS): from the true start 0.455 ->
+  // 0.438 m, the returning walker's 0.434 -> 0.397, `full` from WiFi 0.613 -> 0.557. Starting
+  // the window 0.05 or 0.1 s after the spike gave the same within noise (0.428 / 0.424 from the
+  // start). Held-out survey walks (scripts/eval.sh val-splits, both folds, `full`): metric
+  // 15.77 -> 15.89 (seeds 1-6, noise), from the first waypoint 4.18 -> 3.98 (seeds 1-3).
   bool attitude_yaw_valid = false;
   double attitude_yaw_deg = 0.0;
   bool yaw_absolute = false;       // False: relative to the start (no mag).
@@ -219,8 +229,13 @@ class InsPipeline {
   int64_t first_accel_us_ = 0;
   bool warned_no_gyro_ = false;
   bool warned_no_mag_ = false;
-  // Circular mean of the pointing heading since the last step.
-  double yaw_sum_east_ = 0.0, yaw_sum_north_ = 0.0;
+  // The pointing heading's samples since the last step (unit east, north; at most
+  // kYawKeepUs old), for the next step's walking yaw.
+  struct YawSample {
+    int64_t t_us;
+    double east, north;
+  };
+  std::deque<YawSample> yaw_samples_;
 };
 
 }  // namespace xins::engine
