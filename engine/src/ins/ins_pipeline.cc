@@ -9,8 +9,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
-// A step is confirmed StepOptions::min_step_interval_s (0.3 s) plus half the smoothing
-// window after its spike: the pointing heading is kept that long and then some.
+// How long the pointing heading's samples are kept for a step's yaw. A step is reported
+// StepOptions::min_step_interval_s (0.3 s) plus half the smoothing window after its spike, so
+// its stretch is well inside this; it also bounds the buffer while no step comes.
 constexpr int64_t kYawKeepUs = 2000000;
 
 int Index(SensorStream s) { return static_cast<int>(s); }
