@@ -74,9 +74,26 @@ int main(int argc, char** argv) {
       traces.push_back(a);
     }
   }
+  if (!role.empty() && split.empty()) {
+    std::fprintf(stderr, "xins-ins-eval: --role %s needs --split FILE\n", role.c_str());
+    return 2;
+  }
+  if (traces.empty()) {
+    std::fprintf(stderr,
+                 "xins-ins-eval: no TRACE given: list the trace files (e.g. $(find "
+                 "../shared/data/ilc20/site2 -name '*.txt.gz')); --split and --role only "
+                 "select among them\n");
+    return 2;
+  }
+  // With --split, only the traces it lists (of --role, when given): a split that cannot be read
+  // or lists none of the role is an error, not a licence to evaluate every trace given.
   std::set<std::string> allowed;
   if (!split.empty()) {
     std::ifstream in(split);
+    if (!in) {
+      std::fprintf(stderr, "xins-ins-eval: cannot read --split %s\n", split.c_str());
+      return 2;
+    }
     std::string line;
     while (std::getline(in, line)) {
       std::stringstream ss(line);
@@ -84,6 +101,12 @@ int main(int argc, char** argv) {
       std::string f;
       while (std::getline(ss, f, '\t')) c.push_back(f);
       if (c.size() >= 4 && (role.empty() || c[3] == role)) allowed.insert(c[2]);
+    }
+    if (allowed.empty()) {
+      std::fprintf(stderr, "xins-ins-eval: %s lists no trace%s%s%s (its rows: site, floor, "
+                   "trace id, role)\n", split.c_str(), role.empty() ? "" : " of role '",
+                   role.c_str(), role.empty() ? "" : "'");
+      return 2;
     }
   }
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
@@ -95,7 +118,7 @@ int main(int argc, char** argv) {
   }
   int used = 0;
   for (const std::string& path : traces) {
-    if (!allowed.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
+    if (!split.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
     auto trace = xins::client::ReadTrace(path);
     if (!trace.ok() || trace->waypoints.size() < 2) continue;
     ++used;

@@ -92,6 +92,29 @@ class InsEvalTest(unittest.TestCase):
         self.assertEqual(lines[-1]["traces"], 0)
         self.assertIsNone(lines[-1]["median_trace_step_distance_error"])
 
+    def test_split_selects_and_a_bad_split_is_an_error(self):
+        split = os.path.join(self.dir.name, "split.tsv")
+        with open(split, "w") as f:
+            f.write("sim\tF1\twalk\ttest\nsim\tF1\tother\tsurvey\n")
+        code, lines, _ = run("xins-ins-eval", "--split", split, "--role", "test", self.trace)
+        self.assertEqual(code, 0)
+        self.assertEqual(lines[-1]["traces"], 1)
+        # The split lists the walk only in another role: nothing to evaluate.
+        code, lines, _ = run("xins-ins-eval", "--split", split, "--role", "survey", self.trace)
+        self.assertEqual(code, 1)
+        self.assertEqual(lines[-1]["traces"], 0)
+        # A role the split does not have, a split that cannot be read, --role alone and no
+        # trace at all are usage errors that say what is wrong, never every trace evaluated.
+        for args, says in (
+                (["--split", split, "--role", "tset", self.trace], "lists no trace of role 'tset'"),
+                (["--split", os.path.join(self.dir.name, "nope.tsv"), self.trace], "cannot read"),
+                (["--role", "test", self.trace], "needs --split"),
+                (["--split", split, "--role", "test"], "no TRACE given")):
+            code, lines, err = run("xins-ins-eval", *args)
+            self.assertEqual(code, 2, args)
+            self.assertIn(says, err)
+            self.assertEqual(lines, [])
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
