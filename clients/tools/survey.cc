@@ -395,8 +395,14 @@ int ImportIlc(const Args& a) {
     std::fprintf(stderr, "xins-survey: %s is not a directory\n", dir.c_str());
     return 2;
   }
+  if (a.Has("--role") && !a.Has("--split")) {
+    std::fprintf(stderr, "xins-survey: --role %s needs --split FILE\n", a.Get("--role").c_str());
+    return 2;
+  }
   auto admin = Connect(a);
   if (!admin) return 2;
+  // With --split, only the traces it lists (of --role, when given): a split that lists none
+  // is an error, not a licence to import every trace (the test role's walks into the survey).
   std::set<std::string> allowed;
   if (a.Has("--split")) {
     std::ifstream in(a.Get("--split"));
@@ -412,6 +418,12 @@ int ImportIlc(const Args& a) {
       std::string c;
       while (std::getline(ss, c, '\t')) cols.push_back(c);
       if (cols.size() >= 4 && (role.empty() || cols[3] == role)) allowed.insert(cols[2]);
+    }
+    if (allowed.empty()) {
+      std::fprintf(stderr, "xins-survey: %s lists no trace%s%s%s (its rows: site, floor, trace "
+                   "id, role)\n", a.Get("--split").c_str(), role.empty() ? "" : " of role '",
+                   role.c_str(), role.empty() ? "" : "'");
+      return 2;
     }
   }
 
@@ -449,7 +461,7 @@ int ImportIlc(const Args& a) {
       if (!fs::is_directory(tdir)) continue;
       for (const auto& t : fs::directory_iterator(tdir)) {
         const std::string id = xins::client::TraceIdFromPath(t.path().string());
-        if (!allowed.empty() && !allowed.count(id)) continue;
+        if (a.Has("--split") && !allowed.count(id)) continue;
         jobs.push_back({floor, t.path()});
       }
     }

@@ -201,6 +201,14 @@ class SurveyToolTest(base.XinsdFixture, unittest.TestCase):
             self.assertIn("--token-file", r.stderr, args)
         self.assertEqual(self.json_lines(self.tool("list")), [], "nothing was created")
 
+    def test_a_split_without_the_role_imports_nothing(self):
+        split = self.write("split.tsv", "site2\tF1\tabc\ttest\n")
+        for args, says in ((["--split", split, "--role", "surevy"], "lists no trace of role"),
+                           (["--role", "survey"], "needs --split")):
+            r = self.tool("import-ilc", "--venue", "mall", *args, self.dir, code=2)
+            self.assertIn(says, r.stderr, args)
+        self.assertEqual(self.json_lines(self.tool("list")), [], "nothing was created")
+
     def test_wrong_token_is_unauthenticated(self):
         wrong = self.write("wrong-token", "not-the-token-at-all\n")
         r = self.tool("list", token_file=wrong, code=1)
