@@ -71,9 +71,10 @@ case $cmd in
         *) break ;;
       esac
     done
+    mapfile -t tr < <(xins_traces "$split" "$role")
+    [[ ${#tr[@]} -gt 0 ]] || { echo "eval: $split lists no site2 trace of role '$role'" >&2; exit 2; }
     db=$(fresh "$split")
     start_xinsd "$db"
-    mapfile -t tr < <(xins_traces "$split" "$role")
     out="$dir/estimates-$$.jsonl"
     "$bin/xins-replay" --server "$grpc" --venue site2 --concurrency 1 --speed max --out "$out" \
       "$@" "${tr[@]}" > "$out.log" 2>&1 || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
