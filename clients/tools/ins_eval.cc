@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/trace_ins.h"
 
@@ -55,14 +56,26 @@ int main(int argc, char** argv) {
   double min_segment = 3.0;
   xins::engine::InsPipelineOptions options;  // --weinberg-*: the step-length model (steps.h)
   std::vector<std::string> traces;
+  auto& length = options.steps.length;
+  const std::pair<const char*, double*> numbers[] = {
+      {"--min-segment-m", &min_segment},
+      {"--weinberg-k", &length.weinberg_k},
+      {"--weinberg-intercept", &length.weinberg_intercept_m},
+      {"--weinberg-cadence", &length.weinberg_cadence_m_s}};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--split" && i + 1 < argc) split = argv[++i];
+    double* number = nullptr;
+    for (const auto& [flag, v] : numbers) {
+      if (a == flag) number = v;
+    }
+    if (number != nullptr && i + 1 < argc) {
+      if (!absl::SimpleAtod(argv[++i], number) || !std::isfinite(*number)) {
+        std::fprintf(stderr, "xins-ins-eval: %s needs a number, not '%s'\n", a.c_str(),
+                     argv[i]);
+        return 2;
+      }
+    } else if (a == "--split" && i + 1 < argc) split = argv[++i];
     else if (a == "--role" && i + 1 < argc) role = argv[++i];
-    else if (a == "--min-segment-m" && i + 1 < argc) min_segment = std::atof(argv[++i]);
-    else if (a == "--weinberg-k" && i + 1 < argc) options.steps.length.weinberg_k = std::atof(argv[++i]);
-    else if (a == "--weinberg-intercept" && i + 1 < argc) options.steps.length.weinberg_intercept_m = std::atof(argv[++i]);
-    else if (a == "--weinberg-cadence" && i + 1 < argc) options.steps.length.weinberg_cadence_m_s = std::atof(argv[++i]);
     else if (a == "--steps-out" && i + 1 < argc) steps_out = argv[++i];
     else if (a.rfind("--", 0) == 0) {
       std::fprintf(stderr,

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "xins/client/sim_experiment.h"
 #include "xins/client/svg_plot.h"
 
@@ -157,19 +158,25 @@ int main(int argc, char** argv) {
     if (a == "--out") {
       out_dir = v;
     } else if (a == "--seed") {
-      base.seed = std::strtoull(v.c_str(), nullptr, 10);
+      if (!absl::SimpleAtoi(v, &base.seed)) return Usage("--seed must be a number >= 0");
     } else if (a == "--filter-seed") {
-      base.filter_seed = std::strtoull(v.c_str(), nullptr, 10);
+      if (!absl::SimpleAtoi(v, &base.filter_seed)) {
+        return Usage("--filter-seed must be a number >= 0");
+      }
     } else if (a == "--laps") {
-      base.laps = std::atoi(v.c_str());
-      if (base.laps < 1 || base.laps > 20) return Usage("--laps must be in [1, 20]");
+      if (!absl::SimpleAtoi(v, &base.laps) || base.laps < 1 || base.laps > 20) {
+        return Usage("--laps must be in [1, 20]");
+      }
     } else if (a == "--filter") {
       // Ablations: NAME=VALUE[,NAME=VALUE...] of ParticleFilterOptions.
       for (const std::string& kv : Split(v)) {
         const size_t eq = kv.find('=');
         if (eq == std::string::npos) return Usage("--filter needs NAME=VALUE");
         const std::string k = kv.substr(0, eq);
-        const double x = std::strtod(kv.c_str() + eq + 1, nullptr);
+        double x = 0;
+        if (!absl::SimpleAtod(kv.substr(eq + 1), &x)) {
+          return Usage("--filter " + kv + ": the value must be a number");
+        }
         auto& f = base.filter;
         if (k == "initial_scale_sigma") f.initial_scale_sigma = x;
         else if (k == "sigma_scale") f.sigma_scale = x;
@@ -187,6 +194,17 @@ int main(int argc, char** argv) {
     } else {
       return Usage("unknown flag " + a);
     }
+  }
+  // Every run's name is checked before any runs.
+  std::vector<xc::SimRunOptions> run_options;
+  for (const std::string& name : runs) {
+    const size_t dash = name.find('-');
+    xc::SimRunOptions o = base;
+    if (dash == std::string::npos || !xs::ParsePlacement(name.substr(0, dash), &o.placement) ||
+        !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
+      return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
+    }
+    run_options.push_back(o);
   }
   if (!out_dir.empty() && ::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
     std::fprintf(stderr, "xins-sim-experiment: mkdir %s: %s\n", out_dir.c_str(),
@@ -209,13 +227,9 @@ int main(int argc, char** argv) {
               "run", "full rms", "mean", "max", "wp mean", "start rms", "ret rms", "ret strt",
               "scale", "ins rms", "ins max", "pdr+map",
               "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
-  for (const std::string& name : runs) {
-    const size_t dash = name.find('-');
-    xc::SimRunOptions o = base;
-    if (dash == std::string::npos || !xs::ParsePlacement(name.substr(0, dash), &o.placement) ||
-        !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
-      return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
-    }
+  for (size_t k = 0; k < runs.size(); ++k) {
+    const std::string& name = runs[k];
+    const xc::SimRunOptions& o = run_options[k];
     const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
     std::printf(
         "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f %6.3f | %8.2f %8.2f | %8.2f | %6d %6d "

@@ -81,3 +81,9 @@ add_test(NAME InsEvalTool
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/ins_eval_test.py
           --bin-dir $<TARGET_FILE_DIR:xinsd>)
 set_tests_properties(InsEvalTool PROPERTIES TIMEOUT 120)
+
+# xins-sim-experiment's command line: one run's row, results.json and plot; bad values refused.
+add_test(NAME SimExperimentTool
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_experiment_tool_test.py
+          --bin-dir $<TARGET_FILE_DIR:xinsd>)
+set_tests_properties(SimExperimentTool PROPERTIES TIMEOUT 120)

@@ -109,7 +109,9 @@ class InsEvalTest(unittest.TestCase):
                 (["--split", split, "--role", "tset", self.trace], "lists no trace of role 'tset'"),
                 (["--split", os.path.join(self.dir.name, "nope.tsv"), self.trace], "cannot read"),
                 (["--role", "test", self.trace], "needs --split"),
-                (["--split", split, "--role", "test"], "no TRACE given")):
+                (["--split", split, "--role", "test"], "no TRACE given"),
+                (["--weinberg-k", "abc", self.trace], "--weinberg-k needs a number, not 'abc'"),
+                (["--min-segment-m", "nan", self.trace], "--min-segment-m needs a number")):
             code, lines, err = run("xins-ins-eval", *args)
             self.assertEqual(code, 2, args)
             self.assertIn(says, err)
