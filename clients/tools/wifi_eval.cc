@@ -32,6 +32,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/engine/fusion/session.h"
 #include "xins/engine/x/wifi_likelihood.h"
@@ -193,8 +194,13 @@ void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
   Args args;
+  if (argc % 2 != 1) {
+    std::fprintf(stderr, "xins-wifi-eval: %s has no value\n", argv[argc - 1]);
+    return 2;
+  }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
+    bool ok = true;  // a number flag's value parsed
     if (k == "--data")
       args.data = v;
     else if (k == "--site")
@@ -202,33 +208,37 @@ int main(int argc, char** argv) {
     else if (k == "--mode")
       args.mode = v;
     else if (k == "--folds")
-      args.folds = std::atoi(v.c_str());
+      ok = absl::SimpleAtoi(v, &args.folds);
     else if (k == "--bandwidth")
-      args.bandwidth = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.bandwidth);
     else if (k == "--cell")
-      args.cell = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.cell);
     else if (k == "--effective-aps")
-      args.effective_aps = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.effective_aps);
     else if (k == "--floor-score")
       args.floor_score = v;
     else if (k == "--beacons")
-      args.beacons = std::atoi(v.c_str());
+      ok = absl::SimpleAtoi(v, &args.beacons);
     else if (k == "--min-fp")
-      args.min_fp = std::atoi(v.c_str());
+      ok = absl::SimpleAtoi(v, &args.min_fp);
     else if (k == "--coarse")
-      args.coarse = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.coarse);
     else if (k == "--max-age")
-      args.max_age = std::atoi(v.c_str());
+      ok = absl::SimpleAtoi(v, &args.max_age);
     else if (k == "--timing")
-      args.timing = std::atoi(v.c_str());
+      ok = absl::SimpleAtoi(v, &args.timing);
     else if (k == "--prior-p")
-      args.prior_p = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.prior_p);
     else if (k == "--prior-mean")
-      args.prior_mean = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.prior_mean);
     else if (k == "--prior-sigma")
-      args.prior_sigma = std::atof(v.c_str());
+      ok = absl::SimpleAtod(v, &args.prior_sigma);
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
+      return 2;
+    }
+    if (!ok) {
+      std::fprintf(stderr, "xins-wifi-eval: %s needs a number, not '%s'\n", k.c_str(), v.c_str());
       return 2;
     }
   }

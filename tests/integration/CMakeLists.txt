@@ -82,8 +82,9 @@ add_test(NAME InsEvalTool
           --bin-dir $<TARGET_FILE_DIR:xinsd>)
 set_tests_properties(InsEvalTool PROPERTIES TIMEOUT 120)
 
-# xins-sim-experiment's command line: one run's row, results.json and plot; bad values refused.
-add_test(NAME SimExperimentTool
-  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sim_experiment_tool_test.py
+# The measuring tools' command lines: xins-sim-experiment's run, results.json and plot; bad
+# values refused there and by xins-wifi-eval.
+add_test(NAME ToolCommandLines
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/tool_cli_test.py
           --bin-dir $<TARGET_FILE_DIR:xinsd>)
-set_tests_properties(SimExperimentTool PROPERTIES TIMEOUT 120)
+set_tests_properties(ToolCommandLines PROPERTIES TIMEOUT 120)

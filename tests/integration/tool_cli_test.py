@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""xins-sim-experiment's command line (the library's figures are SimExperimentTest's): one run
-writes its table row, results.json and the SVG plot; bad numbers, runs and filter options are
-usage errors (exit 2) that name the flag, never a silent default.
+"""The command lines of the measuring tools that need no server or shared data to start:
+xins-sim-experiment (the library's figures are SimExperimentTest's) writes one run's table row,
+results.json and the SVG plot; in it and in xins-wifi-eval, bad numbers, runs and filter options
+are usage errors (exit 2) that name the flag, never a silent default.
 
-    sim_experiment_tool_test.py --bin-dir build/bin
+    tool_cli_test.py --bin-dir build/bin
 """
 import argparse
 import json
@@ -17,9 +18,9 @@ import xml.etree.ElementTree as ET
 BIN = None
 
 
-def run(*args):
-    p = subprocess.run([os.path.join(BIN, "xins-sim-experiment"), *args], capture_output=True,
-                       text=True, timeout=120)
+def run(*args, tool="xins-sim-experiment"):
+    p = subprocess.run([os.path.join(BIN, tool), *args], capture_output=True, text=True,
+                       timeout=120)
     return p.returncode, p.stdout, p.stderr
 
 
@@ -54,6 +55,19 @@ class SimExperimentToolTest(unittest.TestCase):
             self.assertEqual(code, 2, args)
             self.assertIn(says, err, args)
             self.assertIn("usage: xins-sim-experiment", err, args)
+            self.assertEqual(out, "", args)
+
+
+class WifiEvalFlagsTest(unittest.TestCase):
+    def test_bad_values_are_usage_errors(self):
+        for args, says in ((["--folds", "abc"], "--folds needs a number, not 'abc'"),
+                           (["--bandwidth", "3x"], "--bandwidth needs a number"),
+                           (["--mode", "cv", "--cell"], "--cell has no value"),
+                           (["--frobnicate", "1"], "unknown flag --frobnicate"),
+                           (["--mode", "train"], "--mode must be test or cv")):
+            code, out, err = run(*args, tool="xins-wifi-eval")
+            self.assertEqual(code, 2, args)
+            self.assertIn(says, err, args)
             self.assertEqual(out, "", args)
 
 
