@@ -8,7 +8,10 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <system_error>
+
+#include "absl/strings/str_cat.h"
 
 namespace xins::client {
 namespace {
@@ -720,6 +723,25 @@ std::string TraceIdFromPath(const std::string& path) {
     }
   }
   return name;
+}
+
+absl::StatusOr<std::set<std::string>> ReadSplitTraces(const std::string& path,
+                                                      std::string_view role) {
+  std::ifstream in(path);
+  if (!in) return absl::InvalidArgumentError(absl::StrCat("cannot read split ", path));
+  std::set<std::string> ids;
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::vector<std::string_view> cols = SplitTabs(line);
+    if (cols.size() < 4 || (cols[2] == "trace" && cols[3] == "role")) continue;  // the header
+    if (role.empty() || cols[3] == role) ids.emplace(cols[2]);
+  }
+  if (ids.empty()) {
+    const std::string of_role = role.empty() ? "" : " of role '" + std::string(role) + "'";
+    return absl::InvalidArgumentError(absl::StrCat(path, " lists no trace", of_role,
+                                                   " (its rows: site, floor, trace id, role)"));
+  }
+  return ids;
 }
 
 }  // namespace xins::client

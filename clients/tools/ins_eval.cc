@@ -24,9 +24,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <set>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -98,29 +96,15 @@ int main(int argc, char** argv) {
                  "select among them\n");
     return 2;
   }
-  // With --split, only the traces it lists (of --role, when given): a split that cannot be read
-  // or lists none of the role is an error, not a licence to evaluate every trace given.
+  // With --split, only the traces it lists (of --role, when given).
   std::set<std::string> allowed;
   if (!split.empty()) {
-    std::ifstream in(split);
-    if (!in) {
-      std::fprintf(stderr, "xins-ins-eval: cannot read --split %s\n", split.c_str());
+    auto ids = xins::client::ReadSplitTraces(split, role);
+    if (!ids.ok()) {
+      std::fprintf(stderr, "xins-ins-eval: %s\n", std::string(ids.status().message()).c_str());
       return 2;
     }
-    std::string line;
-    while (std::getline(in, line)) {
-      std::stringstream ss(line);
-      std::vector<std::string> c;
-      std::string f;
-      while (std::getline(ss, f, '\t')) c.push_back(f);
-      if (c.size() >= 4 && (role.empty() || c[3] == role)) allowed.insert(c[2]);
-    }
-    if (allowed.empty()) {
-      std::fprintf(stderr, "xins-ins-eval: %s lists no trace%s%s%s (its rows: site, floor, "
-                   "trace id, role)\n", split.c_str(), role.empty() ? "" : " of role '",
-                   role.c_str(), role.empty() ? "" : "'");
-      return 2;
-    }
+    allowed = *std::move(ids);
   }
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
   std::vector<double> trace_err, trace_ratio;

@@ -401,30 +401,16 @@ int ImportIlc(const Args& a) {
   }
   auto admin = Connect(a);
   if (!admin) return 2;
-  // With --split, only the traces it lists (of --role, when given): a split that lists none
-  // is an error, not a licence to import every trace (the test role's walks into the survey).
+  // With --split, only the traces it lists (of --role, when given): one that lists none is an
+  // error, not a licence to import every trace (the test role's walks into the survey).
   std::set<std::string> allowed;
   if (a.Has("--split")) {
-    std::ifstream in(a.Get("--split"));
-    if (!in) {
-      std::fprintf(stderr, "xins-survey: cannot read %s\n", a.Get("--split").c_str());
+    auto ids = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
+    if (!ids.ok()) {
+      std::fprintf(stderr, "xins-survey: %s\n", std::string(ids.status().message()).c_str());
       return 2;
     }
-    const std::string role = a.Get("--role");
-    std::string line;
-    while (std::getline(in, line)) {
-      std::vector<std::string> cols;
-      std::stringstream ss(line);
-      std::string c;
-      while (std::getline(ss, c, '\t')) cols.push_back(c);
-      if (cols.size() >= 4 && (role.empty() || cols[3] == role)) allowed.insert(cols[2]);
-    }
-    if (allowed.empty()) {
-      std::fprintf(stderr, "xins-survey: %s lists no trace%s%s%s (its rows: site, floor, trace "
-                   "id, role)\n", a.Get("--split").c_str(), role.empty() ? "" : " of role '",
-                   role.c_str(), role.empty() ? "" : "'");
-      return 2;
-    }
+    allowed = *std::move(ids);
   }
 
   {

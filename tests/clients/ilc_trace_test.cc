@@ -297,6 +297,34 @@ TEST(IlcTraceTest, RoundTripThroughTextAndGzip) {
   fs::remove_all(dir);
 }
 
+TEST(IlcTraceTest, ReadSplitTracesSelectsARoleAndRefusesNone) {
+  const fs::path dir = TempDir();
+  const std::string split = (dir / "split.tsv").string();
+  {
+    std::ofstream out(split);
+    out << "site\tfloor\ttrace\trole\n"
+        << "site2\tF1\ta\tsurvey\n"
+        << "site2\tF2\tb\ttest\n"
+        << "site2\tF2\tc\tsurvey\n"
+        << "short\tline\n";
+  }
+  absl::StatusOr<std::set<std::string>> survey = ReadSplitTraces(split, "survey");
+  ASSERT_TRUE(survey.ok()) << survey.status();
+  EXPECT_EQ(*survey, (std::set<std::string>{"a", "c"}));
+  absl::StatusOr<std::set<std::string>> all = ReadSplitTraces(split, "");
+  ASSERT_TRUE(all.ok()) << all.status();
+  EXPECT_EQ(*all, (std::set<std::string>{"a", "b", "c"}));  // not the header's "trace"
+  absl::StatusOr<std::set<std::string>> typo = ReadSplitTraces(split, "tset");
+  EXPECT_EQ(typo.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(typo.status().message().find("lists no trace of role 'tset'"), std::string::npos)
+      << typo.status();
+  absl::StatusOr<std::set<std::string>> missing =
+      ReadSplitTraces((dir / "nope.tsv").string(), "test");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(missing.status().message().find("cannot read split"), std::string::npos);
+  fs::remove_all(dir);
+}
+
 TEST(IlcTraceTest, TruncatedGzipIsReadUpToTheCut) {
   const fs::path dir = TempDir();
   const std::string path = RealTraces(1, 1).at(0);
