@@ -725,23 +725,28 @@ std::string TraceIdFromPath(const std::string& path) {
   return name;
 }
 
-absl::StatusOr<std::set<std::string>> ReadSplitTraces(const std::string& path,
-                                                      std::string_view role) {
+absl::StatusOr<std::map<std::string, std::string>> ReadSplitTraces(const std::string& path,
+                                                                   std::string_view role) {
   std::ifstream in(path);
   if (!in) return absl::InvalidArgumentError(absl::StrCat("cannot read split ", path));
-  std::set<std::string> ids;
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : path.substr(0, slash);
+  std::map<std::string, std::string> traces;
   std::string line;
   while (std::getline(in, line)) {
     const std::vector<std::string_view> cols = SplitTabs(line);
     if (cols.size() < 4 || (cols[2] == "trace" && cols[3] == "role")) continue;  // the header
-    if (role.empty() || cols[3] == role) ids.emplace(cols[2]);
+    if (!role.empty() && cols[3] != role) continue;
+    traces.emplace(std::string(cols[2]),
+                   absl::StrCat(dir, "/", std::string(cols[0]), "/", std::string(cols[1]),
+                                "/traces/", std::string(cols[2]), ".txt.gz"));
   }
-  if (ids.empty()) {
+  if (traces.empty()) {
     const std::string of_role = role.empty() ? "" : " of role '" + std::string(role) + "'";
     return absl::InvalidArgumentError(absl::StrCat(path, " lists no trace", of_role,
                                                    " (its rows: site, floor, trace id, role)"));
   }
-  return ids;
+  return traces;
 }
 
 }  // namespace xins::client

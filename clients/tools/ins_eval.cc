@@ -3,8 +3,10 @@
 //
 //   xins-ins-eval [--split split.tsv --role ROLE] [--min-segment-m M] [--weinberg-k K]
 //                 [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] [--steps-out FILE]
-//                 TRACE...
+//                 [TRACE...]
 //
+// --split selects the TRACEs it lists (of --role); with no TRACE, it names them: the ILC layout,
+// SPLIT_DIR/site/floor/traces/ID.txt.gz (client/ilc_trace.h ReadSplitTraces).
 // Per trace (issue 3: "compute per trace, and report the medians"): the step distance from its
 // first waypoint to its last against the path length through its waypoints,
 //   trace step distance error = |sum of step lengths - sum of segment lengths| / path length
@@ -24,7 +26,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <set>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -79,7 +81,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr,
                    "usage: xins-ins-eval [--split FILE --role ROLE] [--min-segment-m M] "
                    "[--weinberg-k K] [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] "
-                   "[--steps-out FILE] TRACE...\n");
+                   "[--steps-out FILE] [TRACE...]\n");
       return 2;
     } else {
       traces.push_back(a);
@@ -89,22 +91,25 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "xins-ins-eval: --role %s needs --split FILE\n", role.c_str());
     return 2;
   }
-  if (traces.empty()) {
+  if (traces.empty() && split.empty()) {
     std::fprintf(stderr,
-                 "xins-ins-eval: no TRACE given: list the trace files (e.g. $(find "
-                 "../shared/data/ilc20/site2 -name '*.txt.gz')); --split and --role only "
-                 "select among them\n");
+                 "xins-ins-eval: no TRACE given: list the trace files, or give --split (its "
+                 "traces are then read from beside it, SPLIT_DIR/site/floor/traces/ID.txt.gz)\n");
     return 2;
   }
-  // With --split, only the traces it lists (of --role, when given).
-  std::set<std::string> allowed;
+  // With --split, only the traces it lists (of --role, when given); with no TRACE, all of those.
+  std::map<std::string, std::string> allowed;
   if (!split.empty()) {
-    auto ids = xins::client::ReadSplitTraces(split, role);
-    if (!ids.ok()) {
-      std::fprintf(stderr, "xins-ins-eval: %s\n", std::string(ids.status().message()).c_str());
+    auto listed = xins::client::ReadSplitTraces(split, role);
+    if (!listed.ok()) {
+      std::fprintf(stderr, "xins-ins-eval: %s\n",
+                   std::string(listed.status().message()).c_str());
       return 2;
     }
-    allowed = *std::move(ids);
+    allowed = *std::move(listed);
+    if (traces.empty()) {
+      for (const auto& [id, path] : allowed) traces.push_back(path);
+    }
   }
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
   std::vector<double> trace_err, trace_ratio;
@@ -117,7 +122,12 @@ int main(int argc, char** argv) {
   for (const std::string& path : traces) {
     if (!split.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
     auto trace = xins::client::ReadTrace(path);
-    if (!trace.ok() || trace->waypoints.size() < 2) continue;
+    if (!trace.ok()) {
+      std::fprintf(stderr, "xins-ins-eval: skipped %s: %s\n", path.c_str(),
+                   std::string(trace.status().message()).c_str());
+      continue;
+    }
+    if (trace->waypoints.size() < 2) continue;
     ++used;
     xins::engine::InsPipeline ins(options);
     xins::client::RunInsOnTrace(*trace, &ins);

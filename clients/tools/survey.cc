@@ -403,14 +403,14 @@ int ImportIlc(const Args& a) {
   if (!admin) return 2;
   // With --split, only the traces it lists (of --role, when given): one that lists none is an
   // error, not a licence to import every trace (the test role's walks into the survey).
-  std::set<std::string> allowed;
+  std::map<std::string, std::string> allowed;  // trace id -> its file beside the split
   if (a.Has("--split")) {
-    auto ids = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
-    if (!ids.ok()) {
-      std::fprintf(stderr, "xins-survey: %s\n", std::string(ids.status().message()).c_str());
+    auto listed = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
+    if (!listed.ok()) {
+      std::fprintf(stderr, "xins-survey: %s\n", std::string(listed.status().message()).c_str());
       return 2;
     }
-    allowed = *std::move(ids);
+    allowed = *std::move(listed);
   }
 
   {

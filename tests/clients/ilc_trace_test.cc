@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -308,18 +309,21 @@ TEST(IlcTraceTest, ReadSplitTracesSelectsARoleAndRefusesNone) {
         << "site2\tF2\tc\tsurvey\n"
         << "short\tline\n";
   }
-  absl::StatusOr<std::set<std::string>> survey = ReadSplitTraces(split, "survey");
+  using Listed = std::map<std::string, std::string>;
+  const std::string d = dir.string();
+  absl::StatusOr<Listed> survey = ReadSplitTraces(split, "survey");
   ASSERT_TRUE(survey.ok()) << survey.status();
-  EXPECT_EQ(*survey, (std::set<std::string>{"a", "c"}));
-  absl::StatusOr<std::set<std::string>> all = ReadSplitTraces(split, "");
+  EXPECT_EQ(*survey, (Listed{{"a", d + "/site2/F1/traces/a.txt.gz"},
+                             {"c", d + "/site2/F2/traces/c.txt.gz"}}));
+  absl::StatusOr<Listed> all = ReadSplitTraces(split, "");
   ASSERT_TRUE(all.ok()) << all.status();
-  EXPECT_EQ(*all, (std::set<std::string>{"a", "b", "c"}));  // not the header's "trace"
-  absl::StatusOr<std::set<std::string>> typo = ReadSplitTraces(split, "tset");
+  EXPECT_EQ(all->size(), 3u);  // a, b and c; not the header's "trace"
+  EXPECT_EQ(all->count("trace"), 0u);
+  absl::StatusOr<Listed> typo = ReadSplitTraces(split, "tset");
   EXPECT_EQ(typo.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(typo.status().message().find("lists no trace of role 'tset'"), std::string::npos)
       << typo.status();
-  absl::StatusOr<std::set<std::string>> missing =
-      ReadSplitTraces((dir / "nope.tsv").string(), "test");
+  absl::StatusOr<Listed> missing = ReadSplitTraces((dir / "nope.tsv").string(), "test");
   EXPECT_EQ(missing.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(missing.status().message().find("cannot read split"), std::string::npos);
   fs::remove_all(dir);

@@ -103,13 +103,28 @@ class InsEvalTest(unittest.TestCase):
         code, lines, _ = run("xins-ins-eval", "--split", split, "--role", "survey", self.trace)
         self.assertEqual(code, 1)
         self.assertEqual(lines[-1]["traces"], 0)
+        # No TRACE: the split's traces from beside it, as the data lays them out
+        # (SPLIT_DIR/site/floor/traces/ID.txt.gz); one it lists but lacks is skipped, saying so.
+        floor_dir = os.path.join(self.dir.name, "sim", "F1", "traces")
+        os.makedirs(floor_dir, exist_ok=True)
+        laid_out = os.path.join(floor_dir, "walk.txt.gz")
+        if not os.path.exists(laid_out):
+            os.link(self.trace, laid_out)
+        code, lines, err = run("xins-ins-eval", "--split", split, "--role", "test")
+        self.assertEqual(code, 0, err)
+        self.assertEqual(lines[-1]["traces"], 1)
+        self.assertEqual(lines[0]["trace"], "walk")
+        code, lines, err = run("xins-ins-eval", "--split", split)
+        self.assertEqual(code, 0, err)
+        self.assertEqual(lines[-1]["traces"], 1)
+        self.assertIn("skipped " + os.path.join(floor_dir, "other.txt.gz"), err)
         # A role the split does not have, a split that cannot be read, --role alone and no
         # trace at all are usage errors that say what is wrong, never every trace evaluated.
         for args, says in (
                 (["--split", split, "--role", "tset", self.trace], "lists no trace of role 'tset'"),
                 (["--split", os.path.join(self.dir.name, "nope.tsv"), self.trace], "cannot read"),
                 (["--role", "test", self.trace], "needs --split"),
-                (["--split", split, "--role", "test"], "no TRACE given"),
+                ([], "no TRACE given"),
                 (["--weinberg-k", "abc", self.trace], "--weinberg-k needs a number, not 'abc'"),
                 (["--min-segment-m", "nan", self.trace], "--min-segment-m needs a number")):
             code, lines, err = run("xins-ins-eval", *args)

@@ -54,7 +54,6 @@
 
 #include <cstdint>
 #include <map>
-#include <set>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -240,12 +239,13 @@ std::string FormatTrace(const Trace& trace);
 // "ID" from ".../ID.txt" or ".../ID.txt.gz".
 std::string TraceIdFromPath(const std::string& path);
 
-// The trace ids of an ILC split file (tab-separated rows: site, floor, trace id, role; the data's
-// split.tsv), those of `role` only unless it is empty. A file that cannot be read, or that lists
+// The traces of an ILC split file (tab-separated rows: site, floor, trace id, role; the data's
+// split.tsv), those of `role` only unless it is empty: trace id -> where the data keeps its file,
+// SPLIT_DIR/site/floor/traces/ID.txt.gz (not checked). A file that cannot be read, or that lists
 // no trace of the role, is an error (InvalidArgument, naming both): the tools that take --split
 // then refuse to run, instead of taking every trace.
-absl::StatusOr<std::set<std::string>> ReadSplitTraces(const std::string& path,
-                                                      std::string_view role);
+absl::StatusOr<std::map<std::string, std::string>> ReadSplitTraces(const std::string& path,
+                                                                   std::string_view role);
 
 }  // namespace xins::client
 
