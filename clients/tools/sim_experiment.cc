@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -196,7 +197,7 @@ int main(int argc, char** argv) {
     }
   }
   // Every run's name is checked before any runs.
-  std::vector<xc::SimRunOptions> run_options;
+  std::vector<std::pair<std::string, xc::SimRunOptions>> planned;
   for (const std::string& name : runs) {
     const size_t dash = name.find('-');
     xc::SimRunOptions o = base;
@@ -204,7 +205,7 @@ int main(int argc, char** argv) {
         !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
       return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
     }
-    run_options.push_back(o);
+    planned.emplace_back(name, o);
   }
   if (!out_dir.empty() && ::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
     std::fprintf(stderr, "xins-sim-experiment: mkdir %s: %s\n", out_dir.c_str(),
@@ -227,9 +228,7 @@ int main(int argc, char** argv) {
               "run", "full rms", "mean", "max", "wp mean", "start rms", "ret rms", "ret strt",
               "scale", "ins rms", "ins max", "pdr+map",
               "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
-  for (size_t k = 0; k < runs.size(); ++k) {
-    const std::string& name = runs[k];
-    const xc::SimRunOptions& o = run_options[k];
+  for (const auto& [name, o] : planned) {
     const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
     std::printf(
         "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f %6.3f | %8.2f %8.2f | %8.2f | %6d %6d "
