@@ -190,8 +190,8 @@
 #define XINS_MAPSTORE_INCLUDE_XINS_MAPSTORE_STORE_H_
 
 #include <cstdint>
-#include <limits>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
