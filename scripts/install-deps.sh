@@ -10,10 +10,22 @@ BUILD_PKGS=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3 python3-grpcio python3-grpc-tools curl
+  python3 python3-grpcio python3-grpc-tools python3-protobuf curl
+  python3-pkg-resources
   chromium python3-websocket
   clang libclang-rt-14-dev
+  mount
 )
+# Why each test-only package is here (what imports or runs it):
+#   python3-grpcio, python3-grpc-tools, python3-protobuf  clients/python, tests/integration (grpc,
+#                          grpc_tools.protoc, google.protobuf)
+#   python3-pkg-resources  grpc_tools/protoc.py imports pkg_resources, and Debian's
+#                          python3-grpc-tools does not depend on the package that ships it
+#   python3-websocket      viewer_browser_test.py (the DevTools protocol)
+#   chromium               viewer_browser_test.py (headless browser)
+#   curl                   scripts/run-demo.sh, http tests;  openssl  tls_test.py (certificates)
+#   mount                  faults_test.py (tmpfs / read-only bind mounts; in minbase already)
+#   clang, libclang-rt-14-dev  make test-sanitize, make test-tsan, make fuzz
 RUNTIME_PKGS=(
   libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g libssl3 ca-certificates curl
 )
