@@ -7,13 +7,16 @@
 #       replays the role's traces (default: split.tsv's test role) one session at a time at
 #       full speed, prints xinsd's CPU seconds and ../shared/tools/score-estimates' summary
 #       (e.g. --mode full --seed 1; --mode wifi_only)
+#   scripts/eval.sh covered [REPLAY ARGS...]
+#       accuracy on split-covered.tsv's test role (walks over surveyed ground)
 #   scripts/eval.sh load N [REPLAY ARGS...]
 #       N real-time full-mode sessions for 60 s on the test traces (e.g. --ramp 10), prints the
 #       replay's summary line, xinsd's CPU seconds and peak RSS, and the client's CPU
-#   scripts/eval.sh val-splits DIR
-#       writes DIR/split-v1.tsv and split-v2.tsv: split.tsv with every 5th survey trace of a
-#       floor (from the 1st, from the 3rd) in a `val` role, for tuning on held-out survey walks
-#       (heat maps from the rest: --split DIR/split-v1.tsv --role val)
+#   scripts/eval.sh val-splits DIR [SPLIT]
+#       writes DIR/NAME-v1.tsv and NAME-v2.tsv (NAME: SPLIT's file name without .tsv; default
+#       split.tsv): SPLIT with every 5th survey trace of a floor (from the 1st, from the 3rd) in
+#       a `val` role, for tuning on held-out survey walks (heat maps from the rest:
+#       --split DIR/split-v1.tsv --role val)
 # Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval); $XINSD_ARGS adds flags
 # to the measured xinsd (e.g. XINSD_ARGS="--worker-threads 4").
 set -euo pipefail
@@ -61,6 +64,10 @@ fresh() {
 
 cmd=${1:-}
 shift || true
+if [[ $cmd == covered ]]; then
+  cmd=accuracy
+  set -- --split "$data/split-covered.tsv" --role test "$@"
+fi
 case $cmd in
   accuracy)
     split=$data/split.tsv role=test
@@ -80,7 +87,7 @@ case $cmd in
       "$@" "${tr[@]}" > "$out.log" 2>&1 || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
     echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out"
     xins_stop
-    "$scorer" "$out" "$data/site2" --split "$split" --role "$role" | tail -1
+    "$scorer" "$out" "$data/site2" --split "$split" --role "$role" --bands | tail -2
     rm -f "$db" "$db-wal" "$db-shm" "$db.log"
     ;;
   load)
@@ -101,14 +108,17 @@ case $cmd in
     rm -f "$db" "$db-wal" "$db-shm" "$db".*
     ;;
   val-splits)
-    out=${1:?usage: scripts/eval.sh val-splits DIR}
+    out=${1:?usage: scripts/eval.sh val-splits DIR [SPLIT]}
+    src=${2:-$data/split.tsv}
+    [[ -f $src ]] || { echo "eval: no split file $src" >&2; exit 2; }
+    name=$(basename "$src" .tsv)
     mkdir -p "$out"
     for v in 1 2; do
       awk -F'\t' -v OFS='\t' -v off=$(( v == 1 ? 0 : 2 )) 'NR == 1 { print; next }
         $4 == "survey" { c[$2]++; if ((c[$2] - 1) % 5 == off) $4 = "val" } { print }' \
-        "$data/split.tsv" > "$out/split-v$v.tsv"
+        "$src" > "$out/$name-v$v.tsv"
     done
-    echo "eval: $out/split-v1.tsv, $out/split-v2.tsv"
+    echo "eval: $out/$name-v1.tsv, $out/$name-v2.tsv"
     ;;
   *)
     sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//' >&2
