@@ -113,7 +113,7 @@ eng::WifiScan ToEngineScan(const cl::WifiScan& s,
     std::map<eng::ApId, float> best;
     for (const cl::BeaconReading& b : beacons) {
       if (b.t_ms < s.t_ms - 1000 || b.t_ms > s.t_ms + 1000) continue;
-      const eng::ApId id = eng::BeaconId(b.uuid, b.major, b.minor);
+      const eng::ApId id = eng::BeaconId(b.uuid, b.major, b.minor, b.mac);
       auto it = best.find(id);
       if (it == best.end() || it->second < b.rssi_dbm) best[id] = b.rssi_dbm;
     }

@@ -43,7 +43,7 @@ int ToEngineScan(const v1::WifiScan& wifi,
   }
   for (const auto& b : beacons) {
     engine::WifiEntry e;
-    e.id = engine::BeaconId(b.uuid(), b.major(), b.minor());
+    e.id = engine::BeaconId(b.uuid(), b.major(), b.minor(), b.mac());
     e.rssi_dbm = static_cast<float>(b.rssi_dbm());
     e.frequency_mhz = 0;
     const int64_t age_us = b.t_us() > 0 && out->t_us > 0 ? out->t_us - b.t_us() : 0;
@@ -105,7 +105,7 @@ absl::Status ToEngineBatch(const v1::SensorBatch& batch, const BatchLimits& limi
     engine::WifiScan sighting;
     sighting.t_us = b.t_us();
     engine::WifiEntry e;
-    e.id = engine::BeaconId(b.uuid(), b.major(), b.minor());
+    e.id = engine::BeaconId(b.uuid(), b.major(), b.minor(), b.mac());
     e.rssi_dbm = static_cast<float>(b.rssi_dbm());
     sighting.entries.push_back(e);
     out->beacons.push_back(std::move(sighting));

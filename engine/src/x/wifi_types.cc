@@ -53,7 +53,7 @@ std::string FormatMac(ApId id) {
   return out;
 }
 
-ApId BeaconId(std::string_view uuid, uint32_t major, uint32_t minor) {
+ApId BeaconId(std::string_view uuid, uint32_t major, uint32_t minor, std::string_view mac) {
   uint64_t h = kFnvOffset;
   for (char c : uuid) {
     const int v = HexValue(c);
@@ -63,6 +63,11 @@ ApId BeaconId(std::string_view uuid, uint32_t major, uint32_t minor) {
   h = FnvByte(h, '/');
   for (int k = 0; k < 4; ++k) h = FnvByte(h, (major >> (8 * k)) & 0xff);
   for (int k = 0; k < 4; ++k) h = FnvByte(h, (minor >> (8 * k)) & 0xff);
+  ApId advertiser = 0;
+  if (ParseMac(mac, &advertiser)) {
+    h = FnvByte(h, '@');
+    for (int k = 0; k < 6; ++k) h = FnvByte(h, (advertiser >> (8 * k)) & 0xff);
+  }
   return kBeaconIdBit | (h & ~kBeaconIdBit);
 }
 

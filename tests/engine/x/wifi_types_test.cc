@@ -47,5 +47,22 @@ TEST(WifiTypesTest, BeaconIdsAreSyntheticStableAndDistinct) {
   EXPECT_EQ(FormatMac(a).rfind("beacon:", 0), 0u);
 }
 
+// Two advertisers under one (uuid, major, minor), as 277 are in the ILC site2 data: their MACs
+// keep them apart, the same MAC in either case and separator is one beacon, and a sighting
+// without a (parsable) MAC falls back to the key alone.
+TEST(WifiTypesTest, BeaconIdsTellAdvertisersApartByMac) {
+  const char kUuid[] = "FDA50693-A4E2-4FB1-AFCF-C6EB07647825";
+  const ApId one = BeaconId(kUuid, 10073, 61418, "c8:2b:96:01:02:03");
+  const ApId other = BeaconId(kUuid, 10073, 61418, "c8:2b:96:0a:0b:0c");
+  EXPECT_TRUE(IsBeaconId(one));
+  EXPECT_TRUE(IsBeaconId(other));
+  EXPECT_NE(one, other);
+  EXPECT_EQ(one, BeaconId(kUuid, 10073, 61418, "C8-2B-96-01-02-03"));
+  const ApId keyed = BeaconId(kUuid, 10073, 61418);
+  EXPECT_NE(keyed, one);
+  EXPECT_EQ(keyed, BeaconId(kUuid, 10073, 61418, ""));
+  EXPECT_EQ(keyed, BeaconId(kUuid, 10073, 61418, "not a mac"));
+}
+
 }  // namespace
 }  // namespace xins::engine

@@ -9,11 +9,14 @@
 // Transmitter ids (ApId) are 64-bit:
 //  - a WiFi BSSID "aa:bb:cc:dd:ee:ff" is its 48-bit MAC value (bits 0..47),
 //    so ids are < 2^48 (ParseMac / FormatMac);
-//  - an iBeacon (uuid, major, minor) gets a synthetic id with bit 63 set and
-//    bits 0..62 a FNV-1a 64 hash of the normalised uuid (hex digits only,
-//    lower case) and major, minor (BeaconId). Beacons therefore live in the
-//    same heat-map model and likelihoods as the APs, never collide with a MAC,
-//    and collide with each other with probability ~n^2 / 2^64.
+//  - an iBeacon gets a synthetic id with bit 63 set and bits 0..62 a FNV-1a 64
+//    hash of the normalised uuid (hex digits only, lower case), major, minor
+//    and, when the sighting gives one, the advertiser's MAC (BeaconId). The
+//    MAC is part of the key because (uuid, major, minor) is not unique in the
+//    field: one key in the ILC site2 data is 277 advertisers, and keyed
+//    without the MAC their heat maps would mix into one. Beacons therefore
+//    live in the same heat-map model and likelihoods as the APs, never collide
+//    with a MAC, and collide with each other with probability ~n^2 / 2^64.
 // Beacon entries carry frequency_mhz = 0 (BLE).
 //
 // Plain value structs; no I/O.
@@ -38,8 +41,10 @@ bool ParseMac(std::string_view mac, ApId* id);
 // Inverse of ParseMac for ids < 2^48: lower-case, ':'-separated. Beacon ids
 // are formatted as "beacon:" followed by 16 hex digits.
 std::string FormatMac(ApId id);
-// Synthetic id of an iBeacon; see the file comment. Deterministic.
-ApId BeaconId(std::string_view uuid, uint32_t major, uint32_t minor);
+// Synthetic id of an iBeacon; see the file comment. Deterministic. `mac` is the
+// advertiser's address ("aa:bb:cc:dd:ee:ff", either case); empty or
+// unparsable falls back to the key (uuid, major, minor) alone.
+ApId BeaconId(std::string_view uuid, uint32_t major, uint32_t minor, std::string_view mac = {});
 inline bool IsBeaconId(ApId id) { return (id & kBeaconIdBit) != 0; }
 
 // One transmitter in a scan.
