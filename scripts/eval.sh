@@ -5,7 +5,8 @@
 # `make build` and the shared data.
 #   scripts/eval.sh accuracy [--split FILE] [--role ROLE] [REPLAY ARGS...]
 #       replays the role's traces (default: split.tsv's test role) one session at a time at
-#       full speed, prints xinsd's CPU seconds and ../shared/tools/score-estimates' summary
+#       full speed, prints xinsd's CPU seconds and ../shared/tools/score-estimates' summary and
+#       time bands, of the live estimates and of each session's final smoothed trajectory
 #       (e.g. --mode full --seed 1; --mode wifi_only)
 #   scripts/eval.sh covered [REPLAY ARGS...]
 #       accuracy on split-covered.tsv's test role (walks over surveyed ground)
@@ -83,11 +84,18 @@ case $cmd in
     db=$(fresh "$split")
     start_xinsd "$db"
     out="$dir/estimates-$$.jsonl"
+    smoothed="$dir/smoothed-$$.jsonl"
     "$bin/xins-replay" --server "$grpc" --venue site2 --concurrency 1 --speed max --out "$out" \
-      "$@" "${tr[@]}" > "$out.log" 2>&1 || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
-    echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out"
+      --smoothed-out "$smoothed" "$@" "${tr[@]}" > "$out.log" 2>&1 \
+      || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
+    echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out smoothed=$smoothed"
     xins_stop
+    echo "live:"
     "$scorer" "$out" "$data/site2" --split "$split" --role "$role" --bands | tail -2
+    if [[ -s $smoothed ]]; then
+      echo "smoothed (the final trajectory of each session):"
+      "$scorer" "$smoothed" "$data/site2" --split "$split" --role "$role" --bands | tail -2
+    fi
     rm -f "$db" "$db-wal" "$db-shm" "$db.log"
     ;;
   load)

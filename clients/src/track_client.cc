@@ -305,6 +305,8 @@ void TrackClient::OnResponse(const v1::TrackResponse& response) {
   } else if (response.has_warning()) {
     Answered(response.warning().batch_seq());
     if (callbacks_.on_warning) callbacks_.on_warning(response.warning());
+  } else if (response.has_smoothed()) {
+    if (callbacks_.on_smoothed) callbacks_.on_smoothed(response.smoothed());
   }
 }
 

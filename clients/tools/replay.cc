@@ -99,11 +99,17 @@ constexpr int64_t kCircleEveryMs = 10000;
 constexpr char kUsage[] =
     "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
     "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
+    "                   [--smoothed-out FILE.jsonl] [--smoothing-lag S]\n"
     "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
     "                   [--ramp S] [--start-at-first-waypoint]\n"
     "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
     "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE]\n"
     "                   [--latency-log FILE.jsonl] [--device-id ID] TRACE...\n"
+    "  --out FILE  the live estimates, one JSON line each (trace, t, floor, x, y, heading,\n"
+    "              uncertainty: the 68% radius, particles, next_scan_ms, batch_seq)\n"
+    "  --smoothed-out FILE  each session's final smoothed trajectory (TrackSmoothed), in the\n"
+    "              same format\n"
+    "  --smoothing-lag S  TrackOptions.smoothing_lag_s (default 0: the server's; < 0: none)\n"
     "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
     "  --start-at-first-waypoint  give each session its trace's first waypoint (and floor)\n"
     "              as the initial position, 1 m uncertainty: what --mode pdr_only needs; the\n"
@@ -125,6 +131,8 @@ struct Flags {
   double speed = 0;  // 0 = max
   int batch_ms = 200;
   std::string out;
+  std::string smoothed_out;  // --smoothed-out
+  double smoothing_lag_s = 0;
   std::string latency_log;  // --latency-log
   v1::TrackMode mode = v1::TRACK_MODE_FULL;
   uint64_t seed = 1;
@@ -168,6 +176,15 @@ std::string JsonEscape(const std::string& s) {
     out += c;
   }
   return out;
+}
+
+// One estimate as a line of --out / --smoothed-out (the DESIGN.md contract).
+std::string EstimateLine(const std::string& trace_id, const v1::Estimate& e, uint64_t batch_seq) {
+  return absl::StrFormat(
+      "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
+      "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
+      JsonEscape(trace_id), e.t_us() / 1000, JsonEscape(e.floor()), e.x_m(), e.y_m(),
+      e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(), batch_seq);
 }
 
 // A JSON-lines file the flags asked for (--out, --latency-log), or nothing when the path is
@@ -387,6 +404,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   src.start.mutable_options()->set_seed(flags.seed);
   src.start.mutable_options()->set_min_particles(flags.min_particles);
   src.start.mutable_options()->set_max_particles(flags.max_particles);
+  src.start.mutable_options()->set_smoothing_lag_s(flags.smoothing_lag_s);
   if (flags.start_at_first_waypoint) {
     if (src.waypoints.empty() || src.truth_floor.empty()) {
       return absl::InvalidArgumentError(
@@ -450,7 +468,7 @@ std::string StatusText(const grpc::Status& st) {
 // "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
 SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
                         SourceCache* sources, const std::shared_ptr<grpc::Channel>& channel,
-                        Output* out, Output* latency_log, Plotter* plotter,
+                        Output* out, Output* smoothed_out, Output* latency_log, Plotter* plotter,
                         std::atomic<int64_t>* batches_counter,
                         std::optional<Clock::time_point> deadline) {
   SessionResult r;
@@ -474,8 +492,15 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
   int64_t answered_seq = -1;
   std::condition_variable answered;
   xc::TrackClient::Callbacks callbacks;
+  callbacks.on_smoothed = [&](const v1::TrackSmoothed& smoothed) {
+    if (!smoothed_out->wanted()) return;
+    for (const v1::Estimate& e : smoothed.estimates()) {
+      smoothed_out->Write(EstimateLine(r.trace_id, e, 0));
+    }
+  };
   callbacks.on_estimate = [&](const v1::TrackEstimate& te_proto) {
     const v1::Estimate& e = te_proto.estimate();
+    if (te_proto.revised()) return;  // a fixed-lag revision: the live track is scored
     hint_ms = e.next_wifi_scan_delay_ms();
     {
       std::lock_guard<std::mutex> lock(mu);
@@ -506,14 +531,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
           "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
           JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
     }
-    if (out->wanted()) {
-      out->Write(absl::StrFormat(
-          "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
-          "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
-          JsonEscape(r.trace_id), te.t_ms, JsonEscape(e.floor()), e.x_m(), e.y_m(),
-          e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(),
-          te_proto.batch_seq()));
-    }
+    if (out->wanted()) out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq()));
   };
   grpc::Status st;
   auto client = xc::TrackClient::Start(channel, start, callbacks, &st);
@@ -617,6 +635,11 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
       else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
       else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
       else if (a == "--out") f->out = *v;
+      else if (a == "--smoothed-out") f->smoothed_out = *v;
+      else if (a == "--smoothing-lag") {
+        ok = absl::SimpleAtod(*v, &f->smoothing_lag_s) && std::isfinite(f->smoothing_lag_s) &&
+             f->smoothing_lag_s <= 60;
+      }
       else if (a == "--latency-log") f->latency_log = *v;
       else if (a == "--plot") {
         f->plot_dir = *v;
@@ -706,8 +729,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "xins-replay: %s\n%s", why.c_str(), kUsage);
     return 2;
   }
-  Output out(flags.out), latency_log(flags.latency_log);
-  for (const Output* o : {&out, &latency_log}) {
+  Output out(flags.out), smoothed_out(flags.smoothed_out), latency_log(flags.latency_log);
+  for (const Output* o : {&out, &smoothed_out, &latency_log}) {
     if (!o->ok()) {
       std::fprintf(stderr, "xins-replay: cannot write %s\n", o->path().c_str());
       return 2;
@@ -776,7 +799,7 @@ int main(int argc, char** argv) {
         if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
         SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()],
                                     i / flags.traces.size(), &sources, channel, &out,
-                                    &latency_log,
+                                    &smoothed_out, &latency_log,
                                     plotter.get(),
                                     &batches, deadline);
         ++done;

@@ -119,6 +119,14 @@ void TrackSession::SaveDeviceState() {
   WriteDeviceState(engine.get(), store_, device_id, device_model, initial_rssi_weight_);
 }
 
+v1::TrackSmoothed TrackSession::SmoothedTrack() const {
+  v1::TrackSmoothed out;
+  for (const engine::SessionEstimate& e : engine->SmoothedTrajectory()) {
+    ToProtoEstimate(e, *venue, out.add_estimates());
+  }
+  return out;
+}
+
 std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
   std::lock_guard<std::mutex> lock(mu_);
   return last_;
@@ -162,6 +170,9 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
   const auto& o = start.options();
   options.mode = ToEngineMode(o.mode());
   options.seed = o.seed() != 0 ? o.seed() : (std::random_device{}() | 1u);
+  if (o.smoothing_lag_s() != 0) {
+    options.smoothing_lag_s = std::max(0.0, o.smoothing_lag_s());  // negative: none
+  }
   if (o.min_particles() > 0) options.filter.min_particles = o.min_particles();
   if (o.max_particles() > 0) options.filter.max_particles = o.max_particles();
   options.filter.initial_particles = std::clamp(
@@ -282,13 +293,13 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   const auto started = std::chrono::steady_clock::now();
   session->Touch();
   if (session->recorder && raw) session->recorder->Write(*raw);
-  std::vector<engine::SessionEstimate> estimates;
+  std::vector<engine::SessionEstimate> estimates, revisions;
   std::vector<engine::Warning> engine_warnings;
-  session->engine->Process(input, &estimates, &engine_warnings);
+  session->engine->Process(input, &estimates, &engine_warnings, &revisions);
   BatchResult out;
   out.warnings.reserve(engine_warnings.size());
   for (const auto& w : engine_warnings) out.warnings.push_back(ToProtoWarning(w, input.seq));
-  out.estimates.reserve(estimates.size());
+  out.estimates.reserve(estimates.size() + revisions.size());
   for (const auto& e : estimates) {
     v1::TrackEstimate te;
     ToProtoEstimate(e, *session->venue, te.mutable_estimate());
@@ -299,6 +310,14 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   if (!out.estimates.empty()) {
     session->SetLastEstimate(out.estimates.back().estimate());
     metrics_->Observe(metric::kParticles, {}, out.estimates.back().estimate().particles());
+  }
+  // The revisions follow the batch's live estimates.
+  for (const auto& e : revisions) {
+    v1::TrackEstimate te;
+    ToProtoEstimate(e, *session->venue, te.mutable_estimate());
+    te.set_batch_seq(input.seq);
+    te.set_revised(true);
+    out.estimates.push_back(std::move(te));
   }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   metrics_->Observe(metric::kBatchSeconds, {}, out.seconds);
@@ -362,7 +381,9 @@ absl::StatusOr<v1::LocateResponse> LocatorCore::Locate(const v1::LocateRequest& 
   e->set_floor_ordinal(floor.ordinal);
   e->set_x_m(fix.x_m);
   e->set_y_m(fix.y_m);
-  e->set_uncertainty_m(fix.sigma_m);
+  // The 68% radius, calibrated as a wifi_only session's (engine::UncertaintyCalibration).
+  static const engine::UncertaintyCalibration kWifi = engine::SessionOptions().wifi_uncertainty;
+  e->set_uncertainty_m(kWifi.Radius68(fix.sigma_m));
   if (fix.floor < static_cast<int>(fix.floor_probabilities.size())) {
     e->set_floor_confidence(static_cast<float>(fix.floor_probabilities[fix.floor]));
   }

@@ -126,6 +126,13 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     FinishLocked(status);
   }
 
+  // Queues `last` as the stream's last response, then ends it with `status` (FinishOnce).
+  void WriteAndFinish(v1::TrackResponse last, const grpc::Status& status) {
+    std::lock_guard<std::mutex> lock(mu_);
+    WriteLocked(std::move(last));
+    FinishLocked(status);
+  }
+
   // The registry's terminate: stop reading, answer the batches already accepted, then end the
   // stream with `status`, and the session with it.
   void EndAfterDrain(const grpc::Status& status) {
@@ -176,10 +183,13 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       // batch) before the final status, so the client's next session starts from it.
       if (saving_) return;
       saving_ = true;
+      // The whole smoothed trajectory is the stream's last response.
       session_->queue->Post([link = link_, session = session_] {
         session->SaveDeviceState();
+        v1::TrackResponse smoothed;
+        *smoothed.mutable_smoothed() = session->SmoothedTrack();
         std::lock_guard<std::mutex> link_lock(link->mu);
-        if (link->reactor) link->reactor->FinishOnce(grpc::Status::OK);
+        if (link->reactor) link->reactor->WriteAndFinish(std::move(smoothed), grpc::Status::OK);
       });
     } else if (client_done_) {
       FinishLocked(grpc::Status::OK);

@@ -34,6 +34,7 @@ std::vector<std::string> ThroughTheService(int port, const v1::TrackStart& start
   std::mutex mu;
   client::TrackClient::Callbacks cb;
   cb.on_estimate = [&](const v1::TrackEstimate& e) {
+    if (e.revised()) return;  // the library's Process gives the live estimates alone here
     std::lock_guard<std::mutex> lock(mu);
     got.push_back(e.estimate().SerializeAsString());
   };

@@ -32,7 +32,7 @@ int64_t FloorToInt(double v) {
 // that live only within one call are the thread's, not each filter's, and a
 // server with thousands of sessions keeps one set per worker thread.
 struct Scratch {
-  std::vector<double> noise, x, y, offset, scale, vem_w, w, wall_p, cdf;
+  std::vector<double> noise, x, y, offset, scale, vem_w, w, wall_p, cdf, bx, by;
   std::vector<int> floor;
   std::vector<uint32_t> open;
   // KLD-sampling's set of occupied bins: open addressing, stamped per
@@ -131,6 +131,10 @@ bool ParticleFilterOptions::IsValid(std::string* why) const {
   if (!(offset_prior_weight >= 0 && offset_prior_weight <= 1)) {
     return fail("offset_prior_weight must be in [0, 1]");
   }
+  if (!(wifi_bias_sigma_m >= 0 && wifi_bias_sigma_m <= 100) ||
+      !(wifi_bias_time_s > 0 && std::isfinite(wifi_bias_time_s))) {
+    return fail("wifi_bias_sigma_m must be in [0, 100] and wifi_bias_time_s finite and > 0");
+  }
   if (!(wall_crossing_floor >= 0 && wall_crossing_floor <= 1)) {
     return fail("wall_crossing_floor must be in [0, 1]");
   }
@@ -144,7 +148,7 @@ ParticleFilter::ParticleFilter(const std::vector<const FloorPlan*>& floors,
 bool ParticleFilter::SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
                                           double total_weight,
                                           std::vector<Projection>* projected, int* floor,
-                                          Vec2* p) {
+                                          Vec2* p, Vec2* bias) {
   double u = Uniform() * total_weight;
   size_t k = 0;
   for (; k + 1 < h.size(); ++k) {
@@ -155,22 +159,43 @@ bool ParticleFilter::SampleFromHypotheses(const std::vector<PositionHypothesis>&
   if (hyp.floor < 0 || hyp.floor >= static_cast<int>(floors_.size())) return false;
   const FloorPlan* plan = floors_[hyp.floor];
   *floor = hyp.floor;
+  const double sb = options_.wifi_bias_sigma_m;
+  const bool biased = hyp.biased && UsesBias();
+  const double s2 = hyp.sigma_m * hyp.sigma_m;
+  const double sigma = biased ? std::sqrt(s2 + sb * sb) : hyp.sigma_m;
+  // The bias given the position: for a biased blob, the Gaussian conditional of the file
+  // comment; else its prior.
+  auto draw_bias = [&](const Vec2& at) {
+    if (!UsesBias()) {
+      *bias = Vec2::Zero();
+    } else if (biased) {
+      const double gain = sb * sb / (s2 + sb * sb);
+      const double sd = std::sqrt(s2 * gain);
+      *bias = gain * (hyp.position - at) + sd * Vec2(Gaussian(), Gaussian());
+    } else {
+      *bias = sb * Vec2(Gaussian(), Gaussian());
+    }
+  };
   for (int attempt = 0; attempt < 20; ++attempt) {
-    Vec2 q = hyp.position + hyp.sigma_m * Vec2(Gaussian(), Gaussian());
+    Vec2 q = hyp.position + sigma * Vec2(Gaussian(), Gaussian());
     if (plan->empty() || plan->IsWalkable(q)) {
       *p = q;
+      draw_bias(q);
       return true;
     }
   }
   Projection& proj = (*projected)[k];
   if (proj.state == 0) {
-    proj.state = plan->ProjectToWalkable(hyp.position, 3 * hyp.sigma_m + 5.0, &proj.point) ? 1 : -1;
+    proj.state = plan->ProjectToWalkable(hyp.position, 3 * sigma + 5.0, &proj.point) ? 1 : -1;
   }
   if (proj.state > 0) {
     *p = proj.point;
+    draw_bias(*p);
     return true;
   }
-  return plan->SampleWalkablePoint(rng_, p);
+  if (!plan->SampleWalkablePoint(rng_, p)) return false;
+  draw_bias(*p);
+  return true;
 }
 
 bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypotheses) {
@@ -188,13 +213,19 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
   offset_.clear();
   scale_.clear();
   floor_.clear();
+  bx_.clear();
+  by_.clear();
   std::vector<Projection> projected(hypotheses.size());
   for (int i = 0; i < n * 3 && static_cast<int>(x_.size()) < n; ++i) {
     int floor = 0;
-    Vec2 p;
-    if (!SampleFromHypotheses(hypotheses, total, &projected, &floor, &p)) continue;
+    Vec2 p, b;
+    if (!SampleFromHypotheses(hypotheses, total, &projected, &floor, &p, &b)) continue;
     x_.push_back(p.x());
     y_.push_back(p.y());
+    if (UsesBias()) {
+      bx_.push_back(b.x());
+      by_.push_back(b.y());
+    }
     floor_.push_back(floor);
     const bool prior = options_.offset_known || Uniform() < options_.offset_prior_weight;
     offset_.push_back(prior ? WrapAngle(options_.initial_offset_rad +
@@ -211,6 +242,7 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
 
 void ParticleFilter::Step(const StepInput& step) {
   estimate_cached_ = false;
+  step_moments_.valid = false;
   if (!initialized() || !std::isfinite(step.length_m) || !std::isfinite(step.yaw_rad)) return;
   last_yaw_ = step.yaw_rad;
   const size_t n = x_.size();
@@ -244,6 +276,35 @@ void ParticleFilter::Step(const StepInput& step) {
   t.vem_w.resize(n);
   PropagateParticles(in, offset_.data(), scale_.data(), x_.data(), y_.data(), t.x.data(),
                      t.y.data(), t.vem_w.data());
+  // The smoother's moments of the propagation, with the weights before the step (one pass).
+  {
+    double sw = 0, ax = 0, ay = 0, bx = 0, by = 0;
+    for (size_t i = 0; i < n; ++i) {
+      sw += w_[i];
+      ax += w_[i] * x_[i];
+      ay += w_[i] * y_[i];
+      bx += w_[i] * t.x[i];
+      by += w_[i] * t.y[i];
+    }
+    if (sw > 0) {
+      ax /= sw, ay /= sw, bx /= sw, by /= sw;
+      double pxx = 0, pxy = 0, pyy = 0, cxx = 0, cxy = 0, cyx = 0, cyy = 0;
+      for (size_t i = 0; i < n; ++i) {
+        const double dax = x_[i] - ax, day = y_[i] - ay, dbx = t.x[i] - bx, dby = t.y[i] - by;
+        pxx += w_[i] * dbx * dbx;
+        pxy += w_[i] * dbx * dby;
+        pyy += w_[i] * dby * dby;
+        cxx += w_[i] * dax * dbx;
+        cxy += w_[i] * dax * dby;
+        cyx += w_[i] * day * dbx;
+        cyy += w_[i] * day * dby;
+      }
+      step_moments_.pred.mean = Vec2(bx, by);
+      step_moments_.pred.cov << pxx / sw, pxy / sw, pxy / sw, pyy / sw;
+      step_moments_.cross << cxx / sw, cxy / sw, cyx / sw, cyy / sw;
+      step_moments_.valid = true;
+    }
+  }
   // Pass 3: correction (Algorithm 3): the walls, then the weights with pass 2's VEM factor.
   std::vector<double>& new_w = t.w;
   new_w.resize(n);
@@ -274,6 +335,7 @@ void ParticleFilter::Step(const StepInput& step) {
                                t.y.data());
   if (!(sum > 0) || !std::isfinite(sum)) {
     collapsed_ = true;  // every particle hit a wall: keep the pre-step cloud
+    step_moments_.valid = false;
     return;
   }
   collapsed_ = false;
@@ -303,15 +365,28 @@ int ParticleFilter::SnapHeadings(const AxesAt& axes, double max_snap_rad) {
   return moved;
 }
 
-void ParticleFilter::Observe(const XSignalLikelihood& observation, double tempering,
+bool ParticleFilter::Observe(const XSignalLikelihood& observation, double tempering,
                              const std::vector<PositionHypothesis>& recovery,
                              double recovery_fraction) {
   estimate_cached_ = false;
-  if (!initialized()) return;
+  if (!initialized()) return false;
   const size_t n = x_.size();
-  std::vector<double>& ll = ThreadScratch().w;
+  Scratch& t = ThreadScratch();
+  std::vector<double>& ll = t.w;
   double best = -std::numeric_limits<double>::infinity();
-  observation.LogLikelihoods(floor_, x_, y_, &ll);  // sizes ll to n
+  // A walk-correlated signal sees each particle at its position plus its bias.
+  const bool shifted = UsesBias() && observation.CorrelatedAlongWalk();
+  if (shifted) {
+    t.bx.resize(n);
+    t.by.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      t.bx[i] = x_[i] + bx_[i];
+      t.by[i] = y_[i] + by_[i];
+    }
+    observation.LogLikelihoods(floor_, t.bx, t.by, &ll);  // sizes ll to n
+  } else {
+    observation.LogLikelihoods(floor_, x_, y_, &ll);
+  }
   for (size_t i = 0; i < n; ++i) {
     ll[i] *= tempering;
     if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
@@ -325,7 +400,8 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     }
   }
   const bool lost = !std::isfinite(best) || (std::isfinite(best_hyp) && best < best_hyp - options_.recovery_margin);
-  if (lost && !recovery.empty()) {
+  const bool reseed = lost && !recovery.empty();
+  if (reseed) {
     double total = 0;
     for (const auto& h : recovery) total += std::max(0.0, h.weight);
     const size_t k = std::isfinite(best) ? static_cast<size_t>(recovery_fraction * n) : n;
@@ -339,29 +415,45 @@ void ParticleFilter::Observe(const XSignalLikelihood& observation, double temper
     for (size_t j = 0; j < k && total > 0; ++j) {
       const size_t i = static_cast<size_t>(Uniform() * n) % n;
       int floor;
-      Vec2 p;
-      if (!SampleFromHypotheses(recovery, total, &projected, &floor, &p)) continue;
+      Vec2 p, b;
+      if (!SampleFromHypotheses(recovery, total, &projected, &floor, &p, &b)) continue;
       x_[i] = p.x();
       y_[i] = p.y();
+      if (UsesBias()) {
+        bx_[i] = b.x();
+        by_[i] = b.y();
+      }
       floor_[i] = floor;
       w_[i] = floor == cloud_floor ? seeded_weight : seeded_weight * other_floor_factor;
-      ll[i] = tempering * observation.LogLikelihood(floor, p.x(), p.y());
+      const Vec2 seen = shifted ? p + b : p;
+      ll[i] = tempering * observation.LogLikelihood(floor, seen.x(), seen.y());
       if (std::isnan(ll[i])) ll[i] = -std::numeric_limits<double>::infinity();
       best = std::max(best, ll[i]);
     }
     Normalize();
   }
-  if (!std::isfinite(best)) return;  // nothing can explain it; ignore the observation
+  if (!std::isfinite(best)) return reseed;  // nothing can explain it; ignore the observation
   WeighByLikelihood(n, ll.data(), best, w_.data());  // vectorised (step_kernel.h)
   double sum = 0;
   for (size_t i = 0; i < n; ++i) sum += w_[i];
   if (!(sum > 0)) {
     w_.assign(n, 1.0 / n);
-    return;
+    return reseed;
   }
   for (double& w : w_) w /= sum;
   collapsed_ = false;
   MaybeResample();
+  return reseed;
+}
+
+void ParticleFilter::DiffuseBias(double dt_s) {
+  if (!UsesBias() || !initialized() || !(dt_s > 0)) return;
+  const double rho = std::exp(-dt_s / options_.wifi_bias_time_s);
+  const double sd = options_.wifi_bias_sigma_m * std::sqrt(std::max(0.0, 1 - rho * rho));
+  for (size_t i = 0; i < bx_.size(); ++i) {
+    bx_[i] = rho * bx_[i] + sd * Gaussian();
+    by_[i] = rho * by_[i] + sd * Gaussian();
+  }
 }
 
 void ParticleFilter::ChangeFloor(const std::vector<int>& floor_ordinals, int delta) {
@@ -394,6 +486,29 @@ void ParticleFilter::Normalize() {
     return;
   }
   for (double& w : w_) w /= sum;
+}
+
+CloudMoments ParticleFilter::Moments() const {
+  CloudMoments m;
+  double sw = 0, mx = 0, my = 0;
+  for (size_t i = 0; i < x_.size(); ++i) {
+    sw += w_[i];
+    mx += w_[i] * x_[i];
+    my += w_[i] * y_[i];
+  }
+  if (!(sw > 0)) return m;
+  mx /= sw;
+  my /= sw;
+  double xx = 0, xy = 0, yy = 0;
+  for (size_t i = 0; i < x_.size(); ++i) {
+    const double dx = x_[i] - mx, dy = y_[i] - my;
+    xx += w_[i] * dx * dx;
+    xy += w_[i] * dx * dy;
+    yy += w_[i] * dy * dy;
+  }
+  m.mean = Vec2(mx, my);
+  m.cov << xx / sw, xy / sw, xy / sw, yy / sw;
+  return m;
 }
 
 double ParticleFilter::EffectiveSampleSize() const {
@@ -482,6 +597,12 @@ void ParticleFilter::Resample() {
   gather(&offset_, &t.offset);
   gather(&scale_, &t.scale);
   gather(&floor_, &t.floor);
+  if (UsesBias()) {
+    gather(&bx_, &t.bx);
+    gather(&by_, &t.by);
+    Fit(&bx_);
+    Fit(&by_);
+  }
   w_.assign(x_.size(), 1.0 / x_.size());
   Fit(&x_);
   Fit(&y_);

@@ -38,8 +38,28 @@ int NextScanDelayMs(bool initialized, double uncertainty_m) {
 
 }  // namespace
 
+double UncertaintyCalibration::Radius68(double spread_m) const {
+  return std::hypot(scale * std::max(0.0, spread_m), floor_m);
+}
+
+bool UncertaintyCalibration::IsValid(std::string* why) const {
+  if (!(scale >= 0 && scale <= 100) || !(floor_m >= 0 && floor_m <= 1000)) {
+    if (why) *why = "uncertainty calibration: scale must be in [0, 100], floor_m in [0, 1000]";
+    return false;
+  }
+  return true;
+}
+
 bool SessionOptions::IsValid(std::string* why) const {
   if (!filter.IsValid(why)) return false;
+  for (const UncertaintyCalibration* c : {&wifi_uncertainty, &filter_uncertainty,
+                                          &trusted_start_uncertainty, &smoothed_uncertainty}) {
+    if (!c->IsValid(why)) return false;
+  }
+  if (!(trusted_start_wifi_bias_sigma_m >= 0 && trusted_start_wifi_bias_sigma_m <= 100)) {
+    if (why) *why = "trusted_start_wifi_bias_sigma_m must be in [0, 100]";
+    return false;
+  }
   if (mode == TrackMode::kPdrOnly && !initial_position) {
     if (why) *why = "mode pdr_only needs an initial position";
     return false;
@@ -52,6 +72,10 @@ bool SessionOptions::IsValid(std::string* why) const {
   if (!(recovery_check_interval_s >= 0 && recovery_check_interval_s <= 3600) ||
       !(recovery_check_uncertainty_m >= 0) || !std::isfinite(recovery_check_uncertainty_m)) {
     if (why) *why = "recovery_check_interval_s must be in [0, 3600], recovery_check_uncertainty_m >= 0";
+    return false;
+  }
+  if (!(smoothing_lag_s >= 0 && smoothing_lag_s <= 60) || smoother_max_records < 2) {
+    if (why) *why = "smoothing_lag_s must be in [0, 60] and smoother_max_records >= 2";
     return false;
   }
   if (!(trusted_start_sigma_m >= 0) || !std::isfinite(trusted_start_sigma_m)) {
@@ -92,7 +116,8 @@ struct SessionEngine::Impl {
         options(o),
         floor_ptrs(FloorPointers(venue)),
         filter(floor_ptrs, FilterOptions(o), o.seed),
-        calibrator(OnlineCalibrationOptions(), o.calibration, o.calibration_sets) {
+        calibrator(OnlineCalibrationOptions(), o.calibration, o.calibration_sets),
+        smoother(static_cast<size_t>(o.smoother_max_records)) {
     InsPipelineOptions ins_options;
     if (o.calibration) ins_options.accel_calibration = *o.calibration;
     ins = std::make_unique<InsPipeline>(ins_options);
@@ -117,6 +142,9 @@ struct SessionEngine::Impl {
     ParticleFilterOptions f = o.filter;
     if (o.mode == TrackMode::kPdrWifi) f.use_walls = false;
     if (o.initial_position && o.initial_position->heading_rad) f.offset_known = true;
+    if (TrustedStart(o) && o.trusted_start_wifi_bias_sigma_m > 0) {
+      f.wifi_bias_sigma_m = o.trusted_start_wifi_bias_sigma_m;
+    }
     if (o.walker_scale_steps > 0) {
       const double k = o.walker_scale_prior_steps;
       f.initial_scale_sigma = std::min(
@@ -128,10 +156,10 @@ struct SessionEngine::Impl {
   }
 
   bool UsesInertial() const { return options.mode != TrackMode::kWifiOnly; }
-  bool TrustedStart() const {
-    return options.initial_position &&
-           options.initial_position->sigma_m <= options.trusted_start_sigma_m;
+  static bool TrustedStart(const SessionOptions& o) {
+    return o.initial_position && o.initial_position->sigma_m <= o.trusted_start_sigma_m;
   }
+  bool TrustedStart() const { return TrustedStart(options); }
   // The filter's walls are on (not pdr_wifi, not turned off): the map constrains it.
   bool UsesMap() const { return filter.options().use_walls; }
   bool UsesX() const { return options.mode != TrackMode::kPdrOnly && likelihood != nullptr; }
@@ -152,7 +180,7 @@ struct SessionEngine::Impl {
               ? last_fix.floor_probabilities[last_fix.floor]
               : 1.0;
       e.position = Vec2(last_fix.x_m, last_fix.y_m);
-      e.uncertainty_m = last_fix.sigma_m;
+      e.uncertainty_m = options.wifi_uncertainty.Radius68(last_fix.sigma_m);
       e.next_wifi_scan_delay_ms = 0;  // WiFi is all there is
     } else {
       const FilterEstimate f = filter.Estimate();
@@ -161,8 +189,11 @@ struct SessionEngine::Impl {
       e.floor_probability = f.floor_probability;
       e.position = f.position + StepAlignment(t_us) * step_delta;
       e.heading_rad = f.heading_rad;
-      e.uncertainty_m = f.uncertainty_m;
+      e.uncertainty_m = (TrustedStart() ? options.trusted_start_uncertainty
+                                        : options.filter_uncertainty)
+                            .Radius68(f.uncertainty_m);
       e.particles = f.particles;
+      // The hint follows the cloud's own spread: what another scan could still narrow.
       e.next_wifi_scan_delay_ms = NextScanDelayMs(true, f.uncertainty_m);
     }
     // Algorithm 1 at the estimate, with the map alone (no WiFi candidates: S is empty there).
@@ -188,6 +219,7 @@ struct SessionEngine::Impl {
     if (!UsesInertial()) return;
     for (const FloorChangeEvent& fc : ins_out.floor_changes) {
       filter.ChangeFloor(ordinals, fc.direction);
+      chain_next = false;
     }
     for (const InsStep& s : ins_out.steps) {
       ++steps;
@@ -217,11 +249,18 @@ struct SessionEngine::Impl {
         session_scale = after.mean_scale;
       }
       have_step_delta = before.valid && after.valid && before.floor == after.floor;
+      const double period =
+          s.cadence_hz > 0.5 && s.cadence_hz < 4.0 ? 1.0 / s.cadence_hz : kDefaultStepPeriodS;
       if (have_step_delta) {
         step_delta = after.position - before.position;
         step_t_us = s.t_us;
-        step_period_s = s.cadence_hz > 0.5 && s.cadence_hz < 4.0 ? 1.0 / s.cadence_hz
-                                                                 : kDefaultStepPeriodS;
+        step_period_s = period;
+      }
+      // The filter's mean after a step is where the walker is one period after its strike
+      // (the file comment of session.h).
+      if (filter.last_step_moments().valid) {
+        Record(s.t_us + static_cast<int64_t>(period * (options.align_steps ? 1e6 : 0.0)),
+               &filter.last_step_moments());
       }
       Emit(s.t_us, estimates);
     }
@@ -232,13 +271,67 @@ struct SessionEngine::Impl {
     if (!hyps.empty()) filter.Initialize(hyps);
   }
 
+  // Adds the filter's state after an event to the smoother's history: after a Step with its
+  // moments (step), after an observation (nullptr: the position did not move), or at a new
+  // segment (chain_next false: initialised, re-seeded, changed floor). Then emits the
+  // fixed-lag revisions that fall due.
+  void Record(int64_t t_us, const StepMoments* step) {
+    const FilterEstimate f = filter.Estimate();
+    if (!f.valid) return;
+    SmootherRecord r;
+    r.t_us = t_us;
+    r.floor = f.floor;
+    const CloudMoments now = filter.Moments();
+    r.mean = now.mean;
+    r.cov = now.cov;
+    r.chained = chain_next && !smoother.empty() && smoother.back().floor == r.floor;
+    if (r.chained && step != nullptr) {
+      r.pred_mean = step->pred.mean;
+      r.pred_cov = step->pred.cov;
+      r.cross = step->cross;
+    } else if (r.chained) {
+      r.pred_mean = smoother.back().mean;
+      r.pred_cov = smoother.back().cov;
+      r.cross = smoother.back().cov;
+    }
+    smoother.Add(r);
+    chain_next = true;
+    EmitRevisions();
+  }
+
+  // The fixed-lag revisions due, into revisions_out (Process's `revisions`; none if null).
+  void EmitRevisions() {
+    std::vector<SessionEstimate>* out = revisions_out;
+    if (out == nullptr || !(options.smoothing_lag_s > 0) || smoother.empty()) return;
+    const int64_t due = smoother.back().t_us - static_cast<int64_t>(options.smoothing_lag_s * 1e6);
+    next_revision = std::max(next_revision, smoother.dropped());
+    const size_t first = static_cast<size_t>(next_revision - smoother.dropped());
+    size_t end = first;
+    while (end < smoother.size() && smoother.at(end).t_us <= due) ++end;
+    if (end == first) return;
+    const std::vector<SmoothedPoint> pts = smoother.SmoothFrom(first);
+    for (size_t k = 0; k < end - first; ++k) out->push_back(Revised(pts[k]));
+    next_revision = smoother.AbsoluteIndex(end);
+  }
+
+  SessionEstimate Revised(const SmoothedPoint& p) const {
+    SessionEstimate e;
+    e.t_us = p.t_us;
+    e.floor = p.floor;
+    e.floor_probability = 1.0;
+    e.position = p.position;
+    e.uncertainty_m = options.smoothed_uncertainty.Radius68(Radius68(p.cov));
+    e.revised = true;
+    return e;
+  }
+
   // WiFi fixes on every floor the scan makes plausible, weighted by floor.
   std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
     std::vector<PositionHypothesis> out;
     for (const WifiFix& fix :
          LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05, options.hypothesis_search)) {
       out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
-                     fix.floor_probabilities[fix.floor]});
+                     fix.floor_probabilities[fix.floor], /*biased=*/true});
     }
     return out;
   }
@@ -267,7 +360,12 @@ struct SessionEngine::Impl {
     }
     if (!filter.initialized()) {
       InitializeFromWifi(scan);
-      if (filter.initialized()) Emit(scan.t_us, estimates);
+      if (filter.initialized()) {
+        last_observed_scan_us = scan.t_us;
+        chain_next = false;
+        Record(scan.t_us, nullptr);
+        Emit(scan.t_us, estimates);
+      }
       return;
     }
     const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db(),
@@ -277,9 +375,14 @@ struct SessionEngine::Impl {
     const bool recover = check && (!TrustedStart() || filter.collapsed());
     const LandmarkPreference preferred(&obs, &venue);
     const bool prefer = options.landmark_preference && UsesMap();
-    filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
-                   options.wifi_weight,
-                   recover ? Hypotheses(scan) : std::vector<PositionHypothesis>());
+    if (last_observed_scan_us >= 0) filter.DiffuseBias(1e-6 * (scan.t_us - last_observed_scan_us));
+    last_observed_scan_us = scan.t_us;
+    if (filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
+                       options.wifi_weight,
+                       recover ? Hypotheses(scan) : std::vector<PositionHypothesis>())) {
+      chain_next = false;
+    }
+    Record(scan.t_us, nullptr);
     const FilterEstimate f = filter.Estimate();
     if (f.valid && f.uncertainty_m < 5.0) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
@@ -327,6 +430,11 @@ struct SessionEngine::Impl {
   double step_period_s = 0.55;
   int64_t last_scan_us = -1;
   int64_t last_recovery_check_us = -1;
+  int64_t last_observed_scan_us = -1;  // the filter's bias was last advanced to this scan
+  TrajectorySmoother smoother;
+  bool chain_next = false;     // the next record continues the smoother's segment
+  uint64_t next_revision = 0;  // absolute smoother index of the next fixed-lag revision
+  std::vector<SessionEstimate>* revisions_out = nullptr;  // during Process only
   int64_t steps = 0;
   // Steps the map or WiFi constrained, and the filter's mean scale after the last of them.
   int64_t constrained_steps = 0;
@@ -375,13 +483,20 @@ double SessionEngine::walker_scale_steps() const {
   return std::min(impl_->options.walker_scale_steps + impl_->constrained_steps,
                   kMaxWalkerScaleSteps);
 }
+std::vector<SessionEstimate> SessionEngine::SmoothedTrajectory() const {
+  std::vector<SessionEstimate> out;
+  for (const SmoothedPoint& p : impl_->smoother.SmoothAll()) out.push_back(impl_->Revised(p));
+  return out;
+}
 bool SessionEngine::MaySearch(const SensorBatchInput& batch) const {
   return impl_->MaySearch(batch);
 }
 
 void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
-                            std::vector<Warning>* warnings) {
+                            std::vector<Warning>* warnings,
+                            std::vector<SessionEstimate>* revisions) {
   Impl& s = *impl_;
+  s.revisions_out = revisions;
   // Merge the streams in time order: (time, stream, index), stable within a stream.
   enum Kind { kAccel, kGyro, kMag, kRot, kPressure, kBeacon, kWifi };
   struct Item {
@@ -448,6 +563,7 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
   }
   // At least one estimate per batch that advanced time.
   if (estimates->size() == estimates_before && !items.empty()) s.Emit(s.last_t_us, estimates);
+  s.revisions_out = nullptr;
 }
 
 }  // namespace xins::engine

@@ -67,14 +67,18 @@ struct Walker {
 
 class GaussianFix : public XSignalLikelihood {
  public:
-  GaussianFix(Vec2 c, double sigma) : c_(c), sigma_(sigma) {}
+  // correlated: the fix declares a walk-correlated error, as WiFi does (x_signal.h).
+  GaussianFix(Vec2 c, double sigma, bool correlated = false)
+      : c_(c), sigma_(sigma), correlated_(correlated) {}
   double LogLikelihood(int floor, double x, double y) const override {
     return -0.5 * (Vec2(x, y) - c_).squaredNorm() / (sigma_ * sigma_);
   }
+  bool CorrelatedAlongWalk() const override { return correlated_; }
 
  private:
   Vec2 c_;
   double sigma_;
+  bool correlated_;
 };
 
 struct RunResult {
@@ -89,8 +93,12 @@ struct RunResult {
 
 // Runs laps with INS noise: yaw = truth + yaw_bias + noise; length noise; a
 // fix every `fix_every` steps with `fix_sigma` error.
+// fix_bias: an error every fix of the run shares (a survey's error along a walk); the fixes then
+// declare it (GaussianFix's correlated).
 RunResult RunLaps(const FloorPlan& plan, ParticleFilterOptions options, uint64_t seed, int laps,
-              double phone_offset, int fix_every = 4, double fix_sigma = 4.0) {
+              double phone_offset, int fix_every = 4, double fix_sigma = 4.0,
+              Vec2 fix_bias = Vec2::Zero(), double* mean_bias_x = nullptr) {
+  const bool correlated = fix_bias != Vec2::Zero();
   std::vector<const FloorPlan*> floors = {&plan};
   ParticleFilter pf(floors, options, seed);
   Walker walker;
@@ -112,10 +120,12 @@ RunResult RunLaps(const FloorPlan& plan, ParticleFilterOptions options, uint64_t
     s.vem_confidence = 1.0;
     pf.Step(s);
     if (k % fix_every == 0) {
-      const Vec2 fix = truth[k + 1] + fix_sigma * Vec2(n01(rng), n01(rng));
+      const Vec2 fix = truth[k + 1] + fix_bias + fix_sigma * Vec2(n01(rng), n01(rng));
       fse += (fix - truth[k + 1]).squaredNorm();
       ++fixes;
-      pf.Observe(GaussianFix(fix, fix_sigma), 1.0, {{0, fix, fix_sigma, 1.0}});
+      pf.DiffuseBias(2.0);
+      pf.Observe(GaussianFix(fix, fix_sigma, correlated), 1.0,
+                 {{0, fix, fix_sigma, 1.0, correlated}});
     }
     const FilterEstimate e = pf.Estimate();
     EXPECT_TRUE(e.valid);
@@ -130,6 +140,14 @@ RunResult RunLaps(const FloorPlan& plan, ParticleFilterOptions options, uint64_t
   }
   r.rms_error = std::sqrt(se / heading.size());
   r.fix_rms_error = std::sqrt(fse / fixes);
+  if (mean_bias_x != nullptr) {
+    double sw = 0, sb = 0;
+    for (int i = 0; i < pf.size() && !pf.bias_x().empty(); ++i) {
+      sw += pf.weights()[i];
+      sb += pf.weights()[i] * pf.bias_x()[i];
+    }
+    *mean_bias_x = sw > 0 ? sb / sw : 0.0;
+  }
   r.final_particles = pf.size();
   return r;
 }
@@ -151,6 +169,31 @@ TEST(ParticleFilterTest, TracksTheCorridorLapsBetterThanTheFixes) {
     rms_sum += r.rms_error;
   }
   EXPECT_LT(rms_sum / seeds.size(), 1.5);
+}
+
+// Fixes that all err 3 m east (the walk-correlated part of WiFi's error) pull a filter that takes
+// them as independent off the corridor's centreline; with the bias state (wifi_bias_sigma_m) the
+// particles learn the shared error instead, and the track stays on the walker.
+TEST(ParticleFilterTest, TheBiasStateAbsorbsAFixErrorSharedAlongTheWalk) {
+  const FloorPlan plan = CorridorPlan();
+  double off = 0, on = 0, learnt = 0;
+  const std::vector<uint64_t> seeds = {1, 2, 3, 4};
+  for (uint64_t seed : seeds) {
+    ParticleFilterOptions o;
+    o.offset_known = true;
+    const Vec2 shared(3.0, 0.0);
+    off += RunLaps(plan, o, seed, 3, 0.0, 2, 1.5, shared).rms_error;
+    o.wifi_bias_sigma_m = 4.0;
+    o.wifi_bias_time_s = 120.0;
+    double bias_x = 0;
+    on += RunLaps(plan, o, seed, 3, 0.0, 2, 1.5, shared, &bias_x).rms_error;
+    learnt += bias_x;
+  }
+  const double k = 1.0 / seeds.size();
+  std::printf("[ figures ] RMS without the bias state %.2f m, with it %.2f m; learnt bias %.2f m\n",
+              k * off, k * on, k * learnt);
+  EXPECT_LT(on, 0.7 * off);
+  EXPECT_GT(k * learnt, 1.5);
 }
 
 TEST(ParticleFilterTest, LearnsAnUnknownPhoneOffsetAndResolvesVemAmbiguity) {

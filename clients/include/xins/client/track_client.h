@@ -43,6 +43,8 @@ class TrackClient {
     std::function<void(const v1::TrackStarted&)> on_started;  // also after each resume
     std::function<void(const v1::TrackEstimate&)> on_estimate;
     std::function<void(const v1::TrackWarning&)> on_warning;
+    // The whole smoothed trajectory, the last response of a stream Finish half-closed.
+    std::function<void(const v1::TrackSmoothed&)> on_smoothed;
   };
   struct Options {
     int max_reconnects = 8;  // per break; then the UNAVAILABLE status is returned

@@ -82,6 +82,9 @@ class TrackSession {
   };
   std::optional<Last> LastEstimate() const;
   void SetLastEstimate(const v1::Estimate& estimate);
+  // The session's whole trajectory smoothed (engine::SessionEngine::SmoothedTrajectory); a
+  // task of `queue`, like every use of the engine.
+  v1::TrackSmoothed SmoothedTrack() const;
 
   // When the session last took a batch (or started); any thread. The registry's idle sweep
   // reads it.

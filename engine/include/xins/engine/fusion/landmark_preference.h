@@ -37,6 +37,7 @@ class LandmarkPreference : public XSignalLikelihood {
   }
   void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                       const std::vector<double>& y, std::vector<double>* out) const override;
+  bool CorrelatedAlongWalk() const override { return inner_->CorrelatedAlongWalk(); }
 
  private:
   const XSignalLikelihood* inner_;

@@ -94,6 +94,9 @@ struct PositionHypothesis {
   Vec2 position = Vec2::Zero();
   double sigma_m = 5.0;  // 1-sigma radius of the blob; > 0.
   double weight = 1.0;   // relative; > 0.
+  // The blob is a fix of a signal with a walk-correlated error (WiFi: a point where
+  // position + bias lies, see ParticleFilterOptions::wifi_bias_sigma_m), not of the position.
+  bool biased = false;
 };
 
 struct StepInput {
@@ -179,6 +182,19 @@ struct ParticleFilterOptions {
   static constexpr double kModeRadiusPerSpread = 0.5;
   static constexpr int kModeIterations = 10;
   static constexpr double kModeToleranceM = 0.01;
+  // WiFi's walk-correlated error. Along one walk the WiFi fixes err in much the same direction
+  // (the heat maps' error is smooth in space, and one body and one phone shade the same APs),
+  // so the scans are not independent evidence of the position: multiplying them as if they
+  // were collapses the cloud onto the survey's error. Each particle therefore carries a bias
+  // b_i (m, floor frame), and an X signal that declares a walk-correlated error
+  // (XSignalLikelihood::CorrelatedAlongWalk, WiFi and iBeacons) is evaluated at x_i + b_i.
+  // b_i is a Gauss-Markov process: stationary N(0, wifi_bias_sigma_m^2) per axis, correlation
+  // exp(-dt / wifi_bias_time_s) (DiffuseBias). Steps and walls, which see the position alone,
+  // tell the position from the bias. A biased hypothesis (WiFi fix c, sigma s) seeds x ~
+  // N(c, s^2 + sigma_b^2), b | x ~ N((c - x) sigma_b^2 / (s^2 + sigma_b^2), s^2 sigma_b^2 /
+  // (s^2 + sigma_b^2)); a position hypothesis draws b from its prior. 0 turns the bias off.
+  double wifi_bias_sigma_m = 0.0;
+  double wifi_bias_time_s = 30.0;  // > 0
   // Map constraints (walls) on or off (the pdr_wifi ablation turns them off).
   bool use_walls = true;
   // Weight floor for a particle that crosses a solid wall, instead of 0; 0
@@ -201,6 +217,21 @@ struct FilterEstimate {
   double uncertainty_m = 0.0;
   int particles = 0;
   double mean_scale = 1.0;
+};
+
+// The cloud's weighted position mean and covariance (m, m^2), over all its particles.
+struct CloudMoments {
+  Vec2 mean = Vec2::Zero();
+  Mat2 cov = Mat2::Zero();
+};
+
+// What the last Step did to the cloud's moments, for the smoother (smoother.h): the cloud after
+// propagation and before the walls' weights (pred), and the covariance of the particles'
+// positions before and after propagation (cross), both with the weights before the step.
+struct StepMoments {
+  bool valid = false;
+  CloudMoments pred;
+  Mat2 cross = Mat2::Zero();
 };
 
 class ParticleFilter {
@@ -230,7 +261,8 @@ class ParticleFilter {
   // fraction `recovery_fraction`), and `recovery` is not empty, particles are
   // re-seeded from the hypotheses before weighting, at the penalised weights
   // of the file comment.
-  void Observe(const XSignalLikelihood& observation, double tempering,
+  // Returns whether particles were re-seeded.
+  bool Observe(const XSignalLikelihood& observation, double tempering,
                const std::vector<PositionHypothesis>& recovery = {},
                double recovery_fraction = 0.3);
 
@@ -244,6 +276,11 @@ class ParticleFilter {
       std::function<const std::vector<double>*(int floor, double x, double y, double heading)>;
   int SnapHeadings(const AxesAt& axes, double max_snap_rad);
 
+  // Advances every particle's WiFi bias by dt_s seconds of its Gauss-Markov process
+  // (wifi_bias_sigma_m above): b <- rho b + sqrt(1 - rho^2) sigma_b N(0, 1), rho =
+  // exp(-dt_s / wifi_bias_time_s). No-op with the bias off or dt_s <= 0.
+  void DiffuseBias(double dt_s);
+
   // Moves every particle `delta` floors (a detected floor change). Particles
   // whose new floor does not exist stay; positions are projected onto the new
   // floor's walkable area.
@@ -254,6 +291,11 @@ class ParticleFilter {
   // makes concurrent calls on one filter unsafe (a session uses its filter on
   // one thread at a time).
   FilterEstimate Estimate() const;
+
+  // The cloud's moments now (all floors), and those of the last Step (valid = false after a
+  // Step that collapsed or did not run).
+  CloudMoments Moments() const;
+  const StepMoments& last_step_moments() const { return step_moments_; }
 
   // Effective sample size 1 / sum(w^2) of the normalised weights.
   double EffectiveSampleSize() const;
@@ -268,6 +310,9 @@ class ParticleFilter {
   const std::vector<double>& offsets() const { return offset_; }
   double last_yaw() const { return last_yaw_; }
   const std::vector<int>& floors() const { return floor_; }
+  // Per-particle WiFi bias (m; all 0 with the bias off).
+  const std::vector<double>& bias_x() const { return bx_; }
+  const std::vector<double>& bias_y() const { return by_; }
 
  private:
   void Normalize();
@@ -290,9 +335,12 @@ class ParticleFilter {
     Vec2 point = Vec2::Zero();
   };
   // projected: one per hypothesis of h, reused across the draws of one call.
+  // Draws a particle's floor, position and bias from the mixture (biased blobs widened by the
+  // bias prior, the bias then drawn given the position; see wifi_bias_sigma_m).
   bool SampleFromHypotheses(const std::vector<PositionHypothesis>& h,
                             double total_weight, std::vector<Projection>* projected,
-                            int* floor, Vec2* p);
+                            int* floor, Vec2* p, Vec2* bias);
+  bool UsesBias() const { return options_.wifi_bias_sigma_m > 0; }
   double Gaussian() { return rng_.Normal(); }
   double Uniform() { return rng_.Uniform(); }
 
@@ -303,9 +351,11 @@ class ParticleFilter {
   // Structure of arrays; w_ normalised to sum 1 after every update. The
   // working buffers of one call are per thread (particle_filter.cc, Scratch).
   std::vector<double> x_, y_, offset_, scale_, w_;
+  std::vector<double> bx_, by_;  // WiFi bias; empty with the bias off
   std::vector<int> floor_;
   double last_yaw_ = 0.0;
   bool collapsed_ = false;
+  StepMoments step_moments_;
   mutable bool estimate_cached_ = false;
   mutable FilterEstimate estimate_;
 };

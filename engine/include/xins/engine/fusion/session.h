@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "xins/engine/fusion/particle_filter.h"
+#include "xins/engine/fusion/smoother.h"
 #include "xins/engine/fusion/turn_constraint.h"
 #include "xins/engine/ins/calibration.h"
 #include "xins/engine/ins/sensor_data.h"
@@ -82,6 +83,19 @@ struct InitialPosition {
   Vec2 position = Vec2::Zero();
   double sigma_m = 2.0;
   std::optional<double> heading_rad;
+};
+
+// How an estimate's spread becomes the uncertainty it reports, the radius of its 68% disc
+// (Android's Location.getAccuracy()): r68 = sqrt((scale * spread)^2 + floor_m^2). The filter's
+// cloud and a WiFi fix's spread measure what the models know, not the survey's own error,
+// which is correlated along a walk and which no particle represents; the floor carries it.
+// Both are chosen so that about 68% of the errors fall within r68, on held-out survey walks
+// (docs/tuning.md); scale >= 0, floor_m >= 0, meters.
+struct UncertaintyCalibration {
+  double scale = 1.0;
+  double floor_m = 0.0;
+  double Radius68(double spread_m) const;
+  bool IsValid(std::string* why) const;
 };
 
 struct SessionOptions {
@@ -176,6 +190,28 @@ struct SessionOptions {
   // filter seeds): `full` 11.71 m mean error with the checks, 3.78 without (`pdr_only` 4.37).
   // 0 keeps the checks for every session.
   double trusted_start_sigma_m = 10.0;
+  // Smoothing (smoother.h). Every filter event's moments are kept (at most
+  // smoother_max_records); with smoothing_lag_s > 0 the session also emits, for each event
+  // that has become smoothing_lag_s old, its estimate smoothed with everything since
+  // (SessionEstimate::revised). SmoothedTrajectory() gives the whole history smoothed. The
+  // lag is in seconds, [0, 60]; 0 emits no revisions.
+  double smoothing_lag_s = 5.0;
+  int smoother_max_records = 20000;
+  // The reported uncertainty (UncertaintyCalibration): of a WiFi fix (wifi_only; the spread is
+  // WifiFix::sigma_m), of the filter (the spread is FilterEstimate::uncertainty_m, the cloud's
+  // RMS radius), of the filter started from a trusted position, and of the smoothed estimates
+  // (the spread is smoother.h's Radius68 of the smoothed covariance).
+  UncertaintyCalibration wifi_uncertainty = {2.0, 3.0};
+  UncertaintyCalibration filter_uncertainty = {1.0, 6.0};
+  UncertaintyCalibration trusted_start_uncertainty = {1.5, 2.0};
+  UncertaintyCalibration smoothed_uncertainty = {1.5, 5.0};
+  // A session with a trusted start may model WiFi's walk-correlated error with this bias
+  // spread (ParticleFilterOptions::wifi_bias_sigma_m, replacing filter.wifi_bias_sigma_m): from
+  // a known position the bias is observable. Off by default: on held-out covered walks from
+  // the first waypoint it helped (metric 3.13 -> 2.63 with 5 m, seed 1), without a start it
+  // hurt (8.63 -> 8.77-9.62 for 2-5 m), and the simulated routine, whose WiFi has no
+  // walk-correlated error, lost the walker in some runs (docs/tuning.md). 0: off.
+  double trusted_start_wifi_bias_sigma_m = 0.0;
 
   bool IsValid(std::string* why) const;
 };
@@ -195,6 +231,9 @@ struct SessionEstimate {
   CalibrationStateKind calibration = CalibrationStateKind::kUncalibrated;
   int calibration_sets = 0;           // The device's quasi-static sets so far.
   AccelCalibration accel_calibration;  // In use; meaningful when kCalibrated.
+  // A smoothed estimate of t_us (Process's revisions, SmoothedTrajectory), not a live one;
+  // position, floor and uncertainty are set, heading is 0.
+  bool revised = false;
 };
 
 inline constexpr int64_t kBeaconJoinWindowUs = 2000000;
@@ -206,8 +245,12 @@ class SessionEngine {
   SessionEngine(std::shared_ptr<const Venue> venue, const SessionOptions& options);
   ~SessionEngine();
 
+  // Consumes one batch; appends its live estimates to `estimates` and, when `revisions` is
+  // given, the fixed-lag smoothed revisions that fell due (SessionOptions::smoothing_lag_s,
+  // each marked revised) to `revisions`.
   void Process(const SensorBatchInput& batch, std::vector<SessionEstimate>* estimates,
-               std::vector<Warning>* warnings);
+               std::vector<Warning>* warnings,
+               std::vector<SessionEstimate>* revisions = nullptr);
   // Whether Process(batch) may run the all-floor WiFi search (a scan that initialises the
   // filter, or meets a recovery check, or any scan in wifi_only): a batch that costs
   // milliseconds where the others cost tens of microseconds, which xinsd schedules apart. A
@@ -241,6 +284,10 @@ class SessionEngine {
   double walker_scale_steps() const;
   // This session's constrained steps (0: it has nothing to add to the stored scale).
   int64_t walker_scale_fresh_steps() const;
+  // The session's whole trajectory (its last smoother_max_records filter events), smoothed
+  // (smoother.h), in time order, each marked revised. Empty in wifi_only (no filter) and before
+  // the filter starts.
+  std::vector<SessionEstimate> SmoothedTrajectory() const;
 
  private:
   struct Impl;

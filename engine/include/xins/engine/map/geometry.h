@@ -26,6 +26,7 @@
 namespace xins::engine {
 
 using Vec2 = Eigen::Vector2d;
+using Mat2 = Eigen::Matrix2d;
 
 // A closed ring given by its vertices, WITHOUT repeating the first vertex at
 // the end: the closing edge back[] -> front[] is implicit. Orientation free.

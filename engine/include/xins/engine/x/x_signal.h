@@ -44,6 +44,10 @@ class XSignalLikelihood {
   // by particle, every heard AP was a cache miss).
   virtual void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                               const std::vector<double>& y, std::vector<double>* out) const;
+  // Whether the signal's error is correlated along a walk (WiFi and iBeacon fixes from survey
+  // heat maps), so that the filter evaluates it at position + bias
+  // (ParticleFilterOptions::wifi_bias_sigma_m). GPS and peer fixes: false.
+  virtual bool CorrelatedAlongWalk() const { return false; }
 };
 
 struct Georeference {
@@ -131,6 +135,7 @@ class WifiScanLikelihood : public XSignalLikelihood {
   double LogLikelihood(int floor, double x, double y) const override;
   void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                       const std::vector<double>& y, std::vector<double>* out) const override;
+  bool CorrelatedAlongWalk() const override { return true; }
 
  private:
   void RawLogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
