@@ -178,6 +178,7 @@ std::string RouteLabel(const HttpRequest& req) {
     if (s.size() == 2) return "/v1/sessions";
     if (s.size() == 3) return "/v1/sessions/{id}";
     if (s.size() == 4 && s[3] == "batches") return "/v1/sessions/{id}/batches";
+    if (s.size() == 4 && s[3] == "track") return "/v1/sessions/{id}/track";
   }
   return "other";
 }
@@ -566,12 +567,19 @@ class Router {
     const std::string authorization = req.Header("authorization");
     if (s.size() == 3) {
       if (req.method != "DELETE") return respond(MethodNotAllowed("DELETE", "/v1/sessions/{id}"));
-      return d_.sessions->End(id, authorization, [respond = std::move(respond)](absl::Status st) {
-        if (!st.ok()) return respond(Error(st));
-        HttpResponse r;
-        r.body = "{}\n";
-        respond(r);
-      });
+      return d_.sessions->End(id, authorization,
+                              [respond = std::move(respond)](
+                                  absl::StatusOr<v1::TrackSmoothed> smoothed) {
+                                respond(JsonOr(smoothed));
+                              });
+    }
+    if (s.size() == 4 && s[3] == "track") {
+      if (req.method != "GET") return respond(MethodNotAllowed("GET", "/v1/sessions/{id}/track"));
+      return d_.sessions->Track(id, authorization,
+                                [respond = std::move(respond)](
+                                    absl::StatusOr<v1::TrackSmoothed> smoothed) {
+                                  respond(JsonOr(smoothed));
+                                });
     }
     if (s.size() == 4 && s[3] == "batches") {
       if (req.method != "POST") {

@@ -169,8 +169,27 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
       });
 }
 
+void HttpSessions::Track(const std::string& id, std::string_view authorization,
+                         std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done) {
+  absl::StatusOr<std::shared_ptr<Session>> found;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    found = FindLocked(id, authorization);
+  }
+  if (!found.ok()) {
+    done(found.status());
+    return;
+  }
+  std::shared_ptr<Session> session = *std::move(found);
+  std::shared_ptr<SessionQueue> queue = session->track->queue;
+  queue->Post([session = std::move(session), done = std::move(done)] {
+    session->Touch();
+    done(session->track->SmoothedTrack());
+  });
+}
+
 void HttpSessions::End(const std::string& id, std::string_view authorization,
-                       std::function<void(absl::Status)> done) {
+                       std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done) {
   absl::StatusOr<std::shared_ptr<Session>> found;
   {
     // Looked up and removed under one lock: of two racing DELETEs, one ends the session and
@@ -189,7 +208,7 @@ void HttpSessions::End(const std::string& id, std::string_view authorization,
   std::shared_ptr<SessionQueue> queue = session->track->queue;
   queue->Post([session = std::move(session), done = std::move(done)] {
     session->track->SaveDeviceState();
-    done(absl::OkStatus());
+    done(session->track->SmoothedTrack());
   });
 }
 

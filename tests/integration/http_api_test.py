@@ -120,9 +120,15 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         code, body, _ = self.http("POST", path, {"seq": "7"}, token=token)
         self.assertEqual(code, 200, body)
 
-        # Delete; then the id is unknown.
+        # A wifi_only session has no filter, so no smoothed trajectory; the token is needed.
+        self.assertError(self.http("GET", f"/v1/sessions/{sid}/track", token="0" * 32), 401,
+                         "UNAUTHENTICATED")
+        code, track, _ = self.http("GET", f"/v1/sessions/{sid}/track", token=token)
+        self.assertEqual((code, track), (200, {"estimates": []}))
+
+        # Delete (answered with the smoothed trajectory, here none); then the id is unknown.
         code, body, _ = self.http("DELETE", f"/v1/sessions/{sid}", token=token)
-        self.assertEqual((code, body), (200, {}))
+        self.assertEqual((code, body), (200, {"estimates": []}))
         self.assertError(self.http("POST", path, {"seq": "8"}, token=token), 404, "NOT_FOUND")
         self.assertError(self.http("DELETE", f"/v1/sessions/{sid}", token=token), 404,
                          "NOT_FOUND")
@@ -248,6 +254,29 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertError(self.http("GET", "/v1/venues/plaza", token=tok), 404, "NOT_FOUND")
         code, text = base.curl(self.server.http + "/metrics")
         self.assertIn('route="/v1/venues/{id}/survey"', text)
+
+    def test_a_filter_session_answers_its_smoothed_track(self):
+        # GET .../track: the trajectory so far, one smoothed estimate per filter event in time
+        # order; DELETE answers the same whole trajectory as it ends the session.
+        create_surveyed_venue(self, "mall")
+        started = self.start_session(mode="TRACK_MODE_PDR_WIFI")
+        sid, token = started["sessionId"], started["resumeToken"]
+        for seq, (x, y) in enumerate([(4.0, 4.0), (5.0, 4.0), (6.0, 4.5)], start=1):
+            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches", {
+                "seq": str(seq), "wifi": [self.scan_json(x, y, T0 + seq * 1_000_000)]},
+                token=token)
+            self.assertEqual(code, 200, body)
+        code, track, _ = self.http("GET", f"/v1/sessions/{sid}/track", token=token)
+        self.assertEqual(code, 200, track)
+        self.assertEqual(len(track["estimates"]), 3, track)
+        times = [int(e["tUs"]) for e in track["estimates"]]
+        self.assertEqual(times, [T0 + k * 1_000_000 for k in (1, 2, 3)])
+        for e in track["estimates"]:
+            self.assertEqual(e["floor"], "F1")
+            self.assertGreater(e["uncertaintyM"], 0)
+            self.assertLess(math.hypot(e["xM"] - 5.0, e["yM"] - 4.0), 6.0, e)
+        code, body, _ = self.http("DELETE", f"/v1/sessions/{sid}", token=token)
+        self.assertEqual((code, body), (200, track))
 
     def test_session_start_errors_are_tracks(self):
         create_surveyed_venue(self, "mall")

@@ -84,7 +84,8 @@ class HttpSessionsTest : public ::testing::Test {
 
   absl::Status End(const std::string& id, const std::string& authorization) {
     std::promise<absl::Status> done;
-    sessions_->End(id, authorization, [&](absl::Status st) { done.set_value(st); });
+    sessions_->End(id, authorization,
+                   [&](absl::StatusOr<v1::TrackSmoothed> st) { done.set_value(st.status()); });
     return done.get_future().get();
   }
 

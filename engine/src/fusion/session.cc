@@ -30,6 +30,10 @@ constexpr int kMaxDelayMs = 30000;
 constexpr double kMaxLead = 0.8;
 constexpr double kDefaultStepPeriodS = 0.55;
 
+// iBeacon sightings make scans of their own only in a walk that has had no WiFi scan for this
+// long (or none): otherwise they join the WiFi scans (kBeaconJoinWindowUs).
+constexpr int64_t kWifiLessAfterUs = 10000000;
+
 int NextScanDelayMs(bool initialized, double uncertainty_m) {
   if (!initialized) return 0;
   const double s = (kTargetUncertaintyM - uncertainty_m) / kGrowthMps;
@@ -125,6 +129,9 @@ struct SessionEngine::Impl {
     for (const Floor& f : venue.floors()) ordinals.push_back(f.ordinal);
     if (venue.wifi_model() && venue.wifi_model()->num_floors() == static_cast<int>(floor_ptrs.size())) {
       likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model());
+      WifiLikelihoodOptions heard_only;
+      heard_only.use_missed_aps = false;
+      beacon_likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model(), heard_only);
     }
     RssiOffsetOptions ro;
     ro.prior_offset_db = o.rssi_offset_db;
@@ -266,8 +273,8 @@ struct SessionEngine::Impl {
     }
   }
 
-  void InitializeFromWifi(const WifiScan& scan) {
-    std::vector<PositionHypothesis> hyps = Hypotheses(scan);
+  void InitializeFromWifi(const WifiScan& scan, const WifiLikelihood& lik) {
+    std::vector<PositionHypothesis> hyps = Hypotheses(scan, lik);
     if (!hyps.empty()) filter.Initialize(hyps);
   }
 
@@ -326,18 +333,22 @@ struct SessionEngine::Impl {
   }
 
   // WiFi fixes on every floor the scan makes plausible, weighted by floor.
-  std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan) {
+  std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan, const WifiLikelihood& lik) {
     std::vector<PositionHypothesis> out;
     for (const WifiFix& fix :
-         LocateEachFloor(*likelihood, scan, rssi.offset_db(), 0.05, options.hypothesis_search)) {
+         LocateEachFloor(lik, scan, rssi.offset_db(), 0.05, options.hypothesis_search)) {
       out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
                      fix.floor_probabilities[fix.floor], /*biased=*/true});
     }
     return out;
   }
 
-  void ApplyScan(const WifiScan& raw, std::vector<SessionEstimate>* estimates) {
+  // A WiFi scan, or (wifi_measured false) a scan made of iBeacon sightings alone, which the
+  // heard APs' terms score without the penalty for WiFi APs not heard (none were measured).
+  void ApplyScan(const WifiScan& raw, std::vector<SessionEstimate>* estimates,
+                 bool wifi_measured = true) {
     if (!UsesX()) return;
+    const WifiLikelihood& lik = wifi_measured ? *likelihood : *beacon_likelihood;
     // Join the iBeacon sightings around the scan.
     WifiScan scan = raw;
     while (!recent_beacons.empty() &&
@@ -350,16 +361,18 @@ struct SessionEngine::Impl {
       }
     }
     if (options.mode == TrackMode::kWifiOnly) {
-      WifiFix fix = Locate(*likelihood, scan, rssi.offset_db());
+      WifiFix fix = Locate(lik, scan, rssi.offset_db());
       if (fix.valid) {
         last_fix = fix;
-        if (fix.sigma_m < 5.0) rssi.Update(*venue_wifi(), fix.floor, fix.x_m, fix.y_m, scan);
+        if (fix.sigma_m < 5.0 && wifi_measured) {
+          rssi.Update(*venue_wifi(), fix.floor, fix.x_m, fix.y_m, scan);
+        }
       }
       Emit(scan.t_us, estimates);
       return;
     }
     if (!filter.initialized()) {
-      InitializeFromWifi(scan);
+      InitializeFromWifi(scan, lik);
       if (filter.initialized()) {
         last_observed_scan_us = scan.t_us;
         chain_next = false;
@@ -368,8 +381,7 @@ struct SessionEngine::Impl {
       }
       return;
     }
-    const WifiScanLikelihood obs(likelihood.get(), scan, rssi.offset_db(),
-                                 options.wifi_flattening);
+    const WifiScanLikelihood obs(&lik, scan, rssi.offset_db(), options.wifi_flattening);
     const bool check = RecoveryCheckDue(scan.t_us);
     if (check) last_recovery_check_us = scan.t_us;
     const bool recover = check && (!TrustedStart() || filter.collapsed());
@@ -379,15 +391,37 @@ struct SessionEngine::Impl {
     last_observed_scan_us = scan.t_us;
     if (filter.Observe(prefer ? static_cast<const XSignalLikelihood&>(preferred) : obs,
                        options.wifi_weight,
-                       recover ? Hypotheses(scan) : std::vector<PositionHypothesis>())) {
+                       recover ? Hypotheses(scan, lik) : std::vector<PositionHypothesis>())) {
       chain_next = false;
     }
     Record(scan.t_us, nullptr);
     const FilterEstimate f = filter.Estimate();
-    if (f.valid && f.uncertainty_m < 5.0) {
+    if (f.valid && f.uncertainty_m < 5.0 && wifi_measured) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
     }
     Emit(scan.t_us, estimates);
+  }
+
+  // No WiFi scan for kWifiLessAfterUs before t_us (or none at all).
+  bool WifiLess(int64_t t_us) const {
+    return last_scan_us < 0 || t_us - last_scan_us > kWifiLessAfterUs;
+  }
+
+  // Once the oldest pending sighting is kBeaconJoinWindowUs old and no WiFi scan took it, the
+  // sightings of the last kBeaconJoinWindowUs become a beacon-only scan (ApplyScan joins them).
+  void MaybeApplyBeaconScan(int64_t now_us, std::vector<SessionEstimate>* estimates,
+                            std::vector<Warning>* warnings) {
+    if (pending_beacon_us < 0 || now_us - pending_beacon_us < kBeaconJoinWindowUs ||
+        recent_beacons.empty()) {
+      return;
+    }
+    pending_beacon_us = -1;
+    WifiScan scan;
+    scan.t_us = recent_beacons.back().t_us;
+    if (scan.t_us <= last_beacon_scan_us) return;
+    last_beacon_scan_us = scan.t_us;
+    ApplyInsOutput(estimates, warnings);
+    ApplyScan(scan, estimates, /*wifi_measured=*/false);
   }
 
   // Whether a scan at t_us meets a recovery check (session.h, recovery_check_interval_s).
@@ -400,6 +434,9 @@ struct SessionEngine::Impl {
   }
 
   bool MaySearch(const SensorBatchInput& batch) const {
+    if (UsesX() && batch.wifi.empty() && !batch.beacons.empty()) {
+      return options.mode == TrackMode::kWifiOnly || !filter.initialized();
+    }
     if (!UsesX() || batch.wifi.empty()) return false;
     if (options.mode == TrackMode::kWifiOnly || !filter.initialized()) return true;
     if (TrustedStart() && !filter.collapsed()) return false;
@@ -418,6 +455,10 @@ struct SessionEngine::Impl {
   OnlineCalibrator calibrator;
   InsOutput ins_out;
   std::unique_ptr<WifiLikelihood> likelihood;
+  std::unique_ptr<WifiLikelihood> beacon_likelihood;  // heard terms only (ApplyScan)
+  // The first iBeacon sighting not yet joined to a scan, while no WiFi scan came for
+  // kWifiLessAfterUs (-1: none): a walk without WiFi localises on its beacons alone.
+  int64_t pending_beacon_us = -1;
   RssiOffsetEstimator rssi;
   TurnDetector turns{options.turn};
   WifiFix last_fix;
@@ -429,6 +470,7 @@ struct SessionEngine::Impl {
   int64_t step_t_us = 0;
   double step_period_s = 0.55;
   int64_t last_scan_us = -1;
+  int64_t last_beacon_scan_us = -1;
   int64_t last_recovery_check_us = -1;
   int64_t last_observed_scan_us = -1;  // the filter's bias was last advanced to this scan
   TrajectorySmoother smoother;
@@ -537,6 +579,7 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
       case kPressure: s.ins->AddPressure(batch.pressure[it.i]); break;
       case kBeacon:
         if (s.recent_beacons.size() < 4096) s.recent_beacons.push_back(batch.beacons[it.i]);
+        if (s.pending_beacon_us < 0 && s.WifiLess(it.t)) s.pending_beacon_us = it.t;
         break;
       case kWifi: {
         const WifiScan& scan = batch.wifi[it.i];
@@ -545,12 +588,14 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
           break;
         }
         s.last_scan_us = scan.t_us;
+        s.pending_beacon_us = -1;  // the scan joins the sightings around it
         s.ApplyInsOutput(estimates, warnings);  // steps up to the scan come first
         s.ApplyScan(scan, estimates);
         break;
       }
     }
     s.last_t_us = std::max(s.last_t_us, it.t);
+    s.MaybeApplyBeaconScan(s.last_t_us, estimates, warnings);
   }
   s.ApplyInsOutput(estimates, warnings);
   if (stale_scans > 0) {

@@ -322,3 +322,39 @@ TEST_F(RecoveryCheckTest, MaySearchNamesTheScansThatSearch) {
 
 }  // namespace
 }  // namespace xins::engine
+
+namespace xins::engine {
+namespace {
+
+// A walk with iBeacon sightings and no WiFi scan (the beacons heard at (10, 10), one sighting a
+// transmitter, every second from 1 s) gets estimates, near the beacons' place, within 3 s of
+// its first sighting, in the filter's modes and in wifi_only.
+TEST_F(RecoveryCheckTest, ABeaconOnlyWalkGetsEstimates) {
+  for (TrackMode mode : {TrackMode::kFull, TrackMode::kWifiOnly}) {
+    SessionOptions o;
+    o.mode = mode;
+    SessionEngine session(venue_, o);
+    std::vector<SessionEstimate> est;
+    std::vector<Warning> warnings;
+    int64_t first_estimate_us = -1;
+    for (int k = 1; k <= 10; ++k) {
+      SensorBatchInput b = RestingBatch(k * 1000000LL);
+      const WifiScan heard = world_.Sample(10.0, 10.0, 0.0, &rng_);
+      for (const WifiEntry& e : heard.entries) {
+        WifiScan sighting;
+        sighting.t_us = k * 1000000LL - 500000;
+        sighting.entries.push_back(e);
+        b.beacons.push_back(sighting);
+      }
+      session.Process(b, &est, &warnings);
+      if (first_estimate_us < 0 && !est.empty()) first_estimate_us = est.front().t_us;
+    }
+    ASSERT_FALSE(est.empty()) << "mode " << static_cast<int>(mode);
+    EXPECT_LE(first_estimate_us - 500000, 3000000) << "mode " << static_cast<int>(mode);
+    EXPECT_LT((est.back().position - Vec2(10, 10)).norm(), 5.0)
+        << "mode " << static_cast<int>(mode);
+  }
+}
+
+}  // namespace
+}  // namespace xins::engine

@@ -51,7 +51,11 @@
 //   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
 //   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->
 //                                     {"estimates":[TrackEstimate...],"warnings":[TrackWarning...]}
-//   DELETE /v1/sessions/{id}          authorization: Bearer <resumeToken> -> {}
+//                                     (estimates with "revised": true are fixed-lag revisions)
+//   GET    /v1/sessions/{id}/track    authorization: Bearer <resumeToken> -> TrackSmoothed
+//                                     {"estimates":[Estimate...]}: the trajectory so far, smoothed
+//   DELETE /v1/sessions/{id}          authorization: Bearer <resumeToken> -> TrackSmoothed: ends
+//                                     the session, answering its whole trajectory smoothed
 // e.g.
 //   curl -s -XPOST localhost:8080/v1/sessions -d '{"venueId":"mall","deviceId":"d1"}'
 //   curl -s -XPOST localhost:8080/v1/sessions/$ID/batches -H "authorization: Bearer $TOKEN"

@@ -66,9 +66,13 @@ class HttpSessions {
              std::function<void(absl::StatusOr<BatchResult>)> done);
 
   // `done` is called exactly once: inline for errors, else from the thread that ran the
-  // session's task.
+  // session's task. Ends the session; gives its whole smoothed trajectory.
   void End(const std::string& id, std::string_view authorization,
-           std::function<void(absl::Status)> done);
+           std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done);
+  // The session's whole trajectory so far, smoothed, after the batches already queued; the
+  // session goes on. `done` as for End.
+  void Track(const std::string& id, std::string_view authorization,
+             std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done);
 
   // Drops sessions idle since before now - idle_timeout; returns how many.
   int Sweep(Clock::time_point now);

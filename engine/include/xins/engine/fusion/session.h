@@ -12,7 +12,9 @@
 //   floor-change events -> ParticleFilter::ChangeFloor;
 //   WiFi scans (and iBeacons, GPS and peer fixes) -> ParticleFilter::Observe.
 // The filter starts at the first WiFi scan that localises (WiFi fix on the
-// floor the scan classifies) or from options.initial_position.
+// floor the scan classifies) or from options.initial_position. A walk without
+// WiFi (none for 10 s, or none yet) localises on its iBeacon sightings alone:
+// those of 2 s become a scan once no WiFi scan came to take them.
 //
 // Estimates are emitted for every detected step, for every X signal, and at
 // the end of every batch that advanced time (so at least once per batch).
