@@ -371,8 +371,10 @@ struct SessionEngine::Impl {
       Emit(scan.t_us, estimates);
       return;
     }
-    if (!filter.initialized()) {
+    // A filter that only beacons started gives way to the first WiFi scan's fuller evidence.
+    if (!filter.initialized() || (wifi_measured && beacon_started)) {
       InitializeFromWifi(scan, lik);
+      beacon_started = !wifi_measured && filter.initialized();
       if (filter.initialized()) {
         last_observed_scan_us = scan.t_us;
         chain_next = false;
@@ -459,6 +461,7 @@ struct SessionEngine::Impl {
   // The first iBeacon sighting not yet joined to a scan, while no WiFi scan came for
   // kWifiLessAfterUs (-1: none): a walk without WiFi localises on its beacons alone.
   int64_t pending_beacon_us = -1;
+  bool beacon_started = false;  // a beacon-only scan initialised the filter, no WiFi scan yet
   RssiOffsetEstimator rssi;
   TurnDetector turns{options.turn};
   WifiFix last_fix;
