@@ -33,6 +33,10 @@ constexpr double kDefaultStepPeriodS = 0.55;
 // iBeacon sightings make scans of their own only in a walk that has had no WiFi scan for this
 // long (or none): otherwise they join the WiFi scans (kBeaconJoinWindowUs).
 constexpr int64_t kWifiLessAfterUs = 10000000;
+// Before the first WiFi scan, sightings wait this long for one (session.cc, BeaconScanWaitUs):
+// of site2's 252 survey walks (split.tsv) with both, 31 have their first scan more than 2 s after
+// their first beacon, 8 more than 3 s (3.4-17.6 s: a stretch without WiFi).
+constexpr int64_t kFirstWifiWaitUs = 3000000;
 
 int NextScanDelayMs(bool initialized, double uncertainty_m) {
   if (!initialized) return 0;
@@ -404,16 +408,23 @@ struct SessionEngine::Impl {
     Emit(scan.t_us, estimates);
   }
 
+  // How long a pending sighting waits for a WiFi scan to join: the join window, and before the
+  // session's first WiFi scan kFirstWifiWaitUs (a walk's first scan can come 2-3 s after its
+  // first beacons; scans of beacons alone are the poorer evidence).
+  int64_t BeaconScanWaitUs() const {
+    return last_scan_us < 0 ? kFirstWifiWaitUs : kBeaconJoinWindowUs;
+  }
+
   // No WiFi scan for kWifiLessAfterUs before t_us (or none at all).
   bool WifiLess(int64_t t_us) const {
     return last_scan_us < 0 || t_us - last_scan_us > kWifiLessAfterUs;
   }
 
-  // Once the oldest pending sighting is kBeaconJoinWindowUs old and no WiFi scan took it, the
+  // Once the oldest pending sighting is BeaconScanWaitUs() old and no WiFi scan took it, the
   // sightings of the last kBeaconJoinWindowUs become a beacon-only scan (ApplyScan joins them).
   void MaybeApplyBeaconScan(int64_t now_us, std::vector<SessionEstimate>* estimates,
                             std::vector<Warning>* warnings) {
-    if (pending_beacon_us < 0 || now_us - pending_beacon_us < kBeaconJoinWindowUs ||
+    if (pending_beacon_us < 0 || now_us - pending_beacon_us < BeaconScanWaitUs() ||
         recent_beacons.empty()) {
       return;
     }
