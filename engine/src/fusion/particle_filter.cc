@@ -276,32 +276,14 @@ void ParticleFilter::Step(const StepInput& step) {
   t.vem_w.resize(n);
   PropagateParticles(in, offset_.data(), scale_.data(), x_.data(), y_.data(), t.x.data(),
                      t.y.data(), t.vem_w.data());
-  // The smoother's moments of the propagation, with the weights before the step (one pass).
+  // The smoother's moments of the propagation, with the weights before the step.
   {
-    double sw = 0, ax = 0, ay = 0, bx = 0, by = 0;
-    for (size_t i = 0; i < n; ++i) {
-      sw += w_[i];
-      ax += w_[i] * x_[i];
-      ay += w_[i] * y_[i];
-      bx += w_[i] * t.x[i];
-      by += w_[i] * t.y[i];
-    }
-    if (sw > 0) {
-      ax /= sw, ay /= sw, bx /= sw, by /= sw;
-      double pxx = 0, pxy = 0, pyy = 0, cxx = 0, cxy = 0, cyx = 0, cyy = 0;
-      for (size_t i = 0; i < n; ++i) {
-        const double dax = x_[i] - ax, day = y_[i] - ay, dbx = t.x[i] - bx, dby = t.y[i] - by;
-        pxx += w_[i] * dbx * dbx;
-        pxy += w_[i] * dbx * dby;
-        pyy += w_[i] * dby * dby;
-        cxx += w_[i] * dax * dbx;
-        cxy += w_[i] * dax * dby;
-        cyx += w_[i] * day * dbx;
-        cyy += w_[i] * day * dby;
-      }
-      step_moments_.pred.mean = Vec2(bx, by);
-      step_moments_.pred.cov << pxx / sw, pxy / sw, pxy / sw, pyy / sw;
-      step_moments_.cross << cxx / sw, cxy / sw, cyx / sw, cyy / sw;
+    double m[12];
+    StepMoments(n, w_.data(), x_.data(), y_.data(), t.x.data(), t.y.data(), m);
+    if (m[0] > 0) {
+      step_moments_.pred.mean = Vec2(m[3], m[4]);
+      step_moments_.pred.cov << m[5], m[6], m[6], m[7];
+      step_moments_.cross << m[8], m[9], m[10], m[11];
       step_moments_.valid = true;
     }
   }

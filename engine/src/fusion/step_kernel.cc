@@ -115,7 +115,74 @@ void Weigh(size_t n, double* __restrict ll, double best, double* __restrict w) {
   for (size_t i = 0; i < n; ++i) w[i] *= Exp(ll[i]);
 }
 
+// Four lanes of partial sums, lane l taking the particles i = l mod 4, added up as
+// (l0 + l1) + (l2 + l3): the same order in every clone, so the same bits.
+XINS_KERNEL_CLONES
+void Moments(size_t n, const double* __restrict w, const double* __restrict ax,
+             const double* __restrict ay, const double* __restrict bx,
+             const double* __restrict by, double* __restrict out) {
+  double s[5][4] = {};
+  const size_t n4 = n & ~size_t{3};
+  for (size_t i = 0; i < n4; i += 4) {
+    for (int l = 0; l < 4; ++l) {
+      const double wi = w[i + l];
+      s[0][l] += wi;
+      s[1][l] += wi * ax[i + l];
+      s[2][l] += wi * ay[i + l];
+      s[3][l] += wi * bx[i + l];
+      s[4][l] += wi * by[i + l];
+    }
+  }
+  for (size_t i = n4; i < n; ++i) {
+    const int l = static_cast<int>(i & 3);
+    s[0][l] += w[i];
+    s[1][l] += w[i] * ax[i];
+    s[2][l] += w[i] * ay[i];
+    s[3][l] += w[i] * bx[i];
+    s[4][l] += w[i] * by[i];
+  }
+  double m[5];
+  for (int k = 0; k < 5; ++k) m[k] = (s[k][0] + s[k][1]) + (s[k][2] + s[k][3]);
+  out[0] = m[0];
+  if (!(m[0] > 0)) return;
+  const double inv = 1.0 / m[0];
+  const double max = m[1] * inv, may = m[2] * inv, mbx = m[3] * inv, mby = m[4] * inv;
+  double c[7][4] = {};
+  for (size_t i = 0; i < n4; i += 4) {
+    for (int l = 0; l < 4; ++l) {
+      const double wi = w[i + l];
+      const double dax = ax[i + l] - max, day = ay[i + l] - may;
+      const double dbx = bx[i + l] - mbx, dby = by[i + l] - mby;
+      c[0][l] += wi * dbx * dbx;
+      c[1][l] += wi * dbx * dby;
+      c[2][l] += wi * dby * dby;
+      c[3][l] += wi * dax * dbx;
+      c[4][l] += wi * dax * dby;
+      c[5][l] += wi * day * dbx;
+      c[6][l] += wi * day * dby;
+    }
+  }
+  for (size_t i = n4; i < n; ++i) {
+    const int l = static_cast<int>(i & 3);
+    const double dax = ax[i] - max, day = ay[i] - may, dbx = bx[i] - mbx, dby = by[i] - mby;
+    c[0][l] += w[i] * dbx * dbx;
+    c[1][l] += w[i] * dbx * dby;
+    c[2][l] += w[i] * dby * dby;
+    c[3][l] += w[i] * dax * dbx;
+    c[4][l] += w[i] * dax * dby;
+    c[5][l] += w[i] * day * dbx;
+    c[6][l] += w[i] * day * dby;
+  }
+  out[1] = max, out[2] = may, out[3] = mbx, out[4] = mby;
+  for (int k = 0; k < 7; ++k) out[5 + k] = ((c[k][0] + c[k][1]) + (c[k][2] + c[k][3])) * inv;
+}
+
 }  // namespace
+
+void StepMoments(size_t n, const double* w, const double* ax, const double* ay,
+                 const double* bx, const double* by, double* out) {
+  Moments(n, w, ax, ay, bx, by, out);
+}
 
 void WeighByLikelihood(size_t n, double* ll, double best, double* w) { Weigh(n, ll, best, w); }
 

@@ -41,6 +41,13 @@ double WeighStep(size_t n, const double* wall_p, double wall_floor, const double
                  const double* w, double* new_w, const double* x, const double* y, double* bx,
                  double* by);
 
+// The smoother's moments of a step (particle_filter.h, StepMoments) with weights w: out[0] the
+// weights' sum; when it is > 0, out[1..4] the weighted means of ax, ay, bx, by (the particles
+// before and after propagation) and out[5..11] the weighted covariances (bx, bx), (bx, by),
+// (by, by), (ax, bx), (ax, by), (ay, bx), (ay, by). Two passes of four-lane partial sums.
+void StepMoments(size_t n, const double* w, const double* ax, const double* ay,
+                 const double* bx, const double* by, double* out);
+
 // out[i] = w[i] inv_sum; returns the sum of out[i]^2 in order (the effective sample size's).
 double NormalizeWeights(size_t n, const double* w, double inv_sum, double* out);
 
