@@ -11,7 +11,8 @@
 
 The stubs are generated into --stubs-dir (default build/python) when missing or older than
 proto/. Output: one JSON
-object per line, {"locate": {...}}, {"started": {...}}, {"estimate": {...}}, ...; exit 0 when
+object per line, {"locate": {...}}, {"started": {...}}, {"estimate": {...}}, {"revised": {...}},
+{"smoothed": N}, ...; exit 0 when
 the stream ended OK, 1 on a gRPC error (the status is printed).
 """
 import argparse
@@ -132,9 +133,16 @@ def main():
                                               "map_version": s.map_version,
                                               "mode": l.TrackMode.Name(s.mode),
                                               "step_scale": s.step_scale}}))
+            elif kind == "estimate" and resp.estimate.revised:
+                # A fixed-lag smoothed revision of an earlier moment (TrackOptions.smoothing_lag_s).
+                print(json.dumps({"revised": estimate_json(resp.estimate.estimate),
+                                  "batch_seq": resp.estimate.batch_seq}))
             elif kind == "estimate":
                 print(json.dumps({"estimate": estimate_json(resp.estimate.estimate),
                                   "batch_seq": resp.estimate.batch_seq}))
+            elif kind == "smoothed":
+                # The last response: the whole walk smoothed.
+                print(json.dumps({"smoothed": len(resp.smoothed.estimates)}))
             elif kind == "warning":
                 print(json.dumps({"warning": resp.warning.message}))
     except grpc.RpcError as e:

@@ -54,6 +54,11 @@ class PythonExampleTest(base.XinsdFixture, unittest.TestCase):
         # The simulated floor is 11.95 m x 16.95 m: the estimates lie on it.
         last = estimates[-1]
         self.assertTrue(-1 <= last["x_m"] <= 13 and -1 <= last["y_m"] <= 18, last)
+        # Fixed-lag revisions come beside the live estimates, and the half-closed stream ends
+        # with the whole walk smoothed.
+        self.assertIn("revised", kinds)
+        self.assertEqual(kinds[-1], "smoothed")
+        self.assertGreater(lines[-1]["smoothed"], len([k for k in kinds if k == "revised"]))
 
     def test_unknown_venue_is_a_clear_error(self):
         walk = os.path.join(self.dir, "walk.txt.gz")
