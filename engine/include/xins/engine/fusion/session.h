@@ -208,11 +208,9 @@ struct SessionOptions {
   UncertaintyCalibration trusted_start_uncertainty = {1.5, 2.0};
   UncertaintyCalibration smoothed_uncertainty = {1.5, 5.0};
   // A session with a trusted start may model WiFi's walk-correlated error with this bias
-  // spread (ParticleFilterOptions::wifi_bias_sigma_m, replacing filter.wifi_bias_sigma_m): from
-  // a known position the bias is observable. Off by default: on held-out covered walks from
-  // the first waypoint it helped (metric 3.13 -> 2.63 with 5 m, seed 1), without a start it
-  // hurt (8.63 -> 8.77-9.62 for 2-5 m), and the simulated routine, whose WiFi has no
-  // walk-correlated error, lost the walker in some runs (docs/tuning.md). 0: off.
+  // spread (m; ParticleFilterOptions::wifi_bias_sigma_m, replacing filter.wifi_bias_sigma_m):
+  // from a known position the bias is observable. 0 (the default): off. docs/tuning.md has
+  // what it gave on held-out walks and in the simulated routine.
   double trusted_start_wifi_bias_sigma_m = 0.0;
 
   bool IsValid(std::string* why) const;
