@@ -28,6 +28,15 @@ def waypoints(path):
     return out
 
 
+def near_other(x, y, cell, wps, radius, out):
+    """Whether (x, y) lies within radius of a waypoint of a floor walk not in `out`."""
+    cx, cy = int(x // radius), int(y // radius)
+    return any(math.hypot(x - px, y - py) <= radius
+               for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+               for o in cell.get((cx + dx, cy + dy), ()) if o not in out
+               for px, py in wps[o])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("split")
@@ -65,23 +74,7 @@ def main():
                 if len(picked) >= quota or not wps[t] or t in taken:
                     continue
                 out = set(picked) | {t}
-                near = 0
-                for x, y in wps[t]:
-                    cx, cy = int(x // a.radius), int(y // a.radius)
-                    ok = False
-                    for dx in (-1, 0, 1):
-                        for dy in (-1, 0, 1):
-                            for o in cell.get((cx + dx, cy + dy), ()):
-                                if o in out:
-                                    continue
-                                if any(math.hypot(x - px, y - py) <= a.radius for px, py in wps[o]):
-                                    ok = True
-                                    break
-                            if ok:
-                                break
-                        if ok:
-                            break
-                    near += ok
+                near = sum(near_other(x, y, cell, wps, a.radius, out) for x, y in wps[t])
                 if near >= a.share * len(wps[t]):
                     picked.append(t)
             val.update(picked)

@@ -88,6 +88,12 @@ void HttpSessions::Start(const v1::TrackStart& start,
   });
 }
 
+absl::StatusOr<std::shared_ptr<HttpSessions::Session>> HttpSessions::Find(
+    const std::string& id, std::string_view authorization) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return FindLocked(id, authorization);
+}
+
 absl::StatusOr<std::shared_ptr<HttpSessions::Session>> HttpSessions::FindLocked(
     const std::string& id, std::string_view authorization) {
   auto it = sessions_.find(id);
@@ -119,16 +125,12 @@ bool HttpSessions::Remove(const std::string& id) {
 void HttpSessions::Batch(const std::string& id, std::string_view authorization,
                          const v1::SensorBatch& batch,
                          std::function<void(absl::StatusOr<BatchResult>)> done) {
-  std::shared_ptr<Session> session;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    auto found = FindLocked(id, authorization);
-    if (!found.ok()) {
-      done(found.status());
-      return;
-    }
-    session = *std::move(found);
+  absl::StatusOr<std::shared_ptr<Session>> found = Find(id, authorization);
+  if (!found.ok()) {
+    done(found.status());
+    return;
   }
+  std::shared_ptr<Session> session = *std::move(found);
   absl::Status ended;
   {
     std::lock_guard<std::mutex> lock(session->mu);
@@ -171,11 +173,7 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
 
 void HttpSessions::Track(const std::string& id, std::string_view authorization,
                          std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done) {
-  absl::StatusOr<std::shared_ptr<Session>> found;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    found = FindLocked(id, authorization);
-  }
+  absl::StatusOr<std::shared_ptr<Session>> found = Find(id, authorization);
   if (!found.ok()) {
     done(found.status());
     return;

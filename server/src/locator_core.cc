@@ -300,25 +300,21 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   out.warnings.reserve(engine_warnings.size());
   for (const auto& w : engine_warnings) out.warnings.push_back(ToProtoWarning(w, input.seq));
   out.estimates.reserve(estimates.size() + revisions.size());
-  for (const auto& e : estimates) {
+  auto add = [&](const engine::SessionEstimate& e) {
     v1::TrackEstimate te;
     ToProtoEstimate(e, *session->venue, te.mutable_estimate());
     te.set_batch_seq(input.seq);
+    te.set_revised(e.revised);
     out.estimates.push_back(std::move(te));
-  }
+  };
+  for (const auto& e : estimates) add(e);
   CountDropped(metrics_, out.warnings, 0);
   if (!out.estimates.empty()) {
     session->SetLastEstimate(out.estimates.back().estimate());
     metrics_->Observe(metric::kParticles, {}, out.estimates.back().estimate().particles());
   }
-  // The revisions follow the batch's live estimates.
-  for (const auto& e : revisions) {
-    v1::TrackEstimate te;
-    ToProtoEstimate(e, *session->venue, te.mutable_estimate());
-    te.set_batch_seq(input.seq);
-    te.set_revised(true);
-    out.estimates.push_back(std::move(te));
-  }
+  // The revisions (each marked revised by the engine) follow the batch's live estimates.
+  for (const auto& e : revisions) add(e);
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   metrics_->Observe(metric::kBatchSeconds, {}, out.seconds);
   metrics_->Add(metric::kBatches, {});

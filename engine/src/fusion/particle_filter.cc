@@ -471,25 +471,13 @@ void ParticleFilter::Normalize() {
 }
 
 CloudMoments ParticleFilter::Moments() const {
+  // The step kernel's moments with the cloud as both ends of the step: its mean and covariance.
   CloudMoments m;
-  double sw = 0, mx = 0, my = 0;
-  for (size_t i = 0; i < x_.size(); ++i) {
-    sw += w_[i];
-    mx += w_[i] * x_[i];
-    my += w_[i] * y_[i];
-  }
-  if (!(sw > 0)) return m;
-  mx /= sw;
-  my /= sw;
-  double xx = 0, xy = 0, yy = 0;
-  for (size_t i = 0; i < x_.size(); ++i) {
-    const double dx = x_[i] - mx, dy = y_[i] - my;
-    xx += w_[i] * dx * dx;
-    xy += w_[i] * dx * dy;
-    yy += w_[i] * dy * dy;
-  }
-  m.mean = Vec2(mx, my);
-  m.cov << xx / sw, xy / sw, xy / sw, yy / sw;
+  double k[12];
+  StepMoments(x_.size(), w_.data(), x_.data(), y_.data(), x_.data(), y_.data(), k);
+  if (!(k[0] > 0)) return m;
+  m.mean = Vec2(k[3], k[4]);
+  m.cov << k[5], k[6], k[6], k[7];
   return m;
 }
 

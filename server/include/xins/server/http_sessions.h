@@ -95,6 +95,9 @@ class HttpSessions {
   // UNAUTHENTICATED otherwise.
   absl::StatusOr<std::shared_ptr<Session>> FindLocked(const std::string& id,
                                                       std::string_view authorization);
+  // FindLocked under mu_.
+  absl::StatusOr<std::shared_ptr<Session>> Find(const std::string& id,
+                                                std::string_view authorization);
   // Removes from here and from the registry; false if it was not here. Call
   // without mu_.
   bool Remove(const std::string& id);
