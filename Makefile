@@ -28,7 +28,7 @@ test: build
 # The whole suite again, built by clang with AddressSanitizer and UndefinedBehaviorSanitizer
 # (issue 7), in its own build tree, with the fuzz targets as libFuzzer binaries (tests/fuzz);
 # then `make fuzz` runs each target for FUZZ_SECONDS from its seed corpus. CI runs both.
-# (gcc 12's -fsanitize builds miscompile the worker-pool lambdas: README, Hardening.)
+# (gcc 12's -fsanitize builds miscompile the worker-pool lambdas: docs/testing.md, Sanitizers and fuzzing.)
 SANITIZE_DIR ?= build-asan
 FUZZ_SECONDS ?= 30
 SANITIZE_ENV = ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1
@@ -46,7 +46,7 @@ test-sanitize: sanitize-build
 # ThreadSanitizer on xins' own concurrency: the map store and its snapshot cache under
 # concurrent readers and writers, the session registry, and the session queue. Not the tests that go through gRPC
 # or pass absl::Status between threads (http_sessions_test): Debian's libgrpc and libabsl are
-# not instrumented, so TSan reports their handoffs as races (README, Sanitizers and fuzzing).
+# not instrumented, so TSan reports their handoffs as races (docs/testing.md, Sanitizers and fuzzing).
 TSAN_DIR ?= build-tsan
 TSAN_TARGETS = store_test store_maps_test session_registry_test session_queue_test
 test-tsan: deps

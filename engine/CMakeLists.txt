@@ -1,4 +1,4 @@
-# xins_engine: the XINS algorithms. Pure C++; links Eigen and nothing else (DESIGN.md
+# xins_engine: the XINS algorithms. Pure C++; links Eigen and nothing else (docs/design.md
 # dependency rule). No I/O, no threads, no clocks, no global RNG.
 file(GLOB_RECURSE XINS_ENGINE_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 add_library(xins_engine STATIC ${XINS_ENGINE_SRCS})

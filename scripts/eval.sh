@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The measurements behind the README's figures, repeatable: site2's heat maps imported from
+# The measurements behind docs/results.md's figures, repeatable: site2's heat maps imported from
 # a split's survey role once (cached), then each run on a fresh copy of that store with its own
 # xinsd, so that no device state carries over from run to run. Not part of `make test`; needs
 # `make build` and the shared data.

@@ -1,5 +1,5 @@
 // xins-replay: replays recorded ILC 2.0 traces through a live xinsd, one Track session per
-// trace, and scores the estimates against the traces' waypoints (DESIGN.md contract).
+// trace, and scores the estimates against the traces' waypoints (docs/design.md "Contracts").
 // A TRACE may also be a session recording of xinsd --record-dir (*.xrec.gz,
 // xins/client/recording.h): it is replayed with its own start message (venue, device, mode,
 // seed), and --venue, when given, overrides its venue. Sessions run through
@@ -178,7 +178,7 @@ std::string JsonEscape(const std::string& s) {
   return out;
 }
 
-// One estimate as a line of --out / --smoothed-out (the DESIGN.md contract).
+// One estimate as a line of --out / --smoothed-out (the contract in docs/design.md "Contracts").
 std::string EstimateLine(const std::string& trace_id, const v1::Estimate& e, uint64_t batch_seq) {
   return absl::StrFormat(
       "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"

@@ -1,7 +1,7 @@
 // The paper's rectangle experiment in simulation (client/sim_experiment.h) on
 // the two hardest of the six runs, with bounds that fail if the swinging-hand
 // step count or the filter regress (before the vertical step signal,
-// swing-ccw was 3.4 m RMS; the six-run table is in the README).
+// swing-ccw was 3.4 m RMS; the six-run table is in docs/results.md).
 #include "xins/client/sim_experiment.h"
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-# Engine tests link xins_engine and GoogleTest, nothing else (DESIGN.md dependency rule).
+# Engine tests link xins_engine and GoogleTest, nothing else (docs/design.md "Dependency rule").
 
 # The dependency rule is enforced by link lines. These two probes prove it: the same source,
 # which calls into gRPC, must fail to link with the engine's link line and must link once

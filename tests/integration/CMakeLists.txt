@@ -55,7 +55,7 @@ add_test(NAME SurveyToolIntegration
 set_tests_properties(SurveyToolIntegration PROPERTIES TIMEOUT 300)
 
 # The bad-input matrix: every class of bad input against a live xinsd, each with its status,
-# while a good session goes on and the store stays as it was (the table is in README.md).
+# while a good session goes on and the store stays as it was (the table is in docs/testing.md).
 add_test(NAME BadInputMatrix
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)

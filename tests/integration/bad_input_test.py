@@ -8,7 +8,7 @@ xinsd, each with the status it must get. After each case three things are checke
     Locate fix at (12, 4) are what they were before the case.
 At the end the log holds neither the admin token, nor the good session's resume token, nor a
 position.
-CASES is the table; README.md ("Bad-input matrix") carries the same rows, and a test checks
+CASES is the table; docs/testing.md ("Bad-input matrix") carries the same rows, and a test checks
 that it does.
 
     bad_input_test.py --xinsd build/bin/xinsd --proto-dir proto
@@ -28,7 +28,7 @@ import xinsd_test as base  # noqa: E402
 from session_lifecycle_test import Stream, batch  # noqa: E402
 from xins_fixture import create_surveyed_venue, http_json, wifi_scan  # noqa: E402
 
-README = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "README.md")
+MATRIX_DOC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "docs", "testing.md")
 
 
 class GoodSession:
@@ -347,7 +347,7 @@ CASES = [
 ]
 
 
-def readme_rows():
+def matrix_rows():
     return ["| %s | %s |" % (name, expected) for name, expected, _ in CASES]
 
 
@@ -401,16 +401,16 @@ class BadInputMatrixTest(base.XinsdFixture, unittest.TestCase):
         for key in ('"x_m"', '"xM"', '"y_m"', '"yM"', '"estimate"'):
             self.assertNotIn(key, log)
 
-    def test_the_readme_lists_every_case(self):
-        with open(README) as f:
-            readme = f.read()
-        missing = [row for row in readme_rows() if row not in readme]
-        self.assertEqual(missing, [], "README.md's bad-input matrix is out of date")
+    def test_the_docs_list_every_case(self):
+        with open(MATRIX_DOC) as f:
+            doc = f.read()
+        missing = [row for row in matrix_rows() if row not in doc]
+        self.assertEqual(missing, [], "docs/testing.md's bad-input matrix is out of date")
 
 
 if __name__ == "__main__":
     if "--print-table" in sys.argv:
         print("| Input | Status |\n|---|---|")
-        print("\n".join(readme_rows()))
+        print("\n".join(matrix_rows()))
         sys.exit(0)
     base.main()

@@ -10,7 +10,7 @@
 //   plot.AddPoints("waypoints", "#000000", {{{2, 3}}, {{5, 8}}});
 //   absl::Status st = plot.Write("walk.svg");
 //
-// Frame. Input is the floor frame in metres: x east, y north (DESIGN.md, engine/map/geometry.h).
+// Frame. Input is the floor frame in metres: x east, y north (docs/design.md, engine/map/geometry.h).
 // SVG's y axis points down, so a point (x, y) is drawn at
 //   X = margin + (x - bounds.min.x) * scale,   Y = margin + (bounds.max.y - y) * scale
 // with scale = Options::pixels_per_m; north is up in the picture.

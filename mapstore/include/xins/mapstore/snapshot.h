@@ -1,4 +1,4 @@
-// From stored map content to what sessions use (DESIGN.md "Sessions share nothing mutable"):
+// From stored map content to what sessions use (docs/design.md "Sessions share nothing mutable"):
 //
 //   BuildModels   the derived models of a draft, computed once at publish time inside the
 //                 publish transaction: "wifi" = the engine WifiModel (per floor and per AP heat

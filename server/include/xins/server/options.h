@@ -1,4 +1,4 @@
-// xinsd's command line. The flags and defaults are a contract (DESIGN.md):
+// xinsd's command line. The flags and defaults are a contract (docs/design.md, "Contracts"):
 //   xinsd --db FILE --grpc-listen HOST:PORT --http-listen HOST:PORT --admin-token-file FILE
 #ifndef XINS_SERVER_OPTIONS_H_
 #define XINS_SERVER_OPTIONS_H_
@@ -10,18 +10,11 @@
 
 namespace xins::server {
 
-// Default worker threads per core. A session's batch that starts it or re-checks it against
-// every floor's heat maps takes a few ms of CPU on a 9-floor venue (site2: ~2 ms for the
-// search), the others well under 1 ms; with one thread per core, two such batches hold every
-// thread and the light batches of all other sessions queue behind them. With more threads the
-// OS shares the cores among them, but every thread more also costs context switches (a fifth
-// of xinsd's CPU at 900 sessions with 16 threads). Realtime load on site2 (2 cores,
-// `scripts/eval.sh load N --ramp 10`, p99 ms, 2026-12-18): 900 sessions with 4 threads 28, 8:
-// 33.8 / 32.0 / 47.3, 16: 68.4 / 69.4 / 132.7; 1,000 (saturated) with 4: 641, 8: 175, 16:
-// 146 / 213; 500 unramped with 8: 131, 16: 118. (Earlier, at 25 / 50 / 100 sessions when a
-// search took 15-30 ms: 2 threads 45 / 101 / 420, 8: 35 / 54 / 572, 16: 31 / 46 / 181.) All
-// measured before the search lane (session_queue.h), which now runs the searching batches on
-// threads of its own, as many as these.
+// Default worker threads per core. More threads than cores, so that a few heavier batches (a
+// session's start, or its periodic check against every floor's heat maps) do not hold up the
+// light batches of every other session; not many more, as each thread costs context switches.
+// The searching batches run on a lane of their own (session_queue.h). How 4 was chosen:
+// docs/tuning.md, "Worker threads".
 inline constexpr unsigned kWorkerThreadsPerCore = 4;
 
 // gRPC transport limits (server.cc): the largest message xinsd reads (a batch within

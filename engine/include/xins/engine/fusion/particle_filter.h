@@ -150,17 +150,13 @@ struct ParticleFilterOptions {
   // there: it has to fit better by this much more, or keep fitting better over
   // the next scans while the cloud's own particles fall behind (Thrun et al.'s
   // Mixture-MCL weighs such samples by the prior density at them for the same
-  // reason). 0 weighs them like the cloud. Chosen on the survey role (two folds
-  // of ~50 held-out walks, heat maps from the rest, `full`, no start, seeds 1-6):
-  // metric 17.25 with 0, 16.86 with 3; 2 and 3 with a check at every scan
-  // 16.60 / 16.57 (seeds 1-3), at twice the search cost.
+  // reason). 0 weighs them like the cloud. Nats, >= 0; default 3 (docs/tuning.md).
   double recovery_penalty = 3.0;
   // A re-seed onto another floor than the cloud's most probable one starts
   // this much further down: the floor changes without a detected floor change
   // only when the cloud was on the wrong floor, and scans of one floor often
-  // fit the floor above or below nearly as well (an atrium). Survey role as
-  // above, seeds 1-6, with the penalty of 3: 16.86 with 0, 16.67 with 3, 16.54
-  // with 6 (floor accuracy 0.873 -> 0.885), 16.85 with 12 (seeds 1-3).
+  // fit the floor above or below nearly as well (an atrium). Nats, >= 0; default 6
+  // (docs/tuning.md).
   double recovery_floor_penalty = 6.0;
   // The estimate is the weighted mean of the particles on the most probable floor, unless
   // that floor has a plan and the mean lies where nobody can walk (in a wall, an obstacle or
@@ -168,15 +164,7 @@ struct ParticleFilterOptions {
   // cloud from the first scans in a corridor's corner, whose mean lies in the block the
   // corridor goes round). Then it is the local mode the mean-shift finds from that mean
   // (flat kernel of radius max(kModeMinRadiusM, kModeRadiusPerSpread * spread), at most
-  // kModeIterations steps).
-  // Chosen on the simulated routine (xins-sim-experiment walk seeds 11-13, 18 runs): mean
-  // `full` RMS 0.787 m with the mean alone, 0.613 with the mode (radius factors 0.3 / 0.5 /
-  // 0.7 / 1.0: 0.648 / 0.613 / 0.618 / 0.653; 3 iterations instead of 10: 0.639; the mode
-  // for every cloud wider than 1.5 m, walkable mean or not, 0.666, and for every cloud,
-  // 0.705, with the runs from the true start worse, 0.455 -> 0.522); from the true start
-  // unchanged, 0.455 (a tight cloud's mean is walkable). On the held-out survey walks
-  // (scripts/eval.sh val-splits, both folds, filter seeds 1-6) neutral: metric 15.78 without,
-  // 15.82 with it (15.79 with 3 iterations).
+  // kModeIterations steps). Default on (docs/tuning.md).
   bool mode_if_mean_unwalkable = true;
   static constexpr double kModeMinRadiusM = 0.5;
   static constexpr double kModeRadiusPerSpread = 0.5;

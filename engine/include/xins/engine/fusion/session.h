@@ -1,5 +1,5 @@
 // One tracking session: everything between the sensor samples of a phone and
-// its position estimates (DESIGN.md "fusion/session"). The server keeps one
+// its position estimates (docs/design.md "fusion/session"). The server keeps one
 // SessionEngine per Track stream; xins-eval runs the same class in-process, so
 // the same trace and seed give the same estimates through both.
 //
@@ -122,12 +122,8 @@ struct SessionOptions {
   // the spread filter.initial_scale_sigma * sqrt(k / (k + walker_scale_steps)), k =
   // walker_scale_prior_steps, but at least stored_scale_sigma: a scale from one short walk
   // is trusted less than one from many. A new walker's first straight walk is where a scale
-  // error shows: the filter learns it only at the first turn or wall. stored_scale_sigma was
-  // chosen on the simulated routine with walk seeds 11-13 (18 runs of `xins-sim-experiment
-  // --seed S --filter-seed S`; the README reports seed 7), with the spread fixed at it: mean
-  // RMS of `full` from the true start 0.455 m for a new walker, and for the walker returning
-  // with the scale its earlier session learnt 0.431 / 0.436 / 0.435 / 0.444 / 0.489 m with a
-  // spread of 0.02 / 0.04 / 0.06 / 0.08 / 0.12 (the last is initial_scale_sigma's).
+  // error shows: the filter learns it only at the first turn or wall. walker_scale > 0;
+  // steps >= 0; stored_scale_sigma 0.04, a fraction of the scale (docs/tuning.md).
   double walker_scale = 1.0;
   double walker_scale_steps = 0.0;
   double walker_scale_prior_steps = 20.0;
@@ -138,20 +134,13 @@ struct SessionOptions {
   // How the filter's WiFi values give way where the survey is thin (x_signal.h).
   CoverageFlattening wifi_flattening = {2.0, 3.0};
   // Algorithm 2's preference for particles in WiFi-supported landmarks
-  // (landmark_preference.h), in the full mode (it needs the map). Off: where
-  // landmarks cover much of the walkable area it pulls the cloud into them
-  // (the simulated routine, with its four corners declared: mean `full` RMS
-  // 0.79 m against 0.72 without), and on the 48 held-out survey walks (5
-  // filter seeds, with the turn constraint) `full` gives 13.59 against 13.25
-  // without (with Weinberg K 0.48 it was 13.29 against 13.71: noise).
+  // (landmark_preference.h), in the full mode (it needs the map). Off by default: where
+  // landmarks cover much of the walkable area it pulls the cloud into them (docs/tuning.md).
   bool landmark_preference = false;
   // Landmarks constrain turns (turn_constraint.h): after a turn the INS
   // detects, particles in an aisle junction are turned onto its nearest
-  // corridor. In the modes with the map (full, pdr_only; not with walls off).
-  // The simulated routine (corners declared): mean `full` RMS 0.72 m against
-  // 0.77 without, from the true start 0.59 against 0.64; the held-out survey
-  // walks: 13.25 against 13.32 (noise: 112 turns in 48 walks, a few percent
-  // of the particles in a junction at each).
+  // corridor. In the modes with the map (full, pdr_only; not with walls off). On by
+  // default (docs/tuning.md).
   bool turn_constraint = true;
   TurnConstraintOptions turn;
   // Report positions aligned to the walker's progress through the current
@@ -163,21 +152,13 @@ struct SessionOptions {
   // 2 ms a scan, `xins-wifi-eval`; a quarter of xinsd's CPU under 500 real-time sessions, the
   // particle updates about half of that). A scan closer than this to the last check is applied
   // without recovery hypotheses, unless the filter's uncertainty is at least
-  // recovery_check_uncertainty_m; 0 checks at every scan. Chosen on the survey role only
-  // (heat maps from 204 survey traces, 48 others replayed, full mode): every scan 12.64 m mean
-  // error / metric 14.84 in 26.3 s; 8 s: 12.29 / 14.57 in 13.5 s; 15 s: 13.49 / 16.02;
-  // 30 s: 12.85 / 15.21.
+  // recovery_check_uncertainty_m (meters); 0 checks at every scan. Seconds, [0, 3600];
+  // default 8 (docs/tuning.md).
   double recovery_check_interval_s = 8.0;
   double recovery_check_uncertainty_m = 8.0;
   // That search (wifi_locate.h LocateEachFloor): the filter's hypotheses are blobs around the
-  // 8 best fine points of each plausible floor (their sigma grows with the spread, and wider
-  // initial clouds track worse: 48 held-out walks, full mode, 5 seeds, 13.97 with 60 against
-  // 13.25), on a 2 m fine grid, since a hypothesis is at least 3 m wide anyway. Chosen on the
-  // held-out survey walks (scripts/eval.sh val-splits, both folds, seeds 1-6): metric 15.81
-  // with the 2 m grid against 15.90 with 1 m, and the search 17% cheaper (1.57 -> 1.32 ms a
-  // scan, xins-wifi-eval's "locate each floor"). A 12 m prescreen (prescreen_step_factor 4)
-  // gave 15.57 but split the folds (14.77 against 13.60, 16.03 against 18.02) and 15 m gave
-  // 16.83: not taken.
+  // 8 best fine points of each plausible floor (their sigma grows with the spread), on a 2 m
+  // fine grid, since a hypothesis is at least 3 m wide anyway (docs/tuning.md).
   WifiLocateOptions hypothesis_search = [] {
     WifiLocateOptions o;
     o.top_k_fine = 8;
@@ -188,9 +169,7 @@ struct SessionOptions {
   // this) makes no recovery checks while its filter lives: they exist to find a walker, and
   // from a known start what they find is the heat maps' error, a re-seed 10-20 m off and often
   // on another floor. Only a filter whose particles all hit walls (collapsed) is re-seeded.
-  // Chosen on the survey role (48 held-out walks started at their first waypoint, 1 m, five
-  // filter seeds): `full` 11.71 m mean error with the checks, 3.78 without (`pdr_only` 4.37).
-  // 0 keeps the checks for every session.
+  // Meters, >= 0; 0 keeps the checks for every session (docs/tuning.md).
   double trusted_start_sigma_m = 10.0;
   // Smoothing (smoother.h). Every filter event's moments are kept (at most
   // smoother_max_records); with smoothing_lag_s > 0 the session also emits, for each event

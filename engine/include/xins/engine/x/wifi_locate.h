@@ -41,25 +41,17 @@ struct WifiLocateOptions {
   double fine_step_m = 1.0;
   double refine_radius_m = 4.0;
   // The fix is the weighted mean of this many fine points: a posterior mean over more of the
-  // likelihood's mass errs less on average than one near its peak. Chosen on the survey role
-  // (xins-wifi-eval --mode cv, 5 folds): metric 17.51 with 8, 17.09 with 60 (mean error 15.36
-  // -> 14.94 m), 17.07 with 200; the same number of likelihood evaluations. The filter's
-  // hypotheses keep 8 (session.cc): their sigma grows with the spread, and wider initial
-  // clouds track worse (48 held-out walks, full mode, 5 seeds: 13.97 with 60 against 13.25).
+  // likelihood's mass errs less on average than one near its peak. >= 1; default 60 (the
+  // filter's hypotheses keep 8: SessionOptions::hypothesis_search; docs/tuning.md).
   int top_k_fine = 60;
   double min_sigma_m = 1.0;
   // Floors are first scored on a grid this many times coarser; those far behind the best are
-  // not searched at coarse_step_m (<= 1 disables the prescreen). Survey role, 48 traces
-  // replayed in full mode: metric 15.08 with 3, 15.04 without (run-to-run noise is about
-  // 0.4), replay 18% faster.
+  // not searched at coarse_step_m (<= 1 disables the prescreen). Default 3 (docs/tuning.md).
   double prescreen_step_factor = 3.0;
   // With the prescreen: a floor's coarse search covers only the points within focus_radius_m
-  // of its focus_top_k best prescreen points (0: the whole floor). Chosen on the survey role
-  // only (heat maps from 204 survey traces, 48 others replayed in full mode one at a time, so
-  // deterministic): metric 15.03 on the whole floor; top 4 within 5 / 6 / 8 / 10 m: 12.92 /
-  // 13.10 / 13.05 / 13.22; top 8 within 8 / 12 / 20 m: 13.83 / 14.81 / 14.79; top 1 or 2
-  // within 8 m: 15.29 / 15.28. A narrow peak of the 3 m grid far from every good 9 m point is
-  // more often a sparse-survey artefact than the user; and the search costs a third.
+  // of its focus_top_k best prescreen points (0: the whole floor). A narrow peak of the fine
+  // grid far from every good prescreen point is more often a sparse-survey artefact than the
+  // user. Meters, >= 0; default 8 m around the best 4 (docs/tuning.md).
   double focus_radius_m = 8.0;
   int focus_top_k = 4;
 
