@@ -26,6 +26,11 @@ constexpr int kClearanceSub = 4;
 constexpr double kClearanceCapM = 1.5;
 constexpr size_t kMaxClearanceCells = size_t{16} << 20;
 constexpr size_t kMaxClearanceWork = size_t{64} << 20;
+// Reference offsets within a cell (fractions of its side) at which walkability is decided;
+// "generic" so that they rarely fall on axis-aligned walls. The first is the default.
+constexpr double kRefOffsets[][2] = {
+    {0.5137, 0.4871}, {0.3119, 0.7243}, {0.7331, 0.2617},
+    {0.2053, 0.2291}, {0.8219, 0.8087}, {0.4447, 0.9011}};
 
 bool Finite(const Vec2& p) {
   return std::isfinite(p.x()) && std::isfinite(p.y());
@@ -82,14 +87,14 @@ bool FloorPlanOptions::IsValid(std::string* why) const {
   return true;
 }
 
-bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
-                      FloorPlan* out, std::string* why) {
+namespace {
+
+// The spec's outline, features and lines, checked before anything is built.
+bool CheckSpec(const FloorPlanSpec& spec, std::string* why) {
   auto fail = [why](std::string m) {
     if (why) *why = std::move(m);
     return false;
   };
-  std::string reason;
-  if (!options.IsValid(&reason)) return fail("options: " + reason);
   if (spec.outline.empty()) return fail("the floor outline has no polygon");
   if (!ValidCross(spec.outline_cross_possibility))
     return fail("outline crossing possibility must be in [0, 1]");
@@ -121,9 +126,40 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
       if (!Finite(p)) return fail(where + ": non-finite point");
     }
   }
+  return true;
+}
 
+}  // namespace
+
+bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
+                      FloorPlan* out, std::string* why) {
+  std::string reason;
+  if (!options.IsValid(&reason)) {
+    if (why) *why = "options: " + reason;
+    return false;
+  }
+  if (!CheckSpec(spec, why)) return false;
   FloorPlan plan;
-  // ---- walls ----
+  if (!plan.BuildWalls(spec, options, why) || !plan.BuildGrid(options, why) ||
+      !plan.BuildWallIndex(why)) {
+    return false;
+  }
+  plan.BuildBlocks();
+  plan.BuildWalkability(spec);
+  plan.BuildClearance();
+  plan.BuildSampler(options.area_subsamples);
+  plan.spec_ = std::move(spec);
+  *out = std::move(plan);
+  return true;
+}
+
+// The wall segments of the outline, the features and the lines, and the plan's bounds.
+bool FloorPlan::BuildWalls(const FloorPlanSpec& spec, const FloorPlanOptions& options,
+                           std::string* why) {
+  auto fail = [why](std::string m) {
+    if (why) *why = std::move(m);
+    return false;
+  };
   int64_t total = 0;
   auto count_ring = [&total](const Ring& r) { total += r.size(); };
   for (const Polygon& p : spec.outline) ForEachRing(p, count_ring);
@@ -133,10 +169,10 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
   if (total > options.max_wall_segments)
     return fail("too many wall segments: " + std::to_string(total) + " > " +
                 std::to_string(options.max_wall_segments));
-  plan.walls_.reserve(total);
-  auto add_wall = [&plan](const Vec2& a, const Vec2& b, double c, int f) {
+  walls_.reserve(total);
+  auto add_wall = [this](const Vec2& a, const Vec2& b, double c, int f) {
     if (a == b) return;  // Zero-length edges never cross anything.
-    plan.walls_.push_back(WallSegment{a, b, c, f});
+    walls_.push_back(WallSegment{a, b, c, f});
   };
   auto add_ring = [&](const Ring& r, double c, int f) {
     for (size_t i = 0; i < r.size(); ++i)
@@ -157,20 +193,28 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
       add_wall(line.points[i], line.points[i + 1], line.cross_possibility,
                WallSegment::LineFeature(static_cast<int>(l)));
   }
-  plan.segs_.reserve(plan.walls_.size());
-  for (const WallSegment& w : plan.walls_) {
-    plan.segs_.push_back(
+  segs_.reserve(walls_.size());
+  for (const WallSegment& w : walls_) {
+    segs_.push_back(
         Seg{w.a.x(), w.a.y(), w.b.x(), w.b.y(), w.cross_possibility});
-    plan.bounds_.Extend(w.a);
-    plan.bounds_.Extend(w.b);
+    bounds_.Extend(w.a);
+    bounds_.Extend(w.b);
   }
   for (const Polygon& p : spec.outline)
-    plan.bounds_.Extend(RingBounds(p.outer));
+    bounds_.Extend(RingBounds(p.outer));
+  return true;
+}
 
-  // ---- grid ----
+// The index grid over the bounds (coarser while it would exceed max_cells), and a check that
+// the index it implies stays within max_index_entries.
+bool FloorPlan::BuildGrid(const FloorPlanOptions& options, std::string* why) {
+  auto fail = [why](std::string m) {
+    if (why) *why = std::move(m);
+    return false;
+  };
   double cell = options.cell_size_m;
-  const double w = plan.bounds_.Width();
-  const double h = plan.bounds_.Height();
+  const double w = bounds_.Width();
+  const double h = bounds_.Height();
   if (!std::isfinite(w) || !std::isfinite(h))
     return fail("the plan's extent is not finite");
   for (;;) {
@@ -181,22 +225,19 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
       break;
     cell *= 1.25;
   }
-  plan.cell_ = cell;
-  plan.inv_cell_ = 1.0 / cell;
-  plan.nx_ = static_cast<int>(std::ceil(w / cell)) + 2;
-  plan.ny_ = static_cast<int>(std::ceil(h / cell)) + 2;
-  plan.origin_ = plan.bounds_.min - Vec2(cell, cell);
-  const int nx = plan.nx_;
-  const int ny = plan.ny_;
-  const size_t num_cells = static_cast<size_t>(nx) * ny;
+  cell_ = cell;
+  inv_cell_ = 1.0 / cell;
+  nx_ = static_cast<int>(std::ceil(w / cell)) + 2;
+  ny_ = static_cast<int>(std::ceil(h / cell)) + 2;
+  origin_ = bounds_.min - Vec2(cell, cell);
 
   // Index size estimate first (each wall touches about |dx| + |dy| + 2
   // cells), so that hostile input fails fast instead of filling memory.
   {
     double entries = 0.0;
-    for (const Seg& g : plan.segs_)
+    for (const Seg& g : segs_)
       entries +=
-          (std::abs(g.bx - g.ax) + std::abs(g.by - g.ay)) * plan.inv_cell_ +
+          (std::abs(g.bx - g.ax) + std::abs(g.by - g.ay)) * inv_cell_ +
           3.0;
     if (entries > static_cast<double>(options.max_index_entries))
       return fail("the floor plan is too complex for the index (about " +
@@ -204,185 +245,202 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
                   " cell entries, the limit is " +
                   std::to_string(options.max_index_entries) + ")");
   }
-  // Lists the cells whose eps-inflated box the segment touches, column by
-  // column (cost proportional to the cells touched).
-  auto raster = [&plan, nx, ny](const Seg& s, auto&& emit) {
-    const double eps = kRasterEpsCells;
-    double ax = (s.ax - plan.origin_.x()) * plan.inv_cell_;
-    double ay = (s.ay - plan.origin_.y()) * plan.inv_cell_;
-    double bx = (s.bx - plan.origin_.x()) * plan.inv_cell_;
-    double by = (s.by - plan.origin_.y()) * plan.inv_cell_;
-    if (ax > bx) {
-      std::swap(ax, bx);
-      std::swap(ay, by);
-    }
-    const double dx = bx - ax;
-    const double dy = by - ay;
-    const int x0 =
-        std::clamp(static_cast<int>(std::floor(ax - eps)), 0, nx - 1);
-    const int x1 =
-        std::clamp(static_cast<int>(std::floor(bx + eps)), 0, nx - 1);
-    for (int x = x0; x <= x1; ++x) {
-      // The part of the segment over column [x - eps, x + 1 + eps].
-      const double lo = std::max(ax, x - eps);
-      const double hi = std::min(bx, x + 1 + eps);
-      double ylo, yhi;
-      if (dx <= 0.0 || lo > hi) {
-        ylo = std::min(ay, by);
-        yhi = std::max(ay, by);
-      } else {
-        const double y_at_lo = ay + dy * ((lo - ax) / dx);
-        const double y_at_hi = ay + dy * ((hi - ax) / dx);
-        ylo = std::min(y_at_lo, y_at_hi);
-        yhi = std::max(y_at_lo, y_at_hi);
-      }
-      const int y0 =
-          std::clamp(static_cast<int>(std::floor(ylo - eps)), 0, ny - 1);
-      const int y1 =
-          std::clamp(static_cast<int>(std::floor(yhi + eps)), 0, ny - 1);
-      for (int y = y0; y <= y1; ++y) emit(static_cast<uint32_t>(y * nx + x));
-    }
-  };
-  {
-    std::vector<std::pair<uint32_t, uint32_t>> pairs;  // (cell, seg)
-    pairs.reserve(plan.segs_.size() * 3);
-    for (uint32_t i = 0; i < plan.segs_.size(); ++i)
-      raster(plan.segs_[i], [&](uint32_t c) { pairs.emplace_back(c, i); });
-    if (pairs.size() > (size_t{1} << 31))
-      return fail("the wall index would be too large");
-    std::sort(pairs.begin(), pairs.end());
-    plan.cell_begin_.assign(num_cells + 1, 0);
-    plan.cell_segs_.resize(pairs.size());
-    for (size_t k = 0; k < pairs.size(); ++k) {
-      plan.cell_begin_[pairs[k].first + 1]++;
-      plan.cell_segs_[k] = pairs[k].second;
-    }
-    for (size_t c = 0; c < num_cells; ++c)
-      plan.cell_begin_[c + 1] += plan.cell_begin_[c];
-  }
-  // 2 x 2 blocks: the walls of cells (i..i+1, j..j+1), each listed once, for
-  // the query's fast path. At most 4 ids per index entry; skipped (the fast
-  // path then scans the cells) beyond kMaxBlockEntries.
-  {
-    constexpr size_t kMaxBlockEntries = size_t{16} << 20;
-    plan.block_begin_.assign(num_cells + 1, 0);
-    std::vector<uint32_t> ids;
-    for (int j = 0; j < ny && !plan.block_begin_.empty(); ++j) {
-      for (int i = 0; i < nx; ++i) {
-        ids.clear();
-        for (int dj = 0; dj < 2 && j + dj < ny; ++dj) {
-          for (int di = 0; di < 2 && i + di < nx; ++di) {
-            const size_t c = static_cast<size_t>(j + dj) * nx + (i + di);
-            ids.insert(ids.end(), plan.cell_segs_.begin() + plan.cell_begin_[c],
-                       plan.cell_segs_.begin() + plan.cell_begin_[c + 1]);
-          }
-        }
-        std::sort(ids.begin(), ids.end());
-        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-        plan.block_segs_.insert(plan.block_segs_.end(), ids.begin(), ids.end());
-        if (plan.block_segs_.size() > kMaxBlockEntries) {
-          plan.block_begin_.clear();
-          std::vector<uint32_t>().swap(plan.block_segs_);
-          break;
-        }
-        plan.block_begin_[static_cast<size_t>(j) * nx + i + 1] =
-            static_cast<uint32_t>(plan.block_segs_.size());
-      }
-    }
-    plan.block_segs_.shrink_to_fit();
-  }
+  return true;
+}
 
-  // ---- walkability ----
-  // Walkability features: the outline (-1) and solid features.
-  std::vector<int> solid;
-  for (size_t f = 0; f < spec.features.size(); ++f)
-    if (spec.features[f].cross_possibility == 0.0)
-      solid.push_back(static_cast<int>(f));
-  auto polygons_of = [&spec](int f) -> const std::vector<Polygon>& {
-    return f < 0 ? spec.outline : spec.features[f].polygons;
-  };
-  // (cell, feature, seg) triples for walkability edges.
-  struct Triple {
-    uint32_t cell;
-    int32_t feature;
-    uint32_t seg;
-  };
-  std::vector<Triple> triples;
-  for (uint32_t i = 0; i < plan.walls_.size(); ++i) {
-    const WallSegment& wall = plan.walls_[i];
+// Lists the cells whose eps-inflated box the segment touches, column by column (cost
+// proportional to the cells touched).
+template <typename Emit>
+void FloorPlan::RasterCells(const Seg& s, Emit&& emit) const {
+  const int nx = nx_;
+  const int ny = ny_;
+  const double eps = kRasterEpsCells;
+  double ax = (s.ax - origin_.x()) * inv_cell_;
+  double ay = (s.ay - origin_.y()) * inv_cell_;
+  double bx = (s.bx - origin_.x()) * inv_cell_;
+  double by = (s.by - origin_.y()) * inv_cell_;
+  if (ax > bx) {
+    std::swap(ax, bx);
+    std::swap(ay, by);
+  }
+  const double dx = bx - ax;
+  const double dy = by - ay;
+  const int x0 =
+      std::clamp(static_cast<int>(std::floor(ax - eps)), 0, nx - 1);
+  const int x1 =
+      std::clamp(static_cast<int>(std::floor(bx + eps)), 0, nx - 1);
+  for (int x = x0; x <= x1; ++x) {
+    // The part of the segment over column [x - eps, x + 1 + eps].
+    const double lo = std::max(ax, x - eps);
+    const double hi = std::min(bx, x + 1 + eps);
+    double ylo, yhi;
+    if (dx <= 0.0 || lo > hi) {
+      ylo = std::min(ay, by);
+      yhi = std::max(ay, by);
+    } else {
+      const double y_at_lo = ay + dy * ((lo - ax) / dx);
+      const double y_at_hi = ay + dy * ((hi - ax) / dx);
+      ylo = std::min(y_at_lo, y_at_hi);
+      yhi = std::max(y_at_lo, y_at_hi);
+    }
+    const int y0 =
+        std::clamp(static_cast<int>(std::floor(ylo - eps)), 0, ny - 1);
+    const int y1 =
+        std::clamp(static_cast<int>(std::floor(yhi + eps)), 0, ny - 1);
+    for (int y = y0; y <= y1; ++y) emit(static_cast<uint32_t>(y * nx + x));
+  }
+}
+
+// Walls per cell (cell_begin_, cell_segs_).
+bool FloorPlan::BuildWallIndex(std::string* why) {
+  const size_t num_cells = static_cast<size_t>(nx_) * ny_;
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;  // (cell, seg)
+  pairs.reserve(segs_.size() * 3);
+  for (uint32_t i = 0; i < segs_.size(); ++i)
+    RasterCells(segs_[i], [&](uint32_t c) { pairs.emplace_back(c, i); });
+  if (pairs.size() > (size_t{1} << 31))
+  {
+    if (why) *why = "the wall index would be too large";
+    return false;
+  }
+  std::sort(pairs.begin(), pairs.end());
+  cell_begin_.assign(num_cells + 1, 0);
+  cell_segs_.resize(pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    cell_begin_[pairs[k].first + 1]++;
+    cell_segs_[k] = pairs[k].second;
+  }
+  for (size_t c = 0; c < num_cells; ++c)
+    cell_begin_[c + 1] += cell_begin_[c];
+  return true;
+}
+
+// 2 x 2 blocks: the walls of cells (i..i+1, j..j+1), each listed once, for
+// the query's fast path. At most 4 ids per index entry; skipped (the fast
+// path then scans the cells) beyond kMaxBlockEntries.
+void FloorPlan::BuildBlocks() {
+  const int nx = nx_;
+  const int ny = ny_;
+  const size_t num_cells = static_cast<size_t>(nx) * ny;
+  constexpr size_t kMaxBlockEntries = size_t{16} << 20;
+  block_begin_.assign(num_cells + 1, 0);
+  std::vector<uint32_t> ids;
+  for (int j = 0; j < ny && !block_begin_.empty(); ++j) {
+    for (int i = 0; i < nx; ++i) {
+      ids.clear();
+      for (int dj = 0; dj < 2 && j + dj < ny; ++dj) {
+        for (int di = 0; di < 2 && i + di < nx; ++di) {
+          const size_t c = static_cast<size_t>(j + dj) * nx + (i + di);
+          ids.insert(ids.end(), cell_segs_.begin() + cell_begin_[c],
+                     cell_segs_.begin() + cell_begin_[c + 1]);
+        }
+      }
+      std::sort(ids.begin(), ids.end());
+      ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+      block_segs_.insert(block_segs_.end(), ids.begin(), ids.end());
+      if (block_segs_.size() > kMaxBlockEntries) {
+        block_begin_.clear();
+        std::vector<uint32_t>().swap(block_segs_);
+        break;
+      }
+      block_begin_[static_cast<size_t>(j) * nx + i + 1] =
+          static_cast<uint32_t>(block_segs_.size());
+    }
+  }
+  block_segs_.shrink_to_fit();
+}
+
+// (cell, feature, wall) of every edge of the outline and of the solid features, by cell, then
+// feature, then wall: the edges that decide walkability within a cell.
+struct FloorPlan::WalkEdge {
+  uint32_t cell;
+  int32_t feature;
+  uint32_t seg;
+};
+
+std::vector<FloorPlan::WalkEdge> FloorPlan::WalkEdges(const FloorPlanSpec& spec) const {
+  std::vector<WalkEdge> edges;
+  for (uint32_t i = 0; i < walls_.size(); ++i) {
+    const WallSegment& wall = walls_[i];
     const bool relevant =
         wall.feature == WallSegment::kOutline ||
         (wall.feature >= 0 &&
          spec.features[wall.feature].cross_possibility == 0.0);
     if (!relevant) continue;
-    raster(plan.segs_[i], [&](uint32_t c) {
-      triples.push_back({c, wall.feature, i});
+    RasterCells(segs_[i], [&](uint32_t c) {
+      edges.push_back({c, wall.feature, i});
     });
   }
-  std::sort(triples.begin(), triples.end(),
-            [](const Triple& l, const Triple& r) {
+  std::sort(edges.begin(), edges.end(),
+            [](const WalkEdge& l, const WalkEdge& r) {
               if (l.cell != r.cell) return l.cell < r.cell;
               if (l.feature != r.feature) return l.feature < r.feature;
               return l.seg < r.seg;
             });
+  return edges;
+}
 
-  // Per cell, at its centre: inside the outline? how many solid features
-  // contain it? (Valid for the whole cell for features with no edge in it.)
-  auto center = [&plan, nx](size_t c, double fx, double fy) {
-    const int x = static_cast<int>(c % nx);
-    const int y = static_cast<int>(c / nx);
-    return Vec2(plan.origin_.x() + (x + fx) * plan.cell_,
-                plan.origin_.y() + (y + fy) * plan.cell_);
-  };
-  // Reference offsets within a cell; "generic" so that they rarely fall on
-  // axis-aligned walls.
-  static constexpr double kRefOffsets[][2] = {
-      {0.5137, 0.4871}, {0.3119, 0.7243}, {0.7331, 0.2617},
-      {0.2053, 0.2291}, {0.8219, 0.8087}, {0.4447, 0.9011}};
+// The point at fractions (fx, fy) of cell c.
+Vec2 FloorPlan::CellPoint(size_t c, double fx, double fy) const {
+  const int x = static_cast<int>(c % nx_);
+  const int y = static_cast<int>(c / nx_);
+  return Vec2(origin_.x() + (x + fx) * cell_, origin_.y() + (y + fy) * cell_);
+}
+
+// Per cell, the point at which walkability is decided: the first of kRefOffsets at least
+// 1e-6 cells from every edge in the cell (the default offset where the cell has none).
+std::vector<Vec2> FloorPlan::ReferencePoints(const std::vector<WalkEdge>& edges,
+                                             const std::vector<uint8_t>& has_entries) const {
+  const size_t num_cells = static_cast<size_t>(nx_) * ny_;
   std::vector<Vec2> ref(num_cells);
-  std::vector<uint8_t> has_entries(num_cells, 0);
-  for (const Triple& t : triples) has_entries[t.cell] = 1;
-  {
-    size_t k = 0;
-    for (size_t c = 0; c < num_cells; ++c) {
-      ref[c] = center(c, kRefOffsets[0][0], kRefOffsets[0][1]);
-      if (!has_entries[c]) continue;
-      while (k < triples.size() && triples[k].cell < c) ++k;
-      size_t end = k;
-      while (end < triples.size() && triples[end].cell == c) ++end;
-      // The first offset at least 1e-6 cells from every edge in the cell.
-      double best_d = -1.0;
-      for (const auto& off : kRefOffsets) {
-        const Vec2 r = center(c, off[0], off[1]);
-        double d = 1e300;
-        for (size_t j = k; j < end; ++j) {
-          const WallSegment& wall = plan.walls_[triples[j].seg];
-          d = std::min(d,
-                       (ClosestPointOnSegment(r, wall.a, wall.b) - r).norm());
-        }
-        if (d > best_d) {
-          best_d = d;
-          ref[c] = r;
-        }
-        if (d > 1e-6 * plan.cell_) break;
+  size_t k = 0;
+  for (size_t c = 0; c < num_cells; ++c) {
+    ref[c] = CellPoint(c, kRefOffsets[0][0], kRefOffsets[0][1]);
+    if (!has_entries[c]) continue;
+    while (k < edges.size() && edges[k].cell < c) ++k;
+    size_t end = k;
+    while (end < edges.size() && edges[end].cell == c) ++end;
+    // The first offset at least 1e-6 cells from every edge in the cell.
+    double best_d = -1.0;
+    for (const auto& off : kRefOffsets) {
+      const Vec2 r = CellPoint(c, off[0], off[1]);
+      double d = 1e300;
+      for (size_t j = k; j < end; ++j) {
+        const WallSegment& wall = walls_[edges[j].seg];
+        d = std::min(d,
+                     (ClosestPointOnSegment(r, wall.a, wall.b) - r).norm());
       }
-      k = end;
+      if (d > best_d) {
+        best_d = d;
+        ref[c] = r;
+      }
+      if (d > 1e-6 * cell_) break;
     }
+    k = end;
   }
-  // Containment of each cell's default point (offset kRefOffsets[0]) by the
-  // outline and by solid features, by scanline: per feature and cell row,
-  // the x where its edges cross the row's y (half-open rule in y), sorted;
-  // a cell is inside when an odd number of them lie left of its point. Row
-  // ranges are filled through difference arrays, so the cost is the number
-  // of (edge, row) crossings plus the grid size, whatever the features'
-  // sizes. Features with no edge in a cell contain all of it or none.
+  return ref;
+}
+
+// Containment of each cell's default point (offset kRefOffsets[0]) by the
+// outline and by solid features, by scanline: per feature and cell row,
+// the x where its edges cross the row's y (half-open rule in y), sorted;
+// a cell is inside when an odd number of them lie left of its point. Row
+// ranges are filled through difference arrays, so the cost is the number
+// of (edge, row) crossings plus the grid size, whatever the features'
+// sizes. Features with no edge in a cell contain all of it or none.
+void FloorPlan::Containment(const FloorPlanSpec& spec, const std::vector<uint8_t>& has_entries,
+                            std::vector<uint8_t>* in_outline, std::vector<int32_t>* solid,
+                            std::vector<std::pair<uint32_t, int32_t>>* entry_inside) const {
+  const int nx = nx_;
+  const int ny = ny_;
+  const size_t num_cells = static_cast<size_t>(nx) * ny;
   const double row_offset = kRefOffsets[0][1];
   const double col_offset = kRefOffsets[0][0];
-  auto row_y = [&plan, row_offset](int row) {
-    return plan.origin_.y() + (row + row_offset) * plan.cell_;
+  auto row_y = [this, row_offset](int row) {
+    return origin_.y() + (row + row_offset) * cell_;
   };
-  auto col_x = [&plan, col_offset](int col) {
-    return plan.origin_.x() + (col + col_offset) * plan.cell_;
+  auto col_x = [this, col_offset](int col) {
+    return origin_.x() + (col + col_offset) * cell_;
   };
   // Appends (row, x) for every row whose y the edge a-b crosses.
   auto edge_rows = [&](const Vec2& a, const Vec2& b,
@@ -391,10 +449,10 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
     const double ylo = std::min(a.y(), b.y());
     const double yhi = std::max(a.y(), b.y());
     int r0 = static_cast<int>(std::floor(
-                 (ylo - plan.origin_.y()) * plan.inv_cell_ - row_offset)) -
+                 (ylo - origin_.y()) * inv_cell_ - row_offset)) -
              1;
     int r1 = static_cast<int>(std::floor(
-                 (yhi - plan.origin_.y()) * plan.inv_cell_ - row_offset)) +
+                 (yhi - origin_.y()) * inv_cell_ - row_offset)) +
              1;
     r0 = std::max(r0, 0);
     r1 = std::min(r1, ny - 1);
@@ -409,7 +467,7 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
   // First column whose point lies strictly right of x.
   auto first_col_right_of = [&](double x) {
     int c = static_cast<int>(
-        std::floor((x - plan.origin_.x()) * plan.inv_cell_ - col_offset));
+        std::floor((x - origin_.x()) * inv_cell_ - col_offset));
     c = std::clamp(c, 0, nx);
     while (c > 0 && col_x(c - 1) > x) --c;
     while (c < nx && !(col_x(c) > x)) ++c;
@@ -420,7 +478,8 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
   std::vector<int32_t> solid_diff(static_cast<size_t>(ny) * (nx + 1), 0);
   // For cells with walkability edges: which (cell, solid feature) pairs the
   // scanline counted as inside at the default point.
-  std::vector<std::pair<uint32_t, int32_t>> entry_cell_inside;
+  std::vector<std::pair<uint32_t, int32_t>>& entry_cell_inside = *entry_inside;
+  entry_cell_inside.clear();
   std::vector<std::pair<int, double>> crossings;
   auto fill = [&](const std::vector<Polygon>& polygons, int feature,
                   std::vector<int32_t>* diff) {
@@ -452,10 +511,16 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
     }
   };
   fill(spec.outline, -1, &outline_diff);
-  for (int f : solid) fill(spec.features[f].polygons, f, &solid_diff);
+  for (size_t f = 0; f < spec.features.size(); ++f) {
+    if (spec.features[f].cross_possibility == 0.0) {
+      fill(spec.features[f].polygons, static_cast<int>(f), &solid_diff);
+    }
+  }
   std::sort(entry_cell_inside.begin(), entry_cell_inside.end());
-  std::vector<uint8_t> outline_inside(num_cells, 0);
-  std::vector<int32_t> solid_count(num_cells, 0);
+  std::vector<uint8_t>& outline_inside = *in_outline;
+  std::vector<int32_t>& solid_count = *solid;
+  outline_inside.assign(num_cells, 0);
+  solid_count.assign(num_cells, 0);
   for (int row = 0; row < ny; ++row) {
     int32_t o = 0, sc = 0;
     for (int col = 0; col < nx; ++col) {
@@ -465,124 +530,146 @@ bool FloorPlan::Build(FloorPlanSpec spec, const FloorPlanOptions& options,
       solid_count[static_cast<size_t>(row) * nx + col] = sc;
     }
   }
-  outline_diff = {};
-  solid_diff = {};
-  plan.cell_walk_index_.assign(num_cells, -1);
-  plan.cell_base_walkable_.assign(num_cells, 0);
-  for (size_t k = 0; k < triples.size();) {
-    const uint32_t c = triples[k].cell;
+}
+
+// Walkability per cell: cells without walkability edges are walkable or not as a whole
+// (inside the outline and no solid feature); the others keep their edges (cell_walk_).
+void FloorPlan::BuildWalkability(const FloorPlanSpec& spec) {
+  const size_t num_cells = static_cast<size_t>(nx_) * ny_;
+  auto polygons_of = [&spec](int f) -> const std::vector<Polygon>& {
+    return f < 0 ? spec.outline : spec.features[f].polygons;
+  };
+  const std::vector<WalkEdge> edges = WalkEdges(spec);
+  std::vector<uint8_t> has_entries(num_cells, 0);
+  for (const WalkEdge& e : edges) has_entries[e.cell] = 1;
+  const std::vector<Vec2> ref = ReferencePoints(edges, has_entries);
+  std::vector<uint8_t> outline_inside;
+  std::vector<int32_t> solid_count;
+  std::vector<std::pair<uint32_t, int32_t>> entry_cell_inside;
+  Containment(spec, has_entries, &outline_inside, &solid_count, &entry_cell_inside);
+  cell_walk_index_.assign(num_cells, -1);
+  cell_base_walkable_.assign(num_cells, 0);
+  for (size_t k = 0; k < edges.size();) {
+    const uint32_t c = edges[k].cell;
     CellWalk cw;
     cw.ref = ref[c];
-    cw.entry_begin = static_cast<uint32_t>(plan.walk_entries_.size());
+    cw.entry_begin = static_cast<uint32_t>(walk_entries_.size());
     bool outline_local = false;
     // Local solid features the scanline counted at the default point.
     int local_solid_counted = 0;
-    while (k < triples.size() && triples[k].cell == c) {
-      const int32_t f = triples[k].feature;
+    while (k < edges.size() && edges[k].cell == c) {
+      const int32_t f = edges[k].feature;
       WalkEntry e;
       e.feature = f;
       e.ref_inside = InsideAny(cw.ref, polygons_of(f));
-      e.seg_begin = static_cast<uint32_t>(plan.walk_segs_.size());
-      while (k < triples.size() && triples[k].cell == c &&
-             triples[k].feature == f) {
-        plan.walk_segs_.push_back(plan.segs_[triples[k].seg]);
+      e.seg_begin = static_cast<uint32_t>(walk_segs_.size());
+      while (k < edges.size() && edges[k].cell == c &&
+             edges[k].feature == f) {
+        walk_segs_.push_back(segs_[edges[k].seg]);
         ++k;
       }
-      e.seg_end = static_cast<uint32_t>(plan.walk_segs_.size());
+      e.seg_end = static_cast<uint32_t>(walk_segs_.size());
       if (f < 0) outline_local = true;
       if (f >= 0 &&
           std::binary_search(entry_cell_inside.begin(), entry_cell_inside.end(),
                              std::make_pair(c, f)))
         ++local_solid_counted;
-      plan.walk_entries_.push_back(e);
+      walk_entries_.push_back(e);
     }
-    cw.entry_end = static_cast<uint32_t>(plan.walk_entries_.size());
-    plan.cell_walk_index_[c] = static_cast<int32_t>(plan.cell_walk_.size());
-    plan.cell_walk_.push_back(cw);
-    plan.cell_base_walkable_[c] = (outline_local || outline_inside[c]) &&
+    cw.entry_end = static_cast<uint32_t>(walk_entries_.size());
+    cell_walk_index_[c] = static_cast<int32_t>(cell_walk_.size());
+    cell_walk_.push_back(cw);
+    cell_base_walkable_[c] = (outline_local || outline_inside[c]) &&
                                   solid_count[c] - local_solid_counted == 0;
   }
   for (size_t c = 0; c < num_cells; ++c) {
-    if (plan.cell_walk_index_[c] < 0)
-      plan.cell_base_walkable_[c] = outline_inside[c] && solid_count[c] == 0;
+    if (cell_walk_index_[c] < 0)
+      cell_base_walkable_[c] = outline_inside[c] && solid_count[c] == 0;
   }
+}
 
-  // ---- clearance: a lower bound of the distance to the nearest wall ----
-  // Only where walkable space may be (elsewhere 0: no shortcut). A wall
-  // within kClearanceCapM + half a fine cell's diagonal of a fine cell's
-  // centre is listed in an index cell within r cells of the centre's.
-  if (num_cells * kClearanceSub * kClearanceSub <= kMaxClearanceCells) {
-    const int fnx = nx * kClearanceSub;
-    plan.clearance_nx_ = fnx;
-    plan.clearance_ny_ = ny * kClearanceSub;
-    plan.inv_clearance_cell_ = plan.inv_cell_ * kClearanceSub;
-    plan.clearance_.assign(num_cells * kClearanceSub * kClearanceSub, 0);
-    const double fine = cell / kClearanceSub;
-    const double half_diag = fine * std::sqrt(0.5);
-    const int r = static_cast<int>(std::ceil((kClearanceCapM + half_diag) / cell));
-    std::vector<uint32_t> ids;
-    size_t work = 0;
-    for (int j = 0; j < ny && !plan.clearance_.empty(); ++j) {
-      for (int i = 0; i < nx; ++i) {
-        const size_t c = static_cast<size_t>(j) * nx + i;
-        if (!plan.cell_base_walkable_[c]) continue;
-        ids.clear();
-        for (int y = std::max(0, j - r); y <= std::min(ny - 1, j + r); ++y) {
-          for (int x = std::max(0, i - r); x <= std::min(nx - 1, i + r); ++x) {
-            const size_t n = static_cast<size_t>(y) * nx + x;
-            ids.insert(ids.end(), plan.cell_segs_.begin() + plan.cell_begin_[n],
-                       plan.cell_segs_.begin() + plan.cell_begin_[n + 1]);
-          }
+// Clearance: a lower bound of the distance to the nearest wall.
+// Only where walkable space may be (elsewhere 0: no shortcut). A wall
+// within kClearanceCapM + half a fine cell's diagonal of a fine cell's
+// centre is listed in an index cell within r cells of the centre's.
+void FloorPlan::BuildClearance() {
+  const int nx = nx_;
+  const int ny = ny_;
+  const size_t num_cells = static_cast<size_t>(nx) * ny;
+  const double cell = cell_;
+  if (num_cells * kClearanceSub * kClearanceSub > kMaxClearanceCells) return;
+  const int fnx = nx * kClearanceSub;
+  clearance_nx_ = fnx;
+  clearance_ny_ = ny * kClearanceSub;
+  inv_clearance_cell_ = inv_cell_ * kClearanceSub;
+  clearance_.assign(num_cells * kClearanceSub * kClearanceSub, 0);
+  const double fine = cell / kClearanceSub;
+  const double half_diag = fine * std::sqrt(0.5);
+  const int r = static_cast<int>(std::ceil((kClearanceCapM + half_diag) / cell));
+  std::vector<uint32_t> ids;
+  size_t work = 0;
+  for (int j = 0; j < ny && !clearance_.empty(); ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const size_t c = static_cast<size_t>(j) * nx + i;
+      if (!cell_base_walkable_[c]) continue;
+      ids.clear();
+      for (int y = std::max(0, j - r); y <= std::min(ny - 1, j + r); ++y) {
+        for (int x = std::max(0, i - r); x <= std::min(nx - 1, i + r); ++x) {
+          const size_t n = static_cast<size_t>(y) * nx + x;
+          ids.insert(ids.end(), cell_segs_.begin() + cell_begin_[n],
+                     cell_segs_.begin() + cell_begin_[n + 1]);
         }
-        std::sort(ids.begin(), ids.end());
-        ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-        work += ids.size() * kClearanceSub * kClearanceSub;
-        if (work > kMaxClearanceWork) {  // no grid: ClearanceAt answers 0
-          std::vector<uint8_t>().swap(plan.clearance_);
-          plan.clearance_nx_ = plan.clearance_ny_ = 0;
-          break;
-        }
-        for (int fj = 0; fj < kClearanceSub; ++fj) {
-          for (int fi = 0; fi < kClearanceSub; ++fi) {
-            const Vec2 p = center(c, (fi + 0.5) / kClearanceSub, (fj + 0.5) / kClearanceSub);
-            double d2 = std::numeric_limits<double>::infinity();
-            for (uint32_t id : ids) {
-              const WallSegment& w = plan.walls_[id];
-              d2 = std::min(d2, (ClosestPointOnSegment(p, w.a, w.b) - p).squaredNorm());
-            }
-            const double clear = std::min(std::sqrt(d2) - half_diag, kClearanceCapM);
-            plan.clearance_[static_cast<size_t>(j * kClearanceSub + fj) * fnx +
-                            i * kClearanceSub + fi] =
-                clear > 0.0 ? static_cast<uint8_t>(std::floor(clear / kClearanceUnitM)) : 0;
+      }
+      std::sort(ids.begin(), ids.end());
+      ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+      work += ids.size() * kClearanceSub * kClearanceSub;
+      if (work > kMaxClearanceWork) {  // no grid: ClearanceAt answers 0
+        std::vector<uint8_t>().swap(clearance_);
+        clearance_nx_ = clearance_ny_ = 0;
+        break;
+      }
+      for (int fj = 0; fj < kClearanceSub; ++fj) {
+        for (int fi = 0; fi < kClearanceSub; ++fi) {
+          const Vec2 p = CellPoint(c, (fi + 0.5) / kClearanceSub, (fj + 0.5) / kClearanceSub);
+          double d2 = std::numeric_limits<double>::infinity();
+          for (uint32_t id : ids) {
+            const WallSegment& w = walls_[id];
+            d2 = std::min(d2, (ClosestPointOnSegment(p, w.a, w.b) - p).squaredNorm());
           }
+          const double clear = std::min(std::sqrt(d2) - half_diag, kClearanceCapM);
+          clearance_[static_cast<size_t>(j * kClearanceSub + fj) * fnx +
+                          i * kClearanceSub + fi] =
+              clear > 0.0 ? static_cast<uint8_t>(std::floor(clear / kClearanceUnitM)) : 0;
         }
       }
     }
   }
+}
 
-  // ---- area and sampler cells ----
-  int m = options.area_subsamples;
-  while (m > 1 && static_cast<double>(plan.cell_walk_.size()) * m * m > 64e6)
+// The cells the sampler draws from, and the walkable area (cells with edges measured at
+// subsamples x subsamples points, fewer on a very large plan).
+void FloorPlan::BuildSampler(int subsamples) {
+  const size_t num_cells = static_cast<size_t>(nx_) * ny_;
+  const double cell = cell_;
+  int m = subsamples;
+  while (m > 1 && static_cast<double>(cell_walk_.size()) * m * m > 64e6)
     --m;
   double area = 0.0;
   for (size_t c = 0; c < num_cells; ++c) {
-    if (!plan.cell_base_walkable_[c]) continue;
-    plan.sample_cells_.push_back(static_cast<int32_t>(c));
-    if (plan.cell_walk_index_[c] < 0) {
+    if (!cell_base_walkable_[c]) continue;
+    sample_cells_.push_back(static_cast<int32_t>(c));
+    if (cell_walk_index_[c] < 0) {
       area += cell * cell;
       continue;
     }
     int hits = 0;
     for (int i = 0; i < m; ++i)
       for (int j = 0; j < m; ++j)
-        hits += plan.CellWalkable(static_cast<int>(c),
-                                  center(c, (i + 0.5) / m, (j + 0.5) / m));
+        hits += CellWalkable(static_cast<int>(c),
+                                  CellPoint(c, (i + 0.5) / m, (j + 0.5) / m));
     area += cell * cell * hits / (m * m);
   }
-  plan.walkable_area_m2_ = area;
-  plan.spec_ = std::move(spec);
-  *out = std::move(plan);
-  return true;
+  walkable_area_m2_ = area;
 }
 
 int FloorPlan::CellIndexClamped(double x, double y) const {

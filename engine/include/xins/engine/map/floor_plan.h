@@ -44,9 +44,7 @@
 // at 1.5 m) answers 1 at once for a step a->b with |ab| < c(a) + c(b): every
 // point of the step is then strictly within c(a) of a or within c(b) of b,
 // inside a disc that holds no wall, so it crosses nothing and the answer is
-// the same, without the wall lists (on map_bench's FilterStepF1 walk, before
-// its walks restarted, the disc about a alone cleared 58% of the queries, the
-// two 62%).
+// the same, without the wall lists.
 // Measured on ILC site2 F1 (2084 walls, 1 m grid): ~25 ns CPU per 0.7 m step
 // without the clearance grid, ~90 ns per 5 m one.
 // Build cost is bounded on hostile input by FloorPlanOptions' caps.
@@ -62,6 +60,7 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "xins/engine/map/geometry.h"
@@ -234,6 +233,27 @@ class FloorPlan {
     bool ref_inside;
     uint32_t seg_begin, seg_end;  // into walk_segs_.
   };
+
+  struct WalkEdge;  // floor_plan.cc
+
+  // Build's stages (floor_plan.cc), in order.
+  bool BuildWalls(const FloorPlanSpec& spec, const FloorPlanOptions& options, std::string* why);
+  bool BuildGrid(const FloorPlanOptions& options, std::string* why);
+  bool BuildWallIndex(std::string* why);
+  void BuildBlocks();
+  void BuildWalkability(const FloorPlanSpec& spec);
+  void BuildClearance();
+  void BuildSampler(int subsamples);
+  // BuildWalkability's parts.
+  std::vector<WalkEdge> WalkEdges(const FloorPlanSpec& spec) const;
+  std::vector<Vec2> ReferencePoints(const std::vector<WalkEdge>& edges,
+                                    const std::vector<uint8_t>& has_entries) const;
+  void Containment(const FloorPlanSpec& spec, const std::vector<uint8_t>& has_entries,
+                   std::vector<uint8_t>* in_outline, std::vector<int32_t>* solid,
+                   std::vector<std::pair<uint32_t, int32_t>>* entry_inside) const;
+  template <typename Emit>
+  void RasterCells(const Seg& s, Emit&& emit) const;
+  Vec2 CellPoint(size_t c, double fx, double fy) const;
 
   int CellIndexClamped(double x, double y) const;
   bool CellWalkable(int cell, const Vec2& p) const;
