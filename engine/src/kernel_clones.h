@@ -1,7 +1,7 @@
 // XINS_KERNEL_CLONES: the engine's hot loops (fusion/step_kernel.cc, x/wifi_terms.cc), with gcc
 // on x86-64, get AVX-512 and AVX2 clones beside the baseline one, picked at load time
 // (target_clones; the AVX-512 clone of the propagation does 8 particles per instruction:
-// map_bench's FilterStepF1/2000 34.0 -> 36.6 M/s). Those files are compiled without FMA
+// about 8% faster on map_bench's FilterStepF1/2000). Those files are compiled without FMA
 // contraction (engine/CMakeLists.txt), so every clone gives the same bits.
 #ifndef XINS_ENGINE_SRC_KERNEL_CLONES_H_
 #define XINS_ENGINE_SRC_KERNEL_CLONES_H_

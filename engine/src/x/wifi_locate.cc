@@ -56,9 +56,8 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
       js.push_back(j);
     }
   }
-  // Nearest-cell lookups: the grid step is several heat-map cells (survey role, 48 traces
-  // replayed: metric 14.44 against 14.57 with bilinear lookups, at a quarter of the lookups),
-  // read from the model's dense copy of this grid when it has one (the same values).
+  // Nearest-cell lookups: the grid step is several heat-map cells (docs/tuning.md), read from
+  // the model's dense copy of this grid when it has one (the same values).
   if (const WifiModel::Lattice* lattice = model.LatticeOf(step)) {
     lik.LatticeLogProbabilities(prepared, *lattice, is, js, &ll);
   } else {

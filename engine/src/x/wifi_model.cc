@@ -215,12 +215,12 @@ bool WifiModelOptions::IsValid(std::string* why) const {
 }
 
 // ---------------------------------------------------------------------------
-bool WifiModel::Build(const std::vector<WifiFloorSpec>& floors,
-                      const std::vector<Fingerprint>& fingerprints,
-                      const WifiModelOptions& options, WifiModel* model,
-                      std::string* why) {
-  if (model == nullptr) return Fail(why, "null model");
-  if (!options.IsValid(why)) return false;
+namespace {
+
+// Build's input checks: the floors' specs and ordinals, the fingerprints' floors, positions
+// and RSSI values.
+bool CheckBuildInputs(const std::vector<WifiFloorSpec>& floors,
+                      const std::vector<Fingerprint>& fingerprints, std::string* why) {
   if (floors.empty()) return Fail(why, "no floors");
   if (floors.size() > kMaxFloors) return Fail(why, "too many floors");
   for (const WifiFloorSpec& f : floors) {
@@ -256,196 +256,259 @@ bool WifiModel::Build(const std::vector<WifiFloorSpec>& floors,
       }
     }
   }
+  return true;
+}
 
-  WifiModel m;
-  m.options_ = options;
+// Splats fingerprint fp's kernel weight (bandwidth h widened by its position sigma, cut at
+// cutoff_sigmas) into the cells of the box (bi0, bj0, bnx, bny) of a grid of cell size c;
+// fn(index in the box, weight).
+template <typename Fn>
+void Splat(const Fingerprint& fp, double h, double cutoff_sigmas, double c, int bi0, int bj0,
+           int bnx, int bny, Fn&& fn) {
+  const double hk2 = h * h + fp.position_sigma_m * fp.position_sigma_m;
+  const double radius = cutoff_sigmas * std::sqrt(hk2);
+  const int ia =
+      std::max(bi0, static_cast<int>(std::floor((fp.x_m - radius) / c)));
+  const int ib = std::min(
+      bi0 + bnx - 1, static_cast<int>(std::floor((fp.x_m + radius) / c)));
+  const int ja =
+      std::max(bj0, static_cast<int>(std::floor((fp.y_m - radius) / c)));
+  const int jb = std::min(
+      bj0 + bny - 1, static_cast<int>(std::floor((fp.y_m + radius) / c)));
+  const double inv = -0.5 / hk2;
+  const double r2max = radius * radius;
+  for (int j = ja; j <= jb; ++j) {
+    const double dy = (j + 0.5) * c - fp.y_m;
+    for (int i = ia; i <= ib; ++i) {
+      const double dx = (i + 0.5) * c - fp.x_m;
+      const double d2 = dx * dx + dy * dy;
+      if (d2 > r2max) continue;
+      fn((j - bj0) * bnx + (i - bi0), std::exp(d2 * inv));
+    }
+  }
+}
+
+// One fingerprint's entry of an AP: (fingerprint, RSSI, staleness weight).
+struct ApObservation {
+  int fp;
+  double rssi;
+  double s;
+};
+
+}  // namespace
+
+// Per AP and cell of one floor: P(heard), mean and sigma of the RSSI, kernel-weighted over the
+// floor's fingerprints and shrunk towards the prior where they are few (XINS Algorithm 2's
+// survey heat maps); and the floor's survey coverage.
+struct WifiModel::Builder {
+  static bool BuildFloor(const WifiFloorSpec& spec, int fi,
+                         const std::vector<Fingerprint>& fingerprints,
+                         const WifiModelOptions& options, Floor* out, std::string* why);
+  static bool BuildAp(ApId id, const std::vector<ApObservation>& obs,
+                      const std::vector<Fingerprint>& fingerprints,
+                      const std::vector<double>& w_all, int nx, int ny,
+                      const WifiModelOptions& options, ApGrid* ap);
+  static void FillTiles(const std::vector<double>& wh, const std::vector<double>& sr,
+                        const std::vector<double>& srr, const std::vector<double>& w_all,
+                        int nx, const WifiModelOptions& options, ApGrid* ap);
+};
+
+bool WifiModel::Builder::BuildFloor(const WifiFloorSpec& spec, int fi,
+                                    const std::vector<Fingerprint>& fingerprints,
+                                    const WifiModelOptions& options, Floor* out,
+                                    std::string* why) {
+  Floor& floor = *out;
   const double c = options.cell_size_m;
   const double h = options.bandwidth_m;
-  const double margin = options.support_margin_m >= 0.0
-                            ? options.support_margin_m
-                            : options.cutoff_sigmas * h;
+  floor.spec = spec;
+  floor.cell = c;
+  floor.nx = CellsFor(floor.spec.width_m, c);
+  floor.ny = CellsFor(floor.spec.height_m, c);
+  const int64_t n_cells = int64_t{floor.nx} * floor.ny;
+  if (n_cells > options.max_cells_per_floor) {
+    return Fail(why, "floor '" + floor.spec.name + "' has " +
+                         std::to_string(n_cells) +
+                         " cells, more than max_cells_per_floor");
+  }
+  // Fingerprints of this floor.
+  std::vector<int> fps;
+  for (size_t k = 0; k < fingerprints.size(); ++k) {
+    if (fingerprints[k].floor_index == fi) {
+      fps.push_back(static_cast<int>(k));
+    }
+  }
+  const int nx = floor.nx, ny = floor.ny;
+  std::vector<double> w_all(static_cast<size_t>(n_cells), 0.0);
+  for (int k : fps) {
+    Splat(fingerprints[k], h, options.cutoff_sigmas, c, 0, 0, nx, ny,
+          [&](int idx, double w) { w_all[idx] += w; });
+  }
+  floor.coverage.resize(w_all.size());
+  for (size_t q = 0; q < w_all.size(); ++q) {
+    floor.coverage[q] = QuantCoverage(w_all[q]);
+  }
+
+  // Entries per AP: (fingerprint, rssi, stale weight). One entry per AP
+  // and fingerprint (the freshest if repeated).
+  std::unordered_map<ApId, std::vector<ApObservation>> by_ap;
+  for (int k : fps) {
+    const WifiScan& scan = fingerprints[k].scan;
+    std::unordered_map<ApId, size_t> seen;
+    for (const WifiEntry& e : scan.entries) {
+      const double s = StalenessWeight(e.age_ms, options.fresh_age_ms, options.max_age_ms);
+      std::vector<ApObservation>& v = by_ap[e.id];
+      auto it = seen.find(e.id);
+      if (it != seen.end()) {
+        if (s > v[it->second].s) v[it->second] = {k, e.rssi_dbm, s};
+        continue;
+      }
+      seen[e.id] = v.size();
+      v.push_back({k, e.rssi_dbm, s});
+    }
+  }
+  std::vector<ApId> ids;
+  ids.reserve(by_ap.size());
+  for (const auto& kv : by_ap) ids.push_back(kv.first);
+  std::sort(ids.begin(), ids.end());
+  for (ApId id : ids) {
+    ApGrid ap;
+    if (BuildAp(id, by_ap[id], fingerprints, w_all, nx, ny, options, &ap)) {
+      floor.aps.push_back(std::move(ap));
+    }
+  }
+  return true;
+}
+
+// AP id's grid over the box of its fingerprints (plus the support margin): false when fewer
+// than min_fingerprints_per_ap fingerprints heard it.
+bool WifiModel::Builder::BuildAp(ApId id, const std::vector<ApObservation>& obs,
+                                 const std::vector<Fingerprint>& fingerprints,
+                                 const std::vector<double>& w_all, int nx, int ny,
+                                 const WifiModelOptions& options, ApGrid* ap) {
+  const double c = options.cell_size_m;
+  const double margin = options.support_margin_m >= 0.0 ? options.support_margin_m
+                                                        : options.cutoff_sigmas *
+                                                              options.bandwidth_m;
+  int heard = 0;
+  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+  for (const ApObservation& o : obs) {
+    if (o.s <= 0.0) continue;
+    ++heard;
+    const Fingerprint& fp = fingerprints[o.fp];
+    xmin = std::min(xmin, fp.x_m);
+    xmax = std::max(xmax, fp.x_m);
+    ymin = std::min(ymin, fp.y_m);
+    ymax = std::max(ymax, fp.y_m);
+  }
+  if (heard < options.min_fingerprints_per_ap) return false;
+  ap->id = id;
+  ap->n_fingerprints = heard;
+  ap->i0 = std::clamp(static_cast<int>(std::floor((xmin - margin) / c)), 0,
+                     nx - 1);
+  ap->j0 = std::clamp(static_cast<int>(std::floor((ymin - margin) / c)), 0,
+                     ny - 1);
+  const int i1 = std::clamp(
+      static_cast<int>(std::floor((xmax + margin) / c)), 0, nx - 1);
+  const int j1 = std::clamp(
+      static_cast<int>(std::floor((ymax + margin) / c)), 0, ny - 1);
+  ap->nx = i1 - ap->i0 + 1;
+  ap->ny = j1 - ap->j0 + 1;
+  const size_t n = static_cast<size_t>(ap->nx) * ap->ny;
+  std::vector<double> wh(n, 0.0), sr(n, 0.0), srr(n, 0.0);
+  for (const ApObservation& o : obs) {
+    if (o.s <= 0.0) continue;
+    const double r = o.rssi;
+    Splat(fingerprints[o.fp], options.bandwidth_m, options.cutoff_sigmas, c, ap->i0,
+          ap->j0, ap->nx, ap->ny,
+          [&](int idx, double w) {
+            const double ws = w * o.s;
+            wh[idx] += ws;
+            sr[idx] += ws * r;
+            srr[idx] += ws * r * r;
+          });
+  }
+  FillTiles(wh, sr, srr, w_all, nx, options, ap);
+  ap->cells.shrink_to_fit();
+  return true;
+}
+
+// The AP's tiles (kTileCells square) that hold a cell with kernel weight, with each cell's
+// P(heard), mean and sigma from the weighted sums and the priors, packed.
+void WifiModel::Builder::FillTiles(const std::vector<double>& wh, const std::vector<double>& sr,
+                                   const std::vector<double>& srr,
+                                   const std::vector<double>& w_all, int nx,
+                                   const WifiModelOptions& options, ApGrid* ap) {
+  const double alpha = options.prior_p_weight, p0 = options.prior_p_heard;
+  const double beta = options.prior_mean_weight,
+               m0 = options.prior_mean_dbm;
+  const double gamma = options.prior_sigma_weight,
+               s0 = options.prior_sigma_db;
+  constexpr int T = kTileCells;
+  ap->t0 = ap->i0 / T;
+  ap->u0 = ap->j0 / T;
+  ap->tnx = (ap->i0 + ap->nx - 1) / T - ap->t0 + 1;
+  ap->tny = (ap->j0 + ap->ny - 1) / T - ap->u0 + 1;
+  ap->tile_offset.assign(static_cast<size_t>(ap->tnx) * ap->tny, -1);
+  const uint32_t padding = Pack(m0, s0, p0);
+  for (int u = 0; u < ap->tny; ++u) {
+    for (int t = 0; t < ap->tnx; ++t) {
+      // Cells of this tile inside the box, relative to the box.
+      const int ia = std::max(0, (ap->t0 + t) * T - ap->i0);
+      const int ib = std::min(ap->nx, (ap->t0 + t + 1) * T - ap->i0);
+      const int ja = std::max(0, (ap->u0 + u) * T - ap->j0);
+      const int jb = std::min(ap->ny, (ap->u0 + u + 1) * T - ap->j0);
+      bool any = false;
+      for (int j = ja; j < jb && !any; ++j) {
+        for (int i = ia; i < ib; ++i) {
+          if (wh[static_cast<size_t>(j) * ap->nx + i] > 0.0) {
+            any = true;
+            break;
+          }
+        }
+      }
+      if (!any) continue;
+      const size_t base = ap->cells.size();
+      ap->tile_offset[static_cast<size_t>(u) * ap->tnx + t] =
+          static_cast<int32_t>(base);
+      ap->cells.resize(base + T * T, padding);
+      for (int j = ja; j < jb; ++j) {
+        for (int i = ia; i < ib; ++i) {
+          const size_t idx = static_cast<size_t>(j) * ap->nx + i;
+          const double wall =
+              w_all[static_cast<size_t>(ap->j0 + j) * nx + (ap->i0 + i)];
+          const double wa = std::max(wh[idx], wall);
+          const double p =
+              std::clamp((wh[idx] + alpha * p0) / (wa + alpha), 0.0, 1.0);
+          const double mean = (sr[idx] + beta * m0) / (wh[idx] + beta);
+          // sum s K (r - mean)^2 = srr - 2 mean sr + mean^2 wh.
+          const double ss = std::max(
+              0.0, srr[idx] - 2.0 * mean * sr[idx] + mean * mean * wh[idx]);
+          const double var = (ss + gamma * s0 * s0) / (wh[idx] + gamma);
+          const double sigma =
+              std::max(options.min_sigma_db, std::sqrt(var));
+          const int li = (ap->i0 + i) - (ap->t0 + t) * T;
+          const int lj = (ap->j0 + j) - (ap->u0 + u) * T;
+          ap->cells[base + lj * T + li] = Pack(mean, sigma, p);
+        }
+      }
+    }
+  }
+}
+
+bool WifiModel::Build(const std::vector<WifiFloorSpec>& floors,
+                      const std::vector<Fingerprint>& fingerprints,
+                      const WifiModelOptions& options, WifiModel* model,
+                      std::string* why) {
+  if (model == nullptr) return Fail(why, "null model");
+  if (!options.IsValid(why)) return false;
+  if (!CheckBuildInputs(floors, fingerprints, why)) return false;
+  WifiModel m;
+  m.options_ = options;
   m.floors_.resize(floors.size());
   for (size_t fi = 0; fi < floors.size(); ++fi) {
-    Floor& floor = m.floors_[fi];
-    floor.spec = floors[fi];
-    floor.cell = c;
-    floor.nx = CellsFor(floor.spec.width_m, c);
-    floor.ny = CellsFor(floor.spec.height_m, c);
-    const int64_t n_cells = int64_t{floor.nx} * floor.ny;
-    if (n_cells > options.max_cells_per_floor) {
-      return Fail(why, "floor '" + floor.spec.name + "' has " +
-                           std::to_string(n_cells) +
-                           " cells, more than max_cells_per_floor");
-    }
-    // Fingerprints of this floor.
-    std::vector<int> fps;
-    for (size_t k = 0; k < fingerprints.size(); ++k) {
-      if (fingerprints[k].floor_index == static_cast<int>(fi)) {
-        fps.push_back(static_cast<int>(k));
-      }
-    }
-    const int nx = floor.nx, ny = floor.ny;
-    // Splats kernel weight * factor of fingerprint fp into grid `g` over the
-    // box (bi0, bj0, bnx, bny); fn(cell index, weight).
-    auto splat = [&](const Fingerprint& fp, int bi0, int bj0, int bnx, int bny,
-                     auto&& fn) {
-      const double hk2 = h * h + fp.position_sigma_m * fp.position_sigma_m;
-      const double radius = options.cutoff_sigmas * std::sqrt(hk2);
-      const int ia =
-          std::max(bi0, static_cast<int>(std::floor((fp.x_m - radius) / c)));
-      const int ib = std::min(
-          bi0 + bnx - 1, static_cast<int>(std::floor((fp.x_m + radius) / c)));
-      const int ja =
-          std::max(bj0, static_cast<int>(std::floor((fp.y_m - radius) / c)));
-      const int jb = std::min(
-          bj0 + bny - 1, static_cast<int>(std::floor((fp.y_m + radius) / c)));
-      const double inv = -0.5 / hk2;
-      const double r2max = radius * radius;
-      for (int j = ja; j <= jb; ++j) {
-        const double dy = (j + 0.5) * c - fp.y_m;
-        for (int i = ia; i <= ib; ++i) {
-          const double dx = (i + 0.5) * c - fp.x_m;
-          const double d2 = dx * dx + dy * dy;
-          if (d2 > r2max) continue;
-          fn((j - bj0) * bnx + (i - bi0), std::exp(d2 * inv));
-        }
-      }
-    };
-    std::vector<double> w_all(static_cast<size_t>(n_cells), 0.0);
-    for (int k : fps) {
-      splat(fingerprints[k], 0, 0, nx, ny,
-            [&](int idx, double w) { w_all[idx] += w; });
-    }
-    floor.coverage.resize(w_all.size());
-    for (size_t q = 0; q < w_all.size(); ++q) {
-      floor.coverage[q] = QuantCoverage(w_all[q]);
-    }
-
-    // Entries per AP: (fingerprint, rssi, stale weight). One entry per AP
-    // and fingerprint (the freshest if repeated).
-    struct Obs {
-      int fp;
-      double rssi;
-      double s;
-    };
-    std::unordered_map<ApId, std::vector<Obs>> by_ap;
-    for (int k : fps) {
-      const WifiScan& scan = fingerprints[k].scan;
-      std::unordered_map<ApId, size_t> seen;
-      for (const WifiEntry& e : scan.entries) {
-        const double s = StalenessWeight(e.age_ms, options.fresh_age_ms, options.max_age_ms);
-        std::vector<Obs>& v = by_ap[e.id];
-        auto it = seen.find(e.id);
-        if (it != seen.end()) {
-          if (s > v[it->second].s) v[it->second] = {k, e.rssi_dbm, s};
-          continue;
-        }
-        seen[e.id] = v.size();
-        v.push_back({k, e.rssi_dbm, s});
-      }
-    }
-    std::vector<ApId> ids;
-    ids.reserve(by_ap.size());
-    for (const auto& kv : by_ap) ids.push_back(kv.first);
-    std::sort(ids.begin(), ids.end());
-
-    for (ApId id : ids) {
-      const std::vector<Obs>& obs = by_ap[id];
-      int heard = 0;
-      double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
-      for (const Obs& o : obs) {
-        if (o.s <= 0.0) continue;
-        ++heard;
-        const Fingerprint& fp = fingerprints[o.fp];
-        xmin = std::min(xmin, fp.x_m);
-        xmax = std::max(xmax, fp.x_m);
-        ymin = std::min(ymin, fp.y_m);
-        ymax = std::max(ymax, fp.y_m);
-      }
-      if (heard < options.min_fingerprints_per_ap) continue;
-      ApGrid ap;
-      ap.id = id;
-      ap.n_fingerprints = heard;
-      ap.i0 = std::clamp(static_cast<int>(std::floor((xmin - margin) / c)), 0,
-                         nx - 1);
-      ap.j0 = std::clamp(static_cast<int>(std::floor((ymin - margin) / c)), 0,
-                         ny - 1);
-      const int i1 = std::clamp(
-          static_cast<int>(std::floor((xmax + margin) / c)), 0, nx - 1);
-      const int j1 = std::clamp(
-          static_cast<int>(std::floor((ymax + margin) / c)), 0, ny - 1);
-      ap.nx = i1 - ap.i0 + 1;
-      ap.ny = j1 - ap.j0 + 1;
-      const size_t n = static_cast<size_t>(ap.nx) * ap.ny;
-      std::vector<double> wh(n, 0.0), sr(n, 0.0), srr(n, 0.0);
-      for (const Obs& o : obs) {
-        if (o.s <= 0.0) continue;
-        const double r = o.rssi;
-        splat(fingerprints[o.fp], ap.i0, ap.j0, ap.nx, ap.ny,
-              [&](int idx, double w) {
-                const double ws = w * o.s;
-                wh[idx] += ws;
-                sr[idx] += ws * r;
-                srr[idx] += ws * r * r;
-              });
-      }
-      const double alpha = options.prior_p_weight, p0 = options.prior_p_heard;
-      const double beta = options.prior_mean_weight,
-                   m0 = options.prior_mean_dbm;
-      const double gamma = options.prior_sigma_weight,
-                   s0 = options.prior_sigma_db;
-      constexpr int T = kTileCells;
-      ap.t0 = ap.i0 / T;
-      ap.u0 = ap.j0 / T;
-      ap.tnx = (ap.i0 + ap.nx - 1) / T - ap.t0 + 1;
-      ap.tny = (ap.j0 + ap.ny - 1) / T - ap.u0 + 1;
-      ap.tile_offset.assign(static_cast<size_t>(ap.tnx) * ap.tny, -1);
-      const uint32_t padding = Pack(m0, s0, p0);
-      for (int u = 0; u < ap.tny; ++u) {
-        for (int t = 0; t < ap.tnx; ++t) {
-          // Cells of this tile inside the box, relative to the box.
-          const int ia = std::max(0, (ap.t0 + t) * T - ap.i0);
-          const int ib = std::min(ap.nx, (ap.t0 + t + 1) * T - ap.i0);
-          const int ja = std::max(0, (ap.u0 + u) * T - ap.j0);
-          const int jb = std::min(ap.ny, (ap.u0 + u + 1) * T - ap.j0);
-          bool any = false;
-          for (int j = ja; j < jb && !any; ++j) {
-            for (int i = ia; i < ib; ++i) {
-              if (wh[static_cast<size_t>(j) * ap.nx + i] > 0.0) {
-                any = true;
-                break;
-              }
-            }
-          }
-          if (!any) continue;
-          const size_t base = ap.cells.size();
-          ap.tile_offset[static_cast<size_t>(u) * ap.tnx + t] =
-              static_cast<int32_t>(base);
-          ap.cells.resize(base + T * T, padding);
-          for (int j = ja; j < jb; ++j) {
-            for (int i = ia; i < ib; ++i) {
-              const size_t idx = static_cast<size_t>(j) * ap.nx + i;
-              const double wall =
-                  w_all[static_cast<size_t>(ap.j0 + j) * nx + (ap.i0 + i)];
-              const double wa = std::max(wh[idx], wall);
-              const double p =
-                  std::clamp((wh[idx] + alpha * p0) / (wa + alpha), 0.0, 1.0);
-              const double mean = (sr[idx] + beta * m0) / (wh[idx] + beta);
-              // sum s K (r - mean)^2 = srr - 2 mean sr + mean^2 wh.
-              const double ss = std::max(
-                  0.0, srr[idx] - 2.0 * mean * sr[idx] + mean * mean * wh[idx]);
-              const double var = (ss + gamma * s0 * s0) / (wh[idx] + gamma);
-              const double sigma =
-                  std::max(options.min_sigma_db, std::sqrt(var));
-              const int li = (ap.i0 + i) - (ap.t0 + t) * T;
-              const int lj = (ap.j0 + j) - (ap.u0 + u) * T;
-              ap.cells[base + lj * T + li] = Pack(mean, sigma, p);
-            }
-          }
-        }
-      }
-      ap.cells.shrink_to_fit();
-      floor.aps.push_back(std::move(ap));
+    if (!Builder::BuildFloor(floors[fi], static_cast<int>(fi), fingerprints, options,
+                             &m.floors_[fi], why)) {
+      return false;
     }
   }
   m.BuildIndexes();
@@ -733,6 +796,124 @@ std::string WifiModel::Serialize() const {
   return std::move(w.str());
 }
 
+// Deserialize's parts: one floor (its extent, coverage and APs) and one AP's grid, each
+// checked against what came before it.
+struct WifiModel::BlobReader {
+  // Floor fi of *floors (whose floors before fi are read).
+  static bool ReadFloor(Reader& r, const WifiModelOptions& o, uint32_t fi,
+                        std::vector<Floor>* floors, std::string* why);
+  static bool ReadAp(Reader& r, uint32_t nx, uint32_t ny, const ApGrid* prev, ApGrid* ap,
+                     std::string* why);
+};
+
+bool WifiModel::BlobReader::ReadFloor(Reader& r, const WifiModelOptions& o, uint32_t fi,
+                                      std::vector<Floor>* floors, std::string* why) {
+  const std::string trunc = "wifi model blob truncated";
+  std::string opt_why;
+  Floor& f = (*floors)[fi];
+  uint32_t name_len = 0;
+  if (!r.I32(&f.spec.ordinal) || !r.U32(&name_len)) return Fail(why, trunc);
+  if (name_len > kMaxNameBytes) return Fail(why, "wifi model blob: bad name");
+  if (!r.Bytes(name_len, &f.spec.name) || !r.F64(&f.spec.width_m) ||
+      !r.F64(&f.spec.height_m) || !r.F64(&f.cell)) {
+    return Fail(why, trunc);
+  }
+  if (!FloorSpecValid(f.spec, &opt_why)) {
+    return Fail(why, "wifi model blob: " + opt_why);
+  }
+  for (uint32_t g = 0; g < fi; ++g) {
+    if ((*floors)[g].spec.ordinal == f.spec.ordinal) {
+      return Fail(why, "wifi model blob: duplicate floor ordinal");
+    }
+  }
+  if (f.cell != o.cell_size_m) {
+    return Fail(why, "wifi model blob: floor cell size mismatch");
+  }
+  uint32_t nx = 0, ny = 0;
+  if (!r.U32(&nx) || !r.U32(&ny)) return Fail(why, trunc);
+  if (static_cast<int64_t>(nx) != CellsFor(f.spec.width_m, f.cell) ||
+      static_cast<int64_t>(ny) != CellsFor(f.spec.height_m, f.cell)) {
+    return Fail(why, "wifi model blob: grid size does not match extent");
+  }
+  const uint64_t n_cells = uint64_t{nx} * ny;
+  if (n_cells > static_cast<uint64_t>(o.max_cells_per_floor)) {
+    return Fail(why, "wifi model blob: floor grid too large");
+  }
+  if (r.left() < n_cells * 2) return Fail(why, trunc);
+  f.nx = static_cast<int32_t>(nx);
+  f.ny = static_cast<int32_t>(ny);
+  f.coverage.resize(n_cells);
+  for (uint64_t q = 0; q < n_cells; ++q) r.U16(&f.coverage[q]);
+  uint32_t n_aps = 0;
+  if (!r.U32(&n_aps)) return Fail(why, trunc);
+  // Each AP needs at least 28 bytes of header and 4 per cell.
+  if (uint64_t{n_aps} * 32 > r.left()) return Fail(why, trunc);
+  f.aps.resize(n_aps);
+  for (uint32_t a = 0; a < n_aps; ++a) {
+    if (!ReadAp(r, nx, ny, a > 0 ? &f.aps[a - 1] : nullptr, &f.aps[a], why)) return false;
+  }
+  return true;
+}
+
+bool WifiModel::BlobReader::ReadAp(Reader& r, uint32_t nx, uint32_t ny, const ApGrid* prev,
+                                   ApGrid* ap, std::string* why) {
+  const std::string trunc = "wifi model blob truncated";
+  uint32_t i0, j0, anx, any, nfp;
+  if (!r.U64(&ap->id) || !r.U32(&i0) || !r.U32(&j0) || !r.U32(&anx) ||
+      !r.U32(&any) || !r.U32(&nfp)) {
+    return Fail(why, trunc);
+  }
+  if (prev != nullptr && ap->id <= prev->id) {
+    return Fail(why, "wifi model blob: AP ids not sorted and unique");
+  }
+  if (anx == 0 || any == 0 || i0 >= nx || j0 >= ny || anx > nx - i0 ||
+      any > ny - j0) {
+    return Fail(why, "wifi model blob: AP box outside the grid");
+  }
+  if (nfp == 0 || nfp > (1u << 30)) {
+    return Fail(why, "wifi model blob: bad AP fingerprint count");
+  }
+  ap->i0 = static_cast<int32_t>(i0);
+  ap->j0 = static_cast<int32_t>(j0);
+  ap->nx = static_cast<int32_t>(anx);
+  ap->ny = static_cast<int32_t>(any);
+  ap->n_fingerprints = static_cast<int32_t>(nfp);
+  constexpr int T = kTileCells;
+  ap->t0 = ap->i0 / T;
+  ap->u0 = ap->j0 / T;
+  ap->tnx = (ap->i0 + ap->nx - 1) / T - ap->t0 + 1;
+  ap->tny = (ap->j0 + ap->ny - 1) / T - ap->u0 + 1;
+  const size_t n_tiles = static_cast<size_t>(ap->tnx) * ap->tny;
+  const size_t bitmap_bytes = (n_tiles + 7) / 8;
+  if (r.left() < bitmap_bytes) return Fail(why, trunc);
+  ap->tile_offset.assign(n_tiles, -1);
+  size_t stored = 0;
+  for (size_t b = 0; b < bitmap_bytes; ++b) {
+    uint8_t byte = 0;
+    r.U8(&byte);
+    for (int k = 0; k < 8; ++k) {
+      const size_t t = b * 8 + k;
+      if (!(byte & (1u << k))) continue;
+      if (t >= n_tiles) {
+        return Fail(why, "wifi model blob: tile bitmap padding set");
+      }
+      ap->tile_offset[t] = static_cast<int32_t>(stored * T * T);
+      ++stored;
+    }
+  }
+  if (stored == 0) return Fail(why, "wifi model blob: AP without tiles");
+  const uint64_t n = uint64_t{stored} * T * T;
+  if (r.left() < n * 4) return Fail(why, trunc);
+  ap->cells.resize(n);
+  for (uint64_t q = 0; q < n; ++q) {
+    r.U32(&ap->cells[q]);
+    if (!PackedValid(ap->cells[q])) {
+      return Fail(why, "wifi model blob: cell value out of range");
+    }
+  }
+  return true;
+}
+
 bool WifiModel::Deserialize(const std::string& blob, WifiModel* model,
                             std::string* why) {
   if (model == nullptr) return Fail(why, "null model");
@@ -778,101 +959,7 @@ bool WifiModel::Deserialize(const std::string& blob, WifiModel* model,
   }
   m.floors_.resize(n_floors);
   for (uint32_t fi = 0; fi < n_floors; ++fi) {
-    Floor& f = m.floors_[fi];
-    uint32_t name_len = 0;
-    if (!r.I32(&f.spec.ordinal) || !r.U32(&name_len)) return Fail(why, trunc);
-    if (name_len > kMaxNameBytes) return Fail(why, "wifi model blob: bad name");
-    if (!r.Bytes(name_len, &f.spec.name) || !r.F64(&f.spec.width_m) ||
-        !r.F64(&f.spec.height_m) || !r.F64(&f.cell)) {
-      return Fail(why, trunc);
-    }
-    if (!FloorSpecValid(f.spec, &opt_why)) {
-      return Fail(why, "wifi model blob: " + opt_why);
-    }
-    for (uint32_t g = 0; g < fi; ++g) {
-      if (m.floors_[g].spec.ordinal == f.spec.ordinal) {
-        return Fail(why, "wifi model blob: duplicate floor ordinal");
-      }
-    }
-    if (f.cell != o.cell_size_m) {
-      return Fail(why, "wifi model blob: floor cell size mismatch");
-    }
-    uint32_t nx = 0, ny = 0;
-    if (!r.U32(&nx) || !r.U32(&ny)) return Fail(why, trunc);
-    if (static_cast<int64_t>(nx) != CellsFor(f.spec.width_m, f.cell) ||
-        static_cast<int64_t>(ny) != CellsFor(f.spec.height_m, f.cell)) {
-      return Fail(why, "wifi model blob: grid size does not match extent");
-    }
-    const uint64_t n_cells = uint64_t{nx} * ny;
-    if (n_cells > static_cast<uint64_t>(o.max_cells_per_floor)) {
-      return Fail(why, "wifi model blob: floor grid too large");
-    }
-    if (r.left() < n_cells * 2) return Fail(why, trunc);
-    f.nx = static_cast<int32_t>(nx);
-    f.ny = static_cast<int32_t>(ny);
-    f.coverage.resize(n_cells);
-    for (uint64_t q = 0; q < n_cells; ++q) r.U16(&f.coverage[q]);
-    uint32_t n_aps = 0;
-    if (!r.U32(&n_aps)) return Fail(why, trunc);
-    // Each AP needs at least 28 bytes of header and 4 per cell.
-    if (uint64_t{n_aps} * 32 > r.left()) return Fail(why, trunc);
-    f.aps.resize(n_aps);
-    for (uint32_t a = 0; a < n_aps; ++a) {
-      ApGrid& ap = f.aps[a];
-      uint32_t i0, j0, anx, any, nfp;
-      if (!r.U64(&ap.id) || !r.U32(&i0) || !r.U32(&j0) || !r.U32(&anx) ||
-          !r.U32(&any) || !r.U32(&nfp)) {
-        return Fail(why, trunc);
-      }
-      if (a > 0 && ap.id <= f.aps[a - 1].id) {
-        return Fail(why, "wifi model blob: AP ids not sorted and unique");
-      }
-      if (anx == 0 || any == 0 || i0 >= nx || j0 >= ny || anx > nx - i0 ||
-          any > ny - j0) {
-        return Fail(why, "wifi model blob: AP box outside the grid");
-      }
-      if (nfp == 0 || nfp > (1u << 30)) {
-        return Fail(why, "wifi model blob: bad AP fingerprint count");
-      }
-      ap.i0 = static_cast<int32_t>(i0);
-      ap.j0 = static_cast<int32_t>(j0);
-      ap.nx = static_cast<int32_t>(anx);
-      ap.ny = static_cast<int32_t>(any);
-      ap.n_fingerprints = static_cast<int32_t>(nfp);
-      constexpr int T = kTileCells;
-      ap.t0 = ap.i0 / T;
-      ap.u0 = ap.j0 / T;
-      ap.tnx = (ap.i0 + ap.nx - 1) / T - ap.t0 + 1;
-      ap.tny = (ap.j0 + ap.ny - 1) / T - ap.u0 + 1;
-      const size_t n_tiles = static_cast<size_t>(ap.tnx) * ap.tny;
-      const size_t bitmap_bytes = (n_tiles + 7) / 8;
-      if (r.left() < bitmap_bytes) return Fail(why, trunc);
-      ap.tile_offset.assign(n_tiles, -1);
-      size_t stored = 0;
-      for (size_t b = 0; b < bitmap_bytes; ++b) {
-        uint8_t byte = 0;
-        r.U8(&byte);
-        for (int k = 0; k < 8; ++k) {
-          const size_t t = b * 8 + k;
-          if (!(byte & (1u << k))) continue;
-          if (t >= n_tiles) {
-            return Fail(why, "wifi model blob: tile bitmap padding set");
-          }
-          ap.tile_offset[t] = static_cast<int32_t>(stored * T * T);
-          ++stored;
-        }
-      }
-      if (stored == 0) return Fail(why, "wifi model blob: AP without tiles");
-      const uint64_t n = uint64_t{stored} * T * T;
-      if (r.left() < n * 4) return Fail(why, trunc);
-      ap.cells.resize(n);
-      for (uint64_t q = 0; q < n; ++q) {
-        r.U32(&ap.cells[q]);
-        if (!PackedValid(ap.cells[q])) {
-          return Fail(why, "wifi model blob: cell value out of range");
-        }
-      }
-    }
+    if (!BlobReader::ReadFloor(r, o, fi, &m.floors_, why)) return false;
   }
   if (r.left() != 0) return Fail(why, "wifi model blob has trailing bytes");
   m.BuildIndexes();

@@ -6,14 +6,14 @@
 // clones beside the baseline one). Every path computes a term with the same IEEE operations in the
 // same order, so one point and a batch give the same bits on every machine. gcc 12 does not
 // vectorise the batch's term loop (it does not if-convert it), and GCC's vector extensions
-// gained about 1%, because they read the tables by gathers; so on a CPU with AVX2 the Student
+// gain about 1%, because they read the tables by gathers; so on a CPU with AVX2 the Student
 // terms run four lanes at a time in intrinsics that load each lane's table entries (the
 // (log, inverse) pairs below, the kernel's 4 coefficients) and transpose them (map_bench's
-// cloud likelihood 1.47x; README, Engine kernels), every other CPU and the Gaussian density the
-// scalar loop. The batch's other gains: the AP's cells read in one pass before its terms (cloud
-// likelihood 1.00 -> 0.84 ms in map_bench), and the points outside the AP's support (about half
-// of a WiFi search's on site2) taking the constant outside term alone (xins-wifi-eval's session
-// search, median of 3 runs: 2.90 -> 2.26 ms per scan).
+// cloud likelihood 1.47x; docs/results.md, "Engine kernels"), every other CPU and the Gaussian
+// density the scalar loop. The batch's other gains: the AP's cells read in one pass before its
+// terms (map_bench's cloud likelihood about 16% faster), and the points outside the AP's support
+// (about half of a WiFi search's on site2) taking the constant outside term alone
+// (xins-wifi-eval's session search about 22% faster per scan).
 //
 // The terms are the largest cost of xinsd: the session's WiFi search (wifi_locate.h) and every
 // particle update evaluate ~100 heard APs at hundreds of points per scan.
@@ -33,7 +33,7 @@ namespace xins::engine::wifi_terms {
 // Tables of a packed cell's quantised fields (WifiModel::Decode), in one struct so that a term
 // pays one static-initialisation check for all of them:
 // - log k of a 16-bit p_heard code k >= 1 (p = k / 65535) without a 65536-entry table: such a
-//   table (with its partner for the missed-AP penalty, 1 MB) missed the caches at nearly every
+//   table (with its partner for the missed-AP penalty, 1 MB) misses the caches at nearly every
 //   term under load, 12% of xinsd's CPU. k = 2^e m with m in [1, 2), m = m_j (1 + r) where
 //   m_j = 1 + j/256 keeps m's top 8 fraction bits and r is in [0, 1/256):
 //   log k = e ln 2 + log m_j + r - r^2/2 + r^3/3, error below 1e-10 (LogOfCode);

@@ -52,9 +52,8 @@
 // smoothed magnitude's peak-to-peak per step (the step-length model's input,
 // engine steps.h) has a median of 8.4 m/s^2, the simulated static hand 8.5,
 // swinging hand 9.8, pocket 7.2 (xins-ins-eval on 4 laps-2 walks each).
-// Before this match the simulator's walkers shook half as hard as people do
-// (4.2 m/s^2), which made a step-length constant fitted to it 23% long on
-// real walks.
+// Walkers that shake half as hard as people do (4.2 m/s^2) make a
+// step-length constant fitted to them 23% long on real walks.
 // Position along the path advances linearly in time within each step (a
 // step moves the body by its length), heading follows the path tangent
 // smoothed over +-0.6 m of arc (a corner takes about two steps).

@@ -1,4 +1,4 @@
-// GeoJSON floor-plan import (XINS "Indoor Map"; issue 4, "Floor plans").
+// GeoJSON floor-plan import (XINS "Indoor Map").
 //
 // Input: a GeoJSON FeatureCollection (RFC 7946) in longitude/latitude
 // (WGS-84 degrees), one floor. A single Feature is accepted as a collection

@@ -28,10 +28,10 @@ inline constexpr int kKeepaliveTimeoutMs = 20000;
 inline constexpr int kMinClientPingIntervalMs = 10000;
 
 struct ServerOptions {
-  std::string db_path = "var/xins.db";
-  std::string grpc_listen = "127.0.0.1:50051";
-  std::string http_listen = "127.0.0.1:8080";
-  std::string admin_token_file = "var/admin-token";
+  std::string db_path = "var/xins.db";               // --db: the SQLite map store file
+  std::string grpc_listen = "127.0.0.1:50051";       // --grpc-listen: gRPC HOST:PORT
+  std::string http_listen = "127.0.0.1:8080";        // --http-listen: HTTP HOST:PORT
+  std::string admin_token_file = "var/admin-token";  // --admin-token-file: MapAdmin token
   // Worker threads for session and admin work (Boost.Asio pool); 0 = kWorkerThreadsPerCore
   // per hardware core.
   int worker_threads = 0;
@@ -40,7 +40,7 @@ struct ServerOptions {
   int search_threads = -1;
   // Seconds that SIGTERM/SIGINT waits for open calls before cancelling them.
   int shutdown_grace_s = 5;
-  std::string log_level = "info";
+  std::string log_level = "info";  // debug, info, warning or error
   // Sessions (session_registry.h): the most live sessions of both transports; how long a broken
   // Track stream's session waits for a resume (and an idle stream or HTTP session lives);
   // the longest a session may live (0 = unlimited); how long a new Track stream may take to

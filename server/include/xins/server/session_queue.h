@@ -5,16 +5,15 @@
 // a second pool with its own FIFO queue and as many threads as the workers.
 //
 // Why. That search costs about a millisecond; a batch without it, tens of microseconds. On one
-// FIFO pool, every batch waited behind every search queued before it: when 500 sessions start
+// FIFO pool, every batch waits behind every search queued before it: when 500 sessions start
 // together, their first scans (and, two seconds later, their first recovery checks) arrive
-// within a second, and each such burst put the batches of that second 100-300 ms late. With
+// within a second, and each such burst puts the batches of that second 100-300 ms late. With
 // the lane, the workers' queue holds only the short tasks, and their threads, asleep most of
 // the time, are the ones Linux's scheduler runs first when they wake, ahead of the searching
 // threads. A session's later batches still wait for its own search (order), so the answers
 // are the same as on one pool: scheduling changes when a task runs, never what it computes.
-// The lane is not at a lower OS priority, nor smaller: with 2 threads (nice 0, 5 or 10), 1,000
-// ramped sessions starved it (batch p99 0.16-3.1 s): 2 threads of 10 got less of the CPU than
-// the searches' quarter of the load there. Figures: README, Load.
+// The lane is not at a lower OS priority, nor smaller: a small lane starves under load
+// (docs/tuning.md, "Search lane"). Figures: docs/results.md, "Load".
 //
 // Shutdown: Drain() waits until every queue is idle, before the worker pool is joined (a task
 // on the search lane hands the queue back to the worker pool when it ends).

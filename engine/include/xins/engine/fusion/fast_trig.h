@@ -1,5 +1,5 @@
-// Angle arithmetic for the particle filter's step loop (issue 7, "Filter
-// kernel"): libm's sincos and fmod were about a quarter of a particle step.
+// Angle arithmetic for the particle filter's step loop: libm's sincos and fmod
+// would take about a quarter of a particle step.
 //
 // RoundToEven(v): v rounded to the nearest integer (ties to even) by the
 // 1.5 * 2^52 trick: adding it pushes the fraction bits out of a double's

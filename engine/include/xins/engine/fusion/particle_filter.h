@@ -54,7 +54,7 @@
 // that every particle walks into a wall is undone (the pre-step particles
 // stay).
 //
-// Speed (issue 7, "Filter kernel"). A step makes four passes over the
+// Speed. A step makes four passes over the
 // structure of arrays: the 4 n normals (ziggurat, random.h, from four
 // interleaved generators whose first attempts vectorise); the propagation,
 // branch-free, with a polynomial SinCos and a rounding WrapPi (fast_trig.h)
@@ -110,6 +110,7 @@ struct StepInput {
 };
 
 struct ParticleFilterOptions {
+  // KLD-sampling's bounds on the particle count, and how many Initialize draws.
   int min_particles = 200;
   int max_particles = 5000;
   int initial_particles = 3000;
@@ -117,18 +118,19 @@ struct ParticleFilterOptions {
   bool fixed_count = false;
   // KLD-sampling: error bound eps and the upper (1 - delta) normal quantile z.
   double kld_epsilon = 0.05;
-  double kld_z = 2.326;  // delta = 0.01
-  double bin_size_m = 1.0;
+  double kld_z = 2.326;             // delta = 0.01
+  double bin_size_m = 1.0;          // KLD histogram bin edge, meters
   double bin_heading_rad = 0.5236;  // 30 degrees
   // Resample when the effective sample size falls below this fraction.
   double resample_ess_fraction = 0.5;
 
   // Propagation noise.
-  double sigma_length_frac = 0.10;
+  double sigma_length_frac = 0.10;    // per step, fraction of the step length
   double sigma_heading_rad = 0.10;    // per step
   double sigma_offset_rad = 0.02;     // per step, random walk of offset_i
   double sigma_scale = 0.005;         // per step, random walk of scale_i
   double initial_scale_sigma = 0.12;  // spread of scale_i at start
+  // Bounds scale_i is clamped to after its random walk.
   double min_scale = 0.6;
   double max_scale = 1.5;
   // The phone-to-walking offset at start: a fraction `offset_prior_weight` of
@@ -315,9 +317,8 @@ class ParticleFilter {
   int KldTarget(int bins) const;
   // A hypothesis's fallback point: its centre projected onto the walkable area, computed for
   // the first draw that needs it and kept for the others of the same call (deterministic; a
-  // blob mostly off the walkable area needed it for most of its thousands of draws, and the
-  // projection gathers and sorts the walls around it: Initialize, mostly that, was 14% of
-  // xinsd's samples while 500 sessions started at once, 7% after).
+  // blob mostly off the walkable area needs it for most of its thousands of draws, and the
+  // projection gathers and sorts the walls around it).
   struct Projection {
     int8_t state = 0;  // 0 not computed, 1 found, -1 none
     Vec2 point = Vec2::Zero();

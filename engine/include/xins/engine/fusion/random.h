@@ -1,7 +1,6 @@
-// The particle filter's random numbers (issue 7, "Filter kernel"): every
-// particle step draws four normals, and std::normal_distribution over
-// std::mt19937_64 (polar method: a log, a sqrt and rejections per pair) was
-// about 40% of a step's CPU.
+// The particle filter's random numbers: every particle step draws four
+// normals, and std::normal_distribution over std::mt19937_64 (polar method: a
+// log, a sqrt and rejections per pair) would take about 40% of a step's CPU.
 //
 // FilterRng: xoshiro256++ (Blackman and Vigna, "Scrambled linear pseudorandom
 // number generators", 2021), 256 bits of state, seeded through splitmix64. It

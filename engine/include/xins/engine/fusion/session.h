@@ -102,7 +102,7 @@ struct UncertaintyCalibration {
 
 struct SessionOptions {
   TrackMode mode = TrackMode::kFull;
-  uint64_t seed = 1;
+  uint64_t seed = 1;  // The particle filter's random seed.
   ParticleFilterOptions filter;
   std::optional<InitialPosition> initial_position;
   // Accelerometer calibration of this device from earlier sessions, if any, and the

@@ -2,7 +2,7 @@
 // a landmark, XINS can conduct joint inference with X and INS signals. For
 // instance, a turn can be determined to be 90 deg to the left even though INS
 // reports it to be a 80 deg because the landmark provides such a navigation
-// constraint"; issue 5).
+// constraint").
 //
 // TurnDetector finds the turns in the per-step walking yaw (the attitude
 // yaw the filter steps with): a turn starts at a step whose yaw differs from
@@ -15,12 +15,13 @@
 //
 // ConstrainTurn then applies the landmark's constraint to the cloud: each
 // particle standing in an aisle junction (map/landmarks.h, axes_rad: the
-// corridors leaving it), or just out of one (lookback_m), whose walking direction is within max_snap_rad of one
-// of those corridors is turned onto it (ParticleFilter::SnapHeadings changes
-// its phone-to-walking offset, so the correction lasts). Particles elsewhere,
-// or heading nowhere near a corridor, keep theirs: the map, not the INS,
-// decides where a turn can be rounded. Junctions are the only landmarks with
-// a shape to give; a door or stairs constrains nothing here.
+// corridors leaving it), or just out of one (lookback_m), whose walking
+// direction is within max_snap_rad of one of those corridors is turned onto it
+// (ParticleFilter::SnapHeadings changes its phone-to-walking offset, so the
+// correction lasts). Particles elsewhere, or heading nowhere near a corridor,
+// keep theirs: the map, not the INS, decides where a turn can be rounded.
+// Junctions are the only landmarks with a shape to give; a door or stairs
+// constrains nothing here.
 #ifndef XINS_ENGINE_FUSION_TURN_CONSTRAINT_H_
 #define XINS_ENGINE_FUSION_TURN_CONSTRAINT_H_
 

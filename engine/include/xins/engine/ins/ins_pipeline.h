@@ -112,14 +112,9 @@ struct InsStep {
   // The attitude's pointing heading (attitude.h), circular mean over the samples from the
   // step's spike (t_us) to its confirmation: the stretch the step is walked in (it covers
   // [t_us, t_us + 1 / cadence], fusion/session.h "Time alignment"), as far as it is known when
-  // the step is reported. The mean over all the samples since the previous step's
-  // confirmation, as it was, is centred about 0.16 s before the step's stretch, so the filter
-  // turned that much late at every corner and fell ~0.2 m behind. Simulated routine
-  // (xins-sim-experiment, walk and filter seeds 11-13, mean RMS): from the true start 0.455 ->
-  // 0.438 m, the returning walker's 0.434 -> 0.397, `full` from WiFi 0.613 -> 0.557. Starting
-  // the window 0.05 or 0.1 s after the spike gave the same within noise (0.428 / 0.424 from the
-  // start). Held-out survey walks (scripts/eval.sh val-splits, both folds, `full`): metric
-  // 15.77 -> 15.89 (seeds 1-6, noise), from the first waypoint 4.18 -> 3.98 (seeds 1-3).
+  // the step is reported. A mean over all the samples since the previous step's confirmation
+  // would be centred about 0.16 s before the step's stretch, so the filter would turn that
+  // much late at every corner and fall ~0.2 m behind (docs/tuning.md).
   bool attitude_yaw_valid = false;
   double attitude_yaw_deg = 0.0;
   bool yaw_absolute = false;       // False: relative to the start (no mag).

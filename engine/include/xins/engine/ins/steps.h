@@ -32,9 +32,7 @@
 //    step's cadence (the previous interval's inverse, clamped to [1, 3] Hz;
 //    reference_cadence_hz at a bout start). Intercept 0 and cadence term 0 is
 //    Weinberg's model. The three coefficients were fitted to the ILC 2.0
-//    survey walks (each walk's step distance against its path through the
-//    waypoints, the median error minimised; five-fold cross-validated on the
-//    survey role: 8.5% with K alone, 6.7% with all three). The cadence term
+//    survey walks (docs/tuning.md). The cadence term
 //    is negative on those walks: steps at a higher cadence add up to less
 //    than Weinberg's term predicts (quicker walkers taking relatively short
 //    steps, or early spikes that are not strides; the fit cannot tell), and

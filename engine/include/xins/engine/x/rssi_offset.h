@@ -1,4 +1,4 @@
-// Device RSSI offset (issue 4, "Device differences"). Phones differ by
+// Device RSSI offset (device differences). Phones differ by
 // several dB in reported RSSI for the same field; model it as a constant
 // additive offset d: observed = survey + d. Every likelihood takes d
 // (WifiLikelihood::Prepare's offset_db).

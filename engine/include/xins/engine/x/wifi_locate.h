@@ -1,6 +1,5 @@
-// WiFi-only floor classification and position (issue 4: "Floor
-// classification", "WiFi-only mode"; used to initialise and recover the
-// particle filter, and by the Locate RPC).
+// WiFi-only floor classification and position (the WiFi-only mode; used to
+// initialise and recover the particle filter, and by the Locate RPC).
 //
 // Floor. For each floor f, the scan is prepared against f and the tempered
 // log-likelihood log L_t(P) (wifi_likelihood.h) evaluated on a coarse grid
@@ -34,17 +33,17 @@ namespace xins::engine {
 struct WifiLocateOptions {
   enum class FloorScore { kMax, kLogMeanExp };
   FloorScore floor_score = FloorScore::kMax;
-  double floor_temperature = 1.0;
-  double coarse_step_m = 3.0;
-  double min_coverage = 0.2;  // Kernel-weight units (~ scans within h).
-  int top_k_coarse = 6;
-  double fine_step_m = 1.0;
-  double refine_radius_m = 4.0;
+  double floor_temperature = 1.0;  // Of the softmax over floor scores; > 0.
+  double coarse_step_m = 3.0;      // Meters.
+  double min_coverage = 0.2;       // Kernel-weight units (~ scans within h).
+  int top_k_coarse = 6;            // Coarse cells refined on the fine grid.
+  double fine_step_m = 1.0;        // Meters.
+  double refine_radius_m = 4.0;    // Meters around each refined coarse cell.
   // The fix is the weighted mean of this many fine points: a posterior mean over more of the
   // likelihood's mass errs less on average than one near its peak. >= 1; default 60 (the
   // filter's hypotheses keep 8: SessionOptions::hypothesis_search; docs/tuning.md).
   int top_k_fine = 60;
-  double min_sigma_m = 1.0;
+  double min_sigma_m = 1.0;  // Meters, >= 0: the fix's sigma is at least this.
   // Floors are first scored on a grid this many times coarser; those far behind the best are
   // not searched at coarse_step_m (<= 1 disables the prescreen). Default 3 (docs/tuning.md).
   double prescreen_step_factor = 3.0;

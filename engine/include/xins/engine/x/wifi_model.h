@@ -285,6 +285,8 @@ class WifiModel {
     std::vector<float> missed_log;
   };
 
+  struct Builder;     // Build's stages (wifi_model.cc).
+  struct BlobReader;  // Deserialize's (wifi_model.cc).
   void BuildIndexes();
   // Whether absolute cell (i, j) is in the AP's support box.
   static bool InSupportBox(const ApGrid& g, int i, int j) {

@@ -1,5 +1,5 @@
 // X signals behind one interface (XINS "X Signals and Landmark Detection":
-// "X signals can be GPS and WiFi"; issue 4: GPS fixes and peer fixes as
+// "X signals can be GPS and WiFi"; here also GPS fixes and peer fixes, as
 // likelihoods behind the same interface as WiFi).
 //
 // An XSignalLikelihood answers log p(z | floor, x, y) for one observation z,
@@ -41,7 +41,7 @@ class XSignalLikelihood {
   // bit-for-bit LogLikelihood(floor[i], x[i], y[i]). The default loops; the
   // WiFi scan walks one AP's heat map over all the positions of a floor
   // before the next AP's, which keeps that AP's tiles in cache (particle
-  // by particle, every heard AP was a cache miss).
+  // by particle, every heard AP would be a cache miss).
   virtual void LogLikelihoods(const std::vector<int>& floor, const std::vector<double>& x,
                               const std::vector<double>& y, std::vector<double>* out) const;
   // Whether the signal's error is correlated along a walk (WiFi and iBeacon fixes from survey
@@ -112,10 +112,8 @@ class PeerFixLikelihood : public XSignalLikelihood {
 // below the best", neither killed nor favoured by the scan, and steps and walls decide
 // there; a well surveyed one keeps its value. half_coverage 0 turns it off. A single
 // point (LogLikelihood) has no cloud and gets its raw value.
-// Chosen on the survey role only (heat maps from 204 survey traces, the other 48
-// replayed in full mode, three filter seeds each, mean metric): off 14.10; half_coverage
-// / margin 0.5 / 3: 12.98, 2 / 3: 12.67, 5 / 3: 12.81, 10 / 3: 14.07, 0.5 / 1: 13.12,
-// 0.5 / 6: 14.25, 2 / 2: 13.22, 5 / 2: 13.17.
+// half_coverage >= 0, margin >= 0; the session's default (SessionOptions::wifi_flattening) is
+// half_coverage 2, margin 3 (docs/tuning.md).
 struct CoverageFlattening {
   double half_coverage = 0.0;  // Kernel-weight units; 0: off.
   double margin = 3.0;         // Tempered nats below the cloud's best.
