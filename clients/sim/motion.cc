@@ -264,139 +264,55 @@ std::vector<Eigen::Vector2d> LapCorners(const Venue& v, Direction d, int laps) {
   return out;
 }
 
-WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
-  WalkTruth truth;
-  truth.options = o;
-  std::mt19937_64 rng(o.seed);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  auto range = [&](double lo, double hi) { return lo + (hi - lo) * uni(rng); };
+namespace {
 
-  // Per-walker parameters. Always draw every value (so forcing one option
-  // does not shift the others' random streams).
-  WalkerParams& w = truth.params;
-  const double drawn_length = range(0.55, 0.75);
-  const double drawn_cadence = range(1.6, 2.1);
-  w.step_length_m = o.step_length_m > 0 ? o.step_length_m : drawn_length;
-  w.cadence_hz = o.cadence_hz > 0 ? o.cadence_hz : drawn_cadence;
-  w.yaw_offset_rad = range(-0.25, 0.25);
-  w.hand_pitch_rad = range(0.25, 0.6);
-  w.arm_amplitude_rad = range(0.42, 0.7);
-  w.thigh_amplitude_rad = range(0.3, 0.45);
-  w.arm_length_m = range(0.55, 0.7);
-  w.forward_amplitude = range(1.0, 1.6);
-  w.vertical_amplitude = range(2.4, 4.0);
-  w.lateral_amplitude = range(0.25, 0.45);
-  w.impact_amplitude = range(6.0, 10.0);
-  w.toe_heel_gap_s = range(0.07, 0.1);
-  w.stairs_step_length_m = range(0.28, 0.32);
+constexpr double kHeadingBlend = 0.6;  // m of arc a corner's heading is blended over.
 
-  // The route.
-  Path path;
-  const int f0 = 0;
-  std::vector<Eigen::Vector2d> corners = LapCorners(venue, o.direction, o.laps);
-  path.Start(corners.front(), f0);
-  truth.path.push_back({corners.front().x(), corners.front().y(), 0.0});
-  for (size_t i = 1; i < corners.size(); ++i) {
-    path.Add(corners[i], f0, false);
-    truth.path.push_back({corners[i].x(), corners[i].y(), 0.0});
-  }
-  const bool stairs = o.stairs && venue.floors.size() >= 2;
-  if (stairs) {
-    // On to the NE corner (index 2 of either cycle), the annex, the flight.
-    const std::vector<Eigen::Vector2d> lead = LapCorners(venue, o.direction, 1);
-    for (int i = 1; i <= 2; ++i) {
-      path.Add(lead[i], f0, false);
-      truth.path.push_back({lead[i].x(), lead[i].y(), 0.0});
-    }
-    path.Add(venue.stairs_bottom, f0, false);
-    truth.path.push_back(
-        {venue.stairs_bottom.x(), venue.stairs_bottom.y(), 0.0});
-    path.Add(venue.stairs_top, f0 + 1, true);
-    truth.path.push_back({venue.stairs_top.x(), venue.stairs_top.y(), 1.0});
-    const Eigen::Vector2d exit(venue.centre_ne.x(), venue.stairs_top.y());
-    std::vector<Eigen::Vector2d> lap2 = {exit};
-    if (o.direction == Direction::kClockwise) {
-      lap2.insert(lap2.end(), {venue.centre_se, venue.centre_sw,
-                               venue.centre_nw, venue.centre_ne, exit});
-    } else {
-      lap2.insert(lap2.end(), {venue.centre_ne, venue.centre_nw,
-                               venue.centre_sw, venue.centre_se, exit});
-    }
-    for (const auto& p : lap2) {
-      path.Add(p, f0 + 1, false);
-      truth.path.push_back({p.x(), p.y(), 1.0});
-    }
-  }
-  truth.path_length_m = path.total();
+// The walk's random streams: one generator, drawn from in the original fixed order.
+struct WalkRandom {
+  explicit WalkRandom(uint64_t seed) : rng(seed) {}
+  double Range(double lo, double hi) { return lo + (hi - lo) * uni(rng); }
+  double Gauss() { return gauss(rng); }
 
-  // Steps.
-  const double t_walk0 = o.stand_before_s;
-  std::vector<Step> steps;
-  {
-    double s = 0, t = t_walk0;
-    while (s < path.total() - 1e-9) {
-      const bool on_stairs =
-          path.SegmentAt(std::min(s + 0.05, path.total())).stairs;
-      const double nominal =
-          on_stairs ? w.stairs_step_length_m : w.step_length_m;
-      double length =
-          nominal * (1 + w.step_jitter * std::clamp(gauss(rng), -3.0, 3.0));
-      double period =
-          (on_stairs ? 1.0 / (0.85 * w.cadence_hz) : 1.0 / w.cadence_hz) *
-          (1 + w.step_jitter * std::clamp(gauss(rng), -3.0, 3.0));
-      const double remaining = path.total() - s;
-      if (remaining - length < 0.3 * nominal) length = remaining;
-      steps.push_back({t, period, s, length, on_stairs});
-      s += length;
-      t += period;
-    }
-  }
-  const double t_walk1 =
-      steps.empty() ? t_walk0 : steps.back().t + steps.back().period;
-  const double t_end = t_walk1 + o.stand_after_s;
-  const int64_t t0_us = o.start_unix_ms * 1000;
-  auto to_us = [&](double t) {
+  std::mt19937_64 rng;
+  std::uniform_real_distribution<double> uni{0.0, 1.0};
+  std::normal_distribution<double> gauss{0.0, 1.0};
+};
+
+// Kinematic state at time t with the step index frozen at k (so that the
+// numerical derivatives see smooth functions).
+struct GaitState {
+  double s, phi, psi, env;
+  int k;  // -1 before the walk, steps.size() after it.
+};
+
+// Everything the sampler needs once the route and the steps are fixed.
+struct WalkModel {
+  const Path& path;
+  const std::vector<Step>& steps;
+  const WalkOptions& o;
+  const WalkerParams& w;
+  double t_walk0, t_walk1, t_end;
+  int64_t t0_us;
+  double floor_h;
+  Eigen::Matrix3d mount;
+  double hand_bob_phase;
+
+  // Seconds since the walk's time origin to Unix microseconds.
+  int64_t ToUs(double t) const {
     return t0_us + static_cast<int64_t>(std::llround(t * 1e6));
-  };
-  truth.walk_start_us = to_us(t_walk0);
-  truth.walk_end_us = to_us(t_walk1);
-  for (const Step& st : steps) {
-    StepEvent e;
-    e.t_us = to_us(st.t);
-    e.length = st.length;
-    const PathPoint p = path.At(st.s0, venue.options.floor_height_m);
-    e.xy = p.xy;
-    e.floor = p.floor;
-    e.on_stairs = st.stairs;
-    truth.steps.push_back(e);
-    if (st.stairs && truth.stairs_start_us == 0) truth.stairs_start_us = e.t_us;
-    if (st.stairs) truth.stairs_end_us = to_us(st.t + st.period);
   }
-
-  const double floor_h = venue.options.floor_height_m;
-  const double kHeadingBlend = 0.6;
-  const Eigen::Matrix3d mount =
-      o.placement == Placement::kStaticHand     ? MountHand()
-      : o.placement == Placement::kSwingingHand ? MountSwing()
-                                                : MountPocket();
-  const double hand_bob_phase = range(0, 2 * kPi);
-
-  // Kinematic state at time t with the step index frozen at k (so that the
-  // numerical derivatives see smooth functions).
-  struct State {
-    double s, phi, psi, env;
-    int k;  // -1 before the walk, steps.size() after it.
-  };
-  auto step_index = [&](double t) -> int {
+  // The index of the step under way at t (-1 before, steps.size() after).
+  int StepIndex(double t) const {
     if (steps.empty() || t < steps.front().t) return -1;
     if (t >= t_walk1) return static_cast<int>(steps.size());
     auto it = std::upper_bound(steps.begin(), steps.end(), t,
                                [](double v, const Step& s) { return v < s.t; });
     return static_cast<int>(it - steps.begin()) - 1;
-  };
-  auto state = [&](double t, int k) {
-    State st;
+  }
+  // The kinematic state at t with the step index frozen at k.
+  GaitState StateAt(double t, int k) const {
+    GaitState st;
     st.k = k;
     if (k < 0) {
       st.s = 0;
@@ -414,155 +330,307 @@ WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
     // Gait envelope: C2 ramps over the first and last 0.6 s of walking.
     st.env = Smoother((t - t_walk0) / 0.6) * Smoother((t_walk1 - t) / 0.6);
     return st;
-  };
-  // Phone position relative to the body's centre of mass (ENU, without the
-  // body's own translation) and orientation.
-  auto phone_pose = [&](double t, const State& st, Eigen::Vector3d* rel,
-                        Eigen::Quaterniond* q) {
-    const Eigen::Matrix3d rz = Rz(st.psi);
-    Eigen::Vector3d rb = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
-    switch (o.placement) {
-      case Placement::kStaticHand: {
-        const double bob =
-            0.03 * st.env * std::sin(2 * kPi * st.phi + hand_bob_phase);
-        rb = Eigen::Vector3d(
-            0.3, -0.1, 0.25 + 0.005 * st.env * std::sin(2 * kPi * st.phi));
-        r = Rz(st.psi + w.yaw_offset_rad) * mount * Rx(w.hand_pitch_rad + bob);
-        break;
-      }
-      case Placement::kSwingingHand: {
-        const double theta =
-            -w.arm_amplitude_rad * st.env * std::cos(kPi * st.phi);
-        const Eigen::Matrix3d arm = Ry(-theta);
-        rb = Eigen::Vector3d(0, -0.2, 0.4) +
-             arm * Eigen::Vector3d(0, 0, -w.arm_length_m);
-        r = rz * arm * mount;
-        break;
-      }
-      case Placement::kPocket: {
-        const double theta =
-            w.thigh_amplitude_rad * st.env * std::cos(kPi * st.phi);
-        const Eigen::Matrix3d thigh = Ry(-theta);
-        rb = Eigen::Vector3d(0, -0.1, -0.1) +
-             thigh * Eigen::Vector3d(0, 0, -0.2);
-        r = rz * thigh * mount;
-        break;
-      }
-    }
-    *rel = rz * rb;
-    *q = Canonical(Eigen::Quaterniond(r));
-  };
+  }
+  void PhonePose(const GaitState& st, Eigen::Vector3d* rel, Eigen::Quaterniond* q) const;
+  Eigen::Vector3d BodyAcceleration(double t, const GaitState& st) const;
+};
 
-  const double dt = 1.0 / o.sample_rate_hz;
-  const int n = static_cast<int>(std::floor(t_end / dt)) + 1;
-  truth.samples.reserve(n);
+// Phone position relative to the body's centre of mass (ENU, without the
+// body's own translation) and orientation.
+void WalkModel::PhonePose(const GaitState& st, Eigen::Vector3d* rel,
+                          Eigen::Quaterniond* q) const {
+  const Eigen::Matrix3d rz = Rz(st.psi);
+  Eigen::Vector3d rb = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  switch (o.placement) {
+    case Placement::kStaticHand: {
+      const double bob =
+          0.03 * st.env * std::sin(2 * kPi * st.phi + hand_bob_phase);
+      rb = Eigen::Vector3d(
+          0.3, -0.1, 0.25 + 0.005 * st.env * std::sin(2 * kPi * st.phi));
+      r = Rz(st.psi + w.yaw_offset_rad) * mount * Rx(w.hand_pitch_rad + bob);
+      break;
+    }
+    case Placement::kSwingingHand: {
+      const double theta =
+          -w.arm_amplitude_rad * st.env * std::cos(kPi * st.phi);
+      const Eigen::Matrix3d arm = Ry(-theta);
+      rb = Eigen::Vector3d(0, -0.2, 0.4) +
+           arm * Eigen::Vector3d(0, 0, -w.arm_length_m);
+      r = rz * arm * mount;
+      break;
+    }
+    case Placement::kPocket: {
+      const double theta =
+          w.thigh_amplitude_rad * st.env * std::cos(kPi * st.phi);
+      const Eigen::Matrix3d thigh = Ry(-theta);
+      rb = Eigen::Vector3d(0, -0.1, -0.1) +
+           thigh * Eigen::Vector3d(0, 0, -0.2);
+      r = rz * thigh * mount;
+      break;
+    }
+  }
+  *rel = rz * rb;
+  *q = Canonical(Eigen::Quaterniond(r));
+}
+
+// Body acceleration (ENU) from the gait model at t in state st (zero outside the steps).
+Eigen::Vector3d WalkModel::BodyAcceleration(double t, const GaitState& st) const {
+  const int k = st.k;
+  Eigen::Vector3d a_body = Eigen::Vector3d::Zero();
+  if (k >= 0 && k < static_cast<int>(steps.size())) {
+    const Step& sp = steps[k];
+    const double tau = t - sp.t;
+    const double u = tau / sp.period;
+    // The swinging arm damps the body's vertical bounce at the hand.
+    const double stairs_gain =
+        (sp.stairs ? 1.3 : 1.0) *
+        (o.placement == Placement::kSwingingHand ? 0.25 : 1.0);
+    const double af = -w.forward_amplitude * st.env * std::sin(2 * kPi * u);
+    double av =
+        w.vertical_amplitude * stairs_gain * st.env * std::cos(2 * kPi * u);
+    auto spike = [](double x, double c, double sigma) {
+      const double z = (x - c) / sigma;
+      return std::exp(-0.5 * z * z);
+    };
+    const double kRoot2Pi = std::sqrt(2 * kPi);
+    double area = 0;
+    if (o.placement == Placement::kSwingingHand) {
+      const double a = 0.075 * w.impact_amplitude, sig = 0.05;
+      av += a * spike(tau, 0.12, sig);
+      area = a * sig * kRoot2Pi;
+    } else {
+      const double a = w.impact_amplitude *
+                       (o.placement == Placement::kPocket ? 1.2 : 1.0);
+      const double sig = 0.015;
+      av += a * spike(tau, 0.05, sig) +
+            0.8 * a * spike(tau, 0.05 + w.toe_heel_gap_s, sig);
+      area = 1.8 * a * sig * kRoot2Pi;
+    }
+    av -= area / sp.period;
+    const double al = w.lateral_amplitude * st.env * std::sin(kPi * st.phi);
+    // Centripetal in turns: v * dpsi/dt to the left.
+    const double v = sp.length / sp.period;
+    const double dpsi = (path.Heading(st.s + v * kDiffH, kHeadingBlend) -
+                         path.Heading(st.s - v * kDiffH, kHeadingBlend)) /
+                        (2 * kDiffH);
+    const Eigen::Vector3d fwd(std::cos(st.psi), std::sin(st.psi), 0);
+    const Eigen::Vector3d left(-std::sin(st.psi), std::cos(st.psi), 0);
+    a_body = af * fwd + (al + v * dpsi) * left + Eigen::Vector3d(0, 0, av);
+  }
+  return a_body;
+}
+
+// Draws the per-walker parameters into *w, every value always (so forcing one
+// option does not shift the others' random streams).
+void DrawWalkerParams(const WalkOptions& o, WalkRandom* rnd, WalkerParams* w) {
+  const double drawn_length = rnd->Range(0.55, 0.75);
+  const double drawn_cadence = rnd->Range(1.6, 2.1);
+  w->step_length_m = o.step_length_m > 0 ? o.step_length_m : drawn_length;
+  w->cadence_hz = o.cadence_hz > 0 ? o.cadence_hz : drawn_cadence;
+  w->yaw_offset_rad = rnd->Range(-0.25, 0.25);
+  w->hand_pitch_rad = rnd->Range(0.25, 0.6);
+  w->arm_amplitude_rad = rnd->Range(0.42, 0.7);
+  w->thigh_amplitude_rad = rnd->Range(0.3, 0.45);
+  w->arm_length_m = rnd->Range(0.55, 0.7);
+  w->forward_amplitude = rnd->Range(1.0, 1.6);
+  w->vertical_amplitude = rnd->Range(2.4, 4.0);
+  w->lateral_amplitude = rnd->Range(0.25, 0.45);
+  w->impact_amplitude = rnd->Range(6.0, 10.0);
+  w->toe_heel_gap_s = rnd->Range(0.07, 0.1);
+  w->stairs_step_length_m = rnd->Range(0.28, 0.32);
+}
+
+// The route: the laps, then (with stairs) the annex, the flight and a lap upstairs; its
+// vertices go to truth->path.
+Path BuildRoute(const Venue& venue, const WalkOptions& o, WalkTruth* truth) {
+  Path path;
+  const int f0 = 0;
+  std::vector<Eigen::Vector2d> corners = LapCorners(venue, o.direction, o.laps);
+  path.Start(corners.front(), f0);
+  truth->path.push_back({corners.front().x(), corners.front().y(), 0.0});
+  for (size_t i = 1; i < corners.size(); ++i) {
+    path.Add(corners[i], f0, false);
+    truth->path.push_back({corners[i].x(), corners[i].y(), 0.0});
+  }
+  const bool stairs = o.stairs && venue.floors.size() >= 2;
+  if (stairs) {
+    // On to the NE corner (index 2 of either cycle), the annex, the flight.
+    const std::vector<Eigen::Vector2d> lead = LapCorners(venue, o.direction, 1);
+    for (int i = 1; i <= 2; ++i) {
+      path.Add(lead[i], f0, false);
+      truth->path.push_back({lead[i].x(), lead[i].y(), 0.0});
+    }
+    path.Add(venue.stairs_bottom, f0, false);
+    truth->path.push_back(
+        {venue.stairs_bottom.x(), venue.stairs_bottom.y(), 0.0});
+    path.Add(venue.stairs_top, f0 + 1, true);
+    truth->path.push_back({venue.stairs_top.x(), venue.stairs_top.y(), 1.0});
+    const Eigen::Vector2d exit(venue.centre_ne.x(), venue.stairs_top.y());
+    std::vector<Eigen::Vector2d> lap2 = {exit};
+    if (o.direction == Direction::kClockwise) {
+      lap2.insert(lap2.end(), {venue.centre_se, venue.centre_sw,
+                               venue.centre_nw, venue.centre_ne, exit});
+    } else {
+      lap2.insert(lap2.end(), {venue.centre_ne, venue.centre_nw,
+                               venue.centre_sw, venue.centre_se, exit});
+    }
+    for (const auto& p : lap2) {
+      path.Add(p, f0 + 1, false);
+      truth->path.push_back({p.x(), p.y(), 1.0});
+    }
+  }
+  return path;
+}
+
+// Plans the steps along the whole path from t_walk0, drawing each step's length and period.
+std::vector<Step> PlanSteps(const Path& path, const WalkerParams& w, double t_walk0,
+                            WalkRandom* rnd) {
+  std::vector<Step> steps;
+  double s = 0, t = t_walk0;
+  while (s < path.total() - 1e-9) {
+    const bool on_stairs =
+        path.SegmentAt(std::min(s + 0.05, path.total())).stairs;
+    const double nominal =
+        on_stairs ? w.stairs_step_length_m : w.step_length_m;
+    double length =
+        nominal * (1 + w.step_jitter * std::clamp(rnd->Gauss(), -3.0, 3.0));
+    double period =
+        (on_stairs ? 1.0 / (0.85 * w.cadence_hz) : 1.0 / w.cadence_hz) *
+        (1 + w.step_jitter * std::clamp(rnd->Gauss(), -3.0, 3.0));
+    const double remaining = path.total() - s;
+    if (remaining - length < 0.3 * nominal) length = remaining;
+    steps.push_back({t, period, s, length, on_stairs});
+    s += length;
+    t += period;
+  }
+  return steps;
+}
+
+// Records the walk's and the stairs' times and one StepEvent per step into *truth.
+void RecordSteps(const WalkModel& wm, WalkTruth* truth) {
+  truth->walk_start_us = wm.ToUs(wm.t_walk0);
+  truth->walk_end_us = wm.ToUs(wm.t_walk1);
+  for (const Step& st : wm.steps) {
+    StepEvent e;
+    e.t_us = wm.ToUs(st.t);
+    e.length = st.length;
+    const PathPoint p = wm.path.At(st.s0, wm.floor_h);
+    e.xy = p.xy;
+    e.floor = p.floor;
+    e.on_stairs = st.stairs;
+    truth->steps.push_back(e);
+    if (st.stairs && truth->stairs_start_us == 0) truth->stairs_start_us = e.t_us;
+    if (st.stairs) truth->stairs_end_us = wm.ToUs(st.t + st.period);
+  }
+}
+
+// Samples the truth at the sample rate from time 0 to t_end into truth->samples.
+void SampleWalk(const WalkModel& wm, WalkTruth* truth) {
+  const std::vector<Step>& steps = wm.steps;
+  const double dt = 1.0 / wm.o.sample_rate_hz;
+  const int n = static_cast<int>(std::floor(wm.t_end / dt)) + 1;
+  truth->samples.reserve(n);
   size_t next_step = 0;
   for (int i = 0; i < n; ++i) {
     const double t = i * dt;
-    const int k = step_index(t);
-    const State st = state(t, k);
+    const int k = wm.StepIndex(t);
+    const GaitState st = wm.StateAt(t, k);
     MotionSample m;
-    m.t_us = to_us(t);
-    const PathPoint pp = path.At(st.s, floor_h);
+    m.t_us = wm.ToUs(t);
+    const PathPoint pp = wm.path.At(st.s, wm.floor_h);
     m.position = Eigen::Vector3d(pp.xy.x(), pp.xy.y(), pp.z);
     m.floor = pp.floor;
     m.heading = WrapPi(st.psi);
     m.on_stairs =
         k >= 0 && k < static_cast<int>(steps.size()) && steps[k].stairs;
-    m.walking = t >= t_walk0 && t < t_walk1;
+    m.walking = t >= wm.t_walk0 && t < wm.t_walk1;
     while (next_step < steps.size() && steps[next_step].t <= t) {
       // A strike in (t - dt, t].
       if (steps[next_step].t > t - dt) m.step = true;
       ++next_step;
     }
 
-    // Body acceleration (ENU) from the gait model.
-    Eigen::Vector3d a_body = Eigen::Vector3d::Zero();
-    if (k >= 0 && k < static_cast<int>(steps.size())) {
-      const Step& sp = steps[k];
-      const double tau = t - sp.t;
-      const double u = tau / sp.period;
-      // The swinging arm damps the body's vertical bounce at the hand.
-      const double stairs_gain =
-          (sp.stairs ? 1.3 : 1.0) *
-          (o.placement == Placement::kSwingingHand ? 0.25 : 1.0);
-      const double af = -w.forward_amplitude * st.env * std::sin(2 * kPi * u);
-      double av =
-          w.vertical_amplitude * stairs_gain * st.env * std::cos(2 * kPi * u);
-      auto spike = [](double x, double c, double sigma) {
-        const double z = (x - c) / sigma;
-        return std::exp(-0.5 * z * z);
-      };
-      const double kRoot2Pi = std::sqrt(2 * kPi);
-      double area = 0;
-      if (o.placement == Placement::kSwingingHand) {
-        const double a = 0.075 * w.impact_amplitude, sig = 0.05;
-        av += a * spike(tau, 0.12, sig);
-        area = a * sig * kRoot2Pi;
-      } else {
-        const double a = w.impact_amplitude *
-                         (o.placement == Placement::kPocket ? 1.2 : 1.0);
-        const double sig = 0.015;
-        av += a * spike(tau, 0.05, sig) +
-              0.8 * a * spike(tau, 0.05 + w.toe_heel_gap_s, sig);
-        area = 1.8 * a * sig * kRoot2Pi;
-      }
-      av -= area / sp.period;
-      const double al = w.lateral_amplitude * st.env * std::sin(kPi * st.phi);
-      // Centripetal in turns: v * dpsi/dt to the left.
-      const double v = sp.length / sp.period;
-      const double dpsi = (path.Heading(st.s + v * kDiffH, kHeadingBlend) -
-                           path.Heading(st.s - v * kDiffH, kHeadingBlend)) /
-                          (2 * kDiffH);
-      const Eigen::Vector3d fwd(std::cos(st.psi), std::sin(st.psi), 0);
-      const Eigen::Vector3d left(-std::sin(st.psi), std::cos(st.psi), 0);
-      a_body = af * fwd + (al + v * dpsi) * left + Eigen::Vector3d(0, 0, av);
-    }
+    const Eigen::Vector3d a_body = wm.BodyAcceleration(t, st);
     // Phone relative motion, by central differences with k frozen.
     Eigen::Vector3d rel_m, rel_0, rel_p;
     Eigen::Quaterniond q_m, q_0, q_p;
-    phone_pose(t - kDiffH, state(t - kDiffH, k), &rel_m, &q_m);
-    phone_pose(t, st, &rel_0, &q_0);
-    phone_pose(t + kDiffH, state(t + kDiffH, k), &rel_p, &q_p);
+    wm.PhonePose(wm.StateAt(t - kDiffH, k), &rel_m, &q_m);
+    wm.PhonePose(st, &rel_0, &q_0);
+    wm.PhonePose(wm.StateAt(t + kDiffH, k), &rel_p, &q_p);
     const Eigen::Vector3d a_rel =
         (rel_p - 2 * rel_0 + rel_m) / (kDiffH * kDiffH);
     const Eigen::Vector3d a = a_body + a_rel;
     m.phone_to_enu = q_0;
-    m.specific_force = q_0.conjugate() * (a + Eigen::Vector3d(0, 0, o.gravity));
+    m.specific_force = q_0.conjugate() * (a + Eigen::Vector3d(0, 0, wm.o.gravity));
     m.angular_velocity = AngularVelocity(q_m, q_p, 2 * kDiffH);
-    truth.samples.push_back(m);
+    truth->samples.push_back(m);
   }
+}
 
-  // Waypoints: the start, every corner passed, every waypoint_interval_s,
-  // the end.
+// Waypoints: the start, every corner passed, every waypoint_interval_s, the end.
+void AddWaypoints(const WalkModel& wm, WalkTruth* truth) {
   auto time_at_s = [&](double s) {
-    for (const Step& sp : steps) {
+    for (const Step& sp : wm.steps) {
       if (s <= sp.s0 + sp.length + 1e-9) {
         return sp.t + sp.period * std::clamp((s - sp.s0) / sp.length, 0.0, 1.0);
       }
     }
-    return t_walk1;
+    return wm.t_walk1;
   };
   std::vector<std::pair<double, double>> marks;  // (t, s).
   marks.push_back({0.0, 0.0});
-  for (const Segment& g : path.segments())
+  for (const Segment& g : wm.path.segments())
     marks.push_back({time_at_s(g.s0), g.s0});
-  marks.push_back({t_walk1, path.total()});
-  for (double t = t_walk0 + o.waypoint_interval_s; t < t_walk1;
-       t += o.waypoint_interval_s) {
-    const int k = step_index(t);
-    marks.push_back({t, state(t, k).s});
+  marks.push_back({wm.t_walk1, wm.path.total()});
+  for (double t = wm.t_walk0 + wm.o.waypoint_interval_s; t < wm.t_walk1;
+       t += wm.o.waypoint_interval_s) {
+    const int k = wm.StepIndex(t);
+    marks.push_back({t, wm.StateAt(t, k).s});
   }
-  marks.push_back({t_end, path.total()});
+  marks.push_back({wm.t_end, wm.path.total()});
   std::sort(marks.begin(), marks.end());
   double last_t = -1;
   for (const auto& [t, s] : marks) {
     if (t - last_t < 0.5) continue;  // No near-duplicates.
     last_t = t;
-    const PathPoint p = path.At(s, floor_h);
-    truth.waypoints.push_back({to_us(t), p.xy, p.floor});
+    const PathPoint p = wm.path.At(s, wm.floor_h);
+    truth->waypoints.push_back({wm.ToUs(t), p.xy, p.floor});
   }
+}
+
+}  // namespace
+
+WalkTruth SimulateWalk(const Venue& venue, const WalkOptions& o) {
+  WalkTruth truth;
+  truth.options = o;
+  WalkRandom rnd(o.seed);
+  DrawWalkerParams(o, &rnd, &truth.params);
+  const Path path = BuildRoute(venue, o, &truth);
+  truth.path_length_m = path.total();
+  const double t_walk0 = o.stand_before_s;
+  const std::vector<Step> steps = PlanSteps(path, truth.params, t_walk0, &rnd);
+  const double t_walk1 =
+      steps.empty() ? t_walk0 : steps.back().t + steps.back().period;
+  const Eigen::Matrix3d mount =
+      o.placement == Placement::kStaticHand     ? MountHand()
+      : o.placement == Placement::kSwingingHand ? MountSwing()
+                                                : MountPocket();
+  const double hand_bob_phase = rnd.Range(0, 2 * kPi);
+  const WalkModel wm{path,
+                     steps,
+                     o,
+                     truth.params,
+                     t_walk0,
+                     t_walk1,
+                     t_walk1 + o.stand_after_s,
+                     o.start_unix_ms * 1000,
+                     venue.options.floor_height_m,
+                     mount,
+                     hand_bob_phase};
+  RecordSteps(wm, &truth);
+  SampleWalk(wm, &truth);
+  AddWaypoints(wm, &truth);
   return truth;
 }
 

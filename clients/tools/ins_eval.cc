@@ -49,16 +49,19 @@ double AngleDiffDeg(double a, double b, double period) {
   return std::min(d, period - d);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line.
+struct EvalArgs {
   std::string split, role, steps_out;
   double min_segment = 3.0;
   xins::engine::InsPipelineOptions options;  // --weinberg-*: the step-length model (steps.h)
   std::vector<std::string> traces;
-  auto& length = options.steps.length;
+};
+
+// Parses the flags into *args; false (after printing why) when they are bad (exit code 2).
+bool ParseArgs(int argc, char** argv, EvalArgs* args) {
+  auto& length = args->options.steps.length;
   const std::pair<const char*, double*> numbers[] = {
-      {"--min-segment-m", &min_segment},
+      {"--min-segment-m", &args->min_segment},
       {"--weinberg-k", &length.weinberg_k},
       {"--weinberg-intercept", &length.weinberg_intercept_m},
       {"--weinberg-cadence", &length.weinberg_cadence_m_s}};
@@ -72,123 +75,148 @@ int main(int argc, char** argv) {
       if (!absl::SimpleAtod(argv[++i], number) || !std::isfinite(*number)) {
         std::fprintf(stderr, "xins-ins-eval: %s needs a number, not '%s'\n", a.c_str(),
                      argv[i]);
-        return 2;
+        return false;
       }
-    } else if (a == "--split" && i + 1 < argc) split = argv[++i];
-    else if (a == "--role" && i + 1 < argc) role = argv[++i];
-    else if (a == "--steps-out" && i + 1 < argc) steps_out = argv[++i];
+    } else if (a == "--split" && i + 1 < argc) args->split = argv[++i];
+    else if (a == "--role" && i + 1 < argc) args->role = argv[++i];
+    else if (a == "--steps-out" && i + 1 < argc) args->steps_out = argv[++i];
     else if (a.rfind("--", 0) == 0) {
       std::fprintf(stderr,
                    "usage: xins-ins-eval [--split FILE --role ROLE] [--min-segment-m M] "
                    "[--weinberg-k K] [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] "
                    "[--steps-out FILE] [TRACE...]\n");
-      return 2;
+      return false;
     } else {
-      traces.push_back(a);
+      args->traces.push_back(a);
     }
   }
-  if (!role.empty() && split.empty()) {
-    std::fprintf(stderr, "xins-ins-eval: --role %s needs --split FILE\n", role.c_str());
-    return 2;
+  if (!args->role.empty() && args->split.empty()) {
+    std::fprintf(stderr, "xins-ins-eval: --role %s needs --split FILE\n", args->role.c_str());
+    return false;
   }
-  if (traces.empty() && split.empty()) {
+  if (args->traces.empty() && args->split.empty()) {
     std::fprintf(stderr,
                  "xins-ins-eval: no TRACE given: list the trace files, or give --split (its "
                  "traces are then read from beside it, SPLIT_DIR/site/floor/traces/ID.txt.gz)\n");
-    return 2;
+    return false;
   }
-  // With --split, only the traces it lists (of --role, when given); with no TRACE, all of those.
-  std::map<std::string, std::string> allowed;
-  if (!split.empty()) {
-    auto listed = xins::client::ReadSplitTraces(split, role);
-    if (!listed.ok()) {
-      std::fprintf(stderr, "xins-ins-eval: %s\n",
-                   std::string(listed.status().message()).c_str());
-      return 2;
-    }
-    allowed = *std::move(listed);
-    if (traces.empty()) {
-      for (const auto& [id, path] : allowed) traces.push_back(path);
-    }
+  return true;
+}
+
+// With --split, the traces it lists (of --role, when given) into *allowed, and all of those
+// into args->traces when no TRACE was given; false (after printing why) when it cannot be read.
+bool ReadAllowed(EvalArgs* args, std::map<std::string, std::string>* allowed) {
+  if (args->split.empty()) return true;
+  auto listed = xins::client::ReadSplitTraces(args->split, args->role);
+  if (!listed.ok()) {
+    std::fprintf(stderr, "xins-ins-eval: %s\n",
+                 std::string(listed.status().message()).c_str());
+    return false;
   }
+  *allowed = *std::move(listed);
+  if (args->traces.empty()) {
+    for (const auto& [id, path] : *allowed) args->traces.push_back(path);
+  }
+  return true;
+}
+
+// The figures collected over the traces (segment ones over segments of at least min_segment).
+struct Figures {
   std::vector<double> dist_err, dist_ratio, vem_err, yaw_err, rv_angle, peak_to_peak, cadence;
   std::vector<double> trace_err, trace_ratio;
-  std::FILE* steps_file = nullptr;
-  if (!steps_out.empty() && (steps_file = std::fopen(steps_out.c_str(), "w")) == nullptr) {
-    std::fprintf(stderr, "xins-ins-eval: cannot write %s\n", steps_out.c_str());
-    return 2;
+  int used = 0;  // traces evaluated
+};
+
+// Writes the steps between the first and the last waypoint as --steps-out JSON lines.
+void WriteSteps(std::FILE* steps_file, const std::string& id,
+                const std::vector<xins::client::TraceWaypoint>& w,
+                const std::vector<xins::engine::InsStep>& steps) {
+  for (const auto& s : steps) {
+    if (s.t_us <= w.front().t_ms * 1000 || s.t_us > w.back().t_ms * 1000) continue;
+    std::fprintf(steps_file,
+                 "{\"trace\":\"%s\",\"t_ms\":%lld,\"length_m\":%.4f,"
+                 "\"peak_to_peak_mps2\":%.4f,\"cadence_hz\":%.4f}\n",
+                 id.c_str(), static_cast<long long>(s.t_us / 1000), s.length_m,
+                 s.detail.peak_to_peak_mps2, s.cadence_hz);
   }
-  int used = 0;
-  for (const std::string& path : traces) {
-    if (!split.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
-    auto trace = xins::client::ReadTrace(path);
-    if (!trace.ok()) {
-      std::fprintf(stderr, "xins-ins-eval: skipped %s: %s\n", path.c_str(),
-                   std::string(trace.status().message()).c_str());
-      continue;
-    }
-    if (trace->waypoints.size() < 2) continue;
-    ++used;
-    xins::engine::InsPipeline ins(options);
-    xins::client::RunInsOnTrace(*trace, &ins);
-    xins::engine::InsOutput out;
-    ins.TakeOutput(&out);
-    for (const auto& s : out.steps) {
-      peak_to_peak.push_back(s.detail.peak_to_peak_mps2);
-      if (s.cadence_hz > 0) cadence.push_back(s.cadence_hz);
-    }
-    if (ins.stats().rotation_vector_compared > 0) rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
-    const auto& w = trace->waypoints;
-    if (steps_file != nullptr) {
-      const std::string id = xins::client::TraceIdFromPath(path);
-      for (const auto& s : out.steps) {
-        if (s.t_us <= w.front().t_ms * 1000 || s.t_us > w.back().t_ms * 1000) continue;
-        std::fprintf(steps_file,
-                     "{\"trace\":\"%s\",\"t_ms\":%lld,\"length_m\":%.4f,"
-                     "\"peak_to_peak_mps2\":%.4f,\"cadence_hz\":%.4f}\n",
-                     id.c_str(), static_cast<long long>(s.t_us / 1000), s.length_m,
-                     s.detail.peak_to_peak_mps2, s.cadence_hz);
+}
+
+// Scores each segment between consecutive waypoints into *fig (those of at least
+// min_segment) and sums all segments' lengths into *path_m and their steps' into *walked_m.
+void ScoreSegments(const std::vector<xins::client::TraceWaypoint>& w,
+                   const std::vector<xins::engine::InsStep>& steps, double min_segment,
+                   Figures* fig, double* path_m, double* walked_m) {
+  for (size_t k = 1; k < w.size(); ++k) {
+    const double dx = w[k].x - w[k - 1].x, dy = w[k].y - w[k - 1].y;
+    const double len = std::hypot(dx, dy);
+    double steps_len = 0, ve = 0, vn = 0, ye = 0, yn = 0;
+    int vem_n = 0, yaw_n = 0;
+    for (const auto& s : steps) {
+      if (s.t_us <= w[k - 1].t_ms * 1000 || s.t_us > w[k].t_ms * 1000) continue;
+      steps_len += s.length_m;
+      if (s.vem_valid) {  // axial mean: double the angle
+        const double a = 2 * s.vem_heading_deg[0] * kPi / 180;
+        ve += std::sin(a), vn += std::cos(a), ++vem_n;
+      }
+      if (s.attitude_yaw_valid) {
+        const double a = s.attitude_yaw_deg * kPi / 180;
+        ye += std::sin(a), yn += std::cos(a), ++yaw_n;
       }
     }
-    // The trace's path and steps are the sums over all its segments; the segment figures use
-    // those of at least min_segment only.
-    double path_m = 0, walked_m = 0;
-    for (size_t k = 1; k < w.size(); ++k) {
-      const double dx = w[k].x - w[k - 1].x, dy = w[k].y - w[k - 1].y;
-      const double len = std::hypot(dx, dy);
-      double steps_len = 0, ve = 0, vn = 0, ye = 0, yn = 0;
-      int vem_n = 0, yaw_n = 0;
-      for (const auto& s : out.steps) {
-        if (s.t_us <= w[k - 1].t_ms * 1000 || s.t_us > w[k].t_ms * 1000) continue;
-        steps_len += s.length_m;
-        if (s.vem_valid) {  // axial mean: double the angle
-          const double a = 2 * s.vem_heading_deg[0] * kPi / 180;
-          ve += std::sin(a), vn += std::cos(a), ++vem_n;
-        }
-        if (s.attitude_yaw_valid) {
-          const double a = s.attitude_yaw_deg * kPi / 180;
-          ye += std::sin(a), yn += std::cos(a), ++yaw_n;
-        }
-      }
-      path_m += len;
-      walked_m += steps_len;
-      if (len < min_segment) continue;
-      const double bearing = std::fmod(std::atan2(dx, dy) * 180 / kPi + 360, 360);
-      dist_err.push_back(std::fabs(steps_len - len) / len);
-      dist_ratio.push_back(steps_len / len);
-      if (vem_n) vem_err.push_back(AngleDiffDeg(std::atan2(ve, vn) * 90 / kPi, bearing, 180));
-      if (yaw_n) yaw_err.push_back(AngleDiffDeg(std::atan2(ye, yn) * 180 / kPi, bearing, 360));
-    }
-    if (path_m >= min_segment) {
-      trace_err.push_back(std::fabs(walked_m - path_m) / path_m);
-      trace_ratio.push_back(walked_m / path_m);
-      std::printf("{\"trace\":\"%s\",\"waypoints\":%zu,\"path_m\":%.2f,\"steps_m\":%.2f,"
-                  "\"step_distance_error\":%.3f}\n",
-                  xins::client::TraceIdFromPath(path).c_str(), w.size(), path_m, walked_m,
-                  trace_err.back());
-    }
+    *path_m += len;
+    *walked_m += steps_len;
+    if (len < min_segment) continue;
+    const double bearing = std::fmod(std::atan2(dx, dy) * 180 / kPi + 360, 360);
+    fig->dist_err.push_back(std::fabs(steps_len - len) / len);
+    fig->dist_ratio.push_back(steps_len / len);
+    if (vem_n) fig->vem_err.push_back(AngleDiffDeg(std::atan2(ve, vn) * 90 / kPi, bearing, 180));
+    if (yaw_n) fig->yaw_err.push_back(AngleDiffDeg(std::atan2(ye, yn) * 180 / kPi, bearing, 360));
   }
-  if (steps_file != nullptr) std::fclose(steps_file);
+}
+
+// Runs the INS on one trace (skipped, with a warning, when it cannot be read; silently when it
+// has fewer than two waypoints), adds its figures to *fig and prints its JSON line.
+void EvaluateTrace(const EvalArgs& args, const std::string& path, std::FILE* steps_file,
+                   Figures* fig) {
+  auto trace = xins::client::ReadTrace(path);
+  if (!trace.ok()) {
+    std::fprintf(stderr, "xins-ins-eval: skipped %s: %s\n", path.c_str(),
+                 std::string(trace.status().message()).c_str());
+    return;
+  }
+  if (trace->waypoints.size() < 2) return;
+  ++fig->used;
+  xins::engine::InsPipeline ins(args.options);
+  xins::client::RunInsOnTrace(*trace, &ins);
+  xins::engine::InsOutput out;
+  ins.TakeOutput(&out);
+  for (const auto& s : out.steps) {
+    fig->peak_to_peak.push_back(s.detail.peak_to_peak_mps2);
+    if (s.cadence_hz > 0) fig->cadence.push_back(s.cadence_hz);
+  }
+  if (ins.stats().rotation_vector_compared > 0) {
+    fig->rv_angle.push_back(ins.stats().rotation_vector_mean_angle_deg);
+  }
+  const auto& w = trace->waypoints;
+  if (steps_file != nullptr) {
+    WriteSteps(steps_file, xins::client::TraceIdFromPath(path), w, out.steps);
+  }
+  // The trace's path and steps are the sums over all its segments; the segment figures use
+  // those of at least min_segment only.
+  double path_m = 0, walked_m = 0;
+  ScoreSegments(w, out.steps, args.min_segment, fig, &path_m, &walked_m);
+  if (path_m >= args.min_segment) {
+    fig->trace_err.push_back(std::fabs(walked_m - path_m) / path_m);
+    fig->trace_ratio.push_back(walked_m / path_m);
+    std::printf("{\"trace\":\"%s\",\"waypoints\":%zu,\"path_m\":%.2f,\"steps_m\":%.2f,"
+                "\"step_distance_error\":%.3f}\n",
+                xins::client::TraceIdFromPath(path).c_str(), w.size(), path_m, walked_m,
+                fig->trace_err.back());
+  }
+}
+
+// Prints the summary line: the medians over traces and over segments.
+void PrintSummary(const Figures& fig) {
   // A median of nothing (no trace, no segment) is null, not NaN: the line stays JSON.
   auto num = [](double v, int digits) {
     if (!std::isfinite(v)) return std::string("null");
@@ -203,10 +231,33 @@ int main(int argc, char** argv) {
       "\"median_vem_heading_error_deg_mod180\":%s,\"median_attitude_yaw_error_deg\":%s,"
       "\"median_rotation_vector_angle_deg\":%s,\"median_step_peak_to_peak_mps2\":%s,"
       "\"median_cadence_hz\":%s}\n",
-      used, num(Median(trace_err), 3).c_str(), num(Median(trace_ratio), 3).c_str(),
-      dist_err.size(), num(Median(dist_err), 3).c_str(), num(Median(dist_ratio), 3).c_str(),
-      num(Median(vem_err), 1).c_str(), num(Median(yaw_err), 1).c_str(),
-      num(Median(rv_angle), 1).c_str(), num(Median(peak_to_peak), 2).c_str(),
-      num(Median(cadence), 2).c_str());
-  return used > 0 ? 0 : 1;
+      fig.used, num(Median(fig.trace_err), 3).c_str(), num(Median(fig.trace_ratio), 3).c_str(),
+      fig.dist_err.size(), num(Median(fig.dist_err), 3).c_str(),
+      num(Median(fig.dist_ratio), 3).c_str(), num(Median(fig.vem_err), 1).c_str(),
+      num(Median(fig.yaw_err), 1).c_str(), num(Median(fig.rv_angle), 1).c_str(),
+      num(Median(fig.peak_to_peak), 2).c_str(), num(Median(fig.cadence), 2).c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  EvalArgs args;
+  if (!ParseArgs(argc, argv, &args)) return 2;
+  // With --split, only the traces it lists (of --role, when given); with no TRACE, all of those.
+  std::map<std::string, std::string> allowed;
+  if (!ReadAllowed(&args, &allowed)) return 2;
+  std::FILE* steps_file = nullptr;
+  if (!args.steps_out.empty() &&
+      (steps_file = std::fopen(args.steps_out.c_str(), "w")) == nullptr) {
+    std::fprintf(stderr, "xins-ins-eval: cannot write %s\n", args.steps_out.c_str());
+    return 2;
+  }
+  Figures fig;
+  for (const std::string& path : args.traces) {
+    if (!args.split.empty() && !allowed.count(xins::client::TraceIdFromPath(path))) continue;
+    EvaluateTrace(args, path, steps_file, &fig);
+  }
+  if (steps_file != nullptr) std::fclose(steps_file);
+  PrintSummary(fig);
+  return fig.used > 0 ? 0 : 1;
 }

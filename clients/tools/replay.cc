@@ -463,27 +463,27 @@ std::string StatusText(const grpc::Status& st) {
                       ": ", st.error_message());
 }
 
-// `deadline`: with --duration, the session stops sending there (and half-closes). `copy`:
-// how many sessions of this trace started before; each copy is another phone (device id
-// "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
-SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy,
-                        SourceCache* sources, const std::shared_ptr<grpc::Channel>& channel,
-                        Output* out, Output* smoothed_out, Output* latency_log, Plotter* plotter,
-                        std::atomic<int64_t>* batches_counter,
-                        std::optional<Clock::time_point> deadline) {
-  SessionResult r;
-  auto loaded = sources->Get(flags, path);
-  if (!loaded.ok()) {
-    r.trace_id = xc::TraceIdFromPath(path);
-    r.error = std::string(loaded.status().message());
-    return r;
-  }
-  const Source& src = **loaded;
-  r.trace_id = src.id;
-  v1::TrackStart start = src.start;
-  if (copy > 0) start.set_device_id(absl::StrCat(start.device_id(), "-", copy));
+// What every session of a run shares: the flags, the sources, the channel and the outputs.
+struct ReplayContext {
+  const Flags& flags;
+  SourceCache* sources;
+  std::shared_ptr<grpc::Channel> channel;
+  Output* out;
+  Output* smoothed_out;
+  Output* latency_log;
+  Plotter* plotter;  // null without --plot
+  std::atomic<int64_t>* batches_counter;
+  // With --duration, each session stops sending there (and half-closes).
+  std::optional<Clock::time_point> deadline;
+};
 
-  std::mutex mu;
+// One session's state, shared by its callbacks (on gRPC's threads) and its sending loop.
+struct SessionState {
+  SessionState(const ReplayContext& c, SessionResult* result) : ctx(c), r(result) {}
+
+  const ReplayContext& ctx;
+  SessionResult* const r;
+  std::mutex mu;  // guards sent_at, estimates, plot_samples, answered_seq, r->latencies_ms
   std::map<uint64_t, Clock::time_point> sent_at;
   std::vector<xc::TimedEstimate> estimates;
   std::vector<PlotSample> plot_samples;
@@ -491,61 +491,71 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
   // The newest batch an estimate answered (-1: none yet), for --obey-scan-hints.
   int64_t answered_seq = -1;
   std::condition_variable answered;
-  xc::TrackClient::Callbacks callbacks;
-  callbacks.on_smoothed = [&](const v1::TrackSmoothed& smoothed) {
-    if (!smoothed_out->wanted()) return;
-    for (const v1::Estimate& e : smoothed.estimates()) {
-      smoothed_out->Write(EstimateLine(r.trace_id, e, 0));
-    }
-  };
-  callbacks.on_estimate = [&](const v1::TrackEstimate& te_proto) {
-    const v1::Estimate& e = te_proto.estimate();
-    if (te_proto.revised()) return;  // a fixed-lag revision: the live track is scored
-    hint_ms = e.next_wifi_scan_delay_ms();
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      answered_seq = std::max<int64_t>(answered_seq, te_proto.batch_seq());
-    }
-    answered.notify_all();
-    const auto now = Clock::now();
-    xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
-    std::optional<double> latency_ms;  // when this estimate is the batch's first answer
-    {
-      std::lock_guard<std::mutex> lock(mu);
-      auto it = sent_at.find(te_proto.batch_seq());
-      if (it != sent_at.end()) {
-        latency_ms = std::chrono::duration<double, std::milli>(now - it->second).count();
-        r.latencies_ms.push_back(*latency_ms);
-        sent_at.erase(it);
-      }
-      estimates.push_back(te);
-      if (plotter) {
-        plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
-      }
-    }
-    if (latency_ms && latency_log->wanted()) {
-      const double unix_ms = std::chrono::duration<double, std::milli>(
-                                 std::chrono::system_clock::now().time_since_epoch())
-                                 .count();
-      latency_log->Write(absl::StrFormat(
-          "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
-          JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
-    }
-    if (out->wanted()) out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq()));
-  };
-  grpc::Status st;
-  auto client = xc::TrackClient::Start(channel, start, callbacks, &st);
-  if (!client) {
-    r.error = absl::StrCat("cannot start a Track session: ", StatusText(st));
-    return r;
-  }
-  const int64_t map_version = client->started().map_version();
+};
 
+// Handles one live estimate: the scan hint, the batch's latency, the score's and the plot's
+// samples, and the --latency-log and --out lines.
+void OnEstimate(SessionState* s, const v1::TrackEstimate& te_proto) {
+  SessionResult& r = *s->r;
+  const v1::Estimate& e = te_proto.estimate();
+  if (te_proto.revised()) return;  // a fixed-lag revision: the live track is scored
+  s->hint_ms = e.next_wifi_scan_delay_ms();
+  {
+    std::lock_guard<std::mutex> lock(s->mu);
+    s->answered_seq = std::max<int64_t>(s->answered_seq, te_proto.batch_seq());
+  }
+  s->answered.notify_all();
+  const auto now = Clock::now();
+  xc::TimedEstimate te{e.t_us() / 1000, e.x_m(), e.y_m(), e.floor()};
+  std::optional<double> latency_ms;  // when this estimate is the batch's first answer
+  {
+    std::lock_guard<std::mutex> lock(s->mu);
+    auto it = s->sent_at.find(te_proto.batch_seq());
+    if (it != s->sent_at.end()) {
+      latency_ms = std::chrono::duration<double, std::milli>(now - it->second).count();
+      r.latencies_ms.push_back(*latency_ms);
+      s->sent_at.erase(it);
+    }
+    s->estimates.push_back(te);
+    if (s->ctx.plotter) {
+      s->plot_samples.push_back({te.t_ms, e.floor(), e.x_m(), e.y_m(), e.uncertainty_m()});
+    }
+  }
+  if (latency_ms && s->ctx.latency_log->wanted()) {
+    const double unix_ms = std::chrono::duration<double, std::milli>(
+                               std::chrono::system_clock::now().time_since_epoch())
+                               .count();
+    s->ctx.latency_log->Write(absl::StrFormat(
+        "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
+        JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
+  }
+  if (s->ctx.out->wanted()) s->ctx.out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq()));
+}
+
+// The session's callbacks: smoothed trajectories to --smoothed-out, estimates to OnEstimate.
+xc::TrackClient::Callbacks SessionCallbacks(SessionState* s) {
+  xc::TrackClient::Callbacks callbacks;
+  callbacks.on_smoothed = [s](const v1::TrackSmoothed& smoothed) {
+    if (!s->ctx.smoothed_out->wanted()) return;
+    for (const v1::Estimate& e : smoothed.estimates()) {
+      s->ctx.smoothed_out->Write(EstimateLine(s->r->trace_id, e, 0));
+    }
+  };
+  callbacks.on_estimate = [s](const v1::TrackEstimate& te_proto) { OnEstimate(s, te_proto); };
+  return callbacks;
+}
+
+// Sends src's batches (without the scans the hints did not ask for, with --obey-scan-hints;
+// paced by --speed) until the deadline or a failed Send, whose status goes to *st.
+void SendBatches(const Source& src, xc::TrackClient* client, SessionState* s,
+                 grpc::Status* st) {
+  const Flags& flags = s->ctx.flags;
+  SessionResult& r = *s->r;
   const Clock::time_point wall0 = Clock::now();
   const int64_t trace0 = src.requests.empty() ? 0 : xc::BatchEndMs(src.requests.front()->batch());
   int64_t last_scan_sent_ms = -1;
   for (std::shared_ptr<const v1::TrackRequest> request : src.requests) {
-    if (deadline && Clock::now() >= *deadline) break;
+    if (s->ctx.deadline && Clock::now() >= *s->ctx.deadline) break;
     r.scans_total += request->batch().wifi_size();
     if (flags.obey_scan_hints && request->batch().wifi_size() > 0) {
       // This session's own copy, without the scans the hints did not ask for.
@@ -553,7 +563,7 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
       auto* scans = thinned->mutable_batch()->mutable_wifi();
       for (int i = 0; i < scans->size();) {
         const int64_t t = scans->Get(i).t_us() / 1000;
-        if (last_scan_sent_ms < 0 || t - last_scan_sent_ms >= hint_ms.load()) {
+        if (last_scan_sent_ms < 0 || t - last_scan_sent_ms >= s->hint_ms.load()) {
           last_scan_sent_ms = t;
           ++i;
         } else {
@@ -570,40 +580,68 @@ SessionResult ReplayOne(const Flags& flags, const std::string& path, size_t copy
                                                 static_cast<int64_t>(offset_ms * 1000)));
     }
     {
-      std::lock_guard<std::mutex> lock(mu);
-      sent_at[b.seq()] = Clock::now();
+      std::lock_guard<std::mutex> lock(s->mu);
+      s->sent_at[b.seq()] = Clock::now();
     }
-    st = client->Send(request);
-    if (!st.ok()) break;
+    *st = client->Send(request);
+    if (!st->ok()) break;
     if (flags.obey_scan_hints) {
       // A phone decides on its next scan with the answer to its last batch in hand; faster
       // than real time the answers would lag and the hints go unheeded. So wait (up to 2 s)
       // for this batch's estimate once the session answers at all (every batch gets one
       // then), and for a batch with a scan before that (the scan may start the filter).
-      std::unique_lock<std::mutex> lock(mu);
-      if (answered_seq >= 0 || b.wifi_size() > 0) {
-        answered.wait_for(lock, std::chrono::seconds(2),
-                          [&] { return answered_seq >= static_cast<int64_t>(b.seq()); });
+      std::unique_lock<std::mutex> lock(s->mu);
+      if (s->answered_seq >= 0 || b.wifi_size() > 0) {
+        s->answered.wait_for(lock, std::chrono::seconds(2),
+                             [&] { return s->answered_seq >= static_cast<int64_t>(b.seq()); });
       }
     }
     ++r.batches;
-    ++*batches_counter;
+    ++*s->ctx.batches_counter;
   }
+}
+
+// `copy`: how many sessions of this trace started before; each copy is another phone (device
+// id "replay-<trace>-<copy>" from the second on), as xinsd limits sessions per device.
+SessionResult ReplayOne(const ReplayContext& ctx, const std::string& path, size_t copy) {
+  SessionResult r;
+  auto loaded = ctx.sources->Get(ctx.flags, path);
+  if (!loaded.ok()) {
+    r.trace_id = xc::TraceIdFromPath(path);
+    r.error = std::string(loaded.status().message());
+    return r;
+  }
+  const Source& src = **loaded;
+  r.trace_id = src.id;
+  v1::TrackStart start = src.start;
+  if (copy > 0) start.set_device_id(absl::StrCat(start.device_id(), "-", copy));
+
+  SessionState s(ctx, &r);
+  grpc::Status st;
+  auto client = xc::TrackClient::Start(ctx.channel, start, SessionCallbacks(&s), &st);
+  if (!client) {
+    r.error = absl::StrCat("cannot start a Track session: ", StatusText(st));
+    return r;
+  }
+  const int64_t map_version = client->started().map_version();
+
+  SendBatches(src, client.get(), &s, &st);
   if (st.ok()) st = client->Finish();
   if (!st.ok()) r.error = StatusText(st);
   r.ok = st.ok();
   r.reconnects = client->reconnects();
   client.reset();  // joins the reader: the callbacks are done
+  std::vector<xc::TimedEstimate>& estimates = s.estimates;
   r.estimates = static_cast<int64_t>(estimates.size());
   std::stable_sort(estimates.begin(), estimates.end(),
                    [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
   r.has_waypoints = !src.waypoints.empty();
   r.scores = xc::ScoreTrace(estimates, src.waypoints, src.truth_floor);
-  if (plotter) {
-    std::stable_sort(plot_samples.begin(), plot_samples.end(),
+  if (ctx.plotter) {
+    std::stable_sort(s.plot_samples.begin(), s.plot_samples.end(),
                      [](const auto& a, const auto& b) { return a.t_ms < b.t_ms; });
-    r.plots = plotter->Write(r.trace_id, map_version, plot_samples, src.waypoints,
-                             src.truth_floor);
+    r.plots = ctx.plotter->Write(r.trace_id, map_version, s.plot_samples, src.waypoints,
+                                 src.truth_floor);
   }
   return r;
 }
@@ -716,6 +754,153 @@ void PrintLatencyHistogram(const std::vector<double>& ms) {
   }
 }
 
+// --plot: makes DIR and reads the admin token; null (after printing why) when either fails.
+std::unique_ptr<Plotter> MakePlotter(const Flags& flags,
+                                     const std::shared_ptr<grpc::Channel>& channel) {
+  std::error_code ec;
+  std::filesystem::create_directories(flags.plot_dir, ec);
+  if (!std::filesystem::is_directory(flags.plot_dir)) {
+    std::fprintf(stderr, "xins-replay: --plot %s: not a directory and cannot be created%s%s\n",
+                 flags.plot_dir.c_str(), ec ? ": " : "", ec ? ec.message().c_str() : "");
+    return nullptr;
+  }
+  std::string token;
+  if (!flags.admin_token_file.empty()) {
+    std::ifstream in(flags.admin_token_file);
+    std::stringstream ss;
+    if (in) ss << in.rdbuf();
+    token = ss.str();
+    while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) {
+      token.pop_back();
+    }
+    if (!in || token.empty()) {
+      std::fprintf(stderr, "xins-replay: cannot read a token from --admin-token-file '%s'\n",
+                   flags.admin_token_file.c_str());
+      return nullptr;
+    }
+  }
+  return std::make_unique<Plotter>(flags.plot_dir, flags.venue, token, channel);
+}
+
+// What the workers, the progress line and the summary share during a run.
+struct RunState {
+  std::mutex mu;  // guards results
+  std::vector<SessionResult> results;
+  std::atomic<size_t> next{0};
+  std::atomic<int64_t> batches{0};
+  std::atomic<int> done{0}, failed{0};
+  Clock::time_point t0;
+};
+
+// Worker w: waits for its start in the --ramp, then replays traces (looping with --duration)
+// until they or the time run out.
+void RunWorker(const ReplayContext& ctx, int w, RunState* run) {
+  const Flags& flags = ctx.flags;
+  if (flags.ramp_s > 0) {
+    Clock::time_point start =
+        run->t0 + std::chrono::microseconds(static_cast<int64_t>(flags.ramp_s * 1e6 * w /
+                                                                 flags.concurrency));
+    if (ctx.deadline) start = std::min(start, *ctx.deadline);
+    std::this_thread::sleep_until(start);
+  }
+  while (true) {
+    const size_t i = run->next++;
+    if (ctx.deadline ? Clock::now() >= *ctx.deadline : i >= flags.traces.size()) break;
+    SessionResult r = ReplayOne(ctx, flags.traces[i % flags.traces.size()],
+                                i / flags.traces.size());
+    ++run->done;
+    if (!r.ok) {
+      ++run->failed;
+      std::fprintf(stderr, "\nxins-replay: %s failed: %s\n", r.trace_id.c_str(),
+                   r.error.c_str());
+    }
+    std::lock_guard<std::mutex> lock(run->mu);
+    run->results.push_back(std::move(r));
+  }
+}
+
+// Progress on stderr until `finished`: a live line on a terminal, a line every 10 s otherwise.
+void PrintProgress(const Flags& flags, const RunState& run, bool tty,
+                   const std::atomic<bool>& finished) {
+  auto last_line = Clock::now();
+  while (!finished) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    const size_t total = flags.traces.size();
+    const std::string line = absl::StrFormat(
+        "replay: %d/%d sessions done, %d failed, %d batches, %.0f s", run.done.load(),
+        flags.duration_s > 0 ? std::max<int>(run.done.load(), total) : total, run.failed.load(),
+        run.batches.load(), std::chrono::duration<double>(Clock::now() - run.t0).count());
+    if (tty) {
+      std::fprintf(stderr, "\r%s", line.c_str());
+    } else if (Clock::now() - last_line > std::chrono::seconds(10)) {
+      std::fprintf(stderr, "%s\n", line.c_str());
+      last_line = Clock::now();
+    }
+  }
+  if (tty) std::fprintf(stderr, "\n");
+}
+
+// Runs the --concurrency workers and the progress line until every worker is done.
+void RunSessions(const ReplayContext& ctx, RunState* run) {
+  std::vector<std::thread> workers;
+  for (int w = 0; w < ctx.flags.concurrency; ++w) {
+    workers.emplace_back([&ctx, run, w] { RunWorker(ctx, w, run); });
+  }
+  const bool tty = isatty(2);
+  std::atomic<bool> finished{false};
+  std::thread progress([&] { PrintProgress(ctx.flags, *run, tty, finished); });
+  for (auto& w : workers) w.join();
+  finished = true;
+  progress.join();
+}
+
+// Prints the latency histogram, the metric (when any trace has waypoints) and the JSON
+// summary; the process's exit code.
+int PrintSummary(const RunState& run, bool plotting) {
+  xc::WaypointScores scores;
+  std::vector<double> latencies;
+  int64_t scans_total = 0, scans_sent = 0, estimates = 0;
+  int reconnects = 0;
+  bool any_waypoints = false;
+  int plots = 0;
+  for (const auto& r : run.results) {
+    plots += static_cast<int>(r.plots.size());
+    scores.Append(r.scores);
+    latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
+    scans_total += r.scans_total;
+    scans_sent += r.scans_sent;
+    estimates += r.estimates;
+    reconnects += r.reconnects;
+    any_waypoints |= r.has_waypoints;
+  }
+  PrintLatencyHistogram(latencies);
+  std::string metric_json;
+  if (any_waypoints) {
+    const xc::MetricSummary m = xc::Summarize(scores);
+    std::printf("waypoints=%d mean_error_m=%.2f median_m=%.2f p75_m=%.2f floor_accuracy=%.3f "
+                "metric=%.2f\n",
+                m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy,
+                m.metric);
+    metric_json = absl::StrFormat(
+        ",\"waypoints\":%d,\"mean_error_m\":%.3f,\"median_error_m\":%.3f,\"p75_error_m\":%.3f,"
+        "\"floor_accuracy\":%.4f,\"metric\":%.3f",
+        m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy, m.metric);
+  }
+  std::string summary = absl::StrFormat(
+      "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"estimates\":%d,\"reconnects\":%d,"
+      "\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},"
+      "\"scans_total\":%d,\"scans_sent\":%d,\"scan_energy_j\":%.1f%s",
+      run.results.size(), run.failed.load(), run.batches.load(), estimates, reconnects,
+      Percentile(latencies, 0.5), Percentile(latencies, 0.9), Percentile(latencies, 0.99),
+      Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
+      scans_sent * kJoulesPerScan, metric_json);
+  if (plotting) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
+  absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",
+                        std::chrono::duration<double>(Clock::now() - run.t0).count());
+  std::fputs(summary.c_str(), stdout);
+  return run.failed.load() == 0 ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -747,137 +932,21 @@ int main(int argc, char** argv) {
   SourceCache sources(/*keep=*/flags.duration_s > 0);
   std::unique_ptr<Plotter> plotter;
   if (!flags.plot_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(flags.plot_dir, ec);
-    if (!std::filesystem::is_directory(flags.plot_dir)) {
-      std::fprintf(stderr, "xins-replay: --plot %s: not a directory and cannot be created%s%s\n",
-                   flags.plot_dir.c_str(), ec ? ": " : "", ec ? ec.message().c_str() : "");
-      return 2;
-    }
-    std::string token;
-    if (!flags.admin_token_file.empty()) {
-      std::ifstream in(flags.admin_token_file);
-      std::stringstream ss;
-      if (in) ss << in.rdbuf();
-      token = ss.str();
-      while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) {
-        token.pop_back();
-      }
-      if (!in || token.empty()) {
-        std::fprintf(stderr, "xins-replay: cannot read a token from --admin-token-file '%s'\n",
-                     flags.admin_token_file.c_str());
-        return 2;
-      }
-    }
-    plotter = std::make_unique<Plotter>(flags.plot_dir, flags.venue, token, channel);
+    plotter = MakePlotter(flags, channel);
+    if (!plotter) return 2;
   }
 
-  std::mutex mu;
-  std::vector<SessionResult> results;
-  std::atomic<size_t> next{0};
-  std::atomic<int64_t> batches{0};
-  std::atomic<int> done{0}, failed{0};
-  const Clock::time_point t0 = Clock::now();
+  RunState run;
+  run.t0 = Clock::now();
   // --duration S: sessions start (looping over the traces) and stream until S seconds have
   // passed, then stop; without it, each trace is replayed once, whole.
   std::optional<Clock::time_point> deadline;
   if (flags.duration_s > 0) {
-    deadline = t0 + std::chrono::microseconds(static_cast<int64_t>(flags.duration_s * 1e6));
+    deadline = run.t0 + std::chrono::microseconds(static_cast<int64_t>(flags.duration_s * 1e6));
   }
-  std::vector<std::thread> workers;
-  for (int w = 0; w < flags.concurrency; ++w) {
-    workers.emplace_back([&, w] {
-      if (flags.ramp_s > 0) {
-        Clock::time_point start =
-            t0 + std::chrono::microseconds(static_cast<int64_t>(flags.ramp_s * 1e6 * w /
-                                                                flags.concurrency));
-        if (deadline) start = std::min(start, *deadline);
-        std::this_thread::sleep_until(start);
-      }
-      while (true) {
-        const size_t i = next++;
-        if (deadline ? Clock::now() >= *deadline : i >= flags.traces.size()) break;
-        SessionResult r = ReplayOne(flags, flags.traces[i % flags.traces.size()],
-                                    i / flags.traces.size(), &sources, channel, &out,
-                                    &smoothed_out, &latency_log,
-                                    plotter.get(),
-                                    &batches, deadline);
-        ++done;
-        if (!r.ok) {
-          ++failed;
-          std::fprintf(stderr, "\nxins-replay: %s failed: %s\n", r.trace_id.c_str(),
-                       r.error.c_str());
-        }
-        std::lock_guard<std::mutex> lock(mu);
-        results.push_back(std::move(r));
-      }
-    });
-  }
-  // Progress on stderr: a live line on a terminal, a line every 10 s otherwise.
-  const bool tty = isatty(2);
-  std::atomic<bool> finished{false};
-  std::thread progress([&] {
-    auto last_line = Clock::now();
-    while (!finished) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(250));
-      const size_t total = flags.traces.size();
-      const std::string line = absl::StrFormat(
-          "replay: %d/%d sessions done, %d failed, %d batches, %.0f s", done.load(),
-          flags.duration_s > 0 ? std::max<int>(done.load(), total) : total, failed.load(),
-          batches.load(), std::chrono::duration<double>(Clock::now() - t0).count());
-      if (tty) {
-        std::fprintf(stderr, "\r%s", line.c_str());
-      } else if (Clock::now() - last_line > std::chrono::seconds(10)) {
-        std::fprintf(stderr, "%s\n", line.c_str());
-        last_line = Clock::now();
-      }
-    }
-    if (tty) std::fprintf(stderr, "\n");
-  });
-  for (auto& w : workers) w.join();
-  finished = true;
-  progress.join();
-
-  xc::WaypointScores scores;
-  std::vector<double> latencies;
-  int64_t scans_total = 0, scans_sent = 0, estimates = 0;
-  int reconnects = 0;
-  bool any_waypoints = false;
-  int plots = 0;
-  for (const auto& r : results) {
-    plots += static_cast<int>(r.plots.size());
-    scores.Append(r.scores);
-    latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
-    scans_total += r.scans_total;
-    scans_sent += r.scans_sent;
-    estimates += r.estimates;
-    reconnects += r.reconnects;
-    any_waypoints |= r.has_waypoints;
-  }
-  PrintLatencyHistogram(latencies);
-  std::string metric_json;
-  if (any_waypoints) {
-    const xc::MetricSummary m = xc::Summarize(scores);
-    std::printf("waypoints=%d mean_error_m=%.2f median_m=%.2f p75_m=%.2f floor_accuracy=%.3f "
-                "metric=%.2f\n",
-                m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy,
-                m.metric);
-    metric_json = absl::StrFormat(
-        ",\"waypoints\":%d,\"mean_error_m\":%.3f,\"median_error_m\":%.3f,\"p75_error_m\":%.3f,"
-        "\"floor_accuracy\":%.4f,\"metric\":%.3f",
-        m.waypoints, m.mean_error_m, m.median_error_m, m.p75_error_m, m.floor_accuracy, m.metric);
-  }
-  std::string summary = absl::StrFormat(
-      "{\"sessions\":%d,\"failed\":%d,\"batches\":%d,\"estimates\":%d,\"reconnects\":%d,"
-      "\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},"
-      "\"scans_total\":%d,\"scans_sent\":%d,\"scan_energy_j\":%.1f%s",
-      results.size(), failed.load(), batches.load(), estimates, reconnects,
-      Percentile(latencies, 0.5), Percentile(latencies, 0.9), Percentile(latencies, 0.99),
-      Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
-      scans_sent * kJoulesPerScan, metric_json);
-  if (plotter) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
-  absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",
-                        std::chrono::duration<double>(Clock::now() - t0).count());
-  std::fputs(summary.c_str(), stdout);
-  return failed.load() == 0 ? 0 : 1;
+  const ReplayContext ctx{flags,         &sources,      channel,  &out,
+                          &smoothed_out, &latency_log,  plotter.get(),
+                          &run.batches,  deadline};
+  RunSessions(ctx, &run);
+  return PrintSummary(run, plotter != nullptr);
 }

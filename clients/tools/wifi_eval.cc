@@ -189,14 +189,12 @@ void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
   }
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  std::setvbuf(stdout, nullptr, _IOLBF, 0);
-  Args args;
+// Parses the flags into *args; false (after printing why) when they are bad (exit code 2).
+bool ParseArgs(int argc, char** argv, Args* out) {
+  Args& args = *out;
   if (argc % 2 != 1) {
     std::fprintf(stderr, "xins-wifi-eval: %s has no value\n", argv[argc - 1]);
-    return 2;
+    return false;
   }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
@@ -235,43 +233,54 @@ int main(int argc, char** argv) {
       ok = absl::SimpleAtod(v, &args.prior_sigma);
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
-      return 2;
+      return false;
     }
     if (!ok) {
       std::fprintf(stderr, "xins-wifi-eval: %s needs a number, not '%s'\n", k.c_str(), v.c_str());
-      return 2;
+      return false;
     }
   }
   if (args.mode != "test" && args.mode != "cv") {
     std::fprintf(stderr, "--mode must be test or cv\n");
-    return 2;
+    return false;
   }
-  // Split and floors.
+  return true;
+}
+
+// One row of DIR/split.tsv for the chosen site.
+struct SplitRow {
+  std::string floor, trace, role;
+};
+
+// The site's floors and its survey and test traces.
+struct Corpus {
+  std::vector<eng::WifiFloorSpec> floors;
+  std::map<std::string, int> floor_index;  // Floor name to index into floors.
+  std::vector<TraceData> survey, test;
+};
+
+// Reads the site's rows of DIR/split.tsv and each floor's extent; false (after printing why)
+// when either is missing (exit code 1).
+bool ReadSplit(const Args& args, std::vector<SplitRow>* rows, Corpus* corpus) {
   std::ifstream split(args.data + "/split.tsv");
   if (!split) {
     std::fprintf(stderr, "cannot read %s/split.tsv\n", args.data.c_str());
-    return 1;
+    return false;
   }
-  struct Row {
-    std::string floor, trace, role;
-  };
-  std::vector<Row> rows;
   std::string line;
   std::getline(split, line);
   while (std::getline(split, line)) {
     std::stringstream ss(line);
     std::string site;
-    Row r;
+    SplitRow r;
     std::getline(ss, site, '\t');
     std::getline(ss, r.floor, '\t');
     std::getline(ss, r.trace, '\t');
     std::getline(ss, r.role, '\t');
-    if (site == args.site) rows.push_back(r);
+    if (site == args.site) rows->push_back(r);
   }
-  std::vector<eng::WifiFloorSpec> floors;
-  std::map<std::string, int> floor_index;
-  for (const Row& r : rows) {
-    if (floor_index.count(r.floor)) continue;
+  for (const SplitRow& r : *rows) {
+    if (corpus->floor_index.count(r.floor)) continue;
     eng::WifiFloorSpec f;
     f.name = r.floor;
     f.ordinal = FloorOrdinal(r.floor);
@@ -279,15 +288,19 @@ int main(int argc, char** argv) {
             args.data + "/" + args.site + "/" + r.floor + "/floor_info.json",
             &f.width_m, &f.height_m)) {
       std::fprintf(stderr, "no extent for floor %s\n", r.floor.c_str());
-      return 1;
+      return false;
     }
-    floor_index[r.floor] = static_cast<int>(floors.size());
-    floors.push_back(f);
+    corpus->floor_index[r.floor] = static_cast<int>(corpus->floors.size());
+    corpus->floors.push_back(f);
   }
-  // Traces.
+  return true;
+}
+
+// Reads every row's trace into corpus->survey or corpus->test (skipping unreadable ones) and
+// prints how long that took.
+void ReadTraces(const Args& args, const std::vector<SplitRow>& rows, Corpus* corpus) {
   const auto t0 = std::chrono::steady_clock::now();
-  std::vector<TraceData> survey, test;
-  for (const Row& r : rows) {
+  for (const SplitRow& r : rows) {
     const std::string path = args.data + "/" + args.site + "/" + r.floor +
                              "/traces/" + r.trace + ".txt.gz";
     cl::ReadOptions ro;
@@ -300,7 +313,7 @@ int main(int argc, char** argv) {
     }
     TraceData d;
     d.id = r.trace;
-    d.floor = floor_index[r.floor];
+    d.floor = corpus->floor_index[r.floor];
     d.waypoints = trace->waypoints;
     for (const cl::WifiScan& s : trace->wifi) {
       d.scans.push_back(ToEngineScan(s, trace->beacons, args.beacons != 0));
@@ -309,35 +322,41 @@ int main(int argc, char** argv) {
               [](const eng::WifiScan& a, const eng::WifiScan& b) {
                 return a.t_us < b.t_us;
               });
-    (r.role == "survey" ? survey : test).push_back(std::move(d));
+    (r.role == "survey" ? corpus->survey : corpus->test).push_back(std::move(d));
   }
   const auto t1 = std::chrono::steady_clock::now();
-  std::printf("read %zu survey and %zu test traces in %.1f s\n", survey.size(),
-              test.size(), std::chrono::duration<double>(t1 - t0).count());
+  std::printf("read %zu survey and %zu test traces in %.1f s\n", corpus->survey.size(),
+              corpus->test.size(), std::chrono::duration<double>(t1 - t0).count());
+}
 
-  auto fingerprints_of = [&](const std::vector<const TraceData*>& traces) {
-    std::vector<eng::Fingerprint> fps;
-    for (const TraceData* t : traces) {
-      const auto& w = t->waypoints;
-      if (w.size() < 2) continue;
-      for (const eng::WifiScan& s : t->scans) {
-        const int64_t ts = s.t_us / 1000;
-        if (ts < w.front().t_ms || ts > w.back().t_ms) continue;
-        size_t k = 1;
-        while (k + 1 < w.size() && w[k].t_ms < ts) ++k;
-        const double span = static_cast<double>(w[k].t_ms - w[k - 1].t_ms);
-        const double a = span > 0 ? (ts - w[k - 1].t_ms) / span : 0.0;
-        eng::Fingerprint fp;
-        fp.floor_index = t->floor;
-        fp.x_m = w[k - 1].x + a * (w[k].x - w[k - 1].x);
-        fp.y_m = w[k - 1].y + a * (w[k].y - w[k - 1].y);
-        fp.position_sigma_m = 1.5;
-        fp.scan = s;
-        fps.push_back(std::move(fp));
-      }
+// The traces' scans between their first and last waypoints as fingerprints, each at the
+// position interpolated linearly in time between the waypoints around it.
+std::vector<eng::Fingerprint> FingerprintsOf(const std::vector<const TraceData*>& traces) {
+  std::vector<eng::Fingerprint> fps;
+  for (const TraceData* t : traces) {
+    const auto& w = t->waypoints;
+    if (w.size() < 2) continue;
+    for (const eng::WifiScan& s : t->scans) {
+      const int64_t ts = s.t_us / 1000;
+      if (ts < w.front().t_ms || ts > w.back().t_ms) continue;
+      size_t k = 1;
+      while (k + 1 < w.size() && w[k].t_ms < ts) ++k;
+      const double span = static_cast<double>(w[k].t_ms - w[k - 1].t_ms);
+      const double a = span > 0 ? (ts - w[k - 1].t_ms) / span : 0.0;
+      eng::Fingerprint fp;
+      fp.floor_index = t->floor;
+      fp.x_m = w[k - 1].x + a * (w[k].x - w[k - 1].x);
+      fp.y_m = w[k - 1].y + a * (w[k].y - w[k - 1].y);
+      fp.position_sigma_m = 1.5;
+      fp.scan = s;
+      fps.push_back(std::move(fp));
     }
-    return fps;
-  };
+  }
+  return fps;
+}
+
+// The heat-map model's options from the flags.
+eng::WifiModelOptions ModelOptions(const Args& args) {
   eng::WifiModelOptions mo;
   mo.bandwidth_m = args.bandwidth;
   mo.cell_size_m = args.cell;
@@ -347,110 +366,137 @@ int main(int argc, char** argv) {
   mo.prior_sigma_db = args.prior_sigma;
   mo.max_age_ms = args.max_age;
   mo.fresh_age_ms = std::min(2000, args.max_age - 1);
-  auto build = [&](const std::vector<const TraceData*>& traces,
-                   eng::WifiModel* m, bool report) {
-    const auto b0 = std::chrono::steady_clock::now();
-    const std::vector<eng::Fingerprint> fps = fingerprints_of(traces);
-    std::string why;
-    if (!eng::WifiModel::Build(floors, fps, mo, m, &why)) {
-      std::fprintf(stderr, "build failed: %s\n", why.c_str());
-      return false;
-    }
-    const auto b1 = std::chrono::steady_clock::now();
-    if (report) {
-      int aps = 0;
-      for (int f = 0; f < m->num_floors(); ++f) aps += m->num_aps(f);
-      const std::string blob = m->Serialize();
-      std::printf(
-          "model: fingerprints=%zu floor_aps=%d known_ids=%d cells=%zu "
-          "memory=%.1f MB blob=%.1f MB build=%.2f s\n",
-          fps.size(), aps, m->num_known_aps(), m->NumStoredCells(),
-          m->MemoryBytes() / 1e6, blob.size() / 1e6,
-          std::chrono::duration<double>(b1 - b0).count());
-    }
-    return true;
-  };
+  return mo;
+}
 
-  if (args.mode == "cv") {
-    Score score;
-    for (int fold = 0; fold < args.folds; ++fold) {
-      std::vector<const TraceData*> train;
-      std::vector<TraceData> held;
-      for (size_t k = 0; k < survey.size(); ++k) {
-        if (static_cast<int>(k % args.folds) == fold) {
-          held.push_back(survey[k]);
-        } else {
-          train.push_back(&survey[k]);
-        }
-      }
-      eng::WifiModel m;
-      if (!build(train, &m, fold == 0)) return 1;
-      Evaluate(m, held, args, &score);
-    }
-    score.Print("cv(survey)");
-    return 0;
+// Builds *m from the traces' fingerprints, printing its size when `report`; false (after
+// printing why) when the build fails.
+bool BuildModel(const std::vector<eng::WifiFloorSpec>& floors, const eng::WifiModelOptions& mo,
+                const std::vector<const TraceData*>& traces, eng::WifiModel* m, bool report) {
+  const auto b0 = std::chrono::steady_clock::now();
+  const std::vector<eng::Fingerprint> fps = FingerprintsOf(traces);
+  std::string why;
+  if (!eng::WifiModel::Build(floors, fps, mo, m, &why)) {
+    std::fprintf(stderr, "build failed: %s\n", why.c_str());
+    return false;
   }
+  const auto b1 = std::chrono::steady_clock::now();
+  if (report) {
+    int aps = 0;
+    for (int f = 0; f < m->num_floors(); ++f) aps += m->num_aps(f);
+    const std::string blob = m->Serialize();
+    std::printf(
+        "model: fingerprints=%zu floor_aps=%d known_ids=%d cells=%zu "
+        "memory=%.1f MB blob=%.1f MB build=%.2f s\n",
+        fps.size(), aps, m->num_known_aps(), m->NumStoredCells(),
+        m->MemoryBytes() / 1e6, blob.size() / 1e6,
+        std::chrono::duration<double>(b1 - b0).count());
+  }
+  return true;
+}
+
+// --mode cv: K-fold by trace over the survey traces; the process's exit code.
+int RunCrossValidation(const Args& args, const Corpus& corpus,
+                       const eng::WifiModelOptions& mo) {
+  const std::vector<TraceData>& survey = corpus.survey;
+  Score score;
+  for (int fold = 0; fold < args.folds; ++fold) {
+    std::vector<const TraceData*> train;
+    std::vector<TraceData> held;
+    for (size_t k = 0; k < survey.size(); ++k) {
+      if (static_cast<int>(k % args.folds) == fold) {
+        held.push_back(survey[k]);
+      } else {
+        train.push_back(&survey[k]);
+      }
+    }
+    eng::WifiModel m;
+    if (!BuildModel(corpus.floors, mo, train, &m, fold == 0)) return 1;
+    Evaluate(m, held, args, &score);
+  }
+  score.Print("cv(survey)");
+  return 0;
+}
+
+// Times the likelihood, Locate and LocateEachFloor on the test traces' scans and prints it.
+void PrintTiming(const eng::WifiModel& model, const std::vector<TraceData>& test) {
+  // ns per LogProbabilityAt on real scans at particle-like positions.
+  const eng::WifiLikelihood lik(&model);
+  double evals = 0, sink = 0, heard = 0;
+  const auto c0 = std::chrono::steady_clock::now();
+  for (const TraceData& t : test) {
+    for (const eng::WifiScan& s : t.scans) {
+      const eng::PreparedScan p = lik.Prepare(s, t.floor, 0.0);
+      heard += p.heard.size();
+      for (int k = 0; k < 200; ++k) {
+        const double x = 20 + (k * 37 % 180), y = 20 + (k * 53 % 170);
+        sink += lik.LogProbabilityAt(p, x, y);
+        ++evals;
+      }
+    }
+  }
+  const auto c1 = std::chrono::steady_clock::now();
+  double scans = 0;
+  for (const TraceData& t : test) scans += t.scans.size();
+  std::printf(
+      "likelihood: %.0f ns per particle per scan (%.0f evals, %.1f heard "
+      "APs/scan in model)%s\n",
+      std::chrono::duration<double, std::nano>(c1 - c0).count() / evals,
+      evals, heard / std::max(1.0, scans), sink == 0.123 ? "." : "");
+  // Locate time.
+  const auto l0 = std::chrono::steady_clock::now();
+  int n = 0;
+  for (const TraceData& t : test) {
+    for (size_t k = 0; k < t.scans.size() && k < 3; ++k, ++n)
+      eng::Locate(lik, t.scans[k], 0.0);
+  }
+  const auto l1 = std::chrono::steady_clock::now();
+  std::printf("locate: %.1f ms per scan (all floors)\n",
+              std::chrono::duration<double, std::milli>(l1 - l0).count() /
+                  std::max(1, n));
+  // The filter's hypothesis search (session.cc: at start and at each recovery check), the
+  // median of 5 passes over the same scans (a noisy shared machine).
+  const eng::WifiLocateOptions each = eng::SessionOptions().hypothesis_search;
+  size_t fixes = 0;
+  std::vector<double> pass_ms;
+  for (int pass = 0; pass < 5; ++pass) {
+    fixes = 0;
+    const auto e0 = std::chrono::steady_clock::now();
+    for (const TraceData& t : test) {
+      for (size_t k = 0; k < t.scans.size() && k < 3; ++k)
+        fixes += eng::LocateEachFloor(lik, t.scans[k], 0.0, 0.05, each).size();
+    }
+    pass_ms.push_back(std::chrono::duration<double, std::milli>(
+                          std::chrono::steady_clock::now() - e0).count());
+  }
+  std::sort(pass_ms.begin(), pass_ms.end());
+  std::printf("locate each floor: %.2f ms per scan (%.2f floors per scan)\n",
+              pass_ms[2] / std::max(1, n), static_cast<double>(fixes) / std::max(1, n));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  Args args;
+  if (!ParseArgs(argc, argv, &args)) return 2;
+  // Split and floors.
+  std::vector<SplitRow> rows;
+  Corpus corpus;
+  if (!ReadSplit(args, &rows, &corpus)) return 1;
+  // Traces.
+  ReadTraces(args, rows, &corpus);
+
+  const eng::WifiModelOptions mo = ModelOptions(args);
+  if (args.mode == "cv") return RunCrossValidation(args, corpus, mo);
 
   std::vector<const TraceData*> train;
-  for (const TraceData& t : survey) train.push_back(&t);
+  for (const TraceData& t : corpus.survey) train.push_back(&t);
   eng::WifiModel model;
-  if (!build(train, &model, true)) return 1;
-  if (args.timing) {
-    // ns per LogProbabilityAt on real scans at particle-like positions.
-    const eng::WifiLikelihood lik(&model);
-    double evals = 0, sink = 0, heard = 0;
-    const auto c0 = std::chrono::steady_clock::now();
-    for (const TraceData& t : test) {
-      for (const eng::WifiScan& s : t.scans) {
-        const eng::PreparedScan p = lik.Prepare(s, t.floor, 0.0);
-        heard += p.heard.size();
-        for (int k = 0; k < 200; ++k) {
-          const double x = 20 + (k * 37 % 180), y = 20 + (k * 53 % 170);
-          sink += lik.LogProbabilityAt(p, x, y);
-          ++evals;
-        }
-      }
-    }
-    const auto c1 = std::chrono::steady_clock::now();
-    double scans = 0;
-    for (const TraceData& t : test) scans += t.scans.size();
-    std::printf(
-        "likelihood: %.0f ns per particle per scan (%.0f evals, %.1f heard "
-        "APs/scan in model)%s\n",
-        std::chrono::duration<double, std::nano>(c1 - c0).count() / evals,
-        evals, heard / std::max(1.0, scans), sink == 0.123 ? "." : "");
-    // Locate time.
-    const auto l0 = std::chrono::steady_clock::now();
-    int n = 0;
-    for (const TraceData& t : test) {
-      for (size_t k = 0; k < t.scans.size() && k < 3; ++k, ++n)
-        eng::Locate(lik, t.scans[k], 0.0);
-    }
-    const auto l1 = std::chrono::steady_clock::now();
-    std::printf("locate: %.1f ms per scan (all floors)\n",
-                std::chrono::duration<double, std::milli>(l1 - l0).count() /
-                    std::max(1, n));
-    // The filter's hypothesis search (session.cc: at start and at each recovery check), the
-    // median of 5 passes over the same scans (a noisy shared machine).
-    const eng::WifiLocateOptions each = eng::SessionOptions().hypothesis_search;
-    size_t fixes = 0;
-    std::vector<double> pass_ms;
-    for (int pass = 0; pass < 5; ++pass) {
-      fixes = 0;
-      const auto e0 = std::chrono::steady_clock::now();
-      for (const TraceData& t : test) {
-        for (size_t k = 0; k < t.scans.size() && k < 3; ++k)
-          fixes += eng::LocateEachFloor(lik, t.scans[k], 0.0, 0.05, each).size();
-      }
-      pass_ms.push_back(std::chrono::duration<double, std::milli>(
-                            std::chrono::steady_clock::now() - e0).count());
-    }
-    std::sort(pass_ms.begin(), pass_ms.end());
-    std::printf("locate each floor: %.2f ms per scan (%.2f floors per scan)\n",
-                pass_ms[2] / std::max(1, n), static_cast<double>(fixes) / std::max(1, n));
-  }
+  if (!BuildModel(corpus.floors, mo, train, &model, true)) return 1;
+  if (args.timing) PrintTiming(model, corpus.test);
   Score score;
-  Evaluate(model, test, args, &score);
+  Evaluate(model, corpus.test, args, &score);
   score.Print("test");
   return 0;
 }

@@ -442,12 +442,12 @@ absl::Status ToLocalPolygon(const std::vector<RawRing>& rings,
   return absl::OkStatus();
 }
 
-absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
-                                         std::optional<Extent> extent,
-                                         const ImportOptions& options) {
-  std::string why;
-  if (!options.IsValid(&why))
-    return Invalid(absl::StrCat("import options: ", why));
+// The GeoJSON's features (a FeatureCollection, or one Feature), each parsed into its kind,
+// rings and properties; the counts in *stats.
+absl::StatusOr<std::vector<RawFeature>> ParseFeatures(const std::string& geojson,
+                                                      const ImportOptions& options,
+                                                      ImportStats* stats_out) {
+  ImportStats& stats = *stats_out;
   absl::StatusOr<json> parsed = ParseJson(geojson, options, "GeoJSON");
   if (!parsed.ok()) return parsed.status();
   const json& root = *parsed;
@@ -476,9 +476,6 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
     return Invalid(absl::StrCat("FeatureCollection has ", features->size(),
                                 " features, more than the limit of ",
                                 options.max_features));
-
-  ImportedFloor result;
-  ImportStats& stats = result.stats;
   stats.features = static_cast<int>(features->size());
   CoordinateParser parser(options, &stats);
   std::vector<RawFeature> raw(features->size());
@@ -487,8 +484,18 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
                                   &raw[i], &stats);
     if (!s.ok()) return s;
   }
+  return raw;
+}
 
-  // The outline.
+// The bounding box of the floor outline, in degrees.
+struct OutlineBox {
+  double lon_min = 0.0, lat_min = 0.0, dlon = 0.0, dlat = 0.0;
+};
+
+// The floor outline: the first feature typed "floor", else the first; it must be a polygon
+// with a non-empty bounding box (*box).
+absl::StatusOr<int> FindOutline(const std::vector<RawFeature>& raw, ImportStats* stats,
+                                OutlineBox* box) {
   int outline = 0;
   for (const RawFeature& f : raw) {
     if (f.floor_type) {
@@ -497,7 +504,7 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
     }
   }
   const RawFeature& outline_feature = raw[outline];
-  stats.outline_feature = outline;
+  stats->outline_feature = outline;
   if (outline_feature.kind != RawFeature::Kind::kPolygons)
     return Invalid(absl::StrCat("the floor outline (", outline_feature.label,
                                 ") must be a Polygon or MultiPolygon"));
@@ -513,18 +520,27 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
       lat_max = std::max(lat_max, p[1]);
     }
   }
-  const double dlon = lon_max - lon_min;
-  const double dlat = lat_max - lat_min;
-  if (!(dlon > 0.0) || !(dlat > 0.0))
+  box->lon_min = lon_min;
+  box->lat_min = lat_min;
+  box->dlon = lon_max - lon_min;
+  box->dlat = lat_max - lat_min;
+  if (!(box->dlon > 0.0) || !(box->dlat > 0.0))
     return Invalid(absl::StrCat("the floor outline (", outline_feature.label,
                                 ") has an empty bounding box"));
+  return outline;
+}
 
-  // The frame.
-  GeoTransform& t = result.transform;
-  t.lon0 = lon_min;
-  t.lat0 = lat_min;
+// The floor frame: the outline's bounding box onto [0, W] x [0, H] of the given extent, or the
+// geodesic scale about its south-west corner without one; the floor's size in *stats.
+absl::Status SetFrame(const OutlineBox& box, std::optional<Extent> extent,
+                      const ImportOptions& options, GeoTransform* transform,
+                      ImportStats* stats_out) {
+  GeoTransform& t = *transform;
+  ImportStats& stats = *stats_out;
+  t.lon0 = box.lon_min;
+  t.lat0 = box.lat_min;
   const double geo_lon =
-      kEarthRadiusM * std::cos(lat_min * kDegToRad) * kDegToRad;
+      kEarthRadiusM * std::cos(box.lat_min * kDegToRad) * kDegToRad;
   const double geo_lat = kEarthRadiusM * kDegToRad;
   if (extent.has_value()) {
     const double w = extent->width_m, h = extent->height_m;
@@ -535,8 +551,8 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
       return Invalid(absl::StrCat("the extent ", Num(w), " x ", Num(h),
                                   " m exceeds the limit of ",
                                   Num(options.max_floor_size_m), " m"));
-    t.meters_per_deg_lon = w / dlon;
-    t.meters_per_deg_lat = h / dlat;
+    t.meters_per_deg_lon = w / box.dlon;
+    t.meters_per_deg_lat = h / box.dlat;
     if (geo_lon > 0.0) {
       const double fx = t.meters_per_deg_lon / geo_lon - 1.0;
       const double fy = t.meters_per_deg_lat / geo_lat - 1.0;
@@ -552,8 +568,8 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
   } else {
     t.meters_per_deg_lon = geo_lon;
     t.meters_per_deg_lat = geo_lat;
-    stats.width_m = dlon * geo_lon;
-    stats.height_m = dlat * geo_lat;
+    stats.width_m = box.dlon * geo_lon;
+    stats.height_m = box.dlat * geo_lat;
     if (!(stats.width_m > 0.0) || !(stats.height_m > 0.0))
       return Invalid("the floor outline is degenerate after projection");
     if (stats.width_m > options.max_floor_size_m ||
@@ -563,38 +579,49 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
                        Num(stats.height_m), " m, more than the limit of ",
                        Num(options.max_floor_size_m), " m"));
   }
-  // All features must lie within a sane box around the floor.
-  {
-    const double margin = options.max_floor_size_m;
-    for (const RawFeature& f : raw) {
-      auto check = [&](const RawRing& ring) -> absl::Status {
-        for (const LonLat& p : ring) {
-          const engine::Vec2 q = t.ToLocal(p[0], p[1]);
-          if (!(std::abs(q.x()) <= margin && std::abs(q.y()) <= margin))
-            return Invalid(absl::StrCat(
-                f.label, ": lies ",
-                Num(std::round(std::max(std::abs(q.x()), std::abs(q.y())))),
-                " m from the floor, more than the limit of ", Num(margin),
-                " m"));
-        }
-        return absl::OkStatus();
-      };
-      for (const auto& polygon : f.polygons)
-        for (const RawRing& ring : polygon) {
-          absl::Status s = check(ring);
-          if (!s.ok()) return s;
-        }
-      for (const RawRing& line : f.lines) {
-        absl::Status s = check(line);
+  return absl::OkStatus();
+}
+
+// Every feature lies within max_floor_size_m of the floor frame's origin.
+absl::Status CheckNearFloor(const std::vector<RawFeature>& raw, const GeoTransform& t,
+                            const ImportOptions& options) {
+  const double margin = options.max_floor_size_m;
+  for (const RawFeature& f : raw) {
+    auto check = [&](const RawRing& ring) -> absl::Status {
+      for (const LonLat& p : ring) {
+        const engine::Vec2 q = t.ToLocal(p[0], p[1]);
+        if (!(std::abs(q.x()) <= margin && std::abs(q.y()) <= margin))
+          return Invalid(absl::StrCat(
+              f.label, ": lies ",
+              Num(std::round(std::max(std::abs(q.x()), std::abs(q.y())))),
+              " m from the floor, more than the limit of ", Num(margin),
+              " m"));
+      }
+      return absl::OkStatus();
+    };
+    for (const auto& polygon : f.polygons)
+      for (const RawRing& ring : polygon) {
+        absl::Status s = check(ring);
         if (!s.ok()) return s;
       }
+    for (const RawRing& line : f.lines) {
+      absl::Status s = check(line);
+      if (!s.ok()) return s;
     }
   }
+  return absl::OkStatus();
+}
 
-  // Convert.
-  engine::FloorPlanSpec spec;
-  spec.outline_cross_possibility = outline_feature.cross;
-  spec.outline_source_index = outline;
+// The features in floor meters: the outline, lines and closed features into the floor plan's
+// spec, landmark features into *landmarks; counts in *stats.
+absl::Status ConvertFeatures(const std::vector<RawFeature>& raw, int outline,
+                             const GeoTransform& t, const ImportOptions& options,
+                             engine::FloorPlanSpec* spec, std::vector<engine::Landmark>* landmarks,
+                             ImportStats* stats_out) {
+  ImportStats& stats = *stats_out;
+  const RawFeature& outline_feature = raw[outline];
+  spec->outline_cross_possibility = outline_feature.cross;
+  spec->outline_source_index = outline;
   int64_t budget = options.max_intersection_tests;
   for (const RawFeature& f : raw) {
     if (f.kind == RawFeature::Kind::kSkip) {
@@ -611,7 +638,7 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
         wl.cross_possibility = f.cross;
         wl.source_index = f.index;
         stats.vertices += static_cast<int64_t>(wl.points.size());
-        spec.lines.push_back(std::move(wl));
+        spec->lines.push_back(std::move(wl));
       }
       continue;
     }
@@ -628,8 +655,8 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
         stats.vertices += static_cast<int64_t>(ring.size());
     }
     if (f.index == outline) {
-      spec.outline = std::move(polygons);
-      for (const engine::Polygon& p : spec.outline)
+      spec->outline = std::move(polygons);
+      for (const engine::Polygon& p : spec->outline)
         stats.outline_area_m2 += engine::PolygonArea(p);
       continue;
     }
@@ -646,7 +673,7 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
       l.name = f.name;
       l.area = std::move(polygons[0]);
       l.connects_floors = f.connects;
-      result.landmarks.push_back(std::move(l));
+      landmarks->push_back(std::move(l));
       continue;
     }
     ++stats.closed_features;
@@ -656,8 +683,33 @@ absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
     mf.cross_possibility = f.cross;
     mf.name = f.name;
     mf.source_index = f.index;
-    spec.features.push_back(std::move(mf));
+    spec->features.push_back(std::move(mf));
   }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<ImportedFloor> ImportImpl(const std::string& geojson,
+                                         std::optional<Extent> extent,
+                                         const ImportOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why))
+    return Invalid(absl::StrCat("import options: ", why));
+  ImportedFloor result;
+  ImportStats& stats = result.stats;
+  absl::StatusOr<std::vector<RawFeature>> parsed = ParseFeatures(geojson, options, &stats);
+  if (!parsed.ok()) return parsed.status();
+  const std::vector<RawFeature>& raw = *parsed;
+  OutlineBox box;
+  absl::StatusOr<int> outline = FindOutline(raw, &stats, &box);
+  if (!outline.ok()) return outline.status();
+  if (absl::Status st = SetFrame(box, extent, options, &result.transform, &stats); !st.ok())
+    return st;
+  if (absl::Status st = CheckNearFloor(raw, result.transform, options); !st.ok()) return st;
+  engine::FloorPlanSpec spec;
+  if (absl::Status st = ConvertFeatures(raw, *outline, result.transform, options, &spec,
+                                        &result.landmarks, &stats);
+      !st.ok())
+    return st;
 
   if (!engine::FloorPlan::Build(std::move(spec), options.plan, &result.plan,
                                 &why))

@@ -449,6 +449,62 @@ double CalibrationCost(const std::vector<CalibrationSet>& sets,
   return cost;
 }
 
+namespace {
+
+// Whether the sets can determine eq. (1)'s six unknowns: they span more than one orientation,
+// and the residuals' Jacobian at the guess is well conditioned (result->why says why not).
+bool CheckSetGeometry(const std::vector<CalibrationSet>& sets, const AccelCalibration& guess,
+                      const CalibrationOptions& options, CalibrationResult* result) {
+  const int n = static_cast<int>(sets.size());
+  const double g = options.gravity;
+  // One orientation?
+  double spread = 0.0;
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      spread = std::max(spread, AngleDeg(sets[i].mean, sets[j].mean));
+    }
+  }
+  if (spread < options.min_orientation_spread_deg) {
+    result->why = "degenerate calibration sets: all " + std::to_string(n) +
+                 " lie in one orientation (largest angle between them " +
+                 Num(spread) + " deg < " +
+                 Num(options.min_orientation_spread_deg) + " deg)";
+    return false;
+  }
+
+  // Do the sets constrain all six parameters? Jacobian of the residuals with
+  // respect to the preconditioned x = [g (S - 1); b], at the initial guess.
+  Eigen::MatrixXd jacobian(n, 6);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d d = sets[i].mean - guess.bias;
+    const Eigen::Vector3d u = guess.scale.cwiseProduct(d);
+    const double norm = u.norm();
+    if (!(norm > 0.0)) {
+      jacobian.row(i).setZero();
+      continue;
+    }
+    jacobian.row(i).head<3>() = (u.cwiseProduct(d) / (norm * g)).transpose();
+    jacobian.row(i).tail<3>() =
+        (-u.cwiseProduct(guess.scale) / norm).transpose();
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jacobian);
+  const Eigen::VectorXd sv = svd.singularValues();
+  result->reciprocal_condition = sv(0) > 0.0 ? sv(sv.size() - 1) / sv(0) : 0.0;
+  if (!(result->reciprocal_condition >= options.min_reciprocal_condition)) {
+    result->why =
+        "degenerate calibration sets: their orientations do not constrain all "
+        "six "
+        "parameters (reciprocal condition " +
+        Num(result->reciprocal_condition) + " < " +
+        Num(options.min_reciprocal_condition) +
+        "); collect sets with the phone in more orientations";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 CalibrationResult Calibrate(const std::vector<CalibrationSet>& sets,
                             const CalibrationOptions& options,
                             const AccelCalibration& initial_guess) {
@@ -481,49 +537,7 @@ CalibrationResult Calibrate(const std::vector<CalibrationSet>& sets,
     return result;
   }
 
-  // One orientation?
-  double spread = 0.0;
-  for (int i = 0; i < n; ++i) {
-    for (int j = i + 1; j < n; ++j) {
-      spread = std::max(spread, AngleDeg(usable[i].mean, usable[j].mean));
-    }
-  }
-  if (spread < options.min_orientation_spread_deg) {
-    result.why = "degenerate calibration sets: all " + std::to_string(n) +
-                 " lie in one orientation (largest angle between them " +
-                 Num(spread) + " deg < " +
-                 Num(options.min_orientation_spread_deg) + " deg)";
-    return result;
-  }
-
-  // Do the sets constrain all six parameters? Jacobian of the residuals with
-  // respect to the preconditioned x = [g (S - 1); b], at the initial guess.
-  Eigen::MatrixXd jacobian(n, 6);
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d d = usable[i].mean - initial_guess.bias;
-    const Eigen::Vector3d u = initial_guess.scale.cwiseProduct(d);
-    const double norm = u.norm();
-    if (!(norm > 0.0)) {
-      jacobian.row(i).setZero();
-      continue;
-    }
-    jacobian.row(i).head<3>() = (u.cwiseProduct(d) / (norm * g)).transpose();
-    jacobian.row(i).tail<3>() =
-        (-u.cwiseProduct(initial_guess.scale) / norm).transpose();
-  }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jacobian);
-  const Eigen::VectorXd sv = svd.singularValues();
-  result.reciprocal_condition = sv(0) > 0.0 ? sv(sv.size() - 1) / sv(0) : 0.0;
-  if (!(result.reciprocal_condition >= options.min_reciprocal_condition)) {
-    result.why =
-        "degenerate calibration sets: their orientations do not constrain all "
-        "six "
-        "parameters (reciprocal condition " +
-        Num(result.reciprocal_condition) + " < " +
-        Num(options.min_reciprocal_condition) +
-        "); collect sets with the phone in more orientations";
-    return result;
-  }
+  if (!CheckSetGeometry(usable, initial_guess, options, &result)) return result;
 
   auto to_calibration = [g](const Eigen::VectorXd& x) {
     AccelCalibration c;
