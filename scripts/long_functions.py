@@ -2,7 +2,7 @@
 """Lists C++ functions longer than a limit, longest first.
 
 usage: scripts/long_functions.py [--max N] [--include-tests] [DIR ...]
-DIR defaults to engine mapstore server clients. A function's length is its body's lines, from
+DIR defaults to the repository's engine mapstore server clients. A function's length is its body's lines, from
 the line of its opening brace to the line of its closing one (lambdas and local classes count
 toward the function that holds them). Tests (tests/, *_test.cc) are left out unless
 --include-tests. Exit 1 when a function is over --max (default 120), so CI can hold the line.
@@ -85,7 +85,9 @@ def main(argv):
         else:
             dirs.append(a)
     rows = []
-    for d in dirs or ["engine", "mapstore", "server", "clients"]:
+    root_dir = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    default = [os.path.relpath(os.path.join(root_dir, d)) for d in ("engine", "mapstore", "server", "clients")]
+    for d in dirs or default:
         for root, _, files in os.walk(d):
             if not tests and (os.sep + "tests" in os.sep + root):
                 continue

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
+#include <utility>
+#include <vector>
 
 #include "xins/sim/json_text.h"
 
@@ -102,10 +105,43 @@ Eigen::Vector3d EarthField(const SensorOptions& o) {
                                           -std::sin(inc));
 }
 
-SimRecording SimulateSensors(const Venue* venue,
-                             const std::vector<MotionSample>& samples,
-                             const std::vector<PathWaypoint>& waypoints,
-                             const DeviceErrors& d, const SensorOptions& o) {
+namespace {
+
+// The inputs, random streams and carried state of one SimulateSensors call.
+struct SensorSim {
+  SensorSim(const Venue* v, const std::vector<MotionSample>& s, const DeviceErrors& dev,
+            const SensorOptions& opts)
+      : venue(v),
+        samples(s),
+        d(dev),
+        o(opts),
+        rng_acc(opts.seed * 0x9E3779B97F4A7C15ull + 1),
+        rng_gyr(opts.seed * 0x9E3779B97F4A7C15ull + 2),
+        rng_mag(opts.seed * 0x9E3779B97F4A7C15ull + 3),
+        rng_rv(opts.seed * 0x9E3779B97F4A7C15ull + 4),
+        rng_bar(opts.seed * 0x9E3779B97F4A7C15ull + 5),
+        rng_wifi(opts.seed * 0x9E3779B97F4A7C15ull + 6) {}
+
+  const Venue* venue;  // Null: no venue (no disturbance, no WiFi).
+  const std::vector<MotionSample>& samples;
+  const DeviceErrors& d;
+  const SensorOptions& o;
+  // Independent streams per sensor, so enabling one does not change another.
+  std::mt19937_64 rng_acc, rng_gyr, rng_mag, rng_rv, rng_bar, rng_wifi;
+  // Shared by all streams (in this order of draws), as they always were.
+  std::normal_distribution<double> g{0.0, 1.0};
+  std::uniform_real_distribution<double> uni{0.0, 1.0};
+  // Carried from sample to sample (set by SimulateImu).
+  Eigen::Vector3d gyro_estimate = Eigen::Vector3d::Zero();
+  Eigen::Vector3d earth = Eigen::Vector3d::Zero();
+  Eigen::Vector3d bias_walk = Eigen::Vector3d::Zero();
+  double yaw_drift = 0.0;
+  double pressure_offset = 0.0;
+};
+
+// The recording's device and venue fields, and its time span if there are samples.
+SimRecording RecordingHeader(const Venue* venue, const std::vector<MotionSample>& samples,
+                             const DeviceErrors& d) {
   SimRecording rec;
   rec.brand = d.brand;
   rec.model = d.model;
@@ -119,121 +155,134 @@ SimRecording SimulateSensors(const Venue* venue,
       venue != nullptr ? FloorName(*venue, samples.front().floor) : "F1";
   rec.start_us = samples.front().t_us;
   rec.end_us = samples.back().t_us;
+  return rec;
+}
 
-  // Independent streams per sensor, so enabling one does not change another.
-  std::mt19937_64 rng_acc(o.seed * 0x9E3779B97F4A7C15ull + 1);
-  std::mt19937_64 rng_gyr(o.seed * 0x9E3779B97F4A7C15ull + 2);
-  std::mt19937_64 rng_mag(o.seed * 0x9E3779B97F4A7C15ull + 3);
-  std::mt19937_64 rng_rv(o.seed * 0x9E3779B97F4A7C15ull + 4);
-  std::mt19937_64 rng_bar(o.seed * 0x9E3779B97F4A7C15ull + 5);
-  std::mt19937_64 rng_wifi(o.seed * 0x9E3779B97F4A7C15ull + 6);
-  std::normal_distribution<double> g(0.0, 1.0);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-
-  const Eigen::Vector3d gyro_estimate =
-      d.gyro_bias + d.gyro_bias_estimate_error * Gauss3(g, rng_gyr);
-  const Eigen::Vector3d earth = EarthField(o);
-  Eigen::Vector3d bias_walk = d.accel_bias_instability * Gauss3(g, rng_acc);
-  double yaw_drift = 0.0;
-  const double pressure_offset = 0.3 * g(rng_bar);  // Weather.
-
-  rec.accel_raw.reserve(samples.size());
-  rec.gyro_raw.reserve(samples.size());
-  rec.mag_raw.reserve(samples.size());
-  rec.rotation_vector.reserve(samples.size());
-  for (size_t i = 0; i < samples.size(); ++i) {
-    const MotionSample& m = samples[i];
-    const int64_t t = m.t_us - m.t_us % 1000;  // ms resolution.
-    const double dt =
-        i > 0 ? 1e-6 * static_cast<double>(m.t_us - samples[i - 1].t_us) : 0.02;
-    // Accelerometer, eq. (1) inverted, Gauss-Markov bias instability.
-    if (d.accel_bias_tau_s > 0) {
-      const double phi = std::exp(-dt / d.accel_bias_tau_s);
-      bias_walk = phi * bias_walk + d.accel_bias_instability *
-                                        std::sqrt(1 - phi * phi) *
-                                        Gauss3(g, rng_acc);
-    }
-    Eigen::Vector3d a = d.accel.Distort(m.specific_force) + bias_walk +
-                        d.accel_noise_sd * Gauss3(g, rng_acc);
-    for (int k = 0; k < 3; ++k) a[k] = Quantise(a[k], d.accel_resolution);
-    rec.accel_raw.push_back({t, a});
-    // Gyroscope.
-    rec.gyro_raw.push_back({t, m.angular_velocity + d.gyro_bias +
-                                   d.gyro_noise_sd * Gauss3(g, rng_gyr)});
-    rec.gyro_bias_estimate.push_back({t, gyro_estimate});
-    // Magnetometer.
-    Eigen::Vector3d b_enu = earth;
-    if (venue != nullptr)
-      b_enu += Disturbance(m.position, m.floor, o.mag_disturbance_ut);
-    rec.mag_raw.push_back({t, m.phone_to_enu.conjugate() * b_enu +
-                                  d.mag_hard_iron +
-                                  d.mag_noise_sd * Gauss3(g, rng_mag)});
-    // Rotation vector.
-    yaw_drift +=
-        o.rotation_vector_yaw_drift_rad_per_s * dt * (1.0 + 0.5 * g(rng_rv));
-    const Eigen::Vector3d e = o.rotation_vector_noise_rad * Gauss3(g, rng_rv);
-    Eigen::Quaterniond noise(Eigen::AngleAxisd(
-        e.norm(), e.norm() > 0 ? Eigen::Vector3d(e.normalized())
-                               : Eigen::Vector3d::UnitZ()));
-    Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(
-                               yaw_drift, Eigen::Vector3d::UnitZ())) *
-                           m.phone_to_enu * noise;
-    q.normalize();
-    if (q.w() < 0) q.coeffs() = -q.coeffs();
-    rec.rotation_vector.push_back({t, q});
-    // Barometer.
-    if (static_cast<int>(i) % o.pressure_every == 0) {
-      rec.pressure.push_back(
-          {t, o.pressure_sea_hpa + pressure_offset -
-                  o.pressure_gradient_hpa_per_m * m.position.z() +
-                  o.pressure_noise_hpa * g(rng_bar)});
-    }
+// Appends sample i's accelerometer, gyroscope, magnetometer, rotation vector and barometer.
+void SimulateImuSample(SensorSim& c, size_t i, SimRecording* rec) {
+  const DeviceErrors& d = c.d;
+  const SensorOptions& o = c.o;
+  std::normal_distribution<double>& g = c.g;
+  const MotionSample& m = c.samples[i];
+  const int64_t t = m.t_us - m.t_us % 1000;  // ms resolution.
+  const double dt =
+      i > 0 ? 1e-6 * static_cast<double>(m.t_us - c.samples[i - 1].t_us) : 0.02;
+  // Accelerometer, eq. (1) inverted, Gauss-Markov bias instability.
+  if (d.accel_bias_tau_s > 0) {
+    const double phi = std::exp(-dt / d.accel_bias_tau_s);
+    c.bias_walk = phi * c.bias_walk + d.accel_bias_instability *
+                                          std::sqrt(1 - phi * phi) *
+                                          Gauss3(g, c.rng_acc);
   }
+  Eigen::Vector3d a = d.accel.Distort(m.specific_force) + c.bias_walk +
+                      d.accel_noise_sd * Gauss3(g, c.rng_acc);
+  for (int k = 0; k < 3; ++k) a[k] = Quantise(a[k], d.accel_resolution);
+  rec->accel_raw.push_back({t, a});
+  // Gyroscope.
+  rec->gyro_raw.push_back({t, m.angular_velocity + d.gyro_bias +
+                                  d.gyro_noise_sd * Gauss3(g, c.rng_gyr)});
+  rec->gyro_bias_estimate.push_back({t, c.gyro_estimate});
+  // Magnetometer.
+  Eigen::Vector3d b_enu = c.earth;
+  if (c.venue != nullptr)
+    b_enu += Disturbance(m.position, m.floor, o.mag_disturbance_ut);
+  rec->mag_raw.push_back({t, m.phone_to_enu.conjugate() * b_enu +
+                                 d.mag_hard_iron +
+                                 d.mag_noise_sd * Gauss3(g, c.rng_mag)});
+  // Rotation vector.
+  c.yaw_drift +=
+      o.rotation_vector_yaw_drift_rad_per_s * dt * (1.0 + 0.5 * g(c.rng_rv));
+  const Eigen::Vector3d e = o.rotation_vector_noise_rad * Gauss3(g, c.rng_rv);
+  Eigen::Quaterniond noise(Eigen::AngleAxisd(
+      e.norm(), e.norm() > 0 ? Eigen::Vector3d(e.normalized())
+                             : Eigen::Vector3d::UnitZ()));
+  Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(
+                             c.yaw_drift, Eigen::Vector3d::UnitZ())) *
+                         m.phone_to_enu * noise;
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  rec->rotation_vector.push_back({t, q});
+  // Barometer.
+  if (static_cast<int>(i) % o.pressure_every == 0) {
+    rec->pressure.push_back(
+        {t, o.pressure_sea_hpa + c.pressure_offset -
+                o.pressure_gradient_hpa_per_m * m.position.z() +
+                o.pressure_noise_hpa * g(c.rng_bar)});
+  }
+}
 
-  // WiFi scans.
-  if (venue != nullptr && o.wifi && !venue->aps.empty()) {
-    const double dt_s =
-        samples.size() > 1
-            ? 1e-6 * static_cast<double>(samples[1].t_us - samples[0].t_us)
-            : 0.02;
-    auto sample_at = [&](int64_t t_us) -> const MotionSample& {
-      auto it = std::lower_bound(
-          samples.begin(), samples.end(), t_us,
-          [](const MotionSample& s, int64_t v) { return s.t_us < v; });
-      if (it == samples.end()) return samples.back();
-      return *it;
-    };
-    double t =
-        samples.front().t_us * 1e-6 + o.wifi_min_interval_s * uni(rng_wifi);
-    const double t_last = samples.back().t_us * 1e-6;
-    (void)dt_s;
-    while (t <= t_last) {
-      SimWifiScan scan;
-      scan.t_us = static_cast<int64_t>(std::llround(t * 1e3)) * 1000;
-      const MotionSample& here = sample_at(scan.t_us);
-      scan.floor = here.floor;
-      for (const AccessPoint& ap : venue->aps) {
-        // Cached entries were measured seconds earlier, where the walker was.
-        const bool cached = uni(rng_wifi) < o.wifi_cached_p;
-        const double age_s =
-            cached ? 1.0 + 3.0 * uni(rng_wifi) : 0.5 * uni(rng_wifi);
-        const int64_t seen_us =
-            std::max(samples.front().t_us - 10000000,
-                     scan.t_us - static_cast<int64_t>(age_s * 1e6));
-        const MotionSample& then = sample_at(seen_us);
-        int rssi = 0;
-        if (!SampleRssi(*venue, ap, then.floor, then.position.head<2>(), o.rssi,
-                        &rng_wifi, &rssi)) {
-          continue;
-        }
-        scan.entries.push_back({ap.ssid, ap.bssid, rssi, ap.frequency_mhz,
-                                seen_us - seen_us % 1000});
+// Draws the per-recording IMU errors, then simulates every sample's IMU and barometer.
+void SimulateImu(SensorSim& c, SimRecording* rec) {
+  c.gyro_estimate = c.d.gyro_bias + c.d.gyro_bias_estimate_error * Gauss3(c.g, c.rng_gyr);
+  c.earth = EarthField(c.o);
+  c.bias_walk = c.d.accel_bias_instability * Gauss3(c.g, c.rng_acc);
+  c.yaw_drift = 0.0;
+  c.pressure_offset = 0.3 * c.g(c.rng_bar);  // Weather.
+
+  rec->accel_raw.reserve(c.samples.size());
+  rec->gyro_raw.reserve(c.samples.size());
+  rec->mag_raw.reserve(c.samples.size());
+  rec->rotation_vector.reserve(c.samples.size());
+  for (size_t i = 0; i < c.samples.size(); ++i) SimulateImuSample(c, i, rec);
+}
+
+// Simulates the WiFi scans of the venue's access points along the walk.
+void SimulateWifi(SensorSim& c, SimRecording* rec) {
+  const Venue* venue = c.venue;
+  const SensorOptions& o = c.o;
+  const std::vector<MotionSample>& samples = c.samples;
+  std::uniform_real_distribution<double>& uni = c.uni;
+  std::mt19937_64& rng_wifi = c.rng_wifi;
+  if (venue == nullptr || !o.wifi || venue->aps.empty()) return;
+  auto sample_at = [&](int64_t t_us) -> const MotionSample& {
+    auto it = std::lower_bound(
+        samples.begin(), samples.end(), t_us,
+        [](const MotionSample& s, int64_t v) { return s.t_us < v; });
+    if (it == samples.end()) return samples.back();
+    return *it;
+  };
+  double t =
+      samples.front().t_us * 1e-6 + o.wifi_min_interval_s * uni(rng_wifi);
+  const double t_last = samples.back().t_us * 1e-6;
+  while (t <= t_last) {
+    SimWifiScan scan;
+    scan.t_us = static_cast<int64_t>(std::llround(t * 1e3)) * 1000;
+    const MotionSample& here = sample_at(scan.t_us);
+    scan.floor = here.floor;
+    for (const AccessPoint& ap : venue->aps) {
+      // Cached entries were measured seconds earlier, where the walker was.
+      const bool cached = uni(rng_wifi) < o.wifi_cached_p;
+      const double age_s =
+          cached ? 1.0 + 3.0 * uni(rng_wifi) : 0.5 * uni(rng_wifi);
+      const int64_t seen_us =
+          std::max(samples.front().t_us - 10000000,
+                   scan.t_us - static_cast<int64_t>(age_s * 1e6));
+      const MotionSample& then = sample_at(seen_us);
+      int rssi = 0;
+      if (!SampleRssi(*venue, ap, then.floor, then.position.head<2>(), o.rssi,
+                      &rng_wifi, &rssi)) {
+        continue;
       }
-      if (!scan.entries.empty()) rec.wifi.push_back(std::move(scan));
-      t += o.wifi_min_interval_s +
-           (o.wifi_max_interval_s - o.wifi_min_interval_s) * uni(rng_wifi);
+      scan.entries.push_back({ap.ssid, ap.bssid, rssi, ap.frequency_mhz,
+                              seen_us - seen_us % 1000});
     }
+    if (!scan.entries.empty()) rec->wifi.push_back(std::move(scan));
+    t += o.wifi_min_interval_s +
+         (o.wifi_max_interval_s - o.wifi_min_interval_s) * uni(rng_wifi);
   }
+}
+
+}  // namespace
+
+SimRecording SimulateSensors(const Venue* venue,
+                             const std::vector<MotionSample>& samples,
+                             const std::vector<PathWaypoint>& waypoints,
+                             const DeviceErrors& d, const SensorOptions& o) {
+  SimRecording rec = RecordingHeader(venue, samples, d);
+  if (samples.empty()) return rec;
+  SensorSim c(venue, samples, d, o);
+  SimulateImu(c, &rec);
+  SimulateWifi(c, &rec);
   for (const PathWaypoint& w : waypoints) {
     rec.waypoints.push_back(
         {w.t_us - w.t_us % 1000, w.xy.x(), w.xy.y(), w.floor});

@@ -183,6 +183,142 @@ void AddWifi(Trace* trace, int64_t t, WifiEntry entry,
   trace->wifi.push_back(WifiScan{t, {std::move(entry)}});
 }
 
+// One data line of a trace, split into its tab-separated fields.
+struct TraceLine {
+  std::vector<std::string_view> f;  // All fields; f[0] is the timestamp, f[1] the type.
+  int64_t t = 0;                    // f[0] parsed (unix ms).
+  std::string_view type;            // f[1].
+};
+
+// Parses a TYPE_ACCELEROMETER / TYPE_GYROSCOPE / TYPE_MAGNETIC_FIELD line into trace.
+absl::Status ParseVector3Line(const TraceLine& l, Trace* trace) {
+  double d[7];
+  if (auto st = Doubles(l.f, l.type, 2, 3, d, trace); !st.ok()) return st;
+  TraceVector3 s{l.t, Eigen::Vector3d(d[0], d[1], d[2]), OptionalAccuracy(l.f, 5)};
+  if (l.type == "TYPE_ACCELEROMETER") {
+    trace->accelerometer.push_back(s);
+  } else if (l.type == "TYPE_GYROSCOPE") {
+    trace->gyroscope.push_back(s);
+  } else {
+    trace->magnetic_field.push_back(s);
+  }
+  return absl::OkStatus();
+}
+
+// Parses a TYPE_*_UNCALIBRATED line (value and bias) into trace.
+absl::Status ParseUncalibratedLine(const TraceLine& l, Trace* trace) {
+  double d[7];
+  if (auto st = Doubles(l.f, l.type, 2, 6, d, trace); !st.ok()) return st;
+  TraceUncalibrated s{l.t, Eigen::Vector3d(d[0], d[1], d[2]),
+                      Eigen::Vector3d(d[3], d[4], d[5]), OptionalAccuracy(l.f, 8)};
+  if (l.type == "TYPE_ACCELEROMETER_UNCALIBRATED") {
+    trace->accelerometer_uncalibrated.push_back(s);
+  } else if (l.type == "TYPE_GYROSCOPE_UNCALIBRATED") {
+    trace->gyroscope_uncalibrated.push_back(s);
+  } else {
+    trace->magnetic_field_uncalibrated.push_back(s);
+  }
+  return absl::OkStatus();
+}
+
+// Parses a TYPE_ROTATION_VECTOR line (x y z [w] [accuracy]) into trace.
+absl::Status ParseRotationVectorLine(const TraceLine& l, Trace* trace) {
+  const std::vector<std::string_view>& f = l.f;
+  double d[7];
+  if (auto st = Doubles(f, l.type, 2, 3, d, trace); !st.ok()) return st;
+  TraceRotationVector r;
+  r.t_ms = l.t;
+  r.x = d[0];
+  r.y = d[1];
+  r.z = d[2];
+  // 4 values: x y z accuracy (ILC); 5 or more: x y z w accuracy. A 4th
+  // value that is not an integer in [0, 3] is taken as w.
+  int acc = kNoAccuracy;
+  double w = 0.0;
+  if (f.size() >= 7 && ParseDouble(f[5], &w)) {
+    r.w = w;
+    r.has_w = true;
+    r.accuracy = OptionalAccuracy(f, 6);
+  } else if (f.size() == 6) {
+    int64_t a = 0;
+    if (ParseInt64(f[5], &a) && a >= -1 && a <= 3) {
+      acc = static_cast<int>(a);
+    } else if (ParseDouble(f[5], &w)) {
+      r.w = w;
+      r.has_w = true;
+    } else {
+      return FieldError(l.type, 5, f[5], "an accuracy or w");
+    }
+    r.accuracy = acc;
+  }
+  if (!r.has_w) {
+    const double n2 = r.x * r.x + r.y * r.y + r.z * r.z;
+    r.w = std::sqrt(std::max(0.0, 1.0 - n2));  // NaN propagates.
+    if (std::isnan(n2)) r.w = n2;
+  }
+  if (r.has_w && !std::isfinite(r.w)) ++trace->non_finite_values;
+  trace->rotation_vector.push_back(r);
+  return absl::OkStatus();
+}
+
+// Parses a TYPE_WIFI line (ssid bssid rssi frequency last_seen) into trace's scans.
+absl::Status ParseWifiLine(const TraceLine& l, Trace* trace,
+                           std::map<int64_t, size_t>* wifi_index) {
+  const std::vector<std::string_view>& f = l.f;
+  if (f.size() < 6) {
+    return absl::InvalidArgumentError(
+        "TYPE_WIFI needs ssid bssid rssi frequency "
+        "last_seen, got " +
+        std::to_string(f.size()) + " fields");
+  }
+  const size_t n = f.size();
+  WifiEntry e;
+  if (!ParseInt64(f[n - 1], &e.last_seen_ms)) {
+    return FieldError(l.type, static_cast<int>(n - 1), f[n - 1], "an integer (unix ms)");
+  }
+  if (!ParseIntLoose(f[n - 2], &e.frequency_mhz)) {
+    return FieldError(l.type, static_cast<int>(n - 2), f[n - 2], "a frequency (MHz)");
+  }
+  if (!ParseIntLoose(f[n - 3], &e.rssi_dbm)) {
+    return FieldError(l.type, static_cast<int>(n - 3), f[n - 3], "an RSSI (dBm)");
+  }
+  e.bssid = std::string(f[n - 4]);
+  // Everything between the type and the bssid is the SSID (tabs in an
+  // SSID, if a writer ever let one through, are restored).
+  for (size_t i = 2; i + 4 < n; ++i) {
+    if (i > 2) e.ssid += '\t';
+    e.ssid.append(f[i]);
+  }
+  AddWifi(trace, l.t, std::move(e), wifi_index);
+  return absl::OkStatus();
+}
+
+// Parses a TYPE_BEACON line (uuid major minor tx_power rssi distance mac unix_ms) into trace.
+absl::Status ParseBeaconLine(const TraceLine& l, Trace* trace) {
+  const std::vector<std::string_view>& f = l.f;
+  const std::string_view type = l.type;
+  if (f.size() < 10) {
+    return absl::InvalidArgumentError(
+        "TYPE_BEACON needs uuid major minor tx_power rssi distance mac "
+        "unix_ms, got " +
+        std::to_string(f.size()) + " fields");
+  }
+  BeaconReading b;
+  b.t_ms = l.t;
+  b.uuid = std::string(f[2]);
+  if (!ParseIntLoose(f[3], &b.major)) return FieldError(type, 3, f[3], "an integer");
+  if (!ParseIntLoose(f[4], &b.minor)) return FieldError(type, 4, f[4], "an integer");
+  if (!ParseIntLoose(f[5], &b.tx_power_dbm)) return FieldError(type, 5, f[5], "an integer");
+  if (!ParseIntLoose(f[6], &b.rssi_dbm)) return FieldError(type, 6, f[6], "an integer");
+  if (!ParseDouble(f[7], &b.distance_m)) return FieldError(type, 7, f[7], "a number");
+  if (!std::isfinite(b.distance_m)) ++trace->non_finite_values;
+  b.mac = std::string(f[8]);
+  if (!ParseInt64(f[9], &b.beacon_t_ms)) return FieldError(type, 9, f[9], "an integer");
+  trace->beacons.push_back(std::move(b));
+  return absl::OkStatus();
+}
+
+// Parses one trace line (header, sensor reading or unknown type) into trace.
 absl::Status ParseLineImpl(std::string_view line, Trace* trace,
                            std::map<int64_t, size_t>* wifi_index) {
   if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
@@ -191,142 +327,42 @@ absl::Status ParseLineImpl(std::string_view line, Trace* trace,
     ParseHeaderLine(line, &trace->header);
     return absl::OkStatus();
   }
-  const std::vector<std::string_view> f = SplitTabs(line);
-  if (f.size() < 2) {
+  TraceLine l;
+  l.f = SplitTabs(line);
+  if (l.f.size() < 2) {
     return absl::InvalidArgumentError("no tab-separated TYPE column in " +
                                       Quote(line));
   }
-  int64_t t = 0;
-  if (!ParseInt64(f[0], &t)) {
-    return absl::InvalidArgumentError("timestamp " + Quote(f[0]) +
+  if (!ParseInt64(l.f[0], &l.t)) {
+    return absl::InvalidArgumentError("timestamp " + Quote(l.f[0]) +
                                       " is not an integer (unix ms)");
   }
-  const std::string_view type = f[1];
-  double d[7];
+  l.type = l.f[1];
+  const std::string_view type = l.type;
   if (type == "TYPE_ACCELEROMETER" || type == "TYPE_GYROSCOPE" ||
       type == "TYPE_MAGNETIC_FIELD") {
-    if (auto st = Doubles(f, type, 2, 3, d, trace); !st.ok()) return st;
-    TraceVector3 s{t, Eigen::Vector3d(d[0], d[1], d[2]),
-                   OptionalAccuracy(f, 5)};
-    if (type == "TYPE_ACCELEROMETER") {
-      trace->accelerometer.push_back(s);
-    } else if (type == "TYPE_GYROSCOPE") {
-      trace->gyroscope.push_back(s);
-    } else {
-      trace->magnetic_field.push_back(s);
-    }
-  } else if (type == "TYPE_ACCELEROMETER_UNCALIBRATED" ||
-             type == "TYPE_GYROSCOPE_UNCALIBRATED" ||
-             type == "TYPE_MAGNETIC_FIELD_UNCALIBRATED") {
-    if (auto st = Doubles(f, type, 2, 6, d, trace); !st.ok()) return st;
-    TraceUncalibrated s{t, Eigen::Vector3d(d[0], d[1], d[2]),
-                        Eigen::Vector3d(d[3], d[4], d[5]),
-                        OptionalAccuracy(f, 8)};
-    if (type == "TYPE_ACCELEROMETER_UNCALIBRATED") {
-      trace->accelerometer_uncalibrated.push_back(s);
-    } else if (type == "TYPE_GYROSCOPE_UNCALIBRATED") {
-      trace->gyroscope_uncalibrated.push_back(s);
-    } else {
-      trace->magnetic_field_uncalibrated.push_back(s);
-    }
-  } else if (type == "TYPE_ROTATION_VECTOR") {
-    if (auto st = Doubles(f, type, 2, 3, d, trace); !st.ok()) return st;
-    TraceRotationVector r;
-    r.t_ms = t;
-    r.x = d[0];
-    r.y = d[1];
-    r.z = d[2];
-    // 4 values: x y z accuracy (ILC); 5 or more: x y z w accuracy. A 4th
-    // value that is not an integer in [0, 3] is taken as w.
-    int acc = kNoAccuracy;
-    double w = 0.0;
-    if (f.size() >= 7 && ParseDouble(f[5], &w)) {
-      r.w = w;
-      r.has_w = true;
-      r.accuracy = OptionalAccuracy(f, 6);
-    } else if (f.size() == 6) {
-      int64_t a = 0;
-      if (ParseInt64(f[5], &a) && a >= -1 && a <= 3) {
-        acc = static_cast<int>(a);
-      } else if (ParseDouble(f[5], &w)) {
-        r.w = w;
-        r.has_w = true;
-      } else {
-        return FieldError(type, 5, f[5], "an accuracy or w");
-      }
-      r.accuracy = acc;
-    }
-    if (!r.has_w) {
-      const double n2 = r.x * r.x + r.y * r.y + r.z * r.z;
-      r.w = std::sqrt(std::max(0.0, 1.0 - n2));  // NaN propagates.
-      if (std::isnan(n2)) r.w = n2;
-    }
-    if (r.has_w && !std::isfinite(r.w)) ++trace->non_finite_values;
-    trace->rotation_vector.push_back(r);
-  } else if (type == "TYPE_PRESSURE") {
-    if (auto st = Doubles(f, type, 2, 1, d, trace); !st.ok()) return st;
-    trace->pressure.push_back(TracePressure{t, d[0]});
-  } else if (type == "TYPE_WIFI") {
-    if (f.size() < 6) {
-      return absl::InvalidArgumentError(
-          "TYPE_WIFI needs ssid bssid rssi frequency "
-          "last_seen, got " +
-          std::to_string(f.size()) + " fields");
-    }
-    const size_t n = f.size();
-    WifiEntry e;
-    if (!ParseInt64(f[n - 1], &e.last_seen_ms)) {
-      return FieldError(type, static_cast<int>(n - 1), f[n - 1],
-                        "an integer (unix ms)");
-    }
-    if (!ParseIntLoose(f[n - 2], &e.frequency_mhz)) {
-      return FieldError(type, static_cast<int>(n - 2), f[n - 2],
-                        "a frequency (MHz)");
-    }
-    if (!ParseIntLoose(f[n - 3], &e.rssi_dbm)) {
-      return FieldError(type, static_cast<int>(n - 3), f[n - 3],
-                        "an RSSI (dBm)");
-    }
-    e.bssid = std::string(f[n - 4]);
-    // Everything between the type and the bssid is the SSID (tabs in an
-    // SSID, if a writer ever let one through, are restored).
-    for (size_t i = 2; i + 4 < n; ++i) {
-      if (i > 2) e.ssid += '\t';
-      e.ssid.append(f[i]);
-    }
-    AddWifi(trace, t, std::move(e), wifi_index);
-  } else if (type == "TYPE_BEACON") {
-    if (f.size() < 10) {
-      return absl::InvalidArgumentError(
-          "TYPE_BEACON needs uuid major minor tx_power rssi distance mac "
-          "unix_ms, got " +
-          std::to_string(f.size()) + " fields");
-    }
-    BeaconReading b;
-    b.t_ms = t;
-    b.uuid = std::string(f[2]);
-    if (!ParseIntLoose(f[3], &b.major))
-      return FieldError(type, 3, f[3], "an integer");
-    if (!ParseIntLoose(f[4], &b.minor))
-      return FieldError(type, 4, f[4], "an integer");
-    if (!ParseIntLoose(f[5], &b.tx_power_dbm)) {
-      return FieldError(type, 5, f[5], "an integer");
-    }
-    if (!ParseIntLoose(f[6], &b.rssi_dbm))
-      return FieldError(type, 6, f[6], "an integer");
-    if (!ParseDouble(f[7], &b.distance_m))
-      return FieldError(type, 7, f[7], "a number");
-    if (!std::isfinite(b.distance_m)) ++trace->non_finite_values;
-    b.mac = std::string(f[8]);
-    if (!ParseInt64(f[9], &b.beacon_t_ms))
-      return FieldError(type, 9, f[9], "an integer");
-    trace->beacons.push_back(std::move(b));
-  } else if (type == "TYPE_WAYPOINT") {
-    if (auto st = Doubles(f, type, 2, 2, d, trace); !st.ok()) return st;
-    trace->waypoints.push_back(TraceWaypoint{t, d[0], d[1]});
-  } else {
-    ++trace->unknown_type_counts[std::string(type.substr(0, 64))];
+    return ParseVector3Line(l, trace);
   }
+  if (type == "TYPE_ACCELEROMETER_UNCALIBRATED" ||
+      type == "TYPE_GYROSCOPE_UNCALIBRATED" ||
+      type == "TYPE_MAGNETIC_FIELD_UNCALIBRATED") {
+    return ParseUncalibratedLine(l, trace);
+  }
+  if (type == "TYPE_ROTATION_VECTOR") return ParseRotationVectorLine(l, trace);
+  double d[7];
+  if (type == "TYPE_PRESSURE") {
+    if (auto st = Doubles(l.f, type, 2, 1, d, trace); !st.ok()) return st;
+    trace->pressure.push_back(TracePressure{l.t, d[0]});
+    return absl::OkStatus();
+  }
+  if (type == "TYPE_WIFI") return ParseWifiLine(l, trace, wifi_index);
+  if (type == "TYPE_BEACON") return ParseBeaconLine(l, trace);
+  if (type == "TYPE_WAYPOINT") {
+    if (auto st = Doubles(l.f, type, 2, 2, d, trace); !st.ok()) return st;
+    trace->waypoints.push_back(TraceWaypoint{l.t, d[0], d[1]});
+    return absl::OkStatus();
+  }
+  ++trace->unknown_type_counts[std::string(type.substr(0, 64))];
   return absl::OkStatus();
 }
 

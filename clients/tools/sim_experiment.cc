@@ -23,6 +23,7 @@
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -141,13 +142,42 @@ bool WritePlot(const std::string& path, const xc::SimExperimentVenue& venue,
   return true;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The command line's settings.
+struct Flags {
   std::string out_dir;
   xc::SimRunOptions base;
   std::vector<std::string> runs = {"hand-cw",  "hand-ccw",  "swing-cw",
                                    "swing-ccw", "pocket-cw", "pocket-ccw"};
+};
+
+// Applies --filter NAME=VALUE[,...] to f; an exit code if the value is bad.
+std::optional<int> ParseFilterFlag(const std::string& v, xins::engine::ParticleFilterOptions* f) {
+  // Ablations: NAME=VALUE[,NAME=VALUE...] of ParticleFilterOptions.
+  for (const std::string& kv : Split(v)) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos) return Usage("--filter needs NAME=VALUE");
+    const std::string k = kv.substr(0, eq);
+    double x = 0;
+    if (!absl::SimpleAtod(kv.substr(eq + 1), &x)) {
+      return Usage("--filter " + kv + ": the value must be a number");
+    }
+    if (k == "initial_scale_sigma") f->initial_scale_sigma = x;
+    else if (k == "sigma_scale") f->sigma_scale = x;
+    else if (k == "sigma_length_frac") f->sigma_length_frac = x;
+    else if (k == "sigma_heading_rad") f->sigma_heading_rad = x;
+    else if (k == "sigma_offset_rad") f->sigma_offset_rad = x;
+    else if (k == "vem_kappa") f->vem_kappa = x;
+    else if (k == "max_particles") f->max_particles = static_cast<int>(x);
+    else if (k == "min_particles") f->min_particles = static_cast<int>(x);
+    else if (k == "mode_if_mean_unwalkable") f->mode_if_mean_unwalkable = x != 0;
+    else return Usage("unknown filter option " + k);
+  }
+  return std::nullopt;
+}
+
+// Parses argv into flags; an exit code if the program should stop (--help, bad usage).
+std::optional<int> ParseFlags(int argc, char** argv, Flags* flags) {
+  xc::SimRunOptions& base = flags->base;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
@@ -157,7 +187,7 @@ int main(int argc, char** argv) {
     if (i + 1 >= argc) return Usage("missing value for " + a);
     const std::string v = argv[++i];
     if (a == "--out") {
-      out_dir = v;
+      flags->out_dir = v;
     } else if (a == "--seed") {
       if (!absl::SimpleAtoi(v, &base.seed)) return Usage("--seed must be a number >= 0");
     } else if (a == "--filter-seed") {
@@ -169,44 +199,112 @@ int main(int argc, char** argv) {
         return Usage("--laps must be in [1, 20]");
       }
     } else if (a == "--filter") {
-      // Ablations: NAME=VALUE[,NAME=VALUE...] of ParticleFilterOptions.
-      for (const std::string& kv : Split(v)) {
-        const size_t eq = kv.find('=');
-        if (eq == std::string::npos) return Usage("--filter needs NAME=VALUE");
-        const std::string k = kv.substr(0, eq);
-        double x = 0;
-        if (!absl::SimpleAtod(kv.substr(eq + 1), &x)) {
-          return Usage("--filter " + kv + ": the value must be a number");
-        }
-        auto& f = base.filter;
-        if (k == "initial_scale_sigma") f.initial_scale_sigma = x;
-        else if (k == "sigma_scale") f.sigma_scale = x;
-        else if (k == "sigma_length_frac") f.sigma_length_frac = x;
-        else if (k == "sigma_heading_rad") f.sigma_heading_rad = x;
-        else if (k == "sigma_offset_rad") f.sigma_offset_rad = x;
-        else if (k == "vem_kappa") f.vem_kappa = x;
-        else if (k == "max_particles") f.max_particles = static_cast<int>(x);
-        else if (k == "min_particles") f.min_particles = static_cast<int>(x);
-        else if (k == "mode_if_mean_unwalkable") f.mode_if_mean_unwalkable = x != 0;
-        else return Usage("unknown filter option " + k);
-      }
+      if (const std::optional<int> rc = ParseFilterFlag(v, &base.filter)) return rc;
     } else if (a == "--runs") {
-      runs = Split(v);
+      flags->runs = Split(v);
     } else {
       return Usage("unknown flag " + a);
     }
   }
-  // Every run's name is checked before any runs.
-  std::vector<std::pair<std::string, xc::SimRunOptions>> planned;
-  for (const std::string& name : runs) {
+  return std::nullopt;
+}
+
+// Turns each run name into its options (all checked before any runs); an exit code if one is bad.
+std::optional<int> PlanRuns(const Flags& flags,
+                            std::vector<std::pair<std::string, xc::SimRunOptions>>* planned) {
+  for (const std::string& name : flags.runs) {
     const size_t dash = name.find('-');
-    xc::SimRunOptions o = base;
+    xc::SimRunOptions o = flags.base;
     if (dash == std::string::npos || !xs::ParsePlacement(name.substr(0, dash), &o.placement) ||
         !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
       return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
     }
-    planned.emplace_back(name, o);
+    planned->emplace_back(name, o);
   }
+  return std::nullopt;
+}
+
+// Prints the results table's header line.
+void PrintTableHeader() {
+  std::printf("%-11s %8s %8s %8s %8s | %8s | %8s %8s %6s | %8s %8s | %8s | %6s %6s %6s %7s %7s "
+              "%6s %6s\n",
+              "run", "full rms", "mean", "max", "wp mean", "start rms", "ret rms", "ret strt",
+              "scale", "ins rms", "ins max", "pdr+map",
+              "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
+}
+
+// Prints one run's table row and flushes stdout.
+void PrintTableRow(const std::string& name, const xc::SimRunResult& r) {
+  std::printf(
+      "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f %6.3f | %8.2f %8.2f | %8.2f | %6d %6d "
+      "%6.3f %7.1f %7.1f %6.1f %6.2f\n",
+      name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
+      r.full_known_start.rms_m, r.returning_full.rms_m, r.returning_known_start.rms_m,
+      r.earlier.walker_scale, r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m,
+      r.ins.detected_steps,
+      r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
+      r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg,
+      r.ins.step_phase);
+  std::fflush(stdout);
+}
+
+// One run's entry of results.json.
+nlohmann::json RunJson(const std::string& name, const xc::SimRunOptions& o,
+                       const xc::SimRunResult& r) {
+  return {{"run", name},
+          {"placement", xs::PlacementName(o.placement)},
+          {"direction", xs::DirectionName(o.direction)},
+          {"full", ModeJson(r.full)},
+          {"full_known_start", ModeJson(r.full_known_start)},
+          {"earlier_session", ModeJson(r.earlier)},
+          {"returning_full", ModeJson(r.returning_full)},
+          {"returning_full_known_start", ModeJson(r.returning_known_start)},
+          {"ins_only", ModeJson(r.ins_only)},
+          {"pdr_only_walls", ModeJson(r.pdr_map)},
+          {"ins",
+           {{"detected_steps", r.ins.detected_steps},
+            {"truth_steps", r.ins.truth_steps},
+            {"truth_mean_step_m", r.ins.truth_mean_step_m},
+            {"mean_step_length_m", r.ins.mean_step_length_m},
+            {"attitude_mean_deg", r.ins.attitude_mean_deg},
+            {"attitude_rms_deg", r.ins.attitude_rms_deg},
+            {"vem_axis_rms_deg", r.ins.vem_axis_rms_deg},
+            {"vem_valid_fraction", r.ins.vem_valid_fraction},
+            {"vem_mean_linearity", r.ins.vem_mean_linearity},
+            {"step_phase", r.ins.step_phase}}}};
+}
+
+// Writes DIR/<run>.tracks.json and DIR/<run>.svg; false if either fails.
+bool WriteRunFiles(const std::string& out_dir, const std::string& name,
+                   const xc::SimExperimentVenue& venue, const xc::SimRunResult& r) {
+  std::vector<xc::TrackPoint> truth;
+  for (size_t k = 0; k < r.truth.samples.size(); k += 10) {
+    truth.push_back({r.truth.samples[k].t_us, r.truth.samples[k].position.head<2>()});
+  }
+  const nlohmann::json tracks = {{"run", name},
+                                 {"truth", TrackJson(truth)},
+                                 {"ins_only", TrackJson(r.ins_only.estimates)},
+                                 {"pdr_only_walls", TrackJson(r.pdr_map.estimates)},
+                                 {"full", TrackJson(r.full.estimates)},
+                                 {"full_known_start", TrackJson(r.full_known_start.estimates)},
+                                 {"returning_full", TrackJson(r.returning_full.estimates)},
+                                 {"returning_full_known_start",
+                                  TrackJson(r.returning_known_start.estimates)}};
+  const std::string base_path = out_dir + "/" + name;
+  if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return false;
+  if (!WritePlot(base_path + ".svg", venue, r, name)) return false;
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Flags flags;
+  if (const std::optional<int> rc = ParseFlags(argc, argv, &flags)) return *rc;
+  const std::string& out_dir = flags.out_dir;
+  const xc::SimRunOptions& base = flags.base;
+  std::vector<std::pair<std::string, xc::SimRunOptions>> planned;
+  if (const std::optional<int> rc = PlanRuns(flags, &planned)) return *rc;
   if (!out_dir.empty() && ::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
     std::fprintf(stderr, "xins-sim-experiment: mkdir %s: %s\n", out_dir.c_str(),
                  std::strerror(errno));
@@ -223,64 +321,12 @@ int main(int argc, char** argv) {
                             {"laps", base.laps},
                             {"survey_fingerprints", venue->fingerprints},
                             {"runs", nlohmann::json::array()}};
-  std::printf("%-11s %8s %8s %8s %8s | %8s | %8s %8s %6s | %8s %8s | %8s | %6s %6s %6s %7s %7s "
-              "%6s %6s\n",
-              "run", "full rms", "mean", "max", "wp mean", "start rms", "ret rms", "ret strt",
-              "scale", "ins rms", "ins max", "pdr+map",
-              "steps", "truth", "len", "att mu", "att rms", "vem", "phase");
+  PrintTableHeader();
   for (const auto& [name, o] : planned) {
     const xc::SimRunResult r = xc::RunSimExperiment(*venue, o);
-    std::printf(
-        "%-11s %8.2f %8.2f %8.2f %8.2f | %8.2f | %8.2f %8.2f %6.3f | %8.2f %8.2f | %8.2f | %6d %6d "
-        "%6.3f %7.1f %7.1f %6.1f %6.2f\n",
-        name.c_str(), r.full.rms_m, r.full.mean_m, r.full.max_m, r.full.waypoint_mean_m,
-        r.full_known_start.rms_m, r.returning_full.rms_m, r.returning_known_start.rms_m,
-        r.earlier.walker_scale, r.ins_only.rms_m, r.ins_only.max_m, r.pdr_map.rms_m,
-        r.ins.detected_steps,
-        r.ins.truth_steps, r.ins.mean_step_length_m / std::max(1e-9, r.ins.truth_mean_step_m),
-        r.ins.attitude_mean_deg, r.ins.attitude_rms_deg, r.ins.vem_axis_rms_deg,
-        r.ins.step_phase);
-    std::fflush(stdout);
-    nlohmann::json j = {{"run", name},
-                        {"placement", xs::PlacementName(o.placement)},
-                        {"direction", xs::DirectionName(o.direction)},
-                        {"full", ModeJson(r.full)},
-                        {"full_known_start", ModeJson(r.full_known_start)},
-                        {"earlier_session", ModeJson(r.earlier)},
-                        {"returning_full", ModeJson(r.returning_full)},
-                        {"returning_full_known_start", ModeJson(r.returning_known_start)},
-                        {"ins_only", ModeJson(r.ins_only)},
-                        {"pdr_only_walls", ModeJson(r.pdr_map)},
-                        {"ins",
-                         {{"detected_steps", r.ins.detected_steps},
-                          {"truth_steps", r.ins.truth_steps},
-                          {"truth_mean_step_m", r.ins.truth_mean_step_m},
-                          {"mean_step_length_m", r.ins.mean_step_length_m},
-                          {"attitude_mean_deg", r.ins.attitude_mean_deg},
-                          {"attitude_rms_deg", r.ins.attitude_rms_deg},
-                          {"vem_axis_rms_deg", r.ins.vem_axis_rms_deg},
-                          {"vem_valid_fraction", r.ins.vem_valid_fraction},
-                          {"vem_mean_linearity", r.ins.vem_mean_linearity},
-                          {"step_phase", r.ins.step_phase}}}};
-    results["runs"].push_back(j);
-    if (!out_dir.empty()) {
-      std::vector<xc::TrackPoint> truth;
-      for (size_t k = 0; k < r.truth.samples.size(); k += 10) {
-        truth.push_back({r.truth.samples[k].t_us, r.truth.samples[k].position.head<2>()});
-      }
-      const nlohmann::json tracks = {{"run", name},
-                                     {"truth", TrackJson(truth)},
-                                     {"ins_only", TrackJson(r.ins_only.estimates)},
-                                     {"pdr_only_walls", TrackJson(r.pdr_map.estimates)},
-                                     {"full", TrackJson(r.full.estimates)},
-                                     {"full_known_start", TrackJson(r.full_known_start.estimates)},
-                                     {"returning_full", TrackJson(r.returning_full.estimates)},
-                                     {"returning_full_known_start",
-                                      TrackJson(r.returning_known_start.estimates)}};
-      const std::string base_path = out_dir + "/" + name;
-      if (!WriteText(base_path + ".tracks.json", tracks.dump() + "\n")) return 1;
-      if (!WritePlot(base_path + ".svg", *venue, r, name)) return 1;
-    }
+    PrintTableRow(name, r);
+    results["runs"].push_back(RunJson(name, o, r));
+    if (!out_dir.empty() && !WriteRunFiles(out_dir, name, *venue, r)) return 1;
   }
   if (!out_dir.empty() && !WriteText(out_dir + "/results.json", results.dump(2) + "\n")) return 1;
   return 0;

@@ -382,125 +382,165 @@ int DeleteLandmark(const Args& a) {
 
 // ---- import-ilc: the steps above, for a whole ILC 2.0 site -------------------------------
 
-int ImportIlc(const Args& a) {
-  const std::string venue = a.Get("--venue"), dir = a.positional[0];
-  if (venue.empty()) return Usage("import-ilc needs --venue");
+// A trace to upload and the floor it was walked on.
+struct TraceJob {
+  std::string floor;
+  fs::path trace;
+};
+
+// What import-ilc carries from one stage to the next.
+struct IlcImport {
+  std::string venue, dir;
   xins::client::SurveyOptions survey_options;
+  std::map<std::string, std::string> allowed;  // trace id -> its file beside the split
+  MapAdminClient* admin = nullptr;
+  std::vector<fs::path> floors;
+  std::vector<TraceJob> jobs;
+  int64_t fingerprints = 0, stale = 0, skipped_traces = 0;
+  int64_t version = 0;
+};
+
+// Reads and checks import-ilc's flags and DIR into im; the exit code, 0 when they are fine.
+int CheckIlcArgs(const Args& a, IlcImport* im) {
+  im->venue = a.Get("--venue");
+  im->dir = a.positional[0];
+  if (im->venue.empty()) return Usage("import-ilc needs --venue");
   if (a.Has("--interpolate")) {
     const std::string v = a.Get("--interpolate");
     if (v != "steps" && v != "time") return Usage("--interpolate is steps or time");
-    survey_options.interpolate_along_steps = v == "steps";
+    im->survey_options.interpolate_along_steps = v == "steps";
   }
-  if (!fs::is_directory(dir)) {
-    std::fprintf(stderr, "xins-survey: %s is not a directory\n", dir.c_str());
+  if (!fs::is_directory(im->dir)) {
+    std::fprintf(stderr, "xins-survey: %s is not a directory\n", im->dir.c_str());
     return 2;
   }
   if (a.Has("--role") && !a.Has("--split")) {
     std::fprintf(stderr, "xins-survey: --role %s needs --split FILE\n", a.Get("--role").c_str());
     return 2;
   }
-  auto admin = Connect(a);
-  if (!admin) return 2;
+  return 0;
+}
+
+// Reads the traces --split lists (of --role) into im->allowed; the exit code, 0 when read.
+int ReadAllowedTraces(const Args& a, IlcImport* im) {
   // With --split, only the traces it lists (of --role, when given): one that lists none is an
   // error, not a licence to import every trace (the test role's walks into the survey).
-  std::map<std::string, std::string> allowed;  // trace id -> its file beside the split
-  if (a.Has("--split")) {
-    auto listed = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
-    if (!listed.ok()) {
-      std::fprintf(stderr, "xins-survey: %s\n", std::string(listed.status().message()).c_str());
-      return 2;
-    }
-    allowed = *std::move(listed);
+  if (!a.Has("--split")) return 0;
+  auto listed = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
+  if (!listed.ok()) {
+    std::fprintf(stderr, "xins-survey: %s\n", std::string(listed.status().message()).c_str());
+    return 2;
   }
+  im->allowed = *std::move(listed);
+  return 0;
+}
 
-  {
-    v1::Venue created;
-    grpc::Status st = admin->CreateVenue(venue, a.Get("--name", venue), "", &created);
-    if (!st.ok() && st.error_code() != grpc::ALREADY_EXISTS) return Fail("create venue", st);
-  }
-
-  // Floors.
-  std::vector<fs::path> floors;
-  for (const auto& e : fs::directory_iterator(dir)) {
+// Uploads each FLOOR of DIR with PutFloor and lists its traces as jobs; the exit code, 0 ok.
+int UploadFloors(const Args& a, IlcImport* im) {
+  std::vector<fs::path>& floors = im->floors;
+  for (const auto& e : fs::directory_iterator(im->dir)) {
     if (e.is_directory() && fs::exists(e.path() / "geojson_map.json")) floors.push_back(e.path());
   }
   std::sort(floors.begin(), floors.end());
   if (floors.empty()) {
-    std::fprintf(stderr, "xins-survey: no FLOOR/geojson_map.json under %s\n", dir.c_str());
+    std::fprintf(stderr, "xins-survey: no FLOOR/geojson_map.json under %s\n", im->dir.c_str());
     return 2;
   }
-  struct Job {
-    std::string floor;
-    fs::path trace;
-  };
-  std::vector<Job> jobs;
   for (size_t i = 0; i < floors.size(); ++i) {
     const std::string floor = floors[i].filename().string();
     Progress(absl::StrCat("floors ", Bar(i, floors.size()), " ", floor));
-    auto f = xins::client::FloorFromIlcDir(floors[i].string(), venue, floor);
+    auto f = xins::client::FloorFromIlcDir(floors[i].string(), im->venue, floor);
     if (!f.ok()) return BadInput(f.status());
     v1::Floor resp;
-    grpc::Status st = admin->PutFloor(*f, &resp);
+    grpc::Status st = im->admin->PutFloor(*f, &resp);
     if (!st.ok()) return Fail(absl::StrCat("upload floor ", floor), st);
     for (const char* sub : {"traces", "path_data_files"}) {
       const fs::path tdir = floors[i] / sub;
       if (!fs::is_directory(tdir)) continue;
       for (const auto& t : fs::directory_iterator(tdir)) {
         const std::string id = xins::client::TraceIdFromPath(t.path().string());
-        if (a.Has("--split") && !allowed.count(id)) continue;
-        jobs.push_back({floor, t.path()});
+        if (a.Has("--split") && !im->allowed.count(id)) continue;
+        im->jobs.push_back({floor, t.path()});
       }
     }
   }
   Progress(absl::StrCat("floors ", Bar(floors.size(), floors.size()), " ", floors.size(),
                         " uploaded"),
            true);
-  std::sort(jobs.begin(), jobs.end(), [](const Job& x, const Job& y) { return x.trace < y.trace; });
+  std::sort(im->jobs.begin(), im->jobs.end(),
+            [](const TraceJob& x, const TraceJob& y) { return x.trace < y.trace; });
+  return 0;
+}
 
-  // Fingerprints, one UploadSurvey stream per trace.
-  int64_t fingerprints = 0, stale = 0, skipped_traces = 0;
+// Streams each job's fingerprints, one UploadSurvey stream per trace; the exit code, 0 ok.
+int UploadTraces(IlcImport* im) {
+  const std::vector<TraceJob>& jobs = im->jobs;
   for (size_t i = 0; i < jobs.size(); ++i) {
     Progress(absl::StrCat("survey ", Bar(i, jobs.size()), " ", i, "/", jobs.size(), " traces, ",
-                          fingerprints, " fingerprints"));
+                          im->fingerprints, " fingerprints"));
     auto trace = xins::client::ReadTrace(jobs[i].trace.string());
     if (!trace.ok()) {
       std::fprintf(stderr, "\nxins-survey: skipping %s: %s\n", jobs[i].trace.c_str(),
                    std::string(trace.status().message()).c_str());
-      ++skipped_traces;
+      ++im->skipped_traces;
       continue;
     }
     xins::client::SurveyResult sr =
-        xins::client::FingerprintsFromTrace(*trace, jobs[i].floor, survey_options);
-    stale += sr.dropped_stale_entries;
+        xins::client::FingerprintsFromTrace(*trace, jobs[i].floor, im->survey_options);
+    im->stale += sr.dropped_stale_entries;
     if (sr.fingerprints.empty()) continue;
     v1::SurveyHeader header;
-    header.set_venue_id(venue);
+    header.set_venue_id(im->venue);
     header.set_source(xins::client::TraceIdFromPath(jobs[i].trace.string()));
     header.set_device_model(trace->header.model);
     v1::UploadSurveyResponse resp;
-    grpc::Status st = admin->UploadSurvey(header, sr.fingerprints, nullptr, &resp);
+    grpc::Status st = im->admin->UploadSurvey(header, sr.fingerprints, nullptr, &resp);
     if (!st.ok()) return Fail(absl::StrCat("upload survey of ", jobs[i].trace.string()), st);
-    fingerprints += resp.fingerprints();
+    im->fingerprints += resp.fingerprints();
   }
   Progress(absl::StrCat("survey ", Bar(jobs.size(), jobs.size()), " ", jobs.size(), " traces, ",
-                        fingerprints, " fingerprints"),
+                        im->fingerprints, " fingerprints"),
            true);
+  return 0;
+}
 
-  int64_t version = 0;
-  if (!a.Has("--no-publish")) {
-    Progress("publishing (building heat maps)...");
-    v1::MapVersion resp;
-    grpc::Status st = admin->Publish(venue, absl::StrCat("xins-survey import-ilc ", dir), &resp);
-    if (!st.ok()) return Fail("publish", st);
-    version = resp.version();
-    Progress(absl::StrCat("published version ", version), true);
+// Publishes the draft (builds the heat maps) unless --no-publish; the exit code, 0 ok.
+int PublishImport(const Args& a, IlcImport* im) {
+  if (a.Has("--no-publish")) return 0;
+  Progress("publishing (building heat maps)...");
+  v1::MapVersion resp;
+  grpc::Status st =
+      im->admin->Publish(im->venue, absl::StrCat("xins-survey import-ilc ", im->dir), &resp);
+  if (!st.ok()) return Fail("publish", st);
+  im->version = resp.version();
+  Progress(absl::StrCat("published version ", im->version), true);
+  return 0;
+}
+
+// import-ilc: creates the venue, uploads DIR's floors and traces, publishes, prints a summary.
+int ImportIlc(const Args& a) {
+  IlcImport im;
+  if (const int rc = CheckIlcArgs(a, &im)) return rc;
+  auto admin = Connect(a);
+  if (!admin) return 2;
+  im.admin = &*admin;
+  if (const int rc = ReadAllowedTraces(a, &im)) return rc;
+
+  {
+    v1::Venue created;
+    grpc::Status st = admin->CreateVenue(im.venue, a.Get("--name", im.venue), "", &created);
+    if (!st.ok() && st.error_code() != grpc::ALREADY_EXISTS) return Fail("create venue", st);
   }
+
+  if (const int rc = UploadFloors(a, &im)) return rc;
+  if (const int rc = UploadTraces(&im)) return rc;
+  if (const int rc = PublishImport(a, &im)) return rc;
   std::printf(
       "{\"venue\":\"%s\",\"floors\":%zu,\"traces\":%zu,\"skipped_traces\":%lld,"
       "\"fingerprints\":%lld,\"dropped_stale_entries\":%lld,\"version\":%lld}\n",
-      venue.c_str(), floors.size(), jobs.size(), static_cast<long long>(skipped_traces),
-      static_cast<long long>(fingerprints), static_cast<long long>(stale),
-      static_cast<long long>(version));
+      im.venue.c_str(), im.floors.size(), im.jobs.size(),
+      static_cast<long long>(im.skipped_traces), static_cast<long long>(im.fingerprints),
+      static_cast<long long>(im.stale), static_cast<long long>(im.version));
   return 0;
 }
 

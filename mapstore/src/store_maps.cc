@@ -766,6 +766,109 @@ absl::StatusOr<int64_t> Store::DeleteFingerprints(std::string_view venue_id,
 
 // ---- Versions -------------------------------------------------------------
 
+namespace {
+
+// Publish's models (the heat maps): `build` on the draft with its fingerprints read into it;
+// an error leaves everything as it was.
+absl::StatusOr<std::map<std::string, std::string>> BuildVersionModels(
+    sqlite3* db, std::string_view venue_id, const Venue& venue, const ModelBuilder& build,
+    MapContent* draft_out) {
+  MapContent& draft = *draft_out;
+  if (draft.floors.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "venue '", AbslView(venue_id),
+        "' has no floors in its draft, so there is nothing to publish; "
+        "upload its floor plans (PutFloor) first"));
+  }
+  XINS_ASSIGN_OR_RETURN(draft.fingerprints,
+                        ReadDraftFingerprints(db, venue_id));
+  absl::StatusOr<std::map<std::string, std::string>> built = build(draft);
+  if (!built.ok()) {
+    return absl::Status(
+        built.status().code(),
+        absl::StrCat("building the map models of venue '", AbslView(venue_id),
+                     "' failed, so nothing was published (version ",
+                     venue.published_version,
+                     " keeps serving and the draft is unchanged): ",
+                     built.status().message()));
+  }
+  for (const auto& [kind, blob] : *built) {
+    if (!IsValidModelKind(kind)) {
+      return absl::InternalError(absl::StrCat(
+          "the model builder returned an invalid model kind '", Shown(kind),
+          "' (1 to 64 characters from [A-Za-z0-9_.-]); nothing was "
+          "published"));
+    }
+  }
+  return built;
+}
+
+// Publish's rows: the version, its copies of the draft's floors and landmarks, its models, and
+// the venue's published version; within the caller's transaction.
+absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
+                           const std::map<std::string, std::string>& models, int64_t now) {
+  const std::string& venue_id = version.venue_id;
+  XINS_ASSIGN_OR_RETURN(
+      Statement insert,
+      Statement::Prepare(db,
+                         "INSERT INTO map_versions(venue_id, version, "
+                         "created_unix_ms, note, floors, fingerprints) "
+                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6)"));
+  XINS_RETURN_IF_ERROR(insert.BindText(1, version.venue_id));
+  XINS_RETURN_IF_ERROR(insert.BindInt64(2, version.version));
+  XINS_RETURN_IF_ERROR(insert.BindInt64(3, version.created_unix_ms));
+  XINS_RETURN_IF_ERROR(insert.BindText(4, version.note));
+  XINS_RETURN_IF_ERROR(insert.BindInt64(5, version.floors));
+  XINS_RETURN_IF_ERROR(insert.BindInt64(6, version.fingerprints));
+  XINS_RETURN_IF_ERROR(insert.Run());
+  for (const char* sql : {
+           "INSERT INTO version_floors(venue_id, version, name, ordinal, "
+           "geojson, width_m, height_m, wall_segments, walkable_area_m2, "
+           "updated_unix_ms, fingerprints) "
+           "SELECT venue_id, ?2, name, ordinal, geojson, width_m, height_m, "
+           "wall_segments, walkable_area_m2, updated_unix_ms, "
+           "(SELECT count(*) FROM fingerprints f WHERE f.venue_id = "
+           "floors.venue_id AND f.floor = floors.name) "
+           "FROM floors WHERE venue_id = ?1",
+           "INSERT INTO version_landmarks(venue_id, version, id, floor, kind, "
+           "geojson, name, connects) "
+           "SELECT venue_id, ?2, id, floor, kind, geojson, name, connects "
+           "FROM landmarks WHERE venue_id = ?1",
+       }) {
+    XINS_ASSIGN_OR_RETURN(Statement copy, Statement::Prepare(db, sql));
+    XINS_RETURN_IF_ERROR(copy.BindText(1, venue_id));
+    XINS_RETURN_IF_ERROR(copy.BindInt64(2, version.version));
+    XINS_RETURN_IF_ERROR(copy.Run());
+  }
+
+  XINS_ASSIGN_OR_RETURN(
+      Statement model,
+      Statement::Prepare(db,
+                         "INSERT INTO version_models(venue_id, version, kind, "
+                         "blob) VALUES (?1, ?2, ?3, ?4)"));
+  for (const auto& [kind, blob] : models) {
+    model.Reset();
+    XINS_RETURN_IF_ERROR(model.BindText(1, venue_id));
+    XINS_RETURN_IF_ERROR(model.BindInt64(2, version.version));
+    XINS_RETURN_IF_ERROR(model.BindText(3, kind));
+    XINS_RETURN_IF_ERROR(model.BindBlob(4, blob));
+    XINS_RETURN_IF_ERROR(model.Run());
+  }
+  XINS_ASSIGN_OR_RETURN(
+      Statement update,
+      Statement::Prepare(
+          db,
+          "UPDATE venues SET published_version = ?2, "
+          "updated_unix_ms = max(?3, created_unix_ms) WHERE id = ?1"));
+  XINS_RETURN_IF_ERROR(update.BindText(1, venue_id));
+  XINS_RETURN_IF_ERROR(update.BindInt64(2, version.version));
+  XINS_RETURN_IF_ERROR(update.BindInt64(3, now));
+  XINS_RETURN_IF_ERROR(update.Run());
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::StatusOr<MapVersion> Store::Publish(std::string_view venue_id,
                                           std::string_view note,
                                           const ModelBuilder& build) {
@@ -793,33 +896,7 @@ absl::StatusOr<MapVersion> Store::Publish(std::string_view venue_id,
   // 2. The models.
   std::map<std::string, std::string> models;
   if (build) {
-    if (draft.floors.empty()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "venue '", AbslView(venue_id),
-          "' has no floors in its draft, so there is nothing to publish; "
-          "upload its floor plans (PutFloor) first"));
-    }
-    XINS_ASSIGN_OR_RETURN(draft.fingerprints,
-                          ReadDraftFingerprints(db_, venue_id));
-    absl::StatusOr<std::map<std::string, std::string>> built = build(draft);
-    if (!built.ok()) {
-      return absl::Status(
-          built.status().code(),
-          absl::StrCat("building the map models of venue '", AbslView(venue_id),
-                       "' failed, so nothing was published (version ",
-                       venue.published_version,
-                       " keeps serving and the draft is unchanged): ",
-                       built.status().message()));
-    }
-    models = *std::move(built);
-    for (const auto& [kind, blob] : models) {
-      if (!IsValidModelKind(kind)) {
-        return absl::InternalError(absl::StrCat(
-            "the model builder returned an invalid model kind '", Shown(kind),
-            "' (1 to 64 characters from [A-Za-z0-9_.-]); nothing was "
-            "published"));
-      }
-    }
+    XINS_ASSIGN_OR_RETURN(models, BuildVersionModels(db_, venue_id, venue, build, &draft));
   }
 
   // 3. The version.
@@ -840,65 +917,7 @@ absl::StatusOr<MapVersion> Store::Publish(std::string_view venue_id,
   version.floors = static_cast<int32_t>(draft.floors.size());
   version.fingerprints = fingerprints;
 
-  XINS_ASSIGN_OR_RETURN(
-      Statement insert,
-      Statement::Prepare(db_,
-                         "INSERT INTO map_versions(venue_id, version, "
-                         "created_unix_ms, note, floors, fingerprints) "
-                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6)"));
-  XINS_RETURN_IF_ERROR(insert.BindText(1, version.venue_id));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(2, version.version));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(3, version.created_unix_ms));
-  XINS_RETURN_IF_ERROR(insert.BindText(4, version.note));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(5, version.floors));
-  XINS_RETURN_IF_ERROR(insert.BindInt64(6, version.fingerprints));
-  XINS_RETURN_IF_ERROR(insert.Run());
-
-  for (const char* sql : {
-           "INSERT INTO version_floors(venue_id, version, name, ordinal, "
-           "geojson, width_m, height_m, wall_segments, walkable_area_m2, "
-           "updated_unix_ms, fingerprints) "
-           "SELECT venue_id, ?2, name, ordinal, geojson, width_m, height_m, "
-           "wall_segments, walkable_area_m2, updated_unix_ms, "
-           "(SELECT count(*) FROM fingerprints f WHERE f.venue_id = "
-           "floors.venue_id AND f.floor = floors.name) "
-           "FROM floors WHERE venue_id = ?1",
-           "INSERT INTO version_landmarks(venue_id, version, id, floor, kind, "
-           "geojson, name, connects) "
-           "SELECT venue_id, ?2, id, floor, kind, geojson, name, connects "
-           "FROM landmarks WHERE venue_id = ?1",
-       }) {
-    XINS_ASSIGN_OR_RETURN(Statement copy, Statement::Prepare(db_, sql));
-    XINS_RETURN_IF_ERROR(copy.BindText(1, AbslView(venue_id)));
-    XINS_RETURN_IF_ERROR(copy.BindInt64(2, version.version));
-    XINS_RETURN_IF_ERROR(copy.Run());
-  }
-
-  XINS_ASSIGN_OR_RETURN(
-      Statement model,
-      Statement::Prepare(db_,
-                         "INSERT INTO version_models(venue_id, version, kind, "
-                         "blob) VALUES (?1, ?2, ?3, ?4)"));
-  for (const auto& [kind, blob] : models) {
-    model.Reset();
-    XINS_RETURN_IF_ERROR(model.BindText(1, AbslView(venue_id)));
-    XINS_RETURN_IF_ERROR(model.BindInt64(2, version.version));
-    XINS_RETURN_IF_ERROR(model.BindText(3, kind));
-    XINS_RETURN_IF_ERROR(model.BindBlob(4, blob));
-    XINS_RETURN_IF_ERROR(model.Run());
-  }
-
-  XINS_ASSIGN_OR_RETURN(
-      Statement update,
-      Statement::Prepare(
-          db_,
-          "UPDATE venues SET published_version = ?2, "
-          "updated_unix_ms = max(?3, created_unix_ms) WHERE id = ?1"));
-  XINS_RETURN_IF_ERROR(update.BindText(1, AbslView(venue_id)));
-  XINS_RETURN_IF_ERROR(update.BindInt64(2, version.version));
-  XINS_RETURN_IF_ERROR(update.BindInt64(3, now));
-  XINS_RETURN_IF_ERROR(update.Run());
-
+  XINS_RETURN_IF_ERROR(InsertVersion(db_, version, models, now));
   XINS_RETURN_IF_ERROR(transaction->Commit());
   return version;
 }

@@ -141,6 +141,61 @@ void WarmVenueCache(const mapstore::Store* store, mapstore::VenueCache* cache) {
   } while (!token.empty());
 }
 
+// Creates the database file's directory if it is missing.
+absl::Status CreateDbDir(const std::string& db_path) {
+  const std::filesystem::path db_dir = std::filesystem::path(db_path).parent_path();
+  if (!db_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(db_dir, ec);
+    if (ec) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "cannot create the database directory '", db_dir.string(), "': ", ec.message()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+// --record-dir: created if missing, and writable; a warning that recordings are personal data.
+absl::Status PrepareRecordDir(const std::string& record_dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(record_dir, ec);
+  if (ec || ::access(record_dir.c_str(), W_OK) != 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "--record-dir '", record_dir, "' is not a writable directory",
+        ec ? ": " + ec.message() : ""));
+  }
+  Log(LogLevel::kWarning, "recording every session's sensor data (personal location data)",
+      {{"record_dir", record_dir}});
+  return absl::OkStatus();
+}
+
+// --tls-cert / --tls-key: gRPC's credentials and the HTTP server's TLS context from the same
+// certificate (insecure gRPC and no context without them), checked before anything listens.
+absl::Status LoadTls(const ServerOptions& options,
+                     std::shared_ptr<grpc::ServerCredentials>* grpc_credentials_out,
+                     std::shared_ptr<boost::asio::ssl::context>* http_tls_out) {
+  std::shared_ptr<grpc::ServerCredentials>& grpc_credentials = *grpc_credentials_out;
+  std::shared_ptr<boost::asio::ssl::context>& http_tls = *http_tls_out;
+  grpc_credentials = grpc::InsecureServerCredentials();
+  if (options.tls()) {
+    auto cert = ReadPemFile(options.tls_cert, "--tls-cert");
+    if (!cert.ok()) return cert.status();
+    auto key = ReadPemFile(options.tls_key, "--tls-key");
+    if (!key.ok()) return key.status();
+    auto tls = MakeTlsContext(*cert, *key);
+    if (!tls.ok()) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          tls.status().message(), " (--tls-cert '", options.tls_cert, "', --tls-key '",
+          options.tls_key, "')"));
+    }
+    http_tls = *std::move(tls);
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    grpc_credentials = grpc::SslServerCredentials(ssl);
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 struct Server::Impl {
@@ -170,6 +225,16 @@ struct Server::Impl {
   std::atomic<bool> ready{false};
   std::mutex shutdown_mu;
   bool shut_down = false;
+
+  // Start's stages (server.cc).
+  // The registry, the worker pool and search lanes, the venue cache, the cores and services.
+  void MakeServices(const RegistryOptions& registry_options);
+  // The gRPC server on grpc_hp (keepalive, message size, memory quota, reflection, metrics).
+  absl::Status StartGrpc(const HostPort& grpc_hp,
+                         std::shared_ptr<grpc::ServerCredentials> grpc_credentials);
+  // HTTP sessions, the sweep timers and the HTTP server on http_hp, and the io thread.
+  absl::Status StartHttp(const HostPort& http_hp, std::chrono::seconds idle_timeout,
+                         std::shared_ptr<boost::asio::ssl::context> http_tls);
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -180,6 +245,84 @@ int Server::grpc_port() const { return impl_->grpc_port; }
 int Server::http_port() const { return impl_->http_port; }
 
 absl::Status Server::ReloadAdminToken() { return impl_->auth->Reload(); }
+
+
+void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
+  sessions = std::make_unique<SessionRegistry>(registry_options);
+  const int threads = options.worker_threads > 0
+                          ? options.worker_threads
+                          : static_cast<int>(kWorkerThreadsPerCore *
+                                             std::max(1u, std::thread::hardware_concurrency()));
+  pool = std::make_unique<boost::asio::thread_pool>(threads);
+  lanes = std::make_unique<SessionLanes>(
+      pool.get(), options.search_threads >= 0 ? options.search_threads : threads);
+  venues = std::make_unique<mapstore::VenueCache>(store.get(), mapstore::SnapshotOptions());
+  admin_core = std::make_unique<AdminCore>(store.get(), sessions.get(), venues.get());
+  admin_service =
+      std::make_unique<AdminService>(admin_core.get(), auth.get(), &metrics, pool.get());
+  VenueLoader load_venue = [cache = venues.get()](const std::string& id, int64_t version) {
+    return cache->Get(id, version);
+  };
+  locator_core = std::make_unique<LocatorCore>(store.get(), std::move(load_venue), &metrics,
+                                                 lanes.get(), BatchLimits{}, options.record_dir);
+  locator_service = std::make_unique<LocatorService>(
+      locator_core.get(), sessions.get(), &metrics,
+      std::chrono::seconds(options.start_timeout_s));
+}
+
+absl::Status Server::Impl::StartGrpc(const HostPort& grpc_hp,
+                                     std::shared_ptr<grpc::ServerCredentials> grpc_credentials) {
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(GrpcAddress(grpc_hp), grpc_credentials, &grpc_port);
+  builder.SetMaxReceiveMessageSize(kMaxReceiveMessageBytes);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, kKeepaliveTimeMs);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, kKeepaliveTimeoutMs);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                             kMinClientPingIntervalMs);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  grpc::ResourceQuota quota("xinsd");
+  quota.Resize(static_cast<size_t>(options.grpc_memory_mib) << 20);
+  builder.SetResourceQuota(quota);
+  builder.RegisterService(locator_service.get());
+  builder.RegisterService(admin_service.get());
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> factories;
+  factories.push_back(std::make_unique<RpcMetricsFactory>(&metrics));
+  builder.experimental().SetInterceptorCreators(std::move(factories));
+  grpc_server = builder.BuildAndStart();
+  if (!grpc_server || grpc_port == 0) {
+    return absl::UnavailableError(absl::StrCat(
+        "cannot listen for gRPC on ", options.grpc_listen,
+        " (is another xinsd running? pick another --grpc-listen port)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status Server::Impl::StartHttp(const HostPort& http_hp,
+                                     std::chrono::seconds idle_timeout,
+                                     std::shared_ptr<boost::asio::ssl::context> http_tls) {
+  HttpSessions::Options http_options;
+  http_options.idle_timeout = idle_timeout;
+  http_sessions =
+      std::make_unique<HttpSessions>(locator_core.get(), sessions.get(), http_options);
+  http_sessions->StartSweeping(&io);
+  sweep_timer = std::make_unique<boost::asio::steady_timer>(io);
+  ScheduleRegistrySweep(sweep_timer.get(), sessions.get());
+  http = std::make_unique<HttpServer>(
+      &io, MakeHttpRouter({&ready, &metrics, auth.get(), admin_core.get(),
+                             locator_core.get(), http_sessions.get(), sessions.get(),
+                             pool.get()}));
+  if (http_tls) http->EnableTls(std::move(http_tls));
+  absl::StatusOr<int> listened = http->Listen(http_hp.host, http_hp.port);
+  if (!listened.ok()) {
+    grpc_server->Shutdown();
+    return listened.status();
+  }
+  http_port = *listened;
+  io_work.emplace(io.get_executor());
+  io_thread = std::thread([&io = io] { io.run(); });
+  return absl::OkStatus();
+}
 
 absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   std::string why;
@@ -192,16 +335,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   auto auth = AdminAuth::FromFile(options.admin_token_file);
   if (!auth.ok()) return auth.status();
   s.auth = *std::move(auth);
-
-  const std::filesystem::path db_dir = std::filesystem::path(options.db_path).parent_path();
-  if (!db_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(db_dir, ec);
-    if (ec) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "cannot create the database directory '", db_dir.string(), "': ", ec.message()));
-    }
-  }
+  if (absl::Status st = CreateDbDir(options.db_path); !st.ok()) return st;
   auto store = mapstore::Store::Open(options.db_path);
   if (!store.ok()) return store.status();
   s.store = *std::move(store);
@@ -211,108 +345,22 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   registry_options.max_sessions_per_client = options.max_sessions_per_client;
   registry_options.idle_timeout = std::chrono::seconds(options.session_idle_timeout_s);
   registry_options.max_duration = std::chrono::seconds(options.session_max_duration_s);
-  s.sessions = std::make_unique<SessionRegistry>(registry_options);
   if (!options.record_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(options.record_dir, ec);
-    if (ec || ::access(options.record_dir.c_str(), W_OK) != 0) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "--record-dir '", options.record_dir, "' is not a writable directory",
-          ec ? ": " + ec.message() : ""));
-    }
-    Log(LogLevel::kWarning, "recording every session's sensor data (personal location data)",
-        {{"record_dir", options.record_dir}});
+    if (absl::Status st = PrepareRecordDir(options.record_dir); !st.ok()) return st;
   }
+  s.MakeServices(registry_options);
 
-  const int threads = options.worker_threads > 0
-                          ? options.worker_threads
-                          : static_cast<int>(kWorkerThreadsPerCore *
-                                             std::max(1u, std::thread::hardware_concurrency()));
-  s.pool = std::make_unique<boost::asio::thread_pool>(threads);
-  s.lanes = std::make_unique<SessionLanes>(
-      s.pool.get(), options.search_threads >= 0 ? options.search_threads : threads);
-  s.venues = std::make_unique<mapstore::VenueCache>(s.store.get(), mapstore::SnapshotOptions());
-  s.admin_core = std::make_unique<AdminCore>(s.store.get(), s.sessions.get(), s.venues.get());
-  s.admin_service =
-      std::make_unique<AdminService>(s.admin_core.get(), s.auth.get(), &s.metrics, s.pool.get());
-  VenueLoader venues = [cache = s.venues.get()](const std::string& id, int64_t version) {
-    return cache->Get(id, version);
-  };
-  s.locator_core = std::make_unique<LocatorCore>(s.store.get(), std::move(venues), &s.metrics,
-                                                 s.lanes.get(), BatchLimits{}, options.record_dir);
-  s.locator_service = std::make_unique<LocatorService>(
-      s.locator_core.get(), s.sessions.get(), &s.metrics,
-      std::chrono::seconds(options.start_timeout_s));
-
-  // TLS: both transports use the same certificate; checked here, before anything listens.
-  std::shared_ptr<grpc::ServerCredentials> grpc_credentials = grpc::InsecureServerCredentials();
+  std::shared_ptr<grpc::ServerCredentials> grpc_credentials;
   std::shared_ptr<boost::asio::ssl::context> http_tls;
-  if (options.tls()) {
-    auto cert = ReadPemFile(options.tls_cert, "--tls-cert");
-    if (!cert.ok()) return cert.status();
-    auto key = ReadPemFile(options.tls_key, "--tls-key");
-    if (!key.ok()) return key.status();
-    auto tls = MakeTlsContext(*cert, *key);
-    if (!tls.ok()) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          tls.status().message(), " (--tls-cert '", options.tls_cert, "', --tls-key '",
-          options.tls_key, "')"));
-    }
-    http_tls = *std::move(tls);
-    grpc::SslServerCredentialsOptions ssl;
-    ssl.pem_key_cert_pairs.push_back({*key, *cert});
-    grpc_credentials = grpc::SslServerCredentials(ssl);
-  }
-
+  if (absl::Status st = LoadTls(options, &grpc_credentials, &http_tls); !st.ok()) return st;
   auto grpc_hp = ParseHostPort(options.grpc_listen);
   if (!grpc_hp.ok()) return grpc_hp.status();
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  builder.AddListeningPort(GrpcAddress(*grpc_hp), grpc_credentials, &s.grpc_port);
-  builder.SetMaxReceiveMessageSize(kMaxReceiveMessageBytes);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, kKeepaliveTimeMs);
-  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, kKeepaliveTimeoutMs);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
-                             kMinClientPingIntervalMs);
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
-  grpc::ResourceQuota quota("xinsd");
-  quota.Resize(static_cast<size_t>(options.grpc_memory_mib) << 20);
-  builder.SetResourceQuota(quota);
-  builder.RegisterService(s.locator_service.get());
-  builder.RegisterService(s.admin_service.get());
-  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> factories;
-  factories.push_back(std::make_unique<RpcMetricsFactory>(&s.metrics));
-  builder.experimental().SetInterceptorCreators(std::move(factories));
-  s.grpc_server = builder.BuildAndStart();
-  if (!s.grpc_server || s.grpc_port == 0) {
-    return absl::UnavailableError(absl::StrCat(
-        "cannot listen for gRPC on ", options.grpc_listen,
-        " (is another xinsd running? pick another --grpc-listen port)"));
-  }
-
+  if (absl::Status st = s.StartGrpc(*grpc_hp, grpc_credentials); !st.ok()) return st;
   auto http_hp = ParseHostPort(options.http_listen);
   if (!http_hp.ok()) return http_hp.status();
-  HttpSessions::Options http_options;
-  http_options.idle_timeout = registry_options.idle_timeout;
-  s.http_sessions =
-      std::make_unique<HttpSessions>(s.locator_core.get(), s.sessions.get(), http_options);
-  s.http_sessions->StartSweeping(&s.io);
-  s.sweep_timer = std::make_unique<boost::asio::steady_timer>(s.io);
-  ScheduleRegistrySweep(s.sweep_timer.get(), s.sessions.get());
-  s.http = std::make_unique<HttpServer>(
-      &s.io, MakeHttpRouter({&s.ready, &s.metrics, s.auth.get(), s.admin_core.get(),
-                             s.locator_core.get(), s.http_sessions.get(), s.sessions.get(),
-                             s.pool.get()}));
-  if (http_tls) s.http->EnableTls(std::move(http_tls));
-  auto http_port = s.http->Listen(http_hp->host, http_hp->port);
-  if (!http_port.ok()) {
-    s.grpc_server->Shutdown();
-    return http_port.status();
-  }
-  s.http_port = *http_port;
-  s.io_work.emplace(s.io.get_executor());
-  s.io_thread = std::thread([&io = s.io] { io.run(); });
-
+  if (absl::Status st = s.StartHttp(*http_hp, registry_options.idle_timeout, std::move(http_tls));
+      !st.ok())
+    return st;
   // Sessions that start meanwhile wait for (and share) the build of their venue.
   boost::asio::post(*s.pool, [store = s.store.get(), cache = s.venues.get()] {
     WarmVenueCache(store, cache);
