@@ -154,35 +154,6 @@ std::vector<std::string> Segments(const std::string& path) {
   return out;
 }
 
-// The route's label for metrics: fixed strings, never ids from the path.
-std::string RouteLabel(const HttpRequest& req) {
-  const std::vector<std::string> s = Segments(req.path);
-  if (s.empty()) return "/";
-  if (s.size() == 1 &&
-      (s[0] == "healthz" || s[0] == "metrics" || s[0] == "viewer.js" || s[0] == "viewer.css")) {
-    return "/" + s[0];
-  }
-  if (s[0] != "v1" || s.size() < 2) return "other";
-  if (s[1] == "locate" && s.size() == 2) return "/v1/locate";
-  if (s[1] == "venues") {
-    if (s.size() == 2) return "/v1/venues";
-    if (s.size() == 3) return "/v1/venues/{id}";
-    if (s.size() == 4 && (s[3] == "floors" || s[3] == "publish" || s[3] == "versions" ||
-                          s[3] == "landmarks" || s[3] == "survey")) {
-      return "/v1/venues/{id}/" + s[3];
-    }
-    if (s.size() == 5 && s[3] == "floors") return "/v1/venues/{id}/floors/{floor}";
-    if (s.size() == 5 && s[3] == "landmarks") return "/v1/venues/{id}/landmarks/{landmark}";
-  }
-  if (s[1] == "sessions") {
-    if (s.size() == 2) return "/v1/sessions";
-    if (s.size() == 3) return "/v1/sessions/{id}";
-    if (s.size() == 4 && s[3] == "batches") return "/v1/sessions/{id}/batches";
-    if (s.size() == 4 && s[3] == "track") return "/v1/sessions/{id}/track";
-  }
-  return "other";
-}
-
 HttpResponse Asset(const web::Asset& asset) {
   HttpResponse r;
   r.content_type = asset.content_type;
@@ -232,52 +203,276 @@ HttpResponse BatchJson(const BatchResult& result) {
   return r;
 }
 
+// A route's path arguments: the segments its pattern's {name}s matched, in order.
+using PathArgs = std::vector<std::string>;
+
 class Router {
  public:
   explicit Router(HttpRouteDeps deps) : d_(deps) {}
 
-  void Route(const HttpRequest& req, HttpResponder respond) {
-    const std::vector<std::string> s = Segments(req.path);
-    const bool get = req.method == "GET" || req.method == "HEAD";
-    if (s.empty() || (s.size() == 1 && s[0] == "index.html")) {
-      return respond(get ? Asset(web::IndexHtml()) : MethodNotAllowed("GET", req.path));
+  void Route(const HttpRequest& req, HttpResponder respond);
+
+  // ---- Handlers, one per row of kRoutes ----
+  void Index(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+    respond(Asset(web::IndexHtml()));
+  }
+  void ViewerJs(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+    respond(Asset(web::ViewerJs()));
+  }
+  void ViewerCss(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+    respond(Asset(web::ViewerCss()));
+  }
+  void Healthz(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+    if (!d_.ready->load()) return respond(Error(absl::UnavailableError("not ready")));
+    HttpResponse ok;
+    ok.body = "{\"status\":\"ok\"}\n";
+    respond(ok);
+  }
+  void Metrics(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+    HttpResponse m;
+    m.content_type = "text/plain; version=0.0.4; charset=utf-8";
+    // Session gauges are read from the registry at scrape time.
+    d_.metrics->Set(metric::kSessions, {}, d_.registry->size());
+    d_.metrics->Set(metric::kDetachedSessions, {}, d_.registry->detached());
+    m.body = d_.metrics->Render();
+    respond(m);
+  }
+  void Locate(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+    v1::LocateRequest locate;
+    if (auto st = ParseBody(req, &locate); !st.ok()) return respond(Error(st));
+    LocatorCore* core = d_.locator;
+    OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
+  }
+
+  // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
+  // AdminCore as gRPC, on the worker pool.
+  void ListVenues(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+    v1::ListVenuesRequest list;
+    const std::string size = QueryParam(req.query, "page_size");
+    int page_size = 0;
+    if (!size.empty() && !absl::SimpleAtoi(size, &page_size)) {
+      return respond(Error(absl::InvalidArgumentError("page_size must be an integer")));
     }
-    if (s.size() == 1 && s[0] == "viewer.js") {
-      return respond(get ? Asset(web::ViewerJs()) : MethodNotAllowed("GET", req.path));
+    list.set_page_size(page_size);
+    list.set_page_token(QueryParam(req.query, "page_token"));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, list] { return JsonOr(admin->ListVenues(list)); }, std::move(respond));
+  }
+  void CreateVenue(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+    v1::CreateVenueRequest create;
+    if (auto st = ParseBody(req, create.mutable_venue()); !st.ok()) return respond(Error(st));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, create] { return Created(admin->CreateVenue(create)); }, std::move(respond));
+  }
+  void GetVenue(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    AdminCore* admin = d_.admin;
+    OnPool([admin, venue_id = a[0]] { return VenueWithFloors(admin, venue_id); },
+           std::move(respond));
+  }
+  void UpdateVenue(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::UpdateVenueRequest update;
+    if (auto st = ParseBody(req, update.mutable_venue()); !st.ok()) return respond(Error(st));
+    if (!update.venue().id().empty() && update.venue().id() != a[0]) {
+      return respond(Error(absl::InvalidArgumentError(
+          "the body's id differs from the venue id in the path; ids cannot be changed")));
     }
-    if (s.size() == 1 && s[0] == "viewer.css") {
-      return respond(get ? Asset(web::ViewerCss()) : MethodNotAllowed("GET", req.path));
+    update.mutable_venue()->set_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, update] { return JsonOr(admin->UpdateVenue(update)); }, std::move(respond));
+  }
+  void DeleteVenue(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::DeleteVenueRequest del;
+    del.set_venue_id(a[0]);
+    auto force = BoolParam(req.query, "force");
+    if (!force.ok()) return respond(Error(force.status()));
+    del.set_force(*force);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, del] { return JsonOr(admin->DeleteVenue(del)); }, std::move(respond));
+  }
+  void ListFloors(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    auto version = VersionParam(req);
+    if (!version.ok()) return respond(Error(version.status()));
+    AdminCore* admin = d_.admin;
+    OnPool(
+        [admin, venue_id = a[0], version = *version]() -> HttpResponse {
+          auto resolved = ResolveVersion(admin, venue_id, version);
+          if (!resolved.ok()) return Error(resolved.status());
+          v1::ListFloorsRequest list;
+          list.set_venue_id(venue_id);
+          list.set_version(*resolved);
+          return JsonOr(admin->ListFloors(list));
+        },
+        std::move(respond));
+  }
+  void GetFloor(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    auto version = VersionParam(req);
+    if (!version.ok()) return respond(Error(version.status()));
+    bool geojson = false;
+    const std::string floor = FloorName(a[1], &geojson);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, venue_id = a[0], floor, version = *version,
+            geojson] { return Floor(admin, venue_id, floor, version, geojson); },
+           std::move(respond));
+  }
+  void PutFloor(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    bool geojson = false;
+    const std::string floor = FloorName(a[1], &geojson);
+    v1::PutFloorRequest put;
+    v1::Floor* f = put.mutable_floor();
+    if (geojson) {
+      // The raw GeoJSON as the body; the extent and ordinal in the query.
+      f->set_geojson(req.body);
+      double w = 0, h = 0;
+      if (!absl::SimpleAtod(QueryParam(req.query, "width_m"), &w) ||
+          !absl::SimpleAtod(QueryParam(req.query, "height_m"), &h)) {
+        return respond(Error(absl::InvalidArgumentError(
+            "PUT .../floors/{floor}.geojson needs ?width_m=W&height_m=H (the extent the "
+            "GeoJSON's bounding box maps onto, meters)")));
+      }
+      f->mutable_extent()->set_width_m(w);
+      f->mutable_extent()->set_height_m(h);
+      const std::string ordinal = QueryParam(req.query, "ordinal");
+      int o = 0;
+      if (!ordinal.empty()) {
+        if (!absl::SimpleAtoi(ordinal, &o)) {
+          return respond(Error(absl::InvalidArgumentError("ordinal must be an integer")));
+        }
+        f->mutable_ordinal()->set_value(o);
+      }
+    } else if (auto st = ParseBody(req, f); !st.ok()) {
+      return respond(Error(st));
     }
-    if (s.size() == 1 && s[0] == "healthz") {
-      if (!get) return respond(MethodNotAllowed("GET", req.path));
-      if (!d_.ready->load()) return respond(Error(absl::UnavailableError("not ready")));
-      HttpResponse ok;
-      ok.body = "{\"status\":\"ok\"}\n";
-      return respond(ok);
+    f->set_venue_id(a[0]);
+    f->set_name(floor);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, put] { return JsonOr(admin->PutFloor(put)); }, std::move(respond));
+  }
+  void DeleteFloor(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    bool geojson = false;
+    v1::DeleteFloorRequest del;
+    del.set_venue_id(a[0]);
+    del.set_floor(FloorName(a[1], &geojson));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, del] { return JsonOr(admin->DeleteFloor(del)); }, std::move(respond));
+  }
+  void Publish(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::PublishRequest publish;
+    if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
+      if (auto st = ParseBody(req, &publish); !st.ok()) return respond(Error(st));
     }
-    if (s.size() == 1 && s[0] == "metrics") {
-      HttpResponse m;
-      m.content_type = "text/plain; version=0.0.4; charset=utf-8";
-      // Session gauges are read from the registry at scrape time.
-      d_.metrics->Set(metric::kSessions, {}, d_.registry->size());
-      d_.metrics->Set(metric::kDetachedSessions, {}, d_.registry->detached());
-      m.body = d_.metrics->Render();
-      return respond(m);
+    publish.set_venue_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, publish] { return Created(admin->Publish(publish)); }, std::move(respond));
+  }
+  void ListVersions(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    v1::ListVersionsRequest list;
+    list.set_venue_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, list] { return JsonOr(admin->ListVersions(list)); }, std::move(respond));
+  }
+  void ListLandmarks(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    auto version = VersionParam(req);
+    if (!version.ok()) return respond(Error(version.status()));
+    v1::ListLandmarksRequest list;
+    list.set_venue_id(a[0]);
+    list.set_floor(QueryParam(req.query, "floor"));
+    list.set_version(std::max<int64_t>(*version, 0));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, list] { return JsonOr(admin->ListLandmarks(list)); }, std::move(respond));
+  }
+  void PutLandmark(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::PutLandmarkRequest put;
+    if (auto st = ParseBody(req, put.mutable_landmark()); !st.ok()) return respond(Error(st));
+    put.mutable_landmark()->set_venue_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, put] { return JsonOr(admin->PutLandmark(put)); }, std::move(respond));
+  }
+  void DeleteLandmark(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    v1::DeleteLandmarkRequest del;
+    del.set_venue_id(a[0]);
+    del.set_landmark_id(a[1]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, del] { return JsonOr(admin->DeleteLandmark(del)); }, std::move(respond));
+  }
+  // JSON lines, one Fingerprint each; all or nothing, like one UploadSurvey stream.
+  void UploadSurvey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::SurveyHeader header;
+    header.set_venue_id(a[0]);
+    header.set_source(QueryParam(req.query, "source"));
+    header.set_device_model(QueryParam(req.query, "device_model"));
+    std::vector<v1::Fingerprint> fingerprints;
+    size_t line_no = 0;
+    for (size_t pos = 0; pos < req.body.size();) {
+      size_t nl = req.body.find('\n', pos);
+      if (nl == std::string::npos) nl = req.body.size();
+      const std::string line = req.body.substr(pos, nl - pos);
+      pos = nl + 1;
+      ++line_no;
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      v1::Fingerprint fp;
+      if (auto st = ParseJsonText(line, &fp, absl::StrCat("line ", line_no)); !st.ok()) {
+        return respond(Error(
+            absl::InvalidArgumentError(absl::StrCat(st.message(), "; nothing was uploaded"))));
+      }
+      fingerprints.push_back(std::move(fp));
     }
-    if (s.size() >= 2 && s[0] == "v1") {
-      if (s[1] == "venues") return Venues(req, s, std::move(respond));
-      if (s[1] == "sessions") return Sessions(req, s, std::move(respond));
-      if (s[1] == "locate" && s.size() == 2) return Locate(req, std::move(respond));
+    if (fingerprints.empty()) {
+      return respond(Error(absl::InvalidArgumentError(
+          "the body must hold fingerprints, one xins.v1.Fingerprint JSON object per line")));
     }
-    respond(
-        Error(absl::NotFoundError("no such route; see /, /healthz, /metrics, "
-                                  "/v1/venues, /v1/sessions, /v1/locate")));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, header, fingerprints = std::move(fingerprints)] {
+      return Created(admin->UploadSurvey(header, fingerprints));
+    }, std::move(respond));
+  }
+  void DeleteSurvey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::DeleteSurveyRequest del;
+    del.set_venue_id(a[0]);
+    del.set_floor(QueryParam(req.query, "floor"));
+    AdminCore* admin = d_.admin;
+    OnPool([admin, del] { return JsonOr(admin->DeleteSurvey(del)); }, std::move(respond));
+  }
+
+  // The session API (HttpSessions); a session's calls carry its resume token.
+  void ListSessions(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+    HttpResponse r;
+    r.body = SessionsJson(*d_.registry, QueryParam(req.query, "venue_id"));
+    r.headers["Cache-Control"] = "no-store";
+    respond(r);
+  }
+  void StartSession(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+    v1::TrackStart start;
+    if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
+    d_.sessions->Start(start,
+                       [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
+                         respond(JsonOr(started));
+                       });
+  }
+  void EndSession(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    d_.sessions->End(a[0], req.Header("authorization"),
+                     [respond = std::move(respond)](absl::StatusOr<v1::TrackSmoothed> smoothed) {
+                       respond(JsonOr(smoothed));
+                     });
+  }
+  void SessionTrack(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    d_.sessions->Track(a[0], req.Header("authorization"),
+                       [respond = std::move(respond)](absl::StatusOr<v1::TrackSmoothed> smoothed) {
+                         respond(JsonOr(smoothed));
+                       });
+  }
+  void SessionBatch(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::SensorBatch batch;
+    if (auto st = ParseBody(req, &batch); !st.ok()) return respond(Error(st));
+    d_.sessions->Batch(a[0], req.Header("authorization"), batch,
+                       [respond = std::move(respond)](absl::StatusOr<BatchResult> result) {
+                         respond(result.ok() ? BatchJson(*result) : Error(result.status()));
+                       });
   }
 
  private:
   bool Admin(const HttpRequest& req, const HttpResponder& respond) {
     if (auto st = d_.auth->Check(req.Header("authorization")); !st.ok()) {
-      d_.metrics->Add(metric::kAuthFailures, {{"method", "http:" + RouteLabel(req)}});
+      d_.metrics->Add(metric::kAuthFailures, {{"method", "http:" + MatchRoute(req).label}});
       respond(Error(st));
       return false;
     }
@@ -290,191 +485,21 @@ class Router {
                       [work = std::move(work), respond = std::move(respond)] { respond(work()); });
   }
 
-  // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
-  // AdminCore as gRPC, on the worker pool.
-  void Venues(const HttpRequest& req, const std::vector<std::string>& s, HttpResponder respond) {
-    if (!Admin(req, respond)) return;
-    AdminCore* admin = d_.admin;
-    const std::string& m = req.method;
-    auto run = [&](auto work) { OnPool(std::move(work), std::move(respond)); };
-    if (s.size() == 2) {
-      if (m == "POST") {
-        v1::CreateVenueRequest create;
-        if (auto st = ParseBody(req, create.mutable_venue()); !st.ok()) return respond(Error(st));
-        return run([admin, create] { return Created(admin->CreateVenue(create)); });
-      }
-      if (m != "GET") return respond(MethodNotAllowed("GET, POST", req.path));
-      v1::ListVenuesRequest list;
-      const std::string size = QueryParam(req.query, "page_size");
-      int page_size = 0;
-      if (!size.empty() && !absl::SimpleAtoi(size, &page_size)) {
-        return respond(Error(absl::InvalidArgumentError("page_size must be an integer")));
-      }
-      list.set_page_size(page_size);
-      list.set_page_token(QueryParam(req.query, "page_token"));
-      return run([admin, list] { return JsonOr(admin->ListVenues(list)); });
-    }
-    const std::string venue_id = s[2];
-    if (s.size() == 3) {
-      if (m == "GET") return run([admin, venue_id] { return VenueWithFloors(admin, venue_id); });
-      if (m == "PATCH" || m == "PUT") {
-        v1::UpdateVenueRequest update;
-        if (auto st = ParseBody(req, update.mutable_venue()); !st.ok()) return respond(Error(st));
-        if (!update.venue().id().empty() && update.venue().id() != venue_id) {
-          return respond(Error(absl::InvalidArgumentError(
-              "the body's id differs from the venue id in the path; ids cannot be changed")));
-        }
-        update.mutable_venue()->set_id(venue_id);
-        return run([admin, update] { return JsonOr(admin->UpdateVenue(update)); });
-      }
-      if (m == "DELETE") {
-        v1::DeleteVenueRequest del;
-        del.set_venue_id(venue_id);
-        auto force = BoolParam(req.query, "force");
-        if (!force.ok()) return respond(Error(force.status()));
-        del.set_force(*force);
-        return run([admin, del] { return JsonOr(admin->DeleteVenue(del)); });
-      }
-      return respond(MethodNotAllowed("GET, PATCH, PUT, DELETE", req.path));
-    }
-    const std::string& what = s[3];
+  // ?version=N (a map version, >= 0); -1 when absent: the published one.
+  static absl::StatusOr<int64_t> VersionParam(const HttpRequest& req) {
     const std::string v = QueryParam(req.query, "version");
-    int64_t version = -1;  // the published one
+    int64_t version = -1;
     if (!v.empty() && (!absl::SimpleAtoi(v, &version) || version < 0)) {
-      return respond(Error(absl::InvalidArgumentError("version must be an integer >= 0")));
+      return absl::InvalidArgumentError("version must be an integer >= 0");
     }
-    if (what == "floors" && s.size() == 4) {
-      if (m != "GET") return respond(MethodNotAllowed("GET", req.path));
-      return run([admin, venue_id, version]() -> HttpResponse {
-        auto resolved = ResolveVersion(admin, venue_id, version);
-        if (!resolved.ok()) return Error(resolved.status());
-        v1::ListFloorsRequest list;
-        list.set_venue_id(venue_id);
-        list.set_version(*resolved);
-        return JsonOr(admin->ListFloors(list));
-      });
-    }
-    if (what == "floors" && s.size() == 5) {
-      std::string floor = s[4];
-      const bool geojson = absl::EndsWith(floor, ".geojson");
-      if (geojson) floor.resize(floor.size() - std::string(".geojson").size());
-      if (m == "GET" || m == "HEAD") {
-        return run([admin, venue_id, floor, version, geojson] {
-          return Floor(admin, venue_id, floor, version, geojson);
-        });
-      }
-      if (m == "PUT") {
-        v1::PutFloorRequest put;
-        v1::Floor* f = put.mutable_floor();
-        if (geojson) {
-          // The raw GeoJSON as the body; the extent and ordinal in the query.
-          f->set_geojson(req.body);
-          double w = 0, h = 0;
-          if (!absl::SimpleAtod(QueryParam(req.query, "width_m"), &w) ||
-              !absl::SimpleAtod(QueryParam(req.query, "height_m"), &h)) {
-            return respond(Error(absl::InvalidArgumentError(
-                "PUT .../floors/{floor}.geojson needs ?width_m=W&height_m=H (the extent the "
-                "GeoJSON's bounding box maps onto, meters)")));
-          }
-          f->mutable_extent()->set_width_m(w);
-          f->mutable_extent()->set_height_m(h);
-          const std::string ordinal = QueryParam(req.query, "ordinal");
-          int o = 0;
-          if (!ordinal.empty()) {
-            if (!absl::SimpleAtoi(ordinal, &o)) {
-              return respond(Error(absl::InvalidArgumentError("ordinal must be an integer")));
-            }
-            f->mutable_ordinal()->set_value(o);
-          }
-        } else if (auto st = ParseBody(req, f); !st.ok()) {
-          return respond(Error(st));
-        }
-        f->set_venue_id(venue_id);
-        f->set_name(floor);
-        return run([admin, put] { return JsonOr(admin->PutFloor(put)); });
-      }
-      if (m == "DELETE") {
-        v1::DeleteFloorRequest del;
-        del.set_venue_id(venue_id);
-        del.set_floor(floor);
-        return run([admin, del] { return JsonOr(admin->DeleteFloor(del)); });
-      }
-      return respond(MethodNotAllowed("GET, PUT, DELETE", req.path));
-    }
-    if (what == "publish" && s.size() == 4) {
-      if (m != "POST") return respond(MethodNotAllowed("POST", req.path));
-      v1::PublishRequest publish;
-      if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
-        if (auto st = ParseBody(req, &publish); !st.ok()) return respond(Error(st));
-      }
-      publish.set_venue_id(venue_id);
-      return run([admin, publish] { return Created(admin->Publish(publish)); });
-    }
-    if (what == "versions" && s.size() == 4) {
-      if (m != "GET") return respond(MethodNotAllowed("GET", req.path));
-      v1::ListVersionsRequest list;
-      list.set_venue_id(venue_id);
-      return run([admin, list] { return JsonOr(admin->ListVersions(list)); });
-    }
-    if (what == "landmarks" && s.size() == 4) {
-      if (m == "POST" || m == "PUT") {
-        v1::PutLandmarkRequest put;
-        if (auto st = ParseBody(req, put.mutable_landmark()); !st.ok()) return respond(Error(st));
-        put.mutable_landmark()->set_venue_id(venue_id);
-        return run([admin, put] { return JsonOr(admin->PutLandmark(put)); });
-      }
-      if (m != "GET") return respond(MethodNotAllowed("GET, POST", req.path));
-      v1::ListLandmarksRequest list;
-      list.set_venue_id(venue_id);
-      list.set_floor(QueryParam(req.query, "floor"));
-      list.set_version(std::max<int64_t>(version, 0));
-      return run([admin, list] { return JsonOr(admin->ListLandmarks(list)); });
-    }
-    if (what == "landmarks" && s.size() == 5) {
-      if (m != "DELETE") return respond(MethodNotAllowed("DELETE", req.path));
-      v1::DeleteLandmarkRequest del;
-      del.set_venue_id(venue_id);
-      del.set_landmark_id(s[4]);
-      return run([admin, del] { return JsonOr(admin->DeleteLandmark(del)); });
-    }
-    if (what == "survey" && s.size() == 4) {
-      if (m == "DELETE") {
-        v1::DeleteSurveyRequest del;
-        del.set_venue_id(venue_id);
-        del.set_floor(QueryParam(req.query, "floor"));
-        return run([admin, del] { return JsonOr(admin->DeleteSurvey(del)); });
-      }
-      if (m != "POST") return respond(MethodNotAllowed("POST, DELETE", req.path));
-      // JSON lines, one Fingerprint each; all or nothing, like one UploadSurvey stream.
-      v1::SurveyHeader header;
-      header.set_venue_id(venue_id);
-      header.set_source(QueryParam(req.query, "source"));
-      header.set_device_model(QueryParam(req.query, "device_model"));
-      std::vector<v1::Fingerprint> fingerprints;
-      size_t line_no = 0;
-      for (size_t pos = 0; pos < req.body.size();) {
-        size_t nl = req.body.find('\n', pos);
-        if (nl == std::string::npos) nl = req.body.size();
-        const std::string line = req.body.substr(pos, nl - pos);
-        pos = nl + 1;
-        ++line_no;
-        if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-        v1::Fingerprint fp;
-        if (auto st = ParseJsonText(line, &fp, absl::StrCat("line ", line_no)); !st.ok()) {
-          return respond(Error(absl::InvalidArgumentError(
-              absl::StrCat(st.message(), "; nothing was uploaded"))));
-        }
-        fingerprints.push_back(std::move(fp));
-      }
-      if (fingerprints.empty()) {
-        return respond(Error(absl::InvalidArgumentError(
-            "the body must hold fingerprints, one xins.v1.Fingerprint JSON object per line")));
-      }
-      return run([admin, header, fingerprints = std::move(fingerprints)] {
-        return Created(admin->UploadSurvey(header, fingerprints));
-      });
-    }
-    respond(Error(absl::NotFoundError("no such route under /v1/venues/{id}")));
+    return version;
+  }
+
+  // A floor segment "F1" or "F1.geojson" (*geojson: the raw GeoJSON is wanted).
+  static std::string FloorName(std::string segment, bool* geojson) {
+    *geojson = absl::EndsWith(segment, ".geojson");
+    if (*geojson) segment.resize(segment.size() - std::string(".geojson").size());
+    return segment;
   }
 
   template <typename T>
@@ -544,76 +569,136 @@ class Router {
     return r;
   }
 
-  void Sessions(const HttpRequest& req, const std::vector<std::string>& s, HttpResponder respond) {
-    if (s.size() == 2) {
-      if (req.method == "GET" || req.method == "HEAD") {
-        if (!Admin(req, respond)) return;
-        return respond([&] {
-          HttpResponse r;
-          r.body = SessionsJson(*d_.registry, QueryParam(req.query, "venue_id"));
-          r.headers["Cache-Control"] = "no-store";
-          return r;
-        }());
-      }
-      if (req.method != "POST") return respond(MethodNotAllowed("GET, POST", req.path));
-      v1::TrackStart start;
-      if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
-      return d_.sessions->Start(
-          start, [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
-            respond(JsonOr(started));
-          });
-    }
-    const std::string id = s[2];
-    const std::string authorization = req.Header("authorization");
-    if (s.size() == 3) {
-      if (req.method != "DELETE") return respond(MethodNotAllowed("DELETE", "/v1/sessions/{id}"));
-      return d_.sessions->End(id, authorization,
-                              [respond = std::move(respond)](
-                                  absl::StatusOr<v1::TrackSmoothed> smoothed) {
-                                respond(JsonOr(smoothed));
-                              });
-    }
-    if (s.size() == 4 && s[3] == "track") {
-      if (req.method != "GET") return respond(MethodNotAllowed("GET", "/v1/sessions/{id}/track"));
-      return d_.sessions->Track(id, authorization,
-                                [respond = std::move(respond)](
-                                    absl::StatusOr<v1::TrackSmoothed> smoothed) {
-                                  respond(JsonOr(smoothed));
-                                });
-    }
-    if (s.size() == 4 && s[3] == "batches") {
-      if (req.method != "POST") {
-        return respond(MethodNotAllowed("POST", "/v1/sessions/{id}/batches"));
-      }
-      v1::SensorBatch batch;
-      if (auto st = ParseBody(req, &batch); !st.ok()) return respond(Error(st));
-      return d_.sessions->Batch(
-          id, authorization, batch,
-          [respond = std::move(respond)](absl::StatusOr<BatchResult> result) {
-            respond(result.ok() ? BatchJson(*result) : Error(result.status()));
-          });
-    }
-    respond(Error(absl::NotFoundError("no such route under /v1/sessions")));
-  }
-
-  void Locate(const HttpRequest& req, HttpResponder respond) {
-    if (req.method != "POST") return respond(MethodNotAllowed("POST", req.path));
-    v1::LocateRequest locate;
-    if (auto st = ParseBody(req, &locate); !st.ok()) return respond(Error(st));
-    LocatorCore* core = d_.locator;
-    OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
-  }
-
   const HttpRouteDeps d_;
 };
 
+// The route table. A row: the method (GET rows answer HEAD too), the path pattern, which is
+// also the route's metric label ("{name}" matches any one segment, never part of a label),
+// whether it needs the admin token, and the handler.
+struct RouteRow {
+  const char* method;
+  const char* pattern;
+  bool admin;
+  void (Router::*handle)(const HttpRequest&, const PathArgs&, HttpResponder);
+};
+
+constexpr RouteRow kRoutes[] = {
+    {"GET", "/", false, &Router::Index},
+    {"GET", "/index.html", false, &Router::Index},
+    {"GET", "/viewer.js", false, &Router::ViewerJs},
+    {"GET", "/viewer.css", false, &Router::ViewerCss},
+    {"GET", "/healthz", false, &Router::Healthz},
+    {"GET", "/metrics", false, &Router::Metrics},
+    {"POST", "/v1/locate", false, &Router::Locate},
+    {"GET", "/v1/venues", true, &Router::ListVenues},
+    {"POST", "/v1/venues", true, &Router::CreateVenue},
+    {"GET", "/v1/venues/{id}", true, &Router::GetVenue},
+    {"PATCH", "/v1/venues/{id}", true, &Router::UpdateVenue},
+    {"PUT", "/v1/venues/{id}", true, &Router::UpdateVenue},
+    {"DELETE", "/v1/venues/{id}", true, &Router::DeleteVenue},
+    {"GET", "/v1/venues/{id}/floors", true, &Router::ListFloors},
+    {"GET", "/v1/venues/{id}/floors/{floor}", true, &Router::GetFloor},
+    {"PUT", "/v1/venues/{id}/floors/{floor}", true, &Router::PutFloor},
+    {"DELETE", "/v1/venues/{id}/floors/{floor}", true, &Router::DeleteFloor},
+    {"POST", "/v1/venues/{id}/publish", true, &Router::Publish},
+    {"GET", "/v1/venues/{id}/versions", true, &Router::ListVersions},
+    {"GET", "/v1/venues/{id}/landmarks", true, &Router::ListLandmarks},
+    {"POST", "/v1/venues/{id}/landmarks", true, &Router::PutLandmark},
+    {"PUT", "/v1/venues/{id}/landmarks", true, &Router::PutLandmark},
+    {"DELETE", "/v1/venues/{id}/landmarks/{landmark}", true, &Router::DeleteLandmark},
+    {"POST", "/v1/venues/{id}/survey", true, &Router::UploadSurvey},
+    {"DELETE", "/v1/venues/{id}/survey", true, &Router::DeleteSurvey},
+    {"GET", "/v1/sessions", true, &Router::ListSessions},
+    {"POST", "/v1/sessions", false, &Router::StartSession},
+    {"DELETE", "/v1/sessions/{id}", false, &Router::EndSession},
+    {"GET", "/v1/sessions/{id}/track", false, &Router::SessionTrack},
+    {"POST", "/v1/sessions/{id}/batches", false, &Router::SessionBatch},
+};
+
+// Whether `pattern` matches the path's segments; its {name} segments' values in *args.
+bool PatternMatches(std::string_view pattern, const std::vector<std::string>& segments,
+                    PathArgs* args) {
+  const std::vector<std::string> parts = Segments(std::string(pattern));
+  if (parts.size() != segments.size()) return false;
+  args->clear();
+  for (size_t i = 0; i < parts.size(); ++i) {
+    if (!parts[i].empty() && parts[i].front() == '{') {
+      args->push_back(segments[i]);
+    } else if (parts[i] != segments[i]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// The row for the request (nullptr when none), with its arguments and the match's summary.
+const RouteRow* FindRoute(const HttpRequest& req, PathArgs* args, RouteMatch* match) {
+  const std::vector<std::string> segments = Segments(req.path);
+  const std::string method = req.method == "HEAD" ? "GET" : req.method;
+  const RouteRow* found = nullptr;
+  *match = RouteMatch();
+  PathArgs row_args;
+  for (const RouteRow& row : kRoutes) {
+    if (!PatternMatches(row.pattern, segments, &row_args)) continue;
+    if (match->label == "other") match->label = row.pattern;
+    if (match->allowed.find(row.method) == std::string::npos) {
+      match->allowed += std::string(match->allowed.empty() ? "" : ", ") + row.method;
+    }
+    match->admin_only = match->admin_only && row.admin;
+    if (found == nullptr && method == row.method) {
+      found = &row;
+      *args = row_args;
+    }
+  }
+  match->method_allowed = found != nullptr;
+  if (match->label == "other") match->admin_only = false;
+  return found;
+}
+
+void Router::Route(const HttpRequest& req, HttpResponder respond) {
+  PathArgs args;
+  RouteMatch match;
+  const RouteRow* row = FindRoute(req, &args, &match);
+  const bool under_venues = absl::StartsWith(req.path, "/v1/venues/") || req.path == "/v1/venues";
+  if (row == nullptr) {
+    // The admin area answers nothing, not even "no such route", without the token.
+    if ((match.admin_only || (match.label == "other" && under_venues)) && !Admin(req, respond)) {
+      return;
+    }
+    if (match.label != "other") return respond(MethodNotAllowed(match.allowed, req.path));
+    if (under_venues) {
+      return respond(Error(absl::NotFoundError("no such route under /v1/venues/{id}")));
+    }
+    if (absl::StartsWith(req.path, "/v1/sessions/")) {
+      return respond(Error(absl::NotFoundError("no such route under /v1/sessions")));
+    }
+    return respond(Error(absl::NotFoundError(
+        "no such route; see /, /healthz, /metrics, /v1/venues, /v1/sessions, /v1/locate")));
+  }
+  if (row->admin && !Admin(req, respond)) return;
+  (this->*(row->handle))(req, args, std::move(respond));
+}
+
 }  // namespace
+
+RouteMatch MatchRoute(const HttpRequest& req) {
+  PathArgs args;
+  RouteMatch match;
+  FindRoute(req, &args, &match);
+  return match;
+}
+
+std::vector<std::pair<std::string, std::string>> RouteTable() {
+  std::vector<std::pair<std::string, std::string>> rows;
+  for (const RouteRow& row : kRoutes) rows.emplace_back(row.method, row.pattern);
+  return rows;
+}
 
 AsyncHttpRouter MakeHttpRouter(HttpRouteDeps deps) {
   auto router = std::make_shared<Router>(deps);
   MetricsRegistry* metrics = deps.metrics;
   return [router, metrics](const HttpRequest& req, HttpResponder respond) {
-    router->Route(req, [metrics, label = RouteLabel(req),
+    router->Route(req, [metrics, label = MatchRoute(req).label,
                         respond = std::move(respond)](HttpResponse r) {
       metrics->Add(metric::kHttpRequests, {{"route", label}, {"code", std::to_string(r.status)}});
       respond(std::move(r));

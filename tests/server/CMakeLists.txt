@@ -15,3 +15,5 @@ xins_add_test(NAME http_parse_test SOURCES http_parse_test.cc LIBS xins_server)
 xins_add_test(NAME json_test SOURCES json_test.cc LIBS xins_server)
 # SessionQueue: a session's tasks in order, one at a time, the searching ones on the search lane.
 xins_add_test(NAME session_queue_test SOURCES session_queue_test.cc LIBS xins_server)
+# The HTTP route table: labels, methods, HEAD, with no server.
+xins_add_test(NAME http_routes_test SOURCES http_routes_test.cc LIBS xins_server)

@@ -74,6 +74,9 @@
 #define XINS_SERVER_HTTP_ROUTES_H_
 
 #include <atomic>
+#include <string>
+#include <utility>
+#include <vector>
 #include <boost/asio/thread_pool.hpp>
 
 #include "xins/server/admin_core.h"
@@ -98,6 +101,22 @@ struct HttpRouteDeps {
 };
 
 AsyncHttpRouter MakeHttpRouter(HttpRouteDeps deps);
+
+// What the route table (http_routes.cc, kRoutes) says of a request.
+struct RouteMatch {
+  // The pattern that matches the path, e.g. "/v1/venues/{id}/floors/{floor}": the route's
+  // metric label (never an id); "other" when no pattern does.
+  std::string label = "other";
+  // The methods the pattern's rows take, in table order ("GET, POST"); HEAD is taken as GET.
+  std::string allowed;
+  bool method_allowed = false;
+  // Every row of the pattern needs the admin token (so a wrong method is refused after auth).
+  bool admin_only = true;
+};
+RouteMatch MatchRoute(const HttpRequest& req);
+
+// The table's rows as (method, pattern), in order.
+std::vector<std::pair<std::string, std::string>> RouteTable();
 
 }  // namespace xins::server
 
