@@ -1,28 +1,21 @@
 # Clients: the client library, the simulator and the tools. Clients may use proto, gRPC and the
 # engine; the simulator library uses the engine only.
 
-# xins_add_lib_or_interface(NAME SOURCES...): a static library, or an interface one while the
-# module has no sources yet.
+# xins_client_lib(NAME SOURCES...): a static library with the clients' public headers.
 macro(xins_client_lib name)
-  if(${ARGC} GREATER 1)
-    add_library(${name} STATIC ${ARGN})
-    set(${name}_scope PUBLIC)
-  else()
-    add_library(${name} INTERFACE)
-    set(${name}_scope INTERFACE)
-  endif()
-  target_include_directories(${name} ${${name}_scope} ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  add_library(${name} STATIC ${ARGN})
+  target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 endmacro()
 
 # xins_sim: the simulator (synthetic venue, walker, sensors, ILC 2.0 writer). Pure C++.
 file(GLOB XINS_SIM_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cc)
 xins_client_lib(xins_sim ${XINS_SIM_SRCS})
-target_link_libraries(xins_sim ${xins_sim_scope} xins_engine)
+target_link_libraries(xins_sim PUBLIC xins_engine)
 
 # xins_client: typed stubs, reconnect-and-resume, the ILC 2.0 trace reader.
 file(GLOB XINS_CLIENT_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 xins_client_lib(xins_client ${XINS_CLIENT_SRCS})
-target_link_libraries(xins_client ${xins_client_scope} xins_proto xins_engine gRPC::grpc++
+target_link_libraries(xins_client PUBLIC xins_proto xins_engine gRPC::grpc++
                       ZLIB::ZLIB absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json)
 
 # xins_sim_experiment: the paper's localisation experiment in simulation, in-process (the

@@ -6,6 +6,7 @@
 
 #include "absl/status/status.h"
 #include "xins/client/survey.h"
+#include "xins/engine/angles.h"
 #include "xins/engine/ins/ins_pipeline.h"
 #include "xins/engine/x/wifi_types.h"
 #include "xins/mapstore/snapshot.h"
@@ -15,14 +16,9 @@
 namespace xins::client {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 constexpr double kRadToDeg = 180.0 / kPi;
 
-double WrapDeg(double d) {
-  d = std::fmod(d + 180.0, 360.0);
-  if (d < 0) d += 360.0;
-  return d - 180.0;
-}
 
 // True compass heading (deg clockwise from north) at t: the simulator's psi is
 // counter-clockwise from east.
@@ -31,7 +27,7 @@ double TruthCompassDegAt(const sim::WalkTruth& truth, int64_t t_us) {
   auto it = std::lower_bound(s.begin(), s.end(), t_us,
                              [](const sim::MotionSample& m, int64_t t) { return m.t_us < t; });
   if (it == s.end()) --it;
-  return WrapDeg(90.0 - it->heading * kRadToDeg);
+  return engine::WrapCentered(90.0 - it->heading * kRadToDeg, 360.0);
 }
 
 // The walk's recording in 200 ms batches, as xins-replay streams an ILC trace
@@ -291,13 +287,13 @@ InsDiagnostics DiagnoseIns(const sim::WalkTruth& truth, const sim::SimRecording&
     if (s.t_us < truth.walk_start_us || s.t_us > truth.walk_end_us) continue;
     const double h = TruthCompassDegAt(truth, s.t_us);
     if (s.attitude_yaw_valid) {
-      const double e = WrapDeg(s.attitude_yaw_deg - h);
+      const double e = engine::WrapCentered(s.attitude_yaw_deg - h, 360.0);
       am += e;
       a2 += e * e;
       ++na;
     }
     if (s.vem_valid) {
-      double e = WrapDeg(s.vem_heading_deg[0] - h);
+      double e = engine::WrapCentered(s.vem_heading_deg[0] - h, 360.0);
       if (e > 90) e -= 180;
       if (e < -90) e += 180;
       v2 += e * e;

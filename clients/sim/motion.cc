@@ -4,17 +4,14 @@
 #include <cmath>
 #include <random>
 
+#include "xins/engine/angles.h"
+
 namespace xins::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 constexpr double kDiffH = 1e-3;  // s, numerical differentiation step.
 
-double WrapPi(double a) {
-  a = std::fmod(a + kPi, 2 * kPi);
-  if (a < 0) a += 2 * kPi;
-  return a - kPi;
-}
 
 // C2 smooth step on [0, 1].
 double Smoother(double x) {
@@ -141,7 +138,7 @@ class Path {
       const Eigen::Vector2d d0 = segs_[i - 1].b - segs_[i - 1].a;
       const Eigen::Vector2d d1 = segs_[i].b - segs_[i].a;
       const double turn =
-          WrapPi(std::atan2(d1.y(), d1.x()) - std::atan2(d0.y(), d0.x()));
+          engine::WrapCentered(std::atan2(d1.y(), d1.x()) - std::atan2(d0.y(), d0.x()), 2 * kPi);
       const double half =
           std::min({delta, segs_[i - 1].length / 2, segs_[i].length / 2});
       psi += turn * Smoother((s - segs_[i].s0 + half) / (2 * half));
@@ -541,7 +538,7 @@ void SampleWalk(const WalkModel& wm, WalkTruth* truth) {
     const PathPoint pp = wm.path.At(st.s, wm.floor_h);
     m.position = Eigen::Vector3d(pp.xy.x(), pp.xy.y(), pp.z);
     m.floor = pp.floor;
-    m.heading = WrapPi(st.psi);
+    m.heading = engine::WrapCentered(st.psi, 2 * kPi);
     m.on_stairs =
         k >= 0 && k < static_cast<int>(steps.size()) && steps[k].stairs;
     m.walking = t >= wm.t_walk0 && t < wm.t_walk1;

@@ -6,12 +6,13 @@
 #include <utility>
 #include <vector>
 
+#include "xins/engine/angles.h"
 #include "xins/sim/json_text.h"
 
 namespace xins::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 
 double Quantise(double v, double q) {
   return q > 0 ? q * std::round(v / q) : v;

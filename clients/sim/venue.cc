@@ -4,13 +4,14 @@
 #include <cmath>
 #include <cstdio>
 
+#include "xins/engine/angles.h"
 #include "xins/sim/json_text.h"
 
 namespace xins::sim {
 namespace {
 
 constexpr double kEarthRadiusM = 6378137.0;
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 
 double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();

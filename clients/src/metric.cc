@@ -53,15 +53,16 @@ WaypointScores ScoreTrace(const std::vector<TimedEstimate>& e,
   return out;
 }
 
+double Percentile(std::vector<double> values, double p) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  return values[std::min(values.size() - 1, static_cast<size_t>(p * values.size()))];
+}
+
 MetricSummary Summarize(const WaypointScores& s) {
   MetricSummary m;
   m.waypoints = static_cast<int>(s.errors_m.size());
   if (m.waypoints == 0) return m;
-  std::vector<double> sorted = s.errors_m;
-  std::sort(sorted.begin(), sorted.end());
-  auto pct = [&](double p) {
-    return sorted[std::min(sorted.size() - 1, static_cast<size_t>(p * sorted.size()))];
-  };
   double sum = 0, metric = 0;
   int ok = 0;
   for (size_t i = 0; i < s.errors_m.size(); ++i) {
@@ -70,8 +71,8 @@ MetricSummary Summarize(const WaypointScores& s) {
     ok += s.floor_differences[i] == 0;
   }
   m.mean_error_m = sum / m.waypoints;
-  m.median_error_m = pct(0.5);
-  m.p75_error_m = pct(0.75);
+  m.median_error_m = Percentile(s.errors_m, 0.5);
+  m.p75_error_m = Percentile(s.errors_m, 0.75);
   m.floor_accuracy = double(ok) / m.waypoints;
   m.metric = metric / m.waypoints;
   return m;

@@ -33,10 +33,11 @@
 #include "absl/strings/numbers.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/trace_ins.h"
+#include "xins/engine/angles.h"
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 
 double Median(std::vector<double> v) {
   if (v.empty()) return NAN;

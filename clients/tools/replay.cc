@@ -83,6 +83,7 @@
 #include "xins/client/svg_plot.h"
 #include "xins/client/trace_batches.h"
 #include "xins/client/track_client.h"
+#include "xins/sim/json_text.h"
 #include "xins/v1/admin.grpc.pb.h"
 #include "xins/v1/locator.grpc.pb.h"
 
@@ -91,6 +92,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 namespace v1 = xins::v1;
 namespace xc = xins::client;
+namespace sim = xins::sim;
 
 constexpr double kJoulesPerScan = 4.5 * 0.4 + 11.0 * 0.6;
 // --plot: at most one uncertainty circle per this much trace time (ms).
@@ -168,22 +170,12 @@ struct SessionResult {
   std::vector<std::string> plots;  // files written by --plot
 };
 
-std::string JsonEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) continue;
-    out += c;
-  }
-  return out;
-}
-
 // One estimate as a line of --out / --smoothed-out (the contract in docs/design.md "Contracts").
 std::string EstimateLine(const std::string& trace_id, const v1::Estimate& e, uint64_t batch_seq) {
   return absl::StrFormat(
-      "{\"trace\":\"%s\",\"t\":%d,\"floor\":\"%s\",\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
+      "{\"trace\":%s,\"t\":%d,\"floor\":%s,\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
       "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
-      JsonEscape(trace_id), e.t_us() / 1000, JsonEscape(e.floor()), e.x_m(), e.y_m(),
+      sim::JsonString(trace_id), e.t_us() / 1000, sim::JsonString(e.floor()), e.x_m(), e.y_m(),
       e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(), batch_seq);
 }
 
@@ -526,8 +518,8 @@ void OnEstimate(SessionState* s, const v1::TrackEstimate& te_proto) {
                                std::chrono::system_clock::now().time_since_epoch())
                                .count();
     s->ctx.latency_log->Write(absl::StrFormat(
-        "{\"trace\":\"%s\",\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
-        JsonEscape(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
+        "{\"trace\":%s,\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
+        sim::JsonString(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
   }
   if (s->ctx.out->wanted()) s->ctx.out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq()));
 }
@@ -725,11 +717,6 @@ bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
   return why->empty();
 }
 
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(p * v.size()))];
-}
 
 // The latency histogram on stderr: counts per bucket (upper bounds in ms) with a bar.
 void PrintLatencyHistogram(const std::vector<double>& ms) {
@@ -891,8 +878,8 @@ int PrintSummary(const RunState& run, bool plotting) {
       "\"latency_ms\":{\"p50\":%.2f,\"p90\":%.2f,\"p99\":%.2f,\"max\":%.2f,\"samples\":%d},"
       "\"scans_total\":%d,\"scans_sent\":%d,\"scan_energy_j\":%.1f%s",
       run.results.size(), run.failed.load(), run.batches.load(), estimates, reconnects,
-      Percentile(latencies, 0.5), Percentile(latencies, 0.9), Percentile(latencies, 0.99),
-      Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
+      xc::Percentile(latencies, 0.5), xc::Percentile(latencies, 0.9), xc::Percentile(latencies, 0.99),
+      xc::Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
       scans_sent * kJoulesPerScan, metric_json);
   if (plotting) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
   absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",

@@ -34,6 +34,7 @@
 
 #include "absl/strings/numbers.h"
 #include "xins/client/ilc_trace.h"
+#include "xins/client/metric.h"
 #include "xins/engine/fusion/session.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
@@ -123,13 +124,6 @@ eng::WifiScan ToEngineScan(const cl::WifiScan& s,
   return out;
 }
 
-double Percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t k =
-      std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-  return v[k];
-}
 
 struct Score {
   std::vector<double> errors;
@@ -142,8 +136,8 @@ struct Score {
     std::printf(
         "%s: waypoints=%zu mean_error_m=%.2f median_m=%.2f p75_m=%.2f "
         "floor_accuracy=%.3f metric=%.2f\n",
-        label, errors.size(), mean, Percentile(errors, 0.5),
-        Percentile(errors, 0.75),
+        label, errors.size(), mean, cl::Percentile(errors, 0.5),
+        cl::Percentile(errors, 0.75),
         static_cast<double>(floor_right) / std::max<size_t>(1, errors.size()),
         metric_sum / std::max<size_t>(1, errors.size()));
   }

@@ -3,11 +3,12 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "xins/engine/angles.h"
 
 namespace xins::server {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using ::xins::engine::kPi;
 
 template <typename Samples>
 void AppendVector3(const Samples& in, std::vector<engine::Vector3Sample>* out) {

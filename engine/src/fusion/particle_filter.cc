@@ -7,18 +7,13 @@
 #include <vector>
 
 #include "step_kernel.h"
+#include "xins/engine/angles.h"
 #include "xins/engine/fusion/fast_trig.h"
 
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
-double WrapAngle(double a) {
-  a = std::fmod(a + kPi, 2 * kPi);
-  if (a < 0) a += 2 * kPi;
-  return a - kPi;
-}
 
 // floor(v) as an integer without a libm call; |v| is clamped to 1e15 first.
 int64_t FloorToInt(double v) {
@@ -228,8 +223,8 @@ bool ParticleFilter::Initialize(const std::vector<PositionHypothesis>& hypothese
     }
     floor_.push_back(floor);
     const bool prior = options_.offset_known || Uniform() < options_.offset_prior_weight;
-    offset_.push_back(prior ? WrapAngle(options_.initial_offset_rad +
-                                        options_.initial_offset_sigma_rad * Gaussian())
+    offset_.push_back(prior ? WrapCentered(options_.initial_offset_rad +
+                                        options_.initial_offset_sigma_rad * Gaussian(), 2 * kPi)
                             : (Uniform() * 2 - 1) * kPi);  // in [-pi, pi], as Step keeps it
     scale_.push_back(std::clamp(1.0 + options_.initial_scale_sigma * Gaussian(),
                                 options_.min_scale, options_.max_scale));
@@ -258,7 +253,7 @@ void ParticleFilter::Step(const StepInput& step) {
   PropagationInput in;
   in.n = n;
   in.noise = t.noise.data();
-  in.yaw = WrapAngle(step.yaw_rad);  // keeps |theta| small for SinCos
+  in.yaw = WrapCentered(step.yaw_rad, 2 * kPi);  // keeps |theta| small for SinCos
   in.length = step.length_m;
   in.cos2a = use_vem ? std::cos(2 * step.vem_axis_rad) : 1.0;  // finite when unused
   in.sin2a = use_vem ? std::sin(2 * step.vem_axis_rad) : 0.0;
@@ -337,7 +332,7 @@ int ParticleFilter::SnapHeadings(const AxesAt& axes, double max_snap_rad) {
     double best = max_snap_rad;
     bool found = false;
     for (double axis : *a) {
-      const double d = WrapPi(WrapAngle(axis) - WrapAngle(heading));
+      const double d = WrapPi(WrapCentered(axis, 2 * kPi) - WrapCentered(heading, 2 * kPi));
       if (std::abs(d) <= std::abs(best)) best = d, found = true;
     }
     if (!found) continue;
@@ -530,7 +525,7 @@ void ParticleFilter::Resample() {
   t.NewBinSet();
   const double inv_bin = 1.0 / options_.bin_size_m;
   const double inv_heading = 1.0 / options_.bin_heading_rad;
-  const double yaw = WrapAngle(last_yaw_);
+  const double yaw = WrapCentered(last_yaw_, 2 * kPi);
   const size_t max_particles = static_cast<size_t>(options_.max_particles);
   size_t target = options_.fixed_count ? n : static_cast<size_t>(options_.min_particles);
   std::vector<uint32_t>& pick = t.open;
@@ -625,7 +620,7 @@ FilterEstimate ParticleFilter::ComputeEstimate() const {
   if (!initialized()) return e;
   e.floor = MostProbableFloor(&e.floor_probability);
   double sw = 0, mx = 0, my = 0, hs = 0, hc = 0, ms = 0;
-  const double yaw = WrapAngle(last_yaw_);  // offsets are in [-pi, pi]: SinCos's range
+  const double yaw = WrapCentered(last_yaw_, 2 * kPi);  // offsets are in [-pi, pi]: SinCos's range
   for (size_t i = 0; i < x_.size(); ++i) {
     if (floor_[i] != e.floor) continue;
     const double w = w_[i];

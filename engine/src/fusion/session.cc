@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 
+#include "xins/engine/angles.h"
 #include "xins/engine/fusion/landmark_preference.h"
 #include "xins/engine/ins/ins_pipeline.h"
 #include "xins/engine/x/rssi_offset.h"
@@ -14,7 +15,6 @@
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
 
 // Scan-hint model (XINS contribution 4): the posterior's radius grows by about
@@ -29,6 +29,20 @@ constexpr int kMaxDelayMs = 30000;
 // the next step awaits confirmation; the period when the cadence is unknown.
 constexpr double kMaxLead = 0.8;
 constexpr double kDefaultStepPeriodS = 0.55;
+// A step older than this many periods is not continued (the walker has stopped).
+constexpr double kMaxAlignmentPeriods = 2.5;
+// Cadences outside this range (Hz) are not a walking period; kDefaultStepPeriodS stands in.
+constexpr double kMinCadenceHz = 0.5;
+constexpr double kMaxCadenceHz = 4.0;
+
+// WiFi hypotheses (initialisation and recovery): floors at least this probable given the scan,
+// each fix at least this wide (m).
+constexpr double kMinHypothesisFloorProbability = 0.05;
+constexpr double kMinHypothesisSigmaM = 3.0;
+// The device's RSSI offset learns only from estimates at least this certain (spread, m).
+constexpr double kRssiLearningMaxSpreadM = 5.0;
+// iBeacon sightings held for the next scan at most (a flood is dropped beyond it).
+constexpr size_t kMaxPendingBeacons = 4096;
 
 // iBeacon sightings make scans of their own only in a walk that has had no WiFi scan for this
 // long (or none): otherwise they join the WiFi scans (kBeaconJoinWindowUs).
@@ -38,8 +52,7 @@ constexpr int64_t kWifiLessAfterUs = 10000000;
 // their first beacon, 8 more than 3 s (3.4-17.6 s: a stretch without WiFi).
 constexpr int64_t kFirstWifiWaitUs = 3000000;
 
-int NextScanDelayMs(bool initialized, double uncertainty_m) {
-  if (!initialized) return 0;
+int NextScanDelayMs(double uncertainty_m) {
   const double s = (kTargetUncertaintyM - uncertainty_m) / kGrowthMps;
   return static_cast<int>(std::clamp(s * 1000.0, double{kMinDelayMs}, double{kMaxDelayMs}));
 }
@@ -205,7 +218,7 @@ struct SessionEngine::Impl {
                             .Radius68(f.uncertainty_m);
       e.particles = f.particles;
       // The hint follows the cloud's own spread: what another scan could still narrow.
-      e.next_wifi_scan_delay_ms = NextScanDelayMs(true, f.uncertainty_m);
+      e.next_wifi_scan_delay_ms = NextScanDelayMs(f.uncertainty_m);
     }
     // Algorithm 1 at the estimate, with the map alone (no WiFi candidates: S is empty there).
     if (e.floor >= 0 && e.floor < static_cast<int>(venue.floors().size())) {
@@ -220,7 +233,7 @@ struct SessionEngine::Impl {
   double StepAlignment(int64_t t_us) const {
     if (!options.align_steps || !have_step_delta) return 0.0;
     const double since = 1e-6 * static_cast<double>(t_us - step_t_us);
-    if (since < 0.0 || since > 2.5 * step_period_s) return 0.0;
+    if (since < 0.0 || since > kMaxAlignmentPeriods * step_period_s) return 0.0;
     return std::clamp(since / step_period_s - 1.0, -1.0, kMaxLead);
   }
 
@@ -261,7 +274,8 @@ struct SessionEngine::Impl {
       }
       have_step_delta = before.valid && after.valid && before.floor == after.floor;
       const double period =
-          s.cadence_hz > 0.5 && s.cadence_hz < 4.0 ? 1.0 / s.cadence_hz : kDefaultStepPeriodS;
+          s.cadence_hz > kMinCadenceHz && s.cadence_hz < kMaxCadenceHz ? 1.0 / s.cadence_hz
+                                                                         : kDefaultStepPeriodS;
       if (have_step_delta) {
         step_delta = after.position - before.position;
         step_t_us = s.t_us;
@@ -340,8 +354,10 @@ struct SessionEngine::Impl {
   std::vector<PositionHypothesis> Hypotheses(const WifiScan& scan, const WifiLikelihood& lik) {
     std::vector<PositionHypothesis> out;
     for (const WifiFix& fix :
-         LocateEachFloor(lik, scan, rssi.offset_db(), 0.05, options.hypothesis_search)) {
-      out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m), std::max(3.0, fix.sigma_m),
+         LocateEachFloor(lik, scan, rssi.offset_db(), kMinHypothesisFloorProbability,
+                         options.hypothesis_search)) {
+      out.push_back({fix.floor, Vec2(fix.x_m, fix.y_m),
+                     std::max(kMinHypothesisSigmaM, fix.sigma_m),
                      fix.floor_probabilities[fix.floor], /*biased=*/true});
     }
     return out;
@@ -368,7 +384,7 @@ struct SessionEngine::Impl {
       WifiFix fix = Locate(lik, scan, rssi.offset_db());
       if (fix.valid) {
         last_fix = fix;
-        if (fix.sigma_m < 5.0 && wifi_measured) {
+        if (fix.sigma_m < kRssiLearningMaxSpreadM && wifi_measured) {
           rssi.Update(*venue_wifi(), fix.floor, fix.x_m, fix.y_m, scan);
         }
       }
@@ -402,7 +418,7 @@ struct SessionEngine::Impl {
     }
     Record(scan.t_us, nullptr);
     const FilterEstimate f = filter.Estimate();
-    if (f.valid && f.uncertainty_m < 5.0 && wifi_measured) {
+    if (f.valid && f.uncertainty_m < kRssiLearningMaxSpreadM && wifi_measured) {
       rssi.Update(*venue_wifi(), f.floor, f.position.x(), f.position.y(), scan);
     }
     Emit(scan.t_us, estimates);
@@ -495,7 +511,6 @@ struct SessionEngine::Impl {
   // Steps the map or WiFi constrained, and the filter's mean scale after the last of them.
   int64_t constrained_steps = 0;
   double session_scale = 1.0;
-  bool pdr_initialized = false;
 };
 
 SessionEngine::SessionEngine(std::shared_ptr<const Venue> venue, const SessionOptions& options)
@@ -592,7 +607,7 @@ void SessionEngine::Process(const SensorBatchInput& batch, std::vector<SessionEs
       case kRot: s.ins->AddRotationVector(batch.rotation_vector[it.i]); break;
       case kPressure: s.ins->AddPressure(batch.pressure[it.i]); break;
       case kBeacon:
-        if (s.recent_beacons.size() < 4096) s.recent_beacons.push_back(batch.beacons[it.i]);
+        if (s.recent_beacons.size() < kMaxPendingBeacons) s.recent_beacons.push_back(batch.beacons[it.i]);
         if (s.pending_beacon_us < 0 && s.WifiLess(it.t)) s.pending_beacon_us = it.t;
         break;
       case kWifi: {

@@ -2,12 +2,12 @@
 
 #include <cmath>
 
+#include "xins/engine/angles.h"
 #include "xins/engine/fusion/fast_trig.h"
 
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // Yaws are finite and of any branch; beyond 1e6 rad WrapPi stops being exact.
 double Wrap(double a) { return WrapPi(std::fmod(a, 2 * kPi)); }

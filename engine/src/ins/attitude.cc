@@ -3,10 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "xins/engine/angles.h"
+
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kRadToDeg = 180.0 / kPi;
 constexpr double kDegToRad = kPi / 180.0;
 // Phone-frame pointing vector y - z (see header).

@@ -8,11 +8,11 @@
 #include <vector>
 
 #include "Eigen/Dense"
+#include "xins/engine/angles.h"
 
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;

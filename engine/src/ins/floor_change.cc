@@ -3,10 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "xins/engine/angles.h"
+
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 double Gain(double dt_s, double tau_s) {
   if (!(dt_s > 0.0)) return 0.0;

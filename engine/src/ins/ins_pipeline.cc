@@ -4,10 +4,11 @@
 #include <cmath>
 #include <utility>
 
+#include "xins/engine/angles.h"
+
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
 // How long the pointing heading's samples are kept for a step's yaw. A step is reported
 // StepOptions::min_step_interval_s (0.3 s) plus half the smoothing window after its spike, so

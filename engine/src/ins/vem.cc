@@ -2,18 +2,14 @@
 
 #include <cmath>
 
+#include "xins/engine/angles.h"
+#include "xins/engine/ins/attitude.h"
+
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kRadToDeg = 180.0 / kPi;
 
-double Wrap360(double deg) {
-  double w = std::fmod(deg, 360.0);
-  if (w < 0.0) w += 360.0;
-  if (w >= 360.0) w -= 360.0;
-  return w;
-}
 
 }  // namespace
 
@@ -56,7 +52,7 @@ VemEstimate VemFromEnergy(double p, double q, double r, double min_energy) {
   e.alpha_deg = alpha;
   // Direction (cos alpha, sin alpha) in (east, north) has compass heading
   // 90 - alpha.
-  double h0 = Wrap360(90.0 - alpha);
+  double h0 = WrapDeg360(90.0 - alpha);
   if (h0 >= 180.0) h0 -= 180.0;
   e.heading_deg = {h0, h0 + 180.0};
   return e;

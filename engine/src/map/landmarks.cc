@@ -8,11 +8,12 @@
 #include <unordered_set>
 #include <utility>
 
+#include "xins/engine/angles.h"
+
 namespace xins::engine {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // An angle in [0, 2 pi).
 double WrapTwoPi(double a) {

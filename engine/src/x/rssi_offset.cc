@@ -79,7 +79,6 @@ bool RssiOffsetEstimator::Update(const WifiModel& model, int floor, double x,
   }
   const double lim = options_.max_abs_offset_db;
   median = std::clamp(median, -lim, lim);
-  last_median_db_ = median;
   weight_ = std::min(weight_ + 1.0, options_.max_weight);
   offset_db_ += (median - offset_db_) / weight_;
   return true;

@@ -10,11 +10,11 @@
 #include <vector>
 
 #include "wifi_terms.h"
+#include "xins/engine/angles.h"
 
 namespace xins::engine {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;

@@ -5,6 +5,8 @@
 #include <limits>
 #include <string>
 
+#include "xins/engine/angles.h"
+
 namespace xins::engine {
 
 void XSignalLikelihood::LogLikelihoods(const std::vector<int>& floor,
@@ -17,7 +19,6 @@ void XSignalLikelihood::LogLikelihoods(const std::vector<int>& floor,
 }
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kEarthRadiusM = 6371008.8;  // IUGG mean radius.
 constexpr double kDeg = kPi / 180.0;
 

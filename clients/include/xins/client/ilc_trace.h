@@ -196,7 +196,6 @@ class TraceReader {
 
  private:
   void ProcessLine(std::string_view line);
-  absl::Status ParseLine(std::string_view line);
 
   ReadOptions options_;
   std::string source_name_;

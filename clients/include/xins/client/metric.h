@@ -38,6 +38,10 @@ struct MetricSummary {
 };
 MetricSummary Summarize(const WaypointScores& scores);
 
+// The p-quantile of `values` as the reference scorer takes it: the sorted values' element
+// floor(p * n) (the largest for p >= 1); 0 for none. p in [0, 1].
+double Percentile(std::vector<double> values, double p);
+
 // The floor a trace was recorded on: the FLOOR of .../FLOOR/traces/ID.txt[.gz], else the
 // header's FloorName.
 std::string TruthFloor(const std::string& path, const Trace& trace);

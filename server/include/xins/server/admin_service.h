@@ -8,6 +8,7 @@
 #include <boost/asio/thread_pool.hpp>
 
 #include "xins/server/admin_core.h"
+#include "xins/mapstore/store.h"
 #include "xins/server/auth.h"
 #include "xins/server/metrics.h"
 #include "xins/v1/admin.grpc.pb.h"
@@ -56,7 +57,8 @@ class AdminService final : public v1::MapAdmin::CallbackService {
   XINS_ADMIN_UNARY(DeleteSurvey, DeleteSurveyRequest, DeleteSurveyResponse)
 #undef XINS_ADMIN_UNARY
 
-  static constexpr size_t kMaxSurveyFingerprints = 100000;
+  // One upload is one store call, so it takes what one call may add.
+  static constexpr size_t kMaxSurveyFingerprints = mapstore::kMaxFingerprintsPerCall;
   grpc::ServerReadReactor<v1::UploadSurveyRequest>* UploadSurvey(
       grpc::CallbackServerContext* ctx, v1::UploadSurveyResponse* resp) override;
 

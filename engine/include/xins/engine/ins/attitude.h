@@ -80,9 +80,6 @@ namespace xins::engine {
 inline Eigen::Vector3d EnuToAbsolute(const Eigen::Vector3d& v) {
   return Eigen::Vector3d(v.x(), v.y(), -v.z());
 }
-inline Eigen::Vector3d AbsoluteToEnu(const Eigen::Vector3d& v) {
-  return EnuToAbsolute(v);
-}
 
 // Compass heading (deg clockwise from north, [0, 360)) of the ENU horizontal
 // vector (east, north); 0 for the zero vector.

@@ -110,7 +110,6 @@ class FloorChangeDetector {
   // Filtered relative height (m) and rate (m/s); 0 before any pressure.
   double height_m() const { return h_f_; }
   double vertical_rate_mps() const { return rate_; }
-  bool in_barometric_change() const { return changing_; }
   void Reset();
 
  private:

@@ -59,14 +59,11 @@ class RssiOffsetEstimator {
 
   double offset_db() const { return offset_db_; }
   double weight() const { return weight_; }
-  // Median residual of the last accepted scan.
-  double last_median_db() const { return last_median_db_; }
 
  private:
   RssiOffsetOptions options_;
   double offset_db_;
   double weight_;
-  double last_median_db_ = 0.0;
 };
 
 // Offset in [min_db, max_db] (step step_db) maximising

@@ -138,10 +138,6 @@ class WifiModel {
   int num_aps(int floor) const {
     return static_cast<int>(floors_[floor].aps.size());
   }
-  ApId ap_id(int floor, int ap) const { return floors_[floor].aps[ap].id; }
-  int ap_fingerprints(int floor, int ap) const {
-    return floors_[floor].aps[ap].n_fingerprints;
-  }
   // Index of AP `id` on `floor`, or -1.
   int FindAp(int floor, ApId id) const;
   // Whether any floor models `id`.
