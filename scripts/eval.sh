@@ -18,12 +18,20 @@
 #       split.tsv): SPLIT with every 5th survey trace of a floor (from the 1st, from the 3rd) in
 #       a `val` role, for tuning on held-out survey walks (heat maps from the rest:
 #       --split DIR/split-v1.tsv --role val)
+#   scripts/eval.sh report [OUT]
+#       runs all of docs/results.md's measurements one after another (covered and accuracy:
+#       wifi_only, full seeds 1-5, full seeds 1-5 from the first waypoint; xins-ins-eval;
+#       map_bench's filter kernel; load 1000 --ramp 10) and writes OUT (default
+#       docs/results.md, relative to the checkout) from their output (scripts/lib/report.py);
+#       about 6 minutes on 2 cores, progress on stderr
 # Files (stores, logs, estimates) in $EVAL_DIR (default /tmp/xins-eval); $XINSD_ARGS adds flags
-# to the measured xinsd (e.g. XINSD_ARGS="--worker-threads 4").
+# to the measured xinsd (e.g. XINSD_ARGS="--worker-threads 4"); $XINS_BIN runs the binaries
+# from another directory than build/bin (report runs on a copy, so a rebuild cannot mix builds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 XINS_TOOL=eval
 . scripts/lib/xinsd.sh
+bin=${XINS_BIN:-$bin}
 scorer=${XINS_SCORER:-$(dirname "$data")/../tools/score-estimates}
 dir=${EVAL_DIR:-/tmp/xins-eval}
 mkdir -p "$dir"
@@ -114,6 +122,9 @@ case $cmd in
     echo "xinsd_cpu_s=$(awk -v a="$c0" -v b="$c1" 'BEGIN { printf "%.2f", b - a }') peak_rss_mib=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$xinsd_pid/status") $(cat "$db.time")"
     xins_stop
     rm -f "$db" "$db-wal" "$db-shm" "$db".*
+    ;;
+  report)
+    exec python3 scripts/lib/report.py "${1:-docs/results.md}"
     ;;
   val-splits)
     out=${1:?usage: scripts/eval.sh val-splits DIR [SPLIT]}

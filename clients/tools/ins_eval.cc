@@ -1,5 +1,4 @@
-// xins-ins-eval: the INS pipeline alone on recorded ILC 2.0 walks, against their waypoints
-// (issue 3's real-trace figures).
+// xins-ins-eval: the INS pipeline alone on recorded ILC 2.0 walks, against their waypoints.
 //
 //   xins-ins-eval [--split split.tsv --role ROLE] [--min-segment-m M] [--weinberg-k K]
 //                 [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] [--steps-out FILE]
@@ -7,7 +6,7 @@
 //
 // --split selects the TRACEs it lists (of --role); with no TRACE, it names them: the ILC layout,
 // SPLIT_DIR/site/floor/traces/ID.txt.gz (client/ilc_trace.h ReadSplitTraces).
-// Per trace (issue 3: "compute per trace, and report the medians"): the step distance from its
+// Per trace (the medians over traces are the summary): the step distance from its
 // first waypoint to its last against the path length through its waypoints,
 //   trace step distance error = |sum of step lengths - sum of segment lengths| / path length
 // (one JSON line per trace). And per segment between consecutive waypoints (segments of at

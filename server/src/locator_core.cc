@@ -40,14 +40,23 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
 // What a session refined, written back when it ends (see TrackSession): the calibration sets
 // it found with the stored ones and the refit on them, its walker's step-length scale, and its
 // device model's RSSI offset.
+// A device-state write that failed: logged (without the device id) and counted, so that a
+// store that stops taking them shows; the session itself has ended and loses nothing else.
+void CheckDeviceStateWrite(const absl::Status& status, const char* what, MetricsRegistry* metrics) {
+  if (status.ok()) return;
+  Log(LogLevel::kWarning, "device state not saved",
+      {{"state", what}, {"error", std::string(status.message())}});
+  if (metrics != nullptr) metrics->Add(metric::kDeviceStateWriteFailures, {{"state", what}});
+}
+
 void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
-                     const std::string& device_id, const std::string& device_model,
-                     double initial_rssi_weight) {
+                     MetricsRegistry* metrics, const std::string& device_id,
+                     const std::string& device_model, double initial_rssi_weight) {
   engine->FinishCalibration();
   if (!device_id.empty() && engine->fresh_calibration_sets() > 0) {
     // Read and written in one transaction, merged with what is stored now: another session
     // of the same device may have ended since this one loaded its state.
-    (void)store->UpdateDeviceCalibration(
+    const absl::Status calibration = store->UpdateDeviceCalibration(
         device_id, [engine](const std::optional<mapstore::DeviceCalibration>& stored) {
           mapstore::DeviceCalibration c;
           if (engine->calibration_refit()) {
@@ -66,6 +75,7 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
               engine->calibration_sets());
           return std::optional<mapstore::DeviceCalibration>(std::move(c));
         });
+    CheckDeviceStateWrite(calibration, "calibration", metrics);
   }
   if (!device_id.empty() && engine->walker_scale_fresh_steps() > 0) {
     mapstore::DeviceWalkerState walker;
@@ -74,7 +84,7 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
         std::clamp(engine->walker_scale(), mapstore::DeviceWalkerState::kMinStepScale,
                    mapstore::DeviceWalkerState::kMaxStepScale);
     walker.steps = engine->walker_scale_steps();
-    (void)store->PutDeviceWalker(walker);
+    CheckDeviceStateWrite(store->PutDeviceWalker(walker), "walker", metrics);
   }
   const double weight = engine->rssi_offset_weight();
   if (device_model.empty() || !(weight > initial_rssi_weight)) return;
@@ -82,12 +92,12 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
   state.model = device_model;
   state.rssi_offset_db = engine->rssi_offset_db();
   state.weight = weight;
-  (void)store->PutDeviceModel(state);
+  CheckDeviceStateWrite(store->PutDeviceModel(state), "rssi_offset", metrics);
 }
 
 }  // namespace
 
-TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store,
+TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store, MetricsRegistry* metrics,
                            std::shared_ptr<const engine::Venue> v,
                            const engine::SessionOptions& options, std::string id,
                            std::string model)
@@ -99,6 +109,7 @@ TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store,
       started_unix_ms(NowUnixMs()),
       pool_(lanes->workers()),
       store_(store),
+      metrics_(metrics),
       initial_rssi_weight_(engine->rssi_offset_weight()) {
   Touch();
 }
@@ -108,15 +119,17 @@ TrackSession::~TrackSession() {
   // and the store writes run on the worker pool, not on the thread that dropped the last
   // reference (often a gRPC thread, which never runs filter work).
   if (!store_ || device_state_saved_) return;
-  boost::asio::post(*pool_, [engine = std::move(engine), store = store_, device_id = device_id,
-                             device_model = device_model, initial = initial_rssi_weight_] {
-    WriteDeviceState(engine.get(), store, device_id, device_model, initial);
+  boost::asio::post(*pool_, [engine = std::move(engine), store = store_, metrics = metrics_,
+                             device_id = device_id, device_model = device_model,
+                             initial = initial_rssi_weight_] {
+    WriteDeviceState(engine.get(), store, metrics, device_id, device_model, initial);
   });
 }
 
 void TrackSession::SaveDeviceState() {
   if (!store_ || device_state_saved_.exchange(true)) return;
-  WriteDeviceState(engine.get(), store_, device_id, device_model, initial_rssi_weight_);
+  WriteDeviceState(engine.get(), store_, metrics_, device_id, device_model,
+                   initial_rssi_weight_);
 }
 
 v1::TrackSmoothed TrackSession::SmoothedTrack() const {
@@ -230,8 +243,8 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
 
   StartedSession out;
   out.session =
-      std::make_shared<TrackSession>(lanes_, store_, venue, options, start.device_id(),
-                                     start.device_model());
+      std::make_shared<TrackSession>(lanes_, store_, metrics_, venue, options,
+                                     start.device_id(), start.device_model());
   out.started.set_venue_id(venue->id());
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());

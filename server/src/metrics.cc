@@ -148,6 +148,8 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
   r->Declare(metric::kDetachedSessions, T::kGauge,
              "Track sessions whose stream broke, waiting to be resumed (included in xins_sessions).");
   r->Declare(metric::kResumes, T::kCounter, "Track sessions resumed on a new stream.");
+  r->Declare(metric::kDeviceStateWriteFailures, T::kCounter,
+             "Device state (calibration, walker, rssi_offset) a session could not store.");
   r->Declare(metric::kDroppedSamples, T::kCounter,
              "Samples and scan entries dropped or changed, by stream and TrackWarning reason.");
   r->Declare(metric::kParticles, T::kHistogram,

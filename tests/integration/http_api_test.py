@@ -170,6 +170,29 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertLess(row[0], 9.0)
         self.assertGreater(row[1], 0)
 
+    def test_a_device_state_write_that_fails_is_logged_and_counted(self):
+        import sqlite3
+        create_surveyed_venue(self, "mall")
+        code, started, _ = self.http("POST", "/v1/sessions", {
+            "venueId": "mall", "deviceId": "loud-2", "deviceModel": "Lost Phone",
+            "options": {"mode": "TRACK_MODE_WIFI_ONLY", "seed": "7"}})
+        self.assertEqual(code, 200, started)
+        sid, token = started["sessionId"], started["resumeToken"]
+        for seq, (x, y) in enumerate([(4, 4), (8, 14), (15, 5), (16, 15)], start=1):
+            scan = self.scan_json(x, y, T0 + seq * 1_000_000)
+            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
+                                      {"seq": str(seq), "wifi": [scan]}, token=token)
+            self.assertEqual(code, 200, body)
+        # The store loses the table the session's end writes its model's offset to.
+        with sqlite3.connect(self.server.db) as db:
+            db.execute("DROP TABLE device_models")
+        self.assertEqual(self.http("DELETE", f"/v1/sessions/{sid}", token=token)[0], 200)
+        code, metrics, _ = self.http("GET", "/metrics")
+        self.assertIn('xins_device_state_write_failures_total{state="rssi_offset"} 1', metrics)
+        self.assertIn('"device state not saved"', self.server.log())
+        self.assertNotIn("loud-2", self.server.log())
+        self.assertEqual(self.http("GET", "/healthz")[0], 200)
+
     def test_a_venue_built_and_published_with_curl_calls_only(self):
         tok = self.token
         self.assertError(self.http("POST", "/v1/venues", {"id": "plaza", "name": "Plaza"}),

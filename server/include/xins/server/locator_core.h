@@ -60,7 +60,8 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // (Store::UpdateDeviceCalibration); the last refit to end is the fit.
 class TrackSession {
  public:
-  TrackSession(SessionLanes* lanes, mapstore::Store* store,
+  // `metrics` (may be null) counts the device-state writes that fail.
+  TrackSession(SessionLanes* lanes, mapstore::Store* store, MetricsRegistry* metrics,
                std::shared_ptr<const engine::Venue> venue, const engine::SessionOptions& options,
                std::string device_id, std::string device_model);
   ~TrackSession();
@@ -107,6 +108,7 @@ class TrackSession {
   std::atomic<bool> device_state_saved_{false};
   boost::asio::thread_pool* const pool_;
   mapstore::Store* const store_;
+  MetricsRegistry* const metrics_;
   const double initial_rssi_weight_;
   mutable std::mutex mu_;
   std::optional<Last> last_;
