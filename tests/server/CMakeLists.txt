@@ -17,3 +17,5 @@ xins_add_test(NAME json_test SOURCES json_test.cc LIBS xins_server)
 xins_add_test(NAME session_queue_test SOURCES session_queue_test.cc LIBS xins_server)
 # The HTTP route table: labels, methods, HEAD, with no server.
 xins_add_test(NAME http_routes_test SOURCES http_routes_test.cc LIBS xins_server)
+# Locator batch conversion: limits, per-entry warnings, iBeacon keys, with no server.
+xins_add_test(NAME convert_test SOURCES convert_test.cc LIBS xins_server)
