@@ -19,3 +19,5 @@ xins_add_test(NAME session_queue_test SOURCES session_queue_test.cc LIBS xins_se
 xins_add_test(NAME http_routes_test SOURCES http_routes_test.cc LIBS xins_server)
 # Locator batch conversion: limits, per-entry warnings, iBeacon keys, with no server.
 xins_add_test(NAME convert_test SOURCES convert_test.cc LIBS xins_server)
+# AdminCore on a real SQLite file, with no server: codes, publish snapshots, failed uploads.
+xins_add_test(NAME admin_core_test SOURCES admin_core_test.cc LIBS xins_server)
