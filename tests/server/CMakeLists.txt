@@ -21,3 +21,5 @@ xins_add_test(NAME http_routes_test SOURCES http_routes_test.cc LIBS xins_server
 xins_add_test(NAME convert_test SOURCES convert_test.cc LIBS xins_server)
 # AdminCore on a real SQLite file, with no server: codes, publish snapshots, failed uploads.
 xins_add_test(NAME admin_core_test SOURCES admin_core_test.cc LIBS xins_server)
+# LocatorCore on a real SQLite file, with no server: starts, pinned versions, Locate's refusals.
+xins_add_test(NAME locator_core_test SOURCES locator_core_test.cc LIBS xins_server)
