@@ -218,8 +218,8 @@ ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::Wal
   so.seed = options.filter_seed;
   so.filter = options.filter;
   so.filter.use_walls = so.filter.use_walls && use_walls;
-  so.walker_scale = options.walker_scale;
-  so.walker_scale_steps = options.walker_scale_steps;
+  so.device.walker_scale = options.walker_scale;
+  so.device.walker_scale_steps = options.walker_scale_steps;
   if (mode == engine::TrackMode::kPdrOnly || known_start) {
     engine::InitialPosition init;
     init.floor = truth.waypoints.empty() ? 0 : truth.waypoints.front().floor;
@@ -238,9 +238,10 @@ ModeResult RunSessionOnRecording(const SimExperimentVenue& venue, const sim::Wal
       m.estimates.push_back({e.t_us, e.position});
     }
   }
-  m.steps_detected = session.steps();
-  m.walker_scale = session.walker_scale();
-  m.walker_scale_steps = session.walker_scale_steps();
+  const engine::SessionSummary summary = session.Summary();
+  m.steps_detected = summary.steps;
+  m.walker_scale = summary.walker_scale;
+  m.walker_scale_steps = summary.walker_scale_steps;
   Score(truth, truth.waypoints, &m);
   return m;
 }

@@ -49,20 +49,19 @@ void CheckDeviceStateWrite(const absl::Status& status, const char* what, Metrics
   if (metrics != nullptr) metrics->Add(metric::kDeviceStateWriteFailures, {{"state", what}});
 }
 
-void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
-                     MetricsRegistry* metrics, const std::string& device_id,
-                     const std::string& device_model, double initial_rssi_weight) {
-  engine->FinishCalibration();
-  if (!device_id.empty() && engine->fresh_calibration_sets() > 0) {
+void WriteDeviceState(const engine::SessionSummary& summary, mapstore::Store* store,
+                      MetricsRegistry* metrics, const std::string& device_id,
+                      const std::string& device_model, double initial_rssi_weight) {
+  if (!device_id.empty() && summary.fresh_calibration_sets > 0) {
     // Read and written in one transaction, merged with what is stored now: another session
     // of the same device may have ended since this one loaded its state.
     const absl::Status calibration = store->UpdateDeviceCalibration(
-        device_id, [engine](const std::optional<mapstore::DeviceCalibration>& stored) {
+        device_id, [&summary](const std::optional<mapstore::DeviceCalibration>& stored) {
           mapstore::DeviceCalibration c;
-          if (engine->calibration_refit()) {
-            c.fit = *engine->calibration();
-            c.static_sets = static_cast<int>(engine->calibration_sets().size());
-            c.residual = engine->calibration_residual();
+          if (summary.calibration_refit) {
+            c.fit = *summary.calibration;
+            c.static_sets = static_cast<int>(summary.calibration_sets.size());
+            c.residual = summary.calibration_residual;
           } else if (stored && stored->fitted) {
             c = *stored;  // new sets but no refit: the stored fit stays as it is
           } else {
@@ -72,27 +71,51 @@ void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
           // session stored meanwhile; MergeCalibrationSets drops repeats.
           c.sets = engine::MergeCalibrationSets(
               stored ? stored->sets : std::vector<engine::CalibrationSet>(),
-              engine->calibration_sets());
+              summary.calibration_sets);
           return std::optional<mapstore::DeviceCalibration>(std::move(c));
         });
     CheckDeviceStateWrite(calibration, "calibration", metrics);
   }
-  if (!device_id.empty() && engine->walker_scale_fresh_steps() > 0) {
+  if (!device_id.empty() && summary.walker_scale_fresh_steps > 0) {
     mapstore::DeviceWalkerState walker;
     walker.device_id = device_id;
     walker.step_scale =
-        std::clamp(engine->walker_scale(), mapstore::DeviceWalkerState::kMinStepScale,
+        std::clamp(summary.walker_scale, mapstore::DeviceWalkerState::kMinStepScale,
                    mapstore::DeviceWalkerState::kMaxStepScale);
-    walker.steps = engine->walker_scale_steps();
+    walker.steps = summary.walker_scale_steps;
     CheckDeviceStateWrite(store->PutDeviceWalker(walker), "walker", metrics);
   }
-  const double weight = engine->rssi_offset_weight();
-  if (device_model.empty() || !(weight > initial_rssi_weight)) return;
+  if (device_model.empty() || !(summary.rssi_offset_weight > initial_rssi_weight)) return;
   mapstore::DeviceModelState state;
   state.model = device_model;
-  state.rssi_offset_db = engine->rssi_offset_db();
-  state.weight = weight;
+  state.rssi_offset_db = summary.rssi_offset_db;
+  state.weight = summary.rssi_offset_weight;
   CheckDeviceStateWrite(store->PutDeviceModel(state), "rssi_offset", metrics);
+}
+
+// What earlier sessions learnt about this phone and its model (best effort: a store error
+// only means starting from the defaults).
+engine::DevicePrior ReadDevicePrior(mapstore::Store* store, const std::string& device_id,
+                                    const std::string& device_model) {
+  engine::DevicePrior prior;
+  if (auto cal = store->GetDeviceCalibration(device_id); cal.ok() && cal->has_value()) {
+    if ((*cal)->fitted) prior.calibration = (*cal)->fit;
+    prior.calibration_sets = std::move((*cal)->sets);
+  }
+  if (auto w = store->GetDeviceWalker(device_id); w.ok() && w->has_value()) {
+    // A row out of range (written by something else than xinsd) is ignored, not an error.
+    if ((*w)->ValuesInRange()) {
+      prior.walker_scale = (*w)->step_scale;
+      prior.walker_scale_steps = (*w)->steps;
+    }
+  }
+  if (!device_model.empty()) {
+    if (auto m = store->GetDeviceModel(device_model); m.ok() && m->has_value()) {
+      prior.rssi_offset_db = (*m)->rssi_offset_db;
+      prior.rssi_offset_weight = (*m)->weight;
+    }
+  }
+  return prior;
 }
 
 }  // namespace
@@ -110,7 +133,7 @@ TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store, MetricsR
       pool_(lanes->workers()),
       store_(store),
       metrics_(metrics),
-      initial_rssi_weight_(engine->rssi_offset_weight()) {
+      initial_rssi_weight_(engine->Summary().rssi_offset_weight) {
   Touch();
 }
 
@@ -122,13 +145,15 @@ TrackSession::~TrackSession() {
   boost::asio::post(*pool_, [engine = std::move(engine), store = store_, metrics = metrics_,
                              device_id = device_id, device_model = device_model,
                              initial = initial_rssi_weight_] {
-    WriteDeviceState(engine.get(), store, metrics, device_id, device_model, initial);
+    engine->FinishCalibration();
+    WriteDeviceState(engine->Summary(), store, metrics, device_id, device_model, initial);
   });
 }
 
 void TrackSession::SaveDeviceState() {
   if (!store_ || device_state_saved_.exchange(true)) return;
-  WriteDeviceState(engine.get(), store_, metrics_, device_id, device_model,
+  engine->FinishCalibration();
+  WriteDeviceState(engine->Summary(), store_, metrics_, device_id, device_model,
                    initial_rssi_weight_);
 }
 
@@ -204,25 +229,7 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
     init.sigma_m = p.uncertainty_m() > 0 ? p.uncertainty_m() : 2.0;
     options.initial_position = init;
   }
-  // What earlier sessions learnt about this phone and its model (best effort: a store error
-  // only means starting from the defaults).
-  if (auto cal = store->GetDeviceCalibration(start.device_id()); cal.ok() && cal->has_value()) {
-    if ((*cal)->fitted) options.calibration = (*cal)->fit;
-    options.calibration_sets = std::move((*cal)->sets);
-  }
-  if (auto w = store->GetDeviceWalker(start.device_id()); w.ok() && w->has_value()) {
-    // A row out of range (written by something else than xinsd) is ignored, not an error.
-    if ((*w)->ValuesInRange()) {
-      options.walker_scale = (*w)->step_scale;
-      options.walker_scale_steps = (*w)->steps;
-    }
-  }
-  if (!start.device_model().empty()) {
-    if (auto m = store->GetDeviceModel(start.device_model()); m.ok() && m->has_value()) {
-      options.rssi_offset_db = (*m)->rssi_offset_db;
-      options.rssi_offset_weight = (*m)->weight;
-    }
-  }
+  options.device = ReadDevicePrior(store, start.device_id(), start.device_model());
   std::string why;
   if (!options.IsValid(&why)) {
     return absl::InvalidArgumentError(absl::StrCat("start.options: ", why));
@@ -249,8 +256,8 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());
   out.started.set_seed(options.seed);
-  out.started.set_step_scale(options.walker_scale);
-  out.started.set_step_scale_steps(options.walker_scale_steps);
+  out.started.set_step_scale(options.device.walker_scale);
+  out.started.set_step_scale_steps(options.device.walker_scale_steps);
   if (!record_dir_.empty()) {
     auto recorder = SessionRecorder::Create(record_dir_, start);
     if (!recorder.ok()) {

@@ -12,6 +12,7 @@ import os
 import queue
 import re
 import sys
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -189,6 +190,11 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(self.http("DELETE", f"/v1/sessions/{sid}", token=token)[0], 200)
         code, metrics, _ = self.http("GET", "/metrics")
         self.assertIn('xins_device_state_write_failures_total{state="rssi_offset"} 1', metrics)
+        # The log line is written by the same worker, just before the counter; the log file
+        # may take a moment to show it.
+        deadline = time.monotonic() + 10
+        while '"device state not saved"' not in self.server.log() and time.monotonic() < deadline:
+            time.sleep(0.05)
         self.assertIn('"device state not saved"', self.server.log())
         self.assertNotIn("loud-2", self.server.log())
         self.assertEqual(self.http("GET", "/healthz")[0], 200)

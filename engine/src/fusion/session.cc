@@ -110,14 +110,22 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = "wifi_weight must be in [0, 100]";
     return false;
   }
-  if (!(walker_scale > 0) || !std::isfinite(walker_scale) || !(walker_scale_steps >= 0) ||
-      !std::isfinite(walker_scale_steps) || !(walker_scale_prior_steps > 0) ||
-      !std::isfinite(walker_scale_prior_steps) || !(stored_scale_sigma >= 0) ||
-      !std::isfinite(stored_scale_sigma)) {
+  if (!(walker_scale_prior_steps > 0) || !std::isfinite(walker_scale_prior_steps) ||
+      !(stored_scale_sigma >= 0) || !std::isfinite(stored_scale_sigma)) {
     if (why) {
-      *why = "walker_scale and walker_scale_prior_steps must be finite and > 0, "
-             "walker_scale_steps and stored_scale_sigma finite and >= 0";
+      *why = "walker_scale_prior_steps must be finite and > 0, stored_scale_sigma finite and "
+             ">= 0";
     }
+    return false;
+  }
+  if (!device.IsValid(why)) return false;
+  return true;
+}
+
+bool DevicePrior::IsValid(std::string* why) const {
+  if (!(walker_scale > 0) || !std::isfinite(walker_scale) || !(walker_scale_steps >= 0) ||
+      !std::isfinite(walker_scale_steps)) {
+    if (why) *why = "walker_scale must be finite and > 0, walker_scale_steps finite and >= 0";
     return false;
   }
   if (!(rssi_offset_weight >= 0) || !std::isfinite(rssi_offset_weight)) {
@@ -137,12 +145,12 @@ struct SessionEngine::Impl {
         options(o),
         floor_ptrs(FloorPointers(venue)),
         filter(floor_ptrs, FilterOptions(o), o.seed),
-        calibrator(OnlineCalibrationOptions(), o.calibration, o.calibration_sets),
+        calibrator(OnlineCalibrationOptions(), o.device.calibration, o.device.calibration_sets),
         smoother(static_cast<size_t>(o.smoother_max_records)) {
     InsPipelineOptions ins_options;
-    if (o.calibration) ins_options.accel_calibration = *o.calibration;
+    if (o.device.calibration) ins_options.accel_calibration = *o.device.calibration;
     ins = std::make_unique<InsPipeline>(ins_options);
-    ins->SetWalkerScale(o.walker_scale);
+    ins->SetWalkerScale(o.device.walker_scale);
     for (const Floor& f : venue.floors()) ordinals.push_back(f.ordinal);
     if (venue.wifi_model() && venue.wifi_model()->num_floors() == static_cast<int>(floor_ptrs.size())) {
       likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model());
@@ -151,9 +159,11 @@ struct SessionEngine::Impl {
       beacon_likelihood = std::make_unique<WifiLikelihood>(venue.wifi_model(), heard_only);
     }
     RssiOffsetOptions ro;
-    ro.prior_offset_db = o.rssi_offset_db;
+    ro.prior_offset_db = o.device.rssi_offset_db;
     rssi = RssiOffsetEstimator(ro);
-    if (o.rssi_offset_weight > 0) rssi.Reset(o.rssi_offset_db, o.rssi_offset_weight);
+    if (o.device.rssi_offset_weight > 0) {
+      rssi.Reset(o.device.rssi_offset_db, o.device.rssi_offset_weight);
+    }
   }
 
   static std::vector<const FloorPlan*> FloorPointers(const Venue& venue) {
@@ -169,12 +179,12 @@ struct SessionEngine::Impl {
     if (TrustedStart(o) && o.trusted_start_wifi_bias_sigma_m > 0) {
       f.wifi_bias_sigma_m = o.trusted_start_wifi_bias_sigma_m;
     }
-    if (o.walker_scale_steps > 0) {
+    if (o.device.walker_scale_steps > 0) {
       const double k = o.walker_scale_prior_steps;
       f.initial_scale_sigma = std::min(
           f.initial_scale_sigma,
           std::max(o.stored_scale_sigma,
-                   f.initial_scale_sigma * std::sqrt(k / (k + o.walker_scale_steps))));
+                   f.initial_scale_sigma * std::sqrt(k / (k + o.device.walker_scale_steps))));
     }
     return f;
   }
@@ -529,30 +539,29 @@ void SessionEngine::FinishCalibration() {
     impl_->ins->SetAccelCalibration(*impl_->calibrator.calibration());
   }
 }
-const std::optional<AccelCalibration>& SessionEngine::calibration() const {
-  return impl_->calibrator.calibration();
-}
-const std::vector<CalibrationSet>& SessionEngine::calibration_sets() const {
-  return impl_->calibrator.sets();
-}
-int SessionEngine::fresh_calibration_sets() const { return impl_->calibrator.fresh_sets(); }
-bool SessionEngine::calibration_refit() const { return impl_->calibrator.refit(); }
-double SessionEngine::calibration_residual() const { return impl_->calibrator.residual(); }
-double SessionEngine::rssi_offset_db() const { return impl_->rssi.offset_db(); }
-double SessionEngine::rssi_offset_weight() const { return impl_->rssi.weight(); }
-int64_t SessionEngine::steps() const { return impl_->steps; }
-double SessionEngine::walker_scale() const {
+SessionSummary SessionEngine::Summary() const {
   const Impl& s = *impl_;
-  const double stored = std::min(s.options.walker_scale_steps, kMaxWalkerScaleSteps);
+  const DevicePrior& prior = s.options.device;
+  SessionSummary out;
+  out.calibration = s.calibrator.calibration();
+  out.calibration_sets = s.calibrator.sets();
+  out.fresh_calibration_sets = s.calibrator.fresh_sets();
+  out.calibration_refit = s.calibrator.refit();
+  out.calibration_residual = s.calibrator.residual();
+  out.rssi_offset_db = s.rssi.offset_db();
+  out.rssi_offset_weight = s.rssi.weight();
+  out.steps = s.steps;
+  const double stored = std::min(prior.walker_scale_steps, kMaxWalkerScaleSteps);
   const double fresh = static_cast<double>(s.constrained_steps);
-  if (!(stored + fresh > 0)) return s.options.walker_scale;
-  const double mine = s.options.walker_scale * s.session_scale;
-  return (stored * s.options.walker_scale + fresh * mine) / (stored + fresh);
-}
-int64_t SessionEngine::walker_scale_fresh_steps() const { return impl_->constrained_steps; }
-double SessionEngine::walker_scale_steps() const {
-  return std::min(impl_->options.walker_scale_steps + impl_->constrained_steps,
-                  kMaxWalkerScaleSteps);
+  out.walker_scale =
+      stored + fresh > 0
+          ? (stored * prior.walker_scale + fresh * (prior.walker_scale * s.session_scale)) /
+                (stored + fresh)
+          : prior.walker_scale;
+  out.walker_scale_steps = std::min(prior.walker_scale_steps + s.constrained_steps,
+                                    kMaxWalkerScaleSteps);
+  out.walker_scale_fresh_steps = s.constrained_steps;
+  return out;
 }
 std::vector<SessionEstimate> SessionEngine::SmoothedTrajectory() const {
   std::vector<SessionEstimate> out;

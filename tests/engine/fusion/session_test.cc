@@ -149,25 +149,26 @@ TEST(SessionTest, AStoredWalkerScaleLengthensTheSteps) {
   o.stored_scale_sigma = 0.0;
   const double plain = RunWalk(venue, o, tr).back().position.y();
   ASSERT_GT(plain, 15.0);
-  o.walker_scale = 1.25;
-  o.walker_scale_steps = 300;
+  o.device.walker_scale = 1.25;
+  o.device.walker_scale_steps = 300;
   EXPECT_NEAR(RunWalk(venue, o, tr).back().position.y() / plain, 1.25, 0.01);
 
   // The pooled scale: no spread, so this session's own is the stored one.
   for (double stored_steps : {300.0, 1e6}) {
-    o.walker_scale_steps = stored_steps;
+    o.device.walker_scale_steps = stored_steps;
     SessionEngine session(venue, FromTheOrigin(o));
-    EXPECT_EQ(session.walker_scale_fresh_steps(), 0);
+    EXPECT_EQ(session.Summary().walker_scale_fresh_steps, 0);
     Feed(&session, tr);
-    EXPECT_NEAR(session.walker_scale_fresh_steps(), kSteps, 2);
-    EXPECT_NEAR(session.walker_scale(), 1.25, 1e-9);
-    EXPECT_EQ(session.walker_scale_steps(),
-              std::min(stored_steps + session.walker_scale_fresh_steps(), kMaxWalkerScaleSteps));
+    const SessionSummary summary = session.Summary();
+    EXPECT_NEAR(summary.walker_scale_fresh_steps, kSteps, 2);
+    EXPECT_NEAR(summary.walker_scale, 1.25, 1e-9);
+    EXPECT_EQ(summary.walker_scale_steps,
+              std::min(stored_steps + summary.walker_scale_fresh_steps, kMaxWalkerScaleSteps));
   }
 
   // Refused: a scale that is not a positive finite number.
   for (double bad : {0.0, -1.0, std::nan("")}) {
-    o.walker_scale = bad;
+    o.device.walker_scale = bad;
     EXPECT_FALSE(o.IsValid(nullptr)) << bad;
   }
 }

@@ -872,23 +872,24 @@ TEST(OnlineCalibratorTest, ASessionReportsCollectingThenCalibratedAndCanBeTurned
   EXPECT_EQ(est1.front().calibration, CalibrationStateKind::kUncalibrated);
   EXPECT_EQ(est1.back().calibration, CalibrationStateKind::kCollecting);
   EXPECT_EQ(est1.back().calibration_sets, 4);
-  EXPECT_FALSE(first->calibration().has_value());
-  EXPECT_EQ(first->fresh_calibration_sets(), 4);
+  EXPECT_FALSE(first->Summary().calibration.has_value());
+  EXPECT_EQ(first->Summary().fresh_calibration_sets, 4);
 
-  o.calibration_sets = first->calibration_sets();
+  o.device.calibration_sets = first->Summary().calibration_sets;
   auto [second, est2] = run(o, 8);
   EXPECT_EQ(est2.front().calibration, CalibrationStateKind::kCollecting);
   EXPECT_EQ(est2.back().calibration, CalibrationStateKind::kCalibrated);
   EXPECT_EQ(est2.back().calibration_sets, 12);
-  ASSERT_TRUE(second->calibration().has_value());
-  EXPECT_TRUE(second->calibration_refit());
-  EXPECT_LE((second->calibration()->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
+  const SessionSummary refit = second->Summary();
+  ASSERT_TRUE(refit.calibration.has_value());
+  EXPECT_TRUE(refit.calibration_refit);
+  EXPECT_LE((refit.calibration->bias - truth.bias).cwiseAbs().maxCoeff(), 0.03);
 
   o.refine_calibration = false;
-  o.calibration_sets.clear();
+  o.device.calibration_sets.clear();
   auto [off, est3] = run(o, 8);
   EXPECT_EQ(est3.back().calibration, CalibrationStateKind::kUncalibrated);
-  EXPECT_FALSE(off->calibration().has_value());
+  EXPECT_FALSE(off->Summary().calibration.has_value());
 }
 
 // ---------------------------------------------------------------------------

@@ -100,32 +100,66 @@ struct UncertaintyCalibration {
   bool IsValid(std::string* why) const;
 };
 
+// What a device's earlier sessions learnt, handed to its next session (the server keeps it in
+// the store per device and device model).
+struct DevicePrior {
+  // The accelerometer calibration, if any, and the quasi-static sets it was fitted on
+  // (calibration.h).
+  std::optional<AccelCalibration> calibration;
+  std::vector<CalibrationSet> calibration_sets;
+  // The device model's RSSI offset, dB within +-40, and the evidence behind it (pseudo-scans,
+  // >= 0; 0 = none: the estimator's own prior weight applies).
+  double rssi_offset_db = 0.0;
+  double rssi_offset_weight = 0.0;
+  // The walker's step-length scale (steps.h StepLengthOptions::walker_scale), > 0, and the
+  // evidence behind it (steps the map or WiFi constrained, >= 0; 0 = none: the model's 1.0).
+  double walker_scale = 1.0;
+  double walker_scale_steps = 0.0;
+  bool IsValid(std::string* why) const;
+};
+
+// What a session leaves for its device's next sessions (SessionEngine::Summary), after
+// FinishCalibration.
+struct SessionSummary {
+  // The calibration in use (the prior's, or this session's refit), and the prior's sets merged
+  // with this session's; how many of them this session found; whether it refit eq. (3), and
+  // that refit's residual (0 when it made none).
+  std::optional<AccelCalibration> calibration;
+  std::vector<CalibrationSet> calibration_sets;
+  int fresh_calibration_sets = 0;
+  bool calibration_refit = false;
+  double calibration_residual = 0.0;
+  // The RSSI offset and its evidence: the prior's weight plus the scans this session folded in.
+  double rssi_offset_db = 0.0;
+  double rssi_offset_weight = 0.0;
+  // Steps the INS detected.
+  int64_t steps = 0;
+  // The walker's step-length scale pooled over sessions: the prior's and this session's (that
+  // times its filter's mean per-particle scale after its last constrained step), weighted by
+  // their steps; and that weight (the prior's steps plus this session's constrained ones, at
+  // most kMaxWalkerScaleSteps, so that a changed gait shows within a few sessions). This
+  // session's constrained steps (tracked in a mode with the map or WiFi; 0: nothing to add).
+  double walker_scale = 1.0;
+  double walker_scale_steps = 0.0;
+  int64_t walker_scale_fresh_steps = 0;
+};
+
 struct SessionOptions {
   TrackMode mode = TrackMode::kFull;
   uint64_t seed = 1;  // The particle filter's random seed.
   ParticleFilterOptions filter;
   std::optional<InitialPosition> initial_position;
-  // Accelerometer calibration of this device from earlier sessions, if any, and the
-  // quasi-static sets they found (calibration.h). The session adds the sets it finds and,
-  // with refine_calibration, refits eq. (3) and applies the result from then on.
-  std::optional<AccelCalibration> calibration;
-  std::vector<CalibrationSet> calibration_sets;
+  // What the device's earlier sessions learnt. The session adds the calibration sets it finds
+  // and, with refine_calibration, refits eq. (3) and applies the result from then on.
+  DevicePrior device;
   bool refine_calibration = true;
-  // RSSI offset (dB) of this device model from earlier sessions, and the evidence behind it
-  // (pseudo-scans; 0 = none, the estimator's own prior weight applies).
-  double rssi_offset_db = 0.0;
-  double rssi_offset_weight = 0.0;
-  // The walker's step-length scale (steps.h StepLengthOptions::walker_scale) learnt by this
-  // device's earlier sessions, and the evidence behind it (their steps that the map or WiFi
-  // constrained; 0 = none: the step-length model's 1.0). The INS multiplies its step lengths
-  // by it, and the filter's per-particle scales (the session's deviation from it) start with
-  // the spread filter.initial_scale_sigma * sqrt(k / (k + walker_scale_steps)), k =
-  // walker_scale_prior_steps, but at least stored_scale_sigma: a scale from one short walk
-  // is trusted less than one from many. A new walker's first straight walk is where a scale
-  // error shows: the filter learns it only at the first turn or wall. walker_scale > 0;
-  // steps >= 0; stored_scale_sigma 0.04, a fraction of the scale (docs/tuning.md).
-  double walker_scale = 1.0;
-  double walker_scale_steps = 0.0;
+  // The INS multiplies its step lengths by device.walker_scale, and the filter's per-particle
+  // scales (the session's deviation from it) start with the spread
+  // filter.initial_scale_sigma * sqrt(k / (k + device.walker_scale_steps)),
+  // k = walker_scale_prior_steps (> 0), but at least stored_scale_sigma (a fraction of the
+  // scale, >= 0; default 0.04, docs/tuning.md): a scale from one short walk is trusted less
+  // than one from many. A new walker's first straight walk is where a scale error shows: the
+  // filter learns it only at the first turn or wall.
   double walker_scale_prior_steps = 20.0;
   double stored_scale_sigma = 0.04;
   // Exponent on the (already tempered) WiFi likelihood in the filter's correction: > 1 trusts
@@ -241,28 +275,8 @@ class SessionEngine {
   // End of the session's samples: a quasi-static segment still open becomes a calibration
   // set (and may refit the calibration). Call before reading the calibration for the store.
   void FinishCalibration();
-  // The calibration in use (the stored one, or this session's refit), for the store.
-  const std::optional<AccelCalibration>& calibration() const;
-  // The stored sets merged with this session's, for the store; how many this session found;
-  // eq. (3)'s cost of this session's refit (0 when it made none).
-  const std::vector<CalibrationSet>& calibration_sets() const;
-  int fresh_calibration_sets() const;
-  bool calibration_refit() const;
-  double calibration_residual() const;
-  double rssi_offset_db() const;
-  // Evidence behind rssi_offset_db(): the stored weight plus the scans this session folded in.
-  double rssi_offset_weight() const;
-  int64_t steps() const;
-  // The walker's step-length scale for the store, pooled over sessions: the stored
-  // options.walker_scale and this session's (that times its filter's mean per-particle scale
-  // after its last constrained step), weighted by their steps; and that weight (the stored
-  // options.walker_scale_steps plus this session's constrained steps, at most
-  // kMaxWalkerScaleSteps, so that a walker's changed gait shows within a few sessions).
-  // Constrained: tracked in a mode with the map or WiFi (not pdr_only with walls off).
-  double walker_scale() const;
-  double walker_scale_steps() const;
-  // This session's constrained steps (0: it has nothing to add to the stored scale).
-  int64_t walker_scale_fresh_steps() const;
+  // What the session leaves for its device's next sessions (call FinishCalibration first).
+  SessionSummary Summary() const;
   // The session's whole trajectory (its last smoother_max_records filter events), smoothed
   // (smoother.h), in time order, each marked revised. Empty in wifi_only (no filter) and before
   // the filter starts.
