@@ -8,6 +8,7 @@
 #include <string>
 
 #include "gtest/gtest.h"
+#include "test_store.h"
 
 namespace xins::server {
 namespace {
@@ -23,13 +24,8 @@ constexpr char kSquareFloor[] = R"({"type":"FeatureCollection","features":[
 class AdminCoreTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = ::testing::TempDir() + "/admin_core_test_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    auto store = mapstore::Store::Open(dir_ + "/xins.db");
-    ASSERT_TRUE(store.ok()) << store.status();
-    store_ = *std::move(store);
+    store_ = test::OpenTestStore("admin_core_test", &dir_);
+    ASSERT_NE(store_, nullptr);
     cache_ = std::make_unique<mapstore::VenueCache>(store_.get(), mapstore::SnapshotOptions());
     core_ = std::make_unique<AdminCore>(store_.get(), &sessions_, cache_.get());
   }
@@ -41,13 +37,7 @@ class AdminCoreTest : public ::testing::Test {
     return core_->CreateVenue(req).status();
   }
   absl::Status PutFloor(const std::string& venue, const std::string& geojson) {
-    v1::PutFloorRequest req;
-    req.mutable_floor()->set_venue_id(venue);
-    req.mutable_floor()->set_name("F1");
-    req.mutable_floor()->set_geojson(geojson);
-    req.mutable_floor()->mutable_extent()->set_width_m(20);
-    req.mutable_floor()->mutable_extent()->set_height_m(20);
-    return core_->PutFloor(req).status();
+    return test::PutFloor(core_.get(), venue, geojson);
   }
   absl::StatusOr<v1::MapVersion> Publish(const std::string& venue) {
     v1::PublishRequest req;

@@ -13,40 +13,19 @@
 
 #include "xins/mapstore/snapshot.h"
 #include "xins/server/admin_core.h"
+#include "test_store.h"
 
 namespace xins::server {
 namespace {
 
-constexpr char kSquareFloor[] = R"({"type":"FeatureCollection","features":[
-  {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
-   "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
-
 class HttpSessionsTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = ::testing::TempDir() + "/http_sessions_test_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    auto store = mapstore::Store::Open(dir_ + "/xins.db");
-    ASSERT_TRUE(store.ok()) << store.status();
-    store_ = *std::move(store);
+    store_ = test::OpenTestStore("http_sessions_test", &dir_);
+    ASSERT_NE(store_, nullptr);
     DeclareServerMetrics(&metrics_, "test");
     AdminCore admin(store_.get(), &registry_);
-    v1::CreateVenueRequest create;
-    create.mutable_venue()->set_id("mall");
-    create.mutable_venue()->set_name("Mall");
-    ASSERT_TRUE(admin.CreateVenue(create).ok());
-    v1::PutFloorRequest floor;
-    floor.mutable_floor()->set_venue_id("mall");
-    floor.mutable_floor()->set_name("F1");
-    floor.mutable_floor()->set_geojson(kSquareFloor);
-    floor.mutable_floor()->mutable_extent()->set_width_m(20);
-    floor.mutable_floor()->mutable_extent()->set_height_m(20);
-    ASSERT_TRUE(admin.PutFloor(floor).ok());
-    v1::PublishRequest publish;
-    publish.set_venue_id("mall");
-    ASSERT_TRUE(admin.Publish(publish).ok());
+    ASSERT_TRUE(test::CreateVenue(&admin, "mall", /*publish=*/true).ok());
     cache_ = std::make_unique<mapstore::VenueCache>(store_.get(), mapstore::SnapshotOptions());
     core_ = std::make_unique<LocatorCore>(
         store_.get(),

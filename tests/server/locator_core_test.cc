@@ -11,24 +11,16 @@
 #include "gtest/gtest.h"
 #include "xins/server/admin_core.h"
 #include "xins/server/metrics.h"
+#include "test_store.h"
 
 namespace xins::server {
 namespace {
 
-constexpr char kSquareFloor[] = R"({"type":"FeatureCollection","features":[
-  {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
-   "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}}]})";
-
 class LocatorCoreTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = ::testing::TempDir() + "/locator_core_test_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-    auto store = mapstore::Store::Open(dir_ + "/xins.db");
-    ASSERT_TRUE(store.ok()) << store.status();
-    store_ = *std::move(store);
+    store_ = test::OpenTestStore("locator_core_test", &dir_);
+    ASSERT_NE(store_, nullptr);
     DeclareServerMetrics(&metrics_, "test");
     cache_ = std::make_unique<mapstore::VenueCache>(store_.get(), mapstore::SnapshotOptions());
     admin_ = std::make_unique<AdminCore>(store_.get(), &sessions_, cache_.get());
@@ -46,21 +38,7 @@ class LocatorCoreTest : public ::testing::Test {
   }
 
   void CreateVenue(const std::string& id, bool publish) {
-    v1::CreateVenueRequest create;
-    create.mutable_venue()->set_id(id);
-    create.mutable_venue()->set_name(id);
-    ASSERT_TRUE(admin_->CreateVenue(create).ok());
-    if (!publish) return;
-    v1::PutFloorRequest put;
-    put.mutable_floor()->set_venue_id(id);
-    put.mutable_floor()->set_name("F1");
-    put.mutable_floor()->set_geojson(kSquareFloor);
-    put.mutable_floor()->mutable_extent()->set_width_m(20);
-    put.mutable_floor()->mutable_extent()->set_height_m(20);
-    ASSERT_TRUE(admin_->PutFloor(put).ok());
-    v1::PublishRequest publish_req;
-    publish_req.set_venue_id(id);
-    ASSERT_TRUE(admin_->Publish(publish_req).ok());
+    ASSERT_TRUE(test::CreateVenue(admin_.get(), id, publish).ok());
   }
   static v1::TrackStart Start(const std::string& venue) {
     v1::TrackStart start;
