@@ -1,6 +1,7 @@
 #include "xins/server/convert.h"
 
 #include <cmath>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "xins/engine/angles.h"
@@ -110,6 +111,19 @@ absl::Status ToEngineBatch(const v1::SensorBatch& batch, const BatchLimits& limi
     e.rssi_dbm = static_cast<float>(b.rssi_dbm());
     sighting.entries.push_back(e);
     out->beacons.push_back(std::move(sighting));
+  }
+  // GPS and peer fixes have no place in the engine's batch yet (a GPS fix needs the venue's
+  // georeference, which the store does not hold): say so rather than drop them silently.
+  for (const auto& [stream, count] : {std::pair<const char*, int>{"gps", batch.gps_size()},
+                                      std::pair<const char*, int>{"peers", batch.peers_size()}}) {
+    if (count == 0) continue;
+    v1::TrackWarning w;
+    w.set_reason(v1::TrackWarning::REASON_UNSUPPORTED);
+    w.set_stream(stream);
+    w.set_count(count);
+    w.set_batch_seq(batch.seq());
+    w.set_message(absl::StrCat(stream, " fixes are not used by this server yet and were dropped"));
+    warnings->push_back(std::move(w));
   }
   if (dropped > 0) {
     v1::TrackWarning w;

@@ -82,6 +82,24 @@ TEST(ConvertTest, BeaconsUnderOneUuidMajorMinorAreToldApartByTheirMac) {
   EXPECT_EQ(scan.entries[0].id, scan.entries[2].id);
 }
 
+TEST(ConvertTest, GpsAndPeerFixesAreDroppedWithAWarningNotSilently) {
+  v1::SensorBatch batch;
+  batch.set_seq(3);
+  batch.add_gps()->set_t_us(1000);
+  batch.add_gps()->set_t_us(2000);
+  batch.add_peers()->set_t_us(1500);
+  engine::SensorBatchInput out;
+  std::vector<v1::TrackWarning> warnings;
+  ASSERT_TRUE(ToEngineBatch(batch, BatchLimits(), &out, &warnings).ok());
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_EQ(warnings[0].reason(), v1::TrackWarning::REASON_UNSUPPORTED);
+  EXPECT_EQ(warnings[0].stream(), "gps");
+  EXPECT_EQ(warnings[0].count(), 2);
+  EXPECT_EQ(warnings[0].batch_seq(), 3u);
+  EXPECT_EQ(warnings[1].stream(), "peers");
+  EXPECT_EQ(warnings[1].count(), 1);
+}
+
 TEST(ConvertTest, AnUnspecifiedModeIsTheFullPipeline) {
   EXPECT_EQ(ToEngineMode(v1::TRACK_MODE_UNSPECIFIED), engine::TrackMode::kFull);
   EXPECT_EQ(ToEngineMode(v1::TRACK_MODE_WIFI_ONLY), engine::TrackMode::kWifiOnly);

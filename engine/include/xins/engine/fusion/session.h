@@ -1,6 +1,6 @@
 // One tracking session: everything between the sensor samples of a phone and
 // its position estimates (docs/design.md "fusion/session"). The server keeps one
-// SessionEngine per Track stream; xins-eval runs the same class in-process, so
+// SessionEngine per Track stream; xins-sim-experiment runs the same class in-process, so
 // the same trace and seed give the same estimates through both.
 //
 // Process(batch) consumes one batch of samples. Samples are merged across
@@ -10,7 +10,8 @@
 //   and collecting quasi-static sets to refine it) -> attitude -> VEM and
 //   smooth-spike steps -> ParticleFilter::Step per detected step;
 //   floor-change events -> ParticleFilter::ChangeFloor;
-//   WiFi scans (and iBeacons, GPS and peer fixes) -> ParticleFilter::Observe.
+//   WiFi scans (and iBeacons) -> ParticleFilter::Observe. GPS and peer fixes
+//   (x_signal.h) are not fed in yet: the server warns and drops them.
 // The filter starts at the first WiFi scan that localises (WiFi fix on the
 // floor the scan classifies) or from options.initial_position. A walk without
 // WiFi (none for 10 s, or none yet) localises on its iBeacon sightings alone:
