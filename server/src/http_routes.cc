@@ -4,6 +4,7 @@
 
 #include <boost/asio/post.hpp>
 #include <cctype>
+#include <iterator>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <vector>
@@ -205,12 +206,14 @@ HttpResponse BatchJson(const BatchResult& result) {
 
 // A route's path arguments: the segments its pattern's {name}s matched, in order.
 using PathArgs = std::vector<std::string>;
+struct RouteLookup;  // A request's row in kRoutes (below).
 
 class Router {
  public:
   explicit Router(HttpRouteDeps deps) : d_(deps) {}
 
-  void Route(const HttpRequest& req, HttpResponder respond);
+  // Answers `req`, whose row `lookup` is (LookUpRoute).
+  void Route(const HttpRequest& req, const RouteLookup& lookup, HttpResponder respond);
 
   // ---- Handlers, one per row of kRoutes ----
   void Index(const HttpRequest&, const PathArgs&, HttpResponder respond) {
@@ -470,9 +473,10 @@ class Router {
   }
 
  private:
-  bool Admin(const HttpRequest& req, const HttpResponder& respond) {
+  // `label`: the route's metric label, for the failure's count.
+  bool Admin(const HttpRequest& req, const std::string& label, const HttpResponder& respond) {
     if (auto st = d_.auth->Check(req.Header("authorization")); !st.ok()) {
-      d_.metrics->Add(metric::kAuthFailures, {{"method", "http:" + MatchRoute(req).label}});
+      d_.metrics->Add(metric::kAuthFailures, {{"method", "http:" + label}});
       respond(Error(st));
       return false;
     }
@@ -615,10 +619,9 @@ constexpr RouteRow kRoutes[] = {
     {"POST", "/v1/sessions/{id}/batches", false, &Router::SessionBatch},
 };
 
-// Whether `pattern` matches the path's segments; its {name} segments' values in *args.
-bool PatternMatches(std::string_view pattern, const std::vector<std::string>& segments,
-                    PathArgs* args) {
-  const std::vector<std::string> parts = Segments(std::string(pattern));
+// Whether the pattern's segments `parts` match the path's; its {name} segments' values in *args.
+bool PatternMatches(const std::vector<std::string>& parts,
+                    const std::vector<std::string>& segments, PathArgs* args) {
   if (parts.size() != segments.size()) return false;
   args->clear();
   for (size_t i = 0; i < parts.size(); ++i) {
@@ -631,38 +634,51 @@ bool PatternMatches(std::string_view pattern, const std::vector<std::string>& se
   return true;
 }
 
-// The row for the request (nullptr when none), with its arguments and the match's summary.
-const RouteRow* FindRoute(const HttpRequest& req, PathArgs* args, RouteMatch* match) {
-  const std::vector<std::string> segments = Segments(req.path);
-  const std::string method = req.method == "HEAD" ? "GET" : req.method;
-  const RouteRow* found = nullptr;
-  *match = RouteMatch();
-  PathArgs row_args;
-  for (const RouteRow& row : kRoutes) {
-    if (!PatternMatches(row.pattern, segments, &row_args)) continue;
-    if (match->label == "other") match->label = row.pattern;
-    if (match->allowed.find(row.method) == std::string::npos) {
-      match->allowed += std::string(match->allowed.empty() ? "" : ", ") + row.method;
-    }
-    match->admin_only = match->admin_only && row.admin;
-    if (found == nullptr && method == row.method) {
-      found = &row;
-      *args = row_args;
-    }
-  }
-  match->method_allowed = found != nullptr;
-  if (match->label == "other") match->admin_only = false;
-  return found;
-}
-
-void Router::Route(const HttpRequest& req, HttpResponder respond) {
+// A request's row in kRoutes (nullptr when none takes its method and path), with the row's path
+// arguments and what the table says of the path.
+struct RouteLookup {
+  const RouteRow* row = nullptr;
   PathArgs args;
   RouteMatch match;
-  const RouteRow* row = FindRoute(req, &args, &match);
+};
+
+RouteLookup LookUpRoute(const HttpRequest& req) {
+  // Each row's pattern split into segments, once.
+  static const std::vector<std::vector<std::string>> kParts = [] {
+    std::vector<std::vector<std::string>> parts;
+    for (const RouteRow& row : kRoutes) parts.push_back(Segments(row.pattern));
+    return parts;
+  }();
+  const std::vector<std::string> segments = Segments(req.path);
+  const std::string method = req.method == "HEAD" ? "GET" : req.method;
+  RouteLookup out;
+  RouteMatch& match = out.match;
+  PathArgs row_args;
+  for (size_t i = 0; i < std::size(kRoutes); ++i) {
+    const RouteRow& row = kRoutes[i];
+    if (!PatternMatches(kParts[i], segments, &row_args)) continue;
+    if (match.label == "other") match.label = row.pattern;
+    if (match.allowed.find(row.method) == std::string::npos) {
+      match.allowed += std::string(match.allowed.empty() ? "" : ", ") + row.method;
+    }
+    match.admin_only = match.admin_only && row.admin;
+    if (out.row == nullptr && method == row.method) {
+      out.row = &row;
+      out.args = row_args;
+    }
+  }
+  match.method_allowed = out.row != nullptr;
+  if (match.label == "other") match.admin_only = false;
+  return out;
+}
+
+void Router::Route(const HttpRequest& req, const RouteLookup& lookup, HttpResponder respond) {
+  const RouteMatch& match = lookup.match;
   const bool under_venues = absl::StartsWith(req.path, "/v1/venues/") || req.path == "/v1/venues";
-  if (row == nullptr) {
+  if (lookup.row == nullptr) {
     // The admin area answers nothing, not even "no such route", without the token.
-    if ((match.admin_only || (match.label == "other" && under_venues)) && !Admin(req, respond)) {
+    if ((match.admin_only || (match.label == "other" && under_venues)) &&
+        !Admin(req, match.label, respond)) {
       return;
     }
     if (match.label != "other") return respond(MethodNotAllowed(match.allowed, req.path));
@@ -675,18 +691,13 @@ void Router::Route(const HttpRequest& req, HttpResponder respond) {
     return respond(Error(absl::NotFoundError(
         "no such route; see /, /healthz, /metrics, /v1/venues, /v1/sessions, /v1/locate")));
   }
-  if (row->admin && !Admin(req, respond)) return;
-  (this->*(row->handle))(req, args, std::move(respond));
+  if (lookup.row->admin && !Admin(req, match.label, respond)) return;
+  (this->*(lookup.row->handle))(req, lookup.args, std::move(respond));
 }
 
 }  // namespace
 
-RouteMatch MatchRoute(const HttpRequest& req) {
-  PathArgs args;
-  RouteMatch match;
-  FindRoute(req, &args, &match);
-  return match;
-}
+RouteMatch MatchRoute(const HttpRequest& req) { return LookUpRoute(req).match; }
 
 std::vector<std::pair<std::string, std::string>> RouteTable() {
   std::vector<std::pair<std::string, std::string>> rows;
@@ -698,8 +709,9 @@ AsyncHttpRouter MakeHttpRouter(HttpRouteDeps deps) {
   auto router = std::make_shared<Router>(deps);
   MetricsRegistry* metrics = deps.metrics;
   return [router, metrics](const HttpRequest& req, HttpResponder respond) {
-    router->Route(req, [metrics, label = MatchRoute(req).label,
-                        respond = std::move(respond)](HttpResponse r) {
+    const RouteLookup lookup = LookUpRoute(req);  // once: the row and the metric label
+    router->Route(req, lookup, [metrics, label = lookup.match.label,
+                                respond = std::move(respond)](HttpResponse r) {
       metrics->Add(metric::kHttpRequests, {{"route", label}, {"code", std::to_string(r.status)}});
       respond(std::move(r));
     });
