@@ -32,12 +32,24 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         from google.protobuf import json_format
         return json_format.MessageToDict(wifi_scan(x, y, t_us))
 
-    def start_session(self, venue="mall", mode="TRACK_MODE_WIFI_ONLY"):
+    def start_session(self, venue="mall", mode="TRACK_MODE_WIFI_ONLY", device_id="http-device",
+                      device_model="HTTP Phone"):
         code, body, _ = self.http("POST", "/v1/sessions", {
-            "venueId": venue, "deviceId": "http-device", "deviceModel": "HTTP Phone",
+            "venueId": venue, "deviceId": device_id, "deviceModel": device_model,
             "options": {"mode": mode, "seed": "7"}})
         self.assertEqual(code, 200, body)
         return body
+
+    def post_scans(self, started, points, rssi_shift_db=0):
+        """One batch per point, each a scan there 1 s after the last (RSSI shifted)."""
+        sid, token = started["sessionId"], started["resumeToken"]
+        for seq, (x, y) in enumerate(points, start=1):
+            scan = self.scan_json(x, y, T0 + seq * 1_000_000)
+            for ap in scan["aps"]:
+                ap["rssiDbm"] += rssi_shift_db
+            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
+                                      {"seq": str(seq), "wifi": [scan]}, token=token)
+            self.assertEqual(code, 200, body)
 
     def assertError(self, result, http_code, status, contains=None):
         code, body, _ = result
@@ -147,19 +159,10 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
     def test_a_device_models_rssi_offset_is_learnt_and_kept_across_sessions(self):
         import sqlite3
         create_surveyed_venue(self, "mall")
-        code, started, _ = self.http("POST", "/v1/sessions", {
-            "venueId": "mall", "deviceId": "loud-1", "deviceModel": "Loud Phone",
-            "options": {"mode": "TRACK_MODE_WIFI_ONLY", "seed": "7"}})
-        self.assertEqual(code, 200, started)
+        started = self.start_session(device_id="loud-1", device_model="Loud Phone")
         sid, token = started["sessionId"], started["resumeToken"]
         points = [(4, 4), (8, 14), (15, 5), (16, 15), (5, 12), (12, 3), (3, 17), (17, 10)]
-        for seq, (x, y) in enumerate(points, start=1):
-            scan = self.scan_json(x, y, T0 + seq * 1_000_000)
-            for ap in scan["aps"]:
-                ap["rssiDbm"] += 6  # this phone reads 6 dB hot
-            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
-                                      {"seq": str(seq), "wifi": [scan]}, token=token)
-            self.assertEqual(code, 200, body)
+        self.post_scans(started, points, rssi_shift_db=6)  # this phone reads 6 dB hot
         self.assertEqual(self.http("DELETE", f"/v1/sessions/{sid}", token=token)[0], 200)
         # The DELETE answers once the session's end has written the model's offset back: read
         # at once, no waiting (a session started now starts from it).
@@ -174,16 +177,9 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
     def test_a_device_state_write_that_fails_is_logged_and_counted(self):
         import sqlite3
         create_surveyed_venue(self, "mall")
-        code, started, _ = self.http("POST", "/v1/sessions", {
-            "venueId": "mall", "deviceId": "loud-2", "deviceModel": "Lost Phone",
-            "options": {"mode": "TRACK_MODE_WIFI_ONLY", "seed": "7"}})
-        self.assertEqual(code, 200, started)
+        started = self.start_session(device_id="loud-2", device_model="Lost Phone")
         sid, token = started["sessionId"], started["resumeToken"]
-        for seq, (x, y) in enumerate([(4, 4), (8, 14), (15, 5), (16, 15)], start=1):
-            scan = self.scan_json(x, y, T0 + seq * 1_000_000)
-            code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
-                                      {"seq": str(seq), "wifi": [scan]}, token=token)
-            self.assertEqual(code, 200, body)
+        self.post_scans(started, [(4, 4), (8, 14), (15, 5), (16, 15)])
         # The store loses the table the session's end writes its model's offset to.
         with sqlite3.connect(self.server.db) as db:
             db.execute("DROP TABLE device_models")
