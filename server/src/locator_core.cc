@@ -37,21 +37,24 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
   return venues(venue->id, venue->published_version);
 }
 
-// What a session refined, written back when it ends (see TrackSession): the calibration sets
-// it found with the stored ones and the refit on them, its walker's step-length scale, and its
-// device model's RSSI offset.
 // A device-state write that failed: logged (without the device id) and counted, so that a
 // store that stops taking them shows; the session itself has ended and loses nothing else.
-void CheckDeviceStateWrite(const absl::Status& status, const char* what, MetricsRegistry* metrics) {
+void CheckDeviceStateWrite(const absl::Status& status, const char* what,
+                           MetricsRegistry* metrics) {
   if (status.ok()) return;
   Log(LogLevel::kWarning, "device state not saved",
       {{"state", what}, {"error", std::string(status.message())}});
   if (metrics != nullptr) metrics->Add(metric::kDeviceStateWriteFailures, {{"state", what}});
 }
 
-void WriteDeviceState(const engine::SessionSummary& summary, mapstore::Store* store,
+// What a session refined, written back when it ends (see TrackSession): the calibration sets
+// it found with the stored ones and the refit on them, its walker's step-length scale, and its
+// device model's RSSI offset.
+void WriteDeviceState(engine::SessionEngine* engine, mapstore::Store* store,
                       MetricsRegistry* metrics, const std::string& device_id,
                       const std::string& device_model, double initial_rssi_weight) {
+  engine->FinishCalibration();
+  const engine::SessionSummary summary = engine->Summary();
   if (!device_id.empty() && summary.fresh_calibration_sets > 0) {
     // Read and written in one transaction, merged with what is stored now: another session
     // of the same device may have ended since this one loaded its state.
@@ -145,15 +148,13 @@ TrackSession::~TrackSession() {
   boost::asio::post(*pool_, [engine = std::move(engine), store = store_, metrics = metrics_,
                              device_id = device_id, device_model = device_model,
                              initial = initial_rssi_weight_] {
-    engine->FinishCalibration();
-    WriteDeviceState(engine->Summary(), store, metrics, device_id, device_model, initial);
+    WriteDeviceState(engine.get(), store, metrics, device_id, device_model, initial);
   });
 }
 
 void TrackSession::SaveDeviceState() {
   if (!store_ || device_state_saved_.exchange(true)) return;
-  engine->FinishCalibration();
-  WriteDeviceState(engine->Summary(), store_, metrics_, device_id, device_model,
+  WriteDeviceState(engine.get(), store_, metrics_, device_id, device_model,
                    initial_rssi_weight_);
 }
 
