@@ -43,6 +43,7 @@ find_package(SQLite3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)  # the command lines of xinsd and the tools
 find_package(OpenSSL REQUIRED)  # HTTPS (Boost.Asio ssl); gRPC brings its own TLS
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 

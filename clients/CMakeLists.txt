@@ -16,7 +16,8 @@ target_link_libraries(xins_sim PUBLIC xins_engine)
 file(GLOB XINS_CLIENT_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
 xins_client_lib(xins_client ${XINS_CLIENT_SRCS})
 target_link_libraries(xins_client PUBLIC xins_proto xins_engine gRPC::grpc++
-                      ZLIB::ZLIB absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json)
+                      ZLIB::ZLIB absl::status absl::statusor absl::strings nlohmann_json::nlohmann_json
+                      CLI11::CLI11)
 
 # xins_sim_experiment: the paper's localisation experiment in simulation, in-process (the
 # simulator's venue published through the map store's snapshot builders, SessionEngine runs).

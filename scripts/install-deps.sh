@@ -8,7 +8,7 @@ set -euo pipefail
 BUILD_PKGS=(
   build-essential cmake pkg-config
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev libssl-dev openssl
+  libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev libcli11-dev libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools python3-protobuf curl
   python3-pkg-resources

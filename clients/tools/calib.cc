@@ -24,21 +24,12 @@
 #include <string>
 #include <vector>
 
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/sim/calib_report.h"
 #include "xins/sim/json_text.h"
 
 namespace {
-
-constexpr char kUsage[] =
-    "usage: xins-calib accel TRACE [--window S] [--allan STATIC_TRACE]\n"
-    "       xins-calib allan TRACE [--max-window S]\n";
-
-int Usage(const std::string& why = "") {
-  if (!why.empty()) std::fprintf(stderr, "xins-calib: %s\n", why.c_str());
-  std::fputs(kUsage, stderr);
-  return 2;
-}
 
 // The accelerometer stream of a trace: uncalibrated when present.
 bool LoadAccel(const std::string& path,
@@ -73,26 +64,8 @@ int PrintError(const std::string& error, const std::string& hint) {
   return 1;
 }
 
-int Accel(const std::vector<std::string>& args) {
-  std::string trace_path, allan_path;
-  xins::sim::AccelReportOptions options;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--window" && i + 1 < args.size()) {
-      char* end = nullptr;
-      options.window_s = std::strtod(args[++i].c_str(), &end);
-      if (*end != '\0' || !(options.window_s > 0))
-        return Usage("--window needs seconds > 0");
-    } else if (args[i] == "--allan" && i + 1 < args.size()) {
-      allan_path = args[++i];
-    } else if (!args[i].empty() && args[i][0] == '-') {
-      return Usage("unknown flag " + args[i]);
-    } else if (trace_path.empty()) {
-      trace_path = args[i];
-    } else {
-      return Usage("one TRACE only");
-    }
-  }
-  if (trace_path.empty()) return Usage("accel needs TRACE");
+int Accel(const std::string& trace_path, const std::string& allan_path,
+          const xins::sim::AccelReportOptions& options) {
   std::vector<xins::engine::Vector3Sample> samples, allan;
   std::string source, error;
   if (!LoadAccel(trace_path, &samples, &source, &error)) {
@@ -117,25 +90,7 @@ int Accel(const std::vector<std::string>& args) {
   return report.ok ? 0 : 1;
 }
 
-int Allan(const std::vector<std::string>& args) {
-  std::string trace_path;
-  xins::engine::AveragingWindowOptions window;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--max-window" && i + 1 < args.size()) {
-      char* end = nullptr;
-      window.max_window_s = std::strtod(args[++i].c_str(), &end);
-      if (*end != '\0') return Usage("--max-window needs seconds");
-    } else if (!args[i].empty() && args[i][0] == '-') {
-      return Usage("unknown flag " + args[i]);
-    } else if (trace_path.empty()) {
-      trace_path = args[i];
-    } else {
-      return Usage("one TRACE only");
-    }
-  }
-  if (trace_path.empty()) return Usage("allan needs TRACE");
-  std::string why;
-  if (!window.IsValid(&why)) return Usage(why);
+int Allan(const std::string& trace_path, const xins::engine::AveragingWindowOptions& window) {
   std::vector<xins::engine::Vector3Sample> samples;
   std::string source, error;
   if (!LoadAccel(trace_path, &samples, &source, &error)) {
@@ -150,14 +105,27 @@ int Allan(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) return Usage();
-  const std::string cmd = argv[1];
-  const std::vector<std::string> args(argv + 2, argv + argc);
-  if (cmd == "accel") return Accel(args);
-  if (cmd == "allan") return Allan(args);
-  if (cmd == "-h" || cmd == "--help") {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
-  return Usage("unknown command " + cmd);
+  CLI::App app{"Accelerometer calibration from a recorded trace (XINS eq. 1-3).", "xins-calib"};
+  app.require_subcommand(1);
+
+  std::string trace_path, allan_path;
+  xins::sim::AccelReportOptions accel_options;
+  CLI::App* accel = app.add_subcommand("accel", "Estimate the bias and scale; one JSON object.");
+  accel->add_option("--window", accel_options.window_s,
+                    "Averaging window, s (default: the Allan choice, else 6 s)")
+      ->check(xins::client::GreaterThan(0));
+  accel->add_option("--allan", allan_path, "A static recording to choose the window on");
+  accel->add_option("TRACE", trace_path, "ILC 2.0 trace (.txt or .txt.gz)")->required();
+
+  xins::engine::AveragingWindowOptions window;
+  CLI::App* allan = app.add_subcommand("allan", "Allan deviation per averaging time; JSON lines.");
+  allan->add_option("--max-window", window.max_window_s, "Longest averaging time, s")
+      ->capture_default_str();
+  allan->add_option("TRACE", trace_path, "ILC 2.0 trace of one static recording")->required();
+
+  if (auto code = xins::client::ParseCommandLine(app, argc, argv)) return *code;
+  if (accel->parsed()) return Accel(trace_path, allan_path, accel_options);
+  std::string why;
+  if (!window.IsValid(&why)) return xins::client::UsageError(*allan, why);
+  return Allan(trace_path, window);
 }
