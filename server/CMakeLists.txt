@@ -35,7 +35,7 @@ target_include_directories(xins_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_link_libraries(xins_server
   PUBLIC xins_proto xins_mapstore xins_engine gRPC::grpc++ gRPC::grpc++_reflection
          absl::status absl::statusor absl::strings Boost::headers Threads::Threads
-  PRIVATE nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)
+  PRIVATE nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto CLI11::CLI11)
 target_compile_definitions(xins_server PRIVATE XINS_VERSION="${PROJECT_VERSION}")
 
 add_executable(xinsd src/xinsd_main.cc)

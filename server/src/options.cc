@@ -1,40 +1,11 @@
 #include "xins/server/options.h"
 
-#include <functional>
-#include <map>
+#include <CLI/CLI.hpp>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 
 namespace xins::server {
-
-std::string ServerUsage() {
-  return "usage: xinsd [flags]\n"
-         "  --db FILE                 SQLite map store (default var/xins.db; created if missing)\n"
-         "  --grpc-listen HOST:PORT   gRPC address (default 127.0.0.1:50051; port 0 = any)\n"
-         "  --http-listen HOST:PORT   HTTP address for /healthz, /metrics, /v1 (default "
-         "127.0.0.1:8080)\n"
-         "  --admin-token-file FILE   bearer token for MapAdmin (default var/admin-token)\n"
-         "  --worker-threads N        session/admin worker threads (default: 4 per core)\n"
-         "  --search-threads N        threads for the batches that search every floor's WiFi\n"
-         "                            heat maps, in their own queue (default: as many as the\n"
-         "                            worker threads; 0 = in the workers' queue)\n"
-         "  --shutdown-grace-s N      seconds to drain calls on SIGTERM (default 5)\n"
-         "  --log-level LEVEL         debug|info|warning|error (default info)\n"
-         "  --max-sessions N          live sessions, Track and HTTP (default 10000)\n"
-         "  --max-sessions-per-client N  live sessions of one device id (default 16)\n"
-         "  --grpc-memory-mib N       gRPC's memory quota (default 2048)\n"
-         "  --session-idle-timeout-s N  a broken Track stream's session waits N s for a resume;\n"
-         "                            streams and HTTP sessions without a batch for N s end\n"
-         "                            (default 300)\n"
-         "  --session-max-duration-s N  end sessions after N s (default 0 = never)\n"
-         "  --start-timeout-s N       a Track stream must send its start within N s (default 10)\n"
-         "  --record-dir DIR          save each session's requests to DIR/*.xrec.gz for\n"
-         "                            xins-replay (off by default; PERSONAL LOCATION DATA)\n"
-         "  --tls-cert FILE           PEM certificate chain: gRPC and HTTP take TLS only\n"
-         "  --tls-key FILE            PEM private key of --tls-cert (both or neither)\n"
-         "Signals: SIGTERM/SIGINT drain and exit 0; SIGHUP re-reads the admin token file.\n";
-}
 
 absl::StatusOr<HostPort> ParseHostPort(const std::string& s) {
   const auto colon = s.rfind(':');
@@ -84,60 +55,75 @@ bool ServerOptions::IsValid(std::string* why) const {
   return true;
 }
 
+namespace {
+
+// The flags, each bound to its field of `o`; their text is `xinsd --help`.
+void AddFlags(CLI::App& app, ServerOptions& o) {
+  app.add_option("--db", o.db_path, "SQLite map store (created if missing)")
+      ->type_name("FILE")
+      ->capture_default_str();
+  app.add_option("--grpc-listen", o.grpc_listen, "gRPC address (port 0 = any free port)")
+      ->type_name("HOST:PORT")
+      ->capture_default_str();
+  app.add_option("--http-listen", o.http_listen, "HTTP address for /healthz, /metrics, /v1")
+      ->type_name("HOST:PORT")
+      ->capture_default_str();
+  app.add_option("--admin-token-file", o.admin_token_file, "Bearer token for MapAdmin")
+      ->type_name("FILE")
+      ->capture_default_str();
+  app.add_option("--worker-threads", o.worker_threads,
+                 "Session and admin worker threads (0 = 4 per core)")
+      ->capture_default_str();
+  app.add_option("--search-threads", o.search_threads,
+                 "Threads for the batches that search every floor's WiFi heat maps, in their "
+                 "own queue (-1 = as many as the worker threads; 0 = in the workers' queue)")
+      ->capture_default_str();
+  app.add_option("--shutdown-grace-s", o.shutdown_grace_s, "Seconds to drain calls on SIGTERM")
+      ->capture_default_str();
+  app.add_option("--log-level", o.log_level, "debug, info, warning or error")
+      ->type_name("LEVEL")
+      ->capture_default_str();
+  app.add_option("--max-sessions", o.max_sessions, "Live sessions, Track and HTTP")
+      ->capture_default_str();
+  app.add_option("--max-sessions-per-client", o.max_sessions_per_client,
+                 "Live sessions of one device id")
+      ->capture_default_str();
+  app.add_option("--grpc-memory-mib", o.grpc_memory_mib, "gRPC's memory quota, MiB")
+      ->capture_default_str();
+  app.add_option("--session-idle-timeout-s", o.session_idle_timeout_s,
+                 "A broken Track stream's session waits this long for a resume; streams and "
+                 "HTTP sessions without a batch for this long end")
+      ->capture_default_str();
+  app.add_option("--session-max-duration-s", o.session_max_duration_s,
+                 "End sessions after this many seconds (0 = never)")
+      ->capture_default_str();
+  app.add_option("--start-timeout-s", o.start_timeout_s,
+                 "A Track stream must send its start within this many seconds")
+      ->capture_default_str();
+  app.add_option("--record-dir", o.record_dir,
+                 "Save each session's requests to DIR/*.xrec.gz for xins-replay (off by "
+                 "default; PERSONAL LOCATION DATA)")
+      ->type_name("DIR");
+  app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: gRPC and HTTP take TLS only")
+      ->type_name("FILE");
+  app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert (both or neither)")
+      ->type_name("FILE");
+}
+
+}  // namespace
+
 absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& args) {
   ServerOptions o;
-  auto int_flag = [](int* out) {
-    return [out](const std::string& v) { return absl::SimpleAtoi(v, out); };
-  };
-  auto str_flag = [](std::string* out) {
-    return [out](const std::string& v) {
-      *out = v;
-      return true;
-    };
-  };
-  const std::map<std::string, std::function<bool(const std::string&)>> flags = {
-      {"--db", str_flag(&o.db_path)},
-      {"--grpc-listen", str_flag(&o.grpc_listen)},
-      {"--http-listen", str_flag(&o.http_listen)},
-      {"--admin-token-file", str_flag(&o.admin_token_file)},
-      {"--worker-threads", int_flag(&o.worker_threads)},
-      {"--search-threads", int_flag(&o.search_threads)},
-      {"--shutdown-grace-s", int_flag(&o.shutdown_grace_s)},
-      {"--log-level", str_flag(&o.log_level)},
-      {"--max-sessions", int_flag(&o.max_sessions)},
-      {"--max-sessions-per-client", int_flag(&o.max_sessions_per_client)},
-      {"--grpc-memory-mib", int_flag(&o.grpc_memory_mib)},
-      {"--session-idle-timeout-s", int_flag(&o.session_idle_timeout_s)},
-      {"--session-max-duration-s", int_flag(&o.session_max_duration_s)},
-      {"--start-timeout-s", int_flag(&o.start_timeout_s)},
-      {"--record-dir", str_flag(&o.record_dir)},
-      {"--tls-cert", str_flag(&o.tls_cert)},
-      {"--tls-key", str_flag(&o.tls_key)},
-  };
-  for (size_t i = 0; i < args.size(); ++i) {
-    std::string name = args[i], value;
-    if (name == "--help" || name == "-h") return absl::NotFoundError(ServerUsage());
-    const auto eq = name.find('=');
-    bool has_value = false;
-    if (eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
-      has_value = true;
-    }
-    auto it = flags.find(name);
-    if (it == flags.end()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("unknown flag '", name, "'\n", ServerUsage()));
-    }
-    if (!has_value) {
-      if (i + 1 >= args.size()) {
-        return absl::InvalidArgumentError(absl::StrCat("flag ", name, " needs a value"));
-      }
-      value = args[++i];
-    }
-    if (!it->second(value)) {
-      return absl::InvalidArgumentError(absl::StrCat("bad value '", value, "' for ", name));
-    }
+  CLI::App app{"xinsd: the xins indoor positioning service (gRPC and HTTP).", "xinsd"};
+  app.footer("Signals: SIGTERM/SIGINT drain and exit 0; SIGHUP re-reads the admin token file.");
+  AddFlags(app, o);
+  std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 takes them last first
+  try {
+    app.parse(reversed);
+  } catch (const CLI::CallForHelp&) {
+    return absl::NotFoundError(app.help());
+  } catch (const CLI::ParseError& e) {
+    return absl::InvalidArgumentError(e.what());
   }
   std::string why;
   if (!o.IsValid(&why)) return absl::InvalidArgumentError(why);

@@ -21,7 +21,9 @@ int main(int argc, char** argv) {
       std::fputs(std::string(options.status().message()).c_str(), stdout);
       return 0;
     }
-    std::fprintf(stderr, "xinsd: %s\n", std::string(options.status().message()).c_str());
+    // As the tools' usage errors read (xins/client/cli.h).
+    std::fprintf(stderr, "xinsd: %s\nRun 'xinsd --help' for the usage.\n",
+                 std::string(options.status().message()).c_str());
     return 2;
   }
   const std::string& level = options->log_level;

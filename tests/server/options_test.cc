@@ -40,6 +40,27 @@ TEST(ServerFlagsTest, RejectsBadInputWithAReason) {
   EXPECT_NE(half_tls.status().message().find("--tls-key"), std::string::npos);
 }
 
+// Each refusal names the flag or the value it could not take.
+TEST(ServerFlagsTest, ErrorsNameTheFlag) {
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"--nope"}, {"--db"}, {"--worker-threads", "x"}, {"--max-sessions=0"}}) {
+    auto o = ParseServerFlags(args);
+    ASSERT_FALSE(o.ok()) << args[0];
+    const std::string flag = args[0].substr(0, args[0].find('='));
+    EXPECT_NE(o.status().message().find(flag), std::string::npos) << o.status();
+  }
+}
+
+TEST(ServerFlagsTest, HelpListsTheFlagsWithTheirDefaults) {
+  auto help = ParseServerFlags({"--help"});
+  ASSERT_EQ(help.status().code(), absl::StatusCode::kNotFound);
+  const std::string text(help.status().message());
+  for (const char* shown : {"--db", "var/xins.db", "--grpc-listen", "127.0.0.1:50051",
+                            "--max-sessions", "10000", "--tls-key", "SIGHUP"}) {
+    EXPECT_NE(text.find(shown), std::string::npos) << shown;
+  }
+}
+
 TEST(ServerFlagsTest, TlsTakesACertificateAndItsKey) {
   auto o = ParseServerFlags({"--tls-cert", "/tmp/c.pem", "--tls-key=/tmp/k.pem"});
   ASSERT_TRUE(o.ok()) << o.status();

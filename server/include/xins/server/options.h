@@ -71,10 +71,10 @@ struct HostPort {
 };
 absl::StatusOr<HostPort> ParseHostPort(const std::string& s);
 
-// Parses argv. `--help` yields a NotFound status whose message is the usage text.
+// Parses argv (CLI11): flags as `--flag VALUE` or `--flag=VALUE`. `--help` yields a NotFound
+// status whose message is the usage text; an unknown flag, a missing or malformed value, or
+// options that are not IsValid yield InvalidArgument naming the flag.
 absl::StatusOr<ServerOptions> ParseServerFlags(const std::vector<std::string>& args);
-
-std::string ServerUsage();
 
 }  // namespace xins::server
 
