@@ -13,6 +13,7 @@ add_library(xins_server STATIC
   src/log.cc
   src/metrics.cc
   src/options.cc
+  src/peer_limits.cc
   src/recorder.cc
   src/server.cc
   src/session_queue.cc

@@ -160,6 +160,8 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
              "Time a session engine spent on one batch, seconds.",
              {0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1});
   r->Declare(metric::kRpcs, T::kCounter, "Finished gRPC calls by method and status code.");
+  r->Declare(metric::kLimitRefusals, T::kCounter,
+             "Calls refused by a limit (peer_limits.h, session_registry.h), by limit.");
   r->Declare(metric::kAuthFailures, T::kCounter,
              "Admin calls refused for a missing or wrong bearer token, by method.");
   r->Declare(metric::kHttpRequests, T::kCounter, "HTTP requests by route and status code.");

@@ -67,6 +67,7 @@ inline constexpr char kAuthFailures[] = "xins_auth_failures_total";
 inline constexpr char kHttpRequests[] = "xins_http_requests_total";
 inline constexpr char kStartTime[] = "xins_process_start_time_seconds";
 inline constexpr char kDeviceStateWriteFailures[] = "xins_device_state_write_failures_total";
+inline constexpr char kLimitRefusals[] = "xins_limit_refusals_total";
 }  // namespace metric
 
 // Declares xinsd's families and sets build info.
