@@ -1,8 +1,13 @@
 #include "xins/client/cli.h"
 
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <sstream>
+#include <utility>
+
+#include "absl/strings/numbers.h"
 
 namespace xins::client {
 namespace {
@@ -55,7 +60,56 @@ CLI::Validator Bound(double min, bool inclusive) {
       description);
 }
 
+// The deepest subcommand the parse reached (`app` itself when none).
+const CLI::App& Deepest(const CLI::App& app) {
+  const CLI::App* at = &app;
+  for (bool deeper = true; deeper;) {
+    deeper = false;
+    for (const CLI::App* sub : at->get_subcommands()) {
+      at = sub;
+      deeper = true;
+      break;
+    }
+  }
+  return *at;
+}
+
+// "unknown command 'X'; the commands are a, b" when the parse of an app with commands reached
+// none and left a word over; empty otherwise.
+std::string UnknownCommand(const CLI::App& app) {
+  const auto commands = app.get_subcommands([](const CLI::App*) { return true; });
+  if (commands.empty() || !app.get_subcommands().empty()) return "";
+  for (const std::string& word : app.remaining()) {
+    if (word.empty() || word[0] == '-') continue;
+    std::string names;
+    for (const CLI::App* c : commands) names += (names.empty() ? "" : ", ") + c->get_name();
+    return "unknown command '" + word + "'; the commands are " + names;
+  }
+  return "";
+}
+
+// "unknown flag --x" when the parse left a flag over (CLI11 would first report a missing
+// required flag instead); empty otherwise.
+std::string UnknownFlag(const CLI::App& app) {
+  for (const CLI::App* at = &app; at;) {
+    for (const std::string& word : at->remaining()) {
+      double number = 0;
+      if (word.size() > 1 && word[0] == '-' && !ReadNumber(word, &number)) {
+        return "unknown flag " + word.substr(0, word.find('='));
+      }
+    }
+    const auto parsed = at->get_subcommands();
+    at = parsed.empty() ? nullptr : parsed.front();
+  }
+  return "";
+}
+
 }  // namespace
+
+ToolApp::ToolApp(std::string description, std::string name)
+    : CLI::App(std::move(description), std::move(name)) {
+  option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+}
 
 std::optional<int> ParseCommandLine(CLI::App& app, int argc, char** argv) {
   UseFormatter(&app, std::make_shared<Formatter>());
@@ -63,22 +117,15 @@ std::optional<int> ParseCommandLine(CLI::App& app, int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp&) {
     // The help of the subcommand that was asked about, when --help came after one.
-    const CLI::App* asked = &app;
-    for (bool deeper = true; deeper;) {
-      deeper = false;
-      for (const CLI::App* sub : asked->get_subcommands()) {
-        asked = sub;
-        deeper = true;
-        break;
-      }
-    }
-    std::fputs(asked->help().c_str(), stdout);
+    std::fputs(Deepest(app).help().c_str(), stdout);
     return 0;
   } catch (const CLI::CallForAllHelp&) {
     std::fputs(app.help("", CLI::AppFormatMode::All).c_str(), stdout);
     return 0;
   } catch (const CLI::ParseError& e) {
-    return UsageError(app, e.what());
+    std::string message = UnknownFlag(app);
+    if (message.empty()) message = UnknownCommand(app);
+    return UsageError(Deepest(app), message.empty() ? e.what() : message);
   }
   return std::nullopt;
 }
@@ -91,5 +138,43 @@ int UsageError(const CLI::App& app, const std::string& message) {
 
 CLI::Validator AtLeast(double min) { return Bound(min, true); }
 CLI::Validator GreaterThan(double min) { return Bound(min, false); }
+
+CLI::Validator Finite(double min, double max) {
+  const bool low = std::isfinite(min), high = std::isfinite(max);
+  const std::string range = low && high ? "[" + NumberText(min) + " - " + NumberText(max) + "]"
+                            : low       ? ">=" + NumberText(min)
+                            : high      ? "<=" + NumberText(max)
+                                        : "";
+  return CLI::Validator(
+      [=](std::string& text) -> std::string {
+        double v = 0;
+        if (!ReadNumber(text, &v)) return "'" + text + "' is not a number";
+        if (std::isfinite(v) && v >= min && v <= max) return "";
+        if (low && high) {
+          return "must be from " + NumberText(min) + " to " + NumberText(max) + ", not " + text;
+        }
+        if (low) return "must be a finite number from " + NumberText(min) + ", not " + text;
+        if (high) return "must be a finite number up to " + NumberText(max) + ", not " + text;
+        return "must be a finite number, not " + text;
+      },
+      range);
+}
+
+CLI::Validator WholeNumber(bool negative_ok) {
+  return CLI::Validator(
+      [negative_ok](std::string& text) -> std::string {
+        uint64_t u = 0;
+        int64_t i = 0;
+        if (absl::SimpleAtoi(text, &u)) {
+          text = std::to_string(u);
+        } else if (negative_ok && absl::SimpleAtoi(text, &i)) {
+          text = std::to_string(i);
+        } else {
+          return "'" + text + "' is not a whole number" + (negative_ok ? "" : " >= 0");
+        }
+        return "";
+      },
+      "");
+}
 
 }  // namespace xins::client

@@ -105,7 +105,7 @@ int Allan(const std::string& trace_path, const xins::engine::AveragingWindowOpti
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Accelerometer calibration from a recorded trace (XINS eq. 1-3).", "xins-calib"};
+  xins::client::ToolApp app{"Accelerometer calibration from a recorded trace (XINS eq. 1-3).", "xins-calib"};
   app.require_subcommand(1);
 
   std::string trace_path, allan_path;

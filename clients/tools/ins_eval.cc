@@ -29,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "absl/strings/numbers.h"
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/trace_ins.h"
 #include "xins/engine/angles.h"
@@ -57,67 +57,60 @@ struct EvalArgs {
   std::vector<std::string> traces;
 };
 
-// Parses the flags into *args; false (after printing why) when they are bad (exit code 2).
-bool ParseArgs(int argc, char** argv, EvalArgs* args) {
+
+// Declares the flags and TRACE..., read into *args.
+void AddFlags(CLI::App& app, EvalArgs* args) {
   auto& length = args->options.steps.length;
-  const std::pair<const char*, double*> numbers[] = {
-      {"--min-segment-m", &args->min_segment},
-      {"--weinberg-k", &length.weinberg_k},
-      {"--weinberg-intercept", &length.weinberg_intercept_m},
-      {"--weinberg-cadence", &length.weinberg_cadence_m_s}};
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    double* number = nullptr;
-    for (const auto& [flag, v] : numbers) {
-      if (a == flag) number = v;
-    }
-    if (number != nullptr && i + 1 < argc) {
-      if (!absl::SimpleAtod(argv[++i], number) || !std::isfinite(*number)) {
-        std::fprintf(stderr, "xins-ins-eval: %s needs a number, not '%s'\n", a.c_str(),
-                     argv[i]);
-        return false;
-      }
-    } else if (a == "--split" && i + 1 < argc) args->split = argv[++i];
-    else if (a == "--role" && i + 1 < argc) args->role = argv[++i];
-    else if (a == "--steps-out" && i + 1 < argc) args->steps_out = argv[++i];
-    else if (a.rfind("--", 0) == 0) {
-      std::fprintf(stderr,
-                   "usage: xins-ins-eval [--split FILE --role ROLE] [--min-segment-m M] "
-                   "[--weinberg-k K] [--weinberg-intercept M] [--weinberg-cadence M_PER_HZ] "
-                   "[--steps-out FILE] [TRACE...]\n");
-      return false;
-    } else {
-      args->traces.push_back(a);
-    }
+  app.add_option("--split", args->split,
+                 "A split.tsv: only the TRACEs it lists (no TRACE: all, from beside it)")
+      ->type_name("FILE");
+  app.add_option("--role", args->role, "With --split: only the traces of this role");
+  app.add_option("--min-segment-m", args->min_segment,
+                 "The shortest segment between waypoints in the segment figures, m")
+      ->check(xins::client::Finite())
+      ->capture_default_str();
+  app.add_option("--weinberg-k", length.weinberg_k, "The step-length model's constant (steps.h)")
+      ->check(xins::client::Finite())
+      ->capture_default_str();
+  app.add_option("--weinberg-intercept", length.weinberg_intercept_m,
+                 "The step-length model's intercept, m")
+      ->check(xins::client::Finite())
+      ->capture_default_str();
+  app.add_option("--weinberg-cadence", length.weinberg_cadence_m_s,
+                 "The step-length model's cadence term, m per Hz")
+      ->check(xins::client::Finite())
+      ->capture_default_str();
+  app.add_option("--steps-out", args->steps_out,
+                 "Write the steps between the first and last waypoints as JSON lines")
+      ->type_name("FILE");
+  app.add_option("TRACE", args->traces, "ILC 2.0 traces (.txt or .txt.gz)");
+}
+
+// The checks of several flags together; why they fail, or "".
+std::string CheckArgs(const EvalArgs& args) {
+  std::string why;
+  if (!args.options.IsValid(&why)) return why;
+  if (!args.role.empty() && args.split.empty()) {
+    return "--role " + args.role + " needs --split FILE";
   }
-  if (!args->role.empty() && args->split.empty()) {
-    std::fprintf(stderr, "xins-ins-eval: --role %s needs --split FILE\n", args->role.c_str());
-    return false;
+  if (args.traces.empty() && args.split.empty()) {
+    return "no TRACE given: list the trace files, or give --split (its traces are then read from "
+           "beside it, SPLIT_DIR/site/floor/traces/ID.txt.gz)";
   }
-  if (args->traces.empty() && args->split.empty()) {
-    std::fprintf(stderr,
-                 "xins-ins-eval: no TRACE given: list the trace files, or give --split (its "
-                 "traces are then read from beside it, SPLIT_DIR/site/floor/traces/ID.txt.gz)\n");
-    return false;
-  }
-  return true;
+  return "";
 }
 
 // With --split, the traces it lists (of --role, when given) into *allowed, and all of those
-// into args->traces when no TRACE was given; false (after printing why) when it cannot be read.
-bool ReadAllowed(EvalArgs* args, std::map<std::string, std::string>* allowed) {
-  if (args->split.empty()) return true;
+// into args->traces when no TRACE was given; why it cannot be read, or "".
+std::string ReadAllowed(EvalArgs* args, std::map<std::string, std::string>* allowed) {
+  if (args->split.empty()) return "";
   auto listed = xins::client::ReadSplitTraces(args->split, args->role);
-  if (!listed.ok()) {
-    std::fprintf(stderr, "xins-ins-eval: %s\n",
-                 std::string(listed.status().message()).c_str());
-    return false;
-  }
+  if (!listed.ok()) return std::string(listed.status().message());
   *allowed = *std::move(listed);
   if (args->traces.empty()) {
     for (const auto& [id, path] : *allowed) args->traces.push_back(path);
   }
-  return true;
+  return "";
 }
 
 // The figures collected over the traces (segment ones over segments of at least min_segment).
@@ -241,11 +234,23 @@ void PrintSummary(const Figures& fig) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  xins::client::ToolApp app{"The INS pipeline alone on recorded ILC 2.0 walks, against their waypoints.",
+               "xins-ins-eval"};
+  app.footer(
+      "One JSON line per trace (its step distance against the path through its waypoints), then\n"
+      "a summary line of medians over traces and over segments (step distance, VEM and attitude\n"
+      "heading errors, rotation vector agreement, step peak-to-peak and cadence).");
   EvalArgs args;
-  if (!ParseArgs(argc, argv, &args)) return 2;
+  AddFlags(app, &args);
+  if (auto code = xins::client::ParseCommandLine(app, argc, argv)) return *code;
+  if (const std::string why = CheckArgs(args); !why.empty()) {
+    return xins::client::UsageError(app, why);
+  }
   // With --split, only the traces it lists (of --role, when given); with no TRACE, all of those.
   std::map<std::string, std::string> allowed;
-  if (!ReadAllowed(&args, &allowed)) return 2;
+  if (const std::string why = ReadAllowed(&args, &allowed); !why.empty()) {
+    return xins::client::UsageError(app, why);
+  }
   std::FILE* steps_file = nullptr;
   if (!args.steps_out.empty() &&
       (steps_file = std::fopen(args.steps_out.c_str(), "w")) == nullptr) {

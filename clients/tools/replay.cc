@@ -67,6 +67,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include <grpcpp/grpcpp.h>
@@ -76,6 +77,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "xins/client/channel.h"
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/floor_geojson.h"
 #include "xins/client/metric.h"
@@ -97,33 +99,6 @@ namespace sim = xins::sim;
 constexpr double kJoulesPerScan = 4.5 * 0.4 + 11.0 * 0.6;
 // --plot: at most one uncertainty circle per this much trace time (ms).
 constexpr int64_t kCircleEveryMs = 10000;
-
-constexpr char kUsage[] =
-    "usage: xins-replay --server HOST:PORT --venue ID [--concurrency N]\n"
-    "                   [--speed max|realtime|FACTOR] [--batch-ms 200] [--out FILE.jsonl]\n"
-    "                   [--smoothed-out FILE.jsonl] [--smoothing-lag S]\n"
-    "                   [--mode full|pdr_wifi|wifi_only|pdr_only] [--seed N] [--duration S]\n"
-    "                   [--ramp S] [--start-at-first-waypoint]\n"
-    "                   [--obey-scan-hints] [--min-particles N] [--max-particles N]\n"
-    "                   [--plot DIR [--admin-token-file FILE]] [--tls-ca FILE]\n"
-    "                   [--latency-log FILE.jsonl] [--device-id ID] TRACE...\n"
-    "  --out FILE  the live estimates, one JSON line each (trace, t, floor, x, y, heading,\n"
-    "              uncertainty: the 68% radius, particles, next_scan_ms, batch_seq)\n"
-    "  --smoothed-out FILE  each session's final smoothed trajectory (TrackSmoothed), in the\n"
-    "              same format\n"
-    "  --smoothing-lag S  TrackOptions.smoothing_lag_s (default 0: the server's; < 0: none)\n"
-    "  --tls-ca FILE  connect with TLS, trusting this PEM certificate (xinsd's --tls-cert)\n"
-    "  --start-at-first-waypoint  give each session its trace's first waypoint (and floor)\n"
-    "              as the initial position, 1 m uncertainty: what --mode pdr_only needs; the\n"
-    "              metric then measures tracking from a known start, not finding the start\n"
-    "  --plot DIR  write DIR/<trace>-<FLOOR>.svg per trace and floor touched: floor plan,\n"
-    "              estimate track, uncertainty circles, waypoints; the floor plans need the\n"
-    "              admin token (--admin-token-file), else the plots have none\n"
-    "  --latency-log FILE  one JSON line per answered batch: trace, batch_seq, sent_unix_ms,\n"
-    "              latency_ms (when the slow batches were sent: bursts, stalls)\n"
-    "  --device-id ID  every trace's session as this one phone (default: each trace its own,\n"
-    "              replay-<trace>), so that each session starts from what the earlier ones\n"
-    "              stored for it (calibration, step-length scale): one user's walks in order\n";
 
 struct Flags {
   std::string server = "127.0.0.1:50051";
@@ -638,85 +613,163 @@ SessionResult ReplayOne(const ReplayContext& ctx, const std::string& path, size_
   return r;
 }
 
-bool ParseFlags(int argc, char** argv, Flags* f, std::string* why) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::optional<std::string> {
-      if (i + 1 >= argc) return std::nullopt;
-      return std::string(argv[++i]);
-    };
-    if (a == "--obey-scan-hints") {
-      f->obey_scan_hints = true;
-    } else if (a == "--start-at-first-waypoint") {
-      f->start_at_first_waypoint = true;
-    } else if (a == "--help" || a == "-h") {
-      *why = "";
-      return false;
-    } else if (a.rfind("--", 0) == 0) {
-      auto v = value();
-      if (!v) {
-        *why = absl::StrCat(a, " needs a value");
-        return false;
-      }
-      bool ok = true;
-      if (a == "--server") f->server = *v;
-      else if (a == "--tls-ca") f->tls_ca = *v;
-      else if (a == "--venue") f->venue = *v;
-      else if (a == "--concurrency") ok = absl::SimpleAtoi(*v, &f->concurrency) && f->concurrency > 0;
-      else if (a == "--batch-ms") ok = absl::SimpleAtoi(*v, &f->batch_ms) && f->batch_ms > 0;
-      else if (a == "--out") f->out = *v;
-      else if (a == "--smoothed-out") f->smoothed_out = *v;
-      else if (a == "--smoothing-lag") {
-        ok = absl::SimpleAtod(*v, &f->smoothing_lag_s) && std::isfinite(f->smoothing_lag_s) &&
-             f->smoothing_lag_s <= 60;
-      }
-      else if (a == "--latency-log") f->latency_log = *v;
-      else if (a == "--plot") {
-        f->plot_dir = *v;
-        ok = !v->empty();
-      }
-      else if (a == "--admin-token-file") f->admin_token_file = *v;
-      else if (a == "--device-id") {
-        f->device_id = *v;
-        ok = !v->empty() && v->size() <= 128;
-      }
-      else if (a == "--min-particles") ok = absl::SimpleAtoi(*v, &f->min_particles) && f->min_particles >= 0;
-      else if (a == "--max-particles") ok = absl::SimpleAtoi(*v, &f->max_particles) && f->max_particles >= 0;
-      else if (a == "--seed") ok = absl::SimpleAtoi(*v, &f->seed);
-      else if (a == "--duration") ok = absl::SimpleAtod(*v, &f->duration_s) && f->duration_s >= 0;
-      else if (a == "--ramp") ok = absl::SimpleAtod(*v, &f->ramp_s) && f->ramp_s >= 0 && f->ramp_s <= 3600;
-      else if (a == "--speed") {
-        if (*v == "max") f->speed = 0;
-        else if (*v == "realtime") f->speed = 1;
-        else ok = absl::SimpleAtod(*v, &f->speed) && f->speed > 0;
-      } else if (a == "--mode") {
-        if (*v == "full") f->mode = v1::TRACK_MODE_FULL;
-        else if (*v == "pdr_wifi") f->mode = v1::TRACK_MODE_PDR_WIFI;
-        else if (*v == "wifi_only") f->mode = v1::TRACK_MODE_WIFI_ONLY;
-        else if (*v == "pdr_only") f->mode = v1::TRACK_MODE_PDR_ONLY;
-        else ok = false;
-      } else {
-        *why = absl::StrCat("unknown flag ", a);
-        return false;
-      }
-      if (!ok) {
-        *why = absl::StrCat("bad value '", *v, "' for ", a);
-        return false;
-      }
-    } else {
-      f->traces.push_back(a);
-    }
-  }
-  const bool all_recordings = std::all_of(f->traces.begin(), f->traces.end(),
-                                          [](const std::string& t) { return xc::IsRecordingPath(t); });
-  if (f->traces.empty()) *why = "give at least one TRACE file";
-  else if (f->venue.empty() && !all_recordings)
-    *why = "--venue is required (it is optional only when every TRACE is an .xrec.gz recording)";
-  else if (!f->admin_token_file.empty() && f->plot_dir.empty())
-    *why = "--admin-token-file is only used with --plot";
-  return why->empty();
+
+
+// A text of 1 to `max` characters.
+CLI::Validator NonEmpty(size_t max = std::string::npos) {
+  return CLI::Validator(
+      [max](std::string& text) -> std::string {
+        if (text.empty()) return "must not be empty";
+        if (text.size() > max) {
+          return absl::StrCat("must be at most ", max, " characters, not ", text.size());
+        }
+        return "";
+      },
+      "");
 }
 
+// --speed: max (0 here: as fast as answered), realtime (1) or a factor > 0.
+CLI::Validator Speed() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        if (text == "max") {
+          text = "0";
+        } else if (text == "realtime") {
+          text = "1";
+        } else if (double v = 0; !CLI::detail::lexical_cast(text, v) || !(v > 0)) {
+          return "must be max, realtime or a factor > 0, not '" + text + "'";
+        }
+        return "";
+      },
+      "");
+}
+
+// --mode: the TrackMode's name, rewritten as its number (which is not accepted itself).
+CLI::Validator Mode() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        static const std::map<std::string, v1::TrackMode> kModes = {
+            {"full", v1::TRACK_MODE_FULL},
+            {"pdr_wifi", v1::TRACK_MODE_PDR_WIFI},
+            {"wifi_only", v1::TRACK_MODE_WIFI_ONLY},
+            {"pdr_only", v1::TRACK_MODE_PDR_ONLY}};
+        const auto it = kModes.find(text);
+        if (it == kModes.end()) {
+          return "must be full, pdr_wifi, wifi_only or pdr_only, not '" + text + "'";
+        }
+        text = absl::StrCat(static_cast<int>(it->second));
+        return "";
+      },
+      "");
+}
+
+// The flags and positionals of the command line (docs/tools.md "xins-replay"), into *f.
+void AddFlags(CLI::App& app, Flags* f) {
+  // The last of a repeated flag wins: scripts/eval.sh passes its own (--mode full ...) before
+  // the caller's.
+  app.add_option("--server", f->server, "xinsd's gRPC address (default 127.0.0.1:50051)")
+      ->type_name("HOST:PORT");
+  app.add_option("--tls-ca", f->tls_ca,
+                 "TLS, trusting this PEM certificate (xinsd's --tls-cert; default plain gRPC)")
+      ->type_name("FILE");
+  app.add_option("--venue", f->venue,
+                 "Venue; optional when every TRACE is an .xrec.gz recording (overrides theirs)")
+      ->type_name("ID");
+  app.add_option("--concurrency", f->concurrency, "Sessions at a time (workers; default 1)")
+      ->type_name("N")
+      ->transform(xins::client::WholeNumber())
+      ->check(xc::AtLeast(1));
+  app.add_option("--speed", f->speed,
+                 "Pace: max (no waiting; default), realtime, or FACTOR x real time")
+      ->option_text("max|realtime|FACTOR")
+      ->transform(Speed());
+  app.add_option("--batch-ms", f->batch_ms, "Trace time per batch, ms (default 200)")
+      ->type_name("MS")
+      ->transform(xins::client::WholeNumber())
+      ->check(xc::AtLeast(1));
+  app.add_option("--out", f->out,
+                 "Live estimates, a JSON line each (trace, t, floor, x, y, heading, "
+                 "uncertainty: 68% radius, m, ...)")
+      ->type_name("FILE.jsonl");
+  app.add_option("--smoothed-out", f->smoothed_out,
+                 "Each session's final smoothed trajectory (TrackSmoothed), as --out")
+      ->type_name("FILE.jsonl");
+  app.add_option("--smoothing-lag", f->smoothing_lag_s,
+                 "TrackOptions.smoothing_lag_s, s (default 0: the server's; < 0: none)")
+      ->type_name("S")
+      ->check(xins::client::Finite(-std::numeric_limits<double>::infinity(), 60));
+  app.add_option("--latency-log", f->latency_log,
+                 "A JSON line per answered batch: trace, batch_seq, sent_unix_ms, latency_ms")
+      ->type_name("FILE.jsonl");
+  app.add_option("--mode", f->mode, "Fusion mode of every session (default full)")
+      ->option_text("full|pdr_wifi|wifi_only|pdr_only")
+      ->transform(Mode());
+  app.add_option("--seed", f->seed, "Filter seed of every session (default 1)")
+      ->type_name("N")
+      ->transform(xins::client::WholeNumber(false));
+  app.add_option("--duration", f->duration_s,
+                 "Load test: loop over the traces, stop at S seconds (default 0: each once)")
+      ->type_name("S")
+      ->check(xc::AtLeast(0));
+  app.add_option("--ramp", f->ramp_s,
+                 "Start the workers evenly over the first S seconds (default 0: at once)")
+      ->type_name("S")
+      ->check(xins::client::Finite(0, 3600));
+  app.add_flag("--start-at-first-waypoint", f->start_at_first_waypoint,
+               "Start each session at its trace's first waypoint and floor, 1 m (for pdr_only)");
+  app.add_flag("--obey-scan-hints", f->obey_scan_hints,
+               "Send a scan only once the latest next_wifi_scan_delay_ms has passed");
+  app.add_option("--min-particles", f->min_particles,
+                 "Fewest particles (default 0: the server's; = --max-particles: fixed)")
+      ->type_name("N")
+      ->transform(xins::client::WholeNumber())
+      ->check(xc::AtLeast(0));
+  app.add_option("--max-particles", f->max_particles, "Most particles (default 0: the server's)")
+      ->type_name("N")
+      ->transform(xins::client::WholeNumber())
+      ->check(xc::AtLeast(0));
+  app.add_option("--plot", f->plot_dir,
+                 "An SVG per trace and floor touched, DIR/<trace>-<FLOOR>.svg: plan, track, truth")
+      ->type_name("DIR")
+      ->check(NonEmpty());
+  app.add_option("--admin-token-file", f->admin_token_file,
+                 "Admin token for --plot's floor plans (default: plots without plans)")
+      ->type_name("FILE");
+  app.add_option("--device-id", f->device_id,
+                 "Every session as this one phone (default: replay-<trace> each)")
+      ->type_name("ID")
+      ->check(NonEmpty(128));
+  app.add_option("TRACE", f->traces,
+                 "ILC 2.0 trace (.txt[.gz]) or xinsd recording (.xrec.gz); a session each")
+      ->required();
+}
+
+// Parses the command line into *f. Returns nullopt to go on, else the exit code (0 after the
+// help, 2 after a usage error; both printed).
+std::optional<int> ParseFlags(int argc, char** argv, Flags* f) {
+  xins::client::ToolApp app{
+      "Replays recorded traces through a live xinsd, a Track session each; scores the estimates "
+      "against the traces' waypoints.",
+      "xins-replay"};
+  app.footer(
+      "Progress goes to stderr; the metric (when the traces have waypoints) and a JSON summary "
+      "to stdout, the summary last.\nExit codes: 0 ok; 1 a session failed (e.g. an unreadable "
+      "TRACE); 2 usage, or an output, --plot DIR, --tls-ca or --admin-token-file that cannot be "
+      "used (nothing sent).");
+  AddFlags(app, f);
+  if (auto code = xc::ParseCommandLine(app, argc, argv)) return code;
+  const bool all_recordings =
+      std::all_of(f->traces.begin(), f->traces.end(),
+                  [](const std::string& t) { return xc::IsRecordingPath(t); });
+  if (f->venue.empty() && !all_recordings) {
+    return xc::UsageError(
+        app, "--venue is required (it is optional only when every TRACE is an .xrec.gz recording)");
+  }
+  if (!f->admin_token_file.empty() && f->plot_dir.empty()) {
+    return xc::UsageError(app, "--admin-token-file is only used with --plot");
+  }
+  return std::nullopt;
+}
 
 // The latency histogram on stderr: counts per bucket (upper bounds in ms) with a bar.
 void PrintLatencyHistogram(const std::vector<double>& ms) {
@@ -892,15 +945,7 @@ int PrintSummary(const RunState& run, bool plotting) {
 
 int main(int argc, char** argv) {
   Flags flags;
-  std::string why;
-  if (!ParseFlags(argc, argv, &flags, &why)) {
-    if (why.empty()) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    std::fprintf(stderr, "xins-replay: %s\n%s", why.c_str(), kUsage);
-    return 2;
-  }
+  if (auto code = ParseFlags(argc, argv, &flags)) return *code;
   Output out(flags.out), smoothed_out(flags.smoothed_out), latency_log(flags.latency_log);
   for (const Output* o : {&out, &smoothed_out, &latency_log}) {
     if (!o->ok()) {

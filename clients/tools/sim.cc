@@ -23,11 +23,11 @@
 
 #include <cerrno>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <string>
-#include <vector>
 
+#include "absl/strings/numbers.h"
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/sim/ilc_export.h"
 #include "xins/sim/motion.h"
@@ -36,23 +36,6 @@
 
 namespace {
 
-constexpr char kUsage[] =
-    "usage: xins-sim venue OUTDIR\n"
-    "       xins-sim walk [--seed N] [--placement hand|swing|pocket] "
-    "[--direction cw|ccw]\n"
-    "                     [--laps K] [--stairs] [--step-length M] [--cadence "
-    "HZ]\n"
-    "                     [--device-seed N] --out TRACE.txt[.gz] [--truth "
-    "TRUTH.jsonl]\n"
-    "       xins-sim walk --static-sets N [--hold S] [--seed N] [--device-seed "
-    "N]\n"
-    "                     --out TRACE.txt[.gz] [--truth TRUTH.jsonl]\n";
-
-int Usage(const std::string& why = "") {
-  if (!why.empty()) std::fprintf(stderr, "xins-sim: %s\n", why.c_str());
-  std::fputs(kUsage, stderr);
-  return 2;
-}
 
 bool MakeDir(const std::string& path) {
   if (::mkdir(path.c_str(), 0755) == 0 || errno == EEXIST) return true;
@@ -72,10 +55,8 @@ bool WriteFile(const std::string& path, const std::string& text) {
   return std::fclose(f) == 0 && ok;
 }
 
-int RunVenue(const std::vector<std::string>& args) {
-  if (args.size() != 1) return Usage("venue takes OUTDIR");
+int RunVenue(const std::string& out) {
   const xins::sim::Venue venue = xins::sim::MakeRectangleVenue();
-  const std::string out = args[0];
   if (!MakeDir(out)) return 1;
   for (size_t f = 0; f < venue.floors.size(); ++f) {
     const std::string dir = out + "/" + venue.floors[f].name;
@@ -96,77 +77,73 @@ int RunVenue(const std::vector<std::string>& args) {
   return 0;
 }
 
-bool ParseU64(const std::string& s, uint64_t* v) {
-  char* end = nullptr;
-  errno = 0;
-  *v = std::strtoull(s.c_str(), &end, 10);
-  return errno == 0 && end != s.c_str() && *end == '\0';
-}
-bool ParseD(const std::string& s, double* v) {
-  char* end = nullptr;
-  *v = std::strtod(s.c_str(), &end);
-  return end != s.c_str() && *end == '\0';
-}
-
-int Walk(const std::vector<std::string>& args) {
+// The walk subcommand's flags.
+struct WalkFlags {
   xins::sim::WalkOptions walk;
-  xins::sim::StaticSetOptions sets;
   uint64_t seed = 1, device_seed = 0;
-  bool have_device_seed = false;
+  std::string placement = xins::sim::PlacementName(walk.placement);
+  std::string direction = xins::sim::DirectionName(walk.direction);
   int static_sets = 0;
   double hold = 8.0;
   std::string out, truth_path;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto value = [&](std::string* v) {
-      if (i + 1 >= args.size()) return false;
-      *v = args[++i];
-      return true;
-    };
-    std::string v;
-    double d = 0;
-    uint64_t u = 0;
-    if (a == "--stairs") {
-      walk.stairs = true;
-    } else if (!value(&v)) {
-      return Usage("unknown flag or missing value: " + a);
-    } else if (a == "--seed") {
-      if (!ParseU64(v, &seed)) return Usage("--seed needs an integer");
-    } else if (a == "--device-seed") {
-      if (!ParseU64(v, &device_seed))
-        return Usage("--device-seed needs an integer");
-      have_device_seed = true;
-    } else if (a == "--placement") {
-      if (!xins::sim::ParsePlacement(v, &walk.placement))
-        return Usage("bad --placement " + v);
-    } else if (a == "--direction") {
-      if (!xins::sim::ParseDirection(v, &walk.direction))
-        return Usage("bad --direction " + v);
-    } else if (a == "--laps") {
-      if (!ParseU64(v, &u)) return Usage("--laps needs an integer");
-      walk.laps = static_cast<int>(u);
-    } else if (a == "--step-length") {
-      if (!ParseD(v, &walk.step_length_m))
-        return Usage("--step-length needs metres");
-    } else if (a == "--cadence") {
-      if (!ParseD(v, &walk.cadence_hz)) return Usage("--cadence needs Hz");
-    } else if (a == "--static-sets") {
-      if (!ParseU64(v, &u) || u < 1)
-        return Usage("--static-sets needs an integer >= 1");
-      static_sets = static_cast<int>(u);
-    } else if (a == "--hold") {
-      if (!ParseD(v, &d) || d <= 0) return Usage("--hold needs seconds > 0");
-      hold = d;
-    } else if (a == "--out") {
-      out = v;
-    } else if (a == "--truth") {
-      truth_path = v;
-    } else {
-      return Usage("unknown flag " + a);
-    }
-  }
-  if (out.empty()) return Usage("--out is required");
-  if (!have_device_seed) device_seed = seed;
+  const CLI::Option* device_seed_flag = nullptr;  // given or not
+};
+
+// Declares `walk` and its flags, read into *f.
+CLI::App* AddWalkCommand(CLI::App& app, WalkFlags* f) {
+  CLI::App* walk = app.add_subcommand(
+      "walk", "One simulated walk, or a calibration recording, as an ILC 2.0 trace.");
+  walk->footer(
+      "A walk: --laps rounds of the 5.35 m x 13.35 m block (XINS \"Evaluation of Localization\"),\n"
+      "then with --stairs up the stairs and one lap on F2. With --static-sets N instead: the\n"
+      "phone put down in N random orientations, held S..S+4 s each (--hold S), with motion in\n"
+      "between; --static-sets 1 --hold 9600 is a 160-minute static recording (xins-calib allan).\n"
+      "Prints one JSON line (out, samples, wifi_scans, waypoints, duration_s).");
+  walk->add_option("--seed", f->seed, "Walker, sensor noise and device seed")
+      ->transform(xins::client::WholeNumber(false))
+      ->capture_default_str();
+  walk->add_option("--device-seed", f->device_seed,
+                   "Seed of the device errors, accelerometer bias etc. (default: --seed)")
+      ->transform(xins::client::WholeNumber(false));
+  f->device_seed_flag = walk->get_option("--device-seed");
+  walk->add_option("--placement", f->placement, "Where the phone is carried")
+      ->check(CLI::IsMember({"hand", "swing", "pocket"}))
+      ->capture_default_str();
+  walk->add_option("--direction", f->direction, "Round the block clockwise or counterclockwise")
+      ->check(CLI::IsMember({"cw", "ccw"}))
+      ->capture_default_str();
+  walk->add_option("--laps", f->walk.laps, "Laps of the block, 0 to 1000 (0: only with --stairs)")
+      ->transform(xins::client::WholeNumber(true))
+      ->capture_default_str();
+  walk->add_flag("--stairs", f->walk.stairs, "After the laps, up the stairs and one lap on F2");
+  walk->add_option("--step-length", f->walk.step_length_m,
+                   "Step length, m, 0.2 to 1.5 (default 0: drawn in [0.55, 0.75])");
+  walk->add_option("--cadence", f->walk.cadence_hz,
+                   "Steps per second, Hz, 0.5 to 3.5 (default 0: drawn in [1.6, 2.1])");
+  walk->add_option("--static-sets", f->static_sets,
+                   "A calibration recording of N static sets instead of a walk")
+      ->transform(xins::client::WholeNumber(true))
+      ->check(xins::client::AtLeast(1));
+  walk->add_option("--hold", f->hold,
+                   "With --static-sets: hold each set S to S+4 s (S alone from 100 s), s")
+      ->check(xins::client::GreaterThan(0))
+      ->capture_default_str();
+  walk->add_option("--out", f->out, "The ILC 2.0 trace to write (.txt or .txt.gz)")->required();
+  walk->add_option("--truth", f->truth_path, "Also write the truth as JSON lines here");
+  return walk;
+}
+
+// Simulates what the walk flags ask for and writes it; the exit code (2: an option out of range,
+// as WalkOptions / StaticSetOptions::IsValid say).
+int Walk(const WalkFlags& f, const CLI::App& command) {
+  xins::sim::WalkOptions walk = f.walk;
+  xins::sim::StaticSetOptions sets;
+  const uint64_t seed = f.seed;
+  const std::string& out = f.out;
+  const std::string& truth_path = f.truth_path;
+  xins::sim::ParsePlacement(f.placement, &walk.placement);  // checked by the flag
+  xins::sim::ParseDirection(f.direction, &walk.direction);
+  const uint64_t device_seed = f.device_seed_flag->count() > 0 ? f.device_seed : seed;
   const xins::sim::DeviceErrors device = xins::sim::RandomDevice(device_seed);
   xins::sim::SensorOptions sensors;
   sensors.seed = seed;
@@ -174,12 +151,12 @@ int Walk(const std::vector<std::string>& args) {
 
   xins::sim::SimRecording rec;
   std::string truth_text;
-  if (static_sets > 0) {
+  if (f.static_sets > 0) {
     sets.seed = seed;
-    sets.num_sets = static_sets;
-    sets.hold_min_s = hold;
-    sets.hold_max_s = hold < 100 ? hold + 4.0 : hold;
-    if (!sets.IsValid(&why)) return Usage(why);
+    sets.num_sets = f.static_sets;
+    sets.hold_min_s = f.hold;
+    sets.hold_max_s = f.hold < 100 ? f.hold + 4.0 : f.hold;
+    if (!sets.IsValid(&why)) return xins::client::UsageError(command, why);
     const xins::sim::StaticSetTruth truth = xins::sim::SimulateStaticSets(sets);
     rec =
         xins::sim::SimulateSensors(nullptr, truth.samples, {}, device, sensors);
@@ -188,7 +165,7 @@ int Walk(const std::vector<std::string>& args) {
       truth_text = xins::sim::StaticTruthJsonl(truth, device, sensors);
   } else {
     walk.seed = seed;
-    if (!walk.IsValid(&why)) return Usage(why);
+    if (!walk.IsValid(&why)) return xins::client::UsageError(command, why);
     const xins::sim::Venue venue = xins::sim::MakeRectangleVenue();
     const xins::sim::WalkTruth truth = xins::sim::SimulateWalk(venue, walk);
     rec = xins::sim::SimulateSensors(&venue, truth.samples, truth.waypoints,
@@ -215,14 +192,22 @@ int Walk(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) return Usage();
-  const std::string cmd = argv[1];
-  std::vector<std::string> args(argv + 2, argv + argc);
-  if (cmd == "venue") return RunVenue(args);
-  if (cmd == "walk") return Walk(args);
-  if (cmd == "-h" || cmd == "--help") {
-    std::fputs(kUsage, stdout);
-    return 0;
-  }
-  return Usage("unknown command " + cmd);
+  xins::client::ToolApp app{"The synthetic venue and walker (xins/sim), written as ILC 2.0 files.", "xins-sim"};
+  app.require_subcommand(1);
+
+  std::string venue_dir;
+  CLI::App* venue =
+      app.add_subcommand("venue", "Write the simulated venue as ILC 2.0 floors; one JSON line.");
+  venue->footer(
+      "OUTDIR/FLOOR/geojson_map.json and floor_info.json for F1 and F2 (the layout xins-survey\n"
+      "import-ilc reads), OUTDIR/FLOOR/traces/, and OUTDIR/FLOOR/wifi_aps.json (the simulated\n"
+      "APs; an extra).");
+  venue->add_option("OUTDIR", venue_dir, "The directory to write (made if missing)")->required();
+
+  WalkFlags walk_flags;
+  CLI::App* walk = AddWalkCommand(app, &walk_flags);
+
+  if (auto code = xins::client::ParseCommandLine(app, argc, argv)) return *code;
+  if (venue->parsed()) return RunVenue(venue_dir);
+  return Walk(walk_flags, *walk);
 }

@@ -23,13 +23,13 @@
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <optional>
 #include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/numbers.h"
+#include "xins/client/cli.h"
 #include "xins/client/sim_experiment.h"
 #include "xins/client/svg_plot.h"
 
@@ -38,22 +38,6 @@ namespace {
 namespace xc = xins::client;
 namespace xs = xins::sim;
 
-constexpr char kUsage[] =
-    "usage: xins-sim-experiment [--out DIR] [--seed N] [--laps K] [--filter-seed N]\n"
-    "                           [--runs hand-cw,hand-ccw,swing-cw,swing-ccw,pocket-cw,"
-    "pocket-ccw]\n"
-    "                           [--filter NAME=VALUE,...]  (ParticleFilterOptions: "
-    "initial_scale_sigma,\n"
-    "                           sigma_scale, sigma_length_frac, sigma_heading_rad, "
-    "sigma_offset_rad,\n"
-    "                           vem_kappa, max_particles, min_particles, "
-    "mode_if_mean_unwalkable)\n";
-
-int Usage(const std::string& why = "") {
-  if (!why.empty()) std::fprintf(stderr, "xins-sim-experiment: %s\n", why.c_str());
-  std::fputs(kUsage, stderr);
-  return 2;
-}
 
 std::vector<std::string> Split(const std::string& s) {
   std::vector<std::string> out;
@@ -146,82 +130,127 @@ bool WritePlot(const std::string& path, const xc::SimExperimentVenue& venue,
 struct Flags {
   std::string out_dir;
   xc::SimRunOptions base;
-  std::vector<std::string> runs = {"hand-cw",  "hand-ccw",  "swing-cw",
-                                   "swing-ccw", "pocket-cw", "pocket-ccw"};
+  std::vector<std::string> filter;  // each --filter, in order
+  std::string runs = "hand-cw,hand-ccw,swing-cw,swing-ccw,pocket-cw,pocket-ccw";
 };
 
-// Applies --filter NAME=VALUE[,...] to f; an exit code if the value is bad.
-std::optional<int> ParseFilterFlag(const std::string& v, xins::engine::ParticleFilterOptions* f) {
-  // Ablations: NAME=VALUE[,NAME=VALUE...] of ParticleFilterOptions.
+using FilterOptions = xins::engine::ParticleFilterOptions;
+
+// What --filter NAME=VALUE can set: ablations of ParticleFilterOptions.
+struct FilterOption {
+  const char* name;
+  void (*set)(double value, FilterOptions* f);
+};
+const FilterOption kFilterOptions[] = {
+    {"initial_scale_sigma", [](double x, FilterOptions* f) { f->initial_scale_sigma = x; }},
+    {"sigma_scale", [](double x, FilterOptions* f) { f->sigma_scale = x; }},
+    {"sigma_length_frac", [](double x, FilterOptions* f) { f->sigma_length_frac = x; }},
+    {"sigma_heading_rad", [](double x, FilterOptions* f) { f->sigma_heading_rad = x; }},
+    {"sigma_offset_rad", [](double x, FilterOptions* f) { f->sigma_offset_rad = x; }},
+    {"vem_kappa", [](double x, FilterOptions* f) { f->vem_kappa = x; }},
+    {"max_particles", [](double x, FilterOptions* f) { f->max_particles = static_cast<int>(x); }},
+    {"min_particles", [](double x, FilterOptions* f) { f->min_particles = static_cast<int>(x); }},
+    {"mode_if_mean_unwalkable",
+     [](double x, FilterOptions* f) { f->mode_if_mean_unwalkable = x != 0; }},
+};
+
+// Applies one --filter NAME=VALUE[,NAME=VALUE...] to *f; why it cannot, or "".
+std::string ApplyFilter(const std::string& v, FilterOptions* f) {
   for (const std::string& kv : Split(v)) {
     const size_t eq = kv.find('=');
-    if (eq == std::string::npos) return Usage("--filter needs NAME=VALUE");
+    if (eq == std::string::npos) return "needs NAME=VALUE, not " + kv;
     const std::string k = kv.substr(0, eq);
     double x = 0;
-    if (!absl::SimpleAtod(kv.substr(eq + 1), &x)) {
-      return Usage("--filter " + kv + ": the value must be a number");
+    if (!absl::SimpleAtod(kv.substr(eq + 1), &x)) return kv + ": the value must be a number";
+    const FilterOption* option = nullptr;
+    for (const FilterOption& o : kFilterOptions) {
+      if (k == o.name) option = &o;
     }
-    if (k == "initial_scale_sigma") f->initial_scale_sigma = x;
-    else if (k == "sigma_scale") f->sigma_scale = x;
-    else if (k == "sigma_length_frac") f->sigma_length_frac = x;
-    else if (k == "sigma_heading_rad") f->sigma_heading_rad = x;
-    else if (k == "sigma_offset_rad") f->sigma_offset_rad = x;
-    else if (k == "vem_kappa") f->vem_kappa = x;
-    else if (k == "max_particles") f->max_particles = static_cast<int>(x);
-    else if (k == "min_particles") f->min_particles = static_cast<int>(x);
-    else if (k == "mode_if_mean_unwalkable") f->mode_if_mean_unwalkable = x != 0;
-    else return Usage("unknown filter option " + k);
+    if (option == nullptr) return "unknown filter option " + k;
+    option->set(x, f);
   }
-  return std::nullopt;
+  return "";
 }
 
-// Parses argv into flags; an exit code if the program should stop (--help, bad usage).
-std::optional<int> ParseFlags(int argc, char** argv, Flags* flags) {
+// The help's footer: what --runs and --filter take.
+std::string Footer() {
+  std::string names = "  ";
+  size_t column = names.size();
+  for (const FilterOption& o : kFilterOptions) {
+    const size_t n = std::strlen(o.name);
+    if (column > 2) {
+      const bool wrap = column + 2 + n > 92;
+      names += wrap ? ",\n  " : ", ";
+      column = wrap ? 2 : column + 2;
+    }
+    names += o.name;
+    column += n;
+  }
+  return "A run is PLACEMENT-DIRECTION: hand, swing or pocket; cw or ccw (e.g. swing-ccw).\n"
+         "--filter NAME=VALUE sets one of the filter's options (engine::ParticleFilterOptions;\n"
+         "mode_if_mean_unwalkable: 0 or 1), each NAME one of:\n" +
+         names + "\n";
+}
+
+// The run named PLACEMENT-DIRECTION into *o; false when the name is not one.
+bool ParseRun(const std::string& name, xc::SimRunOptions* o) {
+  const size_t dash = name.find('-');
+  return dash != std::string::npos && xs::ParsePlacement(name.substr(0, dash), &o->placement) &&
+         xs::ParseDirection(name.substr(dash + 1), &o->direction);
+}
+
+// Declares the flags, read into *flags.
+void AddFlags(CLI::App& app, Flags* flags) {
   xc::SimRunOptions& base = flags->base;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    if (i + 1 >= argc) return Usage("missing value for " + a);
-    const std::string v = argv[++i];
-    if (a == "--out") {
-      flags->out_dir = v;
-    } else if (a == "--seed") {
-      if (!absl::SimpleAtoi(v, &base.seed)) return Usage("--seed must be a number >= 0");
-    } else if (a == "--filter-seed") {
-      if (!absl::SimpleAtoi(v, &base.filter_seed)) {
-        return Usage("--filter-seed must be a number >= 0");
-      }
-    } else if (a == "--laps") {
-      if (!absl::SimpleAtoi(v, &base.laps) || base.laps < 1 || base.laps > 20) {
-        return Usage("--laps must be in [1, 20]");
-      }
-    } else if (a == "--filter") {
-      if (const std::optional<int> rc = ParseFilterFlag(v, &base.filter)) return rc;
-    } else if (a == "--runs") {
-      flags->runs = Split(v);
-    } else {
-      return Usage("unknown flag " + a);
-    }
-  }
-  return std::nullopt;
+  app.footer(Footer());
+  app.add_option("--out", flags->out_dir,
+                 "Write DIR/results.json and per run DIR/RUN.tracks.json and DIR/RUN.svg")
+      ->type_name("DIR");
+  app.add_option("--seed", base.seed, "Walk, device and sensor seed (xins-sim walk --seed)")
+      ->transform(xins::client::WholeNumber(false))
+      ->capture_default_str();
+  app.add_option("--laps", base.laps, "Laps of the block per walk")
+      ->transform(xins::client::WholeNumber(true))
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  app.add_option("--filter-seed", base.filter_seed, "The particle filter's seed")
+      ->transform(xins::client::WholeNumber(false))
+      ->capture_default_str();
+  app.add_option("--runs", flags->runs, "The runs, comma-separated, in order (see below)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            xc::SimRunOptions o;
+            for (const std::string& name : Split(text)) {
+              if (!ParseRun(name, &o)) {
+                return "bad run " + name + " (placement-direction, e.g. swing-ccw)";
+              }
+            }
+            return "";
+          },
+          ""))
+      ->capture_default_str();
+  app.add_option("--filter", flags->filter,
+                 "Filter ablations NAME=VALUE[,...], may be repeated (see below)")
+      ->type_name("NAME=VALUE")
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+      ->allow_extra_args(false)
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            FilterOptions scratch;
+            return ApplyFilter(text, &scratch);
+          },
+          ""));
 }
 
-// Turns each run name into its options (all checked before any runs); an exit code if one is bad.
-std::optional<int> PlanRuns(const Flags& flags,
-                            std::vector<std::pair<std::string, xc::SimRunOptions>>* planned) {
-  for (const std::string& name : flags.runs) {
-    const size_t dash = name.find('-');
+// Turns each run name into its options (the flags are checked).
+std::vector<std::pair<std::string, xc::SimRunOptions>> PlanRuns(const Flags& flags) {
+  std::vector<std::pair<std::string, xc::SimRunOptions>> planned;
+  for (const std::string& name : Split(flags.runs)) {
     xc::SimRunOptions o = flags.base;
-    if (dash == std::string::npos || !xs::ParsePlacement(name.substr(0, dash), &o.placement) ||
-        !xs::ParseDirection(name.substr(dash + 1), &o.direction)) {
-      return Usage("bad run " + name + " (placement-direction, e.g. swing-ccw)");
-    }
-    planned->emplace_back(name, o);
+    ParseRun(name, &o);
+    planned.emplace_back(name, o);
   }
-  return std::nullopt;
+  return planned;
 }
 
 // Prints the results table's header line.
@@ -299,12 +328,17 @@ bool WriteRunFiles(const std::string& out_dir, const std::string& name,
 }  // namespace
 
 int main(int argc, char** argv) {
+  xins::client::ToolApp app{
+      "The paper's localisation experiment in simulation (XINS Fig. 8), in-process: one "
+      "table row per run.",
+      "xins-sim-experiment"};
   Flags flags;
-  if (const std::optional<int> rc = ParseFlags(argc, argv, &flags)) return *rc;
+  AddFlags(app, &flags);
+  if (auto code = xc::ParseCommandLine(app, argc, argv)) return *code;
+  for (const std::string& f : flags.filter) ApplyFilter(f, &flags.base.filter);  // checked
   const std::string& out_dir = flags.out_dir;
   const xc::SimRunOptions& base = flags.base;
-  std::vector<std::pair<std::string, xc::SimRunOptions>> planned;
-  if (const std::optional<int> rc = PlanRuns(flags, &planned)) return *rc;
+  const std::vector<std::pair<std::string, xc::SimRunOptions>> planned = PlanRuns(flags);
   if (!out_dir.empty() && ::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
     std::fprintf(stderr, "xins-sim-experiment: mkdir %s: %s\n", out_dir.c_str(),
                  std::strerror(errno));

@@ -4,7 +4,8 @@
 //
 // Every command is one step (one MapAdmin call, or one UploadSurvey stream) made by
 // xins::client::MapAdminClient (clients/include/xins/client/map_admin.h); import-ilc is those
-// same steps in a row. See kUsage for the commands.
+// same steps in a row. `xins-survey --help` lists the commands (declared at the end of this
+// file).
 //
 // import-ilc DIR: DIR is laid out as the ILC 2.0 sample data: FLOOR/geojson_map.json,
 // FLOOR/floor_info.json ({"map_info": {"width": W, "height": H}}, meters) and
@@ -24,12 +25,10 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
-#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -40,6 +39,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "xins/client/channel.h"
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/map_admin.h"
 #include "xins/client/survey.h"
@@ -49,24 +49,6 @@ namespace {
 namespace fs = std::filesystem;
 namespace v1 = xins::v1;
 using xins::client::MapAdminClient;
-
-constexpr char kUsage[] =
-    "usage: xins-survey [--server HOST:PORT] [--token-file FILE] [--tls-ca FILE] COMMAND ...\n"
-    "  import-ilc --venue ID [--name NAME] [--split split.tsv --role ROLE] [--no-publish]\n"
-    "             [--interpolate steps|time] DIR\n"
-    "  create-venue ID NAME [DESCRIPTION]\n"
-    "  upload-floor --venue ID (FLOOR_DIR | --name F --geojson FILE [--width W --height H])\n"
-    "               [--ordinal N]\n"
-    "  upload-survey --venue ID [--source S] [--device-model M] FILE.jsonl\n"
-    "  publish ID [NOTE]\n"
-    "  list | get ID | versions ID | delete ID [--force]\n"
-    "  list-floors ID [--version N]\n"
-    "  list-landmarks ID [--floor F] [--version N]\n"
-    "  put-landmark --venue ID FILE.json | delete-landmark ID LANDMARK_ID\n"
-    "defaults: --server 127.0.0.1:50051 --token-file var/admin-token\n"
-    "FLOOR_DIR holds geojson_map.json and floor_info.json (as in ILC 2.0); FILE.jsonl holds one\n"
-    "xins.v1.Fingerprint per line and FILE.json one xins.v1.Landmark, in protobuf's JSON mapping.\n"
-    "Prints JSON lines; exit 0 ok, 1 the call failed, 2 usage or a bad local file.\n";
 
 // ---- output ------------------------------------------------------------------------------
 
@@ -81,12 +63,6 @@ void PrintJson(const google::protobuf::Message& m) {
 void PrintFloor(v1::Floor floor) {
   floor.clear_geojson();
   PrintJson(floor);
-}
-
-int Usage(const std::string& why) {
-  if (!why.empty()) std::fprintf(stderr, "xins-survey: %s\n", why.c_str());
-  std::fputs(kUsage, stderr);
-  return 2;
 }
 
 int BadInput(const absl::Status& st) {
@@ -123,48 +99,37 @@ int Fail(const std::string& what, const grpc::Status& st) {
 
 // ---- command line ------------------------------------------------------------------------
 
-// Flags that take a value, and flags that do not.
-const std::set<std::string> kValueFlags = {
-    "--server", "--token-file", "--tls-ca", "--venue",  "--name",   "--split",  "--role",
-    "--interpolate", "--geojson", "--width", "--height", "--ordinal", "--source",
-    "--device-model", "--floor", "--version"};
-const std::set<std::string> kBoolFlags = {"--no-publish", "--force"};
-
+// The command line, parsed (declared by the Declare* functions below). Only one command runs,
+// so the commands share the fields of the positionals and flags they have in common.
 struct Args {
+  // The global flags.
   std::string server = "127.0.0.1:50051";
   std::string token_file = "var/admin-token";
   std::string tls_ca;  // empty: plain gRPC
-  std::string command;
-  std::vector<std::string> positional;  // after the command
-  std::map<std::string, std::string> flags;
 
-  bool Has(const std::string& f) const { return flags.count(f) > 0; }
-  std::string Get(const std::string& f, const std::string& fallback = "") const {
-    auto it = flags.find(f);
-    return it == flags.end() ? fallback : it->second;
-  }
+  // Positionals.
+  std::string id;                        // ID: a venue
+  std::string name;                      // create-venue's NAME
+  std::string text;                      // create-venue's DESCRIPTION, publish's NOTE
+  std::string landmark_id;               // delete-landmark's LANDMARK_ID
+  std::string path;                      // DIR, FILE.jsonl or FILE.json
+  std::optional<std::string> floor_dir;  // upload-floor's FLOOR_DIR
+
+  // The commands' flags.
+  std::string venue;                        // --venue
+  std::optional<std::string> name_flag;     // --name
+  std::optional<std::string> split, role;   // import-ilc --split, --role
+  bool no_publish = false;                  // import-ilc --no-publish
+  std::string interpolate = "steps";        // import-ilc --interpolate
+  std::optional<std::string> geojson;       // upload-floor --geojson
+  std::optional<double> width_m, height_m;  // upload-floor --width, --height
+  std::optional<int32_t> ordinal;           // upload-floor --ordinal
+  std::optional<std::string> source;        // upload-survey --source
+  std::string device_model;                 // upload-survey --device-model
+  bool force = false;                       // delete --force
+  std::string floor;                        // list-landmarks --floor
+  int64_t version = 0;                      // list-floors, list-landmarks --version
 };
-
-struct Command {
-  const char* name;
-  size_t min_args, max_args;          // positional arguments after the command
-  std::set<std::string> flags;        // allowed besides --server and --token-file
-  int (*run)(const Args&);
-};
-
-std::optional<double> ParseDouble(const std::string& s) {
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0') return std::nullopt;
-  return v;
-}
-
-std::optional<int64_t> ParseInt(const std::string& s) {
-  char* end = nullptr;
-  const long long v = std::strtoll(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0') return std::nullopt;
-  return v;
-}
 
 // The admin client, or nullopt (after printing why) when the token cannot be read.
 std::optional<MapAdminClient> Connect(const Args& a) {
@@ -184,61 +149,72 @@ std::optional<MapAdminClient> Connect(const Args& a) {
 }
 
 // ---- single steps ------------------------------------------------------------------------
+// Each takes its subcommand (to report a usage error found after parsing) and the Args.
 
-int CreateVenue(const Args& a) {
+int CreateVenue(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::Venue venue;
-  grpc::Status st = admin->CreateVenue(a.positional[0], a.positional[1],
-                                       a.positional.size() > 2 ? a.positional[2] : "", &venue);
-  if (!st.ok()) return Fail("create venue " + a.positional[0], st);
+  grpc::Status st = admin->CreateVenue(a.id, a.name, a.text, &venue);
+  if (!st.ok()) return Fail("create venue " + a.id, st);
   PrintJson(venue);
   return 0;
 }
 
-int UploadFloor(const Args& a) {
-  if (!a.Has("--venue")) return Usage("upload-floor needs --venue");
+// upload-floor's floor, from FLOOR_DIR or the flags; nullopt after printing why not (*rc: 2).
+std::optional<v1::Floor> FloorToUpload(const CLI::App& cmd, const Args& a, int* rc) {
+  *rc = 2;
   v1::Floor floor;
-  if (!a.positional.empty()) {
-    if (a.Has("--geojson") || a.Has("--width") || a.Has("--height")) {
-      return Usage("upload-floor: FLOOR_DIR or --geojson/--width/--height, not both");
+  if (a.floor_dir) {
+    if (a.geojson || a.width_m || a.height_m) {
+      xins::client::UsageError(cmd, "FLOOR_DIR or --geojson/--width/--height, not both");
+      return std::nullopt;
     }
-    auto f = xins::client::FloorFromIlcDir(a.positional[0], a.Get("--venue"), a.Get("--name"));
-    if (!f.ok()) return BadInput(f.status());
+    auto f = xins::client::FloorFromIlcDir(*a.floor_dir, a.venue, a.name_flag.value_or(""));
+    if (!f.ok()) {
+      BadInput(f.status());
+      return std::nullopt;
+    }
     floor = *std::move(f);
   } else {
-    if (!a.Has("--name") || !a.Has("--geojson")) {
-      return Usage("upload-floor needs FLOOR_DIR, or --name and --geojson");
+    if (!a.name_flag || !a.geojson) {
+      xins::client::UsageError(cmd, "needs FLOOR_DIR, or --name and --geojson");
+      return std::nullopt;
     }
-    if (a.Has("--width") != a.Has("--height")) {
-      return Usage("upload-floor: --width and --height go together");
+    if (a.width_m.has_value() != a.height_m.has_value()) {
+      xins::client::UsageError(cmd, "--width and --height go together");
+      return std::nullopt;
     }
-    floor.set_venue_id(a.Get("--venue"));
-    floor.set_name(a.Get("--name"));
-    std::ifstream in(a.Get("--geojson"), std::ios::binary);
-    if (!in) return BadInput(absl::InvalidArgumentError("cannot read " + a.Get("--geojson")));
+    floor.set_venue_id(a.venue);
+    floor.set_name(*a.name_flag);
+    std::ifstream in(*a.geojson, std::ios::binary);
+    if (!in) {
+      BadInput(absl::InvalidArgumentError("cannot read " + *a.geojson));
+      return std::nullopt;
+    }
     std::stringstream ss;
     ss << in.rdbuf();
     floor.set_geojson(ss.str());
-    if (a.Has("--width")) {
-      auto w = ParseDouble(a.Get("--width")), h = ParseDouble(a.Get("--height"));
-      if (!w || !h) return Usage("upload-floor: --width and --height are meters");
-      floor.mutable_extent()->set_width_m(*w);
-      floor.mutable_extent()->set_height_m(*h);
+    if (a.width_m) {
+      floor.mutable_extent()->set_width_m(*a.width_m);
+      floor.mutable_extent()->set_height_m(*a.height_m);
     }
   }
-  if (a.Has("--ordinal")) {
-    auto n = ParseInt(a.Get("--ordinal"));
-    if (!n) return Usage("upload-floor: --ordinal is an integer (B1 = -1, F1 = 0, ...)");
-    floor.mutable_ordinal()->set_value(static_cast<int32_t>(*n));
-  }
+  if (a.ordinal) floor.mutable_ordinal()->set_value(*a.ordinal);
+  return floor;
+}
+
+int UploadFloor(const CLI::App& cmd, const Args& a) {
+  int rc = 0;
+  std::optional<v1::Floor> floor = FloorToUpload(cmd, a, &rc);
+  if (!floor) return rc;
   auto admin = Connect(a);
   if (!admin) return 2;
-  Progress(absl::StrCat("uploading floor ", floor.name(), " (", floor.geojson().size(),
+  Progress(absl::StrCat("uploading floor ", floor->name(), " (", floor->geojson().size(),
                         " bytes of GeoJSON)..."));
   v1::Floor out;
-  grpc::Status st = admin->PutFloor(floor, &out);
-  if (!st.ok()) return Fail("upload floor " + floor.name(), st);
+  grpc::Status st = admin->PutFloor(*floor, &out);
+  if (!st.ok()) return Fail("upload floor " + floor->name(), st);
   Progress(absl::StrCat("floor ", out.name(), ": ", out.wall_segments(), " wall segments, ",
                         static_cast<int64_t>(out.walkable_area_m2()), " m2 walkable"),
            true);
@@ -246,18 +222,17 @@ int UploadFloor(const Args& a) {
   return 0;
 }
 
-int UploadSurvey(const Args& a) {
-  if (!a.Has("--venue")) return Usage("upload-survey needs --venue");
-  const std::string& file = a.positional[0];
+int UploadSurvey(const CLI::App&, const Args& a) {
+  const std::string& file = a.path;
   auto fps = xins::client::ReadFingerprintsJsonl(file);
   if (!fps.ok()) return BadInput(fps.status());
   if (fps->empty()) return BadInput(absl::InvalidArgumentError("no fingerprints in " + file));
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::SurveyHeader header;
-  header.set_venue_id(a.Get("--venue"));
-  header.set_source(a.Get("--source", fs::path(file).filename().string()));
-  header.set_device_model(a.Get("--device-model"));
+  header.set_venue_id(a.venue);
+  header.set_source(a.source.value_or(fs::path(file).filename().string()));
+  header.set_device_model(a.device_model);
   v1::UploadSurveyResponse resp;
   Progress(absl::StrCat("survey ", Bar(0, fps->size()), " 0/", fps->size(), " fingerprints"));
   grpc::Status st = admin->UploadSurvey(header, *fps,
@@ -275,20 +250,19 @@ int UploadSurvey(const Args& a) {
   return 0;
 }
 
-int Publish(const Args& a) {
+int Publish(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   Progress("publishing (building heat maps)...");
   v1::MapVersion version;
-  grpc::Status st =
-      admin->Publish(a.positional[0], a.positional.size() > 1 ? a.positional[1] : "", &version);
-  if (!st.ok()) return Fail("publish " + a.positional[0], st);
+  grpc::Status st = admin->Publish(a.id, a.text, &version);
+  if (!st.ok()) return Fail("publish " + a.id, st);
   Progress(absl::StrCat("published version ", version.version()), true);
   PrintJson(version);
   return 0;
 }
 
-int List(const Args& a) {
+int List(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   std::vector<v1::Venue> venues;
@@ -298,70 +272,61 @@ int List(const Args& a) {
   return 0;
 }
 
-int Get(const Args& a) {
+int Get(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::Venue venue;
-  grpc::Status st = admin->GetVenue(a.positional[0], &venue);
-  if (!st.ok()) return Fail("get venue " + a.positional[0], st);
+  grpc::Status st = admin->GetVenue(a.id, &venue);
+  if (!st.ok()) return Fail("get venue " + a.id, st);
   PrintJson(venue);
   return 0;
 }
 
-int Versions(const Args& a) {
+int Versions(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::ListVersionsResponse resp;
-  grpc::Status st = admin->ListVersions(a.positional[0], &resp);
-  if (!st.ok()) return Fail("list versions of " + a.positional[0], st);
+  grpc::Status st = admin->ListVersions(a.id, &resp);
+  if (!st.ok()) return Fail("list versions of " + a.id, st);
   for (const auto& v : resp.versions()) PrintJson(v);
   return 0;
 }
 
-int Delete(const Args& a) {
+int Delete(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::DeleteVenueResponse resp;
-  grpc::Status st = admin->DeleteVenue(a.positional[0], a.Has("--force"), &resp);
-  if (!st.ok()) return Fail("delete venue " + a.positional[0], st);
+  grpc::Status st = admin->DeleteVenue(a.id, a.force, &resp);
+  if (!st.ok()) return Fail("delete venue " + a.id, st);
   PrintJson(resp);
   return 0;
 }
 
-std::optional<int64_t> VersionFlag(const Args& a) {
-  return a.Has("--version") ? ParseInt(a.Get("--version")) : std::optional<int64_t>(0);
-}
-
-int ListFloors(const Args& a) {
-  auto version = VersionFlag(a);
-  if (!version) return Usage("--version is a map version (0 = the draft)");
+int ListFloors(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::ListFloorsResponse resp;
-  grpc::Status st = admin->ListFloors(a.positional[0], *version, &resp);
-  if (!st.ok()) return Fail("list floors of " + a.positional[0], st);
+  grpc::Status st = admin->ListFloors(a.id, a.version, &resp);
+  if (!st.ok()) return Fail("list floors of " + a.id, st);
   for (const auto& f : resp.floors()) PrintFloor(f);
   return 0;
 }
 
-int ListLandmarks(const Args& a) {
-  auto version = VersionFlag(a);
-  if (!version) return Usage("--version is a map version (0 = the draft)");
+int ListLandmarks(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::ListLandmarksResponse resp;
-  grpc::Status st = admin->ListLandmarks(a.positional[0], a.Get("--floor"), *version, &resp);
-  if (!st.ok()) return Fail("list landmarks of " + a.positional[0], st);
+  grpc::Status st = admin->ListLandmarks(a.id, a.floor, a.version, &resp);
+  if (!st.ok()) return Fail("list landmarks of " + a.id, st);
   for (const auto& l : resp.landmarks()) PrintJson(l);
   return 0;
 }
 
-int PutLandmark(const Args& a) {
-  if (!a.Has("--venue")) return Usage("put-landmark needs --venue");
-  auto parsed = xins::client::ReadLandmarkJson(a.positional[0]);
+int PutLandmark(const CLI::App&, const Args& a) {
+  auto parsed = xins::client::ReadLandmarkJson(a.path);
   if (!parsed.ok()) return BadInput(parsed.status());
   v1::Landmark landmark = *std::move(parsed);
-  landmark.set_venue_id(a.Get("--venue"));
+  landmark.set_venue_id(a.venue);
   auto admin = Connect(a);
   if (!admin) return 2;
   v1::Landmark out;
@@ -371,15 +336,14 @@ int PutLandmark(const Args& a) {
   return 0;
 }
 
-int DeleteLandmark(const Args& a) {
+int DeleteLandmark(const CLI::App&, const Args& a) {
   auto admin = Connect(a);
   if (!admin) return 2;
-  grpc::Status st = admin->DeleteLandmark(a.positional[0], a.positional[1]);
-  if (!st.ok()) return Fail("delete landmark " + a.positional[1], st);
+  grpc::Status st = admin->DeleteLandmark(a.id, a.landmark_id);
+  if (!st.ok()) return Fail("delete landmark " + a.landmark_id, st);
   PrintJson(v1::DeleteLandmarkResponse());
   return 0;
 }
-
 // ---- import-ilc: the steps above, for a whole ILC 2.0 site -------------------------------
 
 // A trace to upload and the floor it was walked on.
@@ -400,22 +364,17 @@ struct IlcImport {
   int64_t version = 0;
 };
 
-// Reads and checks import-ilc's flags and DIR into im; the exit code, 0 when they are fine.
-int CheckIlcArgs(const Args& a, IlcImport* im) {
-  im->venue = a.Get("--venue");
-  im->dir = a.positional[0];
-  if (im->venue.empty()) return Usage("import-ilc needs --venue");
-  if (a.Has("--interpolate")) {
-    const std::string v = a.Get("--interpolate");
-    if (v != "steps" && v != "time") return Usage("--interpolate is steps or time");
-    im->survey_options.interpolate_along_steps = v == "steps";
+// Checks import-ilc's flags and DIR into im; the exit code, 0 when they are fine.
+int CheckIlcArgs(const CLI::App& cmd, const Args& a, IlcImport* im) {
+  im->venue = a.venue;
+  im->dir = a.path;
+  if (im->venue.empty()) return xins::client::UsageError(cmd, "--venue: must not be empty");
+  im->survey_options.interpolate_along_steps = a.interpolate == "steps";
+  if (a.role && !a.split) {
+    return xins::client::UsageError(cmd, "--role " + *a.role + " needs --split FILE");
   }
   if (!fs::is_directory(im->dir)) {
     std::fprintf(stderr, "xins-survey: %s is not a directory\n", im->dir.c_str());
-    return 2;
-  }
-  if (a.Has("--role") && !a.Has("--split")) {
-    std::fprintf(stderr, "xins-survey: --role %s needs --split FILE\n", a.Get("--role").c_str());
     return 2;
   }
   return 0;
@@ -425,8 +384,8 @@ int CheckIlcArgs(const Args& a, IlcImport* im) {
 int ReadAllowedTraces(const Args& a, IlcImport* im) {
   // With --split, only the traces it lists (of --role, when given): one that lists none is an
   // error, not a licence to import every trace (the test role's walks into the survey).
-  if (!a.Has("--split")) return 0;
-  auto listed = xins::client::ReadSplitTraces(a.Get("--split"), a.Get("--role"));
+  if (!a.split) return 0;
+  auto listed = xins::client::ReadSplitTraces(*a.split, a.role.value_or(""));
   if (!listed.ok()) {
     std::fprintf(stderr, "xins-survey: %s\n", std::string(listed.status().message()).c_str());
     return 2;
@@ -459,7 +418,7 @@ int UploadFloors(const Args& a, IlcImport* im) {
       if (!fs::is_directory(tdir)) continue;
       for (const auto& t : fs::directory_iterator(tdir)) {
         const std::string id = xins::client::TraceIdFromPath(t.path().string());
-        if (a.Has("--split") && !im->allowed.count(id)) continue;
+        if (a.split && !im->allowed.count(id)) continue;
         im->jobs.push_back({floor, t.path()});
       }
     }
@@ -506,7 +465,7 @@ int UploadTraces(IlcImport* im) {
 
 // Publishes the draft (builds the heat maps) unless --no-publish; the exit code, 0 ok.
 int PublishImport(const Args& a, IlcImport* im) {
-  if (a.Has("--no-publish")) return 0;
+  if (a.no_publish) return 0;
   Progress("publishing (building heat maps)...");
   v1::MapVersion resp;
   grpc::Status st =
@@ -518,9 +477,9 @@ int PublishImport(const Args& a, IlcImport* im) {
 }
 
 // import-ilc: creates the venue, uploads DIR's floors and traces, publishes, prints a summary.
-int ImportIlc(const Args& a) {
+int ImportIlc(const CLI::App& cmd, const Args& a) {
   IlcImport im;
-  if (const int rc = CheckIlcArgs(a, &im)) return rc;
+  if (const int rc = CheckIlcArgs(cmd, a, &im)) return rc;
   auto admin = Connect(a);
   if (!admin) return 2;
   im.admin = &*admin;
@@ -528,7 +487,7 @@ int ImportIlc(const Args& a) {
 
   {
     v1::Venue created;
-    grpc::Status st = admin->CreateVenue(im.venue, a.Get("--name", im.venue), "", &created);
+    grpc::Status st = admin->CreateVenue(im.venue, a.name_flag.value_or(im.venue), "", &created);
     if (!st.ok() && st.error_code() != grpc::ALREADY_EXISTS) return Fail("create venue", st);
   }
 
@@ -544,65 +503,153 @@ int ImportIlc(const Args& a) {
   return 0;
 }
 
-const std::vector<Command>& Commands() {
-  static const std::vector<Command> commands = {
-      {"import-ilc", 1, 1,
-       {"--venue", "--name", "--split", "--role", "--no-publish", "--interpolate"}, ImportIlc},
-      {"create-venue", 2, 3, {}, CreateVenue},
-      {"upload-floor", 0, 1,
-       {"--venue", "--name", "--geojson", "--width", "--height", "--ordinal"}, UploadFloor},
-      {"upload-survey", 1, 1, {"--venue", "--source", "--device-model"}, UploadSurvey},
-      {"publish", 1, 2, {}, Publish},
-      {"list", 0, 0, {}, List},
-      {"get", 1, 1, {}, Get},
-      {"versions", 1, 1, {}, Versions},
-      {"delete", 1, 1, {"--force"}, Delete},
-      {"list-floors", 1, 1, {"--version"}, ListFloors},
-      {"list-landmarks", 1, 1, {"--floor", "--version"}, ListLandmarks},
-      {"put-landmark", 1, 1, {"--venue"}, PutLandmark},
-      {"delete-landmark", 2, 2, {}, DeleteLandmark},
-  };
-  return commands;
+// ---- the commands' declarations: their text is `xins-survey --help` ------------------------
+
+// A subcommand and the step it runs.
+struct Command {
+  CLI::App* app;
+  int (*run)(const CLI::App&, const Args&);
+};
+
+void DeclareGlobalFlags(CLI::App& app, Args* a) {
+  app.add_option("--server", a->server, "xinsd's gRPC address")
+      ->type_name("HOST:PORT")
+      ->capture_default_str();
+  app.add_option("--token-file", a->token_file, "The admin token (xinsd's --admin-token-file)")
+      ->type_name("FILE")
+      ->capture_default_str();
+  app.add_option("--tls-ca", a->tls_ca,
+                 "Talk TLS to an xinsd started with --tls-cert, trusting this PEM certificate "
+                 "(default: plain gRPC)")
+      ->type_name("FILE");
+}
+
+// --venue, required, of a command that sends to that venue.
+void AddVenueFlag(CLI::App* cmd, Args* a) {
+  cmd->add_option("--venue", a->venue, "The venue's id")->type_name("ID")->required();
+}
+
+// import-ilc and the steps it is made of: upload-floor, upload-survey, publish.
+void DeclareSurveyCommands(CLI::App& app, Args* a, std::vector<Command>* commands) {
+  CLI::App* ilc = app.add_subcommand(
+      "import-ilc", "Import an ILC 2.0 site (venue, floors, traces' fingerprints), publish it");
+  AddVenueFlag(ilc, a);
+  ilc->add_option("--name", a->name_flag, "The venue's name if it is created (default: its id)")
+      ->type_name("NAME");
+  ilc->add_option("--split", a->split, "Only the traces this split.tsv lists")->type_name("FILE");
+  ilc->add_option("--role", a->role, "Only the --split traces of this role (e.g. survey)")
+      ->type_name("ROLE");
+  ilc->add_flag("--no-publish", a->no_publish, "Leave the upload in the draft");
+  ilc->add_option("--interpolate", a->interpolate,
+                  "Fingerprint positions between waypoints: along the steps, or linear in time")
+      ->check(CLI::IsMember({"steps", "time"}))
+      ->capture_default_str();
+  ilc->add_option("DIR", a->path, "The site: FLOOR/geojson_map.json, floor_info.json, traces/")
+      ->required();
+  commands->push_back({ilc, ImportIlc});
+
+  CLI::App* floor = app.add_subcommand(
+      "upload-floor", "Upload a floor (PutFloor) from FLOOR_DIR or from --name and --geojson");
+  AddVenueFlag(floor, a);
+  floor->add_option("--name", a->name_flag, "The floor's name (default: FLOOR_DIR's name)");
+  floor->add_option("--geojson", a->geojson, "The floor plan, GeoJSON")->type_name("FILE");
+  floor->add_option("--width", a->width_m, "The floor's width, m (with --height)");
+  floor->add_option("--height", a->height_m, "The floor's height, m (with --width)");
+  floor->add_option("--ordinal", a->ordinal, "The floor's level (B1 = -1, F1 = 0, ...)");
+  floor->add_option("FLOOR_DIR", a->floor_dir,
+                    "A floor laid out as in ILC 2.0: geojson_map.json and floor_info.json");
+  commands->push_back({floor, UploadFloor});
+
+  CLI::App* survey = app.add_subcommand(
+      "upload-survey", "Stream a file of fingerprints into the draft (UploadSurvey)");
+  AddVenueFlag(survey, a);
+  survey->add_option("--source", a->source, "The survey's source (default: the file's name)");
+  survey->add_option("--device-model", a->device_model, "The phone that recorded it");
+  survey->add_option("FILE.jsonl", a->path, "One xins.v1.Fingerprint a line (protobuf JSON)")
+      ->required();
+  commands->push_back({survey, UploadSurvey});
+
+  CLI::App* publish = app.add_subcommand(
+      "publish", "Publish the draft as a new map version (builds the heat maps)");
+  publish->add_option("ID", a->id, "The venue's id")->required();
+  publish->add_option("NOTE", a->text, "The version's note");
+  commands->push_back({publish, Publish});
+}
+
+// The venues.
+void DeclareVenueCommands(CLI::App& app, Args* a, std::vector<Command>* commands) {
+  CLI::App* create = app.add_subcommand("create-venue", "Create a venue");
+  create->add_option("ID", a->id, "The venue's id")->required();
+  create->add_option("NAME", a->name, "Its name")->required();
+  create->add_option("DESCRIPTION", a->text, "Its description");
+  commands->push_back({create, CreateVenue});
+
+  commands->push_back({app.add_subcommand("list", "List the venues"), List});
+
+  CLI::App* get = app.add_subcommand("get", "Print a venue");
+  get->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({get, Get});
+
+  CLI::App* versions = app.add_subcommand("versions", "List a venue's map versions");
+  versions->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({versions, Versions});
+
+  CLI::App* del = app.add_subcommand("delete", "Delete a venue");
+  del->add_flag("--force", a->force, "End the sessions on it (else it fails while there are any)");
+  del->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({del, Delete});
+
+  CLI::App* floors = app.add_subcommand("list-floors", "List a venue's floors");
+  floors->add_option("--version", a->version, "The map version (0 = the draft)")
+      ->capture_default_str();
+  floors->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({floors, ListFloors});
+}
+
+void DeclareLandmarkCommands(CLI::App& app, Args* a, std::vector<Command>* commands) {
+  CLI::App* list = app.add_subcommand("list-landmarks", "List a venue's landmarks");
+  list->add_option("--floor", a->floor, "Only this floor's (default: all floors)");
+  list->add_option("--version", a->version, "The map version (0 = the draft)")
+      ->capture_default_str();
+  list->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({list, ListLandmarks});
+
+  CLI::App* put = app.add_subcommand("put-landmark", "Add or replace a landmark");
+  AddVenueFlag(put, a);
+  put->add_option("FILE.json", a->path, "One xins.v1.Landmark (protobuf JSON)")->required();
+  commands->push_back({put, PutLandmark});
+
+  CLI::App* del = app.add_subcommand("delete-landmark", "Delete a landmark");
+  del->add_option("ID", a->id, "The venue's id")->required();
+  del->add_option("LANDMARK_ID", a->landmark_id, "The landmark's id")->required();
+  commands->push_back({del, DeleteLandmark});
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  xins::client::ToolApp app{"xins-survey: survey uploads and venue administration (xinsd's MapAdmin).",
+               "xins-survey"};
+  // The subcommands take these from the app when they are added: the footer; the fallthrough
+  // (the global flags after the command too); a flag given twice takes the last value.
+  const std::string footer =
+      "Prints JSON lines (protobuf's JSON mapping of the replies) on stdout, progress on "
+      "stderr.\nExit 0 ok, 1 the call failed, 2 usage or a bad local file (then nothing was "
+      "sent).";
+  app.footer(footer);
+  app.fallthrough();
+  // At most one command; none is reported below, so that an unknown one is named.
+  app.require_subcommand(0, 1);
   Args args;
-  std::vector<std::string> words;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    if (kValueFlags.count(a)) {
-      if (i + 1 >= argc) return Usage(a + " needs a value");
-      std::string v = argv[++i];
-      if (a == "--server") args.server = v;
-      else if (a == "--token-file") args.token_file = v;
-      else if (a == "--tls-ca") args.tls_ca = v;
-      else args.flags[a] = v;
-    } else if (kBoolFlags.count(a)) {
-      args.flags[a] = "";
-    } else if (a.rfind("--", 0) == 0) {
-      return Usage("unknown flag " + a);
-    } else {
-      words.push_back(a);
-    }
+  DeclareGlobalFlags(app, &args);
+  std::vector<Command> commands;
+  DeclareSurveyCommands(app, &args, &commands);
+  DeclareVenueCommands(app, &args, &commands);
+  DeclareLandmarkCommands(app, &args, &commands);
+  app.footer(footer + "\nRun 'xins-survey COMMAND --help' for a command's flags and positionals.");
+  if (auto code = xins::client::ParseCommandLine(app, argc, argv)) return *code;
+  for (const Command& c : commands) {
+    if (c.app->parsed()) return c.run(*c.app, args);
   }
-  if (words.empty()) return Usage("");
-  args.command = words[0];
-  args.positional.assign(words.begin() + 1, words.end());
-  for (const Command& c : Commands()) {
-    if (args.command != c.name) continue;
-    for (const auto& [flag, value] : args.flags) {
-      if (!c.flags.count(flag)) return Usage(flag + " is not a flag of " + args.command);
-    }
-    if (args.positional.size() < c.min_args || args.positional.size() > c.max_args) {
-      return Usage("wrong number of arguments for " + args.command);
-    }
-    return c.run(args);
-  }
-  return Usage("unknown command " + args.command);
+  return xins::client::UsageError(app, "A subcommand is required");
 }

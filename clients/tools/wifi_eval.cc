@@ -33,6 +33,7 @@
 #include <vector>
 
 #include "absl/strings/numbers.h"
+#include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
 #include "xins/client/metric.h"
 #include "xins/engine/fusion/session.h"
@@ -143,18 +144,28 @@ struct Score {
   }
 };
 
-void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
-              const Args& args, Score* score) {
+// The likelihood's options from the flags.
+eng::WifiLikelihoodOptions LikelihoodOptions(const Args& args) {
   eng::WifiLikelihoodOptions lo;
   lo.effective_aps = args.effective_aps;
   lo.max_age_ms = args.max_age;
   lo.fresh_age_ms = std::min(2000, args.max_age - 1);
-  const eng::WifiLikelihood lik(&model, lo);
+  return lo;
+}
+
+// The fix search's options from the flags.
+eng::WifiLocateOptions LocateOptions(const Args& args) {
   eng::WifiLocateOptions so;
   so.coarse_step_m = args.coarse;
-  so.floor_score = args.floor_score == "mean"
-                       ? eng::WifiLocateOptions::FloorScore::kLogMeanExp
-                       : eng::WifiLocateOptions::FloorScore::kMax;
+  so.floor_score = args.floor_score == "mean" ? eng::WifiLocateOptions::FloorScore::kLogMeanExp
+                                              : eng::WifiLocateOptions::FloorScore::kMax;
+  return so;
+}
+
+void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
+              const Args& args, Score* score) {
+  const eng::WifiLikelihood lik(&model, LikelihoodOptions(args));
+  const eng::WifiLocateOptions so = LocateOptions(args);
   for (const TraceData& t : tests) {
     if (t.scans.empty()) continue;
     std::map<size_t, eng::WifiFix> cache;
@@ -183,62 +194,57 @@ void Evaluate(const eng::WifiModel& model, const std::vector<TraceData>& tests,
   }
 }
 
-// Parses the flags into *args; false (after printing why) when they are bad (exit code 2).
-bool ParseArgs(int argc, char** argv, Args* out) {
-  Args& args = *out;
-  if (argc % 2 != 1) {
-    std::fprintf(stderr, "xins-wifi-eval: %s has no value\n", argv[argc - 1]);
-    return false;
-  }
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
-    bool ok = true;  // a number flag's value parsed
-    if (k == "--data")
-      args.data = v;
-    else if (k == "--site")
-      args.site = v;
-    else if (k == "--mode")
-      args.mode = v;
-    else if (k == "--folds")
-      ok = absl::SimpleAtoi(v, &args.folds);
-    else if (k == "--bandwidth")
-      ok = absl::SimpleAtod(v, &args.bandwidth);
-    else if (k == "--cell")
-      ok = absl::SimpleAtod(v, &args.cell);
-    else if (k == "--effective-aps")
-      ok = absl::SimpleAtod(v, &args.effective_aps);
-    else if (k == "--floor-score")
-      args.floor_score = v;
-    else if (k == "--beacons")
-      ok = absl::SimpleAtoi(v, &args.beacons);
-    else if (k == "--min-fp")
-      ok = absl::SimpleAtoi(v, &args.min_fp);
-    else if (k == "--coarse")
-      ok = absl::SimpleAtod(v, &args.coarse);
-    else if (k == "--max-age")
-      ok = absl::SimpleAtoi(v, &args.max_age);
-    else if (k == "--timing")
-      ok = absl::SimpleAtoi(v, &args.timing);
-    else if (k == "--prior-p")
-      ok = absl::SimpleAtod(v, &args.prior_p);
-    else if (k == "--prior-mean")
-      ok = absl::SimpleAtod(v, &args.prior_mean);
-    else if (k == "--prior-sigma")
-      ok = absl::SimpleAtod(v, &args.prior_sigma);
-    else {
-      std::fprintf(stderr, "unknown flag %s\n", k.c_str());
-      return false;
-    }
-    if (!ok) {
-      std::fprintf(stderr, "xins-wifi-eval: %s needs a number, not '%s'\n", k.c_str(), v.c_str());
-      return false;
-    }
-  }
-  if (args.mode != "test" && args.mode != "cv") {
-    std::fprintf(stderr, "--mode must be test or cv\n");
-    return false;
-  }
-  return true;
+
+// Declares the flags, read into *args (the model's, the likelihood's and the search's options
+// are checked after parsing, by their IsValid).
+void AddFlags(CLI::App& app, Args* args) {
+  app.add_option("--data", args->data, "The ILC 2.0 data: DIR/split.tsv, DIR/SITE/FLOOR/...")
+      ->type_name("DIR")
+      ->capture_default_str();
+  app.add_option("--site", args->site, "The site (split.tsv's first column)")
+      ->capture_default_str();
+  app.add_option("--mode", args->mode,
+                 "test: score the test role; cv: K-fold by trace over the survey role")
+      ->check(CLI::IsMember({"test", "cv"}))
+      ->capture_default_str();
+  app.add_option("--folds", args->folds, "--mode cv: the number of folds")
+      ->transform(xins::client::WholeNumber())
+      ->check(xins::client::AtLeast(1))
+      ->capture_default_str();
+  app.add_option("--bandwidth", args->bandwidth, "The heat map's kernel bandwidth h, m")
+      ->capture_default_str();
+  app.add_option("--cell", args->cell, "The heat map's cell size, m, at most 1")
+      ->capture_default_str();
+  app.add_option("--effective-aps", args->effective_aps,
+                 "The likelihood's effective number of APs per scan (n_eff)")
+      ->capture_default_str();
+  app.add_option("--floor-score", args->floor_score,
+                 "A floor's score in the fix search: its best cell or its log-mean-exp")
+      ->check(CLI::IsMember({"max", "mean"}))
+      ->capture_default_str();
+  app.add_option("--beacons", args->beacons,
+                 "1: iBeacon readings within 1 s of a scan join it as entries")
+      ->transform(xins::client::WholeNumber())
+      ->capture_default_str();
+  app.add_option("--min-fp", args->min_fp, "Fingerprints an AP needs to get a heat map")
+      ->transform(xins::client::WholeNumber())
+      ->capture_default_str();
+  app.add_option("--coarse", args->coarse, "The fix search's coarse grid step, m")
+      ->capture_default_str();
+  app.add_option("--max-age", args->max_age, "Scan entries older than this are dropped, ms")
+      ->transform(xins::client::WholeNumber())
+      ->capture_default_str();
+  app.add_option("--timing", args->timing,
+                 "1: also time the likelihood, Locate and LocateEachFloor (--mode test)")
+      ->transform(xins::client::WholeNumber())
+      ->capture_default_str();
+  app.add_option("--prior-p", args->prior_p,
+                 "The heat map's prior probability that an AP is heard (p0)")
+      ->capture_default_str();
+  app.add_option("--prior-mean", args->prior_mean, "The heat map's prior mean RSSI (m0), dBm")
+      ->capture_default_str();
+  app.add_option("--prior-sigma", args->prior_sigma, "The heat map's prior RSSI sigma (s0), dB")
+      ->capture_default_str();
 }
 
 // One row of DIR/split.tsv for the chosen site.
@@ -472,8 +478,21 @@ void PrintTiming(const eng::WifiModel& model, const std::vector<TraceData>& test
 
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  xins::client::ToolApp app{"WiFi-only evaluation of the engine's heat-map model (engine/x) on ILC 2.0 data.",
+               "xins-wifi-eval"};
+  app.footer(
+      "The model is built from the survey role of DIR/split.tsv (each scan placed linearly in\n"
+      "time between the waypoints around it). Each waypoint of the scored traces is located\n"
+      "from the newest scan at or before it; the result is the mean / median / p75 error, the\n"
+      "floor accuracy and the ILC metric (error + 15 * floor difference).");
   Args args;
-  if (!ParseArgs(argc, argv, &args)) return 2;
+  AddFlags(app, &args);
+  if (auto code = cl::ParseCommandLine(app, argc, argv)) return *code;
+  std::string why;
+  if (!ModelOptions(args).IsValid(&why) || !LikelihoodOptions(args).IsValid(&why) ||
+      !LocateOptions(args).IsValid(&why)) {
+    return cl::UsageError(app, why);
+  }
   // Split and floors.
   std::vector<SplitRow> rows;
   Corpus corpus;

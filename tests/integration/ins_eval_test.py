@@ -83,9 +83,11 @@ class InsEvalTest(unittest.TestCase):
             self.assertGreaterEqual(s["cadence_hz"], 0)
 
     def test_bad_flags_and_no_usable_trace_fail(self):
-        code, _, err = run("xins-ins-eval", "--bogus", self.trace)
+        code, lines, err = run("xins-ins-eval", "--bogus", self.trace)
         self.assertEqual(code, 2)
-        self.assertIn("usage", err)
+        self.assertIn("--bogus", err)
+        self.assertIn("Run 'xins-ins-eval --help' for the usage.", err)
+        self.assertEqual(lines, [])
         # Nothing to evaluate: exit 1, and the summary is still JSON (null medians).
         code, lines, _ = run("xins-ins-eval", os.path.join(self.dir.name, "missing.txt.gz"))
         self.assertEqual(code, 1)
@@ -125,12 +127,32 @@ class InsEvalTest(unittest.TestCase):
                 (["--split", os.path.join(self.dir.name, "nope.tsv"), self.trace], "cannot read"),
                 (["--role", "test", self.trace], "needs --split"),
                 ([], "no TRACE given"),
-                (["--weinberg-k", "abc", self.trace], "--weinberg-k needs a number, not 'abc'"),
-                (["--min-segment-m", "nan", self.trace], "--min-segment-m needs a number")):
+                (["--weinberg-k", "abc", self.trace], "--weinberg-k: 'abc' is not a number"),
+                (["--min-segment-m", "nan", self.trace], "--min-segment-m: must be a finite"),
+                (["--weinberg-cadence=inf", self.trace], "--weinberg-cadence: must be a finite"),
+                # Out of the step-length model's range (InsPipelineOptions::IsValid).
+                (["--weinberg-k", "-0.4", self.trace], "weinberg_k must be finite and > 0")):
             code, lines, err = run("xins-ins-eval", *args)
             self.assertEqual(code, 2, args)
             self.assertIn(says, err)
+            self.assertIn("Run 'xins-ins-eval --help' for the usage.", err)
             self.assertEqual(lines, [])
+
+    def test_flags_take_their_value_either_way(self):
+        spaced = run("xins-ins-eval", "--weinberg-cadence", "-0.1", "--min-segment-m", "2",
+                     self.trace)
+        joined = run("xins-ins-eval", "--weinberg-cadence=-0.1", "--min-segment-m=2", self.trace)
+        self.assertEqual(spaced[0], 0, spaced[2])
+        self.assertEqual(spaced[:2], joined[:2])
+
+    def test_help(self):
+        p = subprocess.run([os.path.join(BIN, "xins-ins-eval"), "--help"], capture_output=True,
+                           text=True, timeout=60)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn("Usage: xins-ins-eval", p.stdout)
+        for flag in ("--split", "--role", "--min-segment-m", "--weinberg-k",
+                     "--weinberg-intercept", "--weinberg-cadence", "--steps-out", "TRACE"):
+            self.assertIn(flag, p.stdout)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ built step by step (create-venue, upload-floor, upload-survey from a JSON-lines 
 synthetic fingerprints, publish), read back (list, get, versions, list-floors, Locate on the
 published map) and deleted; and the errors: unknown venue, broken GeoJSON (the published
 version keeps serving), a malformed JSONL line (nothing uploaded), a missing token file, no
-server, bad command lines.
+server, bad command lines, the help, and the flags' forms (--flag=VALUE, negative values, the
+global flags after the command).
 
     survey_tool_test.py --xinsd build/bin/xinsd --bin-dir build/bin --proto-dir proto
 """
@@ -219,20 +220,77 @@ class SurveyToolTest(base.XinsdFixture, unittest.TestCase):
         self.assertIn("UNAVAILABLE (is xinsd running?)", r.stderr)
 
     def test_bad_command_lines_are_usage_errors(self):
-        for args in ([], ["frobnicate"], ["get"], ["get", "a", "b"], ["create-venue", "x"],
-                     ["create-venue", "x", "X", "--force"], ["list", "--bogus"],
-                     ["upload-floor", "--venue", "x"], ["upload-survey", "f.jsonl"],
-                     ["upload-floor", "--venue", "x", "--name", "F1", "--geojson", "g",
-                      "--width", "20"],
-                     ["import-ilc", "--venue", "x", "--interpolate", "sideways", self.dir],
-                     ["list-floors", "x", "--version", "one"]):
+        """Exit 2, nothing on stdout, the problem and the pointer to the help on stderr."""
+        for args, says in (
+                ([], "A subcommand is required"),
+                (["frobnicate"], "unknown command 'frobnicate'"),
+                (["get"], "ID is required"),
+                (["get", "a", "b"], "not expected: b"),
+                (["create-venue", "x"], "NAME is required"),
+                (["create-venue", "x", "X", "--force"], "unknown flag --force"),
+                (["list", "--bogus"], "unknown flag --bogus"),
+                (["list", "--ordinal", "1"], "--ordinal"),
+                (["import-ilc", "--venue", "x", "--bogus", self.dir], "--bogus"),
+                (["import-ilc", "--venue", "", self.dir], "--venue: must not be empty"),
+                (["upload-floor", "--venue"], "--venue"),
+                (["upload-floor", "--venue", "x"], "needs FLOOR_DIR, or --name and --geojson"),
+                (["upload-floor", "--venue", "x", "--geojson", "g", self.dir], "not both"),
+                (["upload-survey", "f.jsonl"], "--venue is required"),
+                (["upload-floor", "--venue", "x", "--name", "F1", "--geojson", "g",
+                  "--width", "20"], "--width and --height go together"),
+                (["upload-floor", "--venue", "x", "--name", "F1", "--geojson", "g",
+                  "--width", "wide", "--height", "20"], "--width"),
+                (["upload-floor", "--venue", "x", "--ordinal", "first", self.dir], "--ordinal"),
+                (["import-ilc", "--venue", "x", "--interpolate", "sideways", self.dir],
+                 "--interpolate: sideways not in {steps,time}"),
+                (["list-floors", "x", "--version", "one"], "--version")):
             r = self.tool(*args, code=2)
-            self.assertIn("usage: xins-survey", r.stderr, args)
-        r = self.tool("--help")
-        for cmd in ("import-ilc", "create-venue", "upload-floor", "upload-survey", "publish",
-                    "versions", "delete ID [--force]", "list-landmarks"):
-            self.assertIn(cmd, r.stdout)
+            self.assertIn(says, r.stderr, args)
+            self.assertRegex(r.stderr, r"^xins-survey[ a-z-]*: ", args)
+            self.assertRegex(r.stderr, r"Run 'xins-survey[ a-z-]*--help' for the usage\.\n$",
+                             args)
+            self.assertEqual(r.stdout, "", args)
+        self.assertEqual(self.json_lines(self.tool("list")), [], "nothing was created")
 
+    def test_help(self):
+        r = self.tool("--help")
+        self.assertEqual(r.stderr, "")
+        self.assertIn("Usage: xins-survey [OPTIONS]", r.stdout)
+        for text in ("--server HOST:PORT=127.0.0.1:50051", "--token-file FILE=var/admin-token",
+                     "--tls-ca FILE", "import-ilc", "create-venue", "upload-floor",
+                     "upload-survey", "publish", "list", "get", "versions", "delete",
+                     "list-floors", "list-landmarks", "put-landmark", "delete-landmark"):
+            self.assertIn(text, r.stdout)
+        # A command's help, -h as well, with the command before or after the global flags.
+        for args in (["delete", "--help"], ["delete", "-h"], ["--help", "delete"]):
+            r = self.tool(*args)
+            self.assertIn("Usage: xins-survey delete [OPTIONS] ID", r.stdout, args)
+            self.assertIn("--force", r.stdout, args)
+            self.assertEqual(r.stderr, "", args)
+        r = self.tool("import-ilc", "--help")
+        for text in ("--venue", "--name", "--split", "--role", "--no-publish",
+                     "--interpolate", "{steps,time}=steps", "DIR"):
+            self.assertIn(text, r.stdout)
+        self.assertEqual(self.json_lines(self.tool("list")), [], "nothing was created")
+
+    def test_flags_with_equals_negative_values_and_global_flags_after_the_command(self):
+        cmd = [os.path.join(base.ARGS.bin_dir, "xins-survey"), "create-venue", "tower", "Tower",
+               f"--server={self.server.grpc}", "--token-file", self.server.token_file]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(json.loads(r.stdout)["id"], "tower")
+        floor = self.write("square.geojson", base.SQUARE_FLOOR)
+        [b1] = self.json_lines(self.tool("upload-floor", "--venue=tower", "--name=B1",
+                                         f"--geojson={floor}", "--width=20", "--height", "20",
+                                         "--ordinal", "-1"))
+        self.assertEqual((b1["name"], b1["ordinal"], b1["extent"]),
+                         ("B1", -1, {"widthM": 20, "heightM": 20}))
+        # A flag given twice takes the last value, as before.
+        [f1] = self.json_lines(self.tool("upload-floor", "--venue", "tower", "--name", "x",
+                                         "--name", "F1", "--geojson", floor, "--ordinal=0"))
+        self.assertEqual(f1["name"], "F1")
+        floors = self.json_lines(self.tool("list-floors", "tower", "--version=0"))
+        self.assertEqual(sorted(f["name"] for f in floors), ["B1", "F1"])
 
 if __name__ == "__main__":
     base.main(("--bin-dir",))

@@ -421,7 +421,8 @@ class XinsdStartupTest(unittest.TestCase):
         s.proc.wait(timeout=30)
         time.sleep(0.1)
         self.assertEqual(s.proc.returncode, 2)
-        self.assertIn("usage: xinsd", s.log())
+        self.assertIn("--no-such-flag", s.log())
+        self.assertIn("Run 'xinsd --help' for the usage.", s.log())
 
 
 def main(extra_flags=(), exit=True):
