@@ -43,7 +43,7 @@ trap xins_stop EXIT
 start_xinsd() {
   # shellcheck disable=SC2086  # XINSD_ARGS: more xinsd flags, split on spaces
   xins_start "$1" "$1.log" "$dir/token" --max-sessions 100000 --max-sessions-per-client 100000 \
-    ${XINSD_ARGS:-}
+    "${xins_load_flags[@]}" ${XINSD_ARGS:-}
   for _ in $(seq 300); do grep -q '"venue loaded"' "$1.log" && return; sleep 0.1; done
 }
 cpu_s() { awk '{printf "%.2f", ($14 + $15) / 100}' "/proc/$xinsd_pid/stat"; }

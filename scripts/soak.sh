@@ -22,7 +22,8 @@ mkdir -p "$dir"
 echo "soak: $minutes min, $sessions sessions, warm-up $warmup min; files in $dir"
 xins_token "$dir/token"
 trap xins_stop EXIT
-xins_start "$dir/xins.db" "$dir/xinsd.log" "$dir/token" --max-sessions $((sessions * 2))
+xins_start "$dir/xins.db" "$dir/xinsd.log" "$dir/token" --max-sessions $((sessions * 2)) \
+  "${xins_load_flags[@]}"
 pid=$xinsd_pid
 
 echo "soak: importing site2's survey walks (xins-survey import-ilc) ..."

@@ -20,6 +20,11 @@ xins_token() {
   [[ -s $1 ]] || head -c 32 /dev/urandom | base64 | tr -d '/+=\n' > "$1"
 }
 
+# The per-caller quotas (server/.../peer_limits.h) out of the way: a measurement replays every
+# session from this one address, as no visitor would.
+xins_load_flags=(--max-sessions-per-peer 100000 --session-starts-per-peer-per-min 1000000
+  --requests-per-peer-per-s 1000000 --bytes-per-peer-per-s 1e10)
+
 # xins_start DB LOG TOKEN [XINSD ARGS...]: xinsd on DB with free ports, its log in LOG; sets
 # xinsd_pid and grpc (its HOST:PORT) once it listens.
 xins_start() {

@@ -26,6 +26,9 @@ HttpResponse Error(const absl::Status& status, int http_status) {
   if (status.code() == absl::StatusCode::kUnauthenticated) {
     r.headers["WWW-Authenticate"] = "Bearer realm=\"xins\"";
   }
+  if (std::string retry = RetryAfterSeconds(status); !retry.empty()) {
+    r.headers["Retry-After"] = retry;
+  }
   return r;
 }
 HttpResponse Error(const absl::Status& status) { return Error(status, ToHttpStatus(status.code())); }
@@ -446,7 +449,7 @@ class Router {
   void StartSession(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
     v1::TrackStart start;
     if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
-    d_.sessions->Start(start,
+    d_.sessions->Start(start, CallerOf(req),
                        [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
                          respond(JsonOr(started));
                        });
@@ -473,6 +476,22 @@ class Router {
   }
 
  private:
+  // Who calls (peer_limits.h): the connection's peer, or a trusted proxy's X-Forwarded-For.
+  Caller CallerOf(const HttpRequest& req) const {
+    return d_.limits->Identify(req.peer, req.Header("x-forwarded-for"));
+  }
+
+  // A visitor call's quotas: its bytes, and for a query (kVisitorQuery) one request. False
+  // (and answered 429 with Retry-After) past one.
+  bool WithinQuota(const HttpRequest& req, bool query, const HttpResponder& respond) {
+    const Caller caller = CallerOf(req);
+    absl::Status quota = query ? d_.limits->TakeRequest(caller) : absl::OkStatus();
+    if (quota.ok()) quota = d_.limits->TakeBytes(caller, req.body.size());
+    if (quota.ok()) return true;
+    respond(Error(quota));
+    return false;
+  }
+
   // `label`: the route's metric label, for the failure's count.
   bool Admin(const HttpRequest& req, const std::string& label, const HttpResponder& respond) {
     if (auto st = d_.auth->Check(req.Header("authorization")); !st.ok()) {
@@ -576,47 +595,55 @@ class Router {
   const HttpRouteDeps d_;
 };
 
+// Who may call a route, and what it costs the caller's quotas (peer_limits.h).
+enum class Access {
+  kPublic,        // the viewer, health and metrics: anyone, no quota
+  kAdmin,         // the admin token
+  kVisitor,       // anyone; the body's bytes count against the caller's byte quota
+  kVisitorQuery,  // as kVisitor, and one request of the caller's request quota
+};
+
 // The route table. A row: the method (GET rows answer HEAD too), the path pattern, which is
 // also the route's metric label ("{name}" matches any one segment, never part of a label),
-// whether it needs the admin token, and the handler.
+// who may call it, and the handler.
 struct RouteRow {
   const char* method;
   const char* pattern;
-  bool admin;
+  Access access;
   void (Router::*handle)(const HttpRequest&, const PathArgs&, HttpResponder);
 };
 
 constexpr RouteRow kRoutes[] = {
-    {"GET", "/", false, &Router::Index},
-    {"GET", "/index.html", false, &Router::Index},
-    {"GET", "/viewer.js", false, &Router::ViewerJs},
-    {"GET", "/viewer.css", false, &Router::ViewerCss},
-    {"GET", "/healthz", false, &Router::Healthz},
-    {"GET", "/metrics", false, &Router::Metrics},
-    {"POST", "/v1/locate", false, &Router::Locate},
-    {"GET", "/v1/venues", true, &Router::ListVenues},
-    {"POST", "/v1/venues", true, &Router::CreateVenue},
-    {"GET", "/v1/venues/{id}", true, &Router::GetVenue},
-    {"PATCH", "/v1/venues/{id}", true, &Router::UpdateVenue},
-    {"PUT", "/v1/venues/{id}", true, &Router::UpdateVenue},
-    {"DELETE", "/v1/venues/{id}", true, &Router::DeleteVenue},
-    {"GET", "/v1/venues/{id}/floors", true, &Router::ListFloors},
-    {"GET", "/v1/venues/{id}/floors/{floor}", true, &Router::GetFloor},
-    {"PUT", "/v1/venues/{id}/floors/{floor}", true, &Router::PutFloor},
-    {"DELETE", "/v1/venues/{id}/floors/{floor}", true, &Router::DeleteFloor},
-    {"POST", "/v1/venues/{id}/publish", true, &Router::Publish},
-    {"GET", "/v1/venues/{id}/versions", true, &Router::ListVersions},
-    {"GET", "/v1/venues/{id}/landmarks", true, &Router::ListLandmarks},
-    {"POST", "/v1/venues/{id}/landmarks", true, &Router::PutLandmark},
-    {"PUT", "/v1/venues/{id}/landmarks", true, &Router::PutLandmark},
-    {"DELETE", "/v1/venues/{id}/landmarks/{landmark}", true, &Router::DeleteLandmark},
-    {"POST", "/v1/venues/{id}/survey", true, &Router::UploadSurvey},
-    {"DELETE", "/v1/venues/{id}/survey", true, &Router::DeleteSurvey},
-    {"GET", "/v1/sessions", true, &Router::ListSessions},
-    {"POST", "/v1/sessions", false, &Router::StartSession},
-    {"DELETE", "/v1/sessions/{id}", false, &Router::EndSession},
-    {"GET", "/v1/sessions/{id}/track", false, &Router::SessionTrack},
-    {"POST", "/v1/sessions/{id}/batches", false, &Router::SessionBatch},
+    {"GET", "/", Access::kPublic, &Router::Index},
+    {"GET", "/index.html", Access::kPublic, &Router::Index},
+    {"GET", "/viewer.js", Access::kPublic, &Router::ViewerJs},
+    {"GET", "/viewer.css", Access::kPublic, &Router::ViewerCss},
+    {"GET", "/healthz", Access::kPublic, &Router::Healthz},
+    {"GET", "/metrics", Access::kPublic, &Router::Metrics},
+    {"POST", "/v1/locate", Access::kVisitorQuery, &Router::Locate},
+    {"GET", "/v1/venues", Access::kAdmin, &Router::ListVenues},
+    {"POST", "/v1/venues", Access::kAdmin, &Router::CreateVenue},
+    {"GET", "/v1/venues/{id}", Access::kAdmin, &Router::GetVenue},
+    {"PATCH", "/v1/venues/{id}", Access::kAdmin, &Router::UpdateVenue},
+    {"PUT", "/v1/venues/{id}", Access::kAdmin, &Router::UpdateVenue},
+    {"DELETE", "/v1/venues/{id}", Access::kAdmin, &Router::DeleteVenue},
+    {"GET", "/v1/venues/{id}/floors", Access::kAdmin, &Router::ListFloors},
+    {"GET", "/v1/venues/{id}/floors/{floor}", Access::kAdmin, &Router::GetFloor},
+    {"PUT", "/v1/venues/{id}/floors/{floor}", Access::kAdmin, &Router::PutFloor},
+    {"DELETE", "/v1/venues/{id}/floors/{floor}", Access::kAdmin, &Router::DeleteFloor},
+    {"POST", "/v1/venues/{id}/publish", Access::kAdmin, &Router::Publish},
+    {"GET", "/v1/venues/{id}/versions", Access::kAdmin, &Router::ListVersions},
+    {"GET", "/v1/venues/{id}/landmarks", Access::kAdmin, &Router::ListLandmarks},
+    {"POST", "/v1/venues/{id}/landmarks", Access::kAdmin, &Router::PutLandmark},
+    {"PUT", "/v1/venues/{id}/landmarks", Access::kAdmin, &Router::PutLandmark},
+    {"DELETE", "/v1/venues/{id}/landmarks/{landmark}", Access::kAdmin, &Router::DeleteLandmark},
+    {"POST", "/v1/venues/{id}/survey", Access::kAdmin, &Router::UploadSurvey},
+    {"DELETE", "/v1/venues/{id}/survey", Access::kAdmin, &Router::DeleteSurvey},
+    {"GET", "/v1/sessions", Access::kAdmin, &Router::ListSessions},
+    {"POST", "/v1/sessions", Access::kVisitor, &Router::StartSession},
+    {"DELETE", "/v1/sessions/{id}", Access::kVisitor, &Router::EndSession},
+    {"GET", "/v1/sessions/{id}/track", Access::kVisitor, &Router::SessionTrack},
+    {"POST", "/v1/sessions/{id}/batches", Access::kVisitor, &Router::SessionBatch},
 };
 
 // Whether the pattern's segments `parts` match the path's; its {name} segments' values in *args.
@@ -661,7 +688,7 @@ RouteLookup LookUpRoute(const HttpRequest& req) {
     if (match.allowed.find(row.method) == std::string::npos) {
       match.allowed += std::string(match.allowed.empty() ? "" : ", ") + row.method;
     }
-    match.admin_only = match.admin_only && row.admin;
+    match.admin_only = match.admin_only && row.access == Access::kAdmin;
     if (out.row == nullptr && method == row.method) {
       out.row = &row;
       out.args = row_args;
@@ -691,7 +718,17 @@ void Router::Route(const HttpRequest& req, const RouteLookup& lookup, HttpRespon
     return respond(Error(absl::NotFoundError(
         "no such route; see /, /healthz, /metrics, /v1/venues, /v1/sessions, /v1/locate")));
   }
-  if (lookup.row->admin && !Admin(req, match.label, respond)) return;
+  switch (lookup.row->access) {
+    case Access::kPublic:
+      break;
+    case Access::kAdmin:
+      if (!Admin(req, match.label, respond)) return;
+      break;
+    case Access::kVisitor:
+    case Access::kVisitorQuery:
+      if (!WithinQuota(req, lookup.row->access == Access::kVisitorQuery, respond)) return;
+      break;
+  }
   (this->*(lookup.row->handle))(req, lookup.args, std::move(respond));
 }
 

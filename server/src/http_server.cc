@@ -62,6 +62,13 @@ HttpRequest ToHttpRequest(const http::request<http::string_body>& msg) {
   return req;
 }
 
+// The connection's remote IP address; empty if the socket is already gone.
+std::string PeerAddress(const tcp::socket& socket) {
+  boost::system::error_code ec;
+  const tcp::endpoint remote = socket.remote_endpoint(ec);
+  return ec ? std::string() : remote.address().to_string();
+}
+
 using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 
 // One connection: plain (Stream = beast::tcp_stream) or TLS (TlsStream, handshake first).
@@ -69,10 +76,13 @@ template <typename Stream>
 class Connection : public std::enable_shared_from_this<Connection<Stream>> {
  public:
   Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits)
-      : stream_(std::move(socket)), router_(router), limits_(limits) {}
+      : peer_(PeerAddress(socket)), stream_(std::move(socket)), router_(router), limits_(limits) {}
   Connection(tcp::socket socket, boost::asio::ssl::context* tls, const AsyncHttpRouter* router,
              HttpServer::Limits limits)
-      : stream_(std::move(socket), *tls), router_(router), limits_(limits) {}
+      : peer_(PeerAddress(socket)),
+        stream_(std::move(socket), *tls),
+        router_(router),
+        limits_(limits) {}
 
   void Start() {
     if constexpr (std::is_same_v<Stream, TlsStream>) {
@@ -116,6 +126,7 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
     }
     const auto& msg = parser_->get();
     HttpRequest req = ToHttpRequest(msg);
+    req.peer = peer_;
     const bool keep_alive = msg.keep_alive();
     const unsigned version = msg.version();
     // The responder may run on another thread: the write goes back to this connection's
@@ -156,6 +167,7 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
     socket.close(ignored);
   }
 
+  const std::string peer_;  // before stream_, which takes the socket
   Stream stream_;
   beast::flat_buffer buffer_;
   std::optional<RequestParser> parser_;

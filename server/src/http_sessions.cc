@@ -14,6 +14,10 @@ bool HttpSessions::Options::IsValid(std::string* why) const {
     *why = "idle_timeout must be at least 1 s";
     return false;
   }
+  if (start_timeout.count() < 1) {
+    *why = "start_timeout must be at least 1 s";
+    return false;
+  }
   if (max_pending_batches < 1) {
     *why = "max_pending_batches must be at least 1";
     return false;
@@ -21,8 +25,9 @@ bool HttpSessions::Options::IsValid(std::string* why) const {
   return true;
 }
 
-HttpSessions::HttpSessions(LocatorCore* core, SessionRegistry* registry, Options options)
-    : core_(core), registry_(registry), options_(options) {}
+HttpSessions::HttpSessions(LocatorCore* core, SessionRegistry* registry, PeerLimits* limits,
+                           Options options)
+    : core_(core), registry_(registry), limits_(limits), options_(options) {}
 
 HttpSessions::~HttpSessions() {
   alive_.reset();
@@ -40,17 +45,21 @@ size_t HttpSessions::size() const {
   return sessions_.size();
 }
 
-void HttpSessions::Start(const v1::TrackStart& start,
+void HttpSessions::Start(const v1::TrackStart& start, const Caller& caller,
                          std::function<void(absl::StatusOr<v1::TrackStarted>)> done) {
-  boost::asio::post(*core_->pool(), [this, start, done = std::move(done)] {
+  boost::asio::post(*core_->pool(), [this, start, caller, done = std::move(done)] {
     if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
       done(absl::InvalidArgumentError(
           "HTTP sessions are not resumed: keep using /v1/sessions/{id} with its resumeToken, "
           "or start a new session without resumeSessionId"));
       return;
     }
-    if (absl::Status room = registry_->CheckRoom(start.device_id()); !room.ok()) {
+    if (absl::Status room = registry_->CheckRoom(start.device_id(), caller); !room.ok()) {
       done(room);
+      return;
+    }
+    if (absl::Status quota = limits_->TakeSessionStart(caller); !quota.ok()) {
+      done(quota);
       return;
     }
     absl::StatusOr<StartedSession> started = core_->StartSession(start);
@@ -61,10 +70,12 @@ void HttpSessions::Start(const v1::TrackStart& start,
     auto session = std::make_shared<Session>();
     session->track = started->session;
     session->Touch();
+    session->started = session->last_used;
 
     SessionRegistry::Entry entry;
     entry.transport = "http";
     entry.client = start.device_id();
+    entry.caller = caller;
     entry.session = session->track;
     entry.started = std::move(started->started);
     // Runs under the registry lock: only mark the session; its next request (or
@@ -99,8 +110,9 @@ absl::StatusOr<std::shared_ptr<HttpSessions::Session>> HttpSessions::FindLocked(
   auto it = sessions_.find(id);
   if (it == sessions_.end()) {
     return absl::NotFoundError(absl::StrCat(
-        "no live session '", id.substr(0, 64), "': it ended, or was idle for more than ",
-        options_.idle_timeout.count(), " s; start a new one with POST /v1/sessions"));
+        "no live session '", id.substr(0, 64), "': it ended, was idle for more than ",
+        options_.idle_timeout.count(), " s, or sent no batch within ",
+        options_.start_timeout.count(), " s of its start; start a new one with POST /v1/sessions"));
   }
   const std::optional<std::string_view> presented = BearerToken(authorization);
   if (!presented) {
@@ -142,6 +154,7 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
     return;
   }
   session->Touch();
+  session->batched = true;
   engine::SensorBatchInput input;
   std::vector<v1::TrackWarning> warnings;
   if (absl::Status st = core_->ConvertBatch(batch, &input, &warnings); !st.ok()) {
@@ -212,6 +225,7 @@ void HttpSessions::End(const std::string& id, std::string_view authorization,
 
 int HttpSessions::Sweep(Clock::time_point now) {
   const Clock::rep oldest = (now - options_.idle_timeout).time_since_epoch().count();
+  const Clock::rep unstarted = (now - options_.start_timeout).time_since_epoch().count();
   std::vector<std::string> drop;
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -221,7 +235,9 @@ int HttpSessions::Sweep(Clock::time_point now) {
         std::lock_guard<std::mutex> session_lock(s->mu);
         ended = !s->ended.ok();
       }
-      if (ended || (s->pending.load() == 0 && s->last_used.load() < oldest)) drop.push_back(id);
+      const bool idle = s->pending.load() == 0 && s->last_used.load() < oldest;
+      const bool never_batched = !s->batched.load() && s->started < unstarted;
+      if (ended || idle || never_batched) drop.push_back(id);
     }
   }
   int n = 0;
@@ -237,7 +253,8 @@ void HttpSessions::StartSweeping(boost::asio::io_context* io) {
 void HttpSessions::ScheduleSweep() {
   const auto period = std::min<std::chrono::seconds>(
       std::chrono::seconds(5),
-      std::max<std::chrono::seconds>(std::chrono::seconds(1), options_.idle_timeout / 4));
+      std::max<std::chrono::seconds>(
+          std::chrono::seconds(1), std::min(options_.idle_timeout, options_.start_timeout) / 4));
   timer_->expires_after(period);
   timer_->async_wait([this, alive = std::weak_ptr<bool>(alive_)](boost::system::error_code ec) {
     if (ec || alive.expired()) return;

@@ -25,7 +25,10 @@ struct ReactorLink {
 class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse> {
  public:
   TrackReactor(LocatorService* service, grpc::CallbackServerContext* ctx)
-      : service_(service), ctx_(ctx), link_(std::make_shared<ReactorLink>()) {
+      : service_(service),
+        ctx_(ctx),
+        link_(std::make_shared<ReactorLink>()),
+        caller_(service->CallerOf(*ctx)) {
     link_->reactor = this;
     if (service_->shutting_down_) {
       FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
@@ -50,6 +53,11 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       std::lock_guard<std::mutex> lock(mu_);
       client_done_ = true;
       MaybeFinishAfterDrainLocked();
+      return;
+    }
+    if (absl::Status st = service_->limits_->TakeBytes(caller_, request_.ByteSizeLong());
+        !st.ok()) {
+      FinishOnce(ToGrpcStatus(st, ctx_));
       return;
     }
     if (!start_received_) {
@@ -265,9 +273,11 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
                                              "grpc", std::move(terminate));
       if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
-    } else if (absl::Status room = service_->sessions_->CheckRoom(start.device_id());
+    } else if (absl::Status room = service_->sessions_->CheckRoom(start.device_id(), caller_);
                !room.ok()) {
       attached = room;
+    } else if (absl::Status quota = service_->limits_->TakeSessionStart(caller_); !quota.ok()) {
+      attached = quota;
     } else {
       absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
       if (!started.ok()) {
@@ -277,13 +287,14 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       SessionRegistry::Entry entry;
       entry.transport = "grpc";
       entry.client = start.device_id();
+      entry.caller = caller_;
       entry.session = started->session;
       entry.started = std::move(started->started);
       entry.terminate = std::move(terminate);
       attached = service_->sessions_->Add(std::move(entry));
     }
     if (!attached.ok()) {
-      StartFailed(ToGrpcStatus(attached.status()));
+      StartFailed(ToGrpcStatus(attached.status(), ctx_));
       return;
     }
     session_ = attached->session;
@@ -312,6 +323,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   LocatorService* service_;
   grpc::CallbackServerContext* ctx_;
   std::shared_ptr<ReactorLink> link_;
+  const Caller caller_;
   std::shared_ptr<boost::asio::steady_timer> start_timer_;  // null if refused at once
   v1::TrackRequest request_;
   // Set once, on the pool, before the next read is issued.
@@ -335,6 +347,16 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   std::optional<grpc::Status> pending_finish_;
 };
 
+Caller LocatorService::CallerOf(const grpc::CallbackServerContext& ctx) const {
+  const auto& metadata = ctx.client_metadata();
+  const auto forwarded = metadata.find("x-forwarded-for");
+  const std::string_view forwarded_for =
+      forwarded == metadata.end()
+          ? std::string_view()
+          : std::string_view(forwarded->second.data(), forwarded->second.size());
+  return limits_->Identify(GrpcPeerAddress(ctx.peer()), forwarded_for);
+}
+
 grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Track(
     grpc::CallbackServerContext* ctx) {
   return new TrackReactor(this, ctx);
@@ -346,6 +368,13 @@ grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ct
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
   if (shutting_down_) {
     reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
+    return reactor;
+  }
+  const Caller caller = CallerOf(*ctx);
+  absl::Status quota = limits_->TakeRequest(caller);
+  if (quota.ok()) quota = limits_->TakeBytes(caller, req->ByteSizeLong());
+  if (!quota.ok()) {
+    reactor->Finish(ToGrpcStatus(quota, ctx));
     return reactor;
   }
   // The store lookup may block: run on the worker pool.

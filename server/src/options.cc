@@ -41,6 +41,11 @@ bool ServerOptions::IsValid(std::string* why) const {
   if (shutdown_grace_s < 0 || shutdown_grace_s > 600) return fail("--shutdown-grace-s must be 0..600");
   if (max_sessions < 1) return fail("--max-sessions must be at least 1");
   if (max_sessions_per_client < 1) return fail("--max-sessions-per-client must be at least 1");
+  if (std::string quota_why; !quota.IsValid(&quota_why)) return fail(quota_why);
+  for (const std::string& block : trusted_proxies) {
+    auto cidr = Cidr::Parse(block);
+    if (!cidr.ok()) return fail(absl::StrCat("--trusted-proxy: ", cidr.status().message()));
+  }
   if (grpc_memory_mib < 64) return fail("--grpc-memory-mib must be at least 64");
   if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
   if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
@@ -88,6 +93,22 @@ void AddFlags(CLI::App& app, ServerOptions& o) {
   app.add_option("--max-sessions-per-client", o.max_sessions_per_client,
                  "Live sessions of one device id")
       ->capture_default_str();
+  app.add_option("--max-sessions-per-peer", o.quota.sessions_per_peer,
+                 "Live sessions of one caller: one address (an IPv6 /64), or one app key")
+      ->capture_default_str();
+  app.add_option("--session-starts-per-peer-per-min", o.quota.session_starts_per_min,
+                 "New sessions one caller may start per minute (a token bucket of as many)")
+      ->capture_default_str();
+  app.add_option("--requests-per-peer-per-s", o.quota.requests_per_s,
+                 "Locate calls of one caller per second (bursts of twice as many)")
+      ->capture_default_str();
+  app.add_option("--bytes-per-peer-per-s", o.quota.bytes_per_s,
+                 "Request bytes of one caller's visitor calls per second (bursts of 4 s)")
+      ->capture_default_str();
+  app.add_option("--trusted-proxy", o.trusted_proxies,
+                 "Balancers (CIDR, repeatable) whose X-Forwarded-For names the caller; "
+                 "from other peers it is ignored")
+      ->type_name("CIDR");
   app.add_option("--grpc-memory-mib", o.grpc_memory_mib, "gRPC's memory quota, MiB")
       ->capture_default_str();
   app.add_option("--session-idle-timeout-s", o.session_idle_timeout_s,

@@ -10,6 +10,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/ascii.h"
 #include "xins/server/metrics.h"
 
@@ -53,7 +54,11 @@ std::string QuotaAddress(std::string_view text) {
   return boost::asio::ip::make_address_v6(bytes).to_string() + "/64";
 }
 
-std::string Rounded(double v) { return absl::StrCat(std::round(v * 100) / 100); }
+// 2097152, 0.5, 1.33: whole numbers in full, others to two decimals.
+std::string Rounded(double v) {
+  if (v == std::floor(v)) return absl::StrFormat("%.0f", v);
+  return absl::StrFormat("%.2f", v);
+}
 
 // The three token buckets of a caller: their metric label, what they count, their flag, the
 // quota field, and the rate and burst that field gives (see the header).
@@ -189,6 +194,11 @@ bool TokenBucket::Full(double rate, double burst, Clock::time_point now) const {
   if (tokens_ < 0) return true;
   const double elapsed = now > last_ ? std::chrono::duration<double>(now - last_).count() : 0;
   return tokens_ + rate * elapsed >= burst;
+}
+
+Caller PeerLimits::Identify(std::string_view tcp_peer, std::string_view forwarded_for) const {
+  return {"addr:" + ClientAddress(tcp_peer, forwarded_for, options_.trusted_proxies),
+          options_.quota};
 }
 
 PeerLimits::Shard& PeerLimits::ShardOf(const std::string& key) {

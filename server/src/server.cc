@@ -82,16 +82,19 @@ std::string GrpcAddress(const HostPort& hp) {
                                                 : absl::StrCat(hp.host, ":", hp.port);
 }
 
-// Runs SessionRegistry::Sweep every few seconds on the timer's io_context until it stops.
-void ScheduleRegistrySweep(boost::asio::steady_timer* timer, SessionRegistry* registry) {
+// Runs SessionRegistry::Sweep (and forgets idle callers' quotas) every few seconds on the
+// timer's io_context until it stops.
+void ScheduleRegistrySweep(boost::asio::steady_timer* timer, SessionRegistry* registry,
+                           PeerLimits* limits) {
   const auto period = std::clamp<std::chrono::seconds>(registry->options().idle_timeout / 4,
                                                        std::chrono::seconds(1),
                                                        std::chrono::seconds(5));
   timer->expires_after(period);
-  timer->async_wait([timer, registry](boost::system::error_code ec) {
+  timer->async_wait([timer, registry, limits](boost::system::error_code ec) {
     if (ec) return;
     registry->Sweep(SessionRegistry::Clock::now());
-    ScheduleRegistrySweep(timer, registry);
+    limits->Sweep(PeerLimits::Clock::now());
+    ScheduleRegistrySweep(timer, registry, limits);
   });
 }
 
@@ -205,6 +208,7 @@ struct Server::Impl {
   std::unique_ptr<mapstore::VenueCache> venues;
   std::unique_ptr<AdminAuth> auth;
   std::unique_ptr<SessionRegistry> sessions;
+  std::unique_ptr<PeerLimits> limits;  // the callers' quotas
   std::unique_ptr<boost::asio::thread_pool> pool;
   std::unique_ptr<SessionLanes> lanes;
   std::unique_ptr<AdminCore> admin_core;
@@ -248,7 +252,13 @@ absl::Status Server::ReloadAdminToken() { return impl_->auth->Reload(); }
 
 
 void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
-  sessions = std::make_unique<SessionRegistry>(registry_options);
+  sessions = std::make_unique<SessionRegistry>(registry_options, &metrics);
+  PeerLimitOptions limit_options;
+  limit_options.quota = options.quota;
+  for (const std::string& block : options.trusted_proxies) {
+    limit_options.trusted_proxies.push_back(*Cidr::Parse(block));  // IsValid checked them
+  }
+  limits = std::make_unique<PeerLimits>(std::move(limit_options), &metrics);
   const int threads = options.worker_threads > 0
                           ? options.worker_threads
                           : static_cast<int>(kWorkerThreadsPerCore *
@@ -266,7 +276,7 @@ void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
   locator_core = std::make_unique<LocatorCore>(store.get(), std::move(load_venue), &metrics,
                                                  lanes.get(), BatchLimits{}, options.record_dir);
   locator_service = std::make_unique<LocatorService>(
-      locator_core.get(), sessions.get(), &metrics,
+      locator_core.get(), sessions.get(), limits.get(), &metrics,
       std::chrono::seconds(options.start_timeout_s));
 }
 
@@ -303,15 +313,16 @@ absl::Status Server::Impl::StartHttp(const HostPort& http_hp,
                                      std::shared_ptr<boost::asio::ssl::context> http_tls) {
   HttpSessions::Options http_options;
   http_options.idle_timeout = idle_timeout;
-  http_sessions =
-      std::make_unique<HttpSessions>(locator_core.get(), sessions.get(), http_options);
+  http_options.start_timeout = std::chrono::seconds(options.start_timeout_s);
+  http_sessions = std::make_unique<HttpSessions>(locator_core.get(), sessions.get(),
+                                                 limits.get(), http_options);
   http_sessions->StartSweeping(&io);
   sweep_timer = std::make_unique<boost::asio::steady_timer>(io);
-  ScheduleRegistrySweep(sweep_timer.get(), sessions.get());
+  ScheduleRegistrySweep(sweep_timer.get(), sessions.get(), limits.get());
   http = std::make_unique<HttpServer>(
       &io, MakeHttpRouter({&ready, &metrics, auth.get(), admin_core.get(),
                              locator_core.get(), http_sessions.get(), sessions.get(),
-                             pool.get()}));
+                             limits.get(), pool.get()}));
   if (http_tls) http->EnableTls(std::move(http_tls));
   absl::StatusOr<int> listened = http->Listen(http_hp.host, http_hp.port);
   if (!listened.ok()) {

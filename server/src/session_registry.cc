@@ -6,8 +6,15 @@
 #include "absl/strings/str_format.h"
 #include "xins/server/auth.h"
 #include "xins/server/locator_core.h"
+#include "xins/server/metrics.h"
 
 namespace xins::server {
+namespace {
+
+// The retry delay a refusal for lack of room suggests: sessions end at their own pace.
+constexpr std::chrono::milliseconds kFullRetryAfter{10000};
+
+}  // namespace
 
 std::string RandomHexId() {
   std::random_device rd;
@@ -36,31 +43,49 @@ bool RegistryOptions::IsValid(std::string* why) const {
   return true;
 }
 
-absl::Status SessionRegistry::CheckRoom(const std::string& client) const {
+absl::Status SessionRegistry::CheckRoom(const std::string& client, const Caller& caller) const {
   std::lock_guard<std::mutex> lock(mu_);
-  return CheckRoomLocked(client);
+  return CheckRoomLocked(client, caller);
 }
 
-absl::Status SessionRegistry::CheckRoomLocked(const std::string& client) const {
+absl::Status SessionRegistry::CheckRoomLocked(const std::string& client,
+                                              const Caller& caller) const {
+  auto refuse = [this](const char* limit, std::string message) {
+    if (metrics_) metrics_->Add(metric::kLimitRefusals, {{"limit", limit}});
+    absl::Status refused = absl::ResourceExhaustedError(std::move(message));
+    SetRetryAfter(&refused, kFullRetryAfter);
+    return refused;
+  };
   if (sessions_.size() >= options_.max_sessions) {
-    return absl::ResourceExhaustedError(absl::StrCat(
-        "this xinsd holds its limit of ", options_.max_sessions,
-        " sessions (--max-sessions); retry later or connect to another instance"));
+    return refuse("max_sessions", absl::StrCat("this xinsd holds its limit of ",
+                                               options_.max_sessions,
+                                               " sessions (--max-sessions); retry later or "
+                                               "connect to another instance"));
   }
-  size_t of_client = 0;
-  for (const auto& [id, r] : sessions_) of_client += r.entry.client == client;
+  size_t of_client = 0, of_caller = 0;
+  for (const auto& [id, r] : sessions_) {
+    of_client += r.entry.client == client;
+    of_caller += r.entry.caller.key == caller.key;
+  }
+  if (of_caller >= static_cast<size_t>(caller.quota.sessions_per_peer)) {
+    return refuse("sessions_per_peer",
+                  absl::StrCat(caller.key, " already has ", of_caller,
+                               " live sessions, its limit (sessions_per_peer, "
+                               "--max-sessions-per-peer); end one, or resume it with its id and "
+                               "token"));
+  }
   if (of_client >= options_.max_sessions_per_client) {
-    return absl::ResourceExhaustedError(absl::StrCat(
-        "device '", client.substr(0, 64), "' already has ", of_client,
-        " live sessions, the limit per client (--max-sessions-per-client); end one, or resume "
-        "it with its id and token"));
+    return refuse("sessions_per_client",
+                  absl::StrCat("device '", client.substr(0, 64), "' already has ", of_client,
+                               " live sessions, the limit per client (--max-sessions-per-client); "
+                               "end one, or resume it with its id and token"));
   }
   return absl::OkStatus();
 }
 
 absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Clock::time_point now) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (absl::Status room = CheckRoomLocked(entry.client); !room.ok()) return room;
+  if (absl::Status room = CheckRoomLocked(entry.client, entry.caller); !room.ok()) return room;
   std::string id;
   do {
     id = RandomHexId();

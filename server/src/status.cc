@@ -1,13 +1,29 @@
 #include "xins/server/status.h"
 
+#include <algorithm>
+
 #include "absl/strings/str_cat.h"
 #include "xins/server/json.h"
+#include "xins/server/peer_limits.h"
 
 namespace xins::server {
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
   return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+grpc::Status ToGrpcStatus(const absl::Status& status, grpc::ServerContextBase* ctx) {
+  if (auto delay = RetryAfter(status); delay && ctx) {
+    ctx->AddTrailingMetadata("grpc-retry-pushback-ms", std::to_string(delay->count()));
+  }
+  return ToGrpcStatus(status);
+}
+
+std::string RetryAfterSeconds(const absl::Status& status) {
+  auto delay = RetryAfter(status);
+  if (!delay) return "";
+  return std::to_string(std::max<int64_t>(1, (delay->count() + 999) / 1000));
 }
 
 int ToHttpStatus(absl::StatusCode code) {

@@ -20,6 +20,13 @@ namespace {
 
 struct Routes {
   std::unique_ptr<xins::server::AdminAuth> auth;
+  // Quotas out of the way: the fuzzer's requests all come from one caller.
+  xins::server::PeerLimits limits{[] {
+    xins::server::PeerLimitOptions o;
+    o.quota.sessions_per_peer = 1 << 30;
+    o.quota.session_starts_per_min = o.quota.requests_per_s = o.quota.bytes_per_s = 1e12;
+    return o;
+  }()};
   std::unique_ptr<xins::server::HttpSessions> sessions;
   std::atomic<bool> ready{true};
   xins::server::AsyncHttpRouter router;
@@ -34,10 +41,12 @@ Routes& SharedRoutes() {
     auto auth = xins::server::AdminAuth::FromFile(token_file);
     XINS_FUZZ_CHECK(auth.ok(), auth.status().ToString());
     r->auth = *std::move(auth);
-    r->sessions = std::make_unique<xins::server::HttpSessions>(venue.locator.get(), &venue.registry);
+    r->sessions = std::make_unique<xins::server::HttpSessions>(venue.locator.get(),
+                                                               &venue.registry, &r->limits);
     r->router = xins::server::MakeHttpRouter({&r->ready, &venue.metrics, r->auth.get(),
                                               venue.admin.get(), venue.locator.get(),
-                                              r->sessions.get(), &venue.registry, &venue.pool});
+                                              r->sessions.get(), &venue.registry, &r->limits,
+                                              &venue.pool});
     return r;
   }();
   return *routes;

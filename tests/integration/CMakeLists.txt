@@ -88,3 +88,10 @@ add_test(NAME ToolCommandLines
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/tool_cli_test.py
           --bin-dir $<TARGET_FILE_DIR:xinsd>)
 set_tests_properties(ToolCommandLines PROPERTIES TIMEOUT 120)
+
+# Per-caller quotas against floods of session starts (HTTP and Track) at the default limits,
+# a visitor from another loopback address meanwhile, and X-Forwarded-For from trusted proxies.
+add_test(NAME QuotaIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/quota_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(QuotaIntegration PROPERTIES TIMEOUT 300)

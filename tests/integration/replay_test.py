@@ -44,6 +44,13 @@ def waypoints_of(trace):
 class ReplayTest(base.XinsdFixture, unittest.TestCase):
     dir_prefix = "replay_test_"
 
+    def start_xinsd(self):
+        # xins-replay is a load test from one address: its looped passes start sessions faster
+        # than one visitor's quota (peer_limits.h) allows, so the suite raises it by flag, as
+        # scripts/eval.sh load does.
+        return base.Xinsd(self.dir, extra=["--session-starts-per-peer-per-min", "100000",
+                                           "--bytes-per-peer-per-s", "1e9"]).start()
+
     def setUp(self):
         super().setUp()
         self.walk = create_sim_venue(self, "sim", base.ARGS.bin_dir, os.path.join(self.dir, "data"))
@@ -167,7 +174,7 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         for bad in ("-1", "x", "7200"):
             r = self.replay("--ramp", bad, self.walk, ok=False)
             self.assertEqual(r.returncode, 2)
-            self.assertIn("bad value", r.stderr)
+            self.assertIn("xins-replay: --ramp: ", r.stderr)
 
     def test_latency_log_has_a_line_per_answered_batch(self):
         # --latency-log: one JSON line per latency sample of the summary, with the batch's
@@ -290,8 +297,45 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         r = self.replay("--admin-token-file", self.server.token_file, self.walk, ok=False)
         self.assertEqual(r.returncode, 2)
         self.assertIn("only used with --plot", r.stderr)
+
+    def test_help_and_usage_errors(self):
         r = self.replay("--help", ok=False)
-        self.assertIn("--plot DIR", r.stdout)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(r.stdout.startswith("Replays recorded traces"), r.stdout)
+        self.assertIn("Usage: xins-replay [OPTIONS] TRACE...", r.stdout)
+        for flag in ("--server HOST:PORT", "--venue ID", "--speed max|realtime|FACTOR",
+                     "--mode full|pdr_wifi|wifi_only|pdr_only", "--plot DIR", "--device-id ID"):
+            self.assertIn(flag, r.stdout)
+        self.assertEqual(r.stderr, "")
+        # Every usage error: exit 2, `xins-replay: MESSAGE` naming the flag and the pointer to
+        # --help on stderr, nothing on stdout (nothing sent).
+        for args, says in ((["--bogus", self.walk], "unknown flag --bogus"),
+                           (["--concurrency", "0", self.walk], "--concurrency: must be at least 1"),
+                           (["--concurrency", "0x10", self.walk], "--concurrency: '0x10' is not"),
+                           (["--batch-ms=1.5", self.walk], "--batch-ms: '1.5' is not"),
+                           (["--seed", "-1", self.walk], "--seed: '-1' is not a whole number"),
+                           (["--speed", "0", self.walk], "--speed: must be max, realtime or"),
+                           (["--speed=fast", self.walk], "--speed: must be max, realtime or"),
+                           (["--mode", "1", self.walk], "--mode: must be full, pdr_wifi"),
+                           (["--smoothing-lag", "inf", self.walk], "--smoothing-lag: "),
+                           (["--duration", "-1", self.walk], "--duration: must be at least 0"),
+                           (["--min-particles", "-5", self.walk], "--min-particles: "),
+                           (["--plot", "", self.walk], "--plot: must not be empty"),
+                           (["--device-id", "p" * 129, self.walk], "--device-id: must be at most"),
+                           ([self.walk, "--out"], "--out"),
+                           ([], "TRACE is required")):
+            r = self.replay(*args, ok=False)
+            self.assertEqual(r.returncode, 2, args)
+            self.assertTrue(r.stderr.startswith("xins-replay: "), (args, r.stderr))
+            self.assertIn(says, r.stderr, args)
+            self.assertIn("Run 'xins-replay --help' for the usage.", r.stderr, args)
+            self.assertEqual(r.stdout, "", args)
+        # --flag=VALUE works as --flag VALUE, and the last of a repeated flag wins (scripts/eval.sh
+        # puts its own --mode before the caller's).
+        r = self.replay("--venue=elsewhere", "--venue=sim", "--speed=max", "--mode", "pdr_only",
+                        "--mode=full", "--seed=07", self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual((summary["sessions"], summary["failed"]), (1, 0))
 
 
 if __name__ == "__main__":

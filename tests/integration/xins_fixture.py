@@ -64,11 +64,14 @@ def create_surveyed_venue(test, vid, surveyed=True):
                        timeout=30)
 
 
-def http_json(base_url, method, path, body=None, token=None, raw=None):
-    """(status, parsed JSON or text, headers) with the standard library's http.client."""
+def http_json(base_url, method, path, body=None, token=None, raw=None, source=None,
+              headers=None):
+    """(status, parsed JSON or text, headers) with the standard library's http.client; from
+    the local address `source` (e.g. "127.0.0.2") when given, with `headers` added."""
     u = urllib.parse.urlparse(base_url)
-    conn = http.client.HTTPConnection(u.hostname, u.port, timeout=30)
-    headers = {}
+    conn = http.client.HTTPConnection(u.hostname, u.port, timeout=30,
+                                      source_address=(source, 0) if source else None)
+    headers = dict(headers or {})
     data = None
     if raw is not None:
         data = raw.encode() if isinstance(raw, str) else raw

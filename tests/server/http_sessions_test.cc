@@ -33,7 +33,8 @@ class HttpSessionsTest : public ::testing::Test {
         &metrics_, &lanes_);
     HttpSessions::Options options;
     options.idle_timeout = std::chrono::seconds(300);
-    sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, options);
+    options.start_timeout = std::chrono::seconds(600);  // the tests of idle sessions send none
+    sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, &limits_, options);
   }
 
   void TearDown() override {
@@ -42,13 +43,16 @@ class HttpSessionsTest : public ::testing::Test {
     sessions_.reset();
   }
 
-  absl::StatusOr<v1::TrackStarted> Start(const std::string& venue = "mall") {
+  absl::StatusOr<v1::TrackStarted> Start(const std::string& venue = "mall",
+                                          const Caller& caller = {},
+                                          const std::string& device = "device-1") {
     v1::TrackStart start;
     start.set_venue_id(venue);
-    start.set_device_id("device-1");
+    start.set_device_id(device);
     start.set_device_model("Unit Phone");
     std::promise<absl::StatusOr<v1::TrackStarted>> done;
-    sessions_->Start(start, [&](absl::StatusOr<v1::TrackStarted> s) { done.set_value(s); });
+    sessions_->Start(start, caller,
+                     [&](absl::StatusOr<v1::TrackStarted> s) { done.set_value(s); });
     return done.get_future().get();
   }
 
@@ -72,6 +76,7 @@ class HttpSessionsTest : public ::testing::Test {
   std::unique_ptr<mapstore::Store> store_;
   MetricsRegistry metrics_;
   SessionRegistry registry_;
+  PeerLimits limits_;
   boost::asio::thread_pool pool_{2};
   SessionLanes lanes_{&pool_, 1};
   std::unique_ptr<mapstore::VenueCache> cache_;
@@ -148,6 +153,48 @@ TEST_F(HttpSessionsTest, IdleSessionsAreDroppedAfterTheTimeout) {
   EXPECT_EQ(registry_.size(), 0u);
   EXPECT_EQ(Batch(a->session_id(), "Bearer " + a->resume_token(), 1).code(),
             absl::StatusCode::kNotFound);
+}
+
+// A session that sends no batch within the start timeout ends, as a Track stream without a
+// start does: it cost its caller nothing and held a session.
+TEST_F(HttpSessionsTest, ASessionWithoutABatchEndsAfterTheStartTimeout) {
+  HttpSessions::Options options;
+  options.start_timeout = std::chrono::seconds(10);
+  sessions_ = std::make_unique<HttpSessions>(core_.get(), &registry_, &limits_, options);
+  auto idle = Start();
+  auto used = Start();
+  ASSERT_TRUE(idle.ok() && used.ok());
+  ASSERT_TRUE(Batch(used->session_id(), "Bearer " + used->resume_token(), 1).ok());
+  const auto now = HttpSessions::Clock::now();
+  EXPECT_EQ(sessions_->Sweep(now + std::chrono::seconds(9)), 0);
+  EXPECT_EQ(sessions_->Sweep(now + std::chrono::seconds(11)), 1);
+  const absl::Status gone = Batch(idle->session_id(), "Bearer " + idle->resume_token(), 1);
+  EXPECT_EQ(gone.code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(gone.message().find("no batch within 10 s"), std::string::npos) << gone;
+  EXPECT_TRUE(Batch(used->session_id(), "Bearer " + used->resume_token(), 2).ok());
+}
+
+// A caller's quotas hold whatever device ids it sends; other callers are not held up.
+TEST_F(HttpSessionsTest, StartsCountAgainstTheCallersQuotas) {
+  Caller flood{"addr:192.0.2.1", {}};
+  flood.quota.sessions_per_peer = 2;
+  flood.quota.session_starts_per_min = 3;
+  ASSERT_TRUE(Start("mall", flood, "d1").ok());
+  auto second = Start("mall", flood, "d2");
+  ASSERT_TRUE(second.ok());
+  auto third = Start("mall", flood, "d3");
+  EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(third.status().message().find("--max-sessions-per-peer"), std::string::npos);
+  ASSERT_TRUE(End(second->session_id(), "Bearer " + second->resume_token()).ok());
+  auto d4 = Start("mall", flood, "d4");  // the third start of the minute
+  ASSERT_TRUE(d4.ok());
+  ASSERT_TRUE(End(d4->session_id(), "Bearer " + d4->resume_token()).ok());
+  auto fourth = Start("mall", flood, "d5");
+  EXPECT_EQ(fourth.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(fourth.status().message().find("--session-starts-per-peer-per-min"),
+            std::string::npos);
+  EXPECT_TRUE(RetryAfter(fourth.status()).has_value());
+  EXPECT_TRUE(Start("mall", Caller{"addr:192.0.2.2", flood.quota}, "d6").ok());
 }
 
 TEST_F(HttpSessionsTest, UseKeepsASessionAlive) {

@@ -67,6 +67,17 @@ TEST(GrpcPeerAddressTest, EveryForm) {
   EXPECT_EQ(GrpcPeerAddress("unix:/tmp/s"), "unix:/tmp/s");
 }
 
+TEST(PeerLimitsTest, IdentifyKeysByAddressWithTheDefaultQuota) {
+  PeerLimitOptions options;
+  options.quota.requests_per_s = 7;
+  options.trusted_proxies = Trusted({"127.0.0.1"});
+  PeerLimits limits(options);
+  const Caller direct = limits.Identify("192.0.2.1", "198.51.100.1");
+  EXPECT_EQ(direct.key, "addr:192.0.2.1");
+  EXPECT_EQ(direct.quota.requests_per_s, 7);
+  EXPECT_EQ(limits.Identify("127.0.0.1", "198.51.100.1").key, "addr:198.51.100.1");
+}
+
 TEST(TokenBucketTest, RefillsAtItsRateUpToItsBurst) {
   TokenBucket b;
   const auto t0 = Clock::time_point{} + seconds(100);
@@ -92,7 +103,7 @@ TEST(TokenBucketTest, AClockGoingBackAddsNothing) {
 TEST(PeerLimitsTest, EachCallerHasItsOwnBuckets) {
   MetricsRegistry metrics;
   DeclareServerMetrics(&metrics, "test");
-  PeerLimits limits(&metrics);
+  PeerLimits limits({}, &metrics);
   Caller flood{"addr:127.0.0.1", {}};
   flood.quota.session_starts_per_min = 10;
   Caller visitor{"addr:127.0.0.2", flood.quota};

@@ -1,6 +1,8 @@
 // SessionRegistry: the session lifecycle behind Track resume (session_registry.h).
 #include "xins/server/session_registry.h"
 
+#include "xins/server/metrics.h"
+
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -18,10 +20,11 @@ struct Ends {
 };
 
 SessionRegistry::Entry GrpcEntry(const std::string& venue, Ends* ends,
-                                 const std::string& client = "") {
+                                 const std::string& client = "", Caller caller = {}) {
   SessionRegistry::Entry e;
   e.transport = "grpc";
   e.client = client.empty() ? RandomHexId() : client;
+  e.caller = std::move(caller);
   e.started.set_venue_id(venue);
   e.started.set_map_version(3);
   e.started.set_seed(42);
@@ -79,11 +82,38 @@ TEST(SessionRegistry, OneClientGetsAtMostItsShare) {
   EXPECT_EQ(third.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_NE(third.status().message().find("phone-1"), std::string::npos);
   EXPECT_NE(third.status().message().find("--max-sessions-per-client"), std::string::npos);
-  EXPECT_EQ(r.CheckRoom("phone-1").code(), absl::StatusCode::kResourceExhausted);
-  EXPECT_TRUE(r.CheckRoom("phone-2").ok());
+  EXPECT_EQ(r.CheckRoom("phone-1", {}).code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_TRUE(r.CheckRoom("phone-2", {}).ok());
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-2")).ok());  // other clients are not held up
   r.Remove(a->started.session_id(), a->attachment);
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "phone-1")).ok());
+}
+
+// The limit that a client cannot dodge by naming itself anew: per caller (its address or app
+// key), whatever device ids it sends; each refusal is counted by limit.
+TEST(SessionRegistry, OneCallerGetsAtMostItsQuota) {
+  MetricsRegistry metrics;
+  DeclareServerMetrics(&metrics, "test");
+  SessionRegistry r(Options(100), &metrics);
+  Ends ends;
+  Caller flood{"addr:127.0.0.1", {}};
+  flood.quota.sessions_per_peer = 3;
+  std::vector<SessionRegistry::Attached> added;
+  for (int i = 0; i < 3; ++i) {
+    auto a = r.Add(GrpcEntry("mall", &ends, "", flood));  // a new device id each time
+    ASSERT_TRUE(a.ok()) << i;
+    added.push_back(*a);
+  }
+  auto refused = r.Add(GrpcEntry("mall", &ends, "", flood));
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_NE(refused.status().message().find("--max-sessions-per-peer"), std::string::npos);
+  EXPECT_NE(refused.status().message().find("127.0.0.1"), std::string::npos);
+  EXPECT_TRUE(RetryAfter(refused.status()).has_value());
+  EXPECT_EQ(r.CheckRoom("any", flood).code(), absl::StatusCode::kResourceExhausted);
+  EXPECT_TRUE(r.CheckRoom("any", Caller{"addr:127.0.0.2", flood.quota}).ok());
+  EXPECT_EQ(metrics.Value(metric::kLimitRefusals, {{"limit", "sessions_per_peer"}}), 2);
+  r.Remove(added[0].started.session_id(), added[0].attachment);
+  EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "", flood)).ok());
 }
 
 TEST(SessionRegistry, ResumeChecksIdTokenAndTransport) {

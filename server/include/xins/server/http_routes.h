@@ -46,7 +46,11 @@
 //                           estimate: {"sessions":[{"sessionId","venueId","mapVersion",
 //                           "transport","deviceModel","startedUnixMs","lastEstimateUnixMs",
 //                           "lastEstimate":Estimate}]}; query venue_id filters
-// Positioning (no admin token; the same LocatorCore, limits and errors as Locator over gRPC)
+// Positioning (no admin token; the same LocatorCore, limits and errors as Locator over gRPC).
+// Each call counts against its caller's quotas (peer_limits.h; the caller is the connection's
+// peer, or the last X-Forwarded-For hop from a --trusted-proxy): its body's bytes, a locate one
+// request, a new session one session start and one live session. Past one: 429 with
+// Retry-After (seconds).
 //   POST   /v1/locate                 LocateRequest -> LocateResponse
 //   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
 //   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->
@@ -85,6 +89,7 @@
 #include "xins/server/http_sessions.h"
 #include "xins/server/locator_core.h"
 #include "xins/server/metrics.h"
+#include "xins/server/peer_limits.h"
 #include "xins/server/session_registry.h"
 
 namespace xins::server {
@@ -97,6 +102,7 @@ struct HttpRouteDeps {
   LocatorCore* locator;
   HttpSessions* sessions;
   const SessionRegistry* registry;
+  PeerLimits* limits;
   boost::asio::thread_pool* pool;
 };
 

@@ -37,6 +37,7 @@ struct HttpRequest {
   std::string query;
   std::map<std::string, std::string> headers;  // lower-case names
   std::string body;
+  std::string peer;  // the TCP peer's IP address
 
   std::string Header(const std::string& lower_name) const;
 };

@@ -17,7 +17,11 @@
 //   for its device (TrackSession::SaveDeviceState: calibration, RSSI offset) is written, and only
 //   then is `done` called: a session started after the answer starts from it.
 // - Idle: a session with no request for more than Options::idle_timeout is dropped (swept every
-//   few seconds on the io_context); its id then answers NOT_FOUND.
+//   few seconds on the io_context); its id then answers NOT_FOUND. One that has sent no batch
+//   within Options::start_timeout of its start (--start-timeout-s, as a Track stream must
+//   start within it) is dropped too: a session that costs its caller nothing does not live.
+// - Quotas: a start counts against its caller's (peer_limits.h) live sessions and session
+//   starts, as a Track start does.
 // - Forced venue deletes and shutdown (SessionRegistry::Terminate*) end a session: its next
 //   request gets the terminating status, and it is removed.
 // Thread-safe.
@@ -46,18 +50,20 @@ class HttpSessions {
   using Clock = std::chrono::steady_clock;
   struct Options {
     std::chrono::seconds idle_timeout{300};
+    std::chrono::seconds start_timeout{10};
     int max_pending_batches = 8;
     bool IsValid(std::string* why) const;
   };
 
-  HttpSessions(LocatorCore* core, SessionRegistry* registry, Options options);
-  HttpSessions(LocatorCore* core, SessionRegistry* registry)
-      : HttpSessions(core, registry, Options{}) {}
+  HttpSessions(LocatorCore* core, SessionRegistry* registry, PeerLimits* limits,
+               Options options);
+  HttpSessions(LocatorCore* core, SessionRegistry* registry, PeerLimits* limits)
+      : HttpSessions(core, registry, limits, Options{}) {}
   // Unregisters the sessions still open.
   ~HttpSessions();
 
   // Runs on the worker pool; `done` is called from there.
-  void Start(const v1::TrackStart& start,
+  void Start(const v1::TrackStart& start, const Caller& caller,
              std::function<void(absl::StatusOr<v1::TrackStarted>)> done);
 
   // `done` is called exactly once: inline for errors found before the engine,
@@ -74,7 +80,8 @@ class HttpSessions {
   void Track(const std::string& id, std::string_view authorization,
              std::function<void(absl::StatusOr<v1::TrackSmoothed>)> done);
 
-  // Drops sessions idle since before now - idle_timeout; returns how many.
+  // Drops sessions idle since before now - idle_timeout, and those without a batch since
+  // before now - start_timeout; returns how many.
   int Sweep(Clock::time_point now);
   // Sweeps every few seconds on `io` until the io_context stops or this is
   // destroyed.
@@ -86,6 +93,8 @@ class HttpSessions {
   struct Session {
     std::shared_ptr<TrackSession> track;
     std::atomic<Clock::rep> last_used{0};  // Clock::time_point's count
+    Clock::rep started = 0;                // set before the session is shared
+    std::atomic<bool> batched{false};      // a batch has arrived
     std::atomic<int> pending{0};           // batches posted, not yet answered
     std::mutex mu;
     absl::Status ended;  // guarded by mu; set by a registry terminate, OK while live
@@ -105,6 +114,7 @@ class HttpSessions {
 
   LocatorCore* core_;
   SessionRegistry* registry_;
+  PeerLimits* limits_;
   const Options options_;
 
   mutable std::mutex mu_;

@@ -13,6 +13,12 @@
 // Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
 // JSON session API. Locate: LocatorCore::Locate on the worker pool.
 //
+// Quotas (peer_limits.h): the caller is the stream's peer address (or the last hop of its
+// x-forwarded-for metadata from a --trusted-proxy). A new session takes one of its session
+// starts and counts against its live sessions; every message read takes its bytes; a Locate
+// takes a request and its bytes. Past a quota the call ends with RESOURCE_EXHAUSTED and
+// grpc-retry-pushback-ms trailing metadata; a stream's session stays resumable.
+//
 // Lifecycle (session_registry.h): the first message must be a start (or a resume: start with
 // resume_session_id and resume_token) within start_timeout, else DEADLINE_EXCEEDED. A client
 // that half-closes ends its session once its batches are answered. A stream that breaks
@@ -31,6 +37,7 @@
 
 #include "xins/server/locator_core.h"
 #include "xins/server/metrics.h"
+#include "xins/server/peer_limits.h"
 #include "xins/server/session_registry.h"
 #include "xins/v1/locator.grpc.pb.h"
 
@@ -41,9 +48,14 @@ class LocatorService final : public v1::Locator::CallbackService {
   static constexpr int kMaxPendingBatches = 8;
   static constexpr size_t kMaxQueuedWrites = 64;
 
-  LocatorService(LocatorCore* core, SessionRegistry* sessions, MetricsRegistry* metrics,
+  LocatorService(LocatorCore* core, SessionRegistry* sessions, PeerLimits* limits,
+                 MetricsRegistry* metrics,
                  std::chrono::steady_clock::duration start_timeout = std::chrono::seconds(10))
-      : core_(core), sessions_(sessions), metrics_(metrics), start_timeout_(start_timeout) {}
+      : core_(core),
+        sessions_(sessions),
+        limits_(limits),
+        metrics_(metrics),
+        start_timeout_(start_timeout) {}
 
   grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* Track(
       grpc::CallbackServerContext* ctx) override;
@@ -56,8 +68,12 @@ class LocatorService final : public v1::Locator::CallbackService {
 
  private:
   friend class TrackReactor;
+  // Who calls (PeerLimits::Identify of the call's peer and x-forwarded-for).
+  Caller CallerOf(const grpc::CallbackServerContext& ctx) const;
+
   LocatorCore* core_;
   SessionRegistry* sessions_;
+  PeerLimits* limits_;
   MetricsRegistry* metrics_;
   const std::chrono::steady_clock::duration start_timeout_;
   std::atomic<bool> shutting_down_{false};

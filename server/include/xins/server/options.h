@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "xins/server/peer_limits.h"
 
 namespace xins::server {
 
@@ -47,6 +48,12 @@ struct ServerOptions {
   // send its start.
   int max_sessions = 10000;
   int max_sessions_per_client = 16;  // per TrackStart.device_id
+  // Each caller's quota (peer_limits.h): live sessions, session starts per minute, Locate
+  // requests per second and request bytes per second, per address (or app key).
+  QuotaOptions quota;
+  // --trusted-proxy: address blocks (CIDR) of the balancers whose X-Forwarded-For names the
+  // caller; from any other peer the header is ignored. Empty: none.
+  std::vector<std::string> trusted_proxies;
   int session_idle_timeout_s = 300;
   int session_max_duration_s = 0;
   int start_timeout_s = 10;

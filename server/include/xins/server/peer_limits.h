@@ -89,11 +89,24 @@ class TokenBucket {
   Clock::time_point last_{};
 };
 
-// The buckets of every caller, in shards, each behind its own mutex. Thread-safe.
+struct PeerLimitOptions {
+  QuotaOptions quota;                 // of every caller without an app key
+  std::vector<Cidr> trusted_proxies;  // --trusted-proxy: whose X-Forwarded-For is believed
+};
+
+// Who calls, and the buckets of every caller, in shards, each behind its own mutex.
+// Thread-safe.
 class PeerLimits {
  public:
   using Clock = TokenBucket::Clock;
-  explicit PeerLimits(MetricsRegistry* metrics = nullptr) : metrics_(metrics) {}
+  // `metrics` (optional) counts the refusals.
+  explicit PeerLimits(PeerLimitOptions options = {}, MetricsRegistry* metrics = nullptr)
+      : options_(std::move(options)), metrics_(metrics) {}
+
+  // The caller of a call from `tcp_peer` (an IP address) that carries `forwarded_for` (its
+  // X-Forwarded-For header or metadata, empty when absent): ClientAddress's, with the
+  // default quota.
+  Caller Identify(std::string_view tcp_peer, std::string_view forwarded_for) const;
 
   // Each is OK, or RESOURCE_EXHAUSTED with a retry delay (and the refusal counted).
   absl::Status TakeSessionStart(const Caller& caller, Clock::time_point now = Clock::now());
@@ -122,6 +135,7 @@ class PeerLimits {
   Shard& ShardOf(const std::string& key);
   absl::Status Take(const Caller& caller, int which, double n, Clock::time_point now);
 
+  const PeerLimitOptions options_;
   MetricsRegistry* metrics_;
   std::array<Shard, kShards> shards_;
 };

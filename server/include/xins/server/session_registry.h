@@ -5,8 +5,11 @@
 // Lifecycle of a Track session:
 //   Add      a started session gets an unguessable id and resume token (128 random bits each)
 //            and is attached to its stream. More than RegistryOptions::max_sessions live
-//            sessions (attached or detached), or more than max_sessions_per_client of one
-//            client (its TrackStart.device_id), is RESOURCE_EXHAUSTED.
+//            sessions (attached or detached), more than max_sessions_per_client of one
+//            client (its TrackStart.device_id), or more than its caller's
+//            QuotaOptions::sessions_per_peer of one caller (peer_limits.h: its address or app
+//            key), is RESOURCE_EXHAUSTED; each refusal is counted in
+//            xins_limit_refusals_total{limit}.
 //   Detach   its stream broke (client cancelled, network drop, an error status): the session
 //            stays, resumable, for RegistryOptions::idle_timeout.
 //   Resume   a new stream presents id and token: NOT_FOUND for an unknown or expired id (or
@@ -34,10 +37,12 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "xins/server/peer_limits.h"
 #include "xins/v1/locator.pb.h"
 
 namespace xins::server {
 
+class MetricsRegistry;
 class TrackSession;  // locator_core.h
 
 // 128 bits from the OS CSPRNG (std::random_device -> /dev/urandom), as 32 hex characters.
@@ -66,6 +71,8 @@ class SessionRegistry {
     std::string transport;
     // Who started it (TrackStart.device_id), for max_sessions_per_client.
     std::string client;
+    // Who called (peer_limits.h), for its quota's sessions_per_peer.
+    Caller caller;
     // The session's engine state (null in some tests).
     std::shared_ptr<TrackSession> session;
     // The start's answer: venue_id, map_version, mode, seed. Add fills session_id and
@@ -89,13 +96,15 @@ class SessionRegistry {
     std::shared_ptr<const TrackSession> session;
   };
 
-  explicit SessionRegistry(RegistryOptions options = {}) : options_(options) {}
+  // `metrics` (optional) counts the refusals.
+  explicit SessionRegistry(RegistryOptions options = {}, MetricsRegistry* metrics = nullptr)
+      : options_(options), metrics_(metrics) {}
   const RegistryOptions& options() const { return options_; }
 
   absl::StatusOr<Attached> Add(Entry entry, Clock::time_point now = Clock::now());
-  // What Add would refuse now for a session of `client` (either limit), so that an adapter
-  // can refuse a start before building its engine. Add checks again.
-  absl::Status CheckRoom(const std::string& client) const;
+  // What Add would refuse now for a session of `client` from `caller` (any limit), so that an
+  // adapter can refuse a start before building its engine. Add checks again.
+  absl::Status CheckRoom(const std::string& client, const Caller& caller) const;
   absl::StatusOr<Attached> Resume(const std::string& id, std::string_view token,
                                   std::string_view transport, Terminate terminate);
   // OK if `token` is the session's resume token (constant-time compare); NOT_FOUND for an
@@ -134,11 +143,12 @@ class SessionRegistry {
     Clock::time_point detached_at;  // valid while !entry.terminate
   };
   int TerminateWhere(const std::function<bool(const Record&)>& which, const absl::Status& status);
-  absl::Status CheckRoomLocked(const std::string& client) const;
+  absl::Status CheckRoomLocked(const std::string& client, const Caller& caller) const;
   absl::Status AuthorizeLocked(const std::string& id, std::string_view token,
                                std::string_view transport) const;
 
   const RegistryOptions options_;
+  MetricsRegistry* const metrics_;
   mutable std::mutex mu_;
   std::map<std::string, Record> sessions_;
   uint64_t next_attachment_ = 1;

@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include <grpcpp/server_context.h>
 #include <grpcpp/support/status.h>
 
 #include "absl/status/status.h"
@@ -12,6 +13,14 @@ namespace xins::server {
 
 // absl and gRPC share the canonical code numbering; this keeps the message.
 grpc::Status ToGrpcStatus(const absl::Status& status);
+// The same, for a call about to finish on `ctx` with it: a retry delay the status carries
+// (peer_limits.h, SetRetryAfter) goes into the trailing metadata as grpc-retry-pushback-ms,
+// which gRPC clients' retry policies obey.
+grpc::Status ToGrpcStatus(const absl::Status& status, grpc::ServerContextBase* ctx);
+
+// The Retry-After value (whole seconds, at least 1) of a status that carries a retry delay;
+// empty when it carries none.
+std::string RetryAfterSeconds(const absl::Status& status);
 
 // HTTP status for a canonical code (Google API "HTTP mapping" of google.rpc.Code).
 int ToHttpStatus(absl::StatusCode code);
