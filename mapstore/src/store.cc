@@ -122,6 +122,15 @@ constexpr Migration kMigrations[] = {
      "CREATE TABLE device_walkers("
      "    device_id TEXT PRIMARY KEY, step_scale REAL NOT NULL,"
      "    steps REAL NOT NULL, updated_unix_ms INTEGER NOT NULL);"},
+    {6, 2,
+     "CREATE TABLE api_keys("
+     "    id TEXT PRIMARY KEY,"
+     "    venue_id TEXT NOT NULL REFERENCES venues(id) ON DELETE CASCADE,"
+     "    name TEXT NOT NULL, secret_sha256 TEXT NOT NULL,"
+     "    max_sessions INTEGER NOT NULL, session_starts_per_min REAL NOT NULL,"
+     "    requests_per_s REAL NOT NULL, bytes_per_s REAL NOT NULL,"
+     "    created_unix_ms INTEGER NOT NULL, revoked_unix_ms INTEGER NOT NULL);"
+     "CREATE INDEX api_keys_by_venue ON api_keys(venue_id);"},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
                   Store::kCurrentSchemaVersion,

@@ -1,5 +1,8 @@
 #include "xins/server/admin_core.h"
 
+#include <algorithm>
+#include <unordered_map>
+
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
@@ -76,6 +79,7 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
   }
   if (auto st = store_->DeleteVenue(req.venue_id()); !st.ok()) return st;
   if (snapshots_) snapshots_->Forget(req.venue_id());
+  if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;  // its keys went with it
   v1::DeleteVenueResponse out;
   if (pinned > 0) {
     out.set_ended_sessions(sessions_->TerminateVenue(
@@ -83,6 +87,79 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
         absl::UnavailableError(absl::StrCat("venue '", req.venue_id(), "' was deleted"))));
   }
   return out;
+}
+
+v1::ApiKey AdminCore::ToProto(const mapstore::ApiKeyRecord& k) {
+  v1::ApiKey out;
+  out.set_id(k.id);
+  out.set_venue_id(k.venue_id);
+  out.set_name(k.name);
+  out.mutable_quota()->set_max_sessions(k.max_sessions);
+  out.mutable_quota()->set_session_starts_per_min(k.session_starts_per_min);
+  out.mutable_quota()->set_requests_per_s(k.requests_per_s);
+  out.mutable_quota()->set_bytes_per_s(k.bytes_per_s);
+  out.set_created_unix_ms(k.created_unix_ms);
+  out.set_revoked_unix_ms(k.revoked_unix_ms);
+  return out;
+}
+
+absl::Status AdminCore::LoadApiKeys() {
+  if (!keys_) return absl::OkStatus();
+  absl::StatusOr<std::vector<mapstore::ApiKeyRecord>> stored = store_->ListApiKeys("");
+  if (!stored.ok()) return stored.status();
+  std::unordered_map<std::string, AppKeys::Key> keys;
+  for (const mapstore::ApiKeyRecord& k : *stored) {
+    AppKeys::Key key;
+    key.venue_id = k.venue_id;
+    key.secret_sha256 = k.secret_sha256;
+    key.quota.sessions_per_peer = static_cast<int>(std::min<int64_t>(k.max_sessions, 1 << 30));
+    key.quota.session_starts_per_min = k.session_starts_per_min;
+    key.quota.requests_per_s = k.requests_per_s;
+    key.quota.bytes_per_s = k.bytes_per_s;
+    key.revoked = k.revoked_unix_ms != 0;
+    keys.emplace(k.id, std::move(key));
+  }
+  keys_->Replace(std::move(keys));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<v1::CreateApiKeyResponse> AdminCore::CreateApiKey(
+    const v1::CreateApiKeyRequest& req) {
+  mapstore::ApiKeyRecord record;
+  record.id = RandomHexId().substr(0, 16);
+  record.venue_id = req.venue_id();
+  record.name = req.name();
+  record.max_sessions = req.quota().max_sessions();
+  record.session_starts_per_min = req.quota().session_starts_per_min();
+  record.requests_per_s = req.quota().requests_per_s();
+  record.bytes_per_s = req.quota().bytes_per_s();
+  const std::string secret = absl::StrCat("xk_", record.id, "_", RandomHexId());
+  record.secret_sha256 = Sha256Hex(secret);
+  absl::StatusOr<mapstore::ApiKeyRecord> stored = store_->CreateApiKey(record);
+  if (!stored.ok()) return stored.status();
+  if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;
+  v1::CreateApiKeyResponse out;
+  *out.mutable_key() = ToProto(*stored);
+  out.set_secret(secret);
+  return out;
+}
+
+absl::StatusOr<v1::ListApiKeysResponse> AdminCore::ListApiKeys(
+    const v1::ListApiKeysRequest& req) {
+  if (auto venue = store_->GetVenue(req.venue_id()); !venue.ok()) return venue.status();
+  absl::StatusOr<std::vector<mapstore::ApiKeyRecord>> keys = store_->ListApiKeys(req.venue_id());
+  if (!keys.ok()) return keys.status();
+  v1::ListApiKeysResponse out;
+  for (const mapstore::ApiKeyRecord& k : *keys) *out.add_keys() = ToProto(k);
+  return out;
+}
+
+absl::StatusOr<v1::ApiKey> AdminCore::RevokeApiKey(const v1::RevokeApiKeyRequest& req) {
+  absl::StatusOr<mapstore::ApiKeyRecord> revoked =
+      store_->RevokeApiKey(req.venue_id(), req.key_id());
+  if (!revoked.ok()) return revoked.status();
+  if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;
+  return ToProto(*revoked);
 }
 
 v1::MapVersion AdminCore::ToProto(const mapstore::MapVersion& v) {

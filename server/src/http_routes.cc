@@ -246,6 +246,12 @@ class Router {
   void Locate(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
     v1::LocateRequest locate;
     if (auto st = ParseBody(req, &locate); !st.ok()) return respond(Error(st));
+    absl::StatusOr<Caller> caller = CallerOf(req);
+    if (caller.ok()) {
+      if (absl::Status venue = CheckVenue(*caller, locate.venue_id()); !venue.ok()) {
+        return respond(Error(venue));
+      }
+    }
     LocatorCore* core = d_.locator;
     OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
   }
@@ -439,6 +445,30 @@ class Router {
     OnPool([admin, del] { return JsonOr(admin->DeleteSurvey(del)); }, std::move(respond));
   }
 
+  // App keys: POST takes {"name", "quota"} and answers the secret once (201).
+  void CreateApiKey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+    v1::CreateApiKeyRequest create;
+    if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
+      if (auto st = ParseBody(req, &create); !st.ok()) return respond(Error(st));
+    }
+    create.set_venue_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, create] { return Created(admin->CreateApiKey(create)); }, std::move(respond));
+  }
+  void ListApiKeys(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    v1::ListApiKeysRequest list;
+    list.set_venue_id(a[0]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, list] { return JsonOr(admin->ListApiKeys(list)); }, std::move(respond));
+  }
+  void RevokeApiKey(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+    v1::RevokeApiKeyRequest revoke;
+    revoke.set_venue_id(a[0]);
+    revoke.set_key_id(a[1]);
+    AdminCore* admin = d_.admin;
+    OnPool([admin, revoke] { return JsonOr(admin->RevokeApiKey(revoke)); }, std::move(respond));
+  }
+
   // The session API (HttpSessions); a session's calls carry its resume token.
   void ListSessions(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
     HttpResponse r;
@@ -449,7 +479,9 @@ class Router {
   void StartSession(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
     v1::TrackStart start;
     if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
-    d_.sessions->Start(start, CallerOf(req),
+    absl::StatusOr<Caller> caller = CallerOf(req);
+    if (!caller.ok()) return respond(Error(caller.status()));
+    d_.sessions->Start(start, *caller,
                        [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
                          respond(JsonOr(started));
                        });
@@ -476,17 +508,19 @@ class Router {
   }
 
  private:
-  // Who calls (peer_limits.h): the connection's peer, or a trusted proxy's X-Forwarded-For.
-  Caller CallerOf(const HttpRequest& req) const {
-    return d_.limits->Identify(req.peer, req.Header("x-forwarded-for"));
+  // Who calls (peer_limits.h): the x-api-key's key, else the connection's peer, or a trusted
+  // proxy's X-Forwarded-For.
+  absl::StatusOr<Caller> CallerOf(const HttpRequest& req) const {
+    return d_.limits->Identify(req.peer, req.Header("x-forwarded-for"), req.Header("x-api-key"));
   }
 
-  // A visitor call's quotas: its bytes, and for a query (kVisitorQuery) one request. False
-  // (and answered 429 with Retry-After) past one.
+  // A visitor call's caller and quotas: its bytes, and for a query (kVisitorQuery) one request.
+  // False (and answered: 401 for a bad key, 429 with Retry-After past a quota) if refused.
   bool WithinQuota(const HttpRequest& req, bool query, const HttpResponder& respond) {
-    const Caller caller = CallerOf(req);
-    absl::Status quota = query ? d_.limits->TakeRequest(caller) : absl::OkStatus();
-    if (quota.ok()) quota = d_.limits->TakeBytes(caller, req.body.size());
+    const absl::StatusOr<Caller> caller = CallerOf(req);
+    absl::Status quota = caller.status();
+    if (quota.ok() && query) quota = d_.limits->TakeRequest(*caller);
+    if (quota.ok()) quota = d_.limits->TakeBytes(*caller, req.body.size());
     if (quota.ok()) return true;
     respond(Error(quota));
     return false;
@@ -639,6 +673,9 @@ constexpr RouteRow kRoutes[] = {
     {"DELETE", "/v1/venues/{id}/landmarks/{landmark}", Access::kAdmin, &Router::DeleteLandmark},
     {"POST", "/v1/venues/{id}/survey", Access::kAdmin, &Router::UploadSurvey},
     {"DELETE", "/v1/venues/{id}/survey", Access::kAdmin, &Router::DeleteSurvey},
+    {"GET", "/v1/venues/{id}/keys", Access::kAdmin, &Router::ListApiKeys},
+    {"POST", "/v1/venues/{id}/keys", Access::kAdmin, &Router::CreateApiKey},
+    {"DELETE", "/v1/venues/{id}/keys/{key}", Access::kAdmin, &Router::RevokeApiKey},
     {"GET", "/v1/sessions", Access::kAdmin, &Router::ListSessions},
     {"POST", "/v1/sessions", Access::kVisitor, &Router::StartSession},
     {"DELETE", "/v1/sessions/{id}", Access::kVisitor, &Router::EndSession},

@@ -54,6 +54,10 @@ void HttpSessions::Start(const v1::TrackStart& start, const Caller& caller,
           "or start a new session without resumeSessionId"));
       return;
     }
+    if (absl::Status venue = CheckVenue(caller, start.venue_id()); !venue.ok()) {
+      done(venue);
+      return;
+    }
     if (absl::Status room = registry_->CheckRoom(start.device_id(), caller); !room.ok()) {
       done(room);
       return;

@@ -25,15 +25,18 @@ struct ReactorLink {
 class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse> {
  public:
   TrackReactor(LocatorService* service, grpc::CallbackServerContext* ctx)
-      : service_(service),
-        ctx_(ctx),
-        link_(std::make_shared<ReactorLink>()),
-        caller_(service->CallerOf(*ctx)) {
+      : service_(service), ctx_(ctx), link_(std::make_shared<ReactorLink>()) {
     link_->reactor = this;
     if (service_->shutting_down_) {
       FinishOnce(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
       return;
     }
+    absl::StatusOr<Caller> caller = service_->CallerOf(*ctx);
+    if (!caller.ok()) {
+      FinishOnce(ToGrpcStatus(caller.status()));
+      return;
+    }
+    caller_ = *std::move(caller);
     // A stream must start (or resume) within start_timeout. The timer is cancelled when the
     // start arrives or the stream is done (a pending wait would hold up the pool's join).
     start_timer_ = std::make_shared<boost::asio::steady_timer>(*service_->core_->pool(),
@@ -273,6 +276,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
                                              "grpc", std::move(terminate));
       if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
+    } else if (absl::Status venue = CheckVenue(caller_, start.venue_id()); !venue.ok()) {
+      attached = venue;
     } else if (absl::Status room = service_->sessions_->CheckRoom(start.device_id(), caller_);
                !room.ok()) {
       attached = room;
@@ -323,7 +328,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   LocatorService* service_;
   grpc::CallbackServerContext* ctx_;
   std::shared_ptr<ReactorLink> link_;
-  const Caller caller_;
+  Caller caller_;  // set in the constructor, before the first read
   std::shared_ptr<boost::asio::steady_timer> start_timer_;  // null if refused at once
   v1::TrackRequest request_;
   // Set once, on the pool, before the next read is issued.
@@ -347,14 +352,15 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   std::optional<grpc::Status> pending_finish_;
 };
 
-Caller LocatorService::CallerOf(const grpc::CallbackServerContext& ctx) const {
+absl::StatusOr<Caller> LocatorService::CallerOf(const grpc::CallbackServerContext& ctx) const {
   const auto& metadata = ctx.client_metadata();
-  const auto forwarded = metadata.find("x-forwarded-for");
-  const std::string_view forwarded_for =
-      forwarded == metadata.end()
-          ? std::string_view()
-          : std::string_view(forwarded->second.data(), forwarded->second.size());
-  return limits_->Identify(GrpcPeerAddress(ctx.peer()), forwarded_for);
+  auto value = [&metadata](const char* name) {
+    const auto it = metadata.find(name);
+    return it == metadata.end() ? std::string_view()
+                                : std::string_view(it->second.data(), it->second.size());
+  };
+  return limits_->Identify(GrpcPeerAddress(ctx.peer()), value("x-forwarded-for"),
+                           value("x-api-key"));
 }
 
 grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Track(
@@ -370,9 +376,11 @@ grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ct
     reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
     return reactor;
   }
-  const Caller caller = CallerOf(*ctx);
-  absl::Status quota = limits_->TakeRequest(caller);
-  if (quota.ok()) quota = limits_->TakeBytes(caller, req->ByteSizeLong());
+  const absl::StatusOr<Caller> caller = CallerOf(*ctx);
+  absl::Status quota = caller.status();
+  if (quota.ok()) quota = CheckVenue(*caller, req->venue_id());
+  if (quota.ok()) quota = limits_->TakeRequest(*caller);
+  if (quota.ok()) quota = limits_->TakeBytes(*caller, req->ByteSizeLong());
   if (!quota.ok()) {
     reactor->Finish(ToGrpcStatus(quota, ctx));
     return reactor;

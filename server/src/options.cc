@@ -109,6 +109,8 @@ void AddFlags(CLI::App& app, ServerOptions& o) {
                  "Balancers (CIDR, repeatable) whose X-Forwarded-For names the caller; "
                  "from other peers it is ignored")
       ->type_name("CIDR");
+  app.add_flag("--require-api-key", o.require_api_key,
+               "Visitor calls need an app key (x-api-key; MapAdmin.CreateApiKey issues them)");
   app.add_option("--grpc-memory-mib", o.grpc_memory_mib, "gRPC's memory quota, MiB")
       ->capture_default_str();
   app.add_option("--session-idle-timeout-s", o.session_idle_timeout_s,

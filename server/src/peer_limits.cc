@@ -5,6 +5,7 @@
 #include <functional>
 
 #include <boost/asio/ip/address.hpp>
+#include <openssl/evp.h>
 
 #include "absl/strings/cord.h"
 #include "absl/strings/match.h"
@@ -12,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/ascii.h"
+#include "xins/server/auth.h"
 #include "xins/server/metrics.h"
 
 namespace xins::server {
@@ -196,9 +198,91 @@ bool TokenBucket::Full(double rate, double burst, Clock::time_point now) const {
   return tokens_ + rate * elapsed >= burst;
 }
 
-Caller PeerLimits::Identify(std::string_view tcp_peer, std::string_view forwarded_for) const {
-  return {"addr:" + ClientAddress(tcp_peer, forwarded_for, options_.trusted_proxies),
-          options_.quota};
+absl::Status CheckVenue(const Caller& caller, std::string_view venue_id) {
+  if (caller.venue_id.empty() || caller.venue_id == venue_id) return absl::OkStatus();
+  return absl::PermissionDeniedError(
+      absl::StrCat("this app key (", caller.key, ") is venue '", caller.venue_id,
+                   "''s, not '", std::string(venue_id.substr(0, 64)),
+                   "''s; use that venue's key"));
+}
+
+std::string Sha256Hex(std::string_view text) {
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int size = 0;
+  EVP_Digest(text.data(), text.size(), digest, &size, EVP_sha256(), nullptr);
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < size; ++i) {
+    out += kHex[digest[i] >> 4];
+    out += kHex[digest[i] & 15];
+  }
+  return out;
+}
+
+std::optional<std::string> AppKeyId(std::string_view secret) {
+  auto hex = [](std::string_view s) {
+    return std::all_of(s.begin(), s.end(),
+                       [](char c) { return absl::ascii_isdigit(c) || (c >= 'a' && c <= 'f'); });
+  };
+  if (secret.size() != 3 + 16 + 1 + 32 || secret.substr(0, 3) != "xk_" || secret[19] != '_' ||
+      !hex(secret.substr(3, 16)) || !hex(secret.substr(20))) {
+    return std::nullopt;
+  }
+  return std::string(secret.substr(3, 16));
+}
+
+void AppKeys::Replace(std::unordered_map<std::string, Key> keys) {
+  std::lock_guard<std::mutex> lock(mu_);
+  keys_.swap(keys);
+}
+
+absl::StatusOr<std::pair<std::string, AppKeys::Key>> AppKeys::Find(
+    std::string_view secret) const {
+  const std::optional<std::string> id = AppKeyId(secret);
+  if (!id) {
+    return absl::UnauthenticatedError(
+        "the x-api-key header is not an app key (xk_ and 49 more characters, as "
+        "MapAdmin.CreateApiKey answers it)");
+  }
+  const std::string hash = Sha256Hex(secret);
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = keys_.find(*id);
+  if (it == keys_.end() || !ConstantTimeEquals(hash, it->second.secret_sha256)) {
+    return absl::UnauthenticatedError(absl::StrCat(
+        "unknown app key xk_", *id, "_... (x-api-key); ask the venue's operator for a key"));
+  }
+  if (it->second.revoked) {
+    return absl::UnauthenticatedError(
+        absl::StrCat("app key xk_", *id, "_... was revoked; ask the venue's operator for a new one"));
+  }
+  return *it;
+}
+
+absl::StatusOr<Caller> PeerLimits::Identify(std::string_view tcp_peer,
+                                            std::string_view forwarded_for,
+                                            std::string_view api_key) const {
+  if (!api_key.empty()) {
+    if (!keys_) return absl::UnauthenticatedError("this xinsd takes no app keys");
+    auto found = keys_->Find(api_key);
+    if (!found.ok()) return found.status();
+    Caller caller{"key:" + found->first, options_.quota, found->second.venue_id};
+    const QuotaOptions& own = found->second.quota;
+    if (own.sessions_per_peer > 0) caller.quota.sessions_per_peer = own.sessions_per_peer;
+    if (own.session_starts_per_min > 0) {
+      caller.quota.session_starts_per_min = own.session_starts_per_min;
+    }
+    if (own.requests_per_s > 0) caller.quota.requests_per_s = own.requests_per_s;
+    if (own.bytes_per_s > 0) caller.quota.bytes_per_s = own.bytes_per_s;
+    return caller;
+  }
+  if (options_.require_api_key) {
+    return absl::UnauthenticatedError(
+        "this xinsd takes visitor calls with an app key only (--require-api-key): send it in "
+        "the x-api-key header (gRPC: metadata); the venue's operator issues keys with "
+        "MapAdmin.CreateApiKey");
+  }
+  return Caller{"addr:" + ClientAddress(tcp_peer, forwarded_for, options_.trusted_proxies),
+                options_.quota, ""};
 }
 
 PeerLimits::Shard& PeerLimits::ShardOf(const std::string& key) {

@@ -208,6 +208,7 @@ struct Server::Impl {
   std::unique_ptr<mapstore::VenueCache> venues;
   std::unique_ptr<AdminAuth> auth;
   std::unique_ptr<SessionRegistry> sessions;
+  AppKeys keys;                        // the venues' app keys, kept by admin_core
   std::unique_ptr<PeerLimits> limits;  // the callers' quotas
   std::unique_ptr<boost::asio::thread_pool> pool;
   std::unique_ptr<SessionLanes> lanes;
@@ -258,7 +259,8 @@ void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
   for (const std::string& block : options.trusted_proxies) {
     limit_options.trusted_proxies.push_back(*Cidr::Parse(block));  // IsValid checked them
   }
-  limits = std::make_unique<PeerLimits>(std::move(limit_options), &metrics);
+  limit_options.require_api_key = options.require_api_key;
+  limits = std::make_unique<PeerLimits>(std::move(limit_options), &metrics, &keys);
   const int threads = options.worker_threads > 0
                           ? options.worker_threads
                           : static_cast<int>(kWorkerThreadsPerCore *
@@ -267,7 +269,7 @@ void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
   lanes = std::make_unique<SessionLanes>(
       pool.get(), options.search_threads >= 0 ? options.search_threads : threads);
   venues = std::make_unique<mapstore::VenueCache>(store.get(), mapstore::SnapshotOptions());
-  admin_core = std::make_unique<AdminCore>(store.get(), sessions.get(), venues.get());
+  admin_core = std::make_unique<AdminCore>(store.get(), sessions.get(), venues.get(), &keys);
   admin_service =
       std::make_unique<AdminService>(admin_core.get(), auth.get(), &metrics, pool.get());
   VenueLoader load_venue = [cache = venues.get()](const std::string& id, int64_t version) {
@@ -360,6 +362,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
     if (absl::Status st = PrepareRecordDir(options.record_dir); !st.ok()) return st;
   }
   s.MakeServices(registry_options);
+  if (absl::Status keys = s.admin_core->LoadApiKeys(); !keys.ok()) return keys;
 
   std::shared_ptr<grpc::ServerCredentials> grpc_credentials;
   std::shared_ptr<boost::asio::ssl::context> http_tls;

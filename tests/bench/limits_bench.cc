@@ -20,7 +20,7 @@ std::vector<Caller> Callers(int n) {
   generous.requests_per_s = generous.bytes_per_s = 1e12;  // measure the take, not a refusal
   for (int i = 0; i < n; ++i) {
     out.push_back({"addr:10.0." + std::to_string(i / 250) + "." + std::to_string(i % 250),
-                   generous});
+                   generous, ""});
   }
   return out;
 }

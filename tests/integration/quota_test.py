@@ -3,10 +3,13 @@
 one address floods POST /v1/sessions, another floods Locator.Track starts, each with a new
 device id every time; both are refused after their quota (429 / RESOURCE_EXHAUSTED with a
 retry delay), far below --max-sessions, while a visitor from another loopback address starts
-a session and gets estimates. X-Forwarded-For counts only from a --trusted-proxy.
+a session and gets estimates. X-Forwarded-For counts only from a --trusted-proxy. App keys:
+created, used (HTTP and gRPC) with their own quotas, refused when unknown, malformed, of
+another venue or revoked, required by --require-api-key, and never in the log or /metrics.
 
     quota_test.py --xinsd build/bin/xinsd --proto-dir proto
 """
+import hashlib
 import os
 import sys
 import unittest
@@ -136,6 +139,107 @@ class QuotaTest(base.XinsdFixture, unittest.TestCase):
         self.assertIn("198.51.100.7", body["error"]["message"])
         code, body, _ = self.new_session(PROXY, headers={"x-forwarded-for": "198.51.100.8"})
         self.assertEqual(code, 200, body)
+
+
+class AppKeyTest(base.XinsdFixture, unittest.TestCase):
+    dir_prefix = "quota_keys_test_"
+
+    def setUp(self):
+        super().setUp()
+        create_surveyed_venue(self, "mall")
+        create_surveyed_venue(self, "other")
+
+    def http(self, method, path, body=None, token=None, key=None, server=None):
+        return http_json((server or self.server).http, method, path, body=body, token=token,
+                         headers={"x-api-key": key} if key else None)
+
+    def create_key(self, venue="mall", quota=None):
+        code, body, _ = self.http("POST", f"/v1/venues/{venue}/keys",
+                                  {"name": "the app", "quota": quota or {}}, token=self.token)
+        self.assertEqual(code, 201, body)
+        self.assertRegex(body["secret"], r"^xk_[0-9a-f]{16}_[0-9a-f]{32}$")
+        return body["key"]["id"], body["secret"]
+
+    def start(self, key=None, venue="mall", server=None):
+        return self.http("POST", "/v1/sessions",
+                         {"venueId": venue, "deviceId": "d-" + uuid.uuid4().hex,
+                          "options": {"mode": "TRACK_MODE_WIFI_ONLY"}}, key=key, server=server)
+
+    def test_create_use_quota_revoke(self):
+        key_id, secret = self.create_key(quota={"sessionStartsPerMin": 5})
+        for i in range(5):
+            code, body, _ = self.start(secret)
+            self.assertEqual(code, 200, (i, body))
+        # The key's own quota, not the address's 60 a minute.
+        code, body, headers = self.start(secret)
+        self.assertEqual(code, 429, body)
+        self.assertIn(f"key:{key_id}", body["error"]["message"])
+        self.assertIn("retry-after", headers)
+        # The same address without the key is another caller.
+        self.assertEqual(self.start()[0], 200)
+
+        # Over gRPC, in metadata: the key's bucket is empty there too.
+        loc = base.pb["locator_pb2"]
+        start = loc.TrackRequest(start=loc.TrackStart(venue_id="mall", device_id="grpc-d"))
+        with self.assertRaises(self.grpc.RpcError) as refused:
+            for _ in self.locator.Track(iter([start]), metadata=(("x-api-key", secret),),
+                                        timeout=10):
+                pass
+        self.assertEqual(refused.exception.code(), self.grpc.StatusCode.RESOURCE_EXHAUSTED)
+
+        # Listed without its secret; revoked, it stops at once.
+        code, listed, _ = self.http("GET", "/v1/venues/mall/keys", token=self.token)
+        self.assertEqual(code, 200, listed)
+        self.assertEqual([k["id"] for k in listed["keys"]], [key_id])
+        self.assertNotIn(secret, str(listed))
+        self.assertEqual(listed["keys"][0]["quota"]["sessionStartsPerMin"], 5)
+        code, revoked, _ = self.http("DELETE", f"/v1/venues/mall/keys/{key_id}", token=self.token)
+        self.assertEqual(code, 200, revoked)
+        self.assertNotEqual(revoked["revokedUnixMs"], "0")
+        code, body, _ = self.start(secret)
+        self.assertEqual(code, 401, body)
+        self.assertIn("revoked", body["error"]["message"])
+
+    def test_unknown_malformed_and_foreign_keys_are_refused(self):
+        _, secret = self.create_key()
+        unknown = "xk_" + "0" * 16 + "_" + "1" * 32
+        for key, status in ((unknown, 401), ("not-a-key", 401), (secret[:-1] + "x", 401)):
+            code, body, headers = self.start(key)
+            self.assertEqual(code, status, (key, body))
+            self.assertEqual(body["error"]["status"], "UNAUTHENTICATED")
+            self.assertNotIn(key[20:] if len(key) > 20 else key, body["error"]["message"])
+        code, body, _ = self.start(secret, venue="other")
+        self.assertEqual(code, 403, body)
+        self.assertEqual(body["error"]["status"], "PERMISSION_DENIED")
+        code, body, _ = self.http("POST", "/v1/locate", {"venueId": "other"}, key=secret)
+        self.assertEqual(code, 403, body)
+        # Admin calls need the admin token, not an app key.
+        self.assertEqual(self.http("GET", "/v1/venues/mall/keys", key=secret)[0], 401)
+
+    def test_require_api_key(self):
+        _, secret = self.create_key()
+        strict = base.Xinsd(self.dir, db=self.server.db, extra=["--require-api-key"])
+        self.server.stop()
+        strict.start()
+        try:
+            code, body, _ = self.start(server=strict)
+            self.assertEqual(code, 401, body)
+            self.assertIn("x-api-key", body["error"]["message"])
+            self.assertEqual(self.start(secret, server=strict)[0], 200)  # loaded from the store
+        finally:
+            strict.stop()
+
+    def test_keys_never_reach_the_log_or_the_metrics(self):
+        key_id, secret = self.create_key(quota={"sessionStartsPerMin": 1})
+        self.assertEqual(self.start(secret)[0], 200)
+        self.assertEqual(self.start(secret)[0], 429)
+        self.assertEqual(self.start("xk_" + "0" * 16 + "_" + "1" * 32)[0], 401)
+        _, metrics, _ = self.http("GET", "/metrics")
+        digest = hashlib.sha256(secret.encode()).hexdigest()
+        for text in (metrics, self.server.log()):
+            self.assertNotIn(secret, text)
+            self.assertNotIn(secret[20:], text)
+            self.assertNotIn(digest, text)
 
 
 if __name__ == "__main__":

@@ -10,8 +10,10 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <memory>
 #include <random>
@@ -997,6 +999,64 @@ TEST_F(StoreMigrationTest, MalformedMetaIsRefused) {
   EXPECT_EQ(store.status().code(), absl::StatusCode::kDataLoss)
       << store.status();
   EXPECT_THAT(std::string(store.status().message()), HasSubstr("banana"));
+}
+
+// App keys (store_keys.cc): created with their quotas, listed per venue, revoked once, gone
+// with their venue; bad fields and unknown venues refused.
+TEST_F(StoreTest, ApiKeysLifecycle) {
+  ASSERT_TRUE(store_->CreateVenue(MakeVenue("mall")).ok());
+  ASSERT_TRUE(store_->CreateVenue(MakeVenue("other")).ok());
+  ApiKeyRecord key;
+  key.id = "0123456789abcdef";
+  key.venue_id = "mall";
+  key.name = "the mall's app";
+  key.secret_sha256 = std::string(64, 'a');
+  key.max_sessions = 500;
+  key.requests_per_s = 50;
+  absl::StatusOr<ApiKeyRecord> created = store_->CreateApiKey(key);
+  ASSERT_TRUE(created.ok()) << created.status();
+  EXPECT_EQ(created->created_unix_ms, now_ms_.load());
+  EXPECT_EQ(created->revoked_unix_ms, 0);
+  EXPECT_EQ(store_->CreateApiKey(key).status().code(), absl::StatusCode::kAlreadyExists);
+
+  ApiKeyRecord bad = key;
+  bad.id = "fedcba9876543210";
+  bad.venue_id = "nowhere";
+  EXPECT_EQ(store_->CreateApiKey(bad).status().code(), absl::StatusCode::kNotFound);
+  bad.venue_id = "mall";
+  for (auto change : std::vector<std::function<void(ApiKeyRecord*)>>{
+           [](ApiKeyRecord* k) { k->id = "XYZ"; },
+           [](ApiKeyRecord* k) { k->secret_sha256 = "short"; },
+           [](ApiKeyRecord* k) { k->max_sessions = -1; },
+           [](ApiKeyRecord* k) { k->bytes_per_s = std::nan(""); },
+           [](ApiKeyRecord* k) { k->name = std::string(201, 'n'); }}) {
+    ApiKeyRecord k = bad;
+    change(&k);
+    EXPECT_EQ(store_->CreateApiKey(k).status().code(), absl::StatusCode::kInvalidArgument);
+  }
+
+  ApiKeyRecord second = key;
+  second.id = "00000000000000ff";
+  second.venue_id = "other";
+  ASSERT_TRUE(store_->CreateApiKey(second).ok());
+  auto of_mall = store_->ListApiKeys("mall");
+  ASSERT_TRUE(of_mall.ok());
+  ASSERT_EQ(of_mall->size(), 1u);
+  EXPECT_EQ((*of_mall)[0].name, "the mall's app");
+  EXPECT_EQ((*of_mall)[0].max_sessions, 500);
+  EXPECT_EQ((*of_mall)[0].requests_per_s, 50);
+  EXPECT_EQ(store_->ListApiKeys("")->size(), 2u);
+
+  now_ms_ += 1000;
+  auto revoked = store_->RevokeApiKey("mall", key.id);
+  ASSERT_TRUE(revoked.ok()) << revoked.status();
+  EXPECT_EQ(revoked->revoked_unix_ms, now_ms_.load());
+  now_ms_ += 1000;
+  EXPECT_EQ(store_->RevokeApiKey("mall", key.id)->revoked_unix_ms, revoked->revoked_unix_ms);
+  EXPECT_EQ(store_->RevokeApiKey("other", key.id).status().code(), absl::StatusCode::kNotFound);
+
+  ASSERT_TRUE(store_->DeleteVenue("other").ok());
+  EXPECT_EQ(store_->ListApiKeys("")->size(), 1u);
 }
 
 }  // namespace

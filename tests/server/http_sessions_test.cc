@@ -176,7 +176,7 @@ TEST_F(HttpSessionsTest, ASessionWithoutABatchEndsAfterTheStartTimeout) {
 
 // A caller's quotas hold whatever device ids it sends; other callers are not held up.
 TEST_F(HttpSessionsTest, StartsCountAgainstTheCallersQuotas) {
-  Caller flood{"addr:192.0.2.1", {}};
+  Caller flood{"addr:192.0.2.1", {}, ""};
   flood.quota.sessions_per_peer = 2;
   flood.quota.session_starts_per_min = 3;
   ASSERT_TRUE(Start("mall", flood, "d1").ok());
@@ -194,7 +194,7 @@ TEST_F(HttpSessionsTest, StartsCountAgainstTheCallersQuotas) {
   EXPECT_NE(fourth.status().message().find("--session-starts-per-peer-per-min"),
             std::string::npos);
   EXPECT_TRUE(RetryAfter(fourth.status()).has_value());
-  EXPECT_TRUE(Start("mall", Caller{"addr:192.0.2.2", flood.quota}, "d6").ok());
+  EXPECT_TRUE(Start("mall", Caller{"addr:192.0.2.2", flood.quota, ""}, "d6").ok());
 }
 
 TEST_F(HttpSessionsTest, UseKeepsASessionAlive) {

@@ -72,10 +72,59 @@ TEST(PeerLimitsTest, IdentifyKeysByAddressWithTheDefaultQuota) {
   options.quota.requests_per_s = 7;
   options.trusted_proxies = Trusted({"127.0.0.1"});
   PeerLimits limits(options);
-  const Caller direct = limits.Identify("192.0.2.1", "198.51.100.1");
-  EXPECT_EQ(direct.key, "addr:192.0.2.1");
-  EXPECT_EQ(direct.quota.requests_per_s, 7);
-  EXPECT_EQ(limits.Identify("127.0.0.1", "198.51.100.1").key, "addr:198.51.100.1");
+  const absl::StatusOr<Caller> direct = limits.Identify("192.0.2.1", "198.51.100.1");
+  ASSERT_TRUE(direct.ok());
+  EXPECT_EQ(direct->key, "addr:192.0.2.1");
+  EXPECT_EQ(direct->quota.requests_per_s, 7);
+  EXPECT_TRUE(direct->venue_id.empty());
+  EXPECT_EQ(limits.Identify("127.0.0.1", "198.51.100.1")->key, "addr:198.51.100.1");
+}
+
+// An app key: its own quotas (0 = the default), its venue only; unknown, malformed and
+// revoked keys are refused without showing the secret; --require-api-key.
+TEST(PeerLimitsTest, AppKeys) {
+  const std::string secret = "xk_0123456789abcdef_" + std::string(32, 'a');
+  ASSERT_EQ(AppKeyId(secret), "0123456789abcdef");
+  AppKeys keys;
+  AppKeys::Key key;
+  key.venue_id = "mall";
+  key.secret_sha256 = Sha256Hex(secret);
+  key.quota.sessions_per_peer = 500;
+  key.quota.session_starts_per_min = 0;  // the default
+  key.quota.requests_per_s = 0;
+  key.quota.bytes_per_s = 0;
+  keys.Replace({{"0123456789abcdef", key}});
+  PeerLimitOptions options;
+  options.quota.session_starts_per_min = 42;
+  PeerLimits limits(options, nullptr, &keys);
+
+  auto caller = limits.Identify("192.0.2.1", "", secret);
+  ASSERT_TRUE(caller.ok()) << caller.status();
+  EXPECT_EQ(caller->key, "key:0123456789abcdef");
+  EXPECT_EQ(caller->quota.sessions_per_peer, 500);
+  EXPECT_EQ(caller->quota.session_starts_per_min, 42);
+  EXPECT_TRUE(CheckVenue(*caller, "mall").ok());
+  EXPECT_EQ(CheckVenue(*caller, "other").code(), absl::StatusCode::kPermissionDenied);
+
+  const std::string wrong = "xk_0123456789abcdef_" + std::string(32, 'b');
+  for (const std::string& bad : {wrong, std::string("xk_short"), std::string("hello"),
+                                 "xk_fedcba9876543210_" + std::string(32, 'a')}) {
+    auto refused = limits.Identify("192.0.2.1", "", bad);
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kUnauthenticated) << bad;
+    const std::string secret_part = bad.size() > 20 ? bad.substr(20) : bad;
+    EXPECT_EQ(refused.status().message().find(secret_part), std::string::npos) << bad;
+  }
+  key.revoked = true;
+  keys.Replace({{"0123456789abcdef", key}});
+  auto revoked = limits.Identify("192.0.2.1", "", secret);
+  EXPECT_EQ(revoked.status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_NE(revoked.status().message().find("revoked"), std::string::npos);
+
+  options.require_api_key = true;
+  PeerLimits strict(options, nullptr, &keys);
+  auto anonymous = strict.Identify("192.0.2.1", "");
+  EXPECT_EQ(anonymous.status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_NE(anonymous.status().message().find("x-api-key"), std::string::npos);
 }
 
 TEST(TokenBucketTest, RefillsAtItsRateUpToItsBurst) {
@@ -104,9 +153,9 @@ TEST(PeerLimitsTest, EachCallerHasItsOwnBuckets) {
   MetricsRegistry metrics;
   DeclareServerMetrics(&metrics, "test");
   PeerLimits limits({}, &metrics);
-  Caller flood{"addr:127.0.0.1", {}};
+  Caller flood{"addr:127.0.0.1", {}, ""};
   flood.quota.session_starts_per_min = 10;
-  Caller visitor{"addr:127.0.0.2", flood.quota};
+  Caller visitor{"addr:127.0.0.2", flood.quota, ""};
   const auto t0 = Clock::time_point{} + seconds(100);
   for (int i = 0; i < 10; ++i) EXPECT_TRUE(limits.TakeSessionStart(flood, t0).ok()) << i;
   absl::Status refused = limits.TakeSessionStart(flood, t0);
@@ -124,7 +173,7 @@ TEST(PeerLimitsTest, EachCallerHasItsOwnBuckets) {
 
 TEST(PeerLimitsTest, RequestsAndBytes) {
   PeerLimits limits;
-  Caller c{"addr:192.0.2.1", {}};
+  Caller c{"addr:192.0.2.1", {}, ""};
   c.quota.requests_per_s = 5;  // burst 10
   c.quota.bytes_per_s = 65536;  // burst 256 KiB
   const auto t0 = Clock::time_point{} + seconds(100);
@@ -141,7 +190,7 @@ TEST(PeerLimitsTest, SweepForgetsIdleCallers) {
   PeerLimits limits;
   const auto t0 = Clock::time_point{} + seconds(100);
   for (int i = 0; i < 100; ++i) {
-    EXPECT_TRUE(limits.TakeRequest({"addr:10.0.0." + std::to_string(i), {}}, t0).ok());
+    EXPECT_TRUE(limits.TakeRequest({"addr:10.0.0." + std::to_string(i), {}, ""}, t0).ok());
   }
   EXPECT_EQ(limits.size(), 100u);
   EXPECT_EQ(limits.Sweep(t0), 0);

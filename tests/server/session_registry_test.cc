@@ -96,7 +96,7 @@ TEST(SessionRegistry, OneCallerGetsAtMostItsQuota) {
   DeclareServerMetrics(&metrics, "test");
   SessionRegistry r(Options(100), &metrics);
   Ends ends;
-  Caller flood{"addr:127.0.0.1", {}};
+  Caller flood{"addr:127.0.0.1", {}, ""};
   flood.quota.sessions_per_peer = 3;
   std::vector<SessionRegistry::Attached> added;
   for (int i = 0; i < 3; ++i) {
@@ -110,7 +110,7 @@ TEST(SessionRegistry, OneCallerGetsAtMostItsQuota) {
   EXPECT_NE(refused.status().message().find("127.0.0.1"), std::string::npos);
   EXPECT_TRUE(RetryAfter(refused.status()).has_value());
   EXPECT_EQ(r.CheckRoom("any", flood).code(), absl::StatusCode::kResourceExhausted);
-  EXPECT_TRUE(r.CheckRoom("any", Caller{"addr:127.0.0.2", flood.quota}).ok());
+  EXPECT_TRUE(r.CheckRoom("any", Caller{"addr:127.0.0.2", flood.quota, ""}).ok());
   EXPECT_EQ(metrics.Value(metric::kLimitRefusals, {{"limit", "sessions_per_peer"}}), 2);
   r.Remove(added[0].started.session_id(), added[0].attachment);
   EXPECT_TRUE(r.Add(GrpcEntry("mall", &ends, "", flood)).ok());

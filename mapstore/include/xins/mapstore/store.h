@@ -123,6 +123,14 @@
 //   CREATE TABLE device_walkers(device_id TEXT PRIMARY KEY,
 //       step_scale REAL NOT NULL, steps REAL NOT NULL,
 //       updated_unix_ms INTEGER NOT NULL);
+// Schema v6 (last_compatible_version 2: older code ignores the table):
+//   CREATE TABLE api_keys(id TEXT PRIMARY KEY, venue_id TEXT NOT NULL
+//       REFERENCES venues(id) ON DELETE CASCADE, name TEXT NOT NULL,
+//       secret_sha256 TEXT NOT NULL, max_sessions INTEGER NOT NULL,
+//       session_starts_per_min REAL NOT NULL, requests_per_s REAL NOT NULL,
+//       bytes_per_s REAL NOT NULL, created_unix_ms INTEGER NOT NULL,
+//       revoked_unix_ms INTEGER NOT NULL);
+//   CREATE INDEX api_keys_by_venue ON api_keys(venue_id);
 // v3 keeps last_compatible_version 2. v2 code sees only the tables it knows,
 // all unchanged except map_versions, which gained two columns with defaults
 // (SQLite lets code that names its columns ignore new ones). v2 code can
@@ -392,6 +400,23 @@ struct DeviceWalkerState {
   }
 };
 
+// An app key of a venue (MapAdmin.CreateApiKey): its operator hands the key to an app, and the
+// visitor calls that carry it count against the key's quotas instead of their address's
+// (server/.../peer_limits.h). The store keeps the secret's SHA-256 only.
+struct ApiKeyRecord {
+  std::string id;             // 16 lowercase hex characters; unique
+  std::string venue_id;       // an existing venue; its delete deletes its keys
+  std::string name;           // what the operator calls it: up to 200 bytes of UTF-8
+  std::string secret_sha256;  // 64 lowercase hex characters
+  // The key's quotas; 0 = the server's default (each >= 0 and finite).
+  int64_t max_sessions = 0;
+  double session_starts_per_min = 0;
+  double requests_per_s = 0;
+  double bytes_per_s = 0;
+  int64_t created_unix_ms = 0;  // Set by the store; ignored on input.
+  int64_t revoked_unix_ms = 0;  // 0 while the key works; set by RevokeApiKey
+};
+
 // One page of ListVenues. next_page_token is empty on the last page.
 struct VenuePage {
   std::vector<Venue> venues;
@@ -431,10 +456,10 @@ absl::Status ValidateFloorName(std::string_view name);
 class Store {
  public:
   // The schema version this code writes.
-  static constexpr int kCurrentSchemaVersion = 5;
+  static constexpr int kCurrentSchemaVersion = 6;
   // The oldest code (schema) version that can read what this code writes
   // (Chromium sql::MetaTable semantics). Stored as meta
-  // 'last_compatible_version'. 2: see "Schema v3", "Schema v4" and "Schema v5" above.
+  // 'last_compatible_version'. 2: see "Schema v3" to "Schema v6" above.
   static constexpr int kCompatibleSchemaVersion = 2;
   // Page sizes of ListVenues.
   static constexpr int kDefaultPageSize = 100;
@@ -585,6 +610,15 @@ class Store {
   absl::StatusOr<std::optional<DeviceWalkerState>> GetDeviceWalker(
       std::string_view device_id) const;
   absl::Status PutDeviceWalker(const DeviceWalkerState& state);
+
+  // App keys (ApiKeyRecord). CreateApiKey: a new key (ALREADY_EXISTS for a used id, NOT_FOUND
+  // for an unknown venue, INVALID_ARGUMENT for fields out of range); returns it as stored.
+  // ListApiKeys: the keys of a venue (all venues when venue_id is empty), revoked ones too,
+  // oldest first. RevokeApiKey: the key stops working; NOT_FOUND if the venue has no such key;
+  // revoking twice keeps the first time.
+  absl::StatusOr<ApiKeyRecord> CreateApiKey(const ApiKeyRecord& key);
+  absl::StatusOr<std::vector<ApiKeyRecord>> ListApiKeys(std::string_view venue_id) const;
+  absl::StatusOr<ApiKeyRecord> RevokeApiKey(std::string_view venue_id, std::string_view key_id);
 
  private:
   Store(std::string path, StoreOptions options, sqlite3* db, sqlite3* read_db,

@@ -7,6 +7,7 @@
 #include "absl/status/statusor.h"
 #include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
+#include "xins/server/peer_limits.h"
 #include "xins/server/session_registry.h"
 #include "xins/v1/admin.pb.h"
 
@@ -15,13 +16,15 @@ namespace xins::server {
 class AdminCore {
  public:
   // `snapshots` (may be null): the serving snapshot cache: a publish builds the new version's
-  // snapshot in it before answering, and a deleted venue's is released.
+  // snapshot in it before answering, and a deleted venue's is released. `keys` (may be null):
+  // the app keys the locator checks, reloaded from the store after each change.
   AdminCore(mapstore::Store* store, SessionRegistry* sessions,
-            mapstore::VenueCache* snapshots = nullptr,
+            mapstore::VenueCache* snapshots = nullptr, AppKeys* keys = nullptr,
             mapstore::SnapshotOptions snapshot_options = {})
       : store_(store),
         sessions_(sessions),
         snapshots_(snapshots),
+        keys_(keys),
         snapshot_options_(std::move(snapshot_options)) {}
 
   absl::StatusOr<v1::Venue> CreateVenue(const v1::CreateVenueRequest& req);
@@ -49,14 +52,24 @@ class AdminCore {
       const v1::SurveyHeader& header, const std::vector<v1::Fingerprint>& fingerprints);
   absl::StatusOr<v1::DeleteSurveyResponse> DeleteSurvey(const v1::DeleteSurveyRequest& req);
 
+  // App keys (admin.proto): CreateApiKey draws the id and the secret (128 random bits) and
+  // stores the secret's SHA-256; the answer is the only place the secret appears.
+  absl::StatusOr<v1::CreateApiKeyResponse> CreateApiKey(const v1::CreateApiKeyRequest& req);
+  absl::StatusOr<v1::ListApiKeysResponse> ListApiKeys(const v1::ListApiKeysRequest& req);
+  absl::StatusOr<v1::ApiKey> RevokeApiKey(const v1::RevokeApiKeyRequest& req);
+  // Loads every stored key into `keys` (server start, and after each change).
+  absl::Status LoadApiKeys();
+
  private:
   v1::Venue ToProto(const mapstore::Venue& v) const;
   static v1::Floor ToProto(const mapstore::FloorRecord& f);
   static v1::MapVersion ToProto(const mapstore::MapVersion& v);
+  static v1::ApiKey ToProto(const mapstore::ApiKeyRecord& k);
 
   mapstore::Store* store_;
   SessionRegistry* sessions_;
   mapstore::VenueCache* snapshots_;
+  AppKeys* keys_;
   const mapstore::SnapshotOptions snapshot_options_;
 };
 

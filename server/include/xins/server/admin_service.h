@@ -55,6 +55,9 @@ class AdminService final : public v1::MapAdmin::CallbackService {
   XINS_ADMIN_UNARY(ListLandmarks, ListLandmarksRequest, ListLandmarksResponse)
   XINS_ADMIN_UNARY(DeleteLandmark, DeleteLandmarkRequest, DeleteLandmarkResponse)
   XINS_ADMIN_UNARY(DeleteSurvey, DeleteSurveyRequest, DeleteSurveyResponse)
+  XINS_ADMIN_UNARY(CreateApiKey, CreateApiKeyRequest, CreateApiKeyResponse)
+  XINS_ADMIN_UNARY(ListApiKeys, ListApiKeysRequest, ListApiKeysResponse)
+  XINS_ADMIN_UNARY(RevokeApiKey, RevokeApiKeyRequest, ApiKey)
 #undef XINS_ADMIN_UNARY
 
   // One upload is one store call, so it takes what one call may add.

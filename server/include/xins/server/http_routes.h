@@ -40,6 +40,10 @@
 //   GET    /v1/venues/{id}/landmarks[?floor=F&version=N]   ListLandmarksResponse (0 = draft)
 //   POST   /v1/venues/{id}/landmarks        Landmark -> Landmark (PutLandmark)
 //   DELETE /v1/venues/{id}/landmarks/{landmark}
+//   GET    /v1/venues/{id}/keys             ListApiKeysResponse (no secrets)
+//   POST   /v1/venues/{id}/keys             {"name", "quota": ApiKeyQuota} -> CreateApiKeyResponse
+//                                           (201; its "secret" is shown only here)
+//   DELETE /v1/venues/{id}/keys/{key}       revokes it -> ApiKey
 //   POST   /v1/venues/{id}/publish          optional {"note": "..."} -> MapVersion
 //   GET    /v1/venues/{id}/versions         ListVersionsResponse
 //   GET /v1/sessions        live sessions (Track streams and HTTP sessions) with their last
@@ -47,10 +51,11 @@
 //                           "transport","deviceModel","startedUnixMs","lastEstimateUnixMs",
 //                           "lastEstimate":Estimate}]}; query venue_id filters
 // Positioning (no admin token; the same LocatorCore, limits and errors as Locator over gRPC).
-// Each call counts against its caller's quotas (peer_limits.h; the caller is the connection's
-// peer, or the last X-Forwarded-For hop from a --trusted-proxy): its body's bytes, a locate one
-// request, a new session one session start and one live session. Past one: 429 with
-// Retry-After (seconds).
+// Each call counts against its caller's quotas (peer_limits.h; the caller is its x-api-key's
+// app key, else the connection's peer, or the last X-Forwarded-For hop from a
+// --trusted-proxy): its body's bytes, a locate one request, a new session one session start
+// and one live session. Past one: 429 with Retry-After (seconds). A bad key is 401, a key of
+// another venue 403; with --require-api-key a call without one is 401.
 //   POST   /v1/locate                 LocateRequest -> LocateResponse
 //   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
 //   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->

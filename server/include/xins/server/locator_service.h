@@ -13,8 +13,9 @@
 // Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
 // JSON session API. Locate: LocatorCore::Locate on the worker pool.
 //
-// Quotas (peer_limits.h): the caller is the stream's peer address (or the last hop of its
-// x-forwarded-for metadata from a --trusted-proxy). A new session takes one of its session
+// Quotas (peer_limits.h): the caller is the call's app key (x-api-key metadata), or its peer
+// address (or the last hop of its x-forwarded-for metadata from a --trusted-proxy); a bad key
+// ends the call UNAUTHENTICATED, and a key works for its own venue only (PERMISSION_DENIED). A new session takes one of its session
 // starts and counts against its live sessions; every message read takes its bytes; a Locate
 // takes a request and its bytes. Past a quota the call ends with RESOURCE_EXHAUSTED and
 // grpc-retry-pushback-ms trailing metadata; a stream's session stays resumable.
@@ -68,8 +69,8 @@ class LocatorService final : public v1::Locator::CallbackService {
 
  private:
   friend class TrackReactor;
-  // Who calls (PeerLimits::Identify of the call's peer and x-forwarded-for).
-  Caller CallerOf(const grpc::CallbackServerContext& ctx) const;
+  // Who calls (PeerLimits::Identify of the call's peer, x-forwarded-for and x-api-key).
+  absl::StatusOr<Caller> CallerOf(const grpc::CallbackServerContext& ctx) const;
 
   LocatorCore* core_;
   SessionRegistry* sessions_;

@@ -54,6 +54,8 @@ struct ServerOptions {
   // --trusted-proxy: address blocks (CIDR) of the balancers whose X-Forwarded-For names the
   // caller; from any other peer the header is ignored. Empty: none.
   std::vector<std::string> trusted_proxies;
+  // --require-api-key: visitor calls without an app key (x-api-key) are UNAUTHENTICATED.
+  bool require_api_key = false;
   int session_idle_timeout_s = 300;
   int session_max_duration_s = 0;
   int start_timeout_s = 10;

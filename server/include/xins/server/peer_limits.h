@@ -1,7 +1,8 @@
 // Per-caller quotas for the visitor calls (Locator.Track and Locate, the HTTP session API and
 // /v1/locate), so that one misbehaving client cannot lock every other visitor out
 // (docs/design.md, "Quotas"). A caller is what it cannot forge:
-//   - its app key (x-api-key) when it sends a valid one: the key's own quotas apply;
+//   - its app key (x-api-key) when it sends one (AppKeys): the key's own quotas apply, and it
+//     works for its venue only; an unknown or revoked key is UNAUTHENTICATED;
 //   - else its address: the TCP peer, or, when the peer is a trusted proxy (--trusted-proxy),
 //     the last hop of the X-Forwarded-For it sends. An IPv6 address counts by its /64, the
 //     block one host can pick addresses from.
@@ -72,6 +73,39 @@ struct QuotaOptions {
 struct Caller {
   std::string key;          // "addr:127.0.0.1", "key:<app key id>"
   QuotaOptions quota;
+  std::string venue_id;     // an app key's venue: the only one it may use; empty = any
+};
+
+// OK when `caller` may use venue `venue_id`; PERMISSION_DENIED for an app key of another venue.
+absl::Status CheckVenue(const Caller& caller, std::string_view venue_id);
+
+// The SHA-256 of `text` as 64 lowercase hex characters (how app keys are stored).
+std::string Sha256Hex(std::string_view text);
+
+// An app key's secret, as CreateApiKey answers it: "xk_" + its 16-hex id + "_" + 32 hex
+// characters. The id of a secret of that form (nullopt otherwise).
+std::optional<std::string> AppKeyId(std::string_view secret);
+
+// The app keys xinsd knows (MapAdmin's, from the store), by id. AdminCore loads them at start
+// and after every change (CreateApiKey, RevokeApiKey, DeleteVenue), so a revoked key stops
+// working at once. Thread-safe.
+class AppKeys {
+ public:
+  struct Key {
+    std::string venue_id;
+    std::string secret_sha256;
+    // The key's own quotas; 0 in a field = the server's default.
+    QuotaOptions quota;
+    bool revoked = false;
+  };
+  void Replace(std::unordered_map<std::string, Key> keys);
+  // The key `secret` is (its SHA-256 compared in constant time); UNAUTHENTICATED for a
+  // malformed, unknown or revoked one, without showing the secret.
+  absl::StatusOr<std::pair<std::string, Key>> Find(std::string_view secret) const;
+
+ private:
+  mutable std::mutex mu_;
+  std::unordered_map<std::string, Key> keys_;
 };
 
 // A token bucket: `rate` tokens per second up to `burst`; starts full.
@@ -92,6 +126,7 @@ class TokenBucket {
 struct PeerLimitOptions {
   QuotaOptions quota;                 // of every caller without an app key
   std::vector<Cidr> trusted_proxies;  // --trusted-proxy: whose X-Forwarded-For is believed
+  bool require_api_key = false;       // --require-api-key: visitor calls need an app key
 };
 
 // Who calls, and the buckets of every caller, in shards, each behind its own mutex.
@@ -99,14 +134,18 @@ struct PeerLimitOptions {
 class PeerLimits {
  public:
   using Clock = TokenBucket::Clock;
-  // `metrics` (optional) counts the refusals.
-  explicit PeerLimits(PeerLimitOptions options = {}, MetricsRegistry* metrics = nullptr)
-      : options_(std::move(options)), metrics_(metrics) {}
+  // `metrics` (optional) counts the refusals; `keys` (optional): the app keys callers may send.
+  explicit PeerLimits(PeerLimitOptions options = {}, MetricsRegistry* metrics = nullptr,
+                      const AppKeys* keys = nullptr)
+      : options_(std::move(options)), metrics_(metrics), keys_(keys) {}
 
   // The caller of a call from `tcp_peer` (an IP address) that carries `forwarded_for` (its
-  // X-Forwarded-For header or metadata, empty when absent): ClientAddress's, with the
-  // default quota.
-  Caller Identify(std::string_view tcp_peer, std::string_view forwarded_for) const;
+  // X-Forwarded-For header or metadata) and `api_key` (x-api-key), each empty when absent:
+  // the key's when there is one (UNAUTHENTICATED if it is not a live key), else the address's
+  // (ClientAddress) with the default quota, unless require_api_key (then UNAUTHENTICATED
+  // naming the header).
+  absl::StatusOr<Caller> Identify(std::string_view tcp_peer, std::string_view forwarded_for,
+                                  std::string_view api_key = {}) const;
 
   // Each is OK, or RESOURCE_EXHAUSTED with a retry delay (and the refusal counted).
   absl::Status TakeSessionStart(const Caller& caller, Clock::time_point now = Clock::now());
@@ -137,6 +176,7 @@ class PeerLimits {
 
   const PeerLimitOptions options_;
   MetricsRegistry* metrics_;
+  const AppKeys* keys_;
   std::array<Shard, kShards> shards_;
 };
 
