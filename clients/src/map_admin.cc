@@ -224,6 +224,32 @@ grpc::Status MapAdminClient::DeleteLandmark(const std::string& venue_id,
   return stub_->DeleteLandmark(&c, req, &resp);
 }
 
+grpc::Status MapAdminClient::CreateApiKey(const v1::CreateApiKeyRequest& req,
+                                          v1::CreateApiKeyResponse* out) {
+  grpc::ClientContext c;
+  Prepare(&c);
+  return stub_->CreateApiKey(&c, req, out);
+}
+
+grpc::Status MapAdminClient::ListApiKeys(const std::string& venue_id,
+                                         v1::ListApiKeysResponse* out) {
+  grpc::ClientContext c;
+  Prepare(&c);
+  v1::ListApiKeysRequest req;
+  req.set_venue_id(venue_id);
+  return stub_->ListApiKeys(&c, req, out);
+}
+
+grpc::Status MapAdminClient::RevokeApiKey(const std::string& venue_id, const std::string& key_id,
+                                          v1::ApiKey* out) {
+  grpc::ClientContext c;
+  Prepare(&c);
+  v1::RevokeApiKeyRequest req;
+  req.set_venue_id(venue_id);
+  req.set_key_id(key_id);
+  return stub_->RevokeApiKey(&c, req, out);
+}
+
 grpc::Status MapAdminClient::UploadSurvey(const v1::SurveyHeader& header,
                                           const std::vector<v1::Fingerprint>& fingerprints,
                                           const Progress& progress,

@@ -112,6 +112,7 @@ struct Args {
   std::string name;                      // create-venue's NAME
   std::string text;                      // create-venue's DESCRIPTION, publish's NOTE
   std::string landmark_id;               // delete-landmark's LANDMARK_ID
+  std::string key_id;                    // revoke-key's KEY_ID
   std::string path;                      // DIR, FILE.jsonl or FILE.json
   std::optional<std::string> floor_dir;  // upload-floor's FLOOR_DIR
 
@@ -129,6 +130,7 @@ struct Args {
   bool force = false;                       // delete --force
   std::string floor;                        // list-landmarks --floor
   int64_t version = 0;                      // list-floors, list-landmarks --version
+  v1::ApiKeyQuota quota;                    // create-key's quota flags
 };
 
 // The admin client, or nullopt (after printing why) when the token cannot be read.
@@ -344,6 +346,41 @@ int DeleteLandmark(const CLI::App&, const Args& a) {
   PrintJson(v1::DeleteLandmarkResponse());
   return 0;
 }
+int CreateKey(const CLI::App&, const Args& a) {
+  auto admin = Connect(a);
+  if (!admin) return 2;
+  v1::CreateApiKeyRequest req;
+  req.set_venue_id(a.id);
+  req.set_name(a.name);
+  *req.mutable_quota() = a.quota;
+  v1::CreateApiKeyResponse resp;
+  grpc::Status st = admin->CreateApiKey(req, &resp);
+  if (!st.ok()) return Fail("create an app key of " + a.id, st);
+  PrintJson(resp);
+  std::fputs("xins-survey: the secret above is shown only now: hand it to the app\n", stderr);
+  return 0;
+}
+
+int ListKeys(const CLI::App&, const Args& a) {
+  auto admin = Connect(a);
+  if (!admin) return 2;
+  v1::ListApiKeysResponse resp;
+  grpc::Status st = admin->ListApiKeys(a.id, &resp);
+  if (!st.ok()) return Fail("list the app keys of " + a.id, st);
+  for (const auto& k : resp.keys()) PrintJson(k);
+  return 0;
+}
+
+int RevokeKey(const CLI::App&, const Args& a) {
+  auto admin = Connect(a);
+  if (!admin) return 2;
+  v1::ApiKey out;
+  grpc::Status st = admin->RevokeApiKey(a.id, a.key_id, &out);
+  if (!st.ok()) return Fail("revoke app key " + a.key_id, st);
+  PrintJson(out);
+  return 0;
+}
+
 // ---- import-ilc: the steps above, for a whole ILC 2.0 site -------------------------------
 
 // A trace to upload and the floor it was walked on.
@@ -625,6 +662,34 @@ void DeclareLandmarkCommands(CLI::App& app, Args* a, std::vector<Command>* comma
   commands->push_back({del, DeleteLandmark});
 }
 
+// The venues' app keys (admin.proto CreateApiKey, ListApiKeys, RevokeApiKey).
+void DeclareKeyCommands(CLI::App& app, Args* a, std::vector<Command>* commands) {
+  CLI::App* create = app.add_subcommand("create-key", "Issue an app key (its secret is shown once)");
+  create->add_option("ID", a->id, "The venue's id")->required();
+  create->add_option("NAME", a->name, "What the key is for (an app's name)")->required();
+  auto quota = [&](const char* flag, const char* what, auto set) {
+    create->add_option_function<double>(flag, set, what)->check(xins::client::AtLeast(0));
+  };
+  quota("--max-sessions", "Live sessions of the key (default: xinsd's per-caller limit)",
+        [a](double v) { a->quota.set_max_sessions(static_cast<int64_t>(v)); });
+  quota("--session-starts-per-min", "New sessions a minute (default: xinsd's)",
+        [a](double v) { a->quota.set_session_starts_per_min(v); });
+  quota("--requests-per-s", "Locate calls a second (default: xinsd's)",
+        [a](double v) { a->quota.set_requests_per_s(v); });
+  quota("--bytes-per-s", "Request bytes a second (default: xinsd's)",
+        [a](double v) { a->quota.set_bytes_per_s(v); });
+  commands->push_back({create, CreateKey});
+
+  CLI::App* list = app.add_subcommand("list-keys", "List a venue's app keys (no secrets)");
+  list->add_option("ID", a->id, "The venue's id")->required();
+  commands->push_back({list, ListKeys});
+
+  CLI::App* revoke = app.add_subcommand("revoke-key", "Revoke an app key, at once");
+  revoke->add_option("ID", a->id, "The venue's id")->required();
+  revoke->add_option("KEY_ID", a->key_id, "The key's id (not its secret)")->required();
+  commands->push_back({revoke, RevokeKey});
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -646,6 +711,7 @@ int main(int argc, char** argv) {
   DeclareSurveyCommands(app, &args, &commands);
   DeclareVenueCommands(app, &args, &commands);
   DeclareLandmarkCommands(app, &args, &commands);
+  DeclareKeyCommands(app, &args, &commands);
   app.footer(footer + "\nRun 'xins-survey COMMAND --help' for a command's flags and positionals.");
   if (auto code = xins::client::ParseCommandLine(app, argc, argv)) return *code;
   for (const Command& c : commands) {

@@ -252,6 +252,24 @@ class SurveyToolTest(base.XinsdFixture, unittest.TestCase):
             self.assertEqual(r.stdout, "", args)
         self.assertEqual(self.json_lines(self.tool("list")), [], "nothing was created")
 
+    def test_app_keys(self):
+        """create-key prints the secret once, list-keys never, revoke-key stops the key."""
+        self.tool("create-venue", "keys-mall", "Keys Mall")
+        created = self.json_lines(self.tool("create-key", "keys-mall", "the app",
+                                            "--session-starts-per-min", "600"))[0]
+        secret, key_id = created["secret"], created["key"]["id"]
+        self.assertTrue(secret.startswith(f"xk_{key_id}_"))
+        self.assertEqual(created["key"]["quota"]["sessionStartsPerMin"], 600)
+        listed = self.tool("list-keys", "keys-mall")
+        self.assertEqual([k["id"] for k in self.json_lines(listed)], [key_id])
+        self.assertNotIn(secret, listed.stdout + listed.stderr)
+        revoked = self.json_lines(self.tool("revoke-key", "keys-mall", key_id))[0]
+        self.assertNotEqual(revoked["revokedUnixMs"], "0")
+        r = self.tool("revoke-key", "keys-mall", "0" * 16, code=1)
+        self.assertIn("NOT_FOUND", r.stderr)
+        r = self.tool("create-key", "keys-mall", "x", "--max-sessions", "-1", code=2)
+        self.assertIn("--max-sessions", r.stderr)
+
     def test_help(self):
         r = self.tool("--help")
         self.assertEqual(r.stderr, "")

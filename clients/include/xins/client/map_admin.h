@@ -84,6 +84,12 @@ class MapAdminClient {
   grpc::Status Publish(const std::string& venue_id, const std::string& note, v1::MapVersion* out);
   grpc::Status ListVersions(const std::string& venue_id, v1::ListVersionsResponse* out);
 
+  // App keys (out->secret() is the key, shown only by CreateApiKey).
+  grpc::Status CreateApiKey(const v1::CreateApiKeyRequest& req, v1::CreateApiKeyResponse* out);
+  grpc::Status ListApiKeys(const std::string& venue_id, v1::ListApiKeysResponse* out);
+  grpc::Status RevokeApiKey(const std::string& venue_id, const std::string& key_id,
+                            v1::ApiKey* out);
+
  private:
   void Prepare(grpc::ClientContext* context) const;
 
