@@ -14,6 +14,7 @@ BUILD_PKGS=(
   python3-pkg-resources
   chromium python3-websocket
   clang libclang-rt-14-dev
+  haproxy
   mount
 )
 # Why each test-only package is here (what imports or runs it):
@@ -26,6 +27,7 @@ BUILD_PKGS=(
 #   curl                   scripts/run-demo.sh, http tests;  openssl  tls_test.py (certificates)
 #   mount                  faults_test.py (tmpfs / read-only bind mounts; in minbase already)
 #   clang, libclang-rt-14-dev  make test-sanitize, make test-tsan, make fuzz
+#   haproxy                balancer_test.py (scripts/balancer-config.sh in front of xinsd)
 RUNTIME_PKGS=(
   libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g libssl3 ca-certificates curl
 )

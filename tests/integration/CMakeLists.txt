@@ -95,3 +95,11 @@ add_test(NAME QuotaIntegration
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/quota_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(QuotaIntegration PROPERTIES TIMEOUT 300)
+
+# The balancer's per-address limits: Debian's HAProxy with scripts/balancer-config.sh in front
+# of a real xinsd (gRPC over h2 and HTTP), X-Forwarded-For to a --trusted-proxy xinsd.
+add_test(NAME BalancerIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/balancer_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
+          --scripts-dir ${PROJECT_SOURCE_DIR}/scripts)
+set_tests_properties(BalancerIntegration PROPERTIES TIMEOUT 300)
