@@ -28,6 +28,16 @@ requests=${XINS_LB_REQUESTS_PER_10S:-3000}
 starts=${XINS_LB_STARTS_PER_MIN:-120}
 conns=${XINS_LB_CONNS:-200}
 
+# One server line per replica in each backend; the gRPC one is checked on its HTTP port.
+grpc_servers= http_servers=
+i=0
+for r in "$@"; do
+  IFS=, read -r g h <<< "$r"
+  grpc_servers+="  server replica$i $g proto h2 check check-proto h1 port ${h##*:} addr ${h%:*}"$'\n'
+  http_servers+="  server replica$i $h check"$'\n'
+  i=$((i + 1))
+done
+
 cat <<EOF
 # Written by scripts/balancer-config.sh; see its header.
 global
@@ -82,22 +92,9 @@ frontend http
 backend grpc_replicas
   balance roundrobin
   option httpchk GET /healthz
-EOF
-i=0
-for r in "$@"; do
-  IFS=, read -r g h <<< "$r"
-  echo "  server replica$i $g proto h2 check check-proto h1 port ${h##*:} addr ${h%:*}"
-  i=$((i + 1))
-done
-cat <<EOF
-
+$grpc_servers
 backend http_replicas
   balance roundrobin
   option httpchk GET /healthz
+$http_servers
 EOF
-i=0
-for r in "$@"; do
-  IFS=, read -r g h <<< "$r"
-  echo "  server replica$i $h check"
-  i=$((i + 1))
-done

@@ -64,65 +64,48 @@ namespace {
 
 // The flags, each bound to its field of `o`; their text is `xinsd --help`.
 void AddFlags(CLI::App& app, ServerOptions& o) {
+  app.option_defaults()->always_capture_default();  // every flag's help shows its default
   app.add_option("--db", o.db_path, "SQLite map store (created if missing)")
-      ->type_name("FILE")
-      ->capture_default_str();
+      ->type_name("FILE");
   app.add_option("--grpc-listen", o.grpc_listen, "gRPC address (port 0 = any free port)")
-      ->type_name("HOST:PORT")
-      ->capture_default_str();
+      ->type_name("HOST:PORT");
   app.add_option("--http-listen", o.http_listen, "HTTP address for /healthz, /metrics, /v1")
-      ->type_name("HOST:PORT")
-      ->capture_default_str();
+      ->type_name("HOST:PORT");
   app.add_option("--admin-token-file", o.admin_token_file, "Bearer token for MapAdmin")
-      ->type_name("FILE")
-      ->capture_default_str();
+      ->type_name("FILE");
   app.add_option("--worker-threads", o.worker_threads,
-                 "Session and admin worker threads (0 = 4 per core)")
-      ->capture_default_str();
+                 "Session and admin worker threads (0 = 4 per core)");
   app.add_option("--search-threads", o.search_threads,
                  "Threads for the batches that search every floor's WiFi heat maps, in their "
-                 "own queue (-1 = as many as the worker threads; 0 = in the workers' queue)")
-      ->capture_default_str();
-  app.add_option("--shutdown-grace-s", o.shutdown_grace_s, "Seconds to drain calls on SIGTERM")
-      ->capture_default_str();
+                 "own queue (-1 = as many as the worker threads; 0 = in the workers' queue)");
+  app.add_option("--shutdown-grace-s", o.shutdown_grace_s, "Seconds to drain calls on SIGTERM");
   app.add_option("--log-level", o.log_level, "debug, info, warning or error")
-      ->type_name("LEVEL")
-      ->capture_default_str();
-  app.add_option("--max-sessions", o.max_sessions, "Live sessions, Track and HTTP")
-      ->capture_default_str();
+      ->type_name("LEVEL");
+  app.add_option("--max-sessions", o.max_sessions, "Live sessions, Track and HTTP");
   app.add_option("--max-sessions-per-client", o.max_sessions_per_client,
-                 "Live sessions of one device id")
-      ->capture_default_str();
+                 "Live sessions of one device id");
   app.add_option("--max-sessions-per-peer", o.quota.sessions_per_peer,
-                 "Live sessions of one caller: one address (an IPv6 /64), or one app key")
-      ->capture_default_str();
+                 "Live sessions of one caller: one address (an IPv6 /64), or one app key");
   app.add_option("--session-starts-per-peer-per-min", o.quota.session_starts_per_min,
-                 "New sessions one caller may start per minute (a token bucket of as many)")
-      ->capture_default_str();
+                 "New sessions one caller may start per minute (a token bucket of as many)");
   app.add_option("--requests-per-peer-per-s", o.quota.requests_per_s,
-                 "Locate calls of one caller per second (bursts of twice as many)")
-      ->capture_default_str();
+                 "Locate calls of one caller per second (bursts of twice as many)");
   app.add_option("--bytes-per-peer-per-s", o.quota.bytes_per_s,
-                 "Request bytes of one caller's visitor calls per second (bursts of 4 s)")
-      ->capture_default_str();
+                 "Request bytes of one caller's visitor calls per second (bursts of 4 s)");
   app.add_option("--trusted-proxy", o.trusted_proxies,
                  "Balancers (CIDR, repeatable) whose X-Forwarded-For names the caller; "
                  "from other peers it is ignored")
       ->type_name("CIDR");
   app.add_flag("--require-api-key", o.require_api_key,
                "Visitor calls need an app key (x-api-key; MapAdmin.CreateApiKey issues them)");
-  app.add_option("--grpc-memory-mib", o.grpc_memory_mib, "gRPC's memory quota, MiB")
-      ->capture_default_str();
+  app.add_option("--grpc-memory-mib", o.grpc_memory_mib, "gRPC's memory quota, MiB");
   app.add_option("--session-idle-timeout-s", o.session_idle_timeout_s,
                  "A broken Track stream's session waits this long for a resume; streams and "
-                 "HTTP sessions without a batch for this long end")
-      ->capture_default_str();
+                 "HTTP sessions without a batch for this long end");
   app.add_option("--session-max-duration-s", o.session_max_duration_s,
-                 "End sessions after this many seconds (0 = never)")
-      ->capture_default_str();
+                 "End sessions after this many seconds (0 = never)");
   app.add_option("--start-timeout-s", o.start_timeout_s,
-                 "A Track stream must send its start within this many seconds")
-      ->capture_default_str();
+                 "A Track stream must send its start within this many seconds");
   app.add_option("--record-dir", o.record_dir,
                  "Save each session's requests to DIR/*.xrec.gz for xins-replay (off by "
                  "default; PERSONAL LOCATION DATA)")
