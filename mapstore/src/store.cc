@@ -154,14 +154,6 @@ Venue ReadVenue(const Statement& stmt) {
   return venue;
 }
 
-absl::Status ValidateVenueFields(const Venue& venue) {
-  XINS_RETURN_IF_ERROR(ValidateVenueId(venue.id));
-  XINS_RETURN_IF_ERROR(
-      ValidateText("venue name", venue.name, kMaxVenueNameBytes));
-  return ValidateText("venue description", venue.description,
-                      kMaxVenueDescriptionBytes);
-}
-
 std::string EncodePageToken(absl::string_view last_id) {
   return absl::WebSafeBase64Escape(absl::StrCat(kPageTokenPrefix, last_id));
 }
@@ -372,6 +364,14 @@ absl::StatusOr<std::string> QueryPragmaText(sqlite3* db, const char* sql) {
 }  // namespace
 
 namespace internal {
+
+absl::Status ValidateVenueFields(const Venue& venue) {
+  XINS_RETURN_IF_ERROR(ValidateVenueId(venue.id));
+  XINS_RETURN_IF_ERROR(
+      ValidateText("venue name", venue.name, kMaxVenueNameBytes));
+  return ValidateText("venue description", venue.description,
+                      kMaxVenueDescriptionBytes);
+}
 
 bool IsValidUtf8(absl::string_view s) {
   size_t i = 0;
@@ -600,7 +600,7 @@ absl::StatusOr<ConnectionInfo> Store::GetConnectionInfo() const {
 }
 
 absl::StatusOr<Venue> Store::CreateVenue(const Venue& venue) {
-  XINS_RETURN_IF_ERROR(ValidateVenueFields(venue));
+  XINS_RETURN_IF_ERROR(internal::ValidateVenueFields(venue));
   Venue stored;
   stored.id = venue.id;
   stored.name = venue.name;
@@ -670,7 +670,7 @@ absl::StatusOr<VenuePage> Store::ListVenues(int page_size,
 }
 
 absl::StatusOr<Venue> Store::UpdateVenue(const Venue& venue) {
-  XINS_RETURN_IF_ERROR(ValidateVenueFields(venue));
+  XINS_RETURN_IF_ERROR(internal::ValidateVenueFields(venue));
   const int64_t now = NowUnixMs();
   std::lock_guard<std::mutex> lock(mu_);
   XINS_ASSIGN_OR_RETURN(

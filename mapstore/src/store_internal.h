@@ -43,6 +43,9 @@ bool IsValidUtf8(absl::string_view s);
 absl::Status ValidateText(absl::string_view field, absl::string_view value,
                           size_t max_bytes);
 
+// INVALID_ARGUMENT unless the venue's id, name and description fit (Venue).
+absl::Status ValidateVenueFields(const Venue& venue);
+
 // The NOT_FOUND error for a venue id.
 absl::Status VenueNotFound(absl::string_view id);
 

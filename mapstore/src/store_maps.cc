@@ -803,11 +803,8 @@ absl::StatusOr<std::map<std::string, std::string>> BuildVersionModels(
   return built;
 }
 
-// Publish's rows: the version, its copies of the draft's floors and landmarks, its models, and
-// the venue's published version; within the caller's transaction.
-absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
-                           const std::map<std::string, std::string>& models, int64_t now) {
-  const std::string& venue_id = version.venue_id;
+// A version's map_versions row; within the caller's transaction.
+absl::Status InsertVersionRow(sqlite3* db, const MapVersion& version) {
   XINS_ASSIGN_OR_RETURN(
       Statement insert,
       Statement::Prepare(db,
@@ -820,7 +817,44 @@ absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
   XINS_RETURN_IF_ERROR(insert.BindText(4, version.note));
   XINS_RETURN_IF_ERROR(insert.BindInt64(5, version.floors));
   XINS_RETURN_IF_ERROR(insert.BindInt64(6, version.fingerprints));
-  XINS_RETURN_IF_ERROR(insert.Run());
+  return insert.Run();
+}
+
+// A version's models, and the venue's published version raised to it (never lowered: an
+// imported older version leaves the newer one published); within the caller's transaction.
+absl::Status InsertModelsAndPublish(sqlite3* db, const MapVersion& version,
+                                    const std::map<std::string, std::string>& models,
+                                    int64_t now) {
+  XINS_ASSIGN_OR_RETURN(
+      Statement model,
+      Statement::Prepare(db,
+                         "INSERT INTO version_models(venue_id, version, kind, "
+                         "blob) VALUES (?1, ?2, ?3, ?4)"));
+  for (const auto& [kind, blob] : models) {
+    model.Reset();
+    XINS_RETURN_IF_ERROR(model.BindText(1, version.venue_id));
+    XINS_RETURN_IF_ERROR(model.BindInt64(2, version.version));
+    XINS_RETURN_IF_ERROR(model.BindText(3, kind));
+    XINS_RETURN_IF_ERROR(model.BindBlob(4, blob));
+    XINS_RETURN_IF_ERROR(model.Run());
+  }
+  XINS_ASSIGN_OR_RETURN(
+      Statement update,
+      Statement::Prepare(
+          db,
+          "UPDATE venues SET published_version = max(published_version, ?2), "
+          "updated_unix_ms = max(?3, created_unix_ms) WHERE id = ?1"));
+  XINS_RETURN_IF_ERROR(update.BindText(1, version.venue_id));
+  XINS_RETURN_IF_ERROR(update.BindInt64(2, version.version));
+  XINS_RETURN_IF_ERROR(update.BindInt64(3, now));
+  return update.Run();
+}
+
+// Publish's rows: the version, its copies of the draft's floors and landmarks, its models, and
+// the venue's published version; within the caller's transaction.
+absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
+                           const std::map<std::string, std::string>& models, int64_t now) {
+  XINS_RETURN_IF_ERROR(InsertVersionRow(db, version));
   for (const char* sql : {
            "INSERT INTO version_floors(venue_id, version, name, ordinal, "
            "geojson, width_m, height_m, wall_segments, walkable_area_m2, "
@@ -836,34 +870,86 @@ absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
            "FROM landmarks WHERE venue_id = ?1",
        }) {
     XINS_ASSIGN_OR_RETURN(Statement copy, Statement::Prepare(db, sql));
-    XINS_RETURN_IF_ERROR(copy.BindText(1, venue_id));
+    XINS_RETURN_IF_ERROR(copy.BindText(1, version.venue_id));
     XINS_RETURN_IF_ERROR(copy.BindInt64(2, version.version));
     XINS_RETURN_IF_ERROR(copy.Run());
   }
+  return InsertModelsAndPublish(db, version, models, now);
+}
 
+// ImportVersion's floor and landmark rows, from the records; within the caller's transaction.
+absl::Status InsertVersionRecords(sqlite3* db, const MapVersion& version,
+                                  const MapContent& content) {
   XINS_ASSIGN_OR_RETURN(
-      Statement model,
+      Statement floor,
       Statement::Prepare(db,
-                         "INSERT INTO version_models(venue_id, version, kind, "
-                         "blob) VALUES (?1, ?2, ?3, ?4)"));
-  for (const auto& [kind, blob] : models) {
-    model.Reset();
-    XINS_RETURN_IF_ERROR(model.BindText(1, venue_id));
-    XINS_RETURN_IF_ERROR(model.BindInt64(2, version.version));
-    XINS_RETURN_IF_ERROR(model.BindText(3, kind));
-    XINS_RETURN_IF_ERROR(model.BindBlob(4, blob));
-    XINS_RETURN_IF_ERROR(model.Run());
+                         "INSERT INTO version_floors(venue_id, version, name, ordinal, "
+                         "geojson, width_m, height_m, wall_segments, walkable_area_m2, "
+                         "updated_unix_ms, fingerprints) "
+                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"));
+  for (const FloorRecord& f : content.floors) {
+    floor.Reset();
+    XINS_RETURN_IF_ERROR(floor.BindText(1, version.venue_id));
+    XINS_RETURN_IF_ERROR(floor.BindInt64(2, version.version));
+    XINS_RETURN_IF_ERROR(floor.BindText(3, f.name));
+    XINS_RETURN_IF_ERROR(floor.BindInt64(4, f.ordinal));
+    XINS_RETURN_IF_ERROR(floor.BindText(5, f.geojson));
+    XINS_RETURN_IF_ERROR(floor.BindDouble(6, f.width_m));
+    XINS_RETURN_IF_ERROR(floor.BindDouble(7, f.height_m));
+    XINS_RETURN_IF_ERROR(floor.BindInt64(8, f.wall_segments));
+    XINS_RETURN_IF_ERROR(floor.BindDouble(9, f.walkable_area_m2));
+    XINS_RETURN_IF_ERROR(floor.BindInt64(10, f.updated_unix_ms));
+    XINS_RETURN_IF_ERROR(floor.BindInt64(11, f.fingerprints));
+    XINS_RETURN_IF_ERROR(floor.Run());
   }
   XINS_ASSIGN_OR_RETURN(
-      Statement update,
-      Statement::Prepare(
-          db,
-          "UPDATE venues SET published_version = ?2, "
-          "updated_unix_ms = max(?3, created_unix_ms) WHERE id = ?1"));
-  XINS_RETURN_IF_ERROR(update.BindText(1, venue_id));
-  XINS_RETURN_IF_ERROR(update.BindInt64(2, version.version));
-  XINS_RETURN_IF_ERROR(update.BindInt64(3, now));
-  XINS_RETURN_IF_ERROR(update.Run());
+      Statement landmark,
+      Statement::Prepare(db,
+                         "INSERT INTO version_landmarks(venue_id, version, id, floor, kind, "
+                         "geojson, name, connects) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
+  for (const LandmarkRecord& l : content.landmarks) {
+    landmark.Reset();
+    XINS_RETURN_IF_ERROR(landmark.BindText(1, version.venue_id));
+    XINS_RETURN_IF_ERROR(landmark.BindInt64(2, version.version));
+    XINS_RETURN_IF_ERROR(landmark.BindText(3, l.id));
+    XINS_RETURN_IF_ERROR(landmark.BindText(4, l.floor));
+    XINS_RETURN_IF_ERROR(landmark.BindInt64(5, l.kind));
+    XINS_RETURN_IF_ERROR(landmark.BindText(6, l.geojson));
+    XINS_RETURN_IF_ERROR(landmark.BindText(7, l.name));
+    XINS_RETURN_IF_ERROR(landmark.BindText(8, absl::StrJoin(l.connects_floors, ",")));
+    XINS_RETURN_IF_ERROR(landmark.Run());
+  }
+  return absl::OkStatus();
+}
+
+// What ImportVersion checks before it writes anything.
+absl::Status ValidateImport(const Venue& venue, const MapVersion& version,
+                            const MapContent& content) {
+  XINS_RETURN_IF_ERROR(internal::ValidateVenueFields(venue));
+  if (version.venue_id != venue.id || content.venue_id != venue.id ||
+      content.version != version.version || version.version < 1) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "an imported version must be one published version (>= 1) of one venue; got venue '",
+        Shown(venue.id), "', version ", version.version, " of '", Shown(version.venue_id),
+        "', content of version ", content.version, " of '", Shown(content.venue_id), "'"));
+  }
+  XINS_RETURN_IF_ERROR(ValidateText("version note", AbslView(version.note), kMaxVersionNoteBytes));
+  for (const FloorRecord& f : content.floors) {
+    if (f.venue_id != venue.id) return absl::InvalidArgumentError("a floor of another venue");
+    XINS_RETURN_IF_ERROR(ValidateFloorRecord(f));
+  }
+  for (const LandmarkRecord& l : content.landmarks) {
+    if (l.venue_id != venue.id) return absl::InvalidArgumentError("a landmark of another venue");
+    XINS_RETURN_IF_ERROR(ValidateLandmarkRecord(l));
+  }
+  for (const auto& [kind, blob] : content.models) {
+    if (!IsValidModelKind(kind)) {
+      return absl::InvalidArgumentError(absl::StrCat("invalid model kind '", Shown(kind), "'"));
+    }
+  }
+  if (!content.fingerprints.empty()) {
+    return absl::InvalidArgumentError("a published version carries no fingerprints");
+  }
   return absl::OkStatus();
 }
 
@@ -920,6 +1006,38 @@ absl::StatusOr<MapVersion> Store::Publish(std::string_view venue_id,
   XINS_RETURN_IF_ERROR(InsertVersion(db_, version, models, now));
   XINS_RETURN_IF_ERROR(transaction->Commit());
   return version;
+}
+
+absl::Status Store::ImportVersion(const Venue& venue, const MapVersion& version,
+                                  const MapContent& content) {
+  XINS_RETURN_IF_ERROR(ValidateImport(venue, version, content));
+  const int64_t now = NowUnixMs();
+  std::lock_guard<std::mutex> lock(mu_);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
+                        Transaction::BeginImmediate(db_));
+  XINS_ASSIGN_OR_RETURN(
+      Statement upsert,
+      Statement::Prepare(db_,
+                         "INSERT INTO venues(id, name, description, created_unix_ms, "
+                         "updated_unix_ms, published_version) VALUES (?1, ?2, ?3, ?4, ?4, 0) "
+                         "ON CONFLICT(id) DO UPDATE SET name = ?2, description = ?3"));
+  XINS_RETURN_IF_ERROR(upsert.BindText(1, venue.id));
+  XINS_RETURN_IF_ERROR(upsert.BindText(2, venue.name));
+  XINS_RETURN_IF_ERROR(upsert.BindText(3, venue.description));
+  XINS_RETURN_IF_ERROR(upsert.BindInt64(4, venue.created_unix_ms));
+  XINS_RETURN_IF_ERROR(upsert.Run());
+  XINS_ASSIGN_OR_RETURN(
+      Statement has,
+      Statement::Prepare(db_, "SELECT 1 FROM map_versions WHERE venue_id = ?1 AND version = ?2"));
+  XINS_RETURN_IF_ERROR(has.BindText(1, venue.id));
+  XINS_RETURN_IF_ERROR(has.BindInt64(2, version.version));
+  XINS_ASSIGN_OR_RETURN(bool present, has.Step());
+  if (!present) {  // versions never change: one already here stays as it is
+    XINS_RETURN_IF_ERROR(InsertVersionRow(db_, version));
+    XINS_RETURN_IF_ERROR(InsertVersionRecords(db_, version, content));
+    XINS_RETURN_IF_ERROR(InsertModelsAndPublish(db_, version, content.models, now));
+  }
+  return transaction->Commit();
 }
 
 absl::StatusOr<MapContent> Store::LoadVersion(std::string_view venue_id,

@@ -710,6 +710,78 @@ TEST_F(StoreMapsTest, PublishCopiesTheDraftIntoAnImmutableVersion) {
   check_v1();
 }
 
+// ImportVersion (a replica copying the admin instance's versions): what LoadVersion, GetVenue
+// and ListVersions read from one store is written into another as it was, the venue created;
+// importing again changes nothing, an older version does not lower the published one, and a
+// bad record writes nothing.
+TEST_F(StoreMapsTest, ImportVersionCopiesAPublishedVersion) {
+  FillDraft();
+  const std::string blob("heat\0maps\xff", 10);
+  ModelBuilder build = [&](const MapContent&)
+      -> absl::StatusOr<std::map<std::string, std::string>> {
+    return std::map<std::string, std::string>{{"wifi", blob}};
+  };
+  ASSERT_TRUE(store_->Publish("mall", "first", build).ok());
+  ASSERT_TRUE(store_->Publish("mall", "second", build).ok());
+  auto venue = store_->GetVenue("mall");
+  auto versions = store_->ListVersions("mall");
+  ASSERT_TRUE(venue.ok() && versions.ok());
+  ASSERT_EQ(versions->size(), 2u);
+
+  StoreOptions options;
+  options.now_unix_ms = [this] { return now_ms_.load(); };
+  auto replica = Store::Open(dir_ + "/replica.db", options);
+  ASSERT_TRUE(replica.ok()) << replica.status();
+  for (int i : {1, 0, 1}) {  // the newer one first, then the older, then again
+    const MapVersion& v = (*versions)[i];
+    auto content = store_->LoadVersion("mall", v.version);
+    ASSERT_TRUE(content.ok()) << content.status();
+    ASSERT_TRUE((*replica)->ImportVersion(*venue, v, *content).ok());
+  }
+  auto copied_venue = (*replica)->GetVenue("mall");
+  ASSERT_TRUE(copied_venue.ok());
+  EXPECT_EQ(copied_venue->name, "Mall");
+  EXPECT_EQ(copied_venue->published_version, 2);
+  auto copied_versions = (*replica)->ListVersions("mall");
+  ASSERT_TRUE(copied_versions.ok());
+  ASSERT_EQ(copied_versions->size(), 2u);
+  EXPECT_EQ((*copied_versions)[0].note, "first");
+  EXPECT_EQ((*copied_versions)[1].fingerprints, (*versions)[1].fingerprints);
+  for (int64_t v : {1, 2}) {
+    auto original = store_->LoadVersion("mall", v);
+    auto copy = (*replica)->LoadVersion("mall", v);
+    ASSERT_TRUE(copy.ok()) << copy.status();
+    EXPECT_EQ(copy->models, original->models);
+    ASSERT_EQ(copy->floors.size(), original->floors.size());
+    for (size_t f = 0; f < copy->floors.size(); ++f) {
+      EXPECT_EQ(copy->floors[f].name, original->floors[f].name);
+      EXPECT_EQ(copy->floors[f].geojson, original->floors[f].geojson);
+      EXPECT_EQ(copy->floors[f].fingerprints, original->floors[f].fingerprints);
+      EXPECT_EQ(copy->floors[f].width_m, original->floors[f].width_m);
+    }
+    ASSERT_EQ(copy->landmarks.size(), 1u);
+    EXPECT_THAT(copy->landmarks[0].connects_floors, ElementsAre("F1", "F2"));
+  }
+
+  // A bad record: nothing written, version 3 absent.
+  MapVersion bad_version = (*versions)[1];
+  bad_version.version = 3;
+  auto content = store_->LoadVersion("mall", 2);
+  content->version = 3;
+  content->floors[0].name = "not a floor name";
+  EXPECT_EQ((*replica)->ImportVersion(*venue, bad_version, *content).code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ((*replica)->ListVersions("mall")->size(), 2u);
+  MapVersion other = bad_version;
+  other.venue_id = "other";
+  EXPECT_EQ((*replica)->ImportVersion(*venue, other, *content).code(),
+            absl::StatusCode::kInvalidArgument);
+  replica->reset();
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    std::remove((dir_ + "/replica.db" + suffix).c_str());
+  }
+}
+
 TEST_F(StoreMapsTest, BuilderErrorLeavesThePreviousVersionAndTheDraft) {
   FillDraft();
   ModelBuilder good = [](const MapContent&)

@@ -587,6 +587,15 @@ class Store {
   // ListFloors/ListLandmarks).
   absl::StatusOr<MapContent> LoadVersion(std::string_view venue_id,
                                          int64_t version) const;
+  // Writes a published version read from another store (its GetVenue, ListVersions and
+  // LoadVersion: how a fleet's replicas copy the admin instance's versions), in one
+  // transaction: the venue is created if missing (else its name and description are taken),
+  // the version's rows are written as they are, and the venue's published version becomes at
+  // least this one (an older version imported later does not lower it). A version the store
+  // already has is left as it is, and OK: versions never change. INVALID_ARGUMENT for
+  // records that do not fit, before anything is written.
+  absl::Status ImportVersion(const Venue& venue, const MapVersion& version,
+                             const MapContent& content);
 
   // ---- Device state -------------------------------------------------------
   // std::nullopt if the device / model has none stored yet. Put* create or
