@@ -274,6 +274,30 @@ absl::Status ValidateLandmarkRecord(const LandmarkRecord& landmark) {
   return absl::OkStatus();
 }
 
+// A floor's columns from name to walkable_area_m2 (name, ordinal, geojson, width_m, height_m,
+// wall_segments, walkable_area_m2), bound from parameter `first` on: the draft's floors and
+// a version's share them.
+absl::Status BindFloorColumns(Statement& stmt, int first, const FloorRecord& f) {
+  XINS_RETURN_IF_ERROR(stmt.BindText(first, f.name));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(first + 1, f.ordinal));
+  XINS_RETURN_IF_ERROR(stmt.BindText(first + 2, f.geojson));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(first + 3, f.width_m));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(first + 4, f.height_m));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(first + 5, f.wall_segments));
+  return stmt.BindDouble(first + 6, f.walkable_area_m2);
+}
+
+// A landmark's columns (id, floor, kind, geojson, name, connects), bound from parameter
+// `first` on: the draft's landmarks and a version's share them.
+absl::Status BindLandmarkColumns(Statement& stmt, int first, const LandmarkRecord& l) {
+  XINS_RETURN_IF_ERROR(stmt.BindText(first, l.id));
+  XINS_RETURN_IF_ERROR(stmt.BindText(first + 1, l.floor));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(first + 2, l.kind));
+  XINS_RETURN_IF_ERROR(stmt.BindText(first + 3, l.geojson));
+  XINS_RETURN_IF_ERROR(stmt.BindText(first + 4, l.name));
+  return stmt.BindText(first + 5, absl::StrJoin(l.connects_floors, ","));
+}
+
 // ---- Fingerprints ---------------------------------------------------------
 
 void PutLe(uint64_t value, int bytes, std::string* out) {
@@ -526,13 +550,7 @@ absl::StatusOr<FloorRecord> Store::PutFloor(const FloorRecord& floor) {
           "walkable_area_m2 = excluded.walkable_area_m2, "
           "updated_unix_ms = excluded.updated_unix_ms"));
   XINS_RETURN_IF_ERROR(stmt.BindText(1, floor.venue_id));
-  XINS_RETURN_IF_ERROR(stmt.BindText(2, floor.name));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(3, floor.ordinal));
-  XINS_RETURN_IF_ERROR(stmt.BindText(4, floor.geojson));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(5, floor.width_m));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(6, floor.height_m));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(7, floor.wall_segments));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(8, floor.walkable_area_m2));
+  XINS_RETURN_IF_ERROR(BindFloorColumns(stmt, 2, floor));
   XINS_RETURN_IF_ERROR(stmt.BindInt64(9, now));
   XINS_RETURN_IF_ERROR(stmt.Run());
   XINS_ASSIGN_OR_RETURN(std::vector<FloorRecord> stored,
@@ -612,13 +630,7 @@ absl::StatusOr<LandmarkRecord> Store::PutLandmark(
                          "floor, kind, geojson, name, connects) "
                          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)"));
   XINS_RETURN_IF_ERROR(stmt.BindText(1, landmark.venue_id));
-  XINS_RETURN_IF_ERROR(stmt.BindText(2, landmark.id));
-  XINS_RETURN_IF_ERROR(stmt.BindText(3, landmark.floor));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(4, landmark.kind));
-  XINS_RETURN_IF_ERROR(stmt.BindText(5, landmark.geojson));
-  XINS_RETURN_IF_ERROR(stmt.BindText(6, landmark.name));
-  XINS_RETURN_IF_ERROR(
-      stmt.BindText(7, absl::StrJoin(landmark.connects_floors, ",")));
+  XINS_RETURN_IF_ERROR(BindLandmarkColumns(stmt, 2, landmark));
   XINS_RETURN_IF_ERROR(stmt.Run());
   XINS_RETURN_IF_ERROR(transaction->Commit());
   return landmark;
@@ -891,13 +903,7 @@ absl::Status InsertVersionRecords(sqlite3* db, const MapVersion& version,
     floor.Reset();
     XINS_RETURN_IF_ERROR(floor.BindText(1, version.venue_id));
     XINS_RETURN_IF_ERROR(floor.BindInt64(2, version.version));
-    XINS_RETURN_IF_ERROR(floor.BindText(3, f.name));
-    XINS_RETURN_IF_ERROR(floor.BindInt64(4, f.ordinal));
-    XINS_RETURN_IF_ERROR(floor.BindText(5, f.geojson));
-    XINS_RETURN_IF_ERROR(floor.BindDouble(6, f.width_m));
-    XINS_RETURN_IF_ERROR(floor.BindDouble(7, f.height_m));
-    XINS_RETURN_IF_ERROR(floor.BindInt64(8, f.wall_segments));
-    XINS_RETURN_IF_ERROR(floor.BindDouble(9, f.walkable_area_m2));
+    XINS_RETURN_IF_ERROR(BindFloorColumns(floor, 3, f));
     XINS_RETURN_IF_ERROR(floor.BindInt64(10, f.updated_unix_ms));
     XINS_RETURN_IF_ERROR(floor.BindInt64(11, f.fingerprints));
     XINS_RETURN_IF_ERROR(floor.Run());
@@ -911,12 +917,7 @@ absl::Status InsertVersionRecords(sqlite3* db, const MapVersion& version,
     landmark.Reset();
     XINS_RETURN_IF_ERROR(landmark.BindText(1, version.venue_id));
     XINS_RETURN_IF_ERROR(landmark.BindInt64(2, version.version));
-    XINS_RETURN_IF_ERROR(landmark.BindText(3, l.id));
-    XINS_RETURN_IF_ERROR(landmark.BindText(4, l.floor));
-    XINS_RETURN_IF_ERROR(landmark.BindInt64(5, l.kind));
-    XINS_RETURN_IF_ERROR(landmark.BindText(6, l.geojson));
-    XINS_RETURN_IF_ERROR(landmark.BindText(7, l.name));
-    XINS_RETURN_IF_ERROR(landmark.BindText(8, absl::StrJoin(l.connects_floors, ",")));
+    XINS_RETURN_IF_ERROR(BindLandmarkColumns(landmark, 3, l));
     XINS_RETURN_IF_ERROR(landmark.Run());
   }
   return absl::OkStatus();
