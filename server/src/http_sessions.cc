@@ -54,16 +54,9 @@ void HttpSessions::Start(const v1::TrackStart& start, const Caller& caller,
           "or start a new session without resumeSessionId"));
       return;
     }
-    if (absl::Status venue = CheckVenue(caller, start.venue_id()); !venue.ok()) {
-      done(venue);
-      return;
-    }
-    if (absl::Status room = registry_->CheckRoom(start.device_id(), caller); !room.ok()) {
-      done(room);
-      return;
-    }
-    if (absl::Status quota = limits_->TakeSessionStart(caller); !quota.ok()) {
-      done(quota);
+    if (absl::Status admitted = registry_->AdmitNewSession(start, caller, limits_);
+        !admitted.ok()) {
+      done(admitted);
       return;
     }
     absl::StatusOr<StartedSession> started = core_->StartSession(start);

@@ -276,13 +276,10 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
                                              "grpc", std::move(terminate));
       if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
-    } else if (absl::Status venue = CheckVenue(caller_, start.venue_id()); !venue.ok()) {
-      attached = venue;
-    } else if (absl::Status room = service_->sessions_->CheckRoom(start.device_id(), caller_);
-               !room.ok()) {
-      attached = room;
-    } else if (absl::Status quota = service_->limits_->TakeSessionStart(caller_); !quota.ok()) {
-      attached = quota;
+    } else if (absl::Status admitted =
+                   service_->sessions_->AdmitNewSession(start, caller_, service_->limits_);
+               !admitted.ok()) {
+      attached = admitted;
     } else {
       absl::StatusOr<StartedSession> started = service_->core_->StartSession(start);
       if (!started.ok()) {

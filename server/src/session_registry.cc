@@ -48,6 +48,13 @@ absl::Status SessionRegistry::CheckRoom(const std::string& client, const Caller&
   return CheckRoomLocked(client, caller);
 }
 
+absl::Status SessionRegistry::AdmitNewSession(const v1::TrackStart& start, const Caller& caller,
+                                              PeerLimits* limits) const {
+  if (absl::Status venue = CheckVenue(caller, start.venue_id()); !venue.ok()) return venue;
+  if (absl::Status room = CheckRoom(start.device_id(), caller); !room.ok()) return room;
+  return limits->TakeSessionStart(caller);
+}
+
 absl::Status SessionRegistry::CheckRoomLocked(const std::string& client,
                                               const Caller& caller) const {
   auto refuse = [this](const char* limit, std::string message) {

@@ -105,6 +105,11 @@ class SessionRegistry {
   // What Add would refuse now for a session of `client` from `caller` (any limit), so that an
   // adapter can refuse a start before building its engine. Add checks again.
   absl::Status CheckRoom(const std::string& client, const Caller& caller) const;
+  // What a new session of `start` from `caller` passes before its engine is built, the same
+  // for Track and the HTTP session API, in order: an app key's venue (CheckVenue), room
+  // (CheckRoom), and one of the caller's session starts from `limits`.
+  absl::Status AdmitNewSession(const v1::TrackStart& start, const Caller& caller,
+                               PeerLimits* limits) const;
   absl::StatusOr<Attached> Resume(const std::string& id, std::string_view token,
                                   std::string_view transport, Terminate terminate);
   // OK if `token` is the session's resume token (constant-time compare); NOT_FOUND for an
