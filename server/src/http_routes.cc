@@ -207,8 +207,14 @@ HttpResponse BatchJson(const BatchResult& result) {
   return r;
 }
 
-// A route's path arguments: the segments its pattern's {name}s matched, in order.
-using PathArgs = std::vector<std::string>;
+// What a handler gets besides the request: the segments its pattern's {name}s matched, in
+// order (args[0], ...), and on a visitor route its caller, identified and charged once, by
+// Route (Router::WithinQuota).
+struct RouteArgs {
+  std::vector<std::string> path;
+  Caller caller;
+  const std::string& operator[](size_t i) const { return path[i]; }
+};
 struct RouteLookup;  // A request's row in kRoutes (below).
 
 class Router {
@@ -219,22 +225,22 @@ class Router {
   void Route(const HttpRequest& req, const RouteLookup& lookup, HttpResponder respond);
 
   // ---- Handlers, one per row of kRoutes ----
-  void Index(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+  void Index(const HttpRequest&, const RouteArgs&, HttpResponder respond) {
     respond(Asset(web::IndexHtml()));
   }
-  void ViewerJs(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+  void ViewerJs(const HttpRequest&, const RouteArgs&, HttpResponder respond) {
     respond(Asset(web::ViewerJs()));
   }
-  void ViewerCss(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+  void ViewerCss(const HttpRequest&, const RouteArgs&, HttpResponder respond) {
     respond(Asset(web::ViewerCss()));
   }
-  void Healthz(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+  void Healthz(const HttpRequest&, const RouteArgs&, HttpResponder respond) {
     if (!d_.ready->load()) return respond(Error(absl::UnavailableError("not ready")));
     HttpResponse ok;
     ok.body = "{\"status\":\"ok\"}\n";
     respond(ok);
   }
-  void Metrics(const HttpRequest&, const PathArgs&, HttpResponder respond) {
+  void Metrics(const HttpRequest&, const RouteArgs&, HttpResponder respond) {
     HttpResponse m;
     m.content_type = "text/plain; version=0.0.4; charset=utf-8";
     // Session gauges are read from the registry at scrape time.
@@ -243,14 +249,11 @@ class Router {
     m.body = d_.metrics->Render();
     respond(m);
   }
-  void Locate(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+  void Locate(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::LocateRequest locate;
     if (auto st = ParseBody(req, &locate); !st.ok()) return respond(Error(st));
-    absl::StatusOr<Caller> caller = CallerOf(req);
-    if (caller.ok()) {
-      if (absl::Status venue = CheckVenue(*caller, locate.venue_id()); !venue.ok()) {
-        return respond(Error(venue));
-      }
+    if (absl::Status venue = CheckVenue(a.caller, locate.venue_id()); !venue.ok()) {
+      return respond(Error(venue));
     }
     LocatorCore* core = d_.locator;
     OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
@@ -258,7 +261,7 @@ class Router {
 
   // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
   // AdminCore as gRPC, on the worker pool.
-  void ListVenues(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+  void ListVenues(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
     v1::ListVenuesRequest list;
     const std::string size = QueryParam(req.query, "page_size");
     int page_size = 0;
@@ -270,18 +273,18 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, list] { return JsonOr(admin->ListVenues(list)); }, std::move(respond));
   }
-  void CreateVenue(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+  void CreateVenue(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
     v1::CreateVenueRequest create;
     if (auto st = ParseBody(req, create.mutable_venue()); !st.ok()) return respond(Error(st));
     AdminCore* admin = d_.admin;
     OnPool([admin, create] { return Created(admin->CreateVenue(create)); }, std::move(respond));
   }
-  void GetVenue(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void GetVenue(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     AdminCore* admin = d_.admin;
     OnPool([admin, venue_id = a[0]] { return VenueWithFloors(admin, venue_id); },
            std::move(respond));
   }
-  void UpdateVenue(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void UpdateVenue(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::UpdateVenueRequest update;
     if (auto st = ParseBody(req, update.mutable_venue()); !st.ok()) return respond(Error(st));
     if (!update.venue().id().empty() && update.venue().id() != a[0]) {
@@ -292,7 +295,7 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, update] { return JsonOr(admin->UpdateVenue(update)); }, std::move(respond));
   }
-  void DeleteVenue(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void DeleteVenue(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::DeleteVenueRequest del;
     del.set_venue_id(a[0]);
     auto force = BoolParam(req.query, "force");
@@ -301,7 +304,7 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, del] { return JsonOr(admin->DeleteVenue(del)); }, std::move(respond));
   }
-  void ListFloors(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void ListFloors(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     auto version = VersionParam(req);
     if (!version.ok()) return respond(Error(version.status()));
     AdminCore* admin = d_.admin;
@@ -316,7 +319,7 @@ class Router {
         },
         std::move(respond));
   }
-  void GetFloor(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void GetFloor(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     auto version = VersionParam(req);
     if (!version.ok()) return respond(Error(version.status()));
     bool geojson = false;
@@ -326,7 +329,7 @@ class Router {
             geojson] { return Floor(admin, venue_id, floor, version, geojson); },
            std::move(respond));
   }
-  void PutFloor(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void PutFloor(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     bool geojson = false;
     const std::string floor = FloorName(a[1], &geojson);
     v1::PutFloorRequest put;
@@ -359,7 +362,7 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, put] { return JsonOr(admin->PutFloor(put)); }, std::move(respond));
   }
-  void DeleteFloor(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void DeleteFloor(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     bool geojson = false;
     v1::DeleteFloorRequest del;
     del.set_venue_id(a[0]);
@@ -367,7 +370,7 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, del] { return JsonOr(admin->DeleteFloor(del)); }, std::move(respond));
   }
-  void Publish(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void Publish(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::PublishRequest publish;
     if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
       if (auto st = ParseBody(req, &publish); !st.ok()) return respond(Error(st));
@@ -376,13 +379,13 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, publish] { return Created(admin->Publish(publish)); }, std::move(respond));
   }
-  void ListVersions(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void ListVersions(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     v1::ListVersionsRequest list;
     list.set_venue_id(a[0]);
     AdminCore* admin = d_.admin;
     OnPool([admin, list] { return JsonOr(admin->ListVersions(list)); }, std::move(respond));
   }
-  void ListLandmarks(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void ListLandmarks(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     auto version = VersionParam(req);
     if (!version.ok()) return respond(Error(version.status()));
     v1::ListLandmarksRequest list;
@@ -392,14 +395,14 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, list] { return JsonOr(admin->ListLandmarks(list)); }, std::move(respond));
   }
-  void PutLandmark(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void PutLandmark(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::PutLandmarkRequest put;
     if (auto st = ParseBody(req, put.mutable_landmark()); !st.ok()) return respond(Error(st));
     put.mutable_landmark()->set_venue_id(a[0]);
     AdminCore* admin = d_.admin;
     OnPool([admin, put] { return JsonOr(admin->PutLandmark(put)); }, std::move(respond));
   }
-  void DeleteLandmark(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void DeleteLandmark(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     v1::DeleteLandmarkRequest del;
     del.set_venue_id(a[0]);
     del.set_landmark_id(a[1]);
@@ -407,7 +410,7 @@ class Router {
     OnPool([admin, del] { return JsonOr(admin->DeleteLandmark(del)); }, std::move(respond));
   }
   // JSON lines, one Fingerprint each; all or nothing, like one UploadSurvey stream.
-  void UploadSurvey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void UploadSurvey(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::SurveyHeader header;
     header.set_venue_id(a[0]);
     header.set_source(QueryParam(req.query, "source"));
@@ -437,7 +440,7 @@ class Router {
       return Created(admin->UploadSurvey(header, fingerprints));
     }, std::move(respond));
   }
-  void DeleteSurvey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void DeleteSurvey(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::DeleteSurveyRequest del;
     del.set_venue_id(a[0]);
     del.set_floor(QueryParam(req.query, "floor"));
@@ -446,7 +449,7 @@ class Router {
   }
 
   // App keys: POST takes {"name", "quota"} and answers the secret once (201).
-  void CreateApiKey(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void CreateApiKey(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::CreateApiKeyRequest create;
     if (req.body.find_first_not_of(" \t\r\n") != std::string::npos) {
       if (auto st = ParseBody(req, &create); !st.ok()) return respond(Error(st));
@@ -455,13 +458,13 @@ class Router {
     AdminCore* admin = d_.admin;
     OnPool([admin, create] { return Created(admin->CreateApiKey(create)); }, std::move(respond));
   }
-  void ListApiKeys(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void ListApiKeys(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     v1::ListApiKeysRequest list;
     list.set_venue_id(a[0]);
     AdminCore* admin = d_.admin;
     OnPool([admin, list] { return JsonOr(admin->ListApiKeys(list)); }, std::move(respond));
   }
-  void RevokeApiKey(const HttpRequest&, const PathArgs& a, HttpResponder respond) {
+  void RevokeApiKey(const HttpRequest&, const RouteArgs& a, HttpResponder respond) {
     v1::RevokeApiKeyRequest revoke;
     revoke.set_venue_id(a[0]);
     revoke.set_key_id(a[1]);
@@ -470,35 +473,33 @@ class Router {
   }
 
   // The session API (HttpSessions); a session's calls carry its resume token.
-  void ListSessions(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+  void ListSessions(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
     HttpResponse r;
     r.body = SessionsJson(*d_.registry, QueryParam(req.query, "venue_id"));
     r.headers["Cache-Control"] = "no-store";
     respond(r);
   }
-  void StartSession(const HttpRequest& req, const PathArgs&, HttpResponder respond) {
+  void StartSession(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::TrackStart start;
     if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
-    absl::StatusOr<Caller> caller = CallerOf(req);
-    if (!caller.ok()) return respond(Error(caller.status()));
-    d_.sessions->Start(start, *caller,
+    d_.sessions->Start(start, a.caller,
                        [respond = std::move(respond)](absl::StatusOr<v1::TrackStarted> started) {
                          respond(JsonOr(started));
                        });
   }
-  void EndSession(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void EndSession(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     d_.sessions->End(a[0], req.Header("authorization"),
                      [respond = std::move(respond)](absl::StatusOr<v1::TrackSmoothed> smoothed) {
                        respond(JsonOr(smoothed));
                      });
   }
-  void SessionTrack(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void SessionTrack(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     d_.sessions->Track(a[0], req.Header("authorization"),
                        [respond = std::move(respond)](absl::StatusOr<v1::TrackSmoothed> smoothed) {
                          respond(JsonOr(smoothed));
                        });
   }
-  void SessionBatch(const HttpRequest& req, const PathArgs& a, HttpResponder respond) {
+  void SessionBatch(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::SensorBatch batch;
     if (auto st = ParseBody(req, &batch); !st.ok()) return respond(Error(st));
     d_.sessions->Batch(a[0], req.Header("authorization"), batch,
@@ -508,22 +509,23 @@ class Router {
   }
 
  private:
-  // Who calls (peer_limits.h): the x-api-key's key, else the connection's peer, or a trusted
-  // proxy's X-Forwarded-For.
-  absl::StatusOr<Caller> CallerOf(const HttpRequest& req) const {
-    return d_.limits->Identify(req.peer, req.Header("x-forwarded-for"), req.Header("x-api-key"));
-  }
-
-  // A visitor call's caller and quotas: its bytes, and for a query (kVisitorQuery) one request.
-  // False (and answered: 401 for a bad key, 429 with Retry-After past a quota) if refused.
-  bool WithinQuota(const HttpRequest& req, bool query, const HttpResponder& respond) {
-    const absl::StatusOr<Caller> caller = CallerOf(req);
-    absl::Status quota = caller.status();
-    if (quota.ok() && query) quota = d_.limits->TakeRequest(*caller);
-    if (quota.ok()) quota = d_.limits->TakeBytes(*caller, req.body.size());
-    if (quota.ok()) return true;
-    respond(Error(quota));
-    return false;
+  // A visitor call's caller (peer_limits.h: the x-api-key's key, else the connection's peer, or
+  // a trusted proxy's X-Forwarded-For) into *caller, and its quotas: its bytes, and for a query
+  // (kVisitorQuery) one request. False (and answered: 401 for a bad key, 429 with Retry-After
+  // past a quota) if refused.
+  bool WithinQuota(const HttpRequest& req, bool query, Caller* caller,
+                   const HttpResponder& respond) {
+    absl::StatusOr<Caller> identified =
+        d_.limits->Identify(req.peer, req.Header("x-forwarded-for"), req.Header("x-api-key"));
+    absl::Status quota = identified.status();
+    if (quota.ok() && query) quota = d_.limits->TakeRequest(*identified);
+    if (quota.ok()) quota = d_.limits->TakeBytes(*identified, req.body.size());
+    if (!quota.ok()) {
+      respond(Error(quota));
+      return false;
+    }
+    *caller = *std::move(identified);
+    return true;
   }
 
   // `label`: the route's metric label, for the failure's count.
@@ -644,7 +646,7 @@ struct RouteRow {
   const char* method;
   const char* pattern;
   Access access;
-  void (Router::*handle)(const HttpRequest&, const PathArgs&, HttpResponder);
+  void (Router::*handle)(const HttpRequest&, const RouteArgs&, HttpResponder);
 };
 
 constexpr RouteRow kRoutes[] = {
@@ -685,12 +687,12 @@ constexpr RouteRow kRoutes[] = {
 
 // Whether the pattern's segments `parts` match the path's; its {name} segments' values in *args.
 bool PatternMatches(const std::vector<std::string>& parts,
-                    const std::vector<std::string>& segments, PathArgs* args) {
+                    const std::vector<std::string>& segments, RouteArgs* args) {
   if (parts.size() != segments.size()) return false;
-  args->clear();
+  args->path.clear();
   for (size_t i = 0; i < parts.size(); ++i) {
     if (!parts[i].empty() && parts[i].front() == '{') {
-      args->push_back(segments[i]);
+      args->path.push_back(segments[i]);
     } else if (parts[i] != segments[i]) {
       return false;
     }
@@ -702,7 +704,7 @@ bool PatternMatches(const std::vector<std::string>& parts,
 // arguments and what the table says of the path.
 struct RouteLookup {
   const RouteRow* row = nullptr;
-  PathArgs args;
+  RouteArgs args;
   RouteMatch match;
 };
 
@@ -717,7 +719,7 @@ RouteLookup LookUpRoute(const HttpRequest& req) {
   const std::string method = req.method == "HEAD" ? "GET" : req.method;
   RouteLookup out;
   RouteMatch& match = out.match;
-  PathArgs row_args;
+  RouteArgs row_args;
   for (size_t i = 0; i < std::size(kRoutes); ++i) {
     const RouteRow& row = kRoutes[i];
     if (!PatternMatches(kParts[i], segments, &row_args)) continue;
@@ -755,18 +757,14 @@ void Router::Route(const HttpRequest& req, const RouteLookup& lookup, HttpRespon
     return respond(Error(absl::NotFoundError(
         "no such route; see /, /healthz, /metrics, /v1/venues, /v1/sessions, /v1/locate")));
   }
-  switch (lookup.row->access) {
-    case Access::kPublic:
-      break;
-    case Access::kAdmin:
-      if (!Admin(req, match.label, respond)) return;
-      break;
-    case Access::kVisitor:
-    case Access::kVisitorQuery:
-      if (!WithinQuota(req, lookup.row->access == Access::kVisitorQuery, respond)) return;
-      break;
+  const Access access = lookup.row->access;
+  if (access == Access::kAdmin && !Admin(req, match.label, respond)) return;
+  if (access != Access::kVisitor && access != Access::kVisitorQuery) {
+    return (this->*(lookup.row->handle))(req, lookup.args, std::move(respond));
   }
-  (this->*(lookup.row->handle))(req, lookup.args, std::move(respond));
+  RouteArgs args = lookup.args;
+  if (!WithinQuota(req, access == Access::kVisitorQuery, &args.caller, respond)) return;
+  (this->*(lookup.row->handle))(req, args, std::move(respond));
 }
 
 }  // namespace
