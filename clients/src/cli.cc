@@ -6,6 +6,7 @@
 #include <memory>
 #include <sstream>
 #include <utility>
+#include <vector>
 
 #include "absl/strings/numbers.h"
 
@@ -60,18 +61,14 @@ CLI::Validator Bound(double min, bool inclusive) {
       description);
 }
 
-// The deepest subcommand the parse reached (`app` itself when none).
-const CLI::App& Deepest(const CLI::App& app) {
-  const CLI::App* at = &app;
-  for (bool deeper = true; deeper;) {
-    deeper = false;
-    for (const CLI::App* sub : at->get_subcommands()) {
-      at = sub;
-      deeper = true;
-      break;
-    }
+// The app and the subcommands the parse reached in it, outermost first.
+std::vector<const CLI::App*> ParsedChain(const CLI::App& app) {
+  std::vector<const CLI::App*> chain = {&app};
+  for (auto parsed = app.get_subcommands(); !parsed.empty();
+       parsed = chain.back()->get_subcommands()) {
+    chain.push_back(parsed.front());
   }
-  return *at;
+  return chain;
 }
 
 // "unknown command 'X'; the commands are a, b" when the parse of an app with commands reached
@@ -91,15 +88,13 @@ std::string UnknownCommand(const CLI::App& app) {
 // "unknown flag --x" when the parse left a flag over (CLI11 would first report a missing
 // required flag instead); empty otherwise.
 std::string UnknownFlag(const CLI::App& app) {
-  for (const CLI::App* at = &app; at;) {
+  for (const CLI::App* at : ParsedChain(app)) {
     for (const std::string& word : at->remaining()) {
       double number = 0;
       if (word.size() > 1 && word[0] == '-' && !ReadNumber(word, &number)) {
         return "unknown flag " + word.substr(0, word.find('='));
       }
     }
-    const auto parsed = at->get_subcommands();
-    at = parsed.empty() ? nullptr : parsed.front();
   }
   return "";
 }
@@ -117,7 +112,7 @@ std::optional<int> ParseCommandLine(CLI::App& app, int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp&) {
     // The help of the subcommand that was asked about, when --help came after one.
-    std::fputs(Deepest(app).help().c_str(), stdout);
+    std::fputs(ParsedChain(app).back()->help().c_str(), stdout);
     return 0;
   } catch (const CLI::CallForAllHelp&) {
     std::fputs(app.help("", CLI::AppFormatMode::All).c_str(), stdout);
@@ -125,7 +120,7 @@ std::optional<int> ParseCommandLine(CLI::App& app, int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::string message = UnknownFlag(app);
     if (message.empty()) message = UnknownCommand(app);
-    return UsageError(Deepest(app), message.empty() ? e.what() : message);
+    return UsageError(*ParsedChain(app).back(), message.empty() ? e.what() : message);
   }
   return std::nullopt;
 }
