@@ -18,7 +18,7 @@ import uuid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_surveyed_venue, http_json  # noqa: E402
+from xins_fixture import create_surveyed_venue, http_json, metric_total  # noqa: E402
 
 BALANCER_STARTS_PER_MIN = 20  # below xinsd's 60: the balancer refuses first
 FLOOD, VISITOR = "127.0.0.3", "127.0.0.2"
@@ -84,12 +84,7 @@ class BalancerTest(base.XinsdFixture, unittest.TestCase):
                                   "options": {"mode": "TRACK_MODE_WIFI_ONLY"}}, source=source)
 
     def metric(self, name, labels=""):
-        _, text, _ = http_json(self.server.http, "GET", "/metrics")
-        total = 0.0
-        for line in text.splitlines():
-            if line.startswith(name + "{" + labels) or line.startswith(name + " "):
-                total += float(line.split()[-1])
-        return total
+        return metric_total(self.server.http, name, labels)
 
     def test_a_flood_stops_at_the_balancer(self):
         codes = [self.start(FLOOD) for _ in range(BALANCER_STARTS_PER_MIN + 10)]

@@ -17,7 +17,7 @@ import uuid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_surveyed_venue, http_json, wifi_scan  # noqa: E402
+from xins_fixture import create_surveyed_venue, http_json, metric_total, wifi_scan  # noqa: E402
 
 T0 = 1_700_000_000_000_000
 FLOOD = "127.0.0.3"     # the HTTP flood's address
@@ -53,11 +53,7 @@ class QuotaTest(base.XinsdFixture, unittest.TestCase):
                          source=source, headers=headers)
 
     def refusals(self, limit):
-        _, text, _ = self.http("GET", "/metrics")
-        for line in text.splitlines():
-            if line.startswith(f'xins_limit_refusals_total{{limit="{limit}"}}'):
-                return float(line.split()[-1])
-        return 0.0
+        return metric_total(self.server.http, "xins_limit_refusals_total", f'limit="{limit}"')
 
     def flood_http(self, source, headers=None, attempts=200):
         """Starts sessions until one is refused: (how many started, the refusal)."""

@@ -92,6 +92,23 @@ def http_json(base_url, method, path, body=None, token=None, raw=None, source=No
     return resp.status, parsed, dict((k.lower(), v) for k, v in resp.getheaders())
 
 
+def metric_total(base_url, name, labels=""):
+    """The sum of /metrics' samples of family `name` whose labels begin with `labels`
+    ('limit="x"', or several, comma-separated, in the order xinsd writes them); all of the
+    family's samples when `labels` is empty."""
+    _, text, _ = http_json(base_url, "GET", "/metrics")
+    total = 0.0
+    for line in text.splitlines():
+        sample, _, value = line.rpartition(" ")
+        family, _, rest = sample.partition("{")
+        if family != name:
+            continue
+        have = rest.rstrip("}")
+        if not labels or have == labels or have.startswith(labels + ","):
+            total += float(value)
+    return total
+
+
 def create_sim_venue(test, vid, bin_dir, workdir):
     """Builds the simulator's venue (xins-sim venue: the paper's 5.35 m x 13.35 m block, two
     floors) in vid with xins-survey import-ilc from two simulated survey walks on F1, and
