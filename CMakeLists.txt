@@ -45,6 +45,8 @@ find_package(Boost 1.74 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 2.1 CONFIG REQUIRED)  # the command lines of xinsd and the tools
 find_package(OpenSSL REQUIRED)  # HTTPS (Boost.Asio ssl); gRPC brings its own TLS
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HIREDIS REQUIRED IMPORTED_TARGET hiredis>=0.14)  # the fleet's Redis
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
 # Tests use Debian's python3 (which has python3-grpcio), not whatever python3 is first on PATH.

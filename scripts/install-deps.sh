@@ -9,12 +9,13 @@ BUILD_PKGS=(
   build-essential cmake pkg-config
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libeigen3-dev libboost-dev libsqlite3-dev zlib1g-dev nlohmann-json3-dev libcli11-dev libssl-dev openssl
+  libhiredis-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools python3-protobuf curl
   python3-pkg-resources
   chromium python3-websocket
   clang libclang-rt-14-dev
-  haproxy
+  haproxy redis-server
   mount
 )
 # Why each test-only package is here (what imports or runs it):
@@ -27,9 +28,12 @@ BUILD_PKGS=(
 #   curl                   scripts/run-demo.sh, http tests;  openssl  tls_test.py (certificates)
 #   mount                  faults_test.py (tmpfs / read-only bind mounts; in minbase already)
 #   clang, libclang-rt-14-dev  make test-sanitize, make test-tsan, make fuzz
-#   haproxy                balancer_test.py (scripts/balancer-config.sh in front of xinsd)
+#   haproxy                balancer_test.py (scripts/balancer-config.sh in front of xinsd),
+#                          scripts/fleet.sh
+#   redis-server           scripts/fleet.sh, the fleet tests (the fleet's shared state)
 RUNTIME_PKGS=(
-  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g libssl3 ca-certificates curl
+  libgrpc++1.51 libgrpc29 libprotobuf32 libsqlite3-0 zlib1g libssl3 libhiredis0.14
+  ca-certificates curl
 )
 
 pkgs=("${BUILD_PKGS[@]}")

@@ -11,10 +11,12 @@ add_library(xins_server STATIC
   src/locator_service.cc
   src/json.cc
   src/log.cc
+  src/map_sync.cc
   src/metrics.cc
   src/options.cc
   src/peer_limits.cc
   src/recorder.cc
+  src/redis.cc
   src/server.cc
   src/session_queue.cc
   src/session_registry.cc
@@ -36,7 +38,8 @@ target_include_directories(xins_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_link_libraries(xins_server
   PUBLIC xins_proto xins_mapstore xins_engine gRPC::grpc++ gRPC::grpc++_reflection
          absl::status absl::statusor absl::strings Boost::headers Threads::Threads
-  PRIVATE nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto CLI11::CLI11)
+  PRIVATE nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto CLI11::CLI11
+          PkgConfig::HIREDIS)
 target_compile_definitions(xins_server PRIVATE XINS_VERSION="${PROJECT_VERSION}")
 
 add_executable(xinsd src/xinsd_main.cc)

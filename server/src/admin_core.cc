@@ -39,6 +39,7 @@ absl::StatusOr<mapstore::Venue> VenueFields(const v1::Venue& in) {
 }  // namespace
 
 absl::StatusOr<v1::Venue> AdminCore::CreateVenue(const v1::CreateVenueRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   auto v = VenueFields(req.venue());
   if (!v.ok()) return v.status();
   auto created = store_->CreateVenue(*v);
@@ -62,6 +63,7 @@ absl::StatusOr<v1::ListVenuesResponse> AdminCore::ListVenues(const v1::ListVenue
 }
 
 absl::StatusOr<v1::Venue> AdminCore::UpdateVenue(const v1::UpdateVenueRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   auto v = VenueFields(req.venue());
   if (!v.ok()) return v.status();
   auto updated = store_->UpdateVenue(*v);
@@ -71,6 +73,7 @@ absl::StatusOr<v1::Venue> AdminCore::UpdateVenue(const v1::UpdateVenueRequest& r
 
 absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
     const v1::DeleteVenueRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   const int pinned = sessions_->CountForVenue(req.venue_id());
   if (pinned > 0 && !req.force()) {
     return absl::FailedPreconditionError(
@@ -79,6 +82,7 @@ absl::StatusOr<v1::DeleteVenueResponse> AdminCore::DeleteVenue(
   }
   if (auto st = store_->DeleteVenue(req.venue_id()); !st.ok()) return st;
   if (snapshots_) snapshots_->Forget(req.venue_id());
+  if (on_change_) on_change_(req.venue_id(), 0);
   if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;  // its keys went with it
   v1::DeleteVenueResponse out;
   if (pinned > 0) {
@@ -125,6 +129,7 @@ absl::Status AdminCore::LoadApiKeys() {
 
 absl::StatusOr<v1::CreateApiKeyResponse> AdminCore::CreateApiKey(
     const v1::CreateApiKeyRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   mapstore::ApiKeyRecord record;
   record.id = RandomHexId().substr(0, 16);
   record.venue_id = req.venue_id();
@@ -155,6 +160,7 @@ absl::StatusOr<v1::ListApiKeysResponse> AdminCore::ListApiKeys(
 }
 
 absl::StatusOr<v1::ApiKey> AdminCore::RevokeApiKey(const v1::RevokeApiKeyRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   absl::StatusOr<mapstore::ApiKeyRecord> revoked =
       store_->RevokeApiKey(req.venue_id(), req.key_id());
   if (!revoked.ok()) return revoked.status();
@@ -174,6 +180,7 @@ v1::MapVersion AdminCore::ToProto(const mapstore::MapVersion& v) {
 }
 
 absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   const mapstore::SnapshotOptions& options = snapshot_options_;
   auto version = store_->Publish(
       req.venue_id(), req.note(),
@@ -182,13 +189,8 @@ absl::StatusOr<v1::MapVersion> AdminCore::Publish(const v1::PublishRequest& req)
   // The new version's snapshot, built now: its first session does not wait for it, and a
   // publish's answer means the version is ready to serve. The version is committed either
   // way; a snapshot that does not build is logged, and its sessions get the error.
-  if (snapshots_ != nullptr) {
-    if (auto snapshot = snapshots_->Get(req.venue_id(), version->version); !snapshot.ok()) {
-      Log(LogLevel::kWarning, "published version does not load",
-          {{"venue", req.venue_id()}, {"version", std::to_string(version->version)},
-           {"error", snapshot.status().ToString()}});
-    }
-  }
+  WarmSnapshot(req.venue_id(), version->version, "published version does not load");
+  if (on_change_) on_change_(req.venue_id(), version->version);
   return ToProto(*version);
 }
 
@@ -220,6 +222,7 @@ v1::Floor AdminCore::ToProto(const mapstore::FloorRecord& f) {
 }
 
 absl::StatusOr<v1::Floor> AdminCore::PutFloor(const v1::PutFloorRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   const v1::Floor& in = req.floor();
   if (auto st = mapstore::ValidateFloorName(in.name()); !st.ok()) return st;
   mapstore::FloorRecord record;
@@ -273,11 +276,13 @@ absl::StatusOr<v1::ListFloorsResponse> AdminCore::ListFloors(const v1::ListFloor
 }
 
 absl::StatusOr<v1::DeleteFloorResponse> AdminCore::DeleteFloor(const v1::DeleteFloorRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   if (auto st = store_->DeleteFloor(req.venue_id(), req.floor()); !st.ok()) return st;
   return v1::DeleteFloorResponse();
 }
 
 absl::StatusOr<v1::Landmark> AdminCore::PutLandmark(const v1::PutLandmarkRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   const v1::Landmark& in = req.landmark();
   auto floor = store_->GetFloor(in.venue_id(), in.floor(), 0);
   if (!floor.ok()) return floor.status();
@@ -303,32 +308,37 @@ absl::StatusOr<v1::Landmark> AdminCore::PutLandmark(const v1::PutLandmarkRequest
   return in;
 }
 
+v1::Landmark AdminCore::ToProto(const mapstore::LandmarkRecord& r) {
+  v1::Landmark l;
+  l.set_venue_id(r.venue_id);
+  l.set_id(r.id);
+  l.set_floor(r.floor);
+  l.set_kind(static_cast<v1::Landmark::Kind>(r.kind));
+  l.set_geojson(r.geojson);
+  l.set_name(r.name);
+  for (const auto& f : r.connects_floors) l.add_connects_floors(f);
+  return l;
+}
+
 absl::StatusOr<v1::ListLandmarksResponse> AdminCore::ListLandmarks(
     const v1::ListLandmarksRequest& req) {
   auto list = store_->ListLandmarks(req.venue_id(), req.floor(), req.version());
   if (!list.ok()) return list.status();
   v1::ListLandmarksResponse out;
-  for (const auto& r : *list) {
-    v1::Landmark* l = out.add_landmarks();
-    l->set_venue_id(r.venue_id);
-    l->set_id(r.id);
-    l->set_floor(r.floor);
-    l->set_kind(static_cast<v1::Landmark::Kind>(r.kind));
-    l->set_geojson(r.geojson);
-    l->set_name(r.name);
-    for (const auto& f : r.connects_floors) l->add_connects_floors(f);
-  }
+  for (const auto& r : *list) *out.add_landmarks() = ToProto(r);
   return out;
 }
 
 absl::StatusOr<v1::DeleteLandmarkResponse> AdminCore::DeleteLandmark(
     const v1::DeleteLandmarkRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   if (auto st = store_->DeleteLandmark(req.venue_id(), req.landmark_id()); !st.ok()) return st;
   return v1::DeleteLandmarkResponse();
 }
 
 absl::StatusOr<v1::UploadSurveyResponse> AdminCore::UploadSurvey(
     const v1::SurveyHeader& header, const std::vector<v1::Fingerprint>& fingerprints) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   std::vector<mapstore::FingerprintRecord> records;
   records.reserve(fingerprints.size());
   int64_t dropped = 0;
@@ -359,11 +369,117 @@ absl::StatusOr<v1::UploadSurveyResponse> AdminCore::UploadSurvey(
 
 absl::StatusOr<v1::DeleteSurveyResponse> AdminCore::DeleteSurvey(
     const v1::DeleteSurveyRequest& req) {
+  if (absl::Status st = Writable(); !st.ok()) return st;
   auto n = store_->DeleteFingerprints(req.venue_id(), req.floor());
   if (!n.ok()) return n.status();
   v1::DeleteSurveyResponse out;
   out.set_fingerprints(*n);
   return out;
+}
+
+absl::Status AdminCore::Writable() const {
+  if (read_only_source_.empty()) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat(
+      "this xinsd is a replica: it copies its maps from ", read_only_source_,
+      " (--map-source); send MapAdmin writes there"));
+}
+
+void AdminCore::WarmSnapshot(const std::string& venue_id, int64_t version, const char* what) {
+  if (snapshots_ == nullptr) return;
+  if (auto snapshot = snapshots_->Get(venue_id, version); !snapshot.ok()) {
+    Log(LogLevel::kWarning, what,
+        {{"venue", venue_id}, {"version", std::to_string(version)},
+         {"error", snapshot.status().ToString()}});
+  }
+}
+
+absl::StatusOr<std::string> AdminCore::ExportVersion(const v1::ExportVersionRequest& req) {
+  auto venue = store_->GetVenue(req.venue_id());
+  if (!venue.ok()) return venue.status();
+  const int64_t number = req.version() != 0 ? req.version() : venue->published_version;
+  if (number <= 0) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("venue '", req.venue_id(), "' has no published version to export"));
+  }
+  auto versions = store_->ListVersions(req.venue_id());
+  if (!versions.ok()) return versions.status();
+  auto meta = std::find_if(versions->begin(), versions->end(),
+                           [number](const mapstore::MapVersion& v) { return v.version == number; });
+  if (meta == versions->end()) {
+    return absl::NotFoundError(
+        absl::StrCat("venue '", req.venue_id(), "' has no version ", number));
+  }
+  auto content = store_->LoadVersion(req.venue_id(), number);
+  if (!content.ok()) return content.status();
+  v1::VersionExport out;
+  *out.mutable_venue() = ToProto(*venue);
+  out.mutable_venue()->clear_active_sessions();
+  *out.mutable_version() = ToProto(*meta);
+  for (const auto& f : content->floors) *out.add_floors() = ToProto(f);
+  for (const auto& l : content->landmarks) *out.add_landmarks() = ToProto(l);
+  for (const auto& [kind, blob] : content->models) (*out.mutable_models())[kind] = blob;
+  std::string encoded;
+  if (!out.SerializeToString(&encoded)) {
+    return absl::InternalError("cannot encode the version export (over 2 GiB?)");
+  }
+  return encoded;
+}
+
+absl::Status AdminCore::ImportVersion(const v1::VersionExport& in) {
+  mapstore::Venue venue;
+  venue.id = in.venue().id();
+  venue.name = in.venue().name();
+  venue.description = in.venue().description();
+  mapstore::MapVersion version;
+  version.venue_id = venue.id;
+  version.version = in.version().version();
+  version.created_unix_ms = in.version().created_unix_ms();
+  version.note = in.version().note();
+  version.floors = in.version().floors();
+  version.fingerprints = in.version().fingerprints();
+  mapstore::MapContent content;
+  content.venue_id = venue.id;
+  content.version = version.version;
+  for (const v1::Floor& f : in.floors()) {
+    mapstore::FloorRecord r;
+    r.venue_id = venue.id;
+    r.name = f.name();
+    r.ordinal = f.ordinal().value();
+    r.geojson = f.geojson();
+    r.width_m = f.extent().width_m();
+    r.height_m = f.extent().height_m();
+    r.wall_segments = f.wall_segments();
+    r.walkable_area_m2 = f.walkable_area_m2();
+    r.fingerprints = f.fingerprints();
+    content.floors.push_back(std::move(r));
+  }
+  for (const v1::Landmark& l : in.landmarks()) {
+    mapstore::LandmarkRecord r;
+    r.venue_id = venue.id;
+    r.id = l.id();
+    r.floor = l.floor();
+    r.kind = l.kind();
+    r.geojson = l.geojson();
+    r.name = l.name();
+    r.connects_floors.assign(l.connects_floors().begin(), l.connects_floors().end());
+    content.landmarks.push_back(std::move(r));
+  }
+  content.models.insert(in.models().begin(), in.models().end());
+  if (absl::Status st = store_->ImportVersion(venue, version, content); !st.ok()) return st;
+  WarmSnapshot(venue.id, version.version, "imported version does not load");
+  return absl::OkStatus();
+}
+
+absl::Status AdminCore::RemoveVenue(const std::string& venue_id) {
+  const int ended = sessions_->TerminateVenue(
+      venue_id, absl::UnavailableError(absl::StrCat("venue '", venue_id, "' was deleted")));
+  if (absl::Status st = store_->DeleteVenue(venue_id); !st.ok() && !absl::IsNotFound(st)) {
+    return st;
+  }
+  if (snapshots_) snapshots_->Forget(venue_id);
+  Log(LogLevel::kInfo, "venue deleted on the map source",
+      {{"venue", venue_id}, {"ended_sessions", std::to_string(ended)}});
+  return LoadApiKeys();
 }
 
 }  // namespace xins::server

@@ -3,6 +3,7 @@
 #include <boost/asio/post.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "xins/server/peer_limits.h"  // Sha256Hex
 #include "xins/server/status.h"
 
 namespace xins::server {
@@ -138,6 +139,63 @@ class UploadSurveyReactor final : public grpc::ServerReadReactor<v1::UploadSurve
 grpc::ServerReadReactor<v1::UploadSurveyRequest>* AdminService::UploadSurvey(
     grpc::CallbackServerContext* ctx, v1::UploadSurveyResponse* resp) {
   return new UploadSurveyReactor(this, ctx, resp);
+}
+
+// Encodes the version on the worker pool, then writes it a chunk at a time.
+class ExportVersionReactor final : public grpc::ServerWriteReactor<v1::ExportVersionChunk> {
+ public:
+  ExportVersionReactor(AdminService* service, grpc::CallbackServerContext* ctx,
+                       const v1::ExportVersionRequest* req) {
+    if (absl::Status auth = service->Authenticate(ctx, "ExportVersion"); !auth.ok()) {
+      Finish(ToGrpcStatus(auth));
+      return;
+    }
+    boost::asio::post(*service->pool_, [this, service, req] {
+      absl::StatusOr<std::string> encoded = service->core_->ExportVersion(*req);
+      if (!encoded.ok()) {
+        Finish(ToGrpcStatus(encoded.status()));
+        return;
+      }
+      encoded_ = *std::move(encoded);
+      sha256_ = Sha256Hex(encoded_);
+      WriteNext();
+    });
+  }
+
+  void OnWriteDone(bool ok) override {
+    if (!ok) {
+      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the reader went away"));
+      return;
+    }
+    if (sent_ >= encoded_.size()) {
+      Finish(grpc::Status::OK);
+      return;
+    }
+    WriteNext();
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  void WriteNext() {
+    chunk_.Clear();
+    if (sent_ == 0) chunk_.set_total_bytes(static_cast<int64_t>(encoded_.size()));
+    const size_t n = std::min(AdminService::kExportChunkBytes, encoded_.size() - sent_);
+    chunk_.set_data(encoded_.substr(sent_, n));
+    sent_ += n;
+    if (sent_ == encoded_.size()) chunk_.set_sha256(sha256_);
+    StartWrite(&chunk_);
+  }
+
+  std::string encoded_;
+  std::string sha256_;
+  size_t sent_ = 0;
+  v1::ExportVersionChunk chunk_;
+};
+
+grpc::ServerWriteReactor<v1::ExportVersionChunk>* AdminService::ExportVersion(
+    grpc::CallbackServerContext* ctx, const v1::ExportVersionRequest* req) {
+  return new ExportVersionReactor(this, ctx, req);
 }
 
 }  // namespace xins::server

@@ -18,27 +18,35 @@ bool ConstantTimeEquals(std::string_view a, std::string_view b) {
   return diff == 0;
 }
 
-absl::StatusOr<std::string> AdminAuth::ReadToken(const std::string& path) {
+absl::StatusOr<std::string> ReadSecretFile(const std::string& path, const char* what) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "cannot read admin token file '", path,
-        "'; create one, e.g. `head -c 32 /dev/urandom | base64 > ", path,
-        " && chmod 600 ", path, "` (make run does this for var/admin-token)"));
+        "cannot read the ", what, " file '", path, "'; create one, e.g. `head -c 32 "
+        "/dev/urandom | base64 > ", path, " && chmod 600 ", path, "`"));
   }
   std::stringstream ss;
   ss << in.rdbuf();
-  std::string token(absl::StripAsciiWhitespace(ss.str()));
-  if (token.size() < kMinTokenBytes) {
+  std::string secret(absl::StripAsciiWhitespace(ss.str()));
+  if (secret.size() < kMinSecretBytes) {
     return absl::FailedPreconditionError(
-        absl::StrCat("admin token in '", path, "' is shorter than ", kMinTokenBytes,
-                     " bytes; write a longer random token there"));
+        absl::StrCat("the ", what, " in '", path, "' is shorter than ", kMinSecretBytes,
+                     " bytes; write a longer random one there"));
   }
-  for (unsigned char c : token) {
+  for (unsigned char c : secret) {
     if (c < 0x21 || c > 0x7e) {
       return absl::FailedPreconditionError(absl::StrCat(
-          "admin token in '", path, "' must be printable ASCII without spaces"));
+          "the ", what, " in '", path, "' must be printable ASCII without spaces"));
     }
+  }
+  return secret;
+}
+
+absl::StatusOr<std::string> AdminAuth::ReadToken(const std::string& path) {
+  absl::StatusOr<std::string> token = ReadSecretFile(path, "admin token");
+  if (!token.ok()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(token.status().message(), " (make run does this for var/admin-token)"));
   }
   return token;
 }

@@ -148,6 +148,13 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
   r->Declare(metric::kDetachedSessions, T::kGauge,
              "Track sessions whose stream broke, waiting to be resumed (included in xins_sessions).");
   r->Declare(metric::kResumes, T::kCounter, "Track sessions resumed on a new stream.");
+  r->Declare(metric::kRedisUp, T::kGauge,
+             "1 while the last Redis command succeeded (xinsd --redis), 0 after a failure.");
+  r->Declare(metric::kMapPulls, T::kCounter,
+             "Map versions a replica copied from its --map-source, by result (ok, error), and "
+             "venues it removed (removed).");
+  r->Declare(metric::kMapSourceUp, T::kGauge,
+             "1 while a replica's last look at its --map-source succeeded, 0 after a failure.");
   r->Declare(metric::kDeviceStateWriteFailures, T::kCounter,
              "Device state (calibration, walker, rssi_offset) a session could not store.");
   r->Declare(metric::kDroppedSamples, T::kCounter,

@@ -46,6 +46,16 @@ bool ServerOptions::IsValid(std::string* why) const {
     auto cidr = Cidr::Parse(block);
     if (!cidr.ok()) return fail(absl::StrCat("--trusted-proxy: ", cidr.status().message()));
   }
+  for (const auto* addr : {&map_source, &redis}) {
+    if (addr->empty()) continue;
+    auto hp = ParseHostPort(*addr);
+    if (!hp.ok()) return fail(std::string(hp.status().message()));
+    if (hp->port == 0) return fail(absl::StrCat("'", *addr, "' needs a port other than 0"));
+  }
+  if (map_poll_s < 1 || map_poll_s > 3600) return fail("--map-poll-s must be 1..3600");
+  if (!redis_password_file.empty() && redis.empty()) {
+    return fail("--redis-password-file needs --redis");
+  }
   if (grpc_memory_mib < 64) return fail("--grpc-memory-mib must be at least 64");
   if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
   if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
@@ -110,6 +120,19 @@ void AddFlags(CLI::App& app, ServerOptions& o) {
                  "Save each session's requests to DIR/*.xrec.gz for xins-replay (off by "
                  "default; PERSONAL LOCATION DATA)")
       ->type_name("DIR");
+  app.add_option("--map-source", o.map_source,
+                 "Be a fleet replica: copy the maps from the admin xinsd at this gRPC address "
+                 "(with the --admin-token-file token) and refuse MapAdmin writes")
+      ->type_name("HOST:PORT");
+  app.add_option("--map-poll-s", o.map_poll_s,
+                 "A replica asks its --map-source for new versions this often, besides the "
+                 "Redis notifications");
+  app.add_option("--redis", o.redis,
+                 "The fleet's Redis: the admin announces map changes there, replicas listen")
+      ->type_name("HOST:PORT");
+  app.add_option("--redis-password-file", o.redis_password_file,
+                 "File holding Redis' password (its requirepass)")
+      ->type_name("FILE");
   app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: gRPC and HTTP take TLS only")
       ->type_name("FILE");
   app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert (both or neither)")

@@ -33,7 +33,9 @@
 #include "xins/server/locator_core.h"
 #include "xins/server/locator_service.h"
 #include "xins/server/log.h"
+#include "xins/server/map_sync.h"
 #include "xins/server/metrics.h"
+#include "xins/server/redis.h"
 #include "xins/server/session_registry.h"
 #include "xins/server/status.h"
 
@@ -218,6 +220,8 @@ struct Server::Impl {
   std::unique_ptr<LocatorService> locator_service;
   std::unique_ptr<grpc::Server> grpc_server;
   int grpc_port = 0;
+  std::unique_ptr<Redis> redis;       // --redis: map change announcements
+  std::unique_ptr<MapSync> map_sync;  // --map-source: this xinsd is a replica
 
   boost::asio::io_context io;
   std::optional<boost::asio::executor_work_guard<boost::asio::io_context::executor_type>> io_work;
@@ -237,6 +241,9 @@ struct Server::Impl {
   // The gRPC server on grpc_hp (keepalive, message size, memory quota, reflection, metrics).
   absl::Status StartGrpc(const HostPort& grpc_hp,
                          std::shared_ptr<grpc::ServerCredentials> grpc_credentials);
+  // --redis and --map-source: announce map changes (the admin), or copy the maps (a replica),
+  // after a first catch-up.
+  absl::Status StartFleet();
   // HTTP sessions, the sweep timers and the HTTP server on http_hp, and the io thread.
   absl::Status StartHttp(const HostPort& http_hp, std::chrono::seconds idle_timeout,
                          std::shared_ptr<boost::asio::ssl::context> http_tls);
@@ -310,6 +317,50 @@ absl::Status Server::Impl::StartGrpc(const HostPort& grpc_hp,
   return absl::OkStatus();
 }
 
+absl::Status Server::Impl::StartFleet() {
+  std::optional<RedisOptions> redis_options;
+  if (!options.redis.empty()) {
+    auto hp = ParseHostPort(options.redis);
+    if (!hp.ok()) return hp.status();
+    redis_options.emplace();
+    redis_options->host = hp->host;
+    redis_options->port = hp->port;
+    if (!options.redis_password_file.empty()) {
+      auto password = ReadSecretFile(options.redis_password_file, "Redis password");
+      if (!password.ok()) return password.status();
+      redis_options->password = *std::move(password);
+    }
+    redis = std::make_unique<Redis>(*redis_options, &metrics);
+  }
+  if (options.map_source.empty()) {
+    if (redis) {
+      admin_core->SetChangeListener([r = redis.get()](const std::string& venue, int64_t version) {
+        auto sent = r->Command({"PUBLISH", kMapChannel, MapChangeMessage(venue, version)});
+        if (!sent.ok()) {
+          Log(LogLevel::kWarning, "map change not announced; the replicas see it at their next "
+              "poll", {{"venue", venue}, {"error", std::string(sent.status().message())}});
+        }
+      });
+    }
+    return absl::OkStatus();
+  }
+  admin_core->SetReadOnly(options.map_source);
+  MapSyncOptions sync;
+  sync.source = options.map_source;
+  auto token = ReadSecretFile(options.admin_token_file, "admin token");
+  if (!token.ok()) return token.status();
+  sync.token = *std::move(token);
+  sync.poll = std::chrono::seconds(options.map_poll_s);
+  sync.redis = redis_options;
+  map_sync = std::make_unique<MapSync>(std::move(sync), admin_core.get(), store.get(), &metrics);
+  if (absl::Status st = map_sync->CatchUp(); !st.ok()) {
+    Log(LogLevel::kWarning, "first map catch-up failed; serving the local copy, retrying",
+        {{"error", std::string(st.message())}});
+  }
+  map_sync->Start();
+  return absl::OkStatus();
+}
+
 absl::Status Server::Impl::StartHttp(const HostPort& http_hp,
                                      std::chrono::seconds idle_timeout,
                                      std::shared_ptr<boost::asio::ssl::context> http_tls) {
@@ -363,6 +414,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
   }
   s.MakeServices(registry_options);
   if (absl::Status keys = s.admin_core->LoadApiKeys(); !keys.ok()) return keys;
+  if (absl::Status st = s.StartFleet(); !st.ok()) return st;
 
   std::shared_ptr<grpc::ServerCredentials> grpc_credentials;
   std::shared_ptr<boost::asio::ssl::context> http_tls;
@@ -386,6 +438,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& optio
        {"http", absl::StrCat(http_hp->host, ":", s.http_port)},
        {"db", options.db_path},
        {"tls", options.tls() ? "on" : "off"},
+       {"map_source", options.map_source.empty() ? "none (this xinsd takes map writes)"
+                                                 : options.map_source},
        {"version", XINS_VERSION}});
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
@@ -399,6 +453,7 @@ void Server::Shutdown() {
   Log(LogLevel::kInfo, "shutting down",
       {{"sessions", std::to_string(s.sessions->size())},
        {"grace_s", std::to_string(s.options.shutdown_grace_s)}});
+  if (s.map_sync) s.map_sync->Stop();
   s.locator_service->BeginShutdown();
   s.sessions->TerminateAll(
       absl::UnavailableError("server is shutting down; reconnect to another instance or retry"));

@@ -4,6 +4,9 @@
 #ifndef XINS_SERVER_ADMIN_CORE_H_
 #define XINS_SERVER_ADMIN_CORE_H_
 
+#include <functional>
+#include <string>
+
 #include "absl/status/statusor.h"
 #include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
@@ -35,6 +38,21 @@ class AdminCore {
   absl::StatusOr<v1::MapVersion> Publish(const v1::PublishRequest& req);
   absl::StatusOr<v1::ListVersionsResponse> ListVersions(const v1::ListVersionsRequest& req);
 
+  // Fleets. ExportVersion: a published version (req.version, 0 = the newest) as a
+  // VersionExport, encoded. ImportVersion: writes one into this store (Store::ImportVersion:
+  // idempotent, never lowers the published version) and builds its snapshot, so that new
+  // sessions get it; the venue deleted on the source (RemoveVenue) ends its sessions here.
+  absl::StatusOr<std::string> ExportVersion(const v1::ExportVersionRequest& req);
+  absl::Status ImportVersion(const v1::VersionExport& exported);
+  absl::Status RemoveVenue(const std::string& venue_id);
+  // A replica copies its maps from `source`: every write (venues, floors, landmarks, surveys,
+  // publishes, keys) is then FAILED_PRECONDITION naming it. Call before serving.
+  void SetReadOnly(std::string source) { read_only_source_ = std::move(source); }
+  // Called after each change of a venue's maps that replicas must copy: a publish (its
+  // version) and a delete (version 0). Set before serving.
+  using ChangeListener = std::function<void(const std::string& venue_id, int64_t version)>;
+  void SetChangeListener(ChangeListener listener) { on_change_ = std::move(listener); }
+
   // Floors: the GeoJSON is imported (validated, walls and walkable area counted) before it is
   // stored; broken GeoJSON is INVALID_ARGUMENT saying where, and the draft is unchanged.
   absl::StatusOr<v1::Floor> PutFloor(const v1::PutFloorRequest& req);
@@ -65,12 +83,19 @@ class AdminCore {
   static v1::Floor ToProto(const mapstore::FloorRecord& f);
   static v1::MapVersion ToProto(const mapstore::MapVersion& v);
   static v1::ApiKey ToProto(const mapstore::ApiKeyRecord& k);
+  static v1::Landmark ToProto(const mapstore::LandmarkRecord& r);
+  // OK, or FAILED_PRECONDITION on a replica (SetReadOnly).
+  absl::Status Writable() const;
+  // The snapshot of a venue's version, built into the cache now; logged if it does not load.
+  void WarmSnapshot(const std::string& venue_id, int64_t version, const char* what);
 
   mapstore::Store* store_;
   SessionRegistry* sessions_;
   mapstore::VenueCache* snapshots_;
   AppKeys* keys_;
   const mapstore::SnapshotOptions snapshot_options_;
+  std::string read_only_source_;
+  ChangeListener on_change_;
 };
 
 }  // namespace xins::server

@@ -60,6 +60,11 @@ class AdminService final : public v1::MapAdmin::CallbackService {
   XINS_ADMIN_UNARY(RevokeApiKey, RevokeApiKeyRequest, ApiKey)
 #undef XINS_ADMIN_UNARY
 
+  // ExportVersion's chunks: at most this much data each, within every client's 4 MiB default.
+  static constexpr size_t kExportChunkBytes = size_t{1} << 20;
+  grpc::ServerWriteReactor<v1::ExportVersionChunk>* ExportVersion(
+      grpc::CallbackServerContext* ctx, const v1::ExportVersionRequest* req) override;
+
   // One upload is one store call, so it takes what one call may add.
   static constexpr size_t kMaxSurveyFingerprints = mapstore::kMaxFingerprintsPerCall;
   grpc::ServerReadReactor<v1::UploadSurveyRequest>* UploadSurvey(
@@ -67,6 +72,7 @@ class AdminService final : public v1::MapAdmin::CallbackService {
 
  private:
   friend class UploadSurveyReactor;
+  friend class ExportVersionReactor;
   // OK, or UNAUTHENTICATED (counted in xins_auth_failures_total{method}).
   absl::Status Authenticate(grpc::CallbackServerContext* ctx, const char* method);
 

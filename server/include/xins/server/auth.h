@@ -16,13 +16,17 @@
 
 namespace xins::server {
 
+// Secrets in files (the admin token, --redis-password-file, --checkpoint-key-file): the
+// content stripped of surrounding whitespace, at least kMinSecretBytes of printable ASCII
+// without spaces. FAILED_PRECONDITION naming `what` and the file, saying what to do.
+inline constexpr size_t kMinSecretBytes = 16;
+absl::StatusOr<std::string> ReadSecretFile(const std::string& path, const char* what);
+
 class AdminAuth {
  public:
   // Reads the token file. Fails (with what to do) when it is missing, unreadable, or holds a
-  // token shorter than kMinTokenBytes.
+  // token that breaks ReadSecretFile's rule.
   static absl::StatusOr<std::unique_ptr<AdminAuth>> FromFile(std::string path);
-
-  static constexpr size_t kMinTokenBytes = 16;
 
   // `authorization` is the raw header/metadata value, e.g. "Bearer abc...". OK when it matches;
   // UNAUTHENTICATED with a message saying what is missing otherwise.

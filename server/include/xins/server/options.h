@@ -66,6 +66,15 @@ struct ServerOptions {
   std::string tls_cert;
   std::string tls_key;
   bool tls() const { return !tls_cert.empty(); }
+  // The fleet (docs/design.md, "The fleet"). --map-source: this xinsd is a replica that
+  // copies its maps from the admin instance there (map_sync.h), with the token in
+  // --admin-token-file, and refuses MapAdmin writes; it polls every map_poll_s. --redis: the
+  // fleet's Redis (HOST:PORT), for map change notifications; its password (requirepass) in
+  // --redis-password-file.
+  std::string map_source;
+  int map_poll_s = 30;
+  std::string redis;
+  std::string redis_password_file;
   // gRPC's memory quota (grpc::ResourceQuota): beyond it gRPC sheds load (smaller buffers,
   // refused new streams) before the process runs out of memory.
   int grpc_memory_mib = 2048;
