@@ -103,3 +103,12 @@ add_test(NAME BalancerIntegration
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
           --scripts-dir ${PROJECT_SOURCE_DIR}/scripts)
 set_tests_properties(BalancerIntegration PROPERTIES TIMEOUT 300)
+
+# A fleet as scripts/fleet.sh starts it (Redis, the admin, 3 replicas, HAProxy): its JSON-lines
+# contract, map versions on every replica within 5 s, replicas refusing map writes, and 300
+# real-time sessions for 60 s spread over the replicas.
+add_test(NAME FleetIntegration
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fleet_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
+          --scripts-dir ${PROJECT_SOURCE_DIR}/scripts)
+set_tests_properties(FleetIntegration PROPERTIES TIMEOUT 400)

@@ -1,0 +1,252 @@
+#!/usr/bin/env python3
+"""A fleet on loopback (scripts/fleet.sh: Redis, the admin xinsd, 3 replicas, HAProxy), as a
+user starts it: its JSON-lines contract; map versions that reach every replica within 5 s
+while sessions keep the version they pinned; replicas that refuse map writes; and sessions
+spread over the replicas by the balancer.
+
+    fleet_test.py --xinsd build/bin/xinsd --proto-dir proto --scripts-dir scripts
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+import uuid
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import xinsd_test as base  # noqa: E402
+from xins_fixture import create_sim_venue, create_surveyed_venue, metric_total  # noqa: E402
+
+REPLICAS = 3
+# One test client replays every session: the per-address quotas out of the way (as
+# scripts/lib/xinsd.sh does for measurements).
+LOAD_FLAGS = ["--max-sessions-per-peer", "100000", "--session-starts-per-peer-per-min",
+              "1000000", "--requests-per-peer-per-s", "1000000", "--bytes-per-peer-per-s",
+              "1e10", "--map-poll-s", "30"]
+LB_ENV = {"XINS_LB_REQUESTS_PER_10S": "1000000", "XINS_LB_STARTS_PER_MIN": "1000000",
+          "XINS_LB_CONNS": "100000"}
+
+
+class Fleet:
+    """scripts/fleet.sh up/down, and the parts it printed."""
+
+    def __init__(self, workdir, replicas=REPLICAS):
+        self.dir = os.path.join(workdir, "fleet")
+        self.env = dict(os.environ, XINS_BIN=os.path.dirname(base.ARGS.xinsd), **LB_ENV)
+        script = os.path.join(base.ARGS.scripts_dir, "fleet.sh")
+        r = subprocess.run([script, "up", str(replicas), self.dir, "--"] + LOAD_FLAGS,
+                           capture_output=True, text=True, timeout=300, env=self.env)
+        if r.returncode != 0:
+            raise AssertionError(f"fleet.sh up failed ({r.returncode}):\n{r.stderr}")
+        self.lines = [json.loads(line) for line in r.stdout.splitlines()]
+        self.parts = {}
+        for p in self.lines:
+            self.parts.setdefault(p["part"], []).append(p)
+        self.admin = self.parts["admin"][0]
+        self.balancer = self.parts["balancer"][0]
+        self.replicas = sorted(self.parts["replica"], key=lambda p: p["index"])
+        with open(self.admin["token_file"]) as f:
+            self.token = f.read().strip()
+
+    def down(self):
+        script = os.path.join(base.ARGS.scripts_dir, "fleet.sh")
+        subprocess.run([script, "down", self.dir], capture_output=True, timeout=60,
+                       env=self.env, check=True)
+
+    def log(self, name):
+        with open(os.path.join(self.dir, name + ".log")) as f:
+            return f.read()
+
+
+class FleetTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        import grpc
+        cls.grpc = grpc
+        cls.workdir = tempfile.mkdtemp(prefix="fleet_test_")
+        cls.fleet = Fleet(cls.workdir)
+        cls.channels = []
+
+    @classmethod
+    def tearDownClass(cls):
+        for c in cls.channels:
+            c.close()
+        cls.fleet.down()
+        shutil.rmtree(cls.workdir, ignore_errors=True)
+
+    def auth(self):
+        return (("authorization", f"Bearer {self.fleet.token}"),)
+
+    def stub(self, address, service="MapAdmin"):
+        channel = self.grpc.insecure_channel(address)
+        self.channels.append(channel)
+        if service == "MapAdmin":
+            return base.pb["admin_pb2_grpc"].MapAdminStub(channel)
+        return base.pb["locator_pb2_grpc"].LocatorStub(channel)
+
+    # create_surveyed_venue's test interface, on the admin instance.
+    @property
+    def admin(self):
+        return self.stub(self.fleet.admin["grpc"])
+
+    @property
+    def server(self):  # create_sim_venue's: the admin's address and token file
+        class Admin:
+            grpc = self.fleet.admin["grpc"]
+            token_file = self.fleet.admin["token_file"]
+        return Admin
+
+    def create_venue(self, vid):
+        a = base.pb["admin_pb2"]
+        self.admin.CreateVenue(a.CreateVenueRequest(venue=a.Venue(id=vid, name=vid)),
+                               metadata=self.auth(), timeout=10)
+
+    def published_versions(self, vid):
+        a = base.pb["admin_pb2"]
+        out = []
+        for r in self.fleet.replicas:
+            try:
+                v = self.stub(r["grpc"]).GetVenue(a.GetVenueRequest(venue_id=vid),
+                                                  metadata=self.auth(), timeout=5)
+                out.append(v.published_version)
+            except self.grpc.RpcError:
+                out.append(0)
+        return out
+
+    def wait_for_version(self, vid, version, limit_s=5.0):
+        """Seconds until every replica publishes `version` of vid (fails past limit_s)."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < limit_s:
+            if self.published_versions(vid) == [version] * REPLICAS:
+                return time.monotonic() - t0
+            time.sleep(0.05)
+        self.fail(f"version {version} of {vid} not on every replica within {limit_s} s: "
+                  f"{self.published_versions(vid)}")
+
+    def test_the_contract_lines(self):
+        parts = [p["part"] for p in self.fleet.lines]
+        self.assertEqual(sorted(parts), sorted(["redis", "admin", "balancer"] +
+                                               ["replica"] * REPLICAS))
+        self.assertEqual([r["index"] for r in self.fleet.replicas], list(range(REPLICAS)))
+        for p in self.fleet.lines:
+            if "pid" in p:
+                os.kill(p["pid"], 0)  # alive
+            for key in ("grpc", "http"):
+                if key in p:
+                    self.assertRegex(p[key], r"^127\.0\.0\.1:\d+$")
+        self.assertTrue(os.path.exists(self.fleet.admin["token_file"]))
+        # Every replica, and the balancer, answers /healthz.
+        for p in self.fleet.replicas + [self.fleet.balancer]:
+            self.assertEqual(base.curl(f"http://{p['http']}/healthz")[0], 200)
+        # Redis needs its password: without it, nothing.
+        redis = self.fleet.parts["redis"][0]
+        r = subprocess.run(["redis-cli", "-h", "127.0.0.1", "-p", str(redis["port"]), "get",
+                            "x"], capture_output=True, text=True, timeout=10)
+        self.assertIn("NOAUTH", r.stdout + r.stderr)
+
+    def test_replicas_refuse_map_writes_and_name_the_admin(self):
+        a = base.pb["admin_pb2"]
+        with self.assertRaises(self.grpc.RpcError) as e:
+            self.stub(self.fleet.replicas[0]["grpc"]).CreateVenue(
+                a.CreateVenueRequest(venue=a.Venue(id="nope", name="Nope")),
+                metadata=self.auth(), timeout=10)
+        self.assertEqual(e.exception.code(), self.grpc.StatusCode.FAILED_PRECONDITION)
+        self.assertIn(self.fleet.admin["grpc"], e.exception.details())
+
+    def start_session(self, address, vid):
+        """A Track stream on `address`; returns (its TrackStarted, the stream's request
+        queue closer)."""
+        import queue
+        loc = base.pb["locator_pb2"]
+        requests = queue.Queue()
+        requests.put(loc.TrackRequest(start=loc.TrackStart(
+            venue_id=vid, device_id="d-" + uuid.uuid4().hex,
+            options=loc.TrackOptions(mode=loc.TRACK_MODE_WIFI_ONLY))))
+
+        def gen():
+            while True:
+                item = requests.get()
+                if item is None:
+                    return
+                yield item
+        responses = self.stub(address, "Locator").Track(gen(), timeout=60)
+        started = next(responses)
+        self.assertEqual(started.WhichOneof("kind"), "started")
+        return started.started, lambda: (requests.put(None), list(responses))
+
+    def test_a_publish_reaches_every_replica_and_sessions_keep_their_version(self):
+        a = base.pb["admin_pb2"]
+        create_surveyed_venue(self, "maps")
+        first = self.wait_for_version("maps", 1)
+        # A session that pinned version 1, on every replica (through the balancer: round
+        # robin puts one on each).
+        before = [self.start_session(self.fleet.balancer["grpc"], "maps")
+                  for _ in range(REPLICAS)]
+        self.assertEqual([s.map_version for s, _ in before], [1] * REPLICAS)
+        self.admin.Publish(a.PublishRequest(venue_id="maps", note="second"),
+                           metadata=self.auth(), timeout=30)
+        second = self.wait_for_version("maps", 2)
+        print(f"publish propagation: first {first:.2f} s, second {second:.2f} s",
+              file=sys.stderr)
+        # Each replica still holds version 1 for its session, and starts new ones on 2.
+        for r in self.fleet.replicas:
+            versions = self.stub(r["grpc"]).ListVersions(
+                a.ListVersionsRequest(venue_id="maps"), metadata=self.auth(), timeout=5)
+            self.assertEqual([v.version for v in versions.versions], [1, 2])
+            after, close = self.start_session(r["grpc"], "maps")
+            self.assertEqual(after.map_version, 2)
+            close()
+        self.assertEqual(sum(v.active_sessions for r in self.fleet.replicas
+                             for v in self.stub(r["grpc"]).ListVersions(
+                                 a.ListVersionsRequest(venue_id="maps"),
+                                 metadata=self.auth(), timeout=5).versions
+                             if v.version == 1), REPLICAS)
+        for _, close in before:
+            close()
+        # The replicas copied through the notifications, not their 30 s poll.
+        for i in range(REPLICAS):
+            self.assertIn('"msg":"map version copied"', self.fleet.log(f"replica-{i}"))
+
+    def test_a_deleted_venue_leaves_every_replica(self):
+        a = base.pb["admin_pb2"]
+        create_surveyed_venue(self, "gone", surveyed=False)
+        self.wait_for_version("gone", 1)
+        self.admin.DeleteVenue(a.DeleteVenueRequest(venue_id="gone"), metadata=self.auth(),
+                               timeout=10)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 5 and any(self.published_versions("gone")):
+            time.sleep(0.05)
+        self.assertEqual(self.published_versions("gone"), [0] * REPLICAS)
+
+    def test_the_balancer_spreads_real_time_sessions_over_the_replicas(self):
+        walk = create_sim_venue(self, "spread", os.path.dirname(base.ARGS.xinsd),
+                                os.path.join(self.workdir, "sim"))
+        self.wait_for_version("spread", 1, limit_s=10)
+        track = 'method="xins.v1.Locator/Track"'
+        before = [metric_total(f"http://{r['http']}", "xins_rpcs_total", track)
+                  for r in self.fleet.replicas]
+        replay = os.path.join(os.path.dirname(base.ARGS.xinsd), "xins-replay")
+        r = subprocess.run([replay, "--server", self.fleet.balancer["grpc"], "--venue", "spread",
+                            "--concurrency", "300", "--ramp", "10", "--duration", "60",
+                            "--speed", "realtime", walk],
+                           capture_output=True, text=True, timeout=240)
+        self.assertEqual(r.returncode, 0, r.stderr[-3000:])
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual(summary["failed"], 0, summary)
+        served = [metric_total(f"http://{x['http']}", "xins_rpcs_total", track) - b
+                  for x, b in zip(self.fleet.replicas, before)]
+        total = sum(served)
+        self.assertGreaterEqual(total, summary["sessions"])
+        shares = [s / total for s in served]
+        print(f"spread: {summary['sessions']} sessions, per replica {served}, "
+              f"p99 {summary.get('latency_ms', {})}", file=sys.stderr)
+        for share in shares:
+            self.assertGreaterEqual(share, 0.20, shares)
+            self.assertLessEqual(share, 0.45, shares)
+
+
+if __name__ == "__main__":
+    base.main(extra_flags=("--scripts-dir",))
