@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "step_kernel.h"
@@ -463,6 +465,76 @@ void ParticleFilter::Normalize() {
     return;
   }
   for (double& w : w_) w /= sum;
+}
+
+void ParticleFilter::SaveState(StateWriter& w) const {
+  const size_t n = x_.size();
+  w.Bool(UsesBias());
+  w.U32(static_cast<uint32_t>(n));
+  for (const std::vector<double>* v : {&x_, &y_, &offset_, &scale_, &w_}) w.F64Array(v->data(), n);
+  if (UsesBias()) {
+    w.F64Array(bx_.data(), n);
+    w.F64Array(by_.data(), n);
+  }
+  const std::vector<int32_t> floors(floor_.begin(), floor_.end());
+  w.I32Array(floors.data(), n);
+  w.F64(last_yaw_);
+  w.Bool(collapsed_);
+  rng_.SaveState(w);
+}
+
+bool ParticleFilter::LoadState(StateReader& r) {
+  bool biased;
+  if (!r.Bool(&biased)) return false;
+  if (biased != UsesBias()) {
+    return r.Fail(biased ? "the particles carry a WiFi bias, which this filter's options turn off"
+                         : "the particles carry no WiFi bias, which this filter's options turn on");
+  }
+  size_t n;
+  const size_t particle_bytes = (biased ? 7 : 5) * sizeof(double) + sizeof(int32_t);
+  if (!r.Count(particle_bytes, static_cast<size_t>(options_.max_particles), &n)) return false;
+  std::vector<double> x, y, offset, scale, w, bx, by;
+  std::vector<int32_t> floors;
+  for (std::vector<double>* v : {&x, &y, &offset, &scale, &w}) {
+    if (!r.F64Array(n, v)) return false;
+  }
+  if (biased && (!r.F64Array(n, &bx) || !r.F64Array(n, &by))) return false;
+  if (!r.I32Array(n, &floors)) return false;
+  double last_yaw;
+  bool collapsed;
+  FilterRng rng;
+  if (!r.F64(&last_yaw) || !r.Bool(&collapsed) || !rng.LoadState(r)) return false;
+  double weight_sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (floors[i] < 0 || floors[i] >= static_cast<int>(floors_.size())) {
+      return r.Fail("a particle is on floor " + std::to_string(floors[i]) + ", not one of the " +
+                    std::to_string(floors_.size()) + " floors here");
+    }
+    const bool bias_finite = !biased || (std::isfinite(bx[i]) && std::isfinite(by[i]));
+    if (!std::isfinite(x[i]) || !std::isfinite(y[i]) || !std::isfinite(offset[i]) ||
+        !(scale[i] > 0) || !std::isfinite(scale[i]) || !(w[i] >= 0) || !std::isfinite(w[i]) ||
+        !bias_finite) {
+      return r.Fail("a particle's position, heading, scale, weight or bias is not finite");
+    }
+    weight_sum += w[i];
+  }
+  if ((n > 0 && !(weight_sum > 0)) || !std::isfinite(last_yaw)) {
+    return r.Fail("the particles' weights sum to 0, or the last yaw is not finite");
+  }
+  x_ = std::move(x);
+  y_ = std::move(y);
+  offset_ = std::move(offset);
+  scale_ = std::move(scale);
+  w_ = std::move(w);
+  bx_ = std::move(bx);
+  by_ = std::move(by);
+  floor_.assign(floors.begin(), floors.end());
+  last_yaw_ = last_yaw;
+  collapsed_ = collapsed;
+  rng_ = rng;
+  step_moments_ = decltype(step_moments_)();
+  estimate_cached_ = false;
+  return true;
 }
 
 CloudMoments ParticleFilter::Moments() const {

@@ -89,6 +89,34 @@ void FilterRng::FillNormal(double* out, size_t n) {
   for (size_t k = bulk; k < n; ++k) out[k] = Normal();
 }
 
+void FilterRng::SaveState(StateWriter& w) const {
+  for (uint64_t s : s_) w.U64(s);
+  for (const auto& word : lane_) {
+    for (uint64_t s : word) w.U64(s);
+  }
+}
+
+bool FilterRng::LoadState(StateReader& r) {
+  uint64_t s[4], lane[4][4];
+  for (uint64_t& v : s) {
+    if (!r.U64(&v)) return false;
+  }
+  for (auto& word : lane) {
+    for (uint64_t& v : word) {
+      if (!r.U64(&v)) return false;
+    }
+  }
+  if ((s[0] | s[1] | s[2] | s[3]) == 0) return r.Fail("the random generator's state is all zero");
+  for (int j = 0; j < 4; ++j) {
+    if ((lane[0][j] | lane[1][j] | lane[2][j] | lane[3][j]) == 0) {
+      return r.Fail("a random generator lane's state is all zero");
+    }
+  }
+  std::copy(&s[0], &s[0] + 4, s_);
+  std::copy(&lane[0][0], &lane[0][0] + 16, &lane_[0][0]);
+  return true;
+}
+
 const double* FilterRng::LayerEdges() { return Table().x; }
 const double* FilterRng::LayerHeights() { return Table().f; }
 

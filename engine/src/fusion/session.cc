@@ -3,10 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <string>
+#include <utility>
 
 #include "xins/engine/angles.h"
 #include "xins/engine/fusion/landmark_preference.h"
 #include "xins/engine/ins/ins_pipeline.h"
+#include "xins/engine/state_io.h"
 #include "xins/engine/x/rssi_offset.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
@@ -51,6 +54,11 @@ constexpr int64_t kWifiLessAfterUs = 10000000;
 // of site2's 252 survey walks (split.tsv) with both, 31 have their first scan more than 2 s after
 // their first beacon, 8 more than 3 s (3.4-17.6 s: a stretch without WiFi).
 constexpr int64_t kFirstWifiWaitUs = 3000000;
+
+// SaveState's format (session.h): the magic "XSES" (as its little-endian u32) and version.
+constexpr char kStateMagic[5] = "XSES";
+constexpr uint32_t kStateMagicU32 = 'X' | ('S' << 8) | ('E' << 16) | (uint32_t{'S'} << 24);
+constexpr uint32_t kStateVersion = 1;
 
 int NextScanDelayMs(double uncertainty_m) {
   const double s = (kTargetUncertaintyM - uncertainty_m) / kGrowthMps;
@@ -485,6 +493,157 @@ struct SessionEngine::Impl {
 
   const WifiModel* venue_wifi() const { return &likelihood->model(); }
 
+  // ---- The resumable state (session.h, SaveState) ----
+  void Save(StateWriter& w) const {
+    w.Tag(kStateMagic);
+    w.U32(kStateVersion);
+    w.U8(static_cast<uint8_t>(options.mode));
+    w.U32(static_cast<uint32_t>(venue.floors().size()));
+    w.Tag("DEVP");
+    const DevicePrior& d = options.device;
+    for (double v :
+         {d.walker_scale, d.walker_scale_steps, d.rssi_offset_db, d.rssi_offset_weight}) {
+      w.F64(v);
+    }
+    w.Tag("SESS");
+    SaveFields(w);
+    w.Tag("RSSI");
+    rssi.SaveState(w);
+    w.Tag("TURN");
+    turns.SaveState(w);
+    w.Tag("CALI");
+    calibrator.SaveState(w);
+    w.Tag("INSP");
+    ins->SaveState(w);
+    w.Tag("PFLT");
+    filter.SaveState(w);
+  }
+
+  // An Impl on `venue` with `o` (but the device prior of the state) holding the state in
+  // `bytes`; null, with *why, when they do not fit.
+  static std::unique_ptr<Impl> Restore(const Venue& venue, const SessionOptions& o,
+                                       std::string_view bytes, std::string* why) {
+    StateReader r(bytes);
+    SessionOptions restored = o;
+    std::unique_ptr<Impl> impl;
+    if (ReadHeader(r, venue, o.mode) && ReadDevicePrior(r, &restored.device)) {
+      // The calibration and sets of `o.device` go in, and the state's replace them.
+      impl = std::make_unique<Impl>(venue, restored);
+      if (impl->Load(r) && !r.AtEnd()) {
+        r.Fail(std::to_string(r.remaining()) + " trailing bytes after the state");
+      }
+    }
+    if (r.ok()) return impl;
+    *why = r.error();
+    return nullptr;
+  }
+
+  static bool ReadHeader(StateReader& r, const Venue& venue, TrackMode mode) {
+    uint32_t magic, version, floors;
+    uint8_t state_mode;
+    if (!r.U32(&magic)) return false;
+    if (magic != kStateMagicU32) return r.Fail("not a session state (wrong magic)");
+    if (!r.U32(&version)) return false;
+    if (version != kStateVersion) {
+      return r.Fail("format version " + std::to_string(version) + ", this engine reads version " +
+                    std::to_string(kStateVersion));
+    }
+    if (!r.U8(&state_mode) || !r.U32(&floors)) return false;
+    if (state_mode != static_cast<uint8_t>(mode)) {
+      return r.Fail("a state of mode " + std::to_string(state_mode) + ", this engine's mode is " +
+                    std::to_string(static_cast<int>(mode)));
+    }
+    if (floors != venue.floors().size()) {
+      return r.Fail("a state for a venue of " + std::to_string(floors) + " floors, this one has " +
+                    std::to_string(venue.floors().size()));
+    }
+    return true;
+  }
+
+  static bool ReadDevicePrior(StateReader& r, DevicePrior* d) {
+    if (!r.Tag("DEVP", "device prior")) return false;
+    for (double* v : {&d->walker_scale, &d->walker_scale_steps, &d->rssi_offset_db,
+                      &d->rssi_offset_weight}) {
+      if (!r.F64(v)) return false;
+    }
+    std::string why;
+    return d->IsValid(&why) || r.Fail(why);
+  }
+
+  // The parts, into this freshly built Impl (Restore discards it if they do not fit).
+  bool Load(StateReader& r) {
+    return r.Tag("SESS", "session") && LoadFields(r) && r.Tag("RSSI", "RSSI offset") &&
+           rssi.LoadState(r) && r.Tag("TURN", "turn detector") && turns.LoadState(r) &&
+           r.Tag("CALI", "calibration") && calibrator.LoadState(r) && r.Tag("INSP", "INS") &&
+           ins->LoadState(r) && r.Tag("PFLT", "particle filter") && filter.LoadState(r);
+  }
+
+  void SaveFields(StateWriter& w) const {
+    w.I64(steps);
+    w.I64(constrained_steps);
+    w.F64(session_scale);
+    w.Bool(beacon_started);
+    for (int64_t t : {last_t_us, last_scan_us, last_beacon_scan_us, last_recovery_check_us,
+                      last_observed_scan_us}) {
+      w.I64(t);
+    }
+    w.Bool(chain_next);
+    w.Bool(have_step_delta);
+    w.F64(step_delta.x());
+    w.F64(step_delta.y());
+    w.I64(step_t_us);
+    w.F64(step_period_s);
+    w.Bool(last_fix.valid);
+    w.I32(last_fix.floor);
+    for (double v : {last_fix.x_m, last_fix.y_m, last_fix.sigma_m, last_fix.log_likelihood}) {
+      w.F64(v);
+    }
+    w.I32(last_fix.n_terms);
+    w.F64Vector(last_fix.floor_probabilities);
+  }
+
+  bool LoadFields(StateReader& r) {
+    double dx, dy;
+    if (!r.I64(&steps) || !r.I64(&constrained_steps) || !r.F64(&session_scale) ||
+        !r.Bool(&beacon_started)) {
+      return false;
+    }
+    for (int64_t* t : {&last_t_us, &last_scan_us, &last_beacon_scan_us, &last_recovery_check_us,
+                       &last_observed_scan_us}) {
+      if (!r.I64(t)) return false;
+    }
+    if (!r.Bool(&chain_next) || !r.Bool(&have_step_delta) || !r.F64(&dx) || !r.F64(&dy) ||
+        !r.I64(&step_t_us) || !r.F64(&step_period_s)) {
+      return false;
+    }
+    step_delta = Vec2(dx, dy);
+    if (steps < 0 || constrained_steps < 0 || !(session_scale > 0) ||
+        !std::isfinite(session_scale) || !step_delta.allFinite() || !(step_period_s > 0) ||
+        !std::isfinite(step_period_s)) {
+      return r.Fail("the step counts, scale or last step are invalid");
+    }
+    return LoadFix(r);
+  }
+
+  bool LoadFix(StateReader& r) {
+    int32_t floor, n_terms;
+    size_t n;
+    WifiFix& f = last_fix;
+    if (!r.Bool(&f.valid) || !r.I32(&floor) || !r.F64(&f.x_m) || !r.F64(&f.y_m) ||
+        !r.F64(&f.sigma_m) || !r.F64(&f.log_likelihood) || !r.I32(&n_terms) ||
+        !r.Count(sizeof(double), venue.floors().size(), &n) ||
+        !r.F64Array(n, &f.floor_probabilities)) {
+      return false;
+    }
+    f.floor = floor;
+    f.n_terms = n_terms;
+    if (f.valid && (floor < 0 || floor >= static_cast<int>(venue.floors().size()) ||
+                    !std::isfinite(f.x_m) || !std::isfinite(f.y_m))) {
+      return r.Fail("the last WiFi fix is not on one of this venue's floors");
+    }
+    return true;
+  }
+
   const Venue& venue;  // SessionEngine::venue_ holds it for the Impl's life.
   SessionOptions options;
   std::vector<const FloorPlan*> floor_ptrs;
@@ -533,6 +692,23 @@ SessionEngine::SessionEngine(std::shared_ptr<const Venue> venue, const SessionOp
 }
 
 SessionEngine::~SessionEngine() = default;
+
+std::string SessionEngine::SaveState() const {
+  StateWriter w;
+  impl_->Save(w);
+  return w.Release();
+}
+
+bool SessionEngine::RestoreState(std::string_view bytes, std::string* error) {
+  std::string why;
+  std::unique_ptr<Impl> restored = Impl::Restore(*venue_, impl_->options, bytes, &why);
+  if (restored == nullptr) {
+    if (error != nullptr) *error = "session state refused: " + why;
+    return false;
+  }
+  impl_ = std::move(restored);
+  return true;
+}
 
 void SessionEngine::FinishCalibration() {
   if (impl_->options.refine_calibration && impl_->calibrator.Finish()) {

@@ -53,6 +53,33 @@ bool TurnDetector::Add(double yaw_rad, double* turn_rad) {
   return true;
 }
 
+void TurnDetector::SaveState(StateWriter& w) const {
+  w.Bool(have_last_);
+  w.F64(last_);
+  w.Bool(turning_);
+  w.F64(start_);
+  w.I32(turn_steps_);
+}
+
+bool TurnDetector::LoadState(StateReader& r) {
+  bool have_last, turning;
+  double last, start;
+  int32_t steps;
+  if (!r.Bool(&have_last) || !r.F64(&last) || !r.Bool(&turning) || !r.F64(&start) ||
+      !r.I32(&steps)) {
+    return false;
+  }
+  if (!std::isfinite(last) || !std::isfinite(start) || steps < 0) {
+    return r.Fail("the turn detector's yaws or step count are invalid");
+  }
+  have_last_ = have_last;
+  last_ = last;
+  turning_ = turning;
+  start_ = start;
+  turn_steps_ = steps;
+  return true;
+}
+
 int ConstrainTurn(const Venue& venue, const TurnConstraintOptions& options,
                   ParticleFilter* filter) {
   const std::vector<Floor>& floors = venue.floors();

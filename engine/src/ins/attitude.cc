@@ -198,6 +198,40 @@ void AttitudeEstimator::SetOrientation(const Eigen::Quaterniond& q,
   yaw_absolute_ = yaw_absolute;
 }
 
+void AttitudeEstimator::SaveState(StateWriter& w) const {
+  w.Bool(initialized_);
+  w.Bool(yaw_absolute_);
+  for (double c : {q_.w(), q_.x(), q_.y(), q_.z()}) w.F64(c);
+  w.Bool(have_field_reference_);
+  w.F64(reference_field_ut_);
+  w.F64(reference_inclination_deg_);
+}
+
+bool AttitudeEstimator::LoadState(StateReader& r) {
+  bool initialized, yaw_absolute, have_reference;
+  double q[4], field, inclination;
+  if (!r.Bool(&initialized) || !r.Bool(&yaw_absolute)) return false;
+  for (double& c : q) {
+    if (!r.F64(&c)) return false;
+  }
+  if (!r.Bool(&have_reference) || !r.F64(&field) || !r.F64(&inclination)) return false;
+  const Eigen::Quaterniond quat(q[0], q[1], q[2], q[3]);
+  if (!quat.coeffs().allFinite() || std::abs(quat.norm() - 1.0) > 1e-6) {
+    return r.Fail("the attitude is not a unit quaternion");
+  }
+  if (!std::isfinite(field) || !std::isfinite(inclination)) {
+    return r.Fail("the attitude's field reference is not finite");
+  }
+  *this = AttitudeEstimator(options_);
+  initialized_ = initialized;
+  yaw_absolute_ = yaw_absolute;
+  q_ = quat;
+  have_field_reference_ = have_reference;
+  reference_field_ut_ = field;
+  reference_inclination_deg_ = inclination;
+  return true;
+}
+
 bool AttitudeEstimator::GyroFresh(int64_t t_us) const {
   return have_gyro_ && 1e-6 * static_cast<double>(t_us - last_gyro_us_) <=
                            options_.gyro_timeout_s;

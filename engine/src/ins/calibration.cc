@@ -4,7 +4,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "Eigen/Dense"
@@ -659,6 +661,92 @@ OnlineCalibrator::OnlineCalibrator(const OnlineCalibrationOptions& options,
       calibration_(std::move(stored)),
       stored_(std::move(stored_sets)) {
   merged_ = MergeCalibrationSets(stored_, {}, options_.merge);
+}
+
+namespace {
+
+// A CalibrationSet: 6 doubles, an int32 and two int64.
+constexpr size_t kCalibrationSetBytes = 6 * 8 + 4 + 2 * 8;
+// No session keeps more (MergeOptions::max_sets bounds the fresh and the merged sets; the
+// stored ones come from the store, which keeps the merged ones).
+constexpr size_t kMaxStateSets = 100000;
+
+void SaveSets(const std::vector<CalibrationSet>& sets, StateWriter& w) {
+  w.U32(static_cast<uint32_t>(sets.size()));
+  for (const CalibrationSet& s : sets) {
+    for (int i = 0; i < 3; ++i) w.F64(s.mean[i]);
+    for (int i = 0; i < 3; ++i) w.F64(s.stddev[i]);
+    w.I32(s.num_samples);
+    w.I64(s.start_us);
+    w.I64(s.end_us);
+  }
+}
+
+bool LoadSets(StateReader& r, std::vector<CalibrationSet>* sets) {
+  size_t n;
+  if (!r.Count(kCalibrationSetBytes, kMaxStateSets, &n)) return false;
+  std::vector<CalibrationSet> out(n);
+  for (CalibrationSet& s : out) {
+    for (int i = 0; i < 3; ++i) {
+      if (!r.F64(&s.mean[i])) return false;
+    }
+    for (int i = 0; i < 3; ++i) {
+      if (!r.F64(&s.stddev[i])) return false;
+    }
+    int32_t samples;
+    if (!r.I32(&samples) || !r.I64(&s.start_us) || !r.I64(&s.end_us)) return false;
+    s.num_samples = samples;
+  }
+  *sets = std::move(out);
+  return true;
+}
+
+}  // namespace
+
+void OnlineCalibrator::SaveState(StateWriter& w) const {
+  w.Bool(calibration_.has_value());
+  const AccelCalibration c = calibration_.value_or(AccelCalibration::Identity());
+  for (int i = 0; i < 3; ++i) w.F64(c.bias[i]);
+  for (int i = 0; i < 3; ++i) w.F64(c.scale[i]);
+  SaveSets(stored_, w);
+  SaveSets(fresh_, w);
+  w.I32(found_);
+  w.Bool(refit_);
+  w.F64(residual_);
+}
+
+bool OnlineCalibrator::LoadState(StateReader& r) {
+  bool has_calibration;
+  AccelCalibration c;
+  if (!r.Bool(&has_calibration)) return false;
+  for (int i = 0; i < 3; ++i) {
+    if (!r.F64(&c.bias[i])) return false;
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!r.F64(&c.scale[i])) return false;
+  }
+  std::vector<CalibrationSet> stored, fresh;
+  int32_t found;
+  bool refit;
+  double residual;
+  if (!LoadSets(r, &stored) || !LoadSets(r, &fresh) || !r.I32(&found) || !r.Bool(&refit) ||
+      !r.F64(&residual)) {
+    return false;
+  }
+  std::string why;
+  if (has_calibration && !c.IsValid(&why)) {
+    return r.Fail("the calibration in use is invalid: " + why);
+  }
+  if (found < 0 || !std::isfinite(residual)) return r.Fail("the calibration counts are invalid");
+  OnlineCalibrator loaded(options_, std::nullopt, std::move(stored));
+  if (has_calibration) loaded.calibration_ = c;
+  loaded.fresh_ = std::move(fresh);
+  loaded.merged_ = MergeCalibrationSets(loaded.stored_, loaded.fresh_, options_.merge);
+  loaded.found_ = found;
+  loaded.refit_ = refit;
+  loaded.residual_ = residual;
+  *this = std::move(loaded);
+  return true;
 }
 
 bool OnlineCalibrator::Add(const Vector3Sample& raw) {

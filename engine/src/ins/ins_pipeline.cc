@@ -83,6 +83,61 @@ InsPipeline::InsPipeline(const InsPipelineOptions& options)
   pending_.rotation_vector_comparisons.reserve(64);
 }
 
+void InsPipeline::SaveState(StateWriter& w) const {
+  const AccelCalibration& c = options_.accel_calibration;
+  for (int i = 0; i < 3; ++i) w.F64(c.bias[i]);
+  for (int i = 0; i < 3; ++i) w.F64(c.scale[i]);
+  w.Bool(warned_no_gyro_);
+  w.Bool(warned_no_mag_);
+  w.Bool(have_first_accel_);
+  w.I64(first_accel_us_);
+  w.U32(kNumSensorStreams);
+  for (int i = 0; i < kNumSensorStreams; ++i) {
+    w.Bool(have_stream_[i]);
+    w.I64(last_us_[i]);
+    w.Bool(outage_warned_[i]);
+  }
+  steps_.SaveState(w);
+  attitude_.SaveState(w);
+}
+
+bool InsPipeline::LoadState(StateReader& r) {
+  AccelCalibration c;
+  for (int i = 0; i < 3; ++i) {
+    if (!r.F64(&c.bias[i])) return false;
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!r.F64(&c.scale[i])) return false;
+  }
+  InsPipeline fresh(options_);
+  uint32_t streams;
+  if (!r.Bool(&fresh.warned_no_gyro_) || !r.Bool(&fresh.warned_no_mag_) ||
+      !r.Bool(&fresh.have_first_accel_) || !r.I64(&fresh.first_accel_us_) || !r.U32(&streams)) {
+    return false;
+  }
+  if (streams != kNumSensorStreams) {
+    return r.Fail("a state of " + std::to_string(streams) + " sensor streams, this INS has " +
+                  std::to_string(kNumSensorStreams));
+  }
+  for (int i = 0; i < kNumSensorStreams; ++i) {
+    bool have, warned;
+    if (!r.Bool(&have) || !r.I64(&fresh.last_us_[i]) || !r.Bool(&warned)) return false;
+    fresh.have_stream_[i] = have;
+    fresh.outage_warned_[i] = warned;
+  }
+  std::string why;
+  if (!c.IsValid(&why)) return r.Fail("the accelerometer calibration is invalid: " + why);
+  StepDetector steps(options_.steps);
+  AttitudeEstimator attitude(options_.attitude);
+  if (!steps.LoadState(r) || !attitude.LoadState(r)) return false;
+  fresh.options_.accel_calibration = c;
+  fresh.options_error_ = options_error_;
+  fresh.steps_ = steps;
+  fresh.attitude_ = attitude;
+  *this = std::move(fresh);
+  return true;
+}
+
 bool InsPipeline::Admit(SensorStream stream, int64_t t_us, bool finite,
                         bool in_range) {
   const int i = Index(stream);

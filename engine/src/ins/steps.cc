@@ -104,6 +104,28 @@ void StepDetector::Restart() {
   have_pending_ = false;
 }
 
+void StepDetector::SaveState(StateWriter& w) const {
+  w.F64(options_.length.walker_scale);
+  w.I64(next_index_);
+  w.F64(mean_interval_s_);
+}
+
+bool StepDetector::LoadState(StateReader& r) {
+  double scale, mean_interval;
+  int64_t next_index;
+  if (!r.F64(&scale) || !r.I64(&next_index) || !r.F64(&mean_interval)) return false;
+  if (!(scale > 0.0) || !std::isfinite(scale)) return r.Fail("the walker scale is not > 0");
+  if (!(mean_interval >= 0.0) || !std::isfinite(mean_interval) || next_index < 0) {
+    return r.Fail("the step detector's index or mean interval is invalid");
+  }
+  Restart();
+  have_last_step_ = false;
+  options_.length.walker_scale = scale;
+  next_index_ = next_index;
+  mean_interval_s_ = mean_interval;
+  return true;
+}
+
 bool StepDetector::Emit(StepEvent* step) {
   if (!have_pending_) return false;
   have_pending_ = false;

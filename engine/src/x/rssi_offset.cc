@@ -50,6 +50,23 @@ void RssiOffsetEstimator::Reset(double offset_db, double weight) {
                 : options_.prior_weight;
 }
 
+void RssiOffsetEstimator::SaveState(StateWriter& w) const {
+  w.F64(offset_db_);
+  w.F64(weight_);
+}
+
+bool RssiOffsetEstimator::LoadState(StateReader& r) {
+  double offset, weight;
+  if (!r.F64(&offset) || !r.F64(&weight)) return false;
+  if (!std::isfinite(offset) || std::fabs(offset) > options_.max_abs_offset_db ||
+      !(weight >= options_.prior_weight && weight <= options_.max_weight)) {
+    return r.Fail("the RSSI offset or its weight is out of range");
+  }
+  offset_db_ = offset;
+  weight_ = weight;
+  return true;
+}
+
 bool RssiOffsetEstimator::Update(const WifiModel& model, int floor, double x,
                                  double y, const WifiScan& scan) {
   if (floor < 0 || floor >= model.num_floors()) return false;

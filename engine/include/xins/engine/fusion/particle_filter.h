@@ -83,6 +83,7 @@
 
 #include "xins/engine/fusion/random.h"
 #include "xins/engine/map/floor_plan.h"
+#include "xins/engine/state_io.h"
 #include "xins/engine/x/x_signal.h"
 
 namespace xins::engine {
@@ -291,6 +292,18 @@ class ParticleFilter {
   double EffectiveSampleSize() const;
 
   bool collapsed() const { return collapsed_; }
+
+  // The filter's state (state_io.h): every particle (x, y, offset, scale, weight, WiFi bias when
+  // on, floor), the last step's yaw, collapsed(), and the random generator, so that a filter
+  // loaded from it continues exactly like the saved one given the same later calls. Doubles are
+  // stored as doubles: 44 bytes a particle, 60 with the bias. LoadState needs a filter built on
+  // the same floors with the same options; it refuses (false, the reader says why, this filter
+  // unchanged) a state that is truncated, has a particle on a floor this filter lacks, more
+  // particles than max_particles, a non-finite value (or weights summing to 0), or the WiFi
+  // bias on where this filter's options have it off (or the reverse). last_step_moments() is
+  // invalid after a load.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
   // Read-only views (tests, plots).
   const std::vector<double>& x() const { return x_; }

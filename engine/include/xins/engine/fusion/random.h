@@ -21,6 +21,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "xins/engine/state_io.h"
+
 namespace xins::engine {
 
 class FilterRng {
@@ -51,6 +53,12 @@ class FilterRng {
 
   // Layer edges x_0 > x_1 = R > ... > x_127 > x_128 = 0 (x_0 = V / f(R): the
   // base layer with its tail as one rectangle) and f(x_i); for tests.
+  // The generator's whole state (the main stream and FillNormal's four), so that a loaded
+  // generator draws exactly what the saved one would have drawn next (state_io.h). LoadState
+  // refuses an all-zero xoshiro state (a generator stuck at 0) and then leaves this one alone.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
+
   static const double* LayerEdges();
   static const double* LayerHeights();
   static constexpr int kLayers = 128;

@@ -45,6 +45,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "xins/engine/fusion/particle_filter.h"
@@ -282,6 +283,40 @@ class SessionEngine {
   // (smoother.h), in time order, each marked revised. Empty in wifi_only (no filter) and before
   // the filter starts.
   std::vector<SessionEstimate> SmoothedTrajectory() const;
+
+  // The session's resumable state: bytes that RestoreState takes on an engine built with the
+  // same venue and options (SessionOptions; the device part may differ: what the session learnt
+  // is in the state). A compact versioned binary format, little-endian, starting with a magic
+  // and a format version.
+  //
+  // Format version 1 (state_io.h): the magic "XSES", the version (u32), the mode (u8), the
+  // venue's floor count (u32), then tagged sections. They hold what decides the positions after
+  // a resume:
+  //  - the particle filter whole: every particle (doubles as doubles) and its random generator,
+  //    so that it continues exactly as it would have (ParticleFilter::SaveState);
+  //  - the device prior the session started from (walker scale and RSSI offset with their
+  //    evidence: the filter's scale spread and Summary's pooling use it) and what it learnt
+  //    since: the calibration in use and the quasi-static sets, the RSSI offset, the steps and
+  //    the constrained steps with their mean scale;
+  //  - the INS's calibration, walker scale and attitude, and each sensor stream's last sample
+  //    time, so that samples older than the save are still dropped (InsPipeline::SaveState);
+  //    the turn detector, the times of the last scans and recovery check, the last step's
+  //    displacement and period (step alignment), and the last WiFi fix (wifi_only).
+  // Not in it, restarting empty on a restore (they re-warm within a second or two of samples, so
+  // the estimates right after a resume may differ a little from the saving engine's): the step
+  // detector's window and pending spike (the first step after a resume starts a bout), VEM,
+  // the floor-change detectors (a floor change under way at the save is not completed), the
+  // attitude's sample times (the first samples after a resume do not integrate across the
+  // gap), the calibrator's sample buffer, the iBeacon sightings waiting for a scan, and the
+  // fixed-lag smoother's history: a resumed session's revisions and SmoothedTrajectory cover
+  // what came after the resume.
+  // Size: 44 bytes a particle (60 with the WiFi bias), 64 a quasi-static set, 8 a floor (the
+  // last fix's floor probabilities), and about 730 more.
+  std::string SaveState() const;
+  // Replaces this engine's state with a saved one. False, with *error saying why, when the
+  // bytes are truncated, of another format version, or do not fit this engine's venue (floor
+  // count) or mode; then the engine is unchanged.
+  bool RestoreState(std::string_view bytes, std::string* error);
 
  private:
   struct Impl;

@@ -29,6 +29,7 @@
 
 #include "xins/engine/fusion/particle_filter.h"
 #include "xins/engine/map/venue.h"
+#include "xins/engine/state_io.h"
 
 namespace xins::engine {
 
@@ -52,6 +53,9 @@ class TurnDetector {
   // step; *turn_rad (optional) gets its signed size (clockwise positive).
   bool Add(double yaw_rad, double* turn_rad = nullptr);
   bool turning() const { return turning_; }
+  // The detector's state (state_io.h): the last yaw and the turn under way, if any.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
  private:
   TurnConstraintOptions options_;

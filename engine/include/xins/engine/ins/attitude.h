@@ -72,6 +72,7 @@
 #include "Eigen/Geometry"
 #include "xins/engine/ins/calibration.h"
 #include "xins/engine/ins/sensor_data.h"
+#include "xins/engine/state_io.h"
 
 namespace xins::engine {
 
@@ -190,6 +191,14 @@ class AttitudeEstimator {
   // Forces an orientation (e.g. tests, or a trusted external source).
   void SetOrientation(const Eigen::Quaterniond& q_enu_from_phone,
                       bool yaw_absolute);
+
+  // The orientation's state (state_io.h): q, initialized(), yaw_absolute() and the field
+  // reference. Not the per-stream times of the last samples: after LoadState the first gyroscope,
+  // accelerometer and magnetometer samples start their streams afresh (none integrates or
+  // corrects across the gap since the save), and an estimator saved before it initialised
+  // starts its averaging window again. LoadState refuses a non-finite or non-unit q.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
  private:
   void Initialize(int64_t t_us);

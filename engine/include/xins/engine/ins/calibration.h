@@ -27,6 +27,7 @@
 #include "Eigen/Core"
 #include "xins/engine/ins/minimizer.h"
 #include "xins/engine/ins/sensor_data.h"
+#include "xins/engine/state_io.h"
 
 namespace xins::engine {
 
@@ -367,6 +368,14 @@ class OnlineCalibrator {
   // latest refit over its sets, (m/s^2)^2 (0 without one).
   bool refit() const { return refit_; }
   double residual() const { return residual_; }
+
+  // The calibrator's resumable state (state_io.h): the calibration in use, the stored and the
+  // fresh sets (sets() is merged from them again), the count of sets found, refit() and
+  // residual(). Not the buffer of recent samples: a static segment open at the save starts
+  // again with the next samples. Load into a calibrator built with the same options; false
+  // (the reader says why) leaves it unchanged.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
  private:
   bool Detect(bool all);

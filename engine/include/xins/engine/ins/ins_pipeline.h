@@ -54,6 +54,7 @@
 #include "xins/engine/ins/steps.h"
 #include "xins/engine/ins/vem.h"
 #include "xins/engine/ins/warnings.h"
+#include "xins/engine/state_io.h"
 
 namespace xins::engine {
 
@@ -189,6 +190,20 @@ class InsPipeline {
   // refined by fusion from WiFi / map-constrained distances.
   void SetWalkerScale(double scale) { steps_.set_walker_scale(scale); }
   double walker_scale() const { return steps_.walker_scale(); }
+
+  // The pipeline's resumable state (state_io.h), what decides its later steps' lengths and
+  // directions: the eq. (1) calibration in use, the step detector's walker scale (and step
+  // index), the attitude (AttitudeEstimator::SaveState), and the input contract's bookkeeping:
+  // each stream's last sample time (so that a sample older than the save is still dropped as
+  // OUT_OF_ORDER, and a resume after a pause is a GAP) and the warnings already given. The rest
+  // restarts empty on LoadState and re-warms within a second or two of samples: the step
+  // detector's window and pending spike (the first step after a resume starts a bout), VEM
+  // (invalid until it has samples again), the floor-change detectors (a floor change under
+  // way at the save is not completed), the yaw samples of the step in progress, the attitude's
+  // own sample times (nothing integrates across the resume) and the stats. Load into a
+  // pipeline built with the same options; false (the reader says why) leaves it unchanged.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
   const AttitudeOutput& attitude() const { return attitude_out_; }
   VemEstimate vem() const { return vem_.Estimate(); }

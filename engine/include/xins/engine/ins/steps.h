@@ -56,6 +56,7 @@
 #include <vector>
 
 #include "xins/engine/ins/calibration.h"
+#include "xins/engine/state_io.h"
 
 namespace xins::engine {
 
@@ -123,6 +124,12 @@ class StepDetector {
   void Restart();
   void set_walker_scale(double scale);
   double walker_scale() const { return options_.length.walker_scale; }
+  // What outlasts a resume (state_io.h): the walker scale, the step index and the mean
+  // interval. The smoothing window, the pending spike and the last step's time are not kept:
+  // a loaded detector starts a walking bout afresh (its first step has no cadence), as after a
+  // gap. LoadState refuses a scale that is not finite and > 0.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
   const StepOptions& options() const { return options_; }
 
  private:

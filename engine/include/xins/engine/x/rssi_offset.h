@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "Eigen/Core"
+#include "xins/engine/state_io.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_model.h"
 #include "xins/engine/x/wifi_types.h"
@@ -59,6 +60,11 @@ class RssiOffsetEstimator {
 
   double offset_db() const { return offset_db_; }
   double weight() const { return weight_; }
+
+  // (offset_db, weight) exactly (state_io.h); LoadState refuses non-finite values or a weight
+  // outside [prior_weight, max_weight], and then leaves the estimator as it was.
+  void SaveState(StateWriter& w) const;
+  bool LoadState(StateReader& r);
 
  private:
   RssiOffsetOptions options_;
