@@ -3,6 +3,7 @@ set(XINS_PROTOS
   ${CMAKE_CURRENT_SOURCE_DIR}/xins/v1/common.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/xins/v1/locator.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/xins/v1/admin.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/xins/v1/checkpoint.proto
 )
 set(XINS_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${XINS_PROTO_OUT})

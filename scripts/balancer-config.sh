@@ -28,13 +28,15 @@ requests=${XINS_LB_REQUESTS_PER_10S:-3000}
 starts=${XINS_LB_STARTS_PER_MIN:-120}
 conns=${XINS_LB_CONNS:-200}
 
-# One server line per replica in each backend; the gRPC one is checked on its HTTP port.
+# One server line per replica in each backend; the gRPC one is checked on its HTTP port. A
+# replica that fails two checks a second apart (dead, or draining: /healthz 503) is out.
+check="inter 1s fall 2 rise 2"
 grpc_servers= http_servers=
 i=0
 for r in "$@"; do
   IFS=, read -r g h <<< "$r"
-  grpc_servers+="  server replica$i $g proto h2 check check-proto h1 port ${h##*:} addr ${h%:*}"$'\n'
-  http_servers+="  server replica$i $h check"$'\n'
+  grpc_servers+="  server replica$i $g proto h2 check check-proto h1 port ${h##*:} addr ${h%:*} $check"$'\n'
+  http_servers+="  server replica$i $h check $check"$'\n'
   i=$((i + 1))
 done
 
@@ -53,6 +55,10 @@ defaults
   timeout server 1h
   timeout tunnel 1h
   timeout http-request 30s
+  # A replica that refuses the connection (just died, not yet marked down): the call goes to
+  # another one. A Track stream it broke resumes there (TrackStart.resume_*).
+  retries 2
+  option redispatch
 
 # The stick tables: per client address (IPv6 keys hold IPv4 too), kept 2 minutes after its
 # last call.

@@ -12,7 +12,7 @@ BUILD_PKGS=(
   libhiredis-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-grpcio python3-grpc-tools python3-protobuf curl
-  python3-pkg-resources
+  python3-pkg-resources python3-yaml
   chromium python3-websocket
   clang libclang-rt-14-dev
   haproxy redis-server
@@ -24,6 +24,7 @@ BUILD_PKGS=(
 #   python3-pkg-resources  grpc_tools/protoc.py imports pkg_resources, and Debian's
 #                          python3-grpc-tools does not depend on the package that ships it
 #   python3-websocket      viewer_browser_test.py (the DevTools protocol)
+#   python3-yaml           deploy_files_test.py (docker/compose.yaml)
 #   chromium               viewer_browser_test.py (headless browser)
 #   curl                   scripts/run-demo.sh, http tests;  openssl  tls_test.py (certificates)
 #   mount                  faults_test.py (tmpfs / read-only bind mounts; in minbase already)

@@ -3,6 +3,7 @@ add_library(xins_server STATIC
   src/admin_core.cc
   src/admin_service.cc
   src/auth.cc
+  src/checkpoints.cc
   src/convert.cc
   src/http_server.cc
   src/http_routes.cc

@@ -13,7 +13,9 @@ The stubs are generated into --stubs-dir (default build/python) when missing or 
 proto/. Output: one JSON
 object per line, {"locate": {...}}, {"started": {...}}, {"estimate": {...}}, {"revised": {...}},
 {"smoothed": N}, ...; exit 0 when
-the stream ended OK, 1 on a gRPC error (the status is printed).
+the stream ended OK, 1 on a gRPC error (the status is printed). A stream that breaks with
+UNAVAILABLE or CANCELLED (a fleet's replica drained or died) is resumed, on whichever replica the address
+leads to (track()).
 """
 import argparse
 import gzip
@@ -86,6 +88,78 @@ def estimate_json(e):
             "next_wifi_scan_delay_ms": e.next_wifi_scan_delay_ms}
 
 
+def print_response(l, resp):
+    kind = resp.WhichOneof("kind")
+    if kind == "started":
+        s = resp.started
+        print(json.dumps({"started": {"session_id": s.session_id, "map_version": s.map_version,
+                                      "mode": l.TrackMode.Name(s.mode),
+                                      "step_scale": s.step_scale, "resumed": s.resumed}}))
+    elif kind == "estimate" and resp.estimate.revised:
+        # A fixed-lag smoothed revision of an earlier moment (TrackOptions.smoothing_lag_s).
+        print(json.dumps({"revised": estimate_json(resp.estimate.estimate),
+                          "batch_seq": resp.estimate.batch_seq}))
+    elif kind == "estimate":
+        print(json.dumps({"estimate": estimate_json(resp.estimate.estimate),
+                          "batch_seq": resp.estimate.batch_seq}))
+    elif kind == "smoothed":
+        # The last response: the whole walk smoothed.
+        print(json.dumps({"smoothed": len(resp.smoothed.estimates)}))
+    elif kind == "warning":
+        print(json.dumps({"warning": resp.warning.message}))
+
+
+def track(grpc, stub, l, start, all_batches, max_resumes=8):
+    """One Track session over all_batches. When the stream breaks with UNAVAILABLE or
+    CANCELLED (a replica drained or died, the network dropped), it resumes the session with
+    its id and token through the same address (a balancer picks a replica that can restore
+    it), and sends the batches after TrackStarted.resume_from_seq again; answers it printed
+    before are not printed twice. Any other error is raised."""
+    import threading
+    import time
+    session, delivered, backoff = None, 0, 0.2
+    for attempt in range(max_resumes + 1):
+        started, resume_from = threading.Event(), [0]
+        redelivered = delivered
+
+        def requests():
+            if session is None:
+                yield l.TrackRequest(start=start)
+            else:
+                yield l.TrackRequest(start=l.TrackStart(resume_session_id=session[0],
+                                                        resume_token=session[1]))
+            if not started.wait(60):
+                return
+            for b in all_batches:
+                if b.seq > resume_from[0]:
+                    yield l.TrackRequest(batch=b)
+        try:
+            for resp in stub.Track(requests(), timeout=120):
+                kind = resp.WhichOneof("kind")
+                if kind == "started":
+                    session = (resp.started.session_id, resp.started.resume_token)
+                    resume_from[0] = resp.started.resume_from_seq if resp.started.resumed else 0
+                    started.set()
+                elif kind == "checkpoint":
+                    continue  # this client keeps every batch; nothing to drop
+                elif kind in ("estimate", "warning"):
+                    seq = getattr(resp, kind).batch_seq
+                    if seq <= redelivered:
+                        continue  # answered before the resume, printed then
+                    delivered = max(delivered, seq)
+                print_response(l, resp)
+            return
+        except grpc.RpcError as e:
+            # CANCELLED, which this client never does itself: a proxy reset the stream (HAProxy
+            # does when its replica goes away).
+            broken = e.code() in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.CANCELLED)
+            if not broken or session is None or attempt == max_resumes:
+                raise
+            print(f"xins_example: {e.details()}; resuming the session", file=sys.stderr)
+            time.sleep(backoff)
+            backoff = min(5.0, backoff * 2)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--server", default="127.0.0.1:50051")
@@ -118,33 +192,10 @@ def main():
         print(json.dumps({"locate": estimate_json(r.estimate), "map_version": r.map_version}))
 
         # (b) A tracking session: start first, then the batches; responses stream back.
-        def requests():
-            yield l.TrackRequest(start=l.TrackStart(
-                venue_id=args.venue, device_id="python-example", device_model=model,
-                options=l.TrackOptions(mode=l.TRACK_MODE_FULL, seed=1)))
-            for b in batches(pb, rows):
-                yield l.TrackRequest(batch=b)
-
-        for resp in stub.Track(requests(), timeout=120):
-            kind = resp.WhichOneof("kind")
-            if kind == "started":
-                s = resp.started
-                print(json.dumps({"started": {"session_id": s.session_id,
-                                              "map_version": s.map_version,
-                                              "mode": l.TrackMode.Name(s.mode),
-                                              "step_scale": s.step_scale}}))
-            elif kind == "estimate" and resp.estimate.revised:
-                # A fixed-lag smoothed revision of an earlier moment (TrackOptions.smoothing_lag_s).
-                print(json.dumps({"revised": estimate_json(resp.estimate.estimate),
-                                  "batch_seq": resp.estimate.batch_seq}))
-            elif kind == "estimate":
-                print(json.dumps({"estimate": estimate_json(resp.estimate.estimate),
-                                  "batch_seq": resp.estimate.batch_seq}))
-            elif kind == "smoothed":
-                # The last response: the whole walk smoothed.
-                print(json.dumps({"smoothed": len(resp.smoothed.estimates)}))
-            elif kind == "warning":
-                print(json.dumps({"warning": resp.warning.message}))
+        start = l.TrackStart(venue_id=args.venue, device_id="python-example",
+                             device_model=model,
+                             options=l.TrackOptions(mode=l.TRACK_MODE_FULL, seed=1))
+        track(grpc, stub, l, start, batches(pb, rows))
     except grpc.RpcError as e:
         print(f"xins_example: {e.code().name}: {e.details()}", file=sys.stderr)
         return 1

@@ -260,8 +260,15 @@ grpc::Status TrackClient::OpenOnce(bool resume) {
   std::deque<std::shared_ptr<const v1::TrackRequest>> resend;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (resume) ++reconnects_;
-    resend = unanswered_;
+    if (resume) {
+      ++reconnects_;
+      redelivered_until_ = answered_seq_;
+      // What the resumed session holds is settled; it continues from there.
+      checkpointed_seq_ = std::max(checkpointed_seq_, started_.resume_from_seq());
+    }
+    for (const auto& r : unanswered_) {
+      if (!resume || r->batch().seq() > started_.resume_from_seq()) resend.push_back(r);
+    }
   }
   call_ = std::move(call);
   for (const auto& r : resend) {
@@ -270,7 +277,16 @@ grpc::Status TrackClient::OpenOnce(bool resume) {
   return grpc::Status::OK;
 }
 
+bool TrackClient::Broken(const grpc::Status& status) {
+  // This client cancels a stream only in its destructor, after which no status is read: a
+  // CANCELLED stream was reset on the way (HAProxy sends RST_STREAM CANCEL when a replica
+  // drops or drains a stream), not given up.
+  return status.error_code() == grpc::StatusCode::UNAVAILABLE ||
+         status.error_code() == grpc::StatusCode::CANCELLED;
+}
+
 grpc::Status TrackClient::Connect(bool resume) {
+  const auto t0 = std::chrono::steady_clock::now();
   std::chrono::milliseconds backoff = options_.initial_backoff;
   grpc::Status st;
   for (int attempt = 0; attempt <= options_.max_reconnects; ++attempt) {
@@ -279,9 +295,19 @@ grpc::Status TrackClient::Connect(bool resume) {
       backoff = std::min(options_.max_backoff, backoff * 2);
     }
     st = OpenOnce(resume);
-    if (st.error_code() != grpc::StatusCode::UNAVAILABLE) return st;
+    if (!Broken(st)) break;
+  }
+  if (resume && st.ok()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    resume_ms_.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   return st;
+}
+
+std::vector<double> TrackClient::resume_ms() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return resume_ms_;
 }
 
 grpc::Status TrackClient::EndStream() {
@@ -299,12 +325,24 @@ void TrackClient::OnStarted(const v1::TrackStarted& started) {
 }
 
 void TrackClient::OnResponse(const v1::TrackResponse& response) {
+  auto delivered_before = [this](uint64_t seq) {
+    std::lock_guard<std::mutex> lock(mu_);
+    return seq <= redelivered_until_;
+  };
   if (response.has_estimate()) {
-    Answered(response.estimate().batch_seq());
-    if (callbacks_.on_estimate) callbacks_.on_estimate(response.estimate());
+    const uint64_t seq = response.estimate().batch_seq();
+    const bool again = delivered_before(seq);
+    Answered(seq);
+    if (callbacks_.on_estimate && !again) callbacks_.on_estimate(response.estimate());
   } else if (response.has_warning()) {
-    Answered(response.warning().batch_seq());
-    if (callbacks_.on_warning) callbacks_.on_warning(response.warning());
+    const uint64_t seq = response.warning().batch_seq();
+    const bool again = delivered_before(seq);
+    Answered(seq);
+    if (callbacks_.on_warning && !again) callbacks_.on_warning(response.warning());
+  } else if (response.has_checkpoint()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    checkpointed_seq_ = std::max(checkpointed_seq_, response.checkpoint().batch_seq());
+    DropSettledLocked();
   } else if (response.has_smoothed()) {
     if (callbacks_.on_smoothed) callbacks_.on_smoothed(response.smoothed());
   }
@@ -313,7 +351,14 @@ void TrackClient::OnResponse(const v1::TrackResponse& response) {
 void TrackClient::Answered(uint64_t seq) {
   std::lock_guard<std::mutex> lock(mu_);
   answered_seq_ = std::max(answered_seq_, seq);
-  while (!unanswered_.empty() && unanswered_.front()->batch().seq() <= answered_seq_) {
+  DropSettledLocked();
+}
+
+void TrackClient::DropSettledLocked() {
+  const uint64_t settled = started_.checkpoint_interval_ms() > 0
+                               ? std::min(answered_seq_, checkpointed_seq_)
+                               : answered_seq_;
+  while (!unanswered_.empty() && unanswered_.front()->batch().seq() <= settled) {
     unanswered_.pop_front();
   }
 }
@@ -339,7 +384,7 @@ grpc::Status TrackClient::Send(std::shared_ptr<const v1::TrackRequest> request) 
   if (call_->Write(request)) return grpc::Status::OK;
 
   grpc::Status st = EndStream();
-  if (st.error_code() != grpc::StatusCode::UNAVAILABLE) {
+  if (!Broken(st)) {
     finished_ = true;
     return st.ok() ? grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                                   "the server ended the Track stream")
@@ -363,7 +408,7 @@ grpc::Status TrackClient::Finish() {
       std::lock_guard<std::mutex> lock(mu_);
       pending = !unanswered_.empty();
     }
-    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || !pending) {
+    if (!Broken(st) || !pending) {
       finished_ = true;
       return st;
     }

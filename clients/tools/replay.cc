@@ -26,7 +26,8 @@
 // estimate: {"trace":ID,"t":unix_ms,"floor":"F2","x":m,"y":m,"heading":deg,...}. Progress goes
 // to stderr; the metric (when the traces have waypoints) and a JSON summary to stdout, the
 // summary last: {"sessions":..,"failed":..,"batches":..,"estimates":..,"reconnects":..,
-// "latency_ms":{"p50":..,"p90":..,"p99":..,"max":..,"samples":..},...,"wall_s":..}. Latency is
+// "latency_ms":{"p50":..,"p90":..,"p99":..,"max":..,"samples":..},...,"wall_s":..} ("resume_ms"
+// {"p50","p99","max"} too when a session resumed: each resume's time). Latency is
 // from sending a batch to the first estimate that answers it (TrackEstimate.batch_seq).
 // --latency-log writes each of those samples as a JSON line, {"trace":ID,"batch_seq":N,
 // "sent_unix_ms":..,"latency_ms":..}, to see when the slow batches were sent.
@@ -142,6 +143,7 @@ struct SessionResult {
   bool has_waypoints = false;
   int64_t estimates = 0;
   int reconnects = 0;                // resumes after a broken stream (xins/client/track_client.h)
+  std::vector<double> resume_ms;     // each resume's time
   std::vector<std::string> plots;  // files written by --plot
 };
 
@@ -597,6 +599,7 @@ SessionResult ReplayOne(const ReplayContext& ctx, const std::string& path, size_
   if (!st.ok()) r.error = StatusText(st);
   r.ok = st.ok();
   r.reconnects = client->reconnects();
+  r.resume_ms = client->resume_ms();
   client.reset();  // joins the reader: the callbacks are done
   std::vector<xc::TimedEstimate>& estimates = s.estimates;
   r.estimates = static_cast<int64_t>(estimates.size());
@@ -898,7 +901,7 @@ void RunSessions(const ReplayContext& ctx, RunState* run) {
 // summary; the process's exit code.
 int PrintSummary(const RunState& run, bool plotting) {
   xc::WaypointScores scores;
-  std::vector<double> latencies;
+  std::vector<double> latencies, resumes;
   int64_t scans_total = 0, scans_sent = 0, estimates = 0;
   int reconnects = 0;
   bool any_waypoints = false;
@@ -911,6 +914,7 @@ int PrintSummary(const RunState& run, bool plotting) {
     scans_sent += r.scans_sent;
     estimates += r.estimates;
     reconnects += r.reconnects;
+    resumes.insert(resumes.end(), r.resume_ms.begin(), r.resume_ms.end());
     any_waypoints |= r.has_waypoints;
   }
   PrintLatencyHistogram(latencies);
@@ -934,6 +938,11 @@ int PrintSummary(const RunState& run, bool plotting) {
       xc::Percentile(latencies, 0.5), xc::Percentile(latencies, 0.9), xc::Percentile(latencies, 0.99),
       xc::Percentile(latencies, 1.0), latencies.size(), scans_total, scans_sent,
       scans_sent * kJoulesPerScan, metric_json);
+  if (!resumes.empty()) {
+    absl::StrAppendFormat(&summary, ",\"resume_ms\":{\"p50\":%.1f,\"p99\":%.1f,\"max\":%.1f}",
+                          xc::Percentile(resumes, 0.5), xc::Percentile(resumes, 0.99),
+                          xc::Percentile(resumes, 1.0));
+  }
   if (plotting) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
   absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",
                         std::chrono::duration<double>(Clock::now() - run.t0).count());

@@ -9,7 +9,9 @@
 #include "xins/engine/ins/calibration.h"
 #include "xins/engine/x/wifi_likelihood.h"
 #include "xins/engine/x/wifi_locate.h"
+#include "xins/server/auth.h"  // ConstantTimeEquals
 #include "xins/server/log.h"
+#include "xins/server/peer_limits.h"  // Sha256Hex
 
 namespace xins::server {
 namespace {
@@ -166,6 +168,16 @@ v1::TrackSmoothed TrackSession::SmoothedTrack() const {
   return out;
 }
 
+void TrackSession::SetCheckpointListener(std::function<void(uint64_t)> listener) {
+  std::lock_guard<std::mutex> lock(mu_);
+  on_checkpoint_ = std::move(listener);
+}
+
+std::function<void(uint64_t)> TrackSession::CheckpointListener() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return on_checkpoint_;
+}
+
 std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
   std::lock_guard<std::mutex> lock(mu_);
   return last_;
@@ -259,6 +271,10 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   out.started.set_seed(options.seed);
   out.started.set_step_scale(options.device.walker_scale);
   out.started.set_step_scale_steps(options.device.walker_scale_steps);
+  if (checkpoints_) {
+    out.started.set_checkpoint_interval_ms(
+        static_cast<int32_t>(checkpoints_->options().interval.count()));
+  }
   if (!record_dir_.empty()) {
     auto recorder = SessionRecorder::Create(record_dir_, start);
     if (!recorder.ok()) {
@@ -339,6 +355,131 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   metrics_->Observe(metric::kBatchSeconds, {}, out.seconds);
   metrics_->Add(metric::kBatches, {});
+  session->last_batch_seq = input.seq;
+  const auto now = std::chrono::steady_clock::now();
+  if (checkpoints_ && session->checkpoint_identity && now >= session->next_checkpoint) {
+    session->next_checkpoint = now + checkpoints_->options().interval;
+    checkpoints_->Enqueue(session->checkpoint_identity->session_id, TakeCheckpoint(session),
+                          session->CheckpointListener());
+  }
+  return out;
+}
+
+void LocatorCore::EnableCheckpoints(Checkpoints* checkpoints, VersionFetcher fetch_version) {
+  checkpoints_ = checkpoints;
+  fetch_version_ = std::move(fetch_version);
+}
+
+void LocatorCore::IdentifyForCheckpoints(TrackSession* session, const v1::TrackStart& start,
+                                         const v1::TrackStarted& started) const {
+  if (!checkpoints_ || session->checkpoint_identity) return;
+  TrackSession::CheckpointIdentity id;
+  id.session_id = started.session_id();
+  id.start = start;
+  id.start.clear_resume_session_id();
+  id.start.clear_resume_token();
+  id.started = started;
+  id.started.clear_resume_token();
+  id.started.set_resumed(false);
+  id.started.clear_resume_from_seq();
+  id.resume_token_sha256 = Sha256Hex(started.resume_token());
+  session->checkpoint_identity = std::move(id);
+}
+
+v1::SessionCheckpoint LocatorCore::TakeCheckpoint(TrackSession* session) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const TrackSession::CheckpointIdentity& id = *session->checkpoint_identity;
+  v1::SessionCheckpoint out;
+  *out.mutable_start() = id.start;
+  *out.mutable_started() = id.started;
+  out.set_resume_token_sha256(id.resume_token_sha256);
+  out.set_batch_seq(session->last_batch_seq);
+  out.set_engine_state(session->engine->SaveState());
+  out.set_saved_unix_ms(NowUnixMs());
+  metrics_->Observe(metric::kCheckpointSeconds, {},
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  return out;
+}
+
+void LocatorCore::Checkpoint(std::shared_ptr<TrackSession> session, bool sync,
+                             std::function<void()> then) {
+  if (!checkpoints_ || !session->checkpoint_identity) {
+    if (then) then();
+    return;
+  }
+  TrackSession* s = session.get();
+  s->queue->Post([this, session = std::move(session), sync, then = std::move(then)] {
+    v1::SessionCheckpoint checkpoint = TakeCheckpoint(session.get());
+    const std::string& id = session->checkpoint_identity->session_id;
+    if (sync) {
+      auto listener = session->CheckpointListener();
+      if (checkpoints_->Write(id, checkpoint).ok() && listener) listener(checkpoint.batch_seq());
+    } else {
+      checkpoints_->Enqueue(id, std::move(checkpoint), session->CheckpointListener());
+    }
+    if (then) then();
+  });
+}
+
+absl::StatusOr<StartedSession> LocatorCore::RestoreSession(const std::string& session_id,
+                                                           std::string_view resume_token) {
+  const auto t0 = std::chrono::steady_clock::now();
+  absl::StatusOr<StartedSession> out = Restore(session_id, resume_token);
+  const absl::Status& st = out.status();
+  const char* result = st.ok()                       ? "ok"
+                       : absl::IsNotFound(st)        ? "not_found"
+                       : absl::IsUnavailable(st)     ? "unavailable"
+                       : absl::IsPermissionDenied(st) || absl::IsUnauthenticated(st) ? "refused"
+                                                                                      : "error";
+  metrics_->Add(metric::kRestores, {{"result", result}});
+  if (st.ok()) {
+    metrics_->Observe(metric::kRestoreSeconds, {},
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  } else if (!absl::IsNotFound(st)) {
+    Log(LogLevel::kWarning, "session not restored from its checkpoint",
+        {{"error", std::string(st.message())}});
+  }
+  return out;
+}
+
+absl::StatusOr<StartedSession> LocatorCore::Restore(const std::string& session_id,
+                                                    std::string_view resume_token) {
+  if (!checkpoints_) return absl::NotFoundError("this xinsd keeps no session checkpoints");
+  auto checkpoint = checkpoints_->Read(session_id);
+  if (!checkpoint.ok()) return checkpoint.status();
+  if (!ConstantTimeEquals(Sha256Hex(resume_token), checkpoint->resume_token_sha256())) {
+    return absl::UnauthenticatedError("wrong resume_token for this session");
+  }
+  const v1::TrackStarted& pinned = checkpoint->started();
+  auto venue = venues_(pinned.venue_id(), pinned.map_version());
+  if (!venue.ok() && absl::IsNotFound(venue.status()) && fetch_version_) {
+    if (absl::Status st = fetch_version_(pinned.venue_id(), pinned.map_version()); !st.ok()) {
+      return st;
+    }
+    venue = venues_(pinned.venue_id(), pinned.map_version());
+  }
+  if (!venue.ok()) return venue.status();
+  v1::TrackStart start = checkpoint->start();
+  start.mutable_options()->set_seed(pinned.seed());
+  auto options = EngineOptionsFor(start, **venue, store_);
+  if (!options.ok()) return options.status();
+  StartedSession out;
+  out.session = std::make_shared<TrackSession>(lanes_, store_, metrics_, *venue, *options,
+                                               start.device_id(), start.device_model());
+  std::string error;
+  if (!out.session->engine->RestoreState(checkpoint->engine_state(), &error)) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("the session's checkpoint does not restore (", error,
+                     "); start a new session"));
+  }
+  out.session->last_batch_seq = checkpoint->batch_seq();
+  out.started = pinned;
+  out.started.set_session_id(session_id);
+  out.started.set_resume_token(std::string(resume_token));
+  out.started.set_resumed(true);
+  out.started.set_resume_from_seq(checkpoint->batch_seq());
+  out.started.set_checkpoint_interval_ms(static_cast<int32_t>(checkpoints_->options().interval.count()));
+  IdentifyForCheckpoints(out.session.get(), checkpoint->start(), out.started);
   return out;
 }
 

@@ -122,10 +122,15 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
         std::lock_guard<std::mutex> lock(mu_);
         end = end_session_ || (client_done_ && !ctx_->IsCancelled());
       }
+      Checkpoints* checkpoints = service_->core_->checkpoints();
       if (end) {
         service_->sessions_->Remove(session_id_, attachment_);
+        // A session the client ended needs no checkpoint any more (one a drain or a takeover
+        // ended does).
+        if (checkpoints && !end_session_) checkpoints->EnqueueErase(session_id_);
       } else {
         service_->sessions_->Detach(session_id_, attachment_);
+        service_->core_->Checkpoint(session_, /*sync=*/false, nullptr);
       }
     }
     delete this;
@@ -146,12 +151,26 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
 
   // The registry's terminate: stop reading, answer the batches already accepted, then end the
   // stream with `status`, and the session with it.
+  // A drain (shutdown) checkpoints the session after those batches, so that it resumes on
+  // another replica where it stopped here.
   void EndAfterDrain(const grpc::Status& status) {
     std::lock_guard<std::mutex> lock(mu_);
     end_session_ = true;
-    if (!drain_status_) drain_status_ = status;
+    if (!drain_status_) {
+      drain_status_ = status;
+      checkpoint_before_finish_ =
+          service_->shutting_down_ && service_->core_->checkpoints() != nullptr;
+    }
     // While HandleStart is still filling in the session, it finishes the stream itself.
-    if (pending_batches_ == 0 && !starting_) FinishLocked(*drain_status_);
+    if (!starting_) MaybeFinishAfterDrainLocked();
+  }
+
+  // Called by the checkpoint writer (under the link lock): tell the client what is stored.
+  void OnCheckpointed(uint64_t batch_seq) {
+    std::lock_guard<std::mutex> lock(mu_);
+    v1::TrackResponse r;
+    r.mutable_checkpoint()->set_batch_seq(batch_seq);
+    WriteLocked(std::move(r));
   }
 
   void OnStartTimeout() {
@@ -187,7 +206,15 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
 
   void MaybeFinishAfterDrainLocked() {
     if (pending_batches_ != 0) return;
-    if (drain_status_) {
+    if (drain_status_ && checkpoint_before_finish_ && session_) {
+      if (drain_checkpointing_) return;
+      drain_checkpointing_ = true;
+      service_->core_->Checkpoint(session_, /*sync=*/true,
+                                  [link = link_, status = *drain_status_] {
+        std::lock_guard<std::mutex> link_lock(link->mu);
+        if (link->reactor) link->reactor->FinishOnce(status);
+      });
+    } else if (drain_status_) {
       FinishLocked(*drain_status_);
     } else if (client_done_ && session_ && !finishing_ && !ctx_->IsCancelled()) {
       // A clean end: the session's device state is written (in its queue, after its last
@@ -268,14 +295,21 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
 
   // On the worker pool: a new session, or a resumed one.
   void HandleStart(const v1::TrackStart& start) {
-    SessionRegistry::Terminate terminate = [this](const absl::Status& s) {
-      EndAfterDrain(ToGrpcStatus(s));
+    auto terminator = [this] {
+      return SessionRegistry::Terminate(
+          [this](const absl::Status& s) { EndAfterDrain(ToGrpcStatus(s)); });
     };
+    SessionRegistry::Terminate terminate = terminator();
     absl::StatusOr<SessionRegistry::Attached> attached;
     if (!start.resume_session_id().empty() || !start.resume_token().empty()) {
       attached = service_->sessions_->Resume(start.resume_session_id(), start.resume_token(),
                                              "grpc", std::move(terminate));
-      if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
+      if (attached.ok()) {
+        attached->started.set_resume_from_seq(attached->session->last_batch_seq);
+        service_->metrics_->Add(metric::kResumes, {});
+      } else if (absl::IsNotFound(attached.status()) && service_->core_->checkpoints()) {
+        attached = RestoreFromCheckpoint(start, terminator(), attached.status());
+      }
     } else if (absl::Status admitted =
                    service_->sessions_->AdmitNewSession(start, caller_, service_->limits_);
                !admitted.ok()) {
@@ -303,6 +337,13 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     session_id_ = attached->started.session_id();
     attachment_ = attached->attachment;
     session_->Touch();
+    if (service_->core_->checkpoints()) {
+      service_->core_->IdentifyForCheckpoints(session_.get(), start, attached->started);
+      session_->SetCheckpointListener([link = link_](uint64_t seq) {
+        std::lock_guard<std::mutex> link_lock(link->mu);
+        if (link->reactor) link->reactor->OnCheckpointed(seq);
+      });
+    }
 
     v1::TrackResponse response;
     *response.mutable_started() = std::move(attached->started);
@@ -314,6 +355,27 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
     } else {
       ReadNextLocked();
     }
+  }
+
+  // A resume of a session this replica does not hold: from its checkpoint in the fleet's
+  // Redis, registered under its own id and token. `not_here` (the registry's NOT_FOUND) when
+  // there is no checkpoint either.
+  absl::StatusOr<SessionRegistry::Attached> RestoreFromCheckpoint(
+      const v1::TrackStart& start, SessionRegistry::Terminate terminate,
+      const absl::Status& not_here) {
+    absl::StatusOr<StartedSession> restored =
+        service_->core_->RestoreSession(start.resume_session_id(), start.resume_token());
+    if (!restored.ok()) return absl::IsNotFound(restored.status()) ? not_here : restored.status();
+    SessionRegistry::Entry entry;
+    entry.transport = "grpc";
+    entry.client = restored->session->device_id;
+    entry.caller = caller_;
+    entry.session = restored->session;
+    entry.started = std::move(restored->started);
+    entry.terminate = std::move(terminate);
+    auto attached = service_->sessions_->Add(std::move(entry));
+    if (attached.ok()) service_->metrics_->Add(metric::kResumes, {});
+    return attached;
   }
 
   void StartFailed(const grpc::Status& status) {
@@ -344,6 +406,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   bool saving_ = false;  // a clean end's device-state write is in the session's queue
   bool reading_paused_ = false;
   bool end_session_ = false;
+  bool checkpoint_before_finish_ = false;  // a drain: checkpoint, then finish
+  bool drain_checkpointing_ = false;       // that checkpoint is in the session's queue
   int pending_batches_ = 0;
   std::optional<grpc::Status> drain_status_;  // set by EndAfterDrain
   std::optional<grpc::Status> pending_finish_;

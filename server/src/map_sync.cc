@@ -147,6 +147,17 @@ absl::Status MapSync::CatchUp() {
   return first;
 }
 
+absl::Status MapSync::EnsureVersion(const std::string& venue_id, int64_t version) {
+  std::lock_guard<std::mutex> lock(catch_up_mu_);
+  auto versions = store_->ListVersions(venue_id);
+  if (versions.ok()) {
+    for (const mapstore::MapVersion& v : *versions) {
+      if (v.version == version) return absl::OkStatus();
+    }
+  }
+  return Pull(venue_id, version);
+}
+
 void MapSync::Start() {
   thread_ = std::thread([this] { Run(); });
 }

@@ -150,6 +150,19 @@ void DeclareServerMetrics(MetricsRegistry* r, const std::string& version) {
   r->Declare(metric::kResumes, T::kCounter, "Track sessions resumed on a new stream.");
   r->Declare(metric::kRedisUp, T::kGauge,
              "1 while the last Redis command succeeded (xinsd --redis), 0 after a failure.");
+  r->Declare(metric::kCheckpoints, T::kCounter,
+             "Session checkpoints written to Redis, by result (ok, error: Redis unavailable).");
+  r->Declare(metric::kCheckpointBytes, T::kHistogram, "Size of a stored session checkpoint.",
+             {1024, 4096, 16384, 65536, 262144, 1048576});
+  r->Declare(metric::kCheckpointSeconds, T::kHistogram,
+             "Time to take a session's checkpoint (engine state and encoding), seconds.",
+             {1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2});
+  r->Declare(metric::kRestores, T::kCounter,
+             "Resumes of sessions this replica did not hold, from their Redis checkpoint, by "
+             "result (ok, not_found, unavailable, refused: a bad seal or token, error).");
+  r->Declare(metric::kRestoreSeconds, T::kHistogram,
+             "Time to restore a session from its checkpoint (read, engine rebuilt), seconds.",
+             {0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1, 3});
   r->Declare(metric::kMapPulls, T::kCounter,
              "Map versions a replica copied from its --map-source, by result (ok, error), and "
              "venues it removed (removed).");

@@ -56,6 +56,12 @@ bool ServerOptions::IsValid(std::string* why) const {
   if (!redis_password_file.empty() && redis.empty()) {
     return fail("--redis-password-file needs --redis");
   }
+  if (!checkpoint_key_file.empty() && redis.empty()) {
+    return fail("--checkpoint-key-file needs --redis (the checkpoints are kept there)");
+  }
+  if (checkpoint_interval_s < 1 || checkpoint_interval_s > 300) {
+    return fail("--checkpoint-interval-s must be 1..300");
+  }
   if (grpc_memory_mib < 64) return fail("--grpc-memory-mib must be at least 64");
   if (session_idle_timeout_s < 1) return fail("--session-idle-timeout-s must be at least 1");
   if (session_max_duration_s < 0) return fail("--session-max-duration-s must be >= 0");
@@ -133,6 +139,12 @@ void AddFlags(CLI::App& app, ServerOptions& o) {
   app.add_option("--redis-password-file", o.redis_password_file,
                  "File holding Redis' password (its requirepass)")
       ->type_name("FILE");
+  app.add_option("--checkpoint-key-file", o.checkpoint_key_file,
+                 "Checkpoint Track sessions in --redis, sealed (HMAC-SHA256) with the key in "
+                 "this file, so that they resume on any replica with the same key")
+      ->type_name("FILE");
+  app.add_option("--checkpoint-interval-s", o.checkpoint_interval_s,
+                 "Seconds between a session's checkpoints (also at a broken stream and a drain)");
   app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: gRPC and HTTP take TLS only")
       ->type_name("FILE");
   app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert (both or neither)")

@@ -27,6 +27,7 @@
 #include "xins/server/admin_core.h"
 #include "xins/server/admin_service.h"
 #include "xins/server/auth.h"
+#include "xins/server/checkpoints.h"
 #include "xins/server/http_routes.h"
 #include "xins/server/http_server.h"
 #include "xins/server/http_sessions.h"
@@ -222,6 +223,7 @@ struct Server::Impl {
   int grpc_port = 0;
   std::unique_ptr<Redis> redis;       // --redis: map change announcements
   std::unique_ptr<MapSync> map_sync;  // --map-source: this xinsd is a replica
+  std::unique_ptr<Checkpoints> checkpoints;  // --checkpoint-key-file: in Redis
 
   boost::asio::io_context io;
   std::optional<boost::asio::executor_work_guard<boost::asio::io_context::executor_type>> io_work;
@@ -331,6 +333,23 @@ absl::Status Server::Impl::StartFleet() {
       redis_options->password = *std::move(password);
     }
     redis = std::make_unique<Redis>(*redis_options, &metrics);
+  }
+  if (!options.checkpoint_key_file.empty()) {
+    CheckpointOptions checkpoint_options;
+    auto key = ReadSecretFile(options.checkpoint_key_file, "checkpoint key");
+    if (!key.ok()) return key.status();
+    checkpoint_options.key = *std::move(key);
+    checkpoint_options.interval = std::chrono::seconds(options.checkpoint_interval_s);
+    checkpoint_options.ttl = std::chrono::seconds(options.session_idle_timeout_s);
+    checkpoints = std::make_unique<Checkpoints>(redis.get(), std::move(checkpoint_options),
+                                                &metrics);
+    LocatorCore::VersionFetcher fetch;
+    if (!options.map_source.empty()) {
+      fetch = [this](const std::string& venue, int64_t version) {
+        return map_sync->EnsureVersion(venue, version);
+      };
+    }
+    locator_core->EnableCheckpoints(checkpoints.get(), std::move(fetch));
   }
   if (options.map_source.empty()) {
     if (redis) {
@@ -469,6 +488,7 @@ void Server::Shutdown() {
   s.sessions->Clear();
   s.lanes->Drain();
   s.pool->join();
+  if (s.checkpoints) s.checkpoints->Stop();  // after the last write it was given
   Log(LogLevel::kInfo, "stopped");
 }
 

@@ -93,12 +93,17 @@ absl::Status SessionRegistry::CheckRoomLocked(const std::string& client,
 absl::StatusOr<SessionRegistry::Attached> SessionRegistry::Add(Entry entry, Clock::time_point now) {
   std::lock_guard<std::mutex> lock(mu_);
   if (absl::Status room = CheckRoomLocked(entry.client, entry.caller); !room.ok()) return room;
-  std::string id;
-  do {
-    id = RandomHexId();
-  } while (sessions_.count(id));
-  entry.started.set_session_id(id);
-  entry.started.set_resume_token(RandomHexId());
+  std::string id = entry.started.session_id();
+  if (id.empty()) {
+    do {
+      id = RandomHexId();
+    } while (sessions_.count(id));
+    entry.started.set_session_id(id);
+    entry.started.set_resume_token(RandomHexId());
+  } else if (sessions_.count(id)) {
+    return absl::AlreadyExistsError(absl::StrCat("session '", id.substr(0, 64),
+                                                 "' is live here already; resume it"));
+  }
   Record record;
   record.attachment = next_attachment_++;
   record.created = now;

@@ -112,3 +112,9 @@ add_test(NAME FleetIntegration
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
           --scripts-dir ${PROJECT_SOURCE_DIR}/scripts)
 set_tests_properties(FleetIntegration PROPERTIES TIMEOUT 400)
+
+# docker/compose.yaml against scripts/fleet.sh and xinsd --help (no Docker engine runs here).
+add_test(NAME DeployFiles
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy_files_test.py
+          --xinsd $<TARGET_FILE:xinsd> --repo ${PROJECT_SOURCE_DIR})
+set_tests_properties(DeployFiles PROPERTIES TIMEOUT 60)

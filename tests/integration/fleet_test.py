@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """A fleet on loopback (scripts/fleet.sh: Redis, the admin xinsd, 3 replicas, HAProxy), as a
 user starts it: its JSON-lines contract; map versions that reach every replica within 5 s
-while sessions keep the version they pinned; replicas that refuse map writes; and sessions
-spread over the replicas by the balancer.
+while sessions keep the version they pinned; replicas that refuse map writes; sessions
+spread over the replicas by the balancer; sessions that survive a replica killed and a
+rolling restart (checkpoints in Redis); Redis stopped and back; tampered checkpoints.
 
     fleet_test.py --xinsd build/bin/xinsd --proto-dir proto --scripts-dir scripts
 """
+import gzip
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -56,12 +59,37 @@ class Fleet:
         subprocess.run([script, "down", self.dir], capture_output=True, timeout=60,
                        env=self.env, check=True)
 
+    def restart(self, part):
+        script = os.path.join(base.ARGS.scripts_dir, "fleet.sh")
+        r = subprocess.run([script, "restart", self.dir, part], capture_output=True, text=True,
+                           timeout=120, env=self.env)
+        if r.returncode != 0:
+            raise AssertionError(f"fleet.sh restart {part} failed:\n{r.stderr}")
+        with open(os.path.join(self.dir, "fleet.jsonl")) as f:
+            self.lines = [json.loads(line) for line in f]
+        self.replicas = sorted((p for p in self.lines if p["part"] == "replica"),
+                               key=lambda p: p["index"])
+        self.parts["redis"] = [p for p in self.lines if p["part"] == "redis"]
+
+    def redis(self, *args, value=None):
+        """redis-cli's answer to one command, with the fleet's password; `value` (bytes) is
+        the command's last argument (redis-cli -x)."""
+        redis = self.parts["redis"][0]
+        with open(redis["password_file"]) as f:
+            env = dict(os.environ, REDISCLI_AUTH=f.read().strip())
+        r = subprocess.run(["redis-cli", "-h", "127.0.0.1", "-p", str(redis["port"])] +
+                           (["-x"] if value is not None else []) + list(args), input=value,
+                           capture_output=True, timeout=10, env=env, check=True)
+        return r.stdout
+
     def log(self, name):
         with open(os.path.join(self.dir, name + ".log")) as f:
             return f.read()
 
 
-class FleetTest(unittest.TestCase):
+class FleetFixture:
+    """A fleet for the class (fleet.sh up in setUpClass, down in tearDownClass), and ways to
+    reach its parts."""
     @classmethod
     def setUpClass(cls):
         import grpc
@@ -126,6 +154,31 @@ class FleetTest(unittest.TestCase):
         self.fail(f"version {version} of {vid} not on every replica within {limit_s} s: "
                   f"{self.published_versions(vid)}")
 
+    def start_session(self, address, vid):
+        """A Track stream on `address`; returns (its TrackStarted, the stream's request
+        queue closer)."""
+        import queue
+        loc = base.pb["locator_pb2"]
+        requests = queue.Queue()
+        requests.put(loc.TrackRequest(start=loc.TrackStart(
+            venue_id=vid, device_id="d-" + uuid.uuid4().hex,
+            options=loc.TrackOptions(mode=loc.TRACK_MODE_WIFI_ONLY))))
+
+        def gen():
+            while True:
+                item = requests.get()
+                if item is None:
+                    return
+                yield item
+        responses = self.stub(address, "Locator").Track(gen(), timeout=600)
+        started = next(responses)
+        self.assertEqual(started.WhichOneof("kind"), "started")
+        return started.started, lambda: (requests.put(None), list(responses))
+
+
+class FleetTest(FleetFixture, unittest.TestCase):
+    """Its contract, the maps, the balancer's spread."""
+
     def test_the_contract_lines(self):
         parts = [p["part"] for p in self.fleet.lines]
         self.assertEqual(sorted(parts), sorted(["redis", "admin", "balancer"] +
@@ -155,27 +208,6 @@ class FleetTest(unittest.TestCase):
                 metadata=self.auth(), timeout=10)
         self.assertEqual(e.exception.code(), self.grpc.StatusCode.FAILED_PRECONDITION)
         self.assertIn(self.fleet.admin["grpc"], e.exception.details())
-
-    def start_session(self, address, vid):
-        """A Track stream on `address`; returns (its TrackStarted, the stream's request
-        queue closer)."""
-        import queue
-        loc = base.pb["locator_pb2"]
-        requests = queue.Queue()
-        requests.put(loc.TrackRequest(start=loc.TrackStart(
-            venue_id=vid, device_id="d-" + uuid.uuid4().hex,
-            options=loc.TrackOptions(mode=loc.TRACK_MODE_WIFI_ONLY))))
-
-        def gen():
-            while True:
-                item = requests.get()
-                if item is None:
-                    return
-                yield item
-        responses = self.stub(address, "Locator").Track(gen(), timeout=60)
-        started = next(responses)
-        self.assertEqual(started.WhichOneof("kind"), "started")
-        return started.started, lambda: (requests.put(None), list(responses))
 
     def test_a_publish_reaches_every_replica_and_sessions_keep_their_version(self):
         a = base.pb["admin_pb2"]
@@ -246,6 +278,206 @@ class FleetTest(unittest.TestCase):
         for share in shares:
             self.assertGreaterEqual(share, 0.20, shares)
             self.assertLessEqual(share, 0.45, shares)
+
+def waypoints(trace):
+    out = []
+    with gzip.open(trace, "rt") as f:
+        for line in f:
+            p = line.split("\t")
+            if len(p) >= 4 and p[1] == "TYPE_WAYPOINT":
+                out.append((int(p[0]), float(p[2]), float(p[3])))
+    return out
+
+
+def errors_by_trace(out_jsonl, points):
+    """Each trace's mean error (m) at the waypoints, its estimates interpolated in time."""
+    by_trace = {}
+    with open(out_jsonl) as f:
+        for line in f:
+            e = json.loads(line)
+            by_trace.setdefault(e["trace"], []).append((e["t"], e["x"], e["y"]))
+    out = {}
+    for trace, est in by_trace.items():
+        est.sort()
+        total = 0.0
+        for t, x, y in points:
+            after = next((i for i, e in enumerate(est) if e[0] >= t), len(est) - 1)
+            a, b = est[max(0, after - 1)], est[after]
+            w = 0.0 if b[0] == a[0] else min(1.0, max(0.0, (t - a[0]) / (b[0] - a[0])))
+            ex, ey = a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])
+            total += ((ex - x) ** 2 + (ey - y) ** 2) ** 0.5
+        out[trace] = total / len(points)
+    return out
+
+
+class FleetResilienceTest(FleetFixture, unittest.TestCase):
+    """Sessions that outlive their replica: checkpoints in Redis, resumed elsewhere."""
+    SESSIONS = 60
+
+    @classmethod
+    def setUpClass(cls):
+        super().setUpClass()
+        self = cls("test_a_killed_replicas_sessions_resume_elsewhere")
+        cls.walk = create_sim_venue(self, "walks", os.path.dirname(base.ARGS.xinsd),
+                                    os.path.join(cls.workdir, "sim"))
+        cls.points = waypoints(cls.walk)
+
+    def traces(self, run):
+        """SESSIONS copies of the walk, each its own trace (and device); the phone model is
+        the run's, so no run starts from what another one's sessions learnt."""
+        d = os.path.join(self.workdir, run)
+        os.makedirs(d, exist_ok=True)
+        with gzip.open(self.walk, "rt") as f:
+            text = f.read().replace("Model:SimPhone", f"Model:{run}")
+        paths = []
+        for i in range(self.SESSIONS):
+            path = os.path.join(d, f"{run}-{i:03d}.txt.gz")
+            with gzip.open(path, "wt") as f:
+                f.write(text)
+            paths.append(path)
+        return paths
+
+    def replay(self, run, during=None, at_s=20):
+        """The run's sessions through the balancer in real time; `during` is called at_s
+        seconds in. Returns (summary, each trace's mean error)."""
+        import threading
+        out = os.path.join(self.workdir, run + ".jsonl")
+        replay = os.path.join(os.path.dirname(base.ARGS.xinsd), "xins-replay")
+        proc = subprocess.Popen([replay, "--server", self.fleet.balancer["grpc"], "--venue",
+                                 "walks", "--concurrency", str(self.SESSIONS), "--ramp", "3",
+                                 "--speed", "realtime", "--out", out] + self.traces(run),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        timer = threading.Timer(at_s, during) if during else None
+        if timer:
+            timer.start()
+        stdout, stderr = proc.communicate(timeout=300)
+        if timer:
+            timer.join()
+        self.assertEqual(proc.returncode, 0, stderr[-3000:])
+        summary = json.loads(stdout.strip().splitlines()[-1])
+        return summary, errors_by_trace(out, self.points)
+
+    def replica_metric(self, name, labels="", but=None):
+        """The metric summed over the replicas (but the one `but`)."""
+        return sum(metric_total(f"http://{r['http']}", name, labels)
+                   for r in self.fleet.replicas if r is not but)
+
+    def test_a_killed_replicas_sessions_resume_elsewhere(self):
+        _, calm = self.replay("calm")
+        killed = self.fleet.replicas[1]
+        restores = self.replica_metric("xins_session_restores_total", 'result="ok"', killed)
+        summary, errors = self.replay("killed", lambda: os.kill(killed["pid"], signal.SIGKILL))
+        try:
+            self.assertEqual(summary["failed"], 0, summary)
+            self.assertGreater(summary["reconnects"], 0, summary)
+            restored = (self.replica_metric("xins_session_restores_total", 'result="ok"',
+                                            killed) - restores)
+            # The killed replica held about a third of the sessions; each resumed elsewhere.
+            self.assertGreaterEqual(restored, self.SESSIONS // 5, summary)
+            self.assertEqual(restored, summary["reconnects"], summary)
+            # The affected walks: those whose estimates differ from the undisturbed run's
+            # (the engine is deterministic: the others are the same to the millimetre).
+            calm_by_index = {t.split("-")[1]: e for t, e in calm.items()}
+            affected = [(calm_by_index[t.split("-")[1]], e) for t, e in errors.items()
+                        if abs(calm_by_index[t.split("-")[1]] - e) > 1e-3]
+            self.assertTrue(affected, "no walk was affected by the kill")
+            before = sum(a for a, _ in affected) / len(affected)
+            after = sum(b for _, b in affected) / len(affected)
+            print(f"kill: {len(affected)} walks affected, restored {restored:.0f}, mean error "
+                  f"{before:.2f} m undisturbed vs {after:.2f} m resumed, resume_ms "
+                  f"{summary.get('resume_ms')}", file=sys.stderr)
+            self.assertLessEqual(abs(after - before), 0.10 * before + 0.05,
+                                 (before, after, len(affected)))
+        finally:
+            self.fleet.restart("replica-1")
+
+    def test_a_rolling_restart_fails_no_session(self):
+        def roll():
+            for i in range(REPLICAS):
+                self.fleet.restart(f"replica-{i}")
+        summary, _ = self.replay("rolling", roll, at_s=8)
+        self.assertEqual(summary["failed"], 0, summary)
+        self.assertGreater(summary["reconnects"], 0, summary)
+        print(f"rolling restart: {summary['reconnects']} resumes, resume_ms "
+              f"{summary.get('resume_ms')}", file=sys.stderr)
+        for i in range(REPLICAS):
+            self.assertIn('"msg":"shutting down"', self.fleet.log(f"replica-{i}"))
+
+    def test_redis_down_sessions_go_on_and_resumes_say_unavailable(self):
+        r0, r1 = self.fleet.replicas[0], self.fleet.replicas[1]
+        started, close = self.start_session(r0["grpc"], "walks")
+        os.kill(self.fleet.parts["redis"][0]["pid"], signal.SIGKILL)
+        try:
+            errors_before = self.replica_metric("xins_checkpoints_total", 'result="error"')
+            summary, _ = self.replay("redisdown", at_s=0)
+            self.assertEqual(summary["failed"], 0, summary)
+            self.assertGreater(self.replica_metric("xins_checkpoints_total", 'result="error"'),
+                               errors_before)
+            self.assertEqual(metric_total(f"http://{r0['http']}", "xins_redis_up"), 0)
+            self.assertIn("redis unavailable", self.fleet.log("replica-0"))
+            # A resume on a replica that does not hold the session needs Redis.
+            loc = base.pb["locator_pb2"]
+            with self.assertRaises(self.grpc.RpcError) as e:
+                list(self.stub(r1["grpc"], "Locator").Track(iter([loc.TrackRequest(
+                    start=loc.TrackStart(resume_session_id=started.session_id,
+                                         resume_token=started.resume_token))]), timeout=20))
+            self.assertEqual(e.exception.code(), self.grpc.StatusCode.UNAVAILABLE)
+            self.assertIn("Redis", e.exception.details())
+        finally:
+            close()
+            self.fleet.restart("redis")
+        ok_before = self.replica_metric("xins_checkpoints_total", 'result="ok"')
+        summary, _ = self.replay("redisback", at_s=0)
+        self.assertEqual(summary["failed"], 0, summary)
+        self.assertGreater(self.replica_metric("xins_checkpoints_total", 'result="ok"'),
+                           ok_before)
+        self.assertEqual(metric_total(f"http://{r0['http']}", "xins_redis_up"), 1)
+
+    def test_a_tampered_or_foreign_checkpoint_is_refused(self):
+        import queue
+        loc = base.pb["locator_pb2"]
+        r0, r1 = self.fleet.replicas[0], self.fleet.replicas[1]
+        sessions = []
+        for _ in range(2):
+            requests = queue.Queue()
+            requests.put(loc.TrackRequest(start=loc.TrackStart(
+                venue_id="walks", device_id="d-" + uuid.uuid4().hex,
+                options=loc.TrackOptions(mode=loc.TRACK_MODE_WIFI_ONLY))))
+            requests.put(loc.TrackRequest(batch=loc.SensorBatch(seq=1)))
+            responses = self.stub(r0["grpc"], "Locator").Track(iter(requests.get, None),
+                                                              timeout=60)
+            started = next(responses).started
+            for r in responses:  # the first checkpoint follows the first batch
+                if r.WhichOneof("kind") == "checkpoint":
+                    break
+            sessions.append((started, requests, responses))
+        a, b = sessions[0][0], sessions[1][0]
+        key_a, key_b = f"xins:session:{a.session_id}", f"xins:session:{b.session_id}"
+        sealed = self.fleet.redis("GET", key_a).rstrip(b"\n")
+        self.assertTrue(sealed.startswith(b"XCP1"))
+
+        def resume_elsewhere(started):
+            with self.assertRaises(self.grpc.RpcError) as e:
+                list(self.stub(r1["grpc"], "Locator").Track(iter([loc.TrackRequest(
+                    start=loc.TrackStart(resume_session_id=started.session_id,
+                                         resume_token=started.resume_token))]), timeout=20))
+            return e.exception
+        # b's checkpoint replaced by a's (a foreign one: sealed for another session).
+        self.fleet.redis("SET", key_b, value=sealed)
+        e = resume_elsewhere(b)
+        self.assertEqual(e.code(), self.grpc.StatusCode.PERMISSION_DENIED, e.details())
+        self.assertIn("HMAC", e.details())
+        # a's checkpoint with one byte changed.
+        tampered = bytearray(sealed)
+        tampered[-1] ^= 0x01
+        self.fleet.redis("SET", key_a, value=bytes(tampered))
+        e = resume_elsewhere(a)
+        self.assertEqual(e.code(), self.grpc.StatusCode.PERMISSION_DENIED, e.details())
+        self.assertGreaterEqual(metric_total(f"http://{r1['http']}",
+                                             "xins_session_restores_total", 'result="refused"'), 2)
+        for _, requests, responses in sessions:
+            requests.put(None)
+            list(responses)
 
 
 if __name__ == "__main__":

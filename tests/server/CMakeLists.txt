@@ -25,3 +25,4 @@ xins_add_test(NAME admin_core_test SOURCES admin_core_test.cc LIBS xins_server)
 xins_add_test(NAME locator_core_test SOURCES locator_core_test.cc LIBS xins_server)
 # Per-caller quotas: addresses, trusted proxies, token buckets, refusals with a retry delay.
 xins_add_test(NAME peer_limits_test SOURCES peer_limits_test.cc LIBS xins_server)
+xins_add_test(NAME checkpoints_test SOURCES checkpoints_test.cc LIBS xins_server)

@@ -4,13 +4,15 @@
 //   client->Send(batch);  ...                                       // from one thread
 //   grpc::Status st = client->Finish();                             // half-close, wait
 //
-// When the stream breaks with UNAVAILABLE (connection lost, server restarting its listener, a
-// proxy cut), the client reconnects with exponential backoff and resumes the session with its
+// When the stream breaks with UNAVAILABLE (connection lost, server restarting its listener or
+// draining) or CANCELLED (a proxy reset it, e.g. HAProxy when its replica went away), the client reconnects with exponential backoff and resumes the session with its
 // session_id and resume_token (TrackStart.resume_*, session_registry.h on the server). It then
-// resends the batches not yet answered: those after the newest batch_seq seen in an estimate or
-// warning, at most Options::max_unanswered of them (older ones are dropped from the resend
-// window). A batch the server had consumed but not answered is consumed again; the engine drops
-// its already-seen samples with OUT_OF_ORDER warnings, so nothing is counted twice.
+// resends the batches the resumed session has not seen: those after TrackStarted.resume_from_seq,
+// from a resend window of at most Options::max_unanswered batches. The window keeps each batch
+// until an estimate or warning answered it and, when the server checkpoints the session
+// (TrackStarted.checkpoint_interval_ms > 0, a fleet), until a TrackCheckpoint covers it: a
+// resume on another replica continues from the newest checkpoint, so the batches after it are
+// sent again. Their answers, already delivered once, are not passed to the callbacks again.
 //
 // Other statuses are final: Send and Finish return them (e.g. NOT_FOUND when the session
 // expired while disconnected, ABORTED when another stream took the session over).
@@ -30,6 +32,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include <grpcpp/grpcpp.h>
 
@@ -47,7 +50,7 @@ class TrackClient {
     std::function<void(const v1::TrackSmoothed&)> on_smoothed;
   };
   struct Options {
-    int max_reconnects = 8;  // per break; then the UNAVAILABLE status is returned
+    int max_reconnects = 8;  // per break; then the broken stream's status is returned
     std::chrono::milliseconds initial_backoff{100};
     std::chrono::milliseconds max_backoff{5000};
     size_t max_unanswered = 256;  // resend window, batches
@@ -58,7 +61,7 @@ class TrackClient {
 
   // Opens the stream, sends `start` and waits for TrackStarted. A refused start returns its
   // status (NOT_FOUND unknown venue, INVALID_ARGUMENT ...), after the same reconnect policy
-  // for UNAVAILABLE.
+  // for a broken stream.
   static std::unique_ptr<TrackClient> Start(std::shared_ptr<grpc::Channel> channel,
                                             const v1::TrackStart& start, Callbacks callbacks,
                                             grpc::Status* status);
@@ -79,6 +82,9 @@ class TrackClient {
   // The newest TrackStarted (session_id, resume_token, map_version, seed ...).
   v1::TrackStarted started() const;
   int reconnects() const;
+  // How long each resume took, ms: from the broken stream noticed to the new TrackStarted
+  // (backoff included).
+  std::vector<double> resume_ms() const;
 
  private:
   class Call;  // one stream: a grpc::ClientBidiReactor (track_client.cc)
@@ -86,8 +92,10 @@ class TrackClient {
   TrackClient(std::shared_ptr<grpc::Channel> channel, v1::TrackStart start, Callbacks callbacks,
               Options options);
   // Opens a stream with `start_` (or the resume of started_), waits for TrackStarted and
-  // queues the unanswered batches again. Retries UNAVAILABLE with backoff.
+  // queues the unanswered batches again. Retries a Broken() stream with backoff.
   grpc::Status Connect(bool resume);
+  // UNAVAILABLE or CANCELLED: the stream broke on the way; resume it (see the file comment).
+  static bool Broken(const grpc::Status& status);
   grpc::Status OpenOnce(bool resume);
   // Waits until the stream has ended and returns its final status.
   grpc::Status EndStream();
@@ -95,6 +103,8 @@ class TrackClient {
   void OnStarted(const v1::TrackStarted& started);
   void OnResponse(const v1::TrackResponse& response);
   void Answered(uint64_t seq);
+  // Drops the window's batches that are answered and (with checkpoints) checkpointed.
+  void DropSettledLocked();
 
   const std::shared_ptr<grpc::Channel> channel_;
   const std::unique_ptr<v1::Locator::Stub> stub_;
@@ -109,7 +119,10 @@ class TrackClient {
   v1::TrackStarted started_;
   std::deque<std::shared_ptr<const v1::TrackRequest>> unanswered_;  // each holds a batch
   uint64_t answered_seq_ = 0;
+  uint64_t checkpointed_seq_ = 0;  // the newest TrackCheckpoint
+  uint64_t redelivered_until_ = 0;  // answers up to this batch were delivered before a resume
   int reconnects_ = 0;
+  std::vector<double> resume_ms_;
 };
 
 }  // namespace xins::client

@@ -34,6 +34,7 @@
 #include "xins/engine/fusion/session.h"
 #include "xins/engine/map/venue.h"
 #include "xins/mapstore/store.h"
+#include "xins/server/checkpoints.h"
 #include "xins/server/convert.h"
 #include "xins/server/metrics.h"
 #include "xins/server/recorder.h"
@@ -94,6 +95,24 @@ class TrackSession {
     return std::chrono::steady_clock::time_point(std::chrono::steady_clock::duration(last_active_.load()));
   }
 
+  // Fleet checkpoints (checkpoints.h). What a checkpoint carries besides the engine state: set
+  // by the adapter once the session is registered, before its first batch; read by `queue`'s
+  // tasks.
+  struct CheckpointIdentity {
+    std::string session_id;
+    v1::TrackStart start;      // without resume fields
+    v1::TrackStarted started;  // without the resume token
+    std::string resume_token_sha256;
+  };
+  std::optional<CheckpointIdentity> checkpoint_identity;
+  // The newest batch the engine consumed (any thread), and when the next periodic checkpoint
+  // is due (`queue`'s tasks).
+  std::atomic<uint64_t> last_batch_seq{0};
+  std::chrono::steady_clock::time_point next_checkpoint{};
+  // Told each stored checkpoint's batch_seq: the stream attached now (any thread).
+  void SetCheckpointListener(std::function<void(uint64_t)> listener);
+  std::function<void(uint64_t)> CheckpointListener() const;
+
   // Set when xinsd runs with --record-dir; used by `queue`'s tasks only.
   std::unique_ptr<SessionRecorder> recorder;
 
@@ -112,6 +131,7 @@ class TrackSession {
   const double initial_rssi_weight_;
   mutable std::mutex mu_;
   std::optional<Last> last_;
+  std::function<void(uint64_t)> on_checkpoint_;  // guarded by mu_
 };
 
 // What a started session is, before an adapter registers it.
@@ -160,6 +180,25 @@ class LocatorCore {
 
   absl::StatusOr<StartedSession> StartSession(const v1::TrackStart& start);
 
+  // Fleet checkpoints (checkpoints.h), off when never called. `fetch_version` (may be empty)
+  // copies a map version this replica lacks from the fleet's map source (MapSync).
+  using VersionFetcher = std::function<absl::Status(const std::string& venue_id, int64_t)>;
+  void EnableCheckpoints(Checkpoints* checkpoints, VersionFetcher fetch_version);
+  Checkpoints* checkpoints() const { return checkpoints_; }
+  // The registered session's identity for its checkpoints (TrackSession::CheckpointIdentity).
+  void IdentifyForCheckpoints(TrackSession* session, const v1::TrackStart& start,
+                              const v1::TrackStarted& started) const;
+  // Checkpoints the session as a task of its queue, after its batches so far: written by the
+  // writer thread (sync false), or at once in the task (sync true, a drain); then `then` runs
+  // in the task (may be empty). Nothing without checkpoints or an identity.
+  void Checkpoint(std::shared_ptr<TrackSession> session, bool sync, std::function<void()> then);
+  // A resume of a session this xinsd does not hold: from its checkpoint, its token checked
+  // (UNAUTHENTICATED), on the version it pinned (copied from the map source if missing), its
+  // engine restored. `started` comes back with the session id and token, resumed, and
+  // resume_from_seq. NOT_FOUND without a checkpoint; UNAVAILABLE while Redis is down.
+  absl::StatusOr<StartedSession> RestoreSession(const std::string& session_id,
+                                                std::string_view resume_token);
+
   // ToEngineBatch with this core's limits, counting the dropped samples in the metrics. Cheap:
   // adapters call it on their own thread to refuse a bad batch before queueing it.
   absl::Status ConvertBatch(const v1::SensorBatch& batch, engine::SensorBatchInput* out,
@@ -174,6 +213,10 @@ class LocatorCore {
  private:
   BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
                            const v1::SensorBatch* raw);
+  // The session's checkpoint now (a task of its queue), its time counted.
+  v1::SessionCheckpoint TakeCheckpoint(TrackSession* session) const;
+  absl::StatusOr<StartedSession> Restore(const std::string& session_id,
+                                         std::string_view resume_token);
 
   mapstore::Store* store_;
   VenueLoader venues_;
@@ -181,6 +224,8 @@ class LocatorCore {
   SessionLanes* lanes_;
   const BatchLimits limits_;
   const std::string record_dir_;
+  Checkpoints* checkpoints_ = nullptr;
+  VersionFetcher fetch_version_;
 };
 
 }  // namespace xins::server

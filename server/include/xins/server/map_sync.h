@@ -50,6 +50,9 @@ class MapSync {
 
   // One catch-up (see above), synchronously. The first error, after trying every venue.
   absl::Status CatchUp();
+  // Copies one version from the source unless this store has it (a session resumed here
+  // from its checkpoint pinned a version older than the ones this replica copied).
+  absl::Status EnsureVersion(const std::string& venue_id, int64_t version);
   // The background thread: notifications and polling, until Stop.
   void Start();
   void Stop();

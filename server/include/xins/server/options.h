@@ -75,6 +75,10 @@ struct ServerOptions {
   int map_poll_s = 30;
   std::string redis;
   std::string redis_password_file;
+  // With --redis: Track sessions are checkpointed there every checkpoint_interval_s, sealed
+  // with the key in this file, and resume on any replica (checkpoints.h). Empty: none.
+  std::string checkpoint_key_file;
+  int checkpoint_interval_s = 5;
   // gRPC's memory quota (grpc::ResourceQuota): beyond it gRPC sheds load (smaller buffers,
   // refused new streams) before the process runs out of memory.
   int grpc_memory_mib = 2048;

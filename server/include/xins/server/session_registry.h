@@ -76,7 +76,8 @@ class SessionRegistry {
     // The session's engine state (null in some tests).
     std::shared_ptr<TrackSession> session;
     // The start's answer: venue_id, map_version, mode, seed. Add fills session_id and
-    // resume_token.
+    // resume_token, unless session_id is set (a session restored from its checkpoint, with
+    // its own id and token; ALREADY_EXISTS if that id is live here).
     v1::TrackStarted started;
     // Ends the session's stream with `status`. Called with the registry lock held: it must
     // not block and must not call back into the registry.
