@@ -1,6 +1,7 @@
 # The README's two commands:
 #   make run    install what is missing, build, start xinsd with a demo venue (var/)
 #   make test   install what is missing, build, run the whole suite with ctest
+#   (make fleet: scripts/fleet.sh up 3 var/fleet)
 #   (make test-sanitize: the same suite under ASan + UBSan, in build-asan/; make test-tsan;
 #    make fuzz)
 MAKEFLAGS += --no-print-directory
@@ -9,7 +10,7 @@ BUILD_DIR ?= build
 JOBS ?= 2
 BUILD_TYPE ?= RelWithDebInfo
 
-.PHONY: all deps configure build test sanitize-build test-sanitize test-tsan fuzz run clean
+.PHONY: all deps configure build test sanitize-build test-sanitize test-tsan fuzz run fleet clean
 
 all: build
 
@@ -61,6 +62,13 @@ fuzz: sanitize-build
 
 run: build
 	@scripts/run-demo.sh
+
+# A fleet on loopback (scripts/fleet.sh): Redis, the admin, FLEET_REPLICAS replicas, HAProxy,
+# state in FLEET_DIR; prints a JSON line per part. Stop it: scripts/fleet.sh down var/fleet
+FLEET_REPLICAS ?= 3
+FLEET_DIR ?= var/fleet
+fleet: build
+	@scripts/fleet.sh up $(FLEET_REPLICAS) $(FLEET_DIR)
 
 clean:
 	rm -rf $(BUILD_DIR) $(SANITIZE_DIR) $(TSAN_DIR)

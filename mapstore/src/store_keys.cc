@@ -15,6 +15,7 @@ namespace {
 using internal::AbslView;
 using internal::ReadVenueById;
 using internal::Statement;
+using internal::Transaction;
 
 constexpr size_t kMaxKeyNameBytes = 200;
 constexpr char kKeyColumns[] =
@@ -85,7 +86,40 @@ absl::StatusOr<ApiKeyRecord> ReadKeyById(sqlite3* db, std::string_view venue_id,
   return ReadKey(stmt);
 }
 
+// Inserts `k` as it is, its times included, on `db` (its mutex held).
+absl::Status InsertKey(sqlite3* db, const ApiKeyRecord& k) {
+  XINS_ASSIGN_OR_RETURN(
+      Statement stmt,
+      Statement::Prepare(db, absl::StrCat("INSERT INTO api_keys(", kKeyColumns,
+                                          ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)")));
+  XINS_RETURN_IF_ERROR(stmt.BindText(1, k.id));
+  XINS_RETURN_IF_ERROR(stmt.BindText(2, k.venue_id));
+  XINS_RETURN_IF_ERROR(stmt.BindText(3, k.name));
+  XINS_RETURN_IF_ERROR(stmt.BindText(4, k.secret_sha256));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(5, k.max_sessions));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(6, k.session_starts_per_min));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(7, k.requests_per_s));
+  XINS_RETURN_IF_ERROR(stmt.BindDouble(8, k.bytes_per_s));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(9, k.created_unix_ms));
+  XINS_RETURN_IF_ERROR(stmt.BindInt64(10, k.revoked_unix_ms));
+  return stmt.Run();
+}
+
 }  // namespace
+
+absl::Status Store::ReplaceApiKeys(const std::vector<ApiKeyRecord>& keys) {
+  for (const ApiKeyRecord& k : keys) XINS_RETURN_IF_ERROR(ValidateKey(k));
+  std::lock_guard<std::mutex> lock(mu_);
+  XINS_ASSIGN_OR_RETURN(std::unique_ptr<Transaction> transaction,
+                        Transaction::BeginImmediate(db_));
+  XINS_ASSIGN_OR_RETURN(Statement clear, Statement::Prepare(db_, "DELETE FROM api_keys"));
+  XINS_RETURN_IF_ERROR(clear.Run());
+  for (const ApiKeyRecord& k : keys) {
+    if (!ReadVenueById(db_, k.venue_id).ok()) continue;  // a venue this replica lacks
+    XINS_RETURN_IF_ERROR(InsertKey(db_, k));
+  }
+  return transaction->Commit();
+}
 
 absl::StatusOr<ApiKeyRecord> Store::CreateApiKey(const ApiKeyRecord& key) {
   XINS_RETURN_IF_ERROR(ValidateKey(key));
@@ -95,20 +129,7 @@ absl::StatusOr<ApiKeyRecord> Store::CreateApiKey(const ApiKeyRecord& key) {
   std::lock_guard<std::mutex> lock(mu_);
   XINS_ASSIGN_OR_RETURN(Venue venue, ReadVenueById(db_, stored.venue_id));
   (void)venue;  // it exists
-  XINS_ASSIGN_OR_RETURN(
-      Statement stmt,
-      Statement::Prepare(db_, absl::StrCat("INSERT INTO api_keys(", kKeyColumns,
-                                           ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, 0)")));
-  XINS_RETURN_IF_ERROR(stmt.BindText(1, stored.id));
-  XINS_RETURN_IF_ERROR(stmt.BindText(2, stored.venue_id));
-  XINS_RETURN_IF_ERROR(stmt.BindText(3, stored.name));
-  XINS_RETURN_IF_ERROR(stmt.BindText(4, stored.secret_sha256));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(5, stored.max_sessions));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(6, stored.session_starts_per_min));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(7, stored.requests_per_s));
-  XINS_RETURN_IF_ERROR(stmt.BindDouble(8, stored.bytes_per_s));
-  XINS_RETURN_IF_ERROR(stmt.BindInt64(9, stored.created_unix_ms));
-  absl::Status status = stmt.Run();
+  absl::Status status = InsertKey(db_, stored);
   if (!status.ok() && (sqlite3_errcode(db_) & 0xff) == SQLITE_CONSTRAINT) {
     return absl::AlreadyExistsError(
         absl::StrCat("an app key with id '", stored.id, "' already exists"));

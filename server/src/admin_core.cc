@@ -143,6 +143,7 @@ absl::StatusOr<v1::CreateApiKeyResponse> AdminCore::CreateApiKey(
   absl::StatusOr<mapstore::ApiKeyRecord> stored = store_->CreateApiKey(record);
   if (!stored.ok()) return stored.status();
   if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;
+  if (on_change_) on_change_(stored->venue_id, -1);
   v1::CreateApiKeyResponse out;
   *out.mutable_key() = ToProto(*stored);
   out.set_secret(secret);
@@ -165,6 +166,7 @@ absl::StatusOr<v1::ApiKey> AdminCore::RevokeApiKey(const v1::RevokeApiKeyRequest
       store_->RevokeApiKey(req.venue_id(), req.key_id());
   if (!revoked.ok()) return revoked.status();
   if (absl::Status keys = LoadApiKeys(); !keys.ok()) return keys;
+  if (on_change_) on_change_(revoked->venue_id, -1);
   return ToProto(*revoked);
 }
 
@@ -468,6 +470,39 @@ absl::Status AdminCore::ImportVersion(const v1::VersionExport& in) {
   if (absl::Status st = store_->ImportVersion(venue, version, content); !st.ok()) return st;
   WarmSnapshot(venue.id, version.version, "imported version does not load");
   return absl::OkStatus();
+}
+
+absl::StatusOr<v1::ExportApiKeysResponse> AdminCore::ExportApiKeys(
+    const v1::ExportApiKeysRequest&) {
+  absl::StatusOr<std::vector<mapstore::ApiKeyRecord>> stored = store_->ListApiKeys("");
+  if (!stored.ok()) return stored.status();
+  v1::ExportApiKeysResponse out;
+  for (const mapstore::ApiKeyRecord& k : *stored) {
+    v1::ExportApiKeysResponse::Key* key = out.add_keys();
+    *key->mutable_key() = ToProto(k);
+    key->set_secret_sha256(k.secret_sha256);
+  }
+  return out;
+}
+
+absl::Status AdminCore::ImportApiKeys(const v1::ExportApiKeysResponse& in) {
+  std::vector<mapstore::ApiKeyRecord> keys;
+  for (const v1::ExportApiKeysResponse::Key& k : in.keys()) {
+    mapstore::ApiKeyRecord r;
+    r.id = k.key().id();
+    r.venue_id = k.key().venue_id();
+    r.name = k.key().name();
+    r.secret_sha256 = k.secret_sha256();
+    r.max_sessions = k.key().quota().max_sessions();
+    r.session_starts_per_min = k.key().quota().session_starts_per_min();
+    r.requests_per_s = k.key().quota().requests_per_s();
+    r.bytes_per_s = k.key().quota().bytes_per_s();
+    r.created_unix_ms = k.key().created_unix_ms();
+    r.revoked_unix_ms = k.key().revoked_unix_ms();
+    keys.push_back(std::move(r));
+  }
+  if (absl::Status st = store_->ReplaceApiKeys(keys); !st.ok()) return st;
+  return LoadApiKeys();
 }
 
 absl::Status AdminCore::RemoveVenue(const std::string& venue_id) {

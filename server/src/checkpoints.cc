@@ -89,7 +89,7 @@ void Checkpoints::EnqueueErase(const std::string& session_id) {
   cv_.notify_one();
 }
 
-absl::Status Checkpoints::Store(const std::string& session_id,
+absl::Status Checkpoints::Write(const std::string& session_id,
                                 const v1::SessionCheckpoint& checkpoint) {
   std::string payload;
   checkpoint.SerializeToString(&payload);
@@ -100,11 +100,6 @@ absl::Status Checkpoints::Store(const std::string& session_id,
   metrics_->Add(metric::kCheckpoints, {{"result", reply.ok() ? "ok" : "error"}});
   if (reply.ok()) metrics_->Observe(metric::kCheckpointBytes, {}, static_cast<double>(sealed.size()));
   return reply.status();
-}
-
-absl::Status Checkpoints::Write(const std::string& session_id,
-                                const v1::SessionCheckpoint& checkpoint) {
-  return Store(session_id, checkpoint);
 }
 
 absl::StatusOr<v1::SessionCheckpoint> Checkpoints::Read(const std::string& session_id) {
@@ -149,7 +144,7 @@ void Checkpoints::Run() {
     }
     if (p.erase) {
       (void)redis_->Command({"DEL", std::string(kKeyPrefix) + id});
-    } else if (Store(id, p.checkpoint).ok() && p.written) {
+    } else if (Write(id, p.checkpoint).ok() && p.written) {
       p.written(p.checkpoint.batch_seq());
     }
   }

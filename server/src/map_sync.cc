@@ -26,6 +26,7 @@ bool IsChannelMessage(const RedisReply& r) {
 }  // namespace
 
 std::string MapChangeMessage(const std::string& venue_id, int64_t version) {
+  if (version < 0) return nlohmann::json{{"venue", venue_id}, {"keys", "changed"}}.dump();
   return nlohmann::json{{"venue", venue_id}, {"version", version}}.dump();
 }
 
@@ -144,6 +145,17 @@ absl::Status MapSync::CatchUp() {
     if (absl::Status st = core_->RemoveVenue(id); !st.ok() && first.ok()) first = st;
     metrics_->Add(metric::kMapPulls, {{"result", "removed"}});
   }
+  // The app keys, after the venues they belong to.
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + options_.call_timeout);
+  ctx.AddMetadata("authorization", "Bearer " + options_.token);
+  v1::ExportApiKeysResponse keys;
+  const grpc::Status got = source_->stub->ExportApiKeys(&ctx, v1::ExportApiKeysRequest(), &keys);
+  absl::Status copied =
+      got.ok() ? core_->ImportApiKeys(keys)
+               : absl::UnavailableError(absl::StrCat("cannot copy the app keys of ",
+                                                     options_.source, ": ", got.error_message()));
+  if (!copied.ok() && first.ok()) first = copied;
   return first;
 }
 

@@ -110,8 +110,15 @@ set_tests_properties(BalancerIntegration PROPERTIES TIMEOUT 300)
 add_test(NAME FleetIntegration
   COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fleet_test.py
           --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
-          --scripts-dir ${PROJECT_SOURCE_DIR}/scripts)
+          --scripts-dir ${PROJECT_SOURCE_DIR}/scripts FleetTest)
 set_tests_properties(FleetIntegration PROPERTIES TIMEOUT 400)
+# Sessions through a replica killed, a rolling restart, Redis stopped and back, and tampered
+# or foreign checkpoints (another fleet of the same shape).
+add_test(NAME FleetResilience
+  COMMAND ${XINS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fleet_test.py
+          --xinsd $<TARGET_FILE:xinsd> --proto-dir ${PROJECT_SOURCE_DIR}/proto
+          --scripts-dir ${PROJECT_SOURCE_DIR}/scripts FleetResilienceTest)
+set_tests_properties(FleetResilience PROPERTIES TIMEOUT 600)
 
 # docker/compose.yaml against scripts/fleet.sh and xinsd --help (no Docker engine runs here).
 add_test(NAME DeployFiles

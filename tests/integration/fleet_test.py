@@ -21,7 +21,8 @@ import uuid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_sim_venue, create_surveyed_venue, metric_total  # noqa: E402
+from xins_fixture import (create_sim_venue, create_surveyed_venue, metric_total,  # noqa: E402
+                          wifi_scan)
 
 REPLICAS = 3
 # One test client replays every session: the per-address quotas out of the way (as
@@ -242,6 +243,39 @@ class FleetTest(FleetFixture, unittest.TestCase):
         for i in range(REPLICAS):
             self.assertIn('"msg":"map version copied"', self.fleet.log(f"replica-{i}"))
 
+    def test_app_keys_and_their_revocation_reach_every_replica(self):
+        a, loc = base.pb["admin_pb2"], base.pb["locator_pb2"]
+        create_surveyed_venue(self, "keyed")
+        self.wait_for_version("keyed", 1)
+        secret = self.admin.CreateApiKey(a.CreateApiKeyRequest(venue_id="keyed", name="app"),
+                                         metadata=self.auth(), timeout=10).secret
+
+        def codes():
+            out = []
+            for r in self.fleet.replicas:
+                try:
+                    self.stub(r["grpc"], "Locator").Locate(
+                        loc.LocateRequest(venue_id="keyed", wifi=wifi_scan(5, 5, 1)),
+                        metadata=(("x-api-key", secret),), timeout=10)
+                    out.append("OK")
+                except self.grpc.RpcError as e:
+                    out.append(e.code().name)
+            return out
+
+        def wait_for(want):
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 5 and codes() != [want] * REPLICAS:
+                time.sleep(0.05)
+            self.assertEqual(codes(), [want] * REPLICAS)
+            return time.monotonic() - t0
+        created = wait_for("OK")
+        key_id = secret.split("_")[1]
+        self.admin.RevokeApiKey(a.RevokeApiKeyRequest(venue_id="keyed", key_id=key_id),
+                                metadata=self.auth(), timeout=10)
+        revoked = wait_for("UNAUTHENTICATED")
+        print(f"app keys: on every replica in {created:.2f} s, revoked in {revoked:.2f} s",
+              file=sys.stderr)
+
     def test_a_deleted_venue_leaves_every_replica(self):
         a = base.pb["admin_pb2"]
         create_surveyed_venue(self, "gone", surveyed=False)
@@ -318,8 +352,12 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
     def setUpClass(cls):
         super().setUpClass()
         self = cls("test_a_killed_replicas_sessions_resume_elsewhere")
-        cls.walk = create_sim_venue(self, "walks", os.path.dirname(base.ARGS.xinsd),
-                                    os.path.join(cls.workdir, "sim"))
+        bin_dir = os.path.dirname(base.ARGS.xinsd)
+        create_sim_venue(self, "walks", bin_dir, os.path.join(cls.workdir, "sim"))
+        # One lap (about 35 s) keeps each run short.
+        cls.walk = os.path.join(cls.workdir, "lap.txt.gz")
+        subprocess.run([os.path.join(bin_dir, "xins-sim"), "walk", "--seed", "7", "--laps", "1",
+                        "--out", cls.walk], capture_output=True, timeout=60, check=True)
         cls.points = waypoints(cls.walk)
 
     def traces(self, run):
@@ -337,7 +375,7 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
             paths.append(path)
         return paths
 
-    def replay(self, run, during=None, at_s=20):
+    def replay(self, run, during=None, at_s=12):
         """The run's sessions through the balancer in real time; `during` is called at_s
         seconds in. Returns (summary, each trace's mean error)."""
         import threading
@@ -383,9 +421,14 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
             self.assertTrue(affected, "no walk was affected by the kill")
             before = sum(a for a, _ in affected) / len(affected)
             after = sum(b for _, b in affected) / len(affected)
+            checkpoints = self.replica_metric("xins_checkpoint_bytes_count", "", killed)
             print(f"kill: {len(affected)} walks affected, restored {restored:.0f}, mean error "
                   f"{before:.2f} m undisturbed vs {after:.2f} m resumed, resume_ms "
-                  f"{summary.get('resume_ms')}", file=sys.stderr)
+                  f"{summary.get('resume_ms')}; checkpoints: {checkpoints:.0f}, mean "
+                  f"{self.replica_metric('xins_checkpoint_bytes_sum', '', killed) / checkpoints:.0f}"
+                  f" bytes, "
+                  f"{1e6 * self.replica_metric('xins_checkpoint_seconds_sum', '', killed) / checkpoints:.0f}"
+                  f" us each", file=sys.stderr)
             self.assertLessEqual(abs(after - before), 0.10 * before + 0.05,
                                  (before, after, len(affected)))
         finally:
@@ -395,7 +438,7 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
         def roll():
             for i in range(REPLICAS):
                 self.fleet.restart(f"replica-{i}")
-        summary, _ = self.replay("rolling", roll, at_s=8)
+        summary, _ = self.replay("rolling", roll, at_s=5)
         self.assertEqual(summary["failed"], 0, summary)
         self.assertGreater(summary["reconnects"], 0, summary)
         print(f"rolling restart: {summary['reconnects']} resumes, resume_ms "

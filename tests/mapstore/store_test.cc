@@ -1059,5 +1059,39 @@ TEST_F(StoreTest, ApiKeysLifecycle) {
   EXPECT_EQ(store_->ListApiKeys("")->size(), 1u);
 }
 
+// A replica's copy of the admin's keys: all replaced at once, times kept, keys of venues it
+// lacks skipped, nothing changed by a malformed record.
+TEST_F(StoreTest, ReplaceApiKeysCopiesAnotherStoresKeys) {
+  ASSERT_TRUE(store_->CreateVenue(MakeVenue("mall")).ok());
+  ApiKeyRecord old_key;
+  old_key.id = "0123456789abcdef";
+  old_key.venue_id = "mall";
+  old_key.secret_sha256 = std::string(64, 'a');
+  ASSERT_TRUE(store_->CreateApiKey(old_key).ok());
+
+  ApiKeyRecord copied = old_key;
+  copied.id = "00000000000000aa";
+  copied.secret_sha256 = std::string(64, 'b');
+  copied.created_unix_ms = 123;
+  copied.revoked_unix_ms = 456;
+  ApiKeyRecord elsewhere = copied;
+  elsewhere.id = "00000000000000bb";
+  elsewhere.venue_id = "not-here";
+  ASSERT_TRUE(store_->ReplaceApiKeys({copied, elsewhere}).ok());
+  auto keys = store_->ListApiKeys("");
+  ASSERT_TRUE(keys.ok());
+  ASSERT_EQ(keys->size(), 1u);
+  EXPECT_EQ((*keys)[0].id, copied.id);
+  EXPECT_EQ((*keys)[0].created_unix_ms, 123);
+  EXPECT_EQ((*keys)[0].revoked_unix_ms, 456);
+
+  ApiKeyRecord bad = copied;
+  bad.secret_sha256 = "short";
+  EXPECT_EQ(store_->ReplaceApiKeys({old_key, bad}).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(store_->ListApiKeys("")->size(), 1u);
+  ASSERT_TRUE(store_->ReplaceApiKeys({}).ok());
+  EXPECT_TRUE(store_->ListApiKeys("")->empty());
+}
+
 }  // namespace
 }  // namespace xins::mapstore

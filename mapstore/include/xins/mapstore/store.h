@@ -628,6 +628,11 @@ class Store {
   absl::StatusOr<ApiKeyRecord> CreateApiKey(const ApiKeyRecord& key);
   absl::StatusOr<std::vector<ApiKeyRecord>> ListApiKeys(std::string_view venue_id) const;
   absl::StatusOr<ApiKeyRecord> RevokeApiKey(std::string_view venue_id, std::string_view key_id);
+  // A fleet replica's copy of the admin instance's keys (every venue's, as ListApiKeys gives
+  // them): replaces all stored keys in one transaction, keeping each record's times. Keys of
+  // venues this store does not have are skipped. INVALID_ARGUMENT for a malformed record,
+  // before anything changes.
+  absl::Status ReplaceApiKeys(const std::vector<ApiKeyRecord>& keys);
 
  private:
   Store(std::string path, StoreOptions options, sqlite3* db, sqlite3* read_db,

@@ -45,11 +45,15 @@ class AdminCore {
   absl::StatusOr<std::string> ExportVersion(const v1::ExportVersionRequest& req);
   absl::Status ImportVersion(const v1::VersionExport& exported);
   absl::Status RemoveVenue(const std::string& venue_id);
+  // Every venue's app keys with their hashes; and a replica's copy of them (Store::
+  // ReplaceApiKeys, then reloaded into the cache the locator checks).
+  absl::StatusOr<v1::ExportApiKeysResponse> ExportApiKeys(const v1::ExportApiKeysRequest& req);
+  absl::Status ImportApiKeys(const v1::ExportApiKeysResponse& keys);
   // A replica copies its maps from `source`: every write (venues, floors, landmarks, surveys,
   // publishes, keys) is then FAILED_PRECONDITION naming it. Call before serving.
   void SetReadOnly(std::string source) { read_only_source_ = std::move(source); }
-  // Called after each change of a venue's maps that replicas must copy: a publish (its
-  // version) and a delete (version 0). Set before serving.
+  // Called after each change that replicas must copy: a publish (its version), a delete
+  // (version 0), an app key created or revoked (version -1). Set before serving.
   using ChangeListener = std::function<void(const std::string& venue_id, int64_t version)>;
   void SetChangeListener(ChangeListener listener) { on_change_ = std::move(listener); }
 

@@ -58,6 +58,7 @@ class AdminService final : public v1::MapAdmin::CallbackService {
   XINS_ADMIN_UNARY(CreateApiKey, CreateApiKeyRequest, CreateApiKeyResponse)
   XINS_ADMIN_UNARY(ListApiKeys, ListApiKeysRequest, ListApiKeysResponse)
   XINS_ADMIN_UNARY(RevokeApiKey, RevokeApiKeyRequest, ApiKey)
+  XINS_ADMIN_UNARY(ExportApiKeys, ExportApiKeysRequest, ExportApiKeysResponse)
 #undef XINS_ADMIN_UNARY
 
   // ExportVersion's chunks: at most this much data each, within every client's 4 MiB default.

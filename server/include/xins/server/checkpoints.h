@@ -75,7 +75,6 @@ class Checkpoints {
     Written written;
   };
   void Run();
-  absl::Status Store(const std::string& session_id, const v1::SessionCheckpoint& checkpoint);
 
   Redis* const redis_;
   const CheckpointOptions options_;

@@ -5,9 +5,12 @@
 // A catch-up asks the source for its venues (MapAdmin.ListVenues) and pulls each version this
 // store lacks (MapAdmin.ExportVersion, checked against its size and SHA-256), writes it with
 // Store::ImportVersion (idempotent, one transaction) and builds its snapshot; a venue the
-// source no longer has is removed, ending its sessions. Sessions keep the version they pinned;
+// source no longer has is removed, ending its sessions; and the app keys are copied
+// (MapAdmin.ExportApiKeys: their hashes), so visitors' keys work on every replica. Sessions
+// keep the version they pinned;
 // new ones get the newest. A catch-up runs at start (before xinsd serves), on every message on
-// the Redis channel kMapChannel (the admin publishes one after each Publish and DeleteVenue),
+// the Redis channel kMapChannel (the admin publishes one after each Publish, DeleteVenue,
+// CreateApiKey and RevokeApiKey),
 // when the subscription (re)connects, and every poll period in any case, so a publish arrives
 // within a second or so with Redis, and within the poll period without it.
 #ifndef XINS_SERVER_MAP_SYNC_H_
@@ -29,7 +32,8 @@
 
 namespace xins::server {
 
-// The channel of map changes: each message is {"venue": ID, "version": N} (0: deleted).
+// The channel of map changes: each message is {"venue": ID, "version": N} (0: deleted), or
+// {"venue": ID, "keys": "changed"} (an app key created or revoked).
 inline constexpr char kMapChannel[] = "xins:maps";
 // The message the admin instance publishes on kMapChannel.
 std::string MapChangeMessage(const std::string& venue_id, int64_t version);
