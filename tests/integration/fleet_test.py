@@ -395,6 +395,15 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
         summary = json.loads(stdout.strip().splitlines()[-1])
         return summary, errors_by_trace(out, self.points)
 
+    def refused_resume(self, replica, started):
+        """The error a resume of `started`'s session on `replica` fails with."""
+        loc = base.pb["locator_pb2"]
+        with self.assertRaises(self.grpc.RpcError) as e:
+            list(self.stub(replica["grpc"], "Locator").Track(iter([loc.TrackRequest(
+                start=loc.TrackStart(resume_session_id=started.session_id,
+                                     resume_token=started.resume_token))]), timeout=20))
+        return e.exception
+
     def replica_metric(self, name, labels="", but=None):
         """The metric summed over the replicas (but the one `but`)."""
         return sum(metric_total(f"http://{r['http']}", name, labels)
@@ -452,25 +461,21 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
         os.kill(self.fleet.parts["redis"][0]["pid"], signal.SIGKILL)
         try:
             errors_before = self.replica_metric("xins_checkpoints_total", 'result="error"')
-            summary, _ = self.replay("redisdown", at_s=0)
+            summary, _ = self.replay("redisdown")
             self.assertEqual(summary["failed"], 0, summary)
             self.assertGreater(self.replica_metric("xins_checkpoints_total", 'result="error"'),
                                errors_before)
             self.assertEqual(metric_total(f"http://{r0['http']}", "xins_redis_up"), 0)
             self.assertIn("redis unavailable", self.fleet.log("replica-0"))
             # A resume on a replica that does not hold the session needs Redis.
-            loc = base.pb["locator_pb2"]
-            with self.assertRaises(self.grpc.RpcError) as e:
-                list(self.stub(r1["grpc"], "Locator").Track(iter([loc.TrackRequest(
-                    start=loc.TrackStart(resume_session_id=started.session_id,
-                                         resume_token=started.resume_token))]), timeout=20))
-            self.assertEqual(e.exception.code(), self.grpc.StatusCode.UNAVAILABLE)
-            self.assertIn("Redis", e.exception.details())
+            e = self.refused_resume(r1, started)
+            self.assertEqual(e.code(), self.grpc.StatusCode.UNAVAILABLE)
+            self.assertIn("Redis", e.details())
         finally:
             close()
             self.fleet.restart("redis")
         ok_before = self.replica_metric("xins_checkpoints_total", 'result="ok"')
-        summary, _ = self.replay("redisback", at_s=0)
+        summary, _ = self.replay("redisback")
         self.assertEqual(summary["failed"], 0, summary)
         self.assertGreater(self.replica_metric("xins_checkpoints_total", 'result="ok"'),
                            ok_before)
@@ -499,22 +504,16 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
         sealed = self.fleet.redis("GET", key_a).rstrip(b"\n")
         self.assertTrue(sealed.startswith(b"XCP1"))
 
-        def resume_elsewhere(started):
-            with self.assertRaises(self.grpc.RpcError) as e:
-                list(self.stub(r1["grpc"], "Locator").Track(iter([loc.TrackRequest(
-                    start=loc.TrackStart(resume_session_id=started.session_id,
-                                         resume_token=started.resume_token))]), timeout=20))
-            return e.exception
         # b's checkpoint replaced by a's (a foreign one: sealed for another session).
         self.fleet.redis("SET", key_b, value=sealed)
-        e = resume_elsewhere(b)
+        e = self.refused_resume(r1, b)
         self.assertEqual(e.code(), self.grpc.StatusCode.PERMISSION_DENIED, e.details())
         self.assertIn("HMAC", e.details())
         # a's checkpoint with one byte changed.
         tampered = bytearray(sealed)
         tampered[-1] ^= 0x01
         self.fleet.redis("SET", key_a, value=bytes(tampered))
-        e = resume_elsewhere(a)
+        e = self.refused_resume(r1, a)
         self.assertEqual(e.code(), self.grpc.StatusCode.PERMISSION_DENIED, e.details())
         self.assertGreaterEqual(metric_total(f"http://{r1['http']}",
                                              "xins_session_restores_total", 'result="refused"'), 2)
