@@ -206,7 +206,10 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
 
   void MaybeFinishAfterDrainLocked() {
     if (pending_batches_ != 0) return;
-    if (drain_status_ && checkpoint_before_finish_ && session_) {
+    // (Only a session with its checkpoint identity: without one, Checkpoint would run the
+    // finish at once, here, under mu_.)
+    if (drain_status_ && checkpoint_before_finish_ && session_ &&
+        session_->checkpoint_identity) {
       if (drain_checkpointing_) return;
       drain_checkpointing_ = true;
       service_->core_->Checkpoint(session_, /*sync=*/true,

@@ -190,7 +190,8 @@ class LocatorCore {
                               const v1::TrackStarted& started) const;
   // Checkpoints the session as a task of its queue, after its batches so far: written by the
   // writer thread (sync false), or at once in the task (sync true, a drain); then `then` runs
-  // in the task (may be empty). Nothing without checkpoints or an identity.
+  // in the task (may be empty). Without checkpoints or an identity, nothing is written and
+  // `then` runs at once, on the caller's thread.
   void Checkpoint(std::shared_ptr<TrackSession> session, bool sync, std::function<void()> then);
   // A resume of a session this xinsd does not hold: from its checkpoint, its token checked
   // (UNAUTHENTICATED), on the version it pinned (copied from the map source if missing), its
