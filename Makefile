@@ -41,8 +41,11 @@ sanitize-build: deps
 	  >/dev/null
 	@cmake --build $(SANITIZE_DIR) -j$(JOBS)
 
+# FleetIntegration's 60 s real-time spread adds nothing under the sanitizers that
+# FleetResilience (the same map copy, checkpoints, restores, drains) does not exercise.
 test-sanitize: sanitize-build
-	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure
+	@$(SANITIZE_ENV) ctest --test-dir $(SANITIZE_DIR) -j$(JOBS) --output-on-failure \
+	  -E '^FleetIntegration$$'
 
 # ThreadSanitizer on xins' own concurrency: the map store and its snapshot cache under
 # concurrent readers and writers, the session registry, and the session queue. Not the tests that go through gRPC

@@ -375,15 +375,15 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
             paths.append(path)
         return paths
 
-    def replay(self, run, during=None, at_s=12):
-        """The run's sessions through the balancer in real time; `during` is called at_s
-        seconds in. Returns (summary, each trace's mean error)."""
+    def replay(self, run, during=None, at_s=6):
+        """The run's sessions through the balancer at twice real time (a lap in about 17 s);
+        `during` is called at_s seconds in. Returns (summary, each trace's mean error)."""
         import threading
         out = os.path.join(self.workdir, run + ".jsonl")
         replay = os.path.join(os.path.dirname(base.ARGS.xinsd), "xins-replay")
         proc = subprocess.Popen([replay, "--server", self.fleet.balancer["grpc"], "--venue",
-                                 "walks", "--concurrency", str(self.SESSIONS), "--ramp", "3",
-                                 "--speed", "realtime", "--out", out] + self.traces(run),
+                                 "walks", "--concurrency", str(self.SESSIONS), "--ramp", "2",
+                                 "--speed", "2", "--out", out] + self.traces(run),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         timer = threading.Timer(at_s, during) if during else None
         if timer:
@@ -447,7 +447,7 @@ class FleetResilienceTest(FleetFixture, unittest.TestCase):
         def roll():
             for i in range(REPLICAS):
                 self.fleet.restart(f"replica-{i}")
-        summary, _ = self.replay("rolling", roll, at_s=5)
+        summary, _ = self.replay("rolling", roll, at_s=3)
         self.assertEqual(summary["failed"], 0, summary)
         self.assertGreater(summary["reconnects"], 0, summary)
         print(f"rolling restart: {summary['reconnects']} resumes, resume_ms "
