@@ -26,6 +26,14 @@ v1::Venue AdminCore::ToProto(const mapstore::Venue& v) const {
 
 namespace {
 
+// A key's quota fields from their message (CreateApiKey, and a replica's copy of the keys).
+void SetQuota(const v1::ApiKeyQuota& quota, mapstore::ApiKeyRecord* record) {
+  record->max_sessions = quota.max_sessions();
+  record->session_starts_per_min = quota.session_starts_per_min();
+  record->requests_per_s = quota.requests_per_s();
+  record->bytes_per_s = quota.bytes_per_s();
+}
+
 // The fields of a Venue that CreateVenue and UpdateVenue take from the caller.
 absl::StatusOr<mapstore::Venue> VenueFields(const v1::Venue& in) {
   if (in.name().empty()) return absl::InvalidArgumentError("venue.name is required");
@@ -134,10 +142,7 @@ absl::StatusOr<v1::CreateApiKeyResponse> AdminCore::CreateApiKey(
   record.id = RandomHexId().substr(0, 16);
   record.venue_id = req.venue_id();
   record.name = req.name();
-  record.max_sessions = req.quota().max_sessions();
-  record.session_starts_per_min = req.quota().session_starts_per_min();
-  record.requests_per_s = req.quota().requests_per_s();
-  record.bytes_per_s = req.quota().bytes_per_s();
+  SetQuota(req.quota(), &record);
   const std::string secret = absl::StrCat("xk_", record.id, "_", RandomHexId());
   record.secret_sha256 = Sha256Hex(secret);
   absl::StatusOr<mapstore::ApiKeyRecord> stored = store_->CreateApiKey(record);
@@ -493,10 +498,7 @@ absl::Status AdminCore::ImportApiKeys(const v1::ExportApiKeysResponse& in) {
     r.venue_id = k.key().venue_id();
     r.name = k.key().name();
     r.secret_sha256 = k.secret_sha256();
-    r.max_sessions = k.key().quota().max_sessions();
-    r.session_starts_per_min = k.key().quota().session_starts_per_min();
-    r.requests_per_s = k.key().quota().requests_per_s();
-    r.bytes_per_s = k.key().quota().bytes_per_s();
+    SetQuota(k.key().quota(), &r);
     r.created_unix_ms = k.key().created_unix_ms();
     r.revoked_unix_ms = k.key().revoked_unix_ms();
     keys.push_back(std::move(r));

@@ -46,11 +46,15 @@ MapSync::MapSync(MapSyncOptions options, AdminCore* core, const mapstore::Store*
 
 MapSync::~MapSync() { Stop(); }
 
+void MapSync::Authorize(grpc::ClientContext* ctx) const {
+  ctx->set_deadline(std::chrono::system_clock::now() + options_.call_timeout);
+  ctx->AddMetadata("authorization", "Bearer " + options_.token);
+}
+
 absl::Status MapSync::Pull(const std::string& venue_id, int64_t version) {
   const auto t0 = std::chrono::steady_clock::now();
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + options_.call_timeout);
-  ctx.AddMetadata("authorization", "Bearer " + options_.token);
+  Authorize(&ctx);
   v1::ExportVersionRequest req;
   req.set_venue_id(venue_id);
   req.set_version(version);
@@ -106,8 +110,7 @@ absl::Status MapSync::CatchUp() {
   std::string token;
   do {
     grpc::ClientContext ctx;
-    ctx.set_deadline(std::chrono::system_clock::now() + options_.call_timeout);
-    ctx.AddMetadata("authorization", "Bearer " + options_.token);
+    Authorize(&ctx);
     v1::ListVenuesRequest req;
     req.set_page_size(static_cast<int32_t>(mapstore::Store::kMaxPageSize));
     req.set_page_token(token);
@@ -147,8 +150,7 @@ absl::Status MapSync::CatchUp() {
   }
   // The app keys, after the venues they belong to.
   grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + options_.call_timeout);
-  ctx.AddMetadata("authorization", "Bearer " + options_.token);
+  Authorize(&ctx);
   v1::ExportApiKeysResponse keys;
   const grpc::Status got = source_->stub->ExportApiKeys(&ctx, v1::ExportApiKeysRequest(), &keys);
   absl::Status copied =

@@ -30,6 +30,10 @@
 #include "xins/server/metrics.h"
 #include "xins/server/redis.h"
 
+namespace grpc {
+class ClientContext;
+}
+
 namespace xins::server {
 
 // The channel of map changes: each message is {"venue": ID, "version": N} (0: deleted), or
@@ -63,6 +67,8 @@ class MapSync {
 
  private:
   struct Source;  // the gRPC channel and stub
+  // A source call's deadline (call_timeout) and admin token.
+  void Authorize(grpc::ClientContext* ctx) const;
   absl::Status Pull(const std::string& venue_id, int64_t version);
   void Run();
 
