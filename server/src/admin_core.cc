@@ -437,6 +437,7 @@ absl::Status AdminCore::ImportVersion(const v1::VersionExport& in) {
   venue.id = in.venue().id();
   venue.name = in.venue().name();
   venue.description = in.venue().description();
+  venue.created_unix_ms = in.venue().created_unix_ms();
   mapstore::MapVersion version;
   version.venue_id = venue.id;
   version.version = in.version().version();

@@ -214,6 +214,13 @@ class FleetTest(FleetFixture, unittest.TestCase):
         a = base.pb["admin_pb2"]
         create_surveyed_venue(self, "maps")
         first = self.wait_for_version("maps", 1)
+        # The replicas' copy is the admin's venue, its creation time too.
+        created = self.admin.GetVenue(a.GetVenueRequest(venue_id="maps"), metadata=self.auth(),
+                                      timeout=5).created_unix_ms
+        for r in self.fleet.replicas:
+            self.assertEqual(self.stub(r["grpc"]).GetVenue(
+                a.GetVenueRequest(venue_id="maps"), metadata=self.auth(),
+                timeout=5).created_unix_ms, created)
         # A session that pinned version 1, on every replica (through the balancer: round
         # robin puts one on each).
         before = [self.start_session(self.fleet.balancer["grpc"], "maps")
