@@ -36,13 +36,34 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
   const double step = o.coarse_step_m * step_factor;
   const int nx = std::max(1, static_cast<int>(spec.width_m / step));
   const int ny = std::max(1, static_cast<int>(spec.height_m / step));
+  // With a focus, only the grid's rows and columns within focus_radius_m of a focus point can
+  // hold a point near one: the same points, in the same order, as the whole grid gives.
+  int i0 = 0, i1 = nx, j0 = 0, j1 = ny;
+  if (focus != nullptr) {
+    double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+    for (const Scored& c : *focus) {
+      x0 = std::min(x0, c.x);
+      x1 = std::max(x1, c.x);
+      y0 = std::min(y0, c.y);
+      y1 = std::max(y1, c.y);
+    }
+    // Point i lies at (i + 1/2) step; one more on each side against rounding.
+    auto first = [&](double v, int n) {
+      return std::clamp(static_cast<int>(std::floor((v - o.focus_radius_m) / step - 0.5)) - 1, 0, n);
+    };
+    auto last = [&](double v, int n) {
+      return std::clamp(static_cast<int>(std::ceil((v + o.focus_radius_m) / step - 0.5)) + 2, 0, n);
+    };
+    if (!focus->empty()) {
+      i0 = first(x0, nx), i1 = last(x1, nx), j0 = first(y0, ny), j1 = last(y1, ny);
+    }
+  }
   std::vector<double> xs, ys, ll;
   std::vector<int> is, js;
-  for (int j = 0; j < ny; ++j) {
+  for (int j = j0; j < j1; ++j) {
     const double y = (j + 0.5) * step;
-    for (int i = 0; i < nx; ++i) {
+    for (int i = i0; i < i1; ++i) {
       const double x = (i + 0.5) * step;
-      if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
       if (focus != nullptr &&
           std::none_of(focus->begin(), focus->end(), [&](const Scored& c) {
             return (c.x - x) * (c.x - x) + (c.y - y) * (c.y - y) <=
@@ -50,6 +71,7 @@ std::vector<Scored> CoarseScores(const WifiLikelihood& lik,
           })) {
         continue;
       }
+      if (model.CoverageAt(floor, x, y) < o.min_coverage) continue;
       xs.push_back(x);
       ys.push_back(y);
       is.push_back(i);
@@ -239,11 +261,20 @@ FloorSearch ScoreFloors(const WifiLikelihood& lik, const WifiScan& scan, double 
   if (!s.any) return s;
   // Prescreen: floors are searched best prescore first, and one whose prescore trails the
   // best searched floor by more than the margin keeps its prescore.
+  // Floors are prescreened best upper bound first, and one whose bound trails the best
+  // prescore by more than the margin is not: the coarse search below would keep its bound
+  // anyway (with FloorScore kMax, a floor's coarse score is at least its prescore, as the
+  // prescreen's grid points are among the coarse grid's and its best ones are in the focus).
   std::vector<double> prescore(n, std::numeric_limits<double>::infinity());
   if (o.prescreen_step_factor > 1.0) {
+    std::sort(order.begin(), order.end(),
+              [](const auto& a, const auto& b) { return a.first > b.first; });
+    double best_prescore = -std::numeric_limits<double>::infinity();
     for (auto& [key, f] : order) {
+      if (bound[f] < best_prescore - kPruneMargin) continue;
       Prescreen p = PrescreenFloor(lik, s.prepared[f], o);
       prescore[f] = p.score;
+      best_prescore = std::max(best_prescore, p.score);
       key = std::min(key, prescore[f]);
       s.focus[f] = std::move(p.focus);
     }
