@@ -4,17 +4,31 @@
 #include <chrono>
 #include <deque>
 #include <mutex>
+#include <memory>
 #include <optional>
 
 #include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/arena.h"
 #include "xins/server/status.h"
 
 namespace xins::server {
 
 class TrackReactor;
+
+namespace {
+// A reader's arena block: a 200 ms batch (about 120 motion samples and a scan of 100 APs) fits
+// in it; a larger one takes more blocks, which each Reset frees.
+constexpr size_t kArenaBlockBytes = 16 * 1024;
+google::protobuf::ArenaOptions ArenaOptionsFor(char* block) {
+  google::protobuf::ArenaOptions o;
+  o.initial_block = block;
+  o.initial_block_size = kArenaBlockBytes;
+  return o;
+}
+}  // namespace
 
 // The tasks' way back to the reactor: null once the reactor is done.
 struct ReactorLink {
@@ -46,7 +60,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       std::lock_guard<std::mutex> lock(link->mu);
       if (link->reactor) link->reactor->OnStartTimeout();
     });
-    StartRead(&request_);
+    StartRead(request_);
   }
 
   void OnReadDone(bool ok) override {
@@ -58,13 +72,13 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       MaybeFinishAfterDrainLocked();
       return;
     }
-    if (absl::Status st = service_->limits_->TakeBytes(caller_, request_.ByteSizeLong());
+    if (absl::Status st = service_->limits_->TakeBytes(caller_, request_->ByteSizeLong());
         !st.ok()) {
       FinishOnce(ToGrpcStatus(st, ctx_));
       return;
     }
     if (!start_received_) {
-      if (!request_.has_start()) {
+      if (!request_->has_start()) {
         FinishOnce(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                                 "the first TrackRequest must be a start message"));
         return;
@@ -77,16 +91,16 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       start_timer_->cancel();
       // The store lookup may block: do it on the worker pool. The next read is issued there.
       boost::asio::post(*service_->core_->pool(),
-                        [this, start = request_.start()] { HandleStart(start); });
+                        [this, start = request_->start()] { HandleStart(start); });
       return;
     }
-    switch (request_.kind_case()) {
+    switch (request_->kind_case()) {
       case v1::TrackRequest::kStart:
         FinishOnce(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                                 "a session takes one start message; this stream already started"));
         return;
       case v1::TrackRequest::kBatch:
-        HandleBatch(request_.batch());
+        HandleBatch(request_->batch());
         return;
       default:
         FinishOnce(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
@@ -252,7 +266,12 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       return;
     }
     reading_paused_ = false;
-    StartRead(&request_);
+    // The last request was converted (or copied) before this: its arena starts over, so a
+    // batch's hundreds of samples and APs cost no malloc and free each (only their BSSIDs'
+    // buffers, which std::string allocates).
+    arena_.Reset();
+    request_ = google::protobuf::Arena::CreateMessage<v1::TrackRequest>(&arena_);
+    StartRead(request_);
   }
 
   void MaybeResumeReadingLocked() {
@@ -392,7 +411,10 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   std::shared_ptr<ReactorLink> link_;
   Caller caller_;  // set in the constructor, before the first read
   std::shared_ptr<boost::asio::steady_timer> start_timer_;  // null if refused at once
-  v1::TrackRequest request_;
+  // The message each read parses into, on arena_ (the reads are one at a time).
+  std::unique_ptr<char[]> arena_block_ = std::make_unique<char[]>(kArenaBlockBytes);
+  google::protobuf::Arena arena_{ArenaOptionsFor(arena_block_.get())};
+  v1::TrackRequest* request_ = google::protobuf::Arena::CreateMessage<v1::TrackRequest>(&arena_);
   // Set once, on the pool, before the next read is issued.
   std::string session_id_;
   uint64_t attachment_ = 0;
