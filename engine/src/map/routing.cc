@@ -1,0 +1,531 @@
+#include "xins/engine/map/routing.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <queue>
+#include <tuple>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace xins::engine {
+namespace {
+
+// The 16 lattice offsets: the 8 around a node, then the 8 knight's moves.
+constexpr int kOffsets[16][2] = {{1, 0},  {1, 1},   {0, 1},  {-1, 1},  {-1, 0}, {-1, -1},
+                                 {0, -1}, {1, -1},  {2, 1},  {1, 2},   {-1, 2}, {-2, 1},
+                                 {-2, -1}, {-1, -2}, {1, -2}, {2, -1}};
+// Edge k and edge kReverse[k] join the same two nodes.
+constexpr int kReverse[16] = {4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 11};
+// A segment's clearance is checked this often: half the clearance grid's cell, so that the
+// cells of consecutive samples touch.
+constexpr double kSampleM = 0.125;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+
+Vec2 Centroid(const Polygon& p) {
+  Vec2 sum = Vec2::Zero();
+  for (const Vec2& v : p.outer) sum += v;
+  return p.outer.empty() ? sum : Vec2(sum / static_cast<double>(p.outer.size()));
+}
+
+double ConnectorCost(const RoutingOptions& o, LandmarkKind kind) {
+  switch (kind) {
+    case LandmarkKind::kStairs:
+      return o.stairs_cost_m;
+    case LandmarkKind::kEscalator:
+      return o.escalator_cost_m;
+    default:
+      return o.elevator_cost_m;
+  }
+}
+
+bool Names(const Landmark& l, const std::string& floor) {
+  return std::find(l.connects_floors.begin(), l.connects_floors.end(), floor) !=
+         l.connects_floors.end();
+}
+
+}  // namespace
+
+bool RoutingOptions::IsValid(std::string* why) const {
+  if (!(step_m >= 0.25 && step_m <= 5.0)) return Fail(why, "routing step_m must be in [0.25, 5]");
+  if (!(clearance_m >= 0.0 && clearance_m <= 1.5)) {
+    return Fail(why, "routing clearance_m must be in [0, 1.5]");
+  }
+  if (!(max_snap_m > 0.0 && max_snap_m <= 50.0)) {
+    return Fail(why, "routing max_snap_m must be in (0, 50]");
+  }
+  for (double c : {stairs_cost_m, escalator_cost_m, elevator_cost_m}) {
+    if (!(c >= 0.0 && c <= 1e6)) return Fail(why, "routing connector costs must be in [0, 1e6]");
+  }
+  return true;
+}
+
+RoutingGraph::SolidWalls RoutingGraph::SolidWalls::Of(const FloorPlan& plan) {
+  SolidWalls s;
+  const Box2& b = plan.bounds();
+  if (b.IsEmpty()) return s;
+  s.origin = b.min;
+  s.nx = static_cast<int>(std::ceil(b.Width() / kBucketM)) + 1;
+  s.ny = static_cast<int>(std::ceil(b.Height() / kBucketM)) + 1;
+  s.begin.assign(static_cast<size_t>(s.nx) * s.ny + 1, 0);
+  std::vector<std::vector<int32_t>> lists(static_cast<size_t>(s.nx) * s.ny);
+  const auto& walls = plan.walls();
+  for (size_t w = 0; w < walls.size(); ++w) {
+    if (walls[w].cross_possibility > 0.0) {
+      s.passable = true;
+      continue;
+    }
+    const Vec2 lo = walls[w].a.cwiseMin(walls[w].b) - s.origin;
+    const Vec2 hi = walls[w].a.cwiseMax(walls[w].b) - s.origin;
+    const int i0 = std::clamp(static_cast<int>(lo.x() / kBucketM), 0, s.nx - 1);
+    const int i1 = std::clamp(static_cast<int>(hi.x() / kBucketM), 0, s.nx - 1);
+    const int j0 = std::clamp(static_cast<int>(lo.y() / kBucketM), 0, s.ny - 1);
+    const int j1 = std::clamp(static_cast<int>(hi.y() / kBucketM), 0, s.ny - 1);
+    for (int j = j0; j <= j1; ++j) {
+      for (int i = i0; i <= i1; ++i) lists[static_cast<size_t>(j) * s.nx + i].push_back(static_cast<int32_t>(w));
+    }
+  }
+  for (size_t c = 0; c < lists.size(); ++c) {
+    s.begin[c + 1] = s.begin[c] + static_cast<uint32_t>(lists[c].size());
+    s.walls.insert(s.walls.end(), lists[c].begin(), lists[c].end());
+  }
+  return s;
+}
+
+double RoutingGraph::SolidWalls::DistanceAtLeast(const FloorPlan& plan, const Vec2& p,
+                                                 double limit) const {
+  if (nx == 0) return limit;
+  const Vec2 q = p - origin;
+  const int r = static_cast<int>(std::ceil(limit / kBucketM));
+  const int ci = static_cast<int>(std::floor(q.x() / kBucketM));
+  const int cj = static_cast<int>(std::floor(q.y() / kBucketM));
+  double best = limit;
+  const auto& all = plan.walls();
+  for (int j = std::max(0, cj - r); j <= std::min(ny - 1, cj + r); ++j) {
+    for (int i = std::max(0, ci - r); i <= std::min(nx - 1, ci + r); ++i) {
+      const size_t c = static_cast<size_t>(j) * nx + i;
+      for (uint32_t k = begin[c]; k < begin[c + 1]; ++k) {
+        const WallSegment& w = all[walls[k]];
+        const Vec2 ab = w.b - w.a;
+        const double l2 = ab.squaredNorm();
+        const double t = l2 > 0.0 ? std::clamp((p - w.a).dot(ab) / l2, 0.0, 1.0) : 0.0;
+        best = std::min(best, (p - (w.a + t * ab)).norm());
+      }
+    }
+  }
+  return best;
+}
+
+bool RoutingGraph::Clear(int floor, const Vec2& p) const {
+  const FloorPlan& plan = venue_->floors()[floor].plan;
+  // The plan's clearance grid counts every wall; only solid ones matter here (a route goes
+  // through a door), so a point the grid finds too near is measured against those.
+  if (plan.ClearanceAt(p) >= options_.clearance_m) return true;
+  const SolidWalls& solid = solid_[floor];
+  return solid.passable && solid.DistanceAtLeast(plan, p, options_.clearance_m) >= options_.clearance_m;
+}
+
+bool RoutingGraph::SegmentOk(int floor, const Vec2& a, const Vec2& b, double* possibility) const {
+  const FloorPlan& plan = venue_->floors()[floor].plan;
+  const double len = (b - a).norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / kSampleM)));
+  for (int k = 0; k <= n; ++k) {
+    const Vec2 p = a + (b - a) * (static_cast<double>(k) / n);
+    if (!Clear(floor, p)) return false;
+  }
+  const double c = plan.GetCrossPossibility(a, b);
+  if (possibility != nullptr) *possibility = c;
+  return c > 0.0;
+}
+
+Vec2 RoutingGraph::PointOf(int32_t node) const {
+  const Node& n = nodes_[node];
+  const FloorGrid& g = floors_[n.floor];
+  return Vec2(g.x0 + n.i * options_.step_m, g.y0 + n.j * options_.step_m);
+}
+
+bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, RoutingGraph* out,
+                         std::string* why) {
+  if (!options.IsValid(why)) return false;
+  RoutingGraph g;
+  g.options_ = options;
+  g.venue_ = &venue;
+  const double step = options.step_m;
+  const auto& floors = venue.floors();
+  g.floors_.resize(floors.size());
+  for (const Floor& f : floors) g.solid_.push_back(SolidWalls::Of(f.plan));
+  for (size_t f = 0; f < floors.size(); ++f) {
+    const FloorPlan& plan = floors[f].plan;
+    FloorGrid& grid = g.floors_[f];
+    grid.first_node = static_cast<int32_t>(g.nodes_.size());
+    const Box2& b = plan.bounds();
+    if (b.IsEmpty()) continue;
+    grid.x0 = b.min.x() + 0.5 * step;
+    grid.y0 = b.min.y() + 0.5 * step;
+    grid.nx = std::max(0, static_cast<int>(std::floor((b.max.x() - grid.x0) / step)) + 1);
+    grid.ny = std::max(0, static_cast<int>(std::floor((b.max.y() - grid.y0) / step)) + 1);
+    grid.node_at.assign(static_cast<size_t>(grid.nx) * grid.ny, -1);
+    for (int j = 0; j < grid.ny; ++j) {
+      for (int i = 0; i < grid.nx; ++i) {
+        const Vec2 p(grid.x0 + i * step, grid.y0 + j * step);
+        if (!plan.IsWalkable(p) || !g.Clear(static_cast<int>(f), p)) continue;
+        grid.node_at[static_cast<size_t>(j) * grid.nx + i] = static_cast<int32_t>(g.nodes_.size());
+        g.nodes_.push_back({static_cast<int32_t>(f), i, j, 0, 0});
+      }
+    }
+  }
+  // The lattice edges, each tested once and set in both directions.
+  g.edge_possibility_.assign(g.nodes_.size() * 16, 0);
+  for (size_t n = 0; n < g.nodes_.size(); ++n) {
+    Node& node = g.nodes_[n];
+    const FloorGrid& grid = g.floors_[node.floor];
+    for (int k = 0; k < 16; ++k) {
+      const int i = node.i + kOffsets[k][0], j = node.j + kOffsets[k][1];
+      if (i < 0 || j < 0 || i >= grid.nx || j >= grid.ny) continue;
+      const int32_t m = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
+      if (m < static_cast<int32_t>(n)) continue;  // none, or tested from m
+      double c = 0.0;
+      if (!g.SegmentOk(node.floor, g.PointOf(static_cast<int32_t>(n)), g.PointOf(m), &c)) continue;
+      const uint8_t code = static_cast<uint8_t>(std::clamp(std::lround(c * 255.0), 1L, 255L));
+      node.edges |= static_cast<uint16_t>(1u << k);
+      g.nodes_[m].edges |= static_cast<uint16_t>(1u << kReverse[k]);
+      g.edge_possibility_[n * 16 + k] = code;
+      g.edge_possibility_[static_cast<size_t>(m) * 16 + kReverse[k]] = code;
+    }
+  }
+  // Connectors: each floor-changing landmark's portal node, then the links between peers.
+  struct Portal {
+    int floor, landmark;
+    int32_t node;
+    Vec2 at;
+  };
+  std::vector<Portal> portals;
+  for (size_t f = 0; f < floors.size(); ++f) {
+    const auto& lms = floors[f].landmarks.landmarks();
+    for (size_t l = 0; l < lms.size(); ++l) {
+      if (!LandmarkKindChangesFloor(lms[l].kind)) continue;
+      RouteEnd end{static_cast<int>(f), Centroid(lms[l].area)};
+      const int32_t node = g.NearestNode(end, nullptr);
+      if (node < 0) continue;
+      portals.push_back({static_cast<int>(f), static_cast<int>(l), node, end.point});
+      g.floors_[f].connectors.push_back(node);
+    }
+  }
+  for (const Portal& a : portals) {
+    const Floor& fa = floors[a.floor];
+    const Landmark& la = fa.landmarks.landmarks()[a.landmark];
+    for (int fb = 0; fb < static_cast<int>(floors.size()); ++fb) {
+      if (fb == a.floor || !Names(la, floors[fb].name)) continue;
+      const Portal* best = nullptr;
+      double best_d = kInf;
+      for (const Portal& b : portals) {
+        if (b.floor != fb) continue;
+        const Landmark& lb = floors[fb].landmarks.landmarks()[b.landmark];
+        if (lb.kind != la.kind) continue;
+        if (!lb.connects_floors.empty() && !Names(lb, fa.name)) continue;
+        const double d = (b.at - a.at).norm();
+        if (d < best_d) best_d = d, best = &b;
+      }
+      if (best == nullptr) continue;
+      const double ordinals = std::max(1, std::abs(floors[fb].ordinal - fa.ordinal));
+      const float cost = static_cast<float>(ConnectorCost(options, la.kind) * ordinals);
+      g.links_.push_back({a.node, best->node, a.landmark, best->landmark, la.kind, cost});
+      g.links_.push_back({best->node, a.node, best->landmark, a.landmark, la.kind, cost});
+    }
+  }
+  std::sort(g.links_.begin(), g.links_.end(), [](const Link& x, const Link& y) {
+    return std::tie(x.from_node, x.to_node, x.from_landmark) <
+           std::tie(y.from_node, y.to_node, y.from_landmark);
+  });
+  g.links_.erase(std::unique(g.links_.begin(), g.links_.end(),
+                             [](const Link& x, const Link& y) {
+                               return x.from_node == y.from_node && x.to_node == y.to_node &&
+                                      x.kind == y.kind;
+                             }),
+                 g.links_.end());
+  for (const Link& l : g.links_) g.nodes_[l.from_node].portal = 1;
+  *out = std::move(g);
+  return true;
+}
+
+int32_t RoutingGraph::NearestNode(const RouteEnd& end, Vec2* snapped) const {
+  if (end.floor < 0 || end.floor >= static_cast<int>(floors_.size())) return -1;
+  if (!std::isfinite(end.point.x()) || !std::isfinite(end.point.y())) return -1;
+  const FloorGrid& grid = floors_[end.floor];
+  const FloorPlan& plan = venue_->floors()[end.floor].plan;
+  if (grid.nx == 0) return -1;
+  const double step = options_.step_m;
+  const int r = static_cast<int>(std::ceil(options_.max_snap_m / step));
+  const int ci = static_cast<int>(std::lround((end.point.x() - grid.x0) / step));
+  const int cj = static_cast<int>(std::lround((end.point.y() - grid.y0) / step));
+  std::vector<std::pair<double, int32_t>> near;
+  for (int j = std::max(0, cj - r); j <= std::min(grid.ny - 1, cj + r); ++j) {
+    for (int i = std::max(0, ci - r); i <= std::min(grid.nx - 1, ci + r); ++i) {
+      const int32_t n = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
+      if (n < 0) continue;
+      const double d = (PointOf(n) - end.point).norm();
+      if (d <= options_.max_snap_m) near.emplace_back(d, n);
+    }
+  }
+  std::sort(near.begin(), near.end());
+  for (const auto& [d, n] : near) {
+    // The walk onto the lattice may pass near a wall (a start beside a shop front), but
+    // crosses no solid one.
+    if (plan.GetCrossPossibility(end.point, PointOf(n)) > 0.0) {
+      if (snapped != nullptr) *snapped = PointOf(n);
+      return n;
+    }
+  }
+  return -1;
+}
+
+size_t RoutingGraph::num_edges() const {
+  size_t e = 0;
+  for (const Node& n : nodes_) e += static_cast<size_t>(__builtin_popcount(n.edges));
+  return e / 2 + links_.size() / 2;
+}
+
+size_t RoutingGraph::MemoryBytes() const {
+  size_t b = sizeof(*this) + nodes_.capacity() * sizeof(Node) + edge_possibility_.capacity() +
+             links_.capacity() * sizeof(Link);
+  for (const FloorGrid& g : floors_) {
+    b += sizeof(g) + g.node_at.capacity() * sizeof(int32_t) +
+         g.connectors.capacity() * sizeof(int32_t);
+  }
+  for (const SolidWalls& s : solid_) {
+    b += sizeof(s) + s.begin.capacity() * sizeof(uint32_t) + s.walls.capacity() * sizeof(int32_t);
+  }
+  return b;
+}
+
+// One search's state: costs and parents per node, valid where stamp == generation (so that a
+// thread's arrays are reset by a counter, not rewritten, from query to query).
+struct RoutingGraph::Search {
+  std::vector<uint32_t> stamp;
+  std::vector<float> g;
+  std::vector<int32_t> parent;
+  std::vector<int32_t> parent_link;  // the link taken into the node, or -1
+  uint32_t generation = 0;
+  int32_t start = -1;
+  int goal_floor = -1;
+  Vec2 goal_xy = Vec2::Zero();
+  bool single_goal = false;
+  int32_t reached = -1;
+
+  void Reset(size_t n) {
+    if (stamp.size() != n) {
+      stamp.assign(n, 0);
+      g.resize(n);
+      parent.resize(n);
+      parent_link.resize(n);
+      generation = 0;
+    }
+    if (++generation == 0) {
+      std::fill(stamp.begin(), stamp.end(), 0);
+      generation = 1;
+    }
+  }
+  bool Seen(int32_t n) const { return stamp[n] == generation; }
+  float Cost(int32_t n) const { return Seen(n) ? g[n] : std::numeric_limits<float>::infinity(); }
+};
+
+void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool accessible) const {
+  std::vector<uint8_t> is_goal;  // only for several goals
+  size_t left = goals.size();
+  if (!s->single_goal) {
+    is_goal.assign(nodes_.size(), 0);
+    for (int32_t n : goals) {
+      if (n >= 0 && !is_goal[n]) is_goal[n] = 1; else if (n < 0 || is_goal[n]) --left;
+    }
+  }
+  auto heuristic = [&](int32_t n) -> double {
+    if (!s->single_goal) return 0.0;
+    const Node& node = nodes_[n];
+    const Vec2 p = PointOf(n);
+    if (node.floor == s->goal_floor) return (p - s->goal_xy).norm();
+    double h = kInf;
+    for (int32_t c : floors_[node.floor].connectors) h = std::min(h, (PointOf(c) - p).norm());
+    return std::isfinite(h) ? h : 0.0;
+  };
+  struct Entry {
+    double f;  // g + h
+    float g;   // the node's cost when queued: stale once the node's cost is lower
+    int32_t node;
+    bool operator>(const Entry& o) const { return f > o.f; }
+  };
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  s->stamp[s->start] = s->generation;
+  s->g[s->start] = 0.0f;
+  s->parent[s->start] = -1;
+  s->parent_link[s->start] = -1;
+  open.push({heuristic(s->start), 0.0f, s->start});
+  const double step = options_.step_m;
+  while (!open.empty() && left > 0) {
+    const Entry top = open.top();
+    open.pop();
+    const int32_t n = top.node;
+    if (top.g > s->g[n]) continue;  // a stale entry
+    const double gn = s->g[n];
+    if (s->single_goal) {
+      if (n == goals[0]) {
+        s->reached = n;
+        return;
+      }
+    } else if (is_goal[n]) {
+      is_goal[n] = 0;
+      --left;
+    }
+    const Node& node = nodes_[n];
+    const FloorGrid& grid = floors_[node.floor];
+    auto relax = [&](int32_t m, double cost, int32_t link) {
+      const float gm = static_cast<float>(gn + cost);
+      if (gm < s->Cost(m)) {
+        s->stamp[m] = s->generation;
+        s->g[m] = gm;
+        s->parent[m] = n;
+        s->parent_link[m] = link;
+        open.push({gm + heuristic(m), gm, m});
+      }
+    };
+    for (int k = 0; k < 16; ++k) {
+      if (!(node.edges & (1u << k))) continue;
+      const int i = node.i + kOffsets[k][0], j = node.j + kOffsets[k][1];
+      const int32_t m = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
+      const double len = step * std::hypot(kOffsets[k][0], kOffsets[k][1]);
+      relax(m, len * 255.0 / edge_possibility_[static_cast<size_t>(n) * 16 + k], -1);
+    }
+    if (node.portal) {
+      auto it = std::lower_bound(links_.begin(), links_.end(), n,
+                                 [](const Link& l, int32_t v) { return l.from_node < v; });
+      for (; it != links_.end() && it->from_node == n; ++it) {
+        if (accessible && it->kind != LandmarkKind::kElevator) continue;
+        relax(it->to_node, it->cost_m, static_cast<int32_t>(it - links_.begin()));
+      }
+    }
+  }
+}
+
+RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, bool accessible,
+                                   Route* out, std::string* why) const {
+  *out = Route();
+  auto off_map = [&](const char* which, const RouteEnd& e) {
+    if (why != nullptr) {
+      *why = std::string("the ") + which + " is off the walkable area" +
+             (e.floor >= 0 && e.floor < static_cast<int>(floors_.size())
+                  ? " of floor " + venue_->floors()[e.floor].name
+                  : std::string(" (no such floor)")) +
+             ": no route node within " + std::to_string(options_.max_snap_m) +
+             " m that a straight walk reaches";
+    }
+    return RouteError::kOffMap;
+  };
+  Vec2 a_node, b_node;
+  const int32_t a = NearestNode(from, &a_node);
+  if (a < 0) return off_map("start", from);
+  const int32_t b = NearestNode(to, &b_node);
+  if (b < 0) return off_map("goal", to);
+  thread_local Search s;
+  s.Reset(nodes_.size());
+  s.start = a;
+  s.single_goal = true;
+  s.goal_floor = to.floor;
+  s.goal_xy = PointOf(b);
+  s.reached = -1;
+  RunSearch(&s, {b}, accessible);
+  if (s.reached < 0) {
+    if (why != nullptr) {
+      const bool floors_differ = from.floor != to.floor;
+      *why = floors_differ
+                 ? "no route from floor " + venue_->floors()[from.floor].name + " to floor " +
+                       venue_->floors()[to.floor].name +
+                       (accessible ? " by elevator" : std::string()) +
+                       ": no connector (stairs, escalator, elevator) joins the walkable parts "
+                       "of the two"
+                 : "no route: the goal is closed off from the start on floor " +
+                       venue_->floors()[to.floor].name;
+    }
+    return RouteError::kUnreachable;
+  }
+  // The lattice path, goal first, split into floors at the links.
+  std::vector<std::vector<int32_t>> runs(1);
+  std::vector<int32_t> run_links;  // the link that ends each run but the last, reversed order
+  for (int32_t n = s.reached; n >= 0; n = s.parent[n]) {
+    runs.back().push_back(n);
+    if (s.parent_link[n] >= 0) {
+      run_links.push_back(s.parent_link[n]);
+      runs.emplace_back();
+    }
+  }
+  std::reverse(runs.begin(), runs.end());
+  std::reverse(run_links.begin(), run_links.end());
+  for (size_t r = 0; r < runs.size(); ++r) {
+    std::vector<int32_t>& run = runs[r];
+    std::reverse(run.begin(), run.end());
+    RouteLeg leg;
+    leg.floor = nodes_[run.front()].floor;
+    std::vector<Vec2> pts;
+    if (r == 0) pts.push_back(from.point);
+    for (int32_t n : run) pts.push_back(PointOf(n));
+    if (r + 1 == runs.size()) pts.push_back(to.point);
+    // Pull the path straight: from each kept point, the farthest later point it sees.
+    std::vector<Vec2>& kept = leg.points;
+    kept.push_back(pts.front());
+    size_t i = 0;
+    while (i + 1 < pts.size()) {
+      size_t j = i + 1;
+      for (size_t k = pts.size() - 1; k > i + 1; --k) {
+        // An end's own snap segment may skirt a wall; everything else keeps the clearance.
+        double c = 0.0;
+        if (SegmentOk(leg.floor, pts[i], pts[k], &c) && c >= 1.0) {
+          j = k;
+          break;
+        }
+      }
+      kept.push_back(pts[j]);
+      i = j;
+    }
+    if (r + 1 < runs.size()) {
+      const Link& l = links_[run_links[r]];
+      leg.via_landmark = l.from_landmark;
+      leg.via_kind = l.kind;
+      out->cost_m += l.cost_m;
+    }
+    for (size_t k = 1; k < kept.size(); ++k) {
+      const double d = (kept[k] - kept[k - 1]).norm();
+      out->length_m += d;
+      out->cost_m += d / std::max(1e-3, venue_->floors()[leg.floor].plan.GetCrossPossibility(
+                                             kept[k - 1], kept[k]));
+    }
+    // Consecutive duplicates (a start on its node) say nothing.
+    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+    out->legs.push_back(std::move(leg));
+  }
+  return RouteError::kOk;
+}
+
+std::vector<double> RoutingGraph::CostsTo(const RouteEnd& from, const std::vector<RouteEnd>& goals,
+                                          bool accessible) const {
+  std::vector<double> out(goals.size(), kInf);
+  const int32_t a = NearestNode(from, nullptr);
+  if (a < 0) return out;
+  std::vector<int32_t> nodes(goals.size());
+  for (size_t k = 0; k < goals.size(); ++k) nodes[k] = NearestNode(goals[k], nullptr);
+  thread_local Search s;
+  s.Reset(nodes_.size());
+  s.start = a;
+  s.single_goal = false;
+  RunSearch(&s, nodes, accessible);
+  for (size_t k = 0; k < goals.size(); ++k) {
+    if (nodes[k] >= 0 && s.Seen(nodes[k])) out[k] = s.g[nodes[k]];
+  }
+  return out;
+}
+
+}  // namespace xins::engine
