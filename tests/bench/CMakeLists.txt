@@ -1,5 +1,5 @@
 # Google Benchmark targets: one executable per *_bench.cc, linking xins_engine and
-# benchmark_main (store_bench: xins_mapstore too; limits_bench: xins_server), written to ${CMAKE_BINARY_DIR}/bench. Built
+# benchmark_main (store_bench, route_bench: xins_mapstore too; limits_bench: xins_server), written to ${CMAKE_BINARY_DIR}/bench. Built
 # only with XINS_BUILD_BENCHMARKS.
 if(XINS_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
@@ -12,5 +12,6 @@ if(XINS_BUILD_BENCHMARKS)
     set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
   endforeach()
   target_link_libraries(store_bench PRIVATE xins_mapstore)
+  target_link_libraries(route_bench PRIVATE xins_mapstore)
   target_link_libraries(limits_bench PRIVATE xins_server)
 endif()
