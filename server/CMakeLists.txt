@@ -17,6 +17,7 @@ add_library(xins_server STATIC
   src/options.cc
   src/peer_limits.cc
   src/recorder.cc
+  src/route_planner.cc
   src/redis.cc
   src/server.cc
   src/session_queue.cc

@@ -259,6 +259,17 @@ class Router {
     OnPool([core, locate] { return JsonOr(core->Locate(locate)); }, std::move(respond));
   }
 
+  void Route(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
+    v1::RouteRequest route;
+    if (auto st = ParseBody(req, &route); !st.ok()) return respond(Error(st));
+    route.set_venue_id(a[0]);
+    if (absl::Status venue = CheckVenue(a.caller, route.venue_id()); !venue.ok()) {
+      return respond(Error(venue));
+    }
+    LocatorCore* core = d_.locator;
+    OnPool([core, route] { return JsonOr(core->Route(route)); }, std::move(respond));
+  }
+
   // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
   // AdminCore as gRPC, on the worker pool.
   void ListVenues(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
@@ -657,6 +668,7 @@ constexpr RouteRow kRoutes[] = {
     {"GET", "/healthz", Access::kPublic, &Router::Healthz},
     {"GET", "/metrics", Access::kPublic, &Router::Metrics},
     {"POST", "/v1/locate", Access::kVisitorQuery, &Router::Locate},
+    {"POST", "/v1/venues/{id}/route", Access::kVisitorQuery, &Router::Route},
     {"GET", "/v1/venues", Access::kAdmin, &Router::ListVenues},
     {"POST", "/v1/venues", Access::kAdmin, &Router::CreateVenue},
     {"GET", "/v1/venues/{id}", Access::kAdmin, &Router::GetVenue},

@@ -24,20 +24,6 @@ int64_t NowUnixMs() {
       .count();
 }
 
-// The venue's published snapshot: NOT_FOUND unknown venue, FAILED_PRECONDITION
-// unpublished.
-absl::StatusOr<std::shared_ptr<const engine::Venue>> PublishedSnapshot(
-    mapstore::Store* store, const VenueLoader& venues, const std::string& venue_id) {
-  auto venue = store->GetVenue(venue_id);
-  if (!venue.ok()) return venue.status();
-  if (venue->published_version == 0) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("venue '", venue_id,
-                     "' has no published map version yet; upload its floors and call "
-                     "MapAdmin.Publish"));
-  }
-  return venues(venue->id, venue->published_version);
-}
 
 // A device-state write that failed: logged (without the device id) and counted, so that a
 // store that stops taking them shows; the session itself has ended and loses nothing else.
@@ -252,7 +238,7 @@ absl::StatusOr<engine::SessionOptions> EngineOptionsFor(const v1::TrackStart& st
 
 absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& start) {
   if (absl::Status st = ValidateStart(start); !st.ok()) return st;
-  auto snapshot = PublishedSnapshot(store_, venues_, start.venue_id());
+  auto snapshot = Published(start.venue_id());
   if (!snapshot.ok()) return snapshot.status();
   const std::shared_ptr<const engine::Venue>& venue = *snapshot;
 
@@ -483,6 +469,19 @@ absl::StatusOr<StartedSession> LocatorCore::Restore(const std::string& session_i
   return out;
 }
 
+absl::StatusOr<std::shared_ptr<const engine::Venue>> LocatorCore::Published(
+    const std::string& venue_id) {
+  auto venue = store_->GetVenue(venue_id);
+  if (!venue.ok()) return venue.status();
+  if (venue->published_version == 0) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("venue '", venue_id,
+                     "' has no published map version yet; upload its floors and call "
+                     "MapAdmin.Publish"));
+  }
+  return venues_(venue->id, venue->published_version);
+}
+
 absl::StatusOr<v1::LocateResponse> LocatorCore::Locate(const v1::LocateRequest& request) {
   if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
   if (request.wifi().aps_size() == 0 && request.beacons_size() == 0) {
@@ -502,7 +501,7 @@ absl::StatusOr<v1::LocateResponse> LocatorCore::Locate(const v1::LocateRequest& 
     return absl::InvalidArgumentError(
         absl::StrCat("device_model is longer than ", mapstore::kMaxDeviceModelBytes, " bytes"));
   }
-  auto snapshot = PublishedSnapshot(store_, venues_, request.venue_id());
+  auto snapshot = Published(request.venue_id());
   if (!snapshot.ok()) return snapshot.status();
   const engine::Venue& venue = **snapshot;
   const engine::WifiModel* model = venue.wifi_model();

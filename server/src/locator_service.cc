@@ -4,6 +4,7 @@
 #include <chrono>
 #include <deque>
 #include <mutex>
+#include <functional>
 #include <memory>
 #include <optional>
 
@@ -454,9 +455,12 @@ grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Tr
   return new TrackReactor(this, ctx);
 }
 
-grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ctx,
-                                                 const v1::LocateRequest* req,
-                                                 v1::LocateResponse* resp) {
+// A visitor's one-shot call (Locate, Route): the caller's quotas and the venue's app key, then
+// `run` on the worker pool (the store lookup may block), its result into *resp.
+template <typename Response>
+grpc::ServerUnaryReactor* LocatorService::Unary(
+    grpc::CallbackServerContext* ctx, const std::string& venue_id, size_t request_bytes,
+    Response* resp, std::function<absl::StatusOr<Response>()> run) {
   grpc::ServerUnaryReactor* reactor = ctx->DefaultReactor();
   if (shutting_down_) {
     reactor->Finish(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is shutting down"));
@@ -464,20 +468,33 @@ grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ct
   }
   const absl::StatusOr<Caller> caller = CallerOf(*ctx);
   absl::Status quota = caller.status();
-  if (quota.ok()) quota = CheckVenue(*caller, req->venue_id());
+  if (quota.ok()) quota = CheckVenue(*caller, venue_id);
   if (quota.ok()) quota = limits_->TakeRequest(*caller);
-  if (quota.ok()) quota = limits_->TakeBytes(*caller, req->ByteSizeLong());
+  if (quota.ok()) quota = limits_->TakeBytes(*caller, request_bytes);
   if (!quota.ok()) {
     reactor->Finish(ToGrpcStatus(quota, ctx));
     return reactor;
   }
-  // The store lookup may block: run on the worker pool.
-  boost::asio::post(*core_->pool(), [core = core_, reactor, req, resp] {
-    absl::StatusOr<v1::LocateResponse> result = core->Locate(*req);
+  boost::asio::post(*core_->pool(), [reactor, resp, run = std::move(run)] {
+    absl::StatusOr<Response> result = run();
     if (result.ok()) *resp = *std::move(result);
     reactor->Finish(ToGrpcStatus(result.status()));
   });
   return reactor;
+}
+
+grpc::ServerUnaryReactor* LocatorService::Locate(grpc::CallbackServerContext* ctx,
+                                                 const v1::LocateRequest* req,
+                                                 v1::LocateResponse* resp) {
+  return Unary<v1::LocateResponse>(ctx, req->venue_id(), req->ByteSizeLong(), resp,
+                                   [core = core_, req] { return core->Locate(*req); });
+}
+
+grpc::ServerUnaryReactor* LocatorService::Route(grpc::CallbackServerContext* ctx,
+                                                const v1::RouteRequest* req,
+                                                v1::RouteResponse* resp) {
+  return Unary<v1::RouteResponse>(ctx, req->venue_id(), req->ByteSizeLong(), resp,
+                                  [core = core_, req] { return core->Route(*req); });
 }
 
 }  // namespace xins::server

@@ -401,6 +401,94 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertIn('xins_rpcs_total{method="xins.v1.Locator/Locate",code="OK"} 3', metrics)
         self.assertIn('xins_http_requests_total{route="/v1/locate",code="200"} 3', metrics)
 
+    def test_routes_over_grpc_and_http(self):
+        """Locator.Route and POST /v1/venues/{id}/route: three square floors (a shop in the
+        middle of each), stairs joining F1 and F2 in their south-west corner, nothing on F3."""
+        a, l = base.pb["admin_pb2"], base.pb["locator_pb2"]
+        from google.protobuf import json_format, wrappers_pb2
+        self.create_venue("tower")
+        for ordinal, name in enumerate(["F1", "F2", "F3"]):
+            self.admin.PutFloor(a.PutFloorRequest(floor=a.Floor(
+                venue_id="tower", name=name, geojson=base.SQUARE_FLOOR,
+                ordinal=wrappers_pb2.Int32Value(value=ordinal),
+                extent=a.FloorExtent(width_m=20, height_m=20))), metadata=self.auth(), timeout=10)
+        corner = json.dumps({"type": "Polygon", "coordinates": [[
+            [0.00001, 0.00001], [0.00003, 0.00001], [0.00003, 0.00003], [0.00001, 0.00003],
+            [0.00001, 0.00001]]]})
+        for name, other in [("F1", "F2"), ("F2", "F1")]:
+            self.admin.PutLandmark(a.PutLandmarkRequest(landmark=a.Landmark(
+                venue_id="tower", id="stairs-" + name, floor=name, kind=a.Landmark.KIND_STAIRS,
+                geojson=corner, connects_floors=[other])), metadata=self.auth(), timeout=10)
+        self.admin.Publish(a.PublishRequest(venue_id="tower"), metadata=self.auth(), timeout=30)
+
+        def point(floor, x, y):
+            return l.RouteEndpoint(point=l.FloorPoint(floor=floor, x_m=x, y_m=y))
+
+        # Across F1, round the shop (x, y 8..12): longer than the straight 14 m, not by much.
+        req = l.RouteRequest(venue_id="tower", **{"from": point("F1", 3, 10)},
+                             to=point("F1", 17, 10))
+        r = self.locator.Route(req, timeout=10)
+        self.assertEqual(r.map_version, 1)
+        self.assertEqual([leg.floor for leg in r.legs], ["F1"])
+        pts = [(p.x_m, p.y_m) for p in r.legs[0].points]
+        self.assertEqual((pts[0], pts[-1]), ((3, 10), (17, 10)))
+        self.assertGreater(r.length_m, 14.5)
+        self.assertLess(r.length_m, 14 * 1.3)
+        self.assertTrue(any(not (7.7 < y < 12.3) for _, y in pts), pts)  # it went round
+        self.assertAlmostEqual(r.eta_s, r.length_m / 1.2, delta=1.0)
+        # The HTTP mirror: the contract's JSON, the same route.
+        code, body, _ = self.http("POST", "/v1/venues/tower/route", {
+            "from": {"point": {"floor": "F1", "xM": 3, "yM": 10}},
+            "to": {"point": {"floor": "F1", "xM": 17, "yM": 10}}})
+        self.assertEqual(code, 200, body)
+        self.assertEqual(json_format.ParseDict(body, l.RouteResponse()), r)
+        self.assertEqual(body["legs"][0]["points"][0], {"xM": 3, "yM": 10})
+        self.assertAlmostEqual(body["lengthM"], r.length_m)
+
+        # F1 to F2: by the stairs, two legs in walking order.
+        r = self.locator.Route(l.RouteRequest(venue_id="tower", **{"from": point("F1", 17, 17)},
+                                              to=point("F2", 17, 3)), timeout=10)
+        self.assertEqual([leg.floor for leg in r.legs], ["F1", "F2"])
+        self.assertEqual((r.legs[0].via_kind, r.legs[0].via_landmark_id), ("stairs", "stairs-F1"))
+        self.assertEqual((r.legs[1].points[-1].x_m, r.legs[1].points[-1].y_m), (17, 3))
+        self.assertGreater(r.length_m, 2 * 14)
+
+        cases = [
+            ("tower", point("F1", 3, 10), point("F2", 17, 3), True,
+             self.grpc.StatusCode.NOT_FOUND, "by elevator"),
+            ("tower", point("F1", 3, 10), point("F3", 17, 3), False,
+             self.grpc.StatusCode.FAILED_PRECONDITION, "F3 has no stairs"),
+            ("tower", point("F1", 50, 50), point("F1", 17, 3), False,
+             self.grpc.StatusCode.INVALID_ARGUMENT, "start is off the walkable area"),
+            ("tower", point("F1", 3, 10), point("F1", 10, 10), False,  # inside the shop
+             self.grpc.StatusCode.INVALID_ARGUMENT, "goal is off the walkable area"),
+            ("tower", point("F9", 3, 10), point("F1", 17, 3), False,
+             self.grpc.StatusCode.INVALID_ARGUMENT, "no floor 'F9'"),
+            ("tower", l.RouteEndpoint(), point("F1", 17, 3), False,
+             self.grpc.StatusCode.INVALID_ARGUMENT, "from.point"),
+            ("nowhere", point("F1", 3, 10), point("F1", 17, 3), False,
+             self.grpc.StatusCode.NOT_FOUND, "nowhere"),
+        ]
+        for vid, frm, to, accessible, want, says in cases:
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.locator.Route(l.RouteRequest(venue_id=vid, **{"from": frm}, to=to,
+                                                  accessible=accessible), timeout=10)
+            self.assertEqual(err.exception.code(), want, (frm, to))
+            self.assertIn(says, err.exception.details())
+        self.assertError(self.http("POST", "/v1/venues/tower/route", {
+            "from": {"point": {"floor": "F1", "xM": 50, "yM": 50}},
+            "to": {"point": {"floor": "F1", "xM": 17, "yM": 3}}}), 400, "INVALID_ARGUMENT",
+            "start is off")
+        self.assertError(self.http("POST", "/v1/venues/nowhere/route", {
+            "from": {"point": {"floor": "F1", "xM": 3, "yM": 10}},
+            "to": {"point": {"floor": "F1", "xM": 17, "yM": 3}}}), 404, "NOT_FOUND")
+        self.assertError(self.http("POST", "/v1/venues/tower/route", raw="{not json"), 400,
+                         "INVALID_ARGUMENT")
+        code, metrics, _ = self.http("GET", "/metrics")
+        self.assertIn('xins_http_requests_total{route="/v1/venues/{id}/route",code="200"} 1',
+                      metrics)
+        self.assertIn('xins_rpcs_total{method="xins.v1.Locator/Route",code="OK"} 2', metrics)
+
     # --- venues, floors, page -------------------------------------------------------------
     def test_venue_floors_and_their_geojson(self):
         a = base.pb["admin_pb2"]

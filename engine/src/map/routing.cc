@@ -431,6 +431,17 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
   if (a < 0) return off_map("start", from);
   const int32_t b = NearestNode(to, &b_node);
   if (b < 0) return off_map("goal", to);
+  if (from.floor != to.floor) {
+    for (const RouteEnd* e : {&from, &to}) {
+      if (!floors_[e->floor].connectors.empty()) continue;
+      if (why != nullptr) {
+        *why = "floor " + venue_->floors()[e->floor].name +
+               " has no stairs, escalator or elevator joining it to another floor (a landmark "
+               "of one of those kinds, naming the floors it connects)";
+      }
+      return RouteError::kNoConnector;
+    }
+  }
   thread_local Search s;
   s.Reset(nodes_.size());
   s.start = a;

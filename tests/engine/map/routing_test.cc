@@ -208,8 +208,8 @@ TEST(RoutingTest, FloorsThatNoConnectorJoinsAreUnreachableAndSaySo) {
   Route r;
   std::string why;
   EXPECT_EQ(g.FindRoute({0, Vec2(6, 6)}, {2, Vec2(20, 10)}, false, &r, &why),
-            RouteError::kUnreachable);
-  EXPECT_NE(why.find("no connector"), std::string::npos) << why;
+            RouteError::kNoConnector);
+  EXPECT_NE(why.find("floor F3 has no stairs"), std::string::npos) << why;
 }
 
 TEST(RoutingTest, CostsToRanksGoalsByWalkingNotStraightLineDistance) {

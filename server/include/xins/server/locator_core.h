@@ -38,6 +38,7 @@
 #include "xins/server/convert.h"
 #include "xins/server/metrics.h"
 #include "xins/server/recorder.h"
+#include "xins/server/route_planner.h"
 #include "xins/server/session_queue.h"
 #include "xins/v1/locator.pb.h"
 
@@ -171,7 +172,8 @@ class LocatorCore {
         metrics_(metrics),
         lanes_(lanes),
         limits_(limits),
-        record_dir_(std::move(record_dir)) {}
+        record_dir_(std::move(record_dir)),
+        routes_([this](const std::string& venue_id) { return Published(venue_id); }) {}
 
   const BatchLimits& limits() const { return limits_; }
   boost::asio::thread_pool* pool() const { return lanes_->workers(); }
@@ -210,6 +212,10 @@ class LocatorCore {
                  std::optional<v1::SensorBatch> raw, std::function<void(BatchResult)> done);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
+  // Locator.Route (route_planner.h) on the venue's published version.
+  absl::StatusOr<v1::RouteResponse> Route(const v1::RouteRequest& request) {
+    return routes_.Route(request);
+  }
 
  private:
   BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
@@ -219,6 +225,9 @@ class LocatorCore {
   absl::StatusOr<StartedSession> Restore(const std::string& session_id,
                                          std::string_view resume_token);
 
+  // The venue's published snapshot: NOT_FOUND unknown venue, FAILED_PRECONDITION unpublished.
+  absl::StatusOr<std::shared_ptr<const engine::Venue>> Published(const std::string& venue_id);
+
   mapstore::Store* store_;
   VenueLoader venues_;
   MetricsRegistry* metrics_;
@@ -227,6 +236,7 @@ class LocatorCore {
   const std::string record_dir_;
   Checkpoints* checkpoints_ = nullptr;
   VersionFetcher fetch_version_;
+  RoutePlanner routes_;
 };
 
 }  // namespace xins::server

@@ -11,7 +11,7 @@
 // kMaxQueuedWrites responses wait for the client; beyond either, the reactor stops reading,
 // so gRPC flow control slows the client down. Memory per stream stays bounded.
 // Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
-// JSON session API. Locate: LocatorCore::Locate on the worker pool.
+// JSON session API. Locate and Route: LocatorCore::Locate and ::Route on the worker pool.
 //
 // Quotas (peer_limits.h): the caller is the call's app key (x-api-key metadata), or its peer
 // address (or the last hop of its x-forwarded-for metadata from a --trusted-proxy); a bad key
@@ -63,6 +63,8 @@ class LocatorService final : public v1::Locator::CallbackService {
   grpc::ServerUnaryReactor* Locate(grpc::CallbackServerContext* ctx,
                                    const v1::LocateRequest* req,
                                    v1::LocateResponse* resp) override;
+  grpc::ServerUnaryReactor* Route(grpc::CallbackServerContext* ctx, const v1::RouteRequest* req,
+                                  v1::RouteResponse* resp) override;
 
   // From now on new Track streams are refused with UNAVAILABLE.
   void BeginShutdown() { shutting_down_ = true; }
@@ -71,6 +73,10 @@ class LocatorService final : public v1::Locator::CallbackService {
   friend class TrackReactor;
   // Who calls (PeerLimits::Identify of the call's peer, x-forwarded-for and x-api-key).
   absl::StatusOr<Caller> CallerOf(const grpc::CallbackServerContext& ctx) const;
+  template <typename Response>
+  grpc::ServerUnaryReactor* Unary(grpc::CallbackServerContext* ctx, const std::string& venue_id,
+                                  size_t request_bytes, Response* resp,
+                                  std::function<absl::StatusOr<Response>()> run);
 
   LocatorCore* core_;
   SessionRegistry* sessions_;

@@ -74,7 +74,8 @@ struct Route {
 enum class RouteError {
   kOk = 0,
   kOffMap,        // a start or goal off every walkable node of its floor (or no such floor)
-  kUnreachable,   // no path: a closed room, or floors no connector joins
+  kUnreachable,   // no path: a closed room, or parts of the venue no connector joins
+  kNoConnector,   // the two ends' floors differ and one of them has no connector at all
 };
 
 class RoutingGraph {
