@@ -97,6 +97,14 @@ absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& re
       l->set_via_kind(engine::LandmarkKindName(leg.via_kind));
     }
   }
+  for (const engine::RouteInstruction& i : engine::DescribeRoute(route, venue)) {
+    v1::RouteInstruction* o = out.add_instructions();
+    o->set_kind(i.kind);
+    o->set_text(i.text);
+    o->set_leg(i.leg);
+    o->set_point(i.point);
+    o->set_at_m(i.at_m);
+  }
   out.set_length_m(route.length_m);
   out.set_eta_s(route.cost_m / kWalkingSpeedMps);
   out.set_map_version(venue.version());

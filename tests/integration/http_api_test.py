@@ -452,6 +452,12 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual((r.legs[0].via_kind, r.legs[0].via_landmark_id), ("stairs", "stairs-F1"))
         self.assertEqual((r.legs[1].points[-1].x_m, r.legs[1].points[-1].y_m), (17, 3))
         self.assertGreater(r.length_m, 2 * 14)
+        kinds = [i.kind for i in r.instructions]
+        self.assertEqual((kinds[0], kinds[-1]), ("depart", "arrive"))
+        self.assertIn("stairs", kinds)
+        self.assertTrue(any(i.text.endswith("ake the stairs up to F2") for i in r.instructions),
+                        [i.text for i in r.instructions])
+        self.assertAlmostEqual(r.instructions[-1].at_m, r.length_m, places=6)
 
         cases = [
             ("tower", point("F1", 3, 10), point("F2", 17, 3), True,

@@ -1,6 +1,7 @@
 #include "xins/engine/map/routing.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -535,6 +536,80 @@ std::vector<double> RoutingGraph::CostsTo(const RouteEnd& from, const std::vecto
   RunSearch(&s, nodes, accessible);
   for (size_t k = 0; k < goals.size(); ++k) {
     if (nodes[k] >= 0 && s.Seen(nodes[k])) out[k] = s.g[nodes[k]];
+  }
+  return out;
+}
+
+namespace {
+
+std::string Meters(double d) {
+  return std::to_string(static_cast<long>(std::lround(d))) + " m";
+}
+
+// Compass name of the direction of v (x east, y north).
+std::string Compass(const Vec2& v) {
+  static const char* const kNames[8] = {"east",  "northeast", "north", "northwest",
+                                        "west",  "southwest", "south", "southeast"};
+  const double a = std::atan2(v.y(), v.x());  // counter-clockwise from east
+  const int k = static_cast<int>(std::lround(a / (M_PI / 4.0)));
+  return kNames[((k % 8) + 8) % 8];
+}
+
+}  // namespace
+
+std::vector<RouteInstruction> DescribeRoute(const Route& route, const Venue& venue) {
+  std::vector<RouteInstruction> out;
+  double walked = 0.0, last_at = 0.0;
+  auto add = [&](std::string kind, const std::string& action, int leg, int point) {
+    RouteInstruction i;
+    i.kind = std::move(kind);
+    i.leg = leg;
+    i.point = point;
+    i.at_m = walked;
+    const double ahead = walked - last_at;
+    i.text = ahead >= 1.0 ? "In " + Meters(ahead) + ", " + action : action;
+    i.text[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(i.text[0])));
+    last_at = walked;
+    out.push_back(std::move(i));
+  };
+  for (size_t l = 0; l < route.legs.size(); ++l) {
+    const std::vector<Vec2>& pts = route.legs[l].points;
+    const int leg = static_cast<int>(l);
+    if (l == 0) {
+      Vec2 first = Vec2::Zero();
+      for (size_t k = 1; k < pts.size() && first.norm() == 0.0; ++k) first = pts[k] - pts[0];
+      add("depart", first.norm() > 0.0 ? "head " + Compass(first) : "start here", leg, 0);
+    }
+    for (size_t k = 1; k < pts.size(); ++k) {
+      walked += (pts[k] - pts[k - 1]).norm();
+      if (k + 1 >= pts.size()) break;
+      const Vec2 in = pts[k] - pts[k - 1], next = pts[k + 1] - pts[k];
+      if (in.norm() == 0.0 || next.norm() == 0.0) continue;
+      const double cross = in.x() * next.y() - in.y() * next.x();
+      const double turn = std::atan2(cross, in.dot(next)) * 180.0 / M_PI;  // > 0: left
+      const double a = std::fabs(turn);
+      if (a < 20.0) continue;
+      const std::string side = turn > 0 ? "left" : "right";
+      if (a >= 160.0) {
+        add("u_turn", "make a U-turn", leg, static_cast<int>(k));
+      } else if (a < 60.0) {
+        add("slight_" + side, "bear " + side, leg, static_cast<int>(k));
+      } else if (a >= 120.0) {
+        add("sharp_" + side, "turn sharp " + side, leg, static_cast<int>(k));
+      } else {
+        add(side, "turn " + side, leg, static_cast<int>(k));
+      }
+    }
+    const int last = static_cast<int>(pts.size()) - 1;
+    if (l + 1 < route.legs.size()) {
+      const Floor& here = venue.floors()[route.legs[l].floor];
+      const Floor& next = venue.floors()[route.legs[l + 1].floor];
+      const std::string kind = LandmarkKindName(route.legs[l].via_kind);
+      const std::string way = next.ordinal > here.ordinal ? "up" : "down";
+      add(kind, "take the " + kind + " " + way + " to " + next.name, leg, last);
+    } else {
+      add("arrive", "arrive", leg, last);
+    }
   }
   return out;
 }

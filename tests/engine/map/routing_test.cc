@@ -253,6 +253,36 @@ TEST(RoutingTest, RandomRoutesOnTheHallAreAllWalkable) {
   EXPECT_GT(routed, 170);
 }
 
+TEST(RoutingTest, InstructionsDepartTurnTakeTheStairsAndArriveInOrder) {
+  const RoutingGraph& g = Graph();
+  Route r;
+  // Round the wall's top end: north, a right turn at the corner, then south-east.
+  ASSERT_EQ(g.FindRoute({0, Vec2(15, 3)}, {0, Vec2(25, 3)}, false, &r, nullptr), RouteError::kOk);
+  std::vector<RouteInstruction> in = DescribeRoute(r, TheVenue());
+  ASSERT_GE(in.size(), 3u);
+  EXPECT_EQ(in.front().kind, "depart");
+  EXPECT_EQ(in.front().text, "Head north");  // 69 degrees from east: nearer north than northeast
+  EXPECT_EQ(in.back().kind, "arrive");
+  EXPECT_NEAR(in.back().at_m, r.length_m, 1e-9);
+  for (size_t k = 1; k < in.size(); ++k) EXPECT_GE(in[k].at_m, in[k - 1].at_m);
+  bool right = false;
+  for (const RouteInstruction& i : in) right = right || i.kind.find("right") != std::string::npos;
+  EXPECT_TRUE(right);
+  for (const RouteInstruction& i : in) EXPECT_EQ(i.kind.find("left"), std::string::npos) << i.text;
+  // Upstairs: the stairs' instruction ends F1's leg and names the floor.
+  ASSERT_EQ(g.FindRoute({0, Vec2(6, 6)}, {1, Vec2(20, 10)}, false, &r, nullptr), RouteError::kOk);
+  in = DescribeRoute(r, TheVenue());
+  const auto stairs = std::find_if(in.begin(), in.end(),
+                                   [](const RouteInstruction& i) { return i.kind == "stairs"; });
+  ASSERT_NE(stairs, in.end());
+  EXPECT_NE(stairs->text.find("take the stairs up to F2"), std::string::npos) << stairs->text;
+  EXPECT_EQ(stairs->leg, 0);
+  EXPECT_EQ(stairs->point, static_cast<int>(r.legs[0].points.size()) - 1);
+  EXPECT_EQ(in.back().kind, "arrive");
+  EXPECT_EQ(in.back().leg, 1);
+  EXPECT_EQ(in.back().text.rfind("In ", 0), 0u) << in.back().text;
+}
+
 TEST(RoutingTest, RejectsBadOptions) {
   RoutingGraph g;
   std::string why;

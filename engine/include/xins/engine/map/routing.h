@@ -71,6 +71,24 @@ struct Route {
   double cost_m = 0.0;    // what the search minimised: length, passable walls, connectors
 };
 
+// What a walker is told along a route. kind: "depart", "slight_left", "left", "sharp_left",
+// "slight_right", "right", "sharp_right", "u_turn", "stairs", "escalator", "elevator",
+// "arrive". at_m: the distance walked from the start to where it applies, the vertex
+// (leg, point) of the leg's polyline. text: e.g. "Head north", "In 12 m, turn left", "In 5 m,
+// take the escalator up to F3", "In 8 m, arrive".
+struct RouteInstruction {
+  std::string kind;
+  std::string text;
+  int leg = 0;
+  int point = 0;
+  double at_m = 0.0;
+};
+
+// The instructions of a route of `venue`: a depart, a turn at every vertex where the heading
+// changes by more than 20 degrees (slight up to 60, sharp from 120, a U-turn from 160), a
+// connector at the end of every leg but the last, and an arrive.
+std::vector<RouteInstruction> DescribeRoute(const Route& route, const Venue& venue);
+
 enum class RouteError {
   kOk = 0,
   kOffMap,        // a start or goal off every walkable node of its floor (or no such floor)
