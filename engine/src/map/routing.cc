@@ -263,6 +263,13 @@ int32_t RoutingGraph::NearestNode(const RouteEnd& end, Vec2* snapped) const {
   const FloorPlan& plan = venue_->floors()[end.floor].plan;
   if (grid.nx == 0) return -1;
   const double step = options_.step_m;
+  // Off the lattice's box by more than the snap: nothing near (and no index arithmetic on a
+  // point a hostile client put at 1e300).
+  const double margin = options_.max_snap_m + step;
+  if (!(end.point.x() > grid.x0 - margin && end.point.x() < grid.x0 + grid.nx * step + margin &&
+        end.point.y() > grid.y0 - margin && end.point.y() < grid.y0 + grid.ny * step + margin)) {
+    return -1;
+  }
   const int r = static_cast<int>(std::ceil(options_.max_snap_m / step));
   const int ci = static_cast<int>(std::lround((end.point.x() - grid.x0) / step));
   const int cj = static_cast<int>(std::lround((end.point.y() - grid.y0) / step));

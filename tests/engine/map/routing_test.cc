@@ -178,6 +178,10 @@ TEST(RoutingTest, AnEndOffTheWalkableAreaIsOffMap) {
   EXPECT_NE(why.find("no such floor"), std::string::npos) << why;
   EXPECT_EQ(g.FindRoute({0, Vec2(NAN, 10)}, {0, Vec2(25, 10)}, false, &r, &why),
             RouteError::kOffMap);
+  EXPECT_EQ(g.FindRoute({0, Vec2(1e300, -1e300)}, {0, Vec2(25, 10)}, false, &r, &why),
+            RouteError::kOffMap);
+  EXPECT_EQ(g.FindRoute({0, Vec2(25, 10)}, {0, Vec2(-3e9, 10)}, false, &r, &why),
+            RouteError::kOffMap);
 }
 
 TEST(RoutingTest, ChangesFloorsByTheCheaperConnectorOrByElevatorWhenAccessible) {
