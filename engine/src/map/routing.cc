@@ -24,6 +24,7 @@ constexpr int kReverse[16] = {4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 
 // cells of consecutive samples touch.
 constexpr double kSampleM = 0.125;
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kMaxLatticePoints = 16e6;  // per floor
 
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;
@@ -102,8 +103,11 @@ RoutingGraph::SolidWalls RoutingGraph::SolidWalls::Of(const FloorPlan& plan) {
 
 double RoutingGraph::SolidWalls::DistanceAtLeast(const FloorPlan& plan, const Vec2& p,
                                                  double limit) const {
-  if (nx == 0) return limit;
   const Vec2 q = p - origin;
+  if (nx == 0 || !(q.x() > -limit && q.y() > -limit && q.x() < nx * kBucketM + limit &&
+                   q.y() < ny * kBucketM + limit)) {
+    return limit;
+  }
   const int r = static_cast<int>(std::ceil(limit / kBucketM));
   const int ci = static_cast<int>(std::floor(q.x() / kBucketM));
   const int cj = static_cast<int>(std::floor(q.y() / kBucketM));
@@ -149,7 +153,7 @@ bool RoutingGraph::SegmentOk(int floor, const Vec2& a, const Vec2& b, double* po
 Vec2 RoutingGraph::PointOf(int32_t node) const {
   const Node& n = nodes_[node];
   const FloorGrid& g = floors_[n.floor];
-  return Vec2(g.x0 + n.i * options_.step_m, g.y0 + n.j * options_.step_m);
+  return Vec2(g.x0 + n.i * g.step, g.y0 + n.j * g.step);
 }
 
 bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, RoutingGraph* out,
@@ -158,16 +162,18 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
   RoutingGraph g;
   g.options_ = options;
   g.venue_ = &venue;
-  const double step = options.step_m;
   const auto& floors = venue.floors();
   g.floors_.resize(floors.size());
   for (const Floor& f : floors) g.solid_.push_back(SolidWalls::Of(f.plan));
   for (size_t f = 0; f < floors.size(); ++f) {
     const FloorPlan& plan = floors[f].plan;
     FloorGrid& grid = g.floors_[f];
-    grid.first_node = static_cast<int32_t>(g.nodes_.size());
     const Box2& b = plan.bounds();
     if (b.IsEmpty()) continue;
+    // A huge floor (a hostile upload) gets a coarser lattice, at most kMaxLatticePoints.
+    grid.step = std::max(options.step_m,
+                         std::sqrt((b.Width() + 1.0) * (b.Height() + 1.0) / kMaxLatticePoints));
+    const double step = grid.step;
     grid.x0 = b.min.x() + 0.5 * step;
     grid.y0 = b.min.y() + 0.5 * step;
     grid.nx = std::max(0, static_cast<int>(std::floor((b.max.x() - grid.x0) / step)) + 1);
@@ -262,7 +268,7 @@ int32_t RoutingGraph::NearestNode(const RouteEnd& end, Vec2* snapped) const {
   const FloorGrid& grid = floors_[end.floor];
   const FloorPlan& plan = venue_->floors()[end.floor].plan;
   if (grid.nx == 0) return -1;
-  const double step = options_.step_m;
+  const double step = grid.step;
   // Off the lattice's box by more than the snap: nothing near (and no index arithmetic on a
   // point a hostile client put at 1e300).
   const double margin = options_.max_snap_m + step;
@@ -374,7 +380,6 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
   s->parent[s->start] = -1;
   s->parent_link[s->start] = -1;
   open.push({heuristic(s->start), 0.0f, s->start});
-  const double step = options_.step_m;
   while (!open.empty() && left > 0) {
     const Entry top = open.top();
     open.pop();
@@ -406,7 +411,7 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
       if (!(node.edges & (1u << k))) continue;
       const int i = node.i + kOffsets[k][0], j = node.j + kOffsets[k][1];
       const int32_t m = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
-      const double len = step * std::hypot(kOffsets[k][0], kOffsets[k][1]);
+      const double len = grid.step * std::hypot(kOffsets[k][0], kOffsets[k][1]);
       relax(m, len * 255.0 / edge_possibility_[static_cast<size_t>(n) * 16 + k], -1);
     }
     if (node.portal) {

@@ -39,7 +39,7 @@
 namespace xins::engine {
 
 struct RoutingOptions {
-  double step_m = 1.0;        // lattice step (m), [0.25, 5]
+  double step_m = 1.0;        // lattice step (m), [0.25, 5]; coarser on a floor over 16M points
   double clearance_m = 0.3;   // the least distance from a route to a wall (m), [0, 1.5]
   // The farthest a start or goal may be from its nearest node (m).
   double max_snap_m = 3.0;
@@ -127,9 +127,9 @@ class RoutingGraph {
  private:
   struct FloorGrid {
     double x0 = 0.0, y0 = 0.0;  // lattice point (i, j) is at (x0 + i step, y0 + j step)
+    double step = 1.0;  // options.step_m, or coarser on a huge floor
     int nx = 0, ny = 0;
     std::vector<int32_t> node_at;  // [j * nx + i] -> node, -1
-    int32_t first_node = 0;
     std::vector<int32_t> connectors;  // nodes of this floor's connector portals
   };
   struct Node {
