@@ -207,7 +207,10 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         # pass's scans before the thinning).
         once = json.loads(self.replay("--obey-scan-hints", self.walk).stdout.strip().splitlines()[-1])
         self.assertGreater(once["scans_total"], once["scans_sent"])
-        r = self.replay("--obey-scan-hints", "--duration", "3", self.walk)
+        # Long enough for three passes at the pace of the single one (a sanitizer build on a
+        # busy machine takes a second or more a pass).
+        duration = max(3, math.ceil(3.5 * once["wall_s"]) + 1)
+        r = self.replay("--obey-scan-hints", "--duration", str(duration), self.walk)
         summary = json.loads(r.stdout.strip().splitlines()[-1])
         self.assertEqual(summary["failed"], 0)
         self.assertGreaterEqual(summary["sessions"], 3)
