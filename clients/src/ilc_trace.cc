@@ -116,6 +116,9 @@ void ParseHeaderLine(std::string_view line, TraceHeader* h) {
   while (!line.empty() && (line.front() == '\t' || line.front() == ' ')) {
     line.remove_prefix(1);
   }
+  // More carriage returns than the line end's one: a kept line ending in one would lose it
+  // when read back (the reader takes one off every line), so none is kept.
+  while (!line.empty() && line.back() == '\r') line.remove_suffix(1);
   if (line.empty()) return;
   // A line is the writer's (startTime, endTime, the SiteID line, the Brand line) or kept
   // verbatim, never both: a kept line sets no field, so what is written reads back the same.
@@ -321,7 +324,6 @@ absl::Status ParseBeaconLine(const TraceLine& l, Trace* trace) {
 // Parses one trace line (header, sensor reading or unknown type) into trace.
 absl::Status ParseLineImpl(std::string_view line, Trace* trace,
                            std::map<int64_t, size_t>* wifi_index) {
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
   if (line.empty()) return absl::OkStatus();
   if (line.front() == '#') {
     ParseHeaderLine(line, &trace->header);
@@ -453,6 +455,7 @@ std::pair<int64_t, int64_t> Trace::TimeRangeMs() const {
 }
 
 absl::Status ParseTraceLine(std::string_view line, Trace* trace) {
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);  // as TraceReader does
   return ParseLineImpl(line, trace, nullptr);
 }
 

@@ -266,6 +266,23 @@ TEST(IlcTraceTest, HeaderLinesAreEitherParsedOrKeptNeverBoth) {
   EXPECT_EQ(t3->header.model, "Pixel");
 }
 
+TEST(IlcTraceTest, AKeptHeaderLineWithCarriageReturnsReadsBackTheSame) {
+  // The reader takes one carriage return off every line; a kept header line keeps none, so
+  // what is written reads back the same (a libFuzzer find: the reread lost two more each time).
+  TraceReader reader;
+  reader.Feed("#\t4\r\r\r\n#\tSiteID:s1\r\n1000\tTYPE_WAYPOINT\t1\t2\r\n");
+  absl::StatusOr<Trace> t = reader.Finish();
+  ASSERT_TRUE(t.ok()) << t.status();
+  ASSERT_EQ(t->header.extra_lines.size(), 1u);
+  EXPECT_EQ(t->header.extra_lines[0], "4");
+  const std::string text = FormatTrace(*t);
+  TraceReader again;
+  again.Feed(text);
+  absl::StatusOr<Trace> t2 = again.Finish();
+  ASSERT_TRUE(t2.ok()) << t2.status();
+  EXPECT_EQ(FormatTrace(*t2), text);
+}
+
 TEST(IlcTraceTest, RoundTripThroughTextAndGzip) {
   const fs::path dir = TempDir();
   for (const std::string& path : RealTraces(1, 2)) {
