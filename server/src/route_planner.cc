@@ -21,12 +21,10 @@ absl::Status EndOf(const engine::Venue& venue, const v1::RouteEndpoint& e, const
   if (!std::isfinite(p.x_m()) || !std::isfinite(p.y_m())) {
     return absl::InvalidArgumentError(absl::StrCat("route ", which, ": x_m and y_m must be finite"));
   }
-  for (size_t f = 0; f < venue.floors().size(); ++f) {
-    if (venue.floors()[f].name == p.floor()) {
-      out->floor = static_cast<int>(f);
-      out->point = engine::Vec2(p.x_m(), p.y_m());
-      return absl::OkStatus();
-    }
+  if (const engine::Floor* floor = venue.FindFloorByName(p.floor())) {
+    out->floor = static_cast<int>(floor - venue.floors().data());
+    out->point = engine::Vec2(p.x_m(), p.y_m());
+    return absl::OkStatus();
   }
   std::string names;
   for (const engine::Floor& f : venue.floors()) absl::StrAppend(&names, names.empty() ? "" : ", ", f.name);
@@ -84,14 +82,12 @@ absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& re
     const engine::Floor& floor = venue.floors()[leg.floor];
     v1::RouteLeg* l = out.add_legs();
     l->set_floor(floor.name);
-    double length = 0.0;
-    for (size_t k = 0; k < leg.points.size(); ++k) {
+    for (const engine::Vec2& point : leg.points) {
       v1::RoutePoint* p = l->add_points();
-      p->set_x_m(leg.points[k].x());
-      p->set_y_m(leg.points[k].y());
-      if (k > 0) length += (leg.points[k] - leg.points[k - 1]).norm();
+      p->set_x_m(point.x());
+      p->set_y_m(point.y());
     }
-    l->set_length_m(length);
+    l->set_length_m(leg.length_m);
     if (leg.via_landmark >= 0) {
       l->set_via_landmark_id(floor.landmarks.landmarks()[leg.via_landmark].id);
       l->set_via_kind(engine::LandmarkKindName(leg.via_kind));

@@ -118,10 +118,7 @@ double RoutingGraph::SolidWalls::DistanceAtLeast(const FloorPlan& plan, const Ve
       const size_t c = static_cast<size_t>(j) * nx + i;
       for (uint32_t k = begin[c]; k < begin[c + 1]; ++k) {
         const WallSegment& w = all[walls[k]];
-        const Vec2 ab = w.b - w.a;
-        const double l2 = ab.squaredNorm();
-        const double t = l2 > 0.0 ? std::clamp((p - w.a).dot(ab) / l2, 0.0, 1.0) : 0.0;
-        best = std::min(best, (p - (w.a + t * ab)).norm());
+        best = std::min(best, (ClosestPointOnSegment(p, w.a, w.b) - p).norm());
       }
     }
   }
@@ -219,7 +216,7 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
     for (size_t l = 0; l < lms.size(); ++l) {
       if (!LandmarkKindChangesFloor(lms[l].kind)) continue;
       RouteEnd end{static_cast<int>(f), Centroid(lms[l].area)};
-      const int32_t node = g.NearestNode(end, nullptr);
+      const int32_t node = g.NearestNode(end);
       if (node < 0) continue;
       portals.push_back({static_cast<int>(f), static_cast<int>(l), node, end.point});
       g.floors_[f].connectors.push_back(node);
@@ -262,7 +259,7 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
   return true;
 }
 
-int32_t RoutingGraph::NearestNode(const RouteEnd& end, Vec2* snapped) const {
+int32_t RoutingGraph::NearestNode(const RouteEnd& end) const {
   if (end.floor < 0 || end.floor >= static_cast<int>(floors_.size())) return -1;
   if (!std::isfinite(end.point.x()) || !std::isfinite(end.point.y())) return -1;
   const FloorGrid& grid = floors_[end.floor];
@@ -292,10 +289,7 @@ int32_t RoutingGraph::NearestNode(const RouteEnd& end, Vec2* snapped) const {
   for (const auto& [d, n] : near) {
     // The walk onto the lattice may pass near a wall (a start beside a shop front), but
     // crosses no solid one.
-    if (plan.GetCrossPossibility(end.point, PointOf(n)) > 0.0) {
-      if (snapped != nullptr) *snapped = PointOf(n);
-      return n;
-    }
+    if (plan.GetCrossPossibility(end.point, PointOf(n)) > 0.0) return n;
   }
   return -1;
 }
@@ -439,10 +433,9 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
     }
     return RouteError::kOffMap;
   };
-  Vec2 a_node, b_node;
-  const int32_t a = NearestNode(from, &a_node);
+  const int32_t a = NearestNode(from);
   if (a < 0) return off_map("start", from);
-  const int32_t b = NearestNode(to, &b_node);
+  const int32_t b = NearestNode(to);
   if (b < 0) return off_map("goal", to);
   if (from.floor != to.floor) {
     for (const RouteEnd* e : {&from, &to}) {
@@ -523,12 +516,13 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
     }
     for (size_t k = 1; k < kept.size(); ++k) {
       const double d = (kept[k] - kept[k - 1]).norm();
-      out->length_m += d;
+      leg.length_m += d;
       out->cost_m += d / std::max(1e-3, venue_->floors()[leg.floor].plan.GetCrossPossibility(
                                              kept[k - 1], kept[k]));
     }
     // Consecutive duplicates (a start on its node) say nothing.
     kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+    out->length_m += leg.length_m;
     out->legs.push_back(std::move(leg));
   }
   return RouteError::kOk;
@@ -537,10 +531,10 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
 std::vector<double> RoutingGraph::CostsTo(const RouteEnd& from, const std::vector<RouteEnd>& goals,
                                           bool accessible) const {
   std::vector<double> out(goals.size(), kInf);
-  const int32_t a = NearestNode(from, nullptr);
+  const int32_t a = NearestNode(from);
   if (a < 0) return out;
   std::vector<int32_t> nodes(goals.size());
-  for (size_t k = 0; k < goals.size(); ++k) nodes[k] = NearestNode(goals[k], nullptr);
+  for (size_t k = 0; k < goals.size(); ++k) nodes[k] = NearestNode(goals[k]);
   thread_local Search s;
   s.Reset(nodes_.size());
   s.start = a;

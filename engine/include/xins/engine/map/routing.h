@@ -63,11 +63,12 @@ struct RouteLeg {
   std::vector<Vec2> points;
   int via_landmark = -1;  // index into that floor's landmarks, or -1 for the last leg
   LandmarkKind via_kind = LandmarkKind::kUnspecified;
+  double length_m = 0.0;  // the polyline's length
 };
 
 struct Route {
   std::vector<RouteLeg> legs;
-  double length_m = 0.0;  // the polylines' length
+  double length_m = 0.0;  // the legs' lengths summed
   double cost_m = 0.0;    // what the search minimised: length, passable walls, connectors
 };
 
@@ -160,7 +161,8 @@ class RoutingGraph {
   // Whether p is clearance_m from every solid wall.
   bool Clear(int floor, const Vec2& p) const;
   Vec2 PointOf(int32_t node) const;
-  int32_t NearestNode(const RouteEnd& end, Vec2* snapped) const;
+  // The nearest node within max_snap_m that a straight walk from the end reaches, or -1.
+  int32_t NearestNode(const RouteEnd& end) const;
   struct Search;
   void RunSearch(Search* s, const std::vector<int32_t>& goals, bool accessible) const;
 
