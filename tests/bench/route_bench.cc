@@ -28,12 +28,11 @@ const Site2& TheSite2() {
   static const Site2* s = [] {
     auto* out = new Site2;
     std::string why;
-    std::vector<xins::engine::Floor> floors = xins::mapstore::testing::Site2Floors(&why);
-    if (floors.empty() || !xins::mapstore::testing::AddSite2Connectors(&floors, &why)) {
+    out->venue = xins::mapstore::testing::Site2Venue(&why);
+    if (out->venue.floors().empty()) {
       std::fprintf(stderr, "site2: %s\n", why.c_str());
       std::abort();
     }
-    out->venue = xins::engine::Venue("site2", 1, std::move(floors));
     if (!RoutingGraph::Build(out->venue, xins::engine::RoutingOptions(), &out->graph, &why)) {
       std::fprintf(stderr, "graph: %s\n", why.c_str());
       std::abort();

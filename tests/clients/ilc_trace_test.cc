@@ -12,6 +12,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "gmock/gmock.h"
@@ -52,6 +53,14 @@ struct RawCounts {
   std::set<std::string> wifi_times;
   std::string floor_name;
 };
+
+// A trace from text, fed in one piece.
+absl::StatusOr<Trace> ReadText(std::string_view text) {
+  TraceReader reader;
+  reader.Feed(text);
+  return reader.Finish();
+}
+
 RawCounts CountRaw(const std::string& path) {
   RawCounts c;
   gzFile gz = gzopen(path.c_str(), "rb");
@@ -249,9 +258,7 @@ TEST(IlcTraceTest, HeaderLinesAreEitherParsedOrKeptNeverBoth) {
   EXPECT_EQ(t->header.model, "");
   EXPECT_EQ(t->header.extra_lines.size(), 3u);
   const std::string text = FormatTrace(*t);
-  TraceReader again;
-  again.Feed(text);
-  absl::StatusOr<Trace> t2 = again.Finish();
+  absl::StatusOr<Trace> t2 = ReadText(text);
   ASSERT_TRUE(t2.ok()) << t2.status();
   EXPECT_EQ(FormatTrace(*t2), text);
   EXPECT_EQ(t2->header.extra_lines, t->header.extra_lines);
@@ -259,9 +266,7 @@ TEST(IlcTraceTest, HeaderLinesAreEitherParsedOrKeptNeverBoth) {
   // A header with only a model (no brand) is still written and read back.
   Trace only_model;
   only_model.header.model = "Pixel";
-  TraceReader third;
-  third.Feed(FormatTrace(only_model));
-  absl::StatusOr<Trace> t3 = third.Finish();
+  absl::StatusOr<Trace> t3 = ReadText(FormatTrace(only_model));
   ASSERT_TRUE(t3.ok()) << t3.status();
   EXPECT_EQ(t3->header.model, "Pixel");
 }
@@ -269,16 +274,12 @@ TEST(IlcTraceTest, HeaderLinesAreEitherParsedOrKeptNeverBoth) {
 TEST(IlcTraceTest, AKeptHeaderLineWithCarriageReturnsReadsBackTheSame) {
   // The reader takes one carriage return off every line; a kept header line keeps none, so
   // what is written reads back the same (a libFuzzer find: the reread lost two more each time).
-  TraceReader reader;
-  reader.Feed("#\t4\r\r\r\n#\tSiteID:s1\r\n1000\tTYPE_WAYPOINT\t1\t2\r\n");
-  absl::StatusOr<Trace> t = reader.Finish();
+  absl::StatusOr<Trace> t = ReadText("#\t4\r\r\r\n#\tSiteID:s1\r\n1000\tTYPE_WAYPOINT\t1\t2\r\n");
   ASSERT_TRUE(t.ok()) << t.status();
   ASSERT_EQ(t->header.extra_lines.size(), 1u);
   EXPECT_EQ(t->header.extra_lines[0], "4");
   const std::string text = FormatTrace(*t);
-  TraceReader again;
-  again.Feed(text);
-  absl::StatusOr<Trace> t2 = again.Finish();
+  absl::StatusOr<Trace> t2 = ReadText(text);
   ASSERT_TRUE(t2.ok()) << t2.status();
   EXPECT_EQ(FormatTrace(*t2), text);
 }
@@ -502,7 +503,9 @@ TEST(IlcTraceTest, CorruptGzipDoesNotCrash) {
   lenient.strict = false;
   absl::StatusOr<Trace> t = ReadTrace(path, lenient);
   // Either a clean error or a partial trace; never a crash.
-  if (t.ok()) EXPECT_TRUE(t->truncated || t->skipped_lines > 0);
+  if (t.ok()) {
+    EXPECT_TRUE(t->truncated || t->skipped_lines > 0);
+  }
   fs::remove_all(dir);
 }
 

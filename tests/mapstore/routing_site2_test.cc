@@ -35,9 +35,8 @@ struct Site2 {
 const Site2& TheSite2() {
   static const Site2* s = [] {
     auto* out = new Site2;
-    std::vector<engine::Floor> floors = testing::Site2Floors(&out->why);
-    if (floors.empty() || !testing::AddSite2Connectors(&floors, &out->why)) return out;
-    out->venue = engine::Venue("site2", 1, std::move(floors));
+    out->venue = testing::Site2Venue(&out->why);
+    if (out->venue.floors().empty()) return out;
     const auto t0 = std::chrono::steady_clock::now();
     if (!RoutingGraph::Build(out->venue, engine::RoutingOptions(), &out->graph, &out->why)) {
       return out;
@@ -46,13 +45,6 @@ const Site2& TheSite2() {
     return out;
   }();
   return *s;
-}
-
-double SegmentDistance(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 ab = b - a;
-  const double l2 = ab.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
-  return (p - (a + t * ab)).norm();
 }
 
 // The least distance from segment p-q to a solid wall (sampled every 5 cm), up to `cap`.
@@ -69,7 +61,9 @@ double SolidWallDistance(const FloorPlan& plan, const Vec2& p, const Vec2& q, do
   const int n = std::max(1, static_cast<int>(std::ceil((q - p).norm() / 0.05)));
   for (int k = 0; k <= n; ++k) {
     const Vec2 x = p + (q - p) * (static_cast<double>(k) / n);
-    for (const engine::WallSegment* w : near) best = std::min(best, SegmentDistance(x, w->a, w->b));
+    for (const engine::WallSegment* w : near) {
+      best = std::min(best, (engine::ClosestPointOnSegment(x, w->a, w->b) - x).norm());
+    }
   }
   return best;
 }

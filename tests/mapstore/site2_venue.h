@@ -129,6 +129,14 @@ inline bool AddSite2Connectors(std::vector<engine::Floor>* floors, std::string* 
   return true;
 }
 
+// site2's floors with those connectors, as venue "site2" version 1; a venue without floors (and
+// *why set) when the data is missing or does not import.
+inline engine::Venue Site2Venue(std::string* why) {
+  std::vector<engine::Floor> floors = Site2Floors(why);
+  if (floors.empty() || !AddSite2Connectors(&floors, why)) return engine::Venue();
+  return engine::Venue("site2", 1, std::move(floors));
+}
+
 }  // namespace xins::mapstore::testing
 
 #endif  // XINS_TESTS_MAPSTORE_SITE2_VENUE_H_

@@ -15,12 +15,6 @@ Ring Rect(double x0, double y0, double x1, double y1) {
   return {Vec2(x0, y0), Vec2(x1, y0), Vec2(x1, y1), Vec2(x0, y1)};
 }
 
-double SegmentDistance(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 ab = b - a;
-  const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
-  return (p - (a + t * ab)).norm();
-}
-
 // The least distance from the segment p-q to any solid wall of the plan (a door or a screen
 // may be walked through), sampled every 2 cm.
 double WallDistance(const FloorPlan& plan, const Vec2& p, const Vec2& q) {
@@ -29,7 +23,9 @@ double WallDistance(const FloorPlan& plan, const Vec2& p, const Vec2& q) {
   for (int k = 0; k <= n; ++k) {
     const Vec2 x = p + (q - p) * (static_cast<double>(k) / n);
     for (const WallSegment& w : plan.walls()) {
-      if (w.cross_possibility == 0.0) best = std::min(best, SegmentDistance(x, w.a, w.b));
+      if (w.cross_possibility == 0.0) {
+        best = std::min(best, (ClosestPointOnSegment(x, w.a, w.b) - x).norm());
+      }
     }
   }
   return best;
