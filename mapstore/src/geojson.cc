@@ -12,6 +12,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "nlohmann/json.hpp"
+#include "xins/engine/map/places.h"
 
 namespace xins::mapstore {
 
@@ -243,8 +244,9 @@ struct RawFeature {
   double cross = 0.0;
   bool landmark = false;
   engine::LandmarkKind landmark_kind = engine::LandmarkKind::kOther;
-  std::string landmark_id;
+  std::string xins_id;   // properties "xins:id" ("" if none)
   std::string name;
+  std::string category;  // properties "xins:category", lower case ("" if none)
   std::vector<std::string> connects;
   bool floor_type = false;
 };
@@ -344,6 +346,21 @@ absl::Status ParseProperties(const json* properties, const std::string& where,
     f->name = name->get<std::string>();
     if (f->name.size() > 256) f->name.resize(256);
   }
+  if (const json* id = Member(*properties, "xins:id"); id != nullptr) {
+    f->xins_id = IdText(*id);
+    if (f->xins_id.empty() || f->xins_id.size() > 128)
+      return Invalid(absl::StrCat(where, ": \"xins:id\" must be a non-empty ",
+                                  "string (at most 128 bytes) or an integer"));
+  }
+  if (const json* category = Member(*properties, "xins:category");
+      category != nullptr) {
+    if (!category->is_string() || !engine::NormalizeCategory(
+                                      category->get<std::string>(), &f->category))
+      return Invalid(absl::StrCat(
+          where, ": \"xins:category\" must be a word of 1 to 64 letters, digits, ",
+          "'_' or '-' (e.g. \"toilet\"), got ",
+          category->dump(-1, ' ', true, json::error_handler_t::replace).substr(0, 80)));
+  }
   if (const json* kind = Member(*properties, "xins:landmark");
       kind != nullptr) {
     if (!kind->is_string() || !engine::LandmarkKindFromName(
@@ -354,12 +371,6 @@ absl::Status ParseProperties(const json* properties, const std::string& where,
           kind->dump(-1, ' ', true, json::error_handler_t::replace)
               .substr(0, 80)));
     f->landmark = true;
-    if (const json* id = Member(*properties, "xins:id"); id != nullptr) {
-      f->landmark_id = IdText(*id);
-      if (f->landmark_id.empty())
-        return Invalid(absl::StrCat(where, ": \"xins:id\" must be a non-empty ",
-                                    "string or an integer"));
-    }
     if (const json* connects = Member(*properties, "xins:connects");
         connects != nullptr) {
       if (!connects->is_array() || connects->size() > 256)
@@ -666,9 +677,10 @@ absl::Status ConvertFeatures(const std::vector<RawFeature>& raw, int outline,
                                     "polygon, got ", polygons.size()));
       ++stats.landmark_features;
       engine::Landmark l;
-      l.id = !f.landmark_id.empty()  ? f.landmark_id
+      l.id = !f.xins_id.empty()      ? f.xins_id
              : !f.feature_id.empty() ? f.feature_id
                                      : absl::StrCat("landmark-", f.index);
+      l.category = f.category;
       l.kind = f.landmark_kind;
       l.name = f.name;
       l.area = std::move(polygons[0]);
@@ -682,6 +694,8 @@ absl::Status ConvertFeatures(const std::vector<RawFeature>& raw, int outline,
     mf.polygons = std::move(polygons);
     mf.cross_possibility = f.cross;
     mf.name = f.name;
+    mf.id = !f.xins_id.empty() ? f.xins_id : f.feature_id;
+    mf.category = f.category;
     mf.source_index = f.index;
     spec->features.push_back(std::move(mf));
   }

@@ -1,10 +1,13 @@
 #include "xins/mapstore/snapshot.h"
 
 #include <iterator>
+#include <optional>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "xins/engine/fusion/session.h"
+#include "xins/engine/map/places.h"
+#include "xins/engine/map/routing.h"
 #include "xins/engine/x/wifi_locate.h"
 
 namespace xins::mapstore {
@@ -18,10 +21,17 @@ absl::StatusOr<ImportedFloor> ImportFloorRecord(const FloorRecord& floor,
   return ImportFloorGeoJson(floor.geojson, extent, o);
 }
 
-absl::StatusOr<std::map<std::string, std::string>> BuildModels(const MapContent& draft,
-                                                               const SnapshotOptions& options) {
-  std::map<std::string, std::string> models;
-  if (draft.fingerprints.empty()) return models;
+namespace {
+
+// The engine floors of a version (or a draft): each floor's GeoJSON imported, its landmarks
+// from the GeoJSON and the admin API together.
+absl::StatusOr<std::vector<engine::Floor>> BuildFloors(const MapContent& version,
+                                                       const SnapshotOptions& options);
+
+// The serialised WiFi heat maps of a draft's fingerprints (none without fingerprints).
+absl::StatusOr<std::optional<std::string>> BuildWifiModel(const MapContent& draft,
+                                                          const SnapshotOptions& options) {
+  if (draft.fingerprints.empty()) return std::nullopt;
   std::vector<engine::WifiFloorSpec> floors;
   std::map<std::string, int> index;
   for (const FloorRecord& f : draft.floors) {
@@ -61,12 +71,11 @@ absl::StatusOr<std::map<std::string, std::string>> BuildModels(const MapContent&
   if (!engine::WifiModel::Build(floors, fps, options.wifi, &model, &why)) {
     return absl::InvalidArgumentError(absl::StrCat("cannot build the WiFi heat maps: ", why));
   }
-  models[kWifiModelKind] = model.Serialize();
-  return models;
+  return model.Serialize();
 }
 
-absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent& version,
-                                                                const SnapshotOptions& options) {
+absl::StatusOr<std::vector<engine::Floor>> BuildFloors(const MapContent& version,
+                                                       const SnapshotOptions& options) {
   std::vector<engine::Floor> floors;
   for (const FloorRecord& f : version.floors) {
     auto imported = ImportFloorRecord(f, options.import);
@@ -105,6 +114,35 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent
     }
     floors.push_back(std::move(floor));
   }
+  return floors;
+}
+
+}  // namespace
+
+absl::StatusOr<std::map<std::string, std::string>> BuildModels(const MapContent& draft,
+                                                               const SnapshotOptions& options) {
+  std::map<std::string, std::string> models;
+  auto wifi = BuildWifiModel(draft, options);
+  if (!wifi.ok()) return wifi.status();
+  if (wifi->has_value()) models[kWifiModelKind] = **wifi;
+  // The routing graph, on the venue the version will be.
+  auto floors = BuildFloors(draft, options);
+  if (!floors.ok()) return floors.status();
+  const engine::Venue venue(draft.venue_id, draft.version, *std::move(floors));
+  engine::RoutingGraph graph;
+  std::string why;
+  if (!engine::RoutingGraph::Build(venue, options.routing, &graph, &why)) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot build the routing graph: ", why));
+  }
+  models[kRoutingModelKind] = graph.Serialize();
+  return models;
+}
+
+absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent& version,
+                                                                const SnapshotOptions& options) {
+  auto built_floors = BuildFloors(version, options);
+  if (!built_floors.ok()) return built_floors.status();
+  std::vector<engine::Floor> floors = *std::move(built_floors);
   std::shared_ptr<const engine::WifiModel> wifi;
   if (auto it = version.models.find(kWifiModelKind); it != version.models.end()) {
     auto model = std::make_shared<engine::WifiModel>();
@@ -122,8 +160,22 @@ absl::StatusOr<std::shared_ptr<const engine::Venue>> BuildVenue(const MapContent
     engine::PrepareSearch(*model, engine::SessionOptions().hypothesis_search);
     wifi = std::move(model);
   }
-  return std::make_shared<const engine::Venue>(version.venue_id, version.version,
+  auto venue = std::make_shared<engine::Venue>(version.venue_id, version.version,
                                                std::move(floors), std::move(wifi));
+  // The routing graph stored at publish; a version published before graphs were stored, or
+  // whose graph this build no longer reads, gets one built now.
+  auto graph = std::make_shared<engine::RoutingGraph>();
+  auto stored = version.models.find(kRoutingModelKind);
+  std::string why;
+  if (stored == version.models.end() ||
+      !engine::RoutingGraph::Deserialize(stored->second, *venue, graph.get(), &why)) {
+    if (!engine::RoutingGraph::Build(*venue, options.routing, graph.get(), &why)) {
+      return absl::InvalidArgumentError(absl::StrCat("cannot build the routing graph: ", why));
+    }
+  }
+  auto places = std::make_shared<const engine::PlaceIndex>(engine::PlaceIndex::Build(*venue, *graph));
+  venue->AttachNavigation(std::move(graph), std::move(places));
+  return venue;
 }
 
 absl::StatusOr<std::shared_ptr<const engine::Venue>> VenueCache::Get(const std::string& venue_id,

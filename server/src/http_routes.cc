@@ -270,6 +270,46 @@ class Router {
     OnPool([core, route] { return JsonOr(core->Route(route)); }, std::move(respond));
   }
 
+  // GET /v1/venues/{id}/places?id=|name_prefix=|category= [&limit=&accessible=], and with a
+  // category, near=: floor=&x_m=&y_m=, or place=, or session_id=.
+  void FindPlaces(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
+    v1::FindPlacesRequest find;
+    find.set_venue_id(a[0]);
+    find.set_id(QueryParam(req.query, "id"));
+    find.set_name_prefix(QueryParam(req.query, "name_prefix"));
+    find.set_category(QueryParam(req.query, "category"));
+    if (const std::string limit = QueryParam(req.query, "limit"); !limit.empty()) {
+      int n = 0;
+      if (!absl::SimpleAtoi(limit, &n)) {
+        return respond(Error(absl::InvalidArgumentError("limit must be an integer")));
+      }
+      find.set_limit(n);
+    }
+    auto accessible = BoolParam(req.query, "accessible");
+    if (!accessible.ok()) return respond(Error(accessible.status()));
+    find.set_accessible(*accessible);
+    if (const std::string floor = QueryParam(req.query, "floor"); !floor.empty()) {
+      v1::FloorPoint* p = find.mutable_near()->mutable_point();
+      p->set_floor(floor);
+      double x = 0, y = 0;
+      if (!absl::SimpleAtod(QueryParam(req.query, "x_m"), &x) ||
+          !absl::SimpleAtod(QueryParam(req.query, "y_m"), &y)) {
+        return respond(Error(absl::InvalidArgumentError("floor= needs x_m= and y_m= (meters)")));
+      }
+      p->set_x_m(x);
+      p->set_y_m(y);
+    } else if (const std::string place = QueryParam(req.query, "place"); !place.empty()) {
+      find.mutable_near()->set_place(place);
+    } else if (const std::string session = QueryParam(req.query, "session_id"); !session.empty()) {
+      find.mutable_near()->set_session_id(session);
+    }
+    if (absl::Status venue = CheckVenue(a.caller, find.venue_id()); !venue.ok()) {
+      return respond(Error(venue));
+    }
+    LocatorCore* core = d_.locator;
+    OnPool([core, find] { return JsonOr(core->FindPlaces(find)); }, std::move(respond));
+  }
+
   // The MapAdmin mirror (see the header for the routes). Reads and writes go through the same
   // AdminCore as gRPC, on the worker pool.
   void ListVenues(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
@@ -669,6 +709,7 @@ constexpr RouteRow kRoutes[] = {
     {"GET", "/metrics", Access::kPublic, &Router::Metrics},
     {"POST", "/v1/locate", Access::kVisitorQuery, &Router::Locate},
     {"POST", "/v1/venues/{id}/route", Access::kVisitorQuery, &Router::Route},
+    {"GET", "/v1/venues/{id}/places", Access::kVisitorQuery, &Router::FindPlaces},
     {"GET", "/v1/venues", Access::kAdmin, &Router::ListVenues},
     {"POST", "/v1/venues", Access::kAdmin, &Router::CreateVenue},
     {"GET", "/v1/venues/{id}", Access::kAdmin, &Router::GetVenue},

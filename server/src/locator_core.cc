@@ -121,6 +121,7 @@ TrackSession::TrackSession(SessionLanes* lanes, mapstore::Store* store, MetricsR
       device_id(std::move(id)),
       device_model(std::move(model)),
       started_unix_ms(NowUnixMs()),
+      walker_scale(options.device.walker_scale),
       pool_(lanes->workers()),
       store_(store),
       metrics_(metrics),
@@ -466,6 +467,21 @@ absl::StatusOr<StartedSession> LocatorCore::Restore(const std::string& session_i
   out.started.set_resume_from_seq(checkpoint->batch_seq());
   out.started.set_checkpoint_interval_ms(static_cast<int32_t>(checkpoints_->options().interval.count()));
   IdentifyForCheckpoints(out.session.get(), checkpoint->start(), out.started);
+  return out;
+}
+
+absl::StatusOr<RoutePlanner::SessionPosition> LocatorCore::SessionPosition(
+    const std::string& id) const {
+  std::optional<SessionRegistry::Listed> listed;
+  if (sessions_ != nullptr && !id.empty() && id.size() <= 128) listed = sessions_->Find(id);
+  if (!listed.has_value() || listed->session == nullptr) {
+    return absl::NotFoundError(absl::StrCat("no live session '", id.substr(0, 128),
+                                            "' here; start one with Track"));
+  }
+  RoutePlanner::SessionPosition out;
+  out.venue_id = listed->venue_id;
+  if (auto last = listed->session->LastEstimate()) out.estimate = last->estimate;
+  out.walker_scale = listed->session->walker_scale;
   return out;
 }
 

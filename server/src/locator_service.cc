@@ -455,7 +455,7 @@ grpc::ServerBidiReactor<v1::TrackRequest, v1::TrackResponse>* LocatorService::Tr
   return new TrackReactor(this, ctx);
 }
 
-// A visitor's one-shot call (Locate, Route): the caller's quotas and the venue's app key, then
+// A visitor's one-shot call (Locate, Route, FindPlaces): the caller's quotas and the venue's app key, then
 // `run` on the worker pool (the store lookup may block), its result into *resp.
 template <typename Response>
 grpc::ServerUnaryReactor* LocatorService::Unary(
@@ -495,6 +495,13 @@ grpc::ServerUnaryReactor* LocatorService::Route(grpc::CallbackServerContext* ctx
                                                 v1::RouteResponse* resp) {
   return Unary<v1::RouteResponse>(ctx, req->venue_id(), req->ByteSizeLong(), resp,
                                   [core = core_, req] { return core->Route(*req); });
+}
+
+grpc::ServerUnaryReactor* LocatorService::FindPlaces(grpc::CallbackServerContext* ctx,
+                                                     const v1::FindPlacesRequest* req,
+                                                     v1::FindPlacesResponse* resp) {
+  return Unary<v1::FindPlacesResponse>(ctx, req->venue_id(), req->ByteSizeLong(), resp,
+                                       [core = core_, req] { return core->FindPlaces(*req); });
 }
 
 }  // namespace xins::server

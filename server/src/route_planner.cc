@@ -1,73 +1,176 @@
 #include "xins/server/route_planner.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "xins/engine/map/places.h"
 
 namespace xins::server {
 namespace {
 
-// The floor index and point of an endpoint, or INVALID_ARGUMENT naming `which`.
-absl::Status EndOf(const engine::Venue& venue, const v1::RouteEndpoint& e, const char* which,
-                   engine::RouteEnd* out) {
-  if (e.kind_case() != v1::RouteEndpoint::kPoint) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("route ", which, ": set ", which, ".point {floor, x_m, y_m}"));
-  }
-  const v1::FloorPoint& p = e.point();
-  if (!std::isfinite(p.x_m()) || !std::isfinite(p.y_m())) {
-    return absl::InvalidArgumentError(absl::StrCat("route ", which, ": x_m and y_m must be finite"));
-  }
-  if (const engine::Floor* floor = venue.FindFloorByName(p.floor())) {
-    out->floor = static_cast<int>(floor - venue.floors().data());
-    out->point = engine::Vec2(p.x_m(), p.y_m());
-    return absl::OkStatus();
-  }
+constexpr int kDefaultPlaces = 50;
+constexpr int kMaxPlaces = 1000;
+constexpr size_t kMaxQueryBytes = 256;
+
+// A resolved end: where on the venue, and the place it stands for (-1: a bare point).
+struct End {
+  engine::RouteEnd at;
+  int place = -1;
+};
+
+// The venue's navigation; attached to every snapshot mapstore builds.
+absl::Status Navigable(const engine::Venue& venue) {
+  if (venue.routing() != nullptr && venue.places() != nullptr) return absl::OkStatus();
+  return absl::FailedPreconditionError(
+      absl::StrCat("venue '", venue.id(), "' version ", venue.version(), " has no routing graph"));
+}
+
+std::string CategoriesOf(const engine::PlaceIndex& places) {
   std::string names;
-  for (const engine::Floor& f : venue.floors()) absl::StrAppend(&names, names.empty() ? "" : ", ", f.name);
-  return absl::InvalidArgumentError(absl::StrCat("route ", which, ": venue '", venue.id(),
-                                                 "' has no floor '", p.floor(), "' (its floors: ",
-                                                 names, ")"));
+  for (const auto& [c, n] : places.Categories()) {
+    absl::StrAppend(&names, names.empty() ? "" : ", ", c);
+    if (names.size() > 400) return names + ", ...";
+  }
+  return names.empty() ? "none" : names;
 }
 
-}  // namespace
+absl::StatusOr<End> PlaceEnd(const engine::Venue& venue, const std::string& id, const char* which) {
+  if (id.empty() || id.size() > kMaxQueryBytes) {
+    return absl::InvalidArgumentError(absl::StrCat("route ", which, ".place: give a place id "
+                                                   "(1 to ", kMaxQueryBytes, " bytes)"));
+  }
+  const engine::PlaceIndex& places = *venue.places();
+  const int i = places.FindById(id);
+  if (i < 0) {
+    return absl::NotFoundError(absl::StrCat("venue '", venue.id(), "' has no place '", id,
+                                            "'; FindPlaces lists them"));
+  }
+  const engine::Place& p = places.places()[i];
+  if (!p.has_entrance) {
+    return absl::NotFoundError(absl::StrCat("place '", id, "' on ", venue.floors()[p.floor].name,
+                                            " is closed off: no walkable point is within ",
+                                            venue.routing()->options().max_snap_m, " m of it"));
+  }
+  return End{{p.floor, p.entrance}, i};
+}
 
-std::shared_ptr<const RoutePlanner::Graph> RoutePlanner::GraphOf(
-    std::shared_ptr<const engine::Venue> venue) {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    for (const auto& g : graphs_) {
-      if (g->venue == venue) return g;
+absl::StatusOr<End> SessionEnd(const engine::Venue& venue, const RoutePlanner::SessionOf& session_of,
+                               const std::string& id, double* walker_scale) {
+  if (!session_of) return absl::NotFoundError("sessions are not routed from here");
+  auto s = session_of(id);
+  if (!s.ok()) return s.status();
+  if (s->venue_id != venue.id()) {
+    return absl::InvalidArgumentError(absl::StrCat("session '", id, "' tracks venue '",
+                                                   s->venue_id, "', not '", venue.id(), "'"));
+  }
+  if (!s->estimate.has_value()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("session '", id, "' has no estimate yet; route from it once it has one"));
+  }
+  v1::FloorPoint p;
+  p.set_floor(s->estimate->floor());
+  p.set_x_m(s->estimate->x_m());
+  p.set_y_m(s->estimate->y_m());
+  auto at = FloorPointOn(venue, p, "from");
+  if (!at.ok()) return at.status();
+  *walker_scale = s->walker_scale;
+  return End{*at, -1};
+}
+
+absl::StatusOr<End> StartOf(const engine::Venue& venue, const v1::RouteEndpoint& e,
+                            const RoutePlanner::SessionOf& session_of, double* walker_scale) {
+  switch (e.kind_case()) {
+    case v1::RouteEndpoint::kPoint: {
+      auto at = FloorPointOn(venue, e.point(), "from");
+      if (!at.ok()) return at.status();
+      return End{*at, -1};
     }
+    case v1::RouteEndpoint::kPlace:
+      return PlaceEnd(venue, e.place(), "from");
+    case v1::RouteEndpoint::kSessionId:
+      return SessionEnd(venue, session_of, e.session_id(), walker_scale);
+    case v1::RouteEndpoint::kCategory:
+      return absl::InvalidArgumentError(
+          "route from: a category is a goal only; start at a point, a place or a session_id");
+    case v1::RouteEndpoint::KIND_NOT_SET:
+      break;
   }
-  auto built = std::make_shared<Graph>();
-  built->venue = std::move(venue);
-  // Options are the defaults, which are valid: Build cannot fail.
-  engine::RoutingGraph::Build(*built->venue, engine::RoutingOptions(), &built->graph, nullptr);
-  std::lock_guard<std::mutex> lock(mu_);
-  for (const auto& g : graphs_) {
-    if (g->venue == built->venue) return g;  // another request built it meanwhile
-  }
-  graphs_.push_back(built);
-  if (graphs_.size() > kMaxGraphs) graphs_.pop_front();
-  return built;
+  return absl::InvalidArgumentError(
+      "route from: set from.point {floor, x_m, y_m}, from.place or from.session_id");
 }
 
-absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& request) {
-  if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
-  auto snapshot = snapshot_(request.venue_id());
-  if (!snapshot.ok()) return snapshot.status();
-  const engine::Venue& venue = **snapshot;
-  engine::RouteEnd from, to;
-  if (absl::Status st = EndOf(venue, request.from(), "from", &from); !st.ok()) return st;
-  if (absl::Status st = EndOf(venue, request.to(), "to", &to); !st.ok()) return st;
-  const std::shared_ptr<const Graph> g = GraphOf(*snapshot);
+// The place of `category` nearest to `from` by walking.
+absl::StatusOr<End> NearestEnd(const engine::Venue& venue, const engine::RouteEnd& from,
+                               const std::string& category, bool accessible) {
+  std::string c;
+  if (!engine::NormalizeCategory(category, &c)) {
+    return absl::InvalidArgumentError(
+        "route to.category: a category is a word of 1 to 64 letters, digits, '_' or '-'");
+  }
+  const engine::PlaceIndex& places = *venue.places();
+  if (places.OfCategory(c).empty()) {
+    return absl::NotFoundError(absl::StrCat("venue '", venue.id(), "' has no place of category '",
+                                            c, "' (its categories: ", CategoriesOf(places), ")"));
+  }
+  const auto nearest =
+      engine::NearestOfCategory(places, *venue.routing(), from, c, accessible, 1);
+  if (nearest.empty()) {
+    return absl::NotFoundError(absl::StrCat("no place of category '", c,
+                                            "' can be reached from the start",
+                                            accessible ? " by elevator" : ""));
+  }
+  const engine::Place& p = places.places()[nearest[0].first];
+  return End{{p.floor, p.entrance}, nearest[0].first};
+}
+
+absl::StatusOr<End> GoalOf(const engine::Venue& venue, const v1::RouteEndpoint& e,
+                           const engine::RouteEnd& from, bool accessible) {
+  switch (e.kind_case()) {
+    case v1::RouteEndpoint::kPoint: {
+      auto at = FloorPointOn(venue, e.point(), "to");
+      if (!at.ok()) return at.status();
+      return End{*at, -1};
+    }
+    case v1::RouteEndpoint::kPlace:
+      return PlaceEnd(venue, e.place(), "to");
+    case v1::RouteEndpoint::kCategory:
+      return NearestEnd(venue, from, e.category(), accessible);
+    case v1::RouteEndpoint::kSessionId:
+      return absl::InvalidArgumentError(
+          "route to: a session is a start only; go to a point, a place or a category");
+    case v1::RouteEndpoint::KIND_NOT_SET:
+      break;
+  }
+  return absl::InvalidArgumentError(
+      "route to: set to.point {floor, x_m, y_m}, to.place or to.category");
+}
+
+v1::Place PlaceProto(const engine::Venue& venue, const engine::Place& p) {
+  v1::Place out;
+  out.set_id(p.id);
+  out.set_name(p.name);
+  out.set_category(p.category);
+  out.set_floor(venue.floors()[p.floor].name);
+  out.set_kind(p.landmark >= 0 ? engine::LandmarkKindName(p.kind) : "feature");
+  out.mutable_center()->set_x_m(p.center.x());
+  out.mutable_center()->set_y_m(p.center.y());
+  if (p.has_entrance) {
+    out.mutable_entrance()->set_x_m(p.entrance.x());
+    out.mutable_entrance()->set_y_m(p.entrance.y());
+  }
+  return out;
+}
+
+absl::StatusOr<v1::RouteResponse> Plan(const engine::Venue& venue, const End& from,
+                                       const End& to, bool accessible, double speed_mps) {
   engine::Route route;
   std::string why;
-  switch (g->graph.FindRoute(from, to, request.accessible(), &route, &why)) {
+  switch (venue.routing()->FindRoute(from.at, to.at, accessible, &route, &why)) {
     case engine::RouteError::kOk:
       break;
     case engine::RouteError::kOffMap:
@@ -101,9 +204,133 @@ absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& re
     o->set_point(i.point);
     o->set_at_m(i.at_m);
   }
+  const auto& places = venue.places()->places();
+  if (to.place >= 0) *out.mutable_to_place() = PlaceProto(venue, places[to.place]);
+  if (from.place >= 0) *out.mutable_from_place() = PlaceProto(venue, places[from.place]);
   out.set_length_m(route.length_m);
-  out.set_eta_s(route.cost_m / kWalkingSpeedMps);
+  out.set_walking_speed_mps(speed_mps);
+  out.set_eta_s(route.cost_m / speed_mps);
   out.set_map_version(venue.version());
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<engine::RouteEnd> FloorPointOn(const engine::Venue& venue, const v1::FloorPoint& p,
+                                              const char* which) {
+  if (!std::isfinite(p.x_m()) || !std::isfinite(p.y_m())) {
+    return absl::InvalidArgumentError(absl::StrCat("route ", which, ": x_m and y_m must be finite"));
+  }
+  if (const engine::Floor* floor = venue.FindFloorByName(p.floor())) {
+    return engine::RouteEnd{static_cast<int>(floor - venue.floors().data()),
+                            engine::Vec2(p.x_m(), p.y_m())};
+  }
+  std::string names;
+  for (const engine::Floor& f : venue.floors()) absl::StrAppend(&names, names.empty() ? "" : ", ", f.name);
+  return absl::InvalidArgumentError(absl::StrCat("route ", which, ": venue '", venue.id(),
+                                                 "' has no floor '", p.floor(), "' (its floors: ",
+                                                 names, ")"));
+}
+
+absl::StatusOr<v1::RouteResponse> PlanRoute(const engine::Venue& venue,
+                                            const engine::RouteEnd& from,
+                                            const v1::RouteEndpoint& to, bool accessible,
+                                            double speed_mps) {
+  if (absl::Status st = Navigable(venue); !st.ok()) return st;
+  auto goal = GoalOf(venue, to, from, accessible);
+  if (!goal.ok()) return goal.status();
+  return Plan(venue, End{from, -1}, *goal, accessible, speed_mps);
+}
+
+absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& request) const {
+  if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
+  auto snapshot = snapshot_(request.venue_id());
+  if (!snapshot.ok()) return snapshot.status();
+  const engine::Venue& venue = **snapshot;
+  if (absl::Status st = Navigable(venue); !st.ok()) return st;
+  double walker_scale = 1.0;
+  auto from = StartOf(venue, request.from(), session_, &walker_scale);
+  if (!from.ok()) return from.status();
+  auto to = GoalOf(venue, request.to(), from->at, request.accessible());
+  if (!to.ok()) return to.status();
+  return Plan(venue, *from, *to, request.accessible(), kWalkingSpeedMps * walker_scale);
+}
+
+absl::StatusOr<v1::FindPlacesResponse> RoutePlanner::FindPlaces(
+    const v1::FindPlacesRequest& request) const {
+  if (request.venue_id().empty()) return absl::InvalidArgumentError("venue_id is required");
+  const int asked = (!request.id().empty()) + (!request.name_prefix().empty()) +
+                    (!request.category().empty());
+  if (asked > 1) {
+    return absl::InvalidArgumentError("find places: give at most one of id, name_prefix, category");
+  }
+  for (const std::string* q : {&request.id(), &request.name_prefix(), &request.category()}) {
+    if (q->size() > kMaxQueryBytes) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("find places: a query is at most ", kMaxQueryBytes, " bytes"));
+    }
+  }
+  if (request.limit() < 0 || request.limit() > kMaxPlaces) {
+    return absl::InvalidArgumentError(absl::StrCat("find places: limit is 1 to ", kMaxPlaces,
+                                                   " (0: ", kDefaultPlaces, ")"));
+  }
+  if (request.has_near() && request.category().empty()) {
+    return absl::InvalidArgumentError("find places: near ranks a category; give category too");
+  }
+  const size_t limit = request.limit() == 0 ? kDefaultPlaces : request.limit();
+  auto snapshot = snapshot_(request.venue_id());
+  if (!snapshot.ok()) return snapshot.status();
+  const engine::Venue& venue = **snapshot;
+  if (absl::Status st = Navigable(venue); !st.ok()) return st;
+  const engine::PlaceIndex& places = *venue.places();
+  v1::FindPlacesResponse out;
+  out.set_map_version(venue.version());
+  for (const auto& [c, n] : places.Categories()) {
+    v1::PlaceCategory* pc = out.add_categories();
+    pc->set_category(c);
+    pc->set_places(n);
+  }
+  auto add = [&](int i, double walk_m) {
+    *out.add_places() = PlaceProto(venue, places.places()[i]);
+    if (walk_m >= 0) out.mutable_places()->rbegin()->set_walk_m(walk_m);
+  };
+  if (!request.id().empty()) {
+    const int i = places.FindById(request.id());
+    if (i < 0) {
+      return absl::NotFoundError(
+          absl::StrCat("venue '", venue.id(), "' has no place '", request.id(), "'"));
+    }
+    add(i, -1);
+  } else if (!request.name_prefix().empty()) {
+    for (int i : places.FindByNamePrefix(request.name_prefix(), limit)) add(i, -1);
+  } else if (!request.category().empty()) {
+    std::string c;
+    if (!engine::NormalizeCategory(request.category(), &c)) {
+      return absl::InvalidArgumentError(
+          "find places: a category is a word of 1 to 64 letters, digits, '_' or '-'");
+    }
+    if (places.OfCategory(c).empty()) {
+      return absl::NotFoundError(absl::StrCat("venue '", venue.id(),
+                                              "' has no place of category '", c,
+                                              "' (its categories: ", CategoriesOf(places), ")"));
+    }
+    if (request.has_near()) {
+      double unused = 1.0;
+      auto from = StartOf(venue, request.near(), session_, &unused);
+      if (!from.ok()) return from.status();
+      for (const auto& [i, cost] : engine::NearestOfCategory(
+               places, *venue.routing(), from->at, c, request.accessible(), limit)) {
+        add(i, cost);
+      }
+    } else {
+      for (int i : places.OfCategory(c)) {
+        if (static_cast<size_t>(out.places_size()) >= limit) break;
+        add(i, -1);
+      }
+    }
+  } else {
+    for (size_t i = 0; i < places.places().size() && i < limit; ++i) add(static_cast<int>(i), -1);
+  }
   return out;
 }
 

@@ -286,6 +286,7 @@ void Server::Impl::MakeServices(const RegistryOptions& registry_options) {
   };
   locator_core = std::make_unique<LocatorCore>(store.get(), std::move(load_venue), &metrics,
                                                  lanes.get(), BatchLimits{}, options.record_dir);
+  locator_core->RouteFromSessionsOf(sessions.get());
   locator_service = std::make_unique<LocatorService>(
       locator_core.get(), sessions.get(), limits.get(), &metrics,
       std::chrono::seconds(options.start_timeout_s));

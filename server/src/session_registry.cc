@@ -241,12 +241,23 @@ std::vector<SessionRegistry::Listed> SessionRegistry::List(const std::string& ve
   std::lock_guard<std::mutex> lock(mu_);
   std::vector<Listed> out;
   for (const auto& [id, r] : sessions_) {
-    const v1::TrackStarted& s = r.entry.started;
-    if (!venue_id.empty() && s.venue_id() != venue_id) continue;
-    out.push_back({id, s.venue_id(), s.map_version(), r.entry.transport,
-                   static_cast<bool>(r.entry.terminate), r.entry.session});
+    if (!venue_id.empty() && r.entry.started.venue_id() != venue_id) continue;
+    out.push_back(ListedOf(id, r));
   }
   return out;
+}
+
+SessionRegistry::Listed SessionRegistry::ListedOf(const std::string& id, const Record& r) {
+  const v1::TrackStarted& s = r.entry.started;
+  return {id, s.venue_id(), s.map_version(), r.entry.transport,
+          static_cast<bool>(r.entry.terminate), r.entry.session};
+}
+
+std::optional<SessionRegistry::Listed> SessionRegistry::Find(const std::string& id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = sessions_.find(id);
+  if (it == sessions_.end()) return std::nullopt;
+  return ListedOf(id, it->second);
 }
 
 int SessionRegistry::TerminateWhere(const std::function<bool(const Record&)>& which,

@@ -495,6 +495,111 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                       metrics)
         self.assertIn('xins_rpcs_total{method="xins.v1.Locator/Route",code="OK"} 2', metrics)
 
+    def test_places_search_and_routes_to_them(self):
+        """Locator.FindPlaces, GET /v1/venues/{id}/places, and routes to a place and to the
+        nearest of a category: one 20 x 20 m floor with a tea house in the middle and two
+        toilets in the north corners, categorised in the GeoJSON."""
+        a, l = base.pb["admin_pb2"], base.pb["locator_pb2"]
+        from google.protobuf import json_format, wrappers_pb2
+
+        def box(x0, y0, x1, y1):  # meters to the floor's lon/lat (1e-5 degrees a meter)
+            c = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]
+            return {"type": "Polygon", "coordinates": [[[x * 1e-5, y * 1e-5] for x, y in c]]}
+        features = [
+            {"type": "Feature", "properties": {"type": "floor"}, "geometry": box(0, 0, 20, 20)},
+            {"type": "Feature", "id": "tea", "properties": {"name": "Tea House",
+             "xins:category": "Cafe"}, "geometry": box(8, 8, 12, 12)},
+            {"type": "Feature", "properties": {"xins:id": "wc-east", "xins:category": "toilet"},
+             "geometry": box(16, 16, 20, 20)},
+            {"type": "Feature", "properties": {"xins:id": "wc-west", "xins:category": "toilet"},
+             "geometry": box(0, 16, 4, 20)}]
+        self.create_venue("arcade")
+        self.admin.PutFloor(a.PutFloorRequest(floor=a.Floor(
+            venue_id="arcade", name="F1", ordinal=wrappers_pb2.Int32Value(value=0),
+            geojson=json.dumps({"type": "FeatureCollection", "features": features}),
+            extent=a.FloorExtent(width_m=20, height_m=20))), metadata=self.auth(), timeout=10)
+        self.admin.Publish(a.PublishRequest(venue_id="arcade"), metadata=self.auth(), timeout=30)
+
+        found = self.locator.FindPlaces(l.FindPlacesRequest(venue_id="arcade"), timeout=10)
+        self.assertEqual(sorted(p.id for p in found.places), ["tea", "wc-east", "wc-west"])
+        self.assertEqual([(c.category, c.places) for c in found.categories],
+                         [("cafe", 1), ("toilet", 2)])
+        tea = self.locator.FindPlaces(l.FindPlacesRequest(venue_id="arcade", name_prefix="TEA"),
+                                      timeout=10).places
+        self.assertEqual([(p.id, p.name, p.category, p.floor, p.kind) for p in tea],
+                         [("tea", "Tea House", "cafe", "F1", "feature")])
+        entrance = (tea[0].entrance.x_m, tea[0].entrance.y_m)
+        # The entrance is on the walkable floor just outside the shop (x, y 8..12).
+        self.assertFalse(8 < entrance[0] < 12 and 8 < entrance[1] < 12, entrance)
+        self.assertLess(max(abs(entrance[0] - 10), abs(entrance[1] - 10)), 2 + 3.1, entrance)
+
+        # Nearest toilet by walking, from the west side: wc-west first.
+        near = self.locator.FindPlaces(l.FindPlacesRequest(
+            venue_id="arcade", category="toilet",
+            near=l.RouteEndpoint(point=l.FloorPoint(floor="F1", x_m=2, y_m=8))), timeout=10)
+        self.assertEqual([p.id for p in near.places], ["wc-west", "wc-east"])
+        self.assertLess(near.places[0].walk_m, near.places[1].walk_m)
+        code, body, _ = self.http(
+            "GET", "/v1/venues/arcade/places?category=toilet&floor=F1&x_m=18&y_m=8")
+        self.assertEqual(code, 200, body)
+        self.assertEqual([p["id"] for p in body["places"]], ["wc-east", "wc-west"])
+        self.assertIn("walkM", body["places"][0])
+
+        # A route to a place ends at its entrance, and says which place.
+        start = l.RouteEndpoint(point=l.FloorPoint(floor="F1", x_m=2, y_m=2))
+        r = self.locator.Route(l.RouteRequest(venue_id="arcade", **{"from": start},
+                                              to=l.RouteEndpoint(place="tea")), timeout=10)
+        last = r.legs[-1].points[-1]
+        self.assertEqual((last.x_m, last.y_m), entrance)
+        self.assertEqual(r.to_place.id, "tea")
+        self.assertAlmostEqual(r.walking_speed_mps, 1.2)
+        # To the nearest of a category, over HTTP too.
+        code, body, _ = self.http("POST", "/v1/venues/arcade/route", {
+            "from": {"point": {"floor": "F1", "xM": 18, "yM": 2}}, "to": {"category": "toilet"}})
+        self.assertEqual(code, 200, body)
+        self.assertEqual(body["toPlace"]["id"], "wc-east")
+        # From a place.
+        r = self.locator.Route(l.RouteRequest(venue_id="arcade",
+                                              **{"from": l.RouteEndpoint(place="wc-west")},
+                                              to=l.RouteEndpoint(place="wc-east")), timeout=10)
+        self.assertEqual((r.from_place.id, r.to_place.id), ("wc-west", "wc-east"))
+
+        code_of = self.grpc.StatusCode
+        cases = [
+            (start, l.RouteEndpoint(place="nope"), code_of.NOT_FOUND, "no place 'nope'"),
+            (start, l.RouteEndpoint(category="atm"), code_of.NOT_FOUND,
+             "no place of category 'atm' (its categories: cafe, toilet)"),
+            (start, l.RouteEndpoint(category="two words"), code_of.INVALID_ARGUMENT, "a word"),
+            (l.RouteEndpoint(category="toilet"), start, code_of.INVALID_ARGUMENT, "goal only"),
+            (start, l.RouteEndpoint(session_id="abc"), code_of.INVALID_ARGUMENT, "start only"),
+            (l.RouteEndpoint(session_id="0" * 32), start, code_of.NOT_FOUND, "no live session"),
+        ]
+        for frm, to, want, says in cases:
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.locator.Route(l.RouteRequest(venue_id="arcade", **{"from": frm}, to=to),
+                                   timeout=10)
+            self.assertEqual(err.exception.code(), want, (frm, to))
+            self.assertIn(says, err.exception.details())
+        for query, want, says in [
+                (l.FindPlacesRequest(venue_id="arcade", id="tea", category="cafe"),
+                 code_of.INVALID_ARGUMENT, "at most one"),
+                (l.FindPlacesRequest(venue_id="arcade", id="nope"), code_of.NOT_FOUND, "nope"),
+                (l.FindPlacesRequest(venue_id="arcade", limit=5000), code_of.INVALID_ARGUMENT,
+                 "limit"),
+                (l.FindPlacesRequest(venue_id="arcade", near=start), code_of.INVALID_ARGUMENT,
+                 "give category"),
+                (l.FindPlacesRequest(venue_id="nowhere"), code_of.NOT_FOUND, "nowhere")]:
+            with self.assertRaises(self.grpc.RpcError) as err:
+                self.locator.FindPlaces(query, timeout=10)
+            self.assertEqual(err.exception.code(), want, query)
+            self.assertIn(says, err.exception.details())
+        self.assertError(self.http("GET", "/v1/venues/arcade/places?category=atm"), 404,
+                         "NOT_FOUND", "category 'atm'")
+        self.assertError(self.http("GET", "/v1/venues/arcade/places?limit=x"), 400,
+                         "INVALID_ARGUMENT", "limit")
+        self.assertError(self.http("GET", "/v1/venues/arcade/places?category=toilet&floor=F1"),
+                         400, "INVALID_ARGUMENT", "x_m")
+
     # --- venues, floors, page -------------------------------------------------------------
     def test_venue_floors_and_their_geojson(self):
         a = base.pb["admin_pb2"]

@@ -290,6 +290,24 @@ void ExpectInvalid(const absl::Status& s,
     EXPECT_THAT(std::string(s.message()), HasSubstr(part));
 }
 
+TEST(GeoJsonImportTest, FeaturesKeepTheirPlaceIdNameAndCategory) {
+  auto f = ImportFloorGeoJson(
+      Collection(kOutline + "," +
+                 PolygonFeature("[[[120.0002,30.0002],[120.0004,30.0002],"
+                                "[120.0004,30.0004],[120.0002,30.0002]]]",
+                                R"({"xins:id":17,"name":"Tea","xins:category":" Cafe "})") +
+                 "," + kShop),
+      std::nullopt);
+  ASSERT_TRUE(f.ok()) << f.status();
+  const auto& features = f->plan.spec().features;
+  ASSERT_EQ(features.size(), 2u);
+  EXPECT_EQ(features[0].id, "17");
+  EXPECT_EQ(features[0].name, "Tea");
+  EXPECT_EQ(features[0].category, "cafe");
+  EXPECT_EQ(features[1].id, "");
+  EXPECT_EQ(features[1].category, "");
+}
+
 TEST(GeoJsonImportTest, ValidSmallPlan) {
   const std::string text = Collection(
       kOutline + "," + kShop + "," +
@@ -470,6 +488,22 @@ TEST(GeoJsonImportTest, BrokenInputIsInvalidArgumentSayingWhere) {
                                    "[120.0004,30.0004],[120.0002,30.0002]]]",
                                    R"({"xins:cross":"0.5"})"))),
                 {"feature 1", "xins:cross", "number"});
+  // A category that is not a word, an empty or overlong xins:id.
+  for (const char* props : {R"({"xins:category":"two words"})", R"({"xins:category":7})",
+                            R"({"xins:category":""})"}) {
+    ExpectInvalid(ImportStatus(Collection(
+                      kOutline + "," +
+                      PolygonFeature("[[[120.0002,30.0002],[120.0004,30.0002],"
+                                     "[120.0004,30.0004],[120.0002,30.0002]]]",
+                                     props))),
+                  {"feature 1", "xins:category", "a word"});
+  }
+  ExpectInvalid(ImportStatus(Collection(
+                    kOutline + "," +
+                    PolygonFeature("[[[120.0002,30.0002],[120.0004,30.0002],"
+                                   "[120.0004,30.0004],[120.0002,30.0002]]]",
+                                   R"({"xins:id":""})"))),
+                {"feature 1", "xins:id"});
   // Landmarks: unknown kind; duplicate ids.
   ExpectInvalid(ImportStatus(Collection(
                     kOutline + "," +

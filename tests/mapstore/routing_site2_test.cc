@@ -13,6 +13,7 @@
 
 #include "gtest/gtest.h"
 #include "site2_venue.h"
+#include "xins/engine/map/places.h"
 #include "xins/engine/map/routing.h"
 
 namespace xins::mapstore {
@@ -28,7 +29,10 @@ using engine::Vec2;
 struct Site2 {
   engine::Venue venue;
   RoutingGraph graph;
+  engine::PlaceIndex places;
+  std::vector<std::vector<int>> places_on;  // per floor, its places with an entrance
   double build_s = 0.0;
+  double places_s = 0.0;
   std::string why;
 };
 
@@ -41,7 +45,15 @@ const Site2& TheSite2() {
     if (!RoutingGraph::Build(out->venue, engine::RoutingOptions(), &out->graph, &out->why)) {
       return out;
     }
-    out->build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto t1 = std::chrono::steady_clock::now();
+    out->build_s = std::chrono::duration<double>(t1 - t0).count();
+    out->places = engine::PlaceIndex::Build(out->venue, out->graph);
+    out->places_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    out->places_on.resize(out->venue.floors().size());
+    for (size_t i = 0; i < out->places.places().size(); ++i) {
+      const engine::Place& p = out->places.places()[i];
+      if (p.has_entrance) out->places_on[p.floor].push_back(static_cast<int>(i));
+    }
     return out;
   }();
   return *s;
@@ -117,20 +129,38 @@ RouteEnd RandomEnd(const engine::Venue& v, int floor, std::mt19937_64* rng) {
   return e;
 }
 
-TEST(RoutingSite2Test, AThousandRandomRoutesAreAllWalkableHalfOfThemBetweenFloors) {
+// A random place of the floor (a shop, by its entrance), or a random walkable point.
+RouteEnd RandomPlaceOrPoint(const Site2& s, int floor, bool place, std::mt19937_64* rng) {
+  const std::vector<int>& on = s.places_on[floor];
+  if (!place || on.empty()) return RandomEnd(s.venue, floor, rng);
+  const engine::Place& p = s.places.places()[on[(*rng)() % on.size()]];
+  return RouteEnd{p.floor, p.entrance};
+}
+
+TEST(RoutingSite2Test, AThousandRandomRoutesBetweenPointsAndPlacesAreAllWalkableHalfBetweenFloors) {
   const Site2& s = TheSite2();
   ASSERT_GT(s.graph.num_nodes(), 0u) << s.why;
   const int floors = static_cast<int>(s.venue.floors().size());
   ASSERT_EQ(floors, 9);
-  std::printf("site2 graph: %zu nodes, %zu edges, %.1f MB, built in %.2f s\n",
-              s.graph.num_nodes(), s.graph.num_edges(), s.graph.MemoryBytes() / 1e6, s.build_s);
+  std::printf("site2 graph: %zu nodes, %zu edges, %.1f MB, built in %.2f s, %.2f MB stored; "
+              "%zu places (%zu with an entrance) in %.2f s\n",
+              s.graph.num_nodes(), s.graph.num_edges(), s.graph.MemoryBytes() / 1e6, s.build_s,
+              s.graph.Serialize().size() / 1e6, s.places.places().size(),
+              [&] {
+                size_t n = 0;
+                for (const auto& on : s.places_on) n += on.size();
+                return n;
+              }(),
+              s.places_s);
   std::mt19937_64 rng(33);
   int routed = 0, between = 0, off_map = 0, unreachable = 0, segments = 0;
   for (int k = 0; k < 1000; ++k) {
     const int fa = static_cast<int>(rng() % floors);
     int fb = fa;
     if (k % 2 == 1) fb = (fa + 1 + static_cast<int>(rng() % (floors - 1))) % floors;
-    const RouteEnd a = RandomEnd(s.venue, fa, &rng), b = RandomEnd(s.venue, fb, &rng);
+    // Ends: points and places, each end a place half of the time.
+    const RouteEnd a = RandomPlaceOrPoint(s, fa, rng() % 2 == 0, &rng);
+    const RouteEnd b = RandomPlaceOrPoint(s, fb, rng() % 2 == 0, &rng);
     Route r;
     std::string why;
     const RouteError e = s.graph.FindRoute(a, b, false, &r, &why);

@@ -23,6 +23,7 @@
 #include "absl/strings/str_cat.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "xins/engine/map/places.h"
 #include "xins/engine/x/wifi_locate.h"
 #include "xins/mapstore/snapshot.h"
 #include "xins/mapstore/store.h"
@@ -1341,6 +1342,57 @@ TEST_F(StoreMapsTest, ALoadedVenueHasItsSearchLatticesBuilt) {
   EXPECT_EQ(model->MemoryBytes(), bytes);  // nothing built by those calls
   EXPECT_NE(model->LatticeOf(5.0), nullptr);
   EXPECT_GT(model->MemoryBytes(), bytes);  // while another step is built on first use
+}
+
+
+// Publish stores the version's routing graph with it; the venue built from the version reads
+// that graph (not a new one) and gets its places, named and categorised by the GeoJSON.
+TEST_F(StoreMapsTest, PublishStoresTheRoutingGraphAndTheVenueHasItsPlaces) {
+  FloorRecord floor = MakeFloor("F1", 0, 20, 20);
+  floor.geojson = R"({"type":"FeatureCollection","features":[
+    {"type":"Feature","properties":{"type":"floor"},"geometry":{"type":"Polygon",
+     "coordinates":[[[0,0],[0.0002,0],[0.0002,0.0002],[0,0.0002],[0,0]]]}},
+    {"type":"Feature","id":"shop-7","properties":{"name":"Tea House","xins:category":"Cafe"},
+     "geometry":{"type":"Polygon","coordinates":[[[0.00012,0.00012],[0.00018,0.00012],
+     [0.00018,0.00018],[0.00012,0.00018],[0.00012,0.00012]]]}},
+    {"type":"Feature","properties":{"xins:id":"wc","xins:category":"toilet","xins:cross":0.5},
+     "geometry":{"type":"Polygon","coordinates":[[[0.00002,0.00002],[0.00006,0.00002],
+     [0.00006,0.00006],[0.00002,0.00006],[0.00002,0.00002]]]}}]})";
+  ASSERT_TRUE(store_->PutFloor(floor).ok());
+  const SnapshotOptions options;
+  ASSERT_TRUE(store_
+                  ->Publish("mall", "routed",
+                            [&](const MapContent& draft) { return BuildModels(draft, options); })
+                  .ok());
+  auto content = store_->LoadVersion("mall", 1);
+  ASSERT_TRUE(content.ok()) << content.status();
+  ASSERT_EQ(content->models.count(kRoutingModelKind), 1u);
+  EXPECT_EQ(content->models.count(kWifiModelKind), 0u);  // no survey, no heat maps
+
+  VenueCache cache(store_.get(), options);
+  auto venue = cache.Get("mall", 1);
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  const engine::RoutingGraph* graph = (*venue)->routing();
+  ASSERT_NE(graph, nullptr);
+  EXPECT_GT(graph->num_nodes(), 100u);
+  EXPECT_EQ(graph->Serialize(), content->models.at(kRoutingModelKind));
+  const engine::PlaceIndex* places = (*venue)->places();
+  ASSERT_NE(places, nullptr);
+  ASSERT_EQ(places->places().size(), 2u);
+  const engine::Place& tea = places->places()[places->FindById("shop-7")];
+  EXPECT_EQ(tea.name, "Tea House");
+  EXPECT_EQ(tea.category, "cafe");
+  EXPECT_TRUE(tea.has_entrance);
+  EXPECT_EQ(places->OfCategory("toilet").size(), 1u);
+
+  // A stored graph that does not fit (here: damaged) is not used; the venue builds its own.
+  RawDb raw(path_);
+  raw.Exec("UPDATE version_models SET blob = x'00' WHERE kind = 'routing'");
+  VenueCache fresh(store_.get(), options);
+  auto rebuilt = fresh.Get("mall", 1);
+  ASSERT_TRUE(rebuilt.ok()) << rebuilt.status();
+  ASSERT_NE((*rebuilt)->routing(), nullptr);
+  EXPECT_EQ((*rebuilt)->routing()->Serialize(), content->models.at(kRoutingModelKind));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "xins/engine/map/geometry.h"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <numeric>
 
@@ -180,6 +181,44 @@ Vec2 ClosestPointOnSegment(const Vec2& x, const Vec2& p, const Vec2& q) {
   if (len2 <= 0.0) return p;
   const double t = std::clamp((x - p).dot(d) / len2, 0.0, 1.0);
   return p + t * d;
+}
+
+double DistanceToPolygon(const Vec2& p, const Polygon& polygon, Vec2* nearest) {
+  if (nearest != nullptr) *nearest = p;
+  if (PointInPolygon(p, polygon)) return 0.0;
+  double best = std::numeric_limits<double>::infinity();
+  auto ring_distance = [&](const Ring& ring) {
+    for (size_t k = 0; k < ring.size(); ++k) {
+      const Vec2 q = ClosestPointOnSegment(p, ring[k], ring[(k + 1) % ring.size()]);
+      const double d = (q - p).norm();
+      if (d < best) {
+        best = d;
+        if (nearest != nullptr) *nearest = q;
+      }
+    }
+  };
+  ring_distance(polygon.outer);
+  for (const Ring& hole : polygon.holes) ring_distance(hole);
+  return best;
+}
+
+Vec2 PolygonCentroid(const Polygon& polygon) {
+  const Ring& r = polygon.outer;
+  if (r.empty()) return Vec2::Zero();
+  // About the first vertex, so that far-off coordinates lose no precision.
+  const Vec2 o = r[0];
+  double a2 = 0.0;
+  Vec2 sum = Vec2::Zero();
+  Vec2 mean = Vec2::Zero();
+  for (size_t k = 0; k < r.size(); ++k) {
+    const Vec2 p = r[k] - o, q = r[(k + 1) % r.size()] - o;
+    const double c = p.x() * q.y() - q.x() * p.y();
+    a2 += c;
+    sum += (p + q) * c;
+    mean += r[k];
+  }
+  if (std::abs(a2) <= 1e-12) return mean / static_cast<double>(r.size());
+  return o + sum / (3.0 * a2);
 }
 
 }  // namespace xins::engine

@@ -28,21 +28,6 @@ std::string Lower(const std::string& s) {
   return out;
 }
 
-// Distance from p to the polygon's area (0 inside).
-double DistanceToPolygon(const Vec2& p, const Polygon& polygon) {
-  if (PointInPolygon(p, polygon)) return 0.0;
-  double d = std::numeric_limits<double>::infinity();
-  auto ring_distance = [&](const Ring& r) {
-    for (size_t i = 0; i < r.size(); ++i) {
-      const Vec2 q = ClosestPointOnSegment(p, r[i], r[(i + 1) % r.size()]);
-      d = std::min(d, (q - p).norm());
-    }
-  };
-  ring_distance(polygon.outer);
-  for (const Ring& h : polygon.holes) ring_distance(h);
-  return d;
-}
-
 }  // namespace
 
 const char* LandmarkKindName(LandmarkKind kind) {

@@ -1,5 +1,7 @@
 #include "xins/engine/map/routing.h"
 
+#include "xins/engine/state_io.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -29,12 +31,6 @@ constexpr double kMaxLatticePoints = 16e6;  // per floor
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;
   return false;
-}
-
-Vec2 Centroid(const Polygon& p) {
-  Vec2 sum = Vec2::Zero();
-  for (const Vec2& v : p.outer) sum += v;
-  return p.outer.empty() ? sum : Vec2(sum / static_cast<double>(p.outer.size()));
 }
 
 double ConnectorCost(const RoutingOptions& o, LandmarkKind kind) {
@@ -153,6 +149,20 @@ Vec2 RoutingGraph::PointOf(int32_t node) const {
   return Vec2(g.x0 + n.i * g.step, g.y0 + n.j * g.step);
 }
 
+RoutingGraph::FloorGrid RoutingGraph::GridOf(const FloorPlan& plan, const RoutingOptions& options) {
+  FloorGrid grid;
+  const Box2& b = plan.bounds();
+  if (b.IsEmpty()) return grid;
+  // A huge floor (a hostile upload) gets a coarser lattice, at most kMaxLatticePoints.
+  grid.step = std::max(options.step_m,
+                       std::sqrt((b.Width() + 1.0) * (b.Height() + 1.0) / kMaxLatticePoints));
+  grid.x0 = b.min.x() + 0.5 * grid.step;
+  grid.y0 = b.min.y() + 0.5 * grid.step;
+  grid.nx = std::max(0, static_cast<int>(std::floor((b.max.x() - grid.x0) / grid.step)) + 1);
+  grid.ny = std::max(0, static_cast<int>(std::floor((b.max.y() - grid.y0) / grid.step)) + 1);
+  return grid;
+}
+
 bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, RoutingGraph* out,
                          std::string* why) {
   if (!options.IsValid(why)) return false;
@@ -160,21 +170,14 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
   g.options_ = options;
   g.venue_ = &venue;
   const auto& floors = venue.floors();
-  g.floors_.resize(floors.size());
-  for (const Floor& f : floors) g.solid_.push_back(SolidWalls::Of(f.plan));
+  for (const Floor& f : floors) {
+    g.floors_.push_back(GridOf(f.plan, options));
+    g.solid_.push_back(SolidWalls::Of(f.plan));
+  }
   for (size_t f = 0; f < floors.size(); ++f) {
     const FloorPlan& plan = floors[f].plan;
     FloorGrid& grid = g.floors_[f];
-    const Box2& b = plan.bounds();
-    if (b.IsEmpty()) continue;
-    // A huge floor (a hostile upload) gets a coarser lattice, at most kMaxLatticePoints.
-    grid.step = std::max(options.step_m,
-                         std::sqrt((b.Width() + 1.0) * (b.Height() + 1.0) / kMaxLatticePoints));
     const double step = grid.step;
-    grid.x0 = b.min.x() + 0.5 * step;
-    grid.y0 = b.min.y() + 0.5 * step;
-    grid.nx = std::max(0, static_cast<int>(std::floor((b.max.x() - grid.x0) / step)) + 1);
-    grid.ny = std::max(0, static_cast<int>(std::floor((b.max.y() - grid.y0) / step)) + 1);
     grid.node_at.assign(static_cast<size_t>(grid.nx) * grid.ny, -1);
     for (int j = 0; j < grid.ny; ++j) {
       for (int i = 0; i < grid.nx; ++i) {
@@ -215,7 +218,7 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
     const auto& lms = floors[f].landmarks.landmarks();
     for (size_t l = 0; l < lms.size(); ++l) {
       if (!LandmarkKindChangesFloor(lms[l].kind)) continue;
-      RouteEnd end{static_cast<int>(f), Centroid(lms[l].area)};
+      RouteEnd end{static_cast<int>(f), PolygonCentroid(lms[l].area)};
       const int32_t node = g.NearestNode(end);
       if (node < 0) continue;
       portals.push_back({static_cast<int>(f), static_cast<int>(l), node, end.point});
@@ -254,7 +257,278 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
                                       x.kind == y.kind;
                              }),
                  g.links_.end());
-  for (const Link& l : g.links_) g.nodes_[l.from_node].portal = 1;
+  g.Finish();
+  *out = std::move(g);
+  return true;
+}
+
+void RoutingGraph::IndexNodes() {
+  for (FloorGrid& grid : floors_) grid.node_at.assign(static_cast<size_t>(grid.nx) * grid.ny, -1);
+  for (size_t n = 0; n < nodes_.size(); ++n) {
+    FloorGrid& grid = floors_[nodes_[n].floor];
+    grid.node_at[static_cast<size_t>(nodes_[n].j) * grid.nx + nodes_[n].i] = static_cast<int32_t>(n);
+  }
+}
+
+void RoutingGraph::Finish() {
+  IndexNodes();
+  for (const Link& l : links_) nodes_[l.from_node].portal = 1;
+  // Connected parts, by a flood over the edges and links.
+  component_.assign(nodes_.size(), -1);
+  component_size_.clear();
+  std::vector<int32_t> stack;
+  for (size_t start = 0; start < nodes_.size(); ++start) {
+    if (component_[start] >= 0) continue;
+    const int32_t c = static_cast<int32_t>(component_size_.size());
+    component_size_.push_back(0);
+    component_[start] = c;
+    stack.assign(1, static_cast<int32_t>(start));
+    while (!stack.empty()) {
+      const int32_t n = stack.back();
+      stack.pop_back();
+      ++component_size_[c];
+      auto visit = [&](int32_t m) {
+        if (component_[m] < 0) component_[m] = c, stack.push_back(m);
+      };
+      const Node& node = nodes_[n];
+      const FloorGrid& grid = floors_[node.floor];
+      for (int k = 0; k < 16; ++k) {
+        if (!(node.edges & (1u << k))) continue;
+        visit(grid.node_at[static_cast<size_t>(node.j + kOffsets[k][1]) * grid.nx + node.i +
+                           kOffsets[k][0]]);
+      }
+      if (!node.portal) continue;
+      auto it = std::lower_bound(links_.begin(), links_.end(), n,
+                                 [](const Link& l, int32_t v) { return l.from_node < v; });
+      for (; it != links_.end() && it->from_node == n; ++it) visit(it->to_node);
+    }
+  }
+}
+
+bool RoutingGraph::EntranceOf(int floor, const Polygon& area, const Vec2* door, Vec2* out) const {
+  if (floor < 0 || floor >= static_cast<int>(floors_.size())) return false;
+  const FloorGrid& grid = floors_[floor];
+  if (grid.nx == 0) return false;
+  Box2 box;
+  if (door != nullptr) {
+    box.Extend(*door);
+  } else {
+    box = RingBounds(area.outer);
+  }
+  if (box.IsEmpty()) return false;
+  const double reach = options_.max_snap_m;
+  const int i0 = std::max(0, static_cast<int>(std::floor((box.min.x() - reach - grid.x0) / grid.step)));
+  const int j0 = std::max(0, static_cast<int>(std::floor((box.min.y() - reach - grid.y0) / grid.step)));
+  const int i1 = std::min(grid.nx - 1, static_cast<int>(std::ceil((box.max.x() + reach - grid.x0) / grid.step)));
+  const int j1 = std::min(grid.ny - 1, static_cast<int>(std::ceil((box.max.y() + reach - grid.y0) / grid.step)));
+  int32_t best = -1;
+  double best_d = kInf;
+  for (int j = j0; j <= j1; ++j) {
+    for (int i = i0; i <= i1; ++i) {
+      const int32_t n = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
+      if (n < 0) continue;
+      const Vec2 p = PointOf(n);
+      Vec2 target = door != nullptr ? *door : p;
+      const double d = door != nullptr ? (p - *door).norm() : DistanceToPolygon(p, area, &target);
+      if (d > reach) continue;
+      // The node must see the place: no solid wall between them but the place's own, which
+      // the walk stops just short of (5 cm).
+      if (d > 0.0) {
+        const Vec2 near = target + (p - target) * (std::min(0.05, 0.5 * d) / d);
+        if (venue_->floors()[floor].plan.GetCrossPossibility(p, near) <= 0.0) continue;
+      }
+      const bool larger = best >= 0 && component_size_[component_[n]] > component_size_[component_[best]];
+      const bool same = best >= 0 && component_[n] == component_[best];
+      if (best < 0 || larger || (same && d < best_d)) best = n, best_d = d;
+    }
+  }
+  if (best < 0) return false;
+  *out = PointOf(best);
+  return true;
+}
+
+namespace {
+constexpr char kGraphTag[5] = "XRG1";
+// Walls and landmarks per floor, the map's fingerprint in a stored graph.
+void FloorCounts(const Floor& f, uint32_t* walls, uint32_t* landmarks) {
+  *walls = static_cast<uint32_t>(f.plan.walls().size());
+  *landmarks = static_cast<uint32_t>(f.landmarks.size());
+}
+}  // namespace
+
+std::string RoutingGraph::Serialize() const {
+  StateWriter w;
+  w.Tag(kGraphTag);
+  for (double v : {options_.step_m, options_.clearance_m, options_.max_snap_m,
+                   options_.stairs_cost_m, options_.escalator_cost_m, options_.elevator_cost_m}) {
+    w.F64(v);
+  }
+  w.U32(static_cast<uint32_t>(floors_.size()));
+  std::vector<uint32_t> per_floor(floors_.size(), 0);
+  for (const Node& n : nodes_) ++per_floor[n.floor];
+  for (size_t f = 0; f < floors_.size(); ++f) {
+    const FloorGrid& g = floors_[f];
+    uint32_t walls, landmarks;
+    FloorCounts(venue_->floors()[f], &walls, &landmarks);
+    w.U32(walls);
+    w.U32(landmarks);
+    w.F64(g.x0);
+    w.F64(g.y0);
+    w.F64(g.step);
+    w.I32(g.nx);
+    w.I32(g.ny);
+    w.U32(static_cast<uint32_t>(g.connectors.size()));
+    w.I32Array(g.connectors.data(), g.connectors.size());
+    w.U32(per_floor[f]);
+  }
+  // Nodes are in floor order, and within a floor in lattice order (Build's loops).
+  for (size_t n = 0; n < nodes_.size(); ++n) {
+    const Node& node = nodes_[n];
+    w.U32(static_cast<uint32_t>(node.j) * static_cast<uint32_t>(floors_[node.floor].nx) +
+          static_cast<uint32_t>(node.i));
+    w.U32(node.edges);
+    for (int k = 0; k < 16; ++k) {
+      if (node.edges & (1u << k)) w.U8(edge_possibility_[n * 16 + k]);
+    }
+  }
+  w.U32(static_cast<uint32_t>(links_.size()));
+  for (const Link& l : links_) {
+    w.I32(l.from_node);
+    w.I32(l.to_node);
+    w.I32(l.from_landmark);
+    w.I32(l.to_landmark);
+    w.I32(static_cast<int32_t>(l.kind));
+    w.F64(l.cost_m);
+  }
+  return w.Release();
+}
+
+bool RoutingGraph::Deserialize(std::string_view blob, const Venue& venue, RoutingGraph* out,
+                               std::string* why) {
+  StateReader r(blob);
+  RoutingGraph g;
+  g.venue_ = &venue;
+  auto fail = [&](const std::string& what) {
+    r.Fail(what);
+    return Fail(why, "stored routing graph: " + r.error());
+  };
+  if (!r.Tag(kGraphTag, "routing graph")) return fail("not a routing graph of this format");
+  RoutingOptions& o = g.options_;
+  for (double* v : {&o.step_m, &o.clearance_m, &o.max_snap_m, &o.stairs_cost_m,
+                    &o.escalator_cost_m, &o.elevator_cost_m}) {
+    r.F64(v);
+  }
+  std::string bad;
+  if (!r.ok() || !o.IsValid(&bad)) return fail("options: " + bad);
+  const auto& floors = venue.floors();
+  uint32_t num_floors = 0;
+  if (!r.U32(&num_floors) || num_floors != floors.size()) {
+    return fail("built for " + std::to_string(num_floors) + " floors, the map has " +
+                std::to_string(floors.size()));
+  }
+  std::vector<uint32_t> per_floor(floors.size());
+  for (size_t f = 0; f < floors.size(); ++f) {
+    uint32_t walls, landmarks, want_walls, want_landmarks;
+    FloorCounts(floors[f], &want_walls, &want_landmarks);
+    FloorGrid grid;
+    r.U32(&walls);
+    r.U32(&landmarks);
+    r.F64(&grid.x0);
+    r.F64(&grid.y0);
+    r.F64(&grid.step);
+    r.I32(&grid.nx);
+    r.I32(&grid.ny);
+    const FloorGrid want = GridOf(floors[f].plan, o);
+    if (!r.ok() || walls != want_walls || landmarks != want_landmarks || grid.x0 != want.x0 ||
+        grid.y0 != want.y0 || grid.step != want.step || grid.nx != want.nx || grid.ny != want.ny) {
+      return fail("floor " + floors[f].name + " is not the floor it was built for");
+    }
+    size_t n = 0;
+    if (!r.Count(4, std::numeric_limits<uint32_t>::max(), &n) || !r.I32Array(n, &grid.connectors)) {
+      return fail("truncated");
+    }
+    if (!r.U32(&per_floor[f])) return fail("truncated");
+    g.floors_.push_back(std::move(grid));
+    g.solid_.push_back(SolidWalls::Of(floors[f].plan));
+  }
+  for (size_t f = 0; f < floors.size(); ++f) {
+    const FloorGrid& grid = g.floors_[f];
+    const uint64_t cells = static_cast<uint64_t>(grid.nx) * static_cast<uint64_t>(grid.ny);
+    if (per_floor[f] > cells || per_floor[f] > r.remaining() / 8) return fail("truncated");
+    int64_t last = -1;
+    for (uint32_t k = 0; k < per_floor[f]; ++k) {
+      uint32_t cell = 0, edges = 0;
+      if (!r.U32(&cell) || !r.U32(&edges)) return fail("truncated");
+      if (cell >= cells || static_cast<int64_t>(cell) <= last || edges > 0xffff) {
+        return fail("a node off its floor's lattice");
+      }
+      last = cell;
+      const size_t n = g.nodes_.size();
+      g.nodes_.push_back({static_cast<int32_t>(f), static_cast<int32_t>(cell % grid.nx),
+                          static_cast<int32_t>(cell / grid.nx), static_cast<uint16_t>(edges), 0});
+      g.edge_possibility_.resize((n + 1) * 16, 0);
+      for (int e = 0; e < 16; ++e) {
+        if (!(edges & (1u << e))) continue;
+        if (!r.U8(&g.edge_possibility_[n * 16 + e]) || g.edge_possibility_[n * 16 + e] == 0) {
+          return fail("an edge without its crossing possibility");
+        }
+      }
+    }
+  }
+  for (size_t f = 0; f < floors.size(); ++f) {
+    for (int32_t c : g.floors_[f].connectors) {
+      if (c < 0 || static_cast<size_t>(c) >= g.nodes_.size() || g.nodes_[c].floor != static_cast<int32_t>(f)) {
+        return fail("a connector off its floor");
+      }
+    }
+  }
+  g.IndexNodes();  // to check the edges
+  for (size_t n = 0; n < g.nodes_.size(); ++n) {
+    const Node& node = g.nodes_[n];
+    const FloorGrid& grid = g.floors_[node.floor];
+    for (int k = 0; k < 16; ++k) {
+      if (!(node.edges & (1u << k))) continue;
+      const int i = node.i + kOffsets[k][0], j = node.j + kOffsets[k][1];
+      const int32_t m = i < 0 || j < 0 || i >= grid.nx || j >= grid.ny
+                            ? -1
+                            : grid.node_at[static_cast<size_t>(j) * grid.nx + i];
+      if (m < 0 || !(g.nodes_[m].edges & (1u << kReverse[k])) ||
+          g.edge_possibility_[static_cast<size_t>(m) * 16 + kReverse[k]] !=
+              g.edge_possibility_[n * 16 + k]) {
+        return fail("an edge to no node, or one way only");
+      }
+    }
+  }
+  size_t num_links = 0;
+  if (!r.Count(28, std::numeric_limits<uint32_t>::max(), &num_links)) return fail("truncated");
+  for (size_t k = 0; k < num_links; ++k) {
+    Link l;
+    int32_t kind = 0;
+    double cost = 0.0;
+    r.I32(&l.from_node);
+    r.I32(&l.to_node);
+    r.I32(&l.from_landmark);
+    r.I32(&l.to_landmark);
+    r.I32(&kind);
+    r.F64(&cost);
+    if (!r.ok()) return fail("truncated");
+    l.kind = static_cast<LandmarkKind>(kind);
+    l.cost_m = static_cast<float>(cost);
+    auto landmark_ok = [&](int32_t node, int32_t landmark) {
+      if (node < 0 || static_cast<size_t>(node) >= g.nodes_.size()) return false;
+      const LandmarkIndex& lms = floors[g.nodes_[node].floor].landmarks;
+      return landmark >= 0 && static_cast<size_t>(landmark) < lms.size() &&
+             lms.landmarks()[landmark].kind == l.kind;
+    };
+    if (!LandmarkKindChangesFloor(l.kind) || !landmark_ok(l.from_node, l.from_landmark) ||
+        !landmark_ok(l.to_node, l.to_landmark) || !(cost >= 0.0 && cost <= 1e9) ||
+        (!g.links_.empty() && g.links_.back().from_node > l.from_node)) {
+      return fail("a link that joins no connectors of this map");
+    }
+    g.links_.push_back(l);
+  }
+  if (!r.AtEnd()) return fail("bytes after the end");
+  g.Finish();
   *out = std::move(g);
   return true;
 }

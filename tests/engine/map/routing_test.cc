@@ -297,3 +297,89 @@ TEST(RoutingTest, RejectsBadOptions) {
 
 }  // namespace
 }  // namespace xins::engine
+
+namespace xins::engine {
+namespace {
+
+// Two routes are the same: the same legs, points and costs.
+void ExpectSameRoute(const Route& a, const Route& b) {
+  ASSERT_EQ(a.legs.size(), b.legs.size());
+  EXPECT_EQ(a.cost_m, b.cost_m);
+  for (size_t l = 0; l < a.legs.size(); ++l) {
+    EXPECT_EQ(a.legs[l].floor, b.legs[l].floor);
+    EXPECT_EQ(a.legs[l].via_landmark, b.legs[l].via_landmark);
+    EXPECT_EQ(a.legs[l].points, b.legs[l].points);
+  }
+}
+
+TEST(RoutingStoreTest, AStoredGraphReadsBackAndRoutesExactlyAsTheBuiltOne) {
+  const std::string blob = Graph().Serialize();
+  RoutingGraph loaded;
+  std::string why;
+  ASSERT_TRUE(RoutingGraph::Deserialize(blob, TheVenue(), &loaded, &why)) << why;
+  EXPECT_EQ(loaded.num_nodes(), Graph().num_nodes());
+  EXPECT_EQ(loaded.num_edges(), Graph().num_edges());
+  EXPECT_EQ(loaded.Serialize(), blob);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> x(0.5, 39.5), y(0.5, 19.5);
+  for (int k = 0; k < 200; ++k) {
+    const RouteEnd a{static_cast<int>(rng() % 2), Vec2(x(rng), y(rng))};
+    const RouteEnd b{static_cast<int>(rng() % 2), Vec2(x(rng), y(rng))};
+    Route built, read;
+    const RouteError e1 = Graph().FindRoute(a, b, k % 3 == 0, &built, nullptr);
+    const RouteError e2 = loaded.FindRoute(a, b, k % 3 == 0, &read, nullptr);
+    ASSERT_EQ(e1, e2);
+    if (e1 == RouteError::kOk) ExpectSameRoute(built, read);
+  }
+}
+
+TEST(RoutingStoreTest, AGraphOfAnotherMapIsRefused) {
+  // The same floors but F2 furnished: its walls differ.
+  std::vector<Floor> floors;
+  floors.push_back(Hall("F1", 0, true, {}));
+  floors.push_back(Hall("F2", 1, true, {}));
+  floors.push_back(Hall("F3", 2, false, {}));
+  const Venue other("hall", 2, std::move(floors));
+  RoutingGraph loaded;
+  std::string why;
+  EXPECT_FALSE(RoutingGraph::Deserialize(Graph().Serialize(), other, &loaded, &why));
+  EXPECT_NE(why.find("not the floor it was built for"), std::string::npos) << why;
+  // And one floor fewer.
+  std::vector<Floor> two;
+  two.push_back(Hall("F1", 0, true, {}));
+  two.push_back(Hall("F2", 1, false, {}));
+  EXPECT_FALSE(RoutingGraph::Deserialize(Graph().Serialize(), Venue("hall", 3, std::move(two)),
+                                         &loaded, &why));
+  EXPECT_NE(why.find("floors"), std::string::npos) << why;
+}
+
+TEST(RoutingStoreTest, ATruncatedOrDamagedGraphIsRefusedOrStillSound) {
+  const std::string blob = Graph().Serialize();
+  RoutingGraph loaded;
+  std::string why;
+  // Every truncation is refused.
+  for (size_t n = 0; n < blob.size(); n += std::max<size_t>(1, blob.size() / 997)) {
+    EXPECT_FALSE(RoutingGraph::Deserialize(blob.substr(0, n), TheVenue(), &loaded, &why)) << n;
+  }
+  // A flipped byte is refused, or makes a graph whose routes are still routes: no crash, and
+  // every leg on a floor of the venue.
+  std::mt19937 rng(3);
+  int refused = 0;
+  for (int k = 0; k < 300; ++k) {
+    std::string bad = blob;
+    bad[rng() % bad.size()] ^= static_cast<char>(1 + rng() % 255);
+    if (!RoutingGraph::Deserialize(bad, TheVenue(), &loaded, &why)) {
+      ++refused;
+      continue;
+    }
+    Route r;
+    if (loaded.FindRoute({0, Vec2(3, 10)}, {1, Vec2(30, 10)}, false, &r, nullptr) ==
+        RouteError::kOk) {
+      for (const RouteLeg& leg : r.legs) EXPECT_TRUE(leg.floor == 0 || leg.floor == 1);
+    }
+  }
+  EXPECT_GT(refused, 0);
+}
+
+}  // namespace
+}  // namespace xins::engine

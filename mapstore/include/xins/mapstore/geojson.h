@@ -21,6 +21,10 @@
 //    area, not a wall. Its id is properties "xins:id", else the feature's
 //    "id", else "landmark-<feature index>"; its name properties "name";
 //    properties "xins:connects" (array of floor names) the floors it joins.
+//  - Places (engine/map/places.h): every closed feature and landmark is one.
+//    "xins:id" (a string or an integer) names it, else the feature's "id";
+//    "name" is its name; "xins:category" (a word: letters, digits, '_', '-',
+//    1 to 64, kept in lower case; e.g. "toilet") its category.
 //
 // Coordinates. With an extent (the ILC floor_info.json width W and height H,
 // meters) the outline's lon/lat bounding box maps linearly onto [0,W] x

@@ -3,10 +3,13 @@
 //   BuildModels   the derived models of a draft, computed once at publish time inside the
 //                 publish transaction: "wifi" = the engine WifiModel (per floor and per AP heat
 //                 maps of RSSI mean, spread and probability of being heard, XINS "X Signals")
-//                 built from the draft's fingerprints, serialised.
+//                 built from the draft's fingerprints, serialised; "routing" = the engine
+//                 RoutingGraph of its floors (engine/map/routing.h), serialised.
 //   BuildVenue    the immutable engine::Venue of a published version: each floor's GeoJSON
 //                 imported into its FloorPlan (walls, walkable area) and landmarks (declared
-//                 ones, GeoJSON ones, derived corridor junctions), and the WiFi model loaded.
+//                 ones, GeoJSON ones, derived corridor junctions), the WiFi model loaded, and
+//                 its navigation attached: the stored routing graph (built anew for a version
+//                 that has none, or one this build does not read) and the places from it.
 //   VenueCache    one shared snapshot per (venue, version), built on first use; admin uploads
 //                 never touch it. It holds the newest version asked for of each venue; an
 //                 older one lives only while a session pins it (and a second session asking
@@ -21,6 +24,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "xins/engine/map/routing.h"
 #include "xins/engine/map/venue.h"
 #include "xins/engine/x/wifi_model.h"
 #include "xins/mapstore/geojson.h"
@@ -31,11 +35,13 @@ namespace xins::mapstore {
 struct SnapshotOptions {
   engine::WifiModelOptions wifi;
   ImportOptions import;
+  engine::RoutingOptions routing;
   SnapshotOptions() { import.derive_junctions = true; }
 };
 
 // Model kinds stored in version_models.
 inline constexpr char kWifiModelKind[] = "wifi";
+inline constexpr char kRoutingModelKind[] = "routing";
 
 absl::StatusOr<std::map<std::string, std::string>> BuildModels(const MapContent& draft,
                                                                const SnapshotOptions& options);

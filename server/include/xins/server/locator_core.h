@@ -40,6 +40,7 @@
 #include "xins/server/recorder.h"
 #include "xins/server/route_planner.h"
 #include "xins/server/session_queue.h"
+#include "xins/server/session_registry.h"
 #include "xins/v1/locator.pb.h"
 
 namespace xins::server {
@@ -76,6 +77,9 @@ class TrackSession {
   const std::string device_id;
   const std::string device_model;
   const int64_t started_unix_ms;
+  // The walker's step-length scale the session started from (learnt by the device's earlier
+  // sessions): the pace of a route's ETA from this session.
+  const double walker_scale;
 
   // The newest estimate and when it was made (Unix ms); nullopt before the
   // first. Any thread.
@@ -173,7 +177,8 @@ class LocatorCore {
         lanes_(lanes),
         limits_(limits),
         record_dir_(std::move(record_dir)),
-        routes_([this](const std::string& venue_id) { return Published(venue_id); }) {}
+        routes_([this](const std::string& venue_id) { return Published(venue_id); },
+                [this](const std::string& id) { return SessionPosition(id); }) {}
 
   const BatchLimits& limits() const { return limits_; }
   boost::asio::thread_pool* pool() const { return lanes_->workers(); }
@@ -212,10 +217,16 @@ class LocatorCore {
                  std::optional<v1::SensorBatch> raw, std::function<void(BatchResult)> done);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
-  // Locator.Route (route_planner.h) on the venue's published version.
+  // Locator.Route and Locator.FindPlaces (route_planner.h) on the venue's published version;
+  // a route or search from a session_id needs the registry (RouteFromSessionsOf).
   absl::StatusOr<v1::RouteResponse> Route(const v1::RouteRequest& request) {
     return routes_.Route(request);
   }
+  absl::StatusOr<v1::FindPlacesResponse> FindPlaces(const v1::FindPlacesRequest& request) {
+    return routes_.FindPlaces(request);
+  }
+  // The live sessions that routes may start from; set once, before the first request.
+  void RouteFromSessionsOf(const SessionRegistry* registry) { sessions_ = registry; }
 
  private:
   BatchResult ProcessBatch(TrackSession* session, const engine::SensorBatchInput& input,
@@ -227,6 +238,8 @@ class LocatorCore {
 
   // The venue's published snapshot: NOT_FOUND unknown venue, FAILED_PRECONDITION unpublished.
   absl::StatusOr<std::shared_ptr<const engine::Venue>> Published(const std::string& venue_id);
+  // A live session's position for a route from it (NOT_FOUND when it is not live here).
+  absl::StatusOr<RoutePlanner::SessionPosition> SessionPosition(const std::string& id) const;
 
   mapstore::Store* store_;
   VenueLoader venues_;
@@ -236,6 +249,7 @@ class LocatorCore {
   const std::string record_dir_;
   Checkpoints* checkpoints_ = nullptr;
   VersionFetcher fetch_version_;
+  const SessionRegistry* sessions_ = nullptr;
   RoutePlanner routes_;
 };
 

@@ -11,7 +11,7 @@
 // kMaxQueuedWrites responses wait for the client; beyond either, the reactor stops reading,
 // so gRPC flow control slows the client down. Memory per stream stays bounded.
 // Session creation and batch processing are LocatorCore's (locator_core.h), shared with the HTTP
-// JSON session API. Locate and Route: LocatorCore::Locate and ::Route on the worker pool.
+// JSON session API. Locate, Route and FindPlaces: LocatorCore's on the worker pool.
 //
 // Quotas (peer_limits.h): the caller is the call's app key (x-api-key metadata), or its peer
 // address (or the last hop of its x-forwarded-for metadata from a --trusted-proxy); a bad key
@@ -65,6 +65,9 @@ class LocatorService final : public v1::Locator::CallbackService {
                                    v1::LocateResponse* resp) override;
   grpc::ServerUnaryReactor* Route(grpc::CallbackServerContext* ctx, const v1::RouteRequest* req,
                                   v1::RouteResponse* resp) override;
+  grpc::ServerUnaryReactor* FindPlaces(grpc::CallbackServerContext* ctx,
+                                       const v1::FindPlacesRequest* req,
+                                       v1::FindPlacesResponse* resp) override;
 
   // From now on new Track streams are refused with UNAVAILABLE.
   void BeginShutdown() { shutting_down_ = true; }

@@ -1,15 +1,25 @@
-// Locator.Route's logic (issue 33), shared by the gRPC service and the HTTP mirror
-// (POST /v1/venues/{id}/route): a route between two points of a venue's published map, from
-// its engine::RoutingGraph (engine/map/routing.h). The graph of a map version is built on its
-// first route (about 70 ms for ILC site2's 9 floors) and kept with the version's snapshot for
-// the versions routed most recently.
+// Locator.Route and Locator.FindPlaces (issue 33), shared by the gRPC service and the HTTP
+// mirrors (POST /v1/venues/{id}/route, GET /v1/venues/{id}/places), on the navigation of a
+// venue's published snapshot: its routing graph (stored with the map version at publish,
+// engine/map/routing.h) and its places (engine/map/places.h), which mapstore's BuildVenue
+// attaches to the snapshot. PlanRoute is the same route for a guided Track session, on the
+// version that session pinned.
+//
+// Ends. A start is a point, a place (its entrance) or a live session's newest estimate; a goal
+// a point, a place or a category (its place nearest by walking). Errors:
+//   INVALID_ARGUMENT     an end off the walkable area, an unknown floor, a non-finite point, an
+//                        end of the wrong kind (a category start, a session goal), a session
+//                        of another venue
+//   NOT_FOUND            unknown venue, place, category or session; a goal closed off from the
+//                        start (no route, a place no walkable point is near)
+//   FAILED_PRECONDITION  no published map; floors that no connector joins; a session with no
+//                        estimate yet
 #ifndef XINS_SERVER_ROUTE_PLANNER_H_
 #define XINS_SERVER_ROUTE_PLANNER_H_
 
-#include <deque>
 #include <functional>
 #include <memory>
-#include <mutex>
+#include <optional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -19,30 +29,41 @@
 
 namespace xins::server {
 
+// The walking speed of an ETA (m/s), before the walker's learnt scale.
+inline constexpr double kWalkingSpeedMps = 1.2;
+
+// A route on `venue` from `from` (a guided session's estimate) to `to`, at `speed_mps`.
+absl::StatusOr<v1::RouteResponse> PlanRoute(const engine::Venue& venue,
+                                            const engine::RouteEnd& from,
+                                            const v1::RouteEndpoint& to, bool accessible,
+                                            double speed_mps);
+
+// The floor index and point of a FloorPoint on `venue`, or INVALID_ARGUMENT naming `which`.
+absl::StatusOr<engine::RouteEnd> FloorPointOn(const engine::Venue& venue, const v1::FloorPoint& p,
+                                              const char* which);
+
 class RoutePlanner {
  public:
   // The venue's published snapshot (NOT_FOUND, FAILED_PRECONDITION as LocatorCore gives them).
   using SnapshotOf =
       std::function<absl::StatusOr<std::shared_ptr<const engine::Venue>>(const std::string&)>;
-  // Graphs of this many map versions are kept.
-  static constexpr size_t kMaxGraphs = 8;
-  // The walking speed of the ETA (m/s).
-  static constexpr double kWalkingSpeedMps = 1.2;
+  // A live session, for a route or a search from it: NOT_FOUND when it is not live here.
+  struct SessionPosition {
+    std::string venue_id;
+    std::optional<v1::Estimate> estimate;  // its newest, nullopt before the first
+    double walker_scale = 1.0;
+  };
+  using SessionOf = std::function<absl::StatusOr<SessionPosition>(const std::string&)>;
 
-  explicit RoutePlanner(SnapshotOf snapshot) : snapshot_(std::move(snapshot)) {}
+  RoutePlanner(SnapshotOf snapshot, SessionOf session)
+      : snapshot_(std::move(snapshot)), session_(std::move(session)) {}
 
-  absl::StatusOr<v1::RouteResponse> Route(const v1::RouteRequest& request);
+  absl::StatusOr<v1::RouteResponse> Route(const v1::RouteRequest& request) const;
+  absl::StatusOr<v1::FindPlacesResponse> FindPlaces(const v1::FindPlacesRequest& request) const;
 
  private:
-  struct Graph {
-    std::shared_ptr<const engine::Venue> venue;  // the graph reads its plans
-    engine::RoutingGraph graph;
-  };
-  std::shared_ptr<const Graph> GraphOf(std::shared_ptr<const engine::Venue> venue);
-
   SnapshotOf snapshot_;
-  std::mutex mu_;
-  std::deque<std::shared_ptr<const Graph>> graphs_;  // most recently built last
+  SessionOf session_;
 };
 
 }  // namespace xins::server

@@ -30,6 +30,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <string>
 #include <string_view>
@@ -130,6 +131,8 @@ class SessionRegistry {
   int CountForVersion(const std::string& venue_id, int64_t version) const;
   // A copy of the live sessions (of one venue, or all when venue_id is empty), by id.
   std::vector<Listed> List(const std::string& venue_id = "") const;
+  // The live session `id` (attached or not), or nullopt.
+  std::optional<Listed> Find(const std::string& id) const;
 
   // End sessions (attached ones through their terminate, detached ones at once); return how
   // many.
@@ -149,6 +152,7 @@ class SessionRegistry {
     Clock::time_point detached_at;  // valid while !entry.terminate
   };
   int TerminateWhere(const std::function<bool(const Record&)>& which, const absl::Status& status);
+  static Listed ListedOf(const std::string& id, const Record& r);
   absl::Status CheckRoomLocked(const std::string& client, const Caller& caller) const;
   absl::Status AuthorizeLocked(const std::string& id, std::string_view token,
                                std::string_view transport) const;

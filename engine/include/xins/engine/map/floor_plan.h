@@ -74,6 +74,9 @@ struct MapFeature {
   // feature solid (an obstacle for IsWalkable).
   double cross_possibility = 0.0;
   std::string name;
+  // Its place id and category (engine/map/places.h), "" when the map gives none.
+  std::string id;
+  std::string category;
   // Where it came from (e.g. the GeoJSON feature index), for messages.
   int source_index = -1;
 };

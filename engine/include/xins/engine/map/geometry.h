@@ -109,6 +109,13 @@ bool IsUsableRing(const Ring& ring, std::string* why);
 // The point of segment p->q closest to x.
 Vec2 ClosestPointOnSegment(const Vec2& x, const Vec2& p, const Vec2& q);
 
+// The distance from p to the polygon: 0 inside it, else to its nearest edge (outer ring or
+// hole). *nearest (optional) gets the polygon's point nearest to p (p itself inside).
+double DistanceToPolygon(const Vec2& p, const Polygon& polygon, Vec2* nearest = nullptr);
+
+// The centroid of the outer ring's area (its vertices' mean when the area is 0).
+Vec2 PolygonCentroid(const Polygon& polygon);
+
 }  // namespace xins::engine
 
 #endif  // XINS_ENGINE_MAP_GEOMETRY_H_

@@ -88,6 +88,8 @@ struct Landmark {
   std::string id;  // Unique within the venue.
   LandmarkKind kind = LandmarkKind::kOther;
   std::string name;
+  // Its place category (engine/map/places.h); "" stands for its kind's name.
+  std::string category;
   Polygon area;  // Meters, floor frame.
   std::vector<std::string> connects_floors;
   bool derived = false;

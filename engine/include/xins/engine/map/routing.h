@@ -23,6 +23,13 @@
 // crossed, so corners are cut as a walker cuts them, and a passable wall is crossed where the
 // lattice crossed it. The result's first point is the start, its last the goal.
 //
+// Stored graphs. A map version's graph is built once, at publish, and stored with the version
+// (mapstore's "routing" model): Serialize writes it, little-endian (engine/state_io.h), and
+// Deserialize reads it back for the same venue, checking that it fits: the blob's format, and
+// per floor the lattice (origin, step, size), the wall and landmark counts, every node on its
+// lattice, every edge present from both of its ends, every connector and link naming
+// landmarks of the floor's kinds. A blob of another map, or a corrupt one, is refused.
+//
 // Everything here is const after Build and safe to share between threads (a query keeps its
 // search state per thread). The graph reads the venue's plans: the venue must outlive it.
 #ifndef XINS_ENGINE_MAP_ROUTING_H_
@@ -30,6 +37,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "xins/engine/map/geometry.h"
@@ -116,6 +124,19 @@ class RoutingGraph {
   std::vector<double> CostsTo(const RouteEnd& from, const std::vector<RouteEnd>& goals,
                               bool accessible) const;
 
+  // Where a route to `area` on `floor` ends, its entrance: the node nearest to *door when a
+  // door is given, else the node nearest to the area (0 m inside it), within max_snap_m of it
+  // and seeing it (no solid wall between them but the area's own edge). Among the candidates,
+  // only those in the largest connected part of the graph count, so an entrance is never a
+  // pocket cut off from the corridors when one nearby is not. False when no node is near
+  // enough.
+  bool EntranceOf(int floor, const Polygon& area, const Vec2* door, Vec2* out) const;
+
+  // See "Stored graphs" in the file comment. `why` says what does not fit.
+  std::string Serialize() const;
+  static bool Deserialize(std::string_view blob, const Venue& venue, RoutingGraph* out,
+                          std::string* why);
+
   const RoutingOptions& options() const { return options_; }
   size_t num_nodes() const { return nodes_.size(); }
   size_t num_edges() const;  // lattice edges (each direction once) and connector links
@@ -158,6 +179,13 @@ class RoutingGraph {
     // The distance from p to the nearest solid wall, or `limit` when none is nearer.
     double DistanceAtLeast(const FloorPlan& plan, const Vec2& p, double limit) const;
   };
+  // The lattice of a floor plan for `options` (origin, step and size; no nodes yet).
+  static FloorGrid GridOf(const FloorPlan& plan, const RoutingOptions& options);
+  // Each floor's node_at from nodes_.
+  void IndexNodes();
+  // What Build and Deserialize share once nodes_, edges and links_ are set: the lattice's
+  // node index, the portals, the connected parts.
+  void Finish();
   // Whether p is clearance_m from every solid wall.
   bool Clear(int floor, const Vec2& p) const;
   Vec2 PointOf(int32_t node) const;
@@ -174,6 +202,10 @@ class RoutingGraph {
   // [node * 16 + k]: the edge's crossing possibility, 1..255 for (0, 1] (255: no wall).
   std::vector<uint8_t> edge_possibility_;
   std::vector<Link> links_;  // sorted by from_node
+  // Per node, its connected part (lattice edges and every link, whatever their kind), and per
+  // part its node count.
+  std::vector<int32_t> component_;
+  std::vector<int32_t> component_size_;
 };
 
 }  // namespace xins::engine

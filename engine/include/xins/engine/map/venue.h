@@ -23,6 +23,8 @@
 namespace xins::engine {
 
 class WifiModel;  // x/wifi_model.h: the venue's WiFi heat maps (XINS Alg. 2).
+class RoutingGraph;  // map/routing.h: routes across the floors.
+class PlaceIndex;    // map/places.h: what routes go to.
 
 // Ordinal from a floor name, case-insensitive, surrounding spaces ignored:
 //   "B1" / "B-1" / "1B" / "-1" -> -1 (basements: Bn -> -n),
@@ -66,11 +68,24 @@ class Venue {
   const Floor* FindFloorByName(const std::string& name) const;
   const Floor* FindFloorByOrdinal(int ordinal) const;
 
+  // Navigation: the routing graph and places of this venue, nullptr until attached.
+  const RoutingGraph* routing() const { return routing_.get(); }
+  const PlaceIndex* places() const { return places_.get(); }
+  // Called once by whoever builds the venue, before it is shared: `routing` was built (or
+  // loaded) on this very venue, `places` from it.
+  void AttachNavigation(std::shared_ptr<const RoutingGraph> routing,
+                        std::shared_ptr<const PlaceIndex> places) {
+    routing_ = std::move(routing);
+    places_ = std::move(places);
+  }
+
  private:
   std::string id_;
   int64_t version_ = 0;
   std::vector<Floor> floors_;
   std::shared_ptr<const WifiModel> wifi_model_;
+  std::shared_ptr<const RoutingGraph> routing_;
+  std::shared_ptr<const PlaceIndex> places_;
 };
 
 }  // namespace xins::engine

@@ -1,0 +1,84 @@
+// Turn-by-turn guidance along a route (issue 33, "Guided sessions"): where the walker's estimate
+// is on the route, what comes next, and whether they have left it.
+//
+// Progress. Each estimate is projected onto the route's segments on its floor; of the
+// projections no more than back_window_m behind the progress so far (a walker does not jump
+// back along a route), the nearest is taken, ties to the farther along. Progress is that
+// projection's distance along the route.
+//
+// Instructions fire in order, once each: an instruction fires when the progress comes within
+// fire_ahead_m of where it applies (its at_m), and so does every instruction before it; the
+// next instruction is the first not fired. Arrival fires with the last instruction, or at
+// once when the estimate is within arrive_m of the goal.
+//
+// Off route. The estimate's distance to the route: to the nearest of its segments on the
+// estimate's floor (infinite on a floor the route does not cross). It is off route when that
+// distance is over off_route_m and over sure_factor times the estimate's uncertainty (its
+// calibrated 68% radius: a vague estimate a few meters off may well be on the route). Off route
+// for off_route_s of sensor time in a row, the guide asks for a reroute: the caller plans a new
+// route from the estimate and starts a new guide on it.
+#ifndef XINS_ENGINE_MAP_GUIDANCE_H_
+#define XINS_ENGINE_MAP_GUIDANCE_H_
+
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "xins/engine/map/geometry.h"
+#include "xins/engine/map/routing.h"
+
+namespace xins::engine {
+
+struct GuidanceOptions {
+  double off_route_m = 5.0;
+  double sure_factor = 1.5;
+  double off_route_s = 1.0;
+  double fire_ahead_m = 3.0;
+  double arrive_m = 3.0;
+  double back_window_m = 10.0;
+  bool IsValid(std::string* why) const;
+};
+
+struct GuideState {
+  double along_m = 0.0;           // progress along the route
+  double distance_left_m = 0.0;   // the route's length past the progress
+  int next_instruction = -1;      // index into the instructions, -1 once all have fired
+  double distance_to_next_m = 0.0;
+  double off_route_m = 0.0;       // the estimate's distance to the route (+inf off its floors)
+  bool off_route = false;
+  bool reroute = false;           // off route long enough: plan a new route
+  bool arrived = false;
+};
+
+class RouteGuide {
+ public:
+  RouteGuide(Route route, std::vector<RouteInstruction> instructions,
+             const GuidanceOptions& options = GuidanceOptions());
+
+  // One estimate: sensor time, floor index, position and its 68% radius (m).
+  GuideState Update(int64_t t_us, int floor, const Vec2& p, double uncertainty_m);
+
+  const Route& route() const { return route_; }
+  const std::vector<RouteInstruction>& instructions() const { return instructions_; }
+
+ private:
+  struct Segment {
+    int floor;
+    Vec2 a, b;
+    double at_m;  // the route's length before a
+  };
+  Route route_;
+  std::vector<RouteInstruction> instructions_;
+  GuidanceOptions options_;
+  std::vector<Segment> segments_;
+  double length_m_ = 0.0;
+  double along_m_ = 0.0;
+  int fired_ = 0;  // instructions fired so far
+  bool arrived_ = false;
+  int64_t off_since_us_ = std::numeric_limits<int64_t>::min();  // min: on route
+};
+
+}  // namespace xins::engine
+
+#endif  // XINS_ENGINE_MAP_GUIDANCE_H_

@@ -1,0 +1,82 @@
+#include "xins/engine/map/guidance.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+namespace xins::engine {
+
+bool GuidanceOptions::IsValid(std::string* why) const {
+  auto fail = [why](const char* m) {
+    if (why != nullptr) *why = m;
+    return false;
+  };
+  if (!(off_route_m > 0.0 && off_route_m <= 100.0)) return fail("off_route_m must be in (0, 100]");
+  if (!(sure_factor >= 0.0 && sure_factor <= 10.0)) return fail("sure_factor must be in [0, 10]");
+  if (!(off_route_s >= 0.0 && off_route_s <= 60.0)) return fail("off_route_s must be in [0, 60]");
+  if (!(fire_ahead_m >= 0.0 && fire_ahead_m <= 100.0)) return fail("fire_ahead_m must be in [0, 100]");
+  if (!(arrive_m >= 0.0 && arrive_m <= 100.0)) return fail("arrive_m must be in [0, 100]");
+  if (!(back_window_m >= 0.0 && back_window_m <= 1000.0)) {
+    return fail("back_window_m must be in [0, 1000]");
+  }
+  return true;
+}
+
+RouteGuide::RouteGuide(Route route, std::vector<RouteInstruction> instructions,
+                       const GuidanceOptions& options)
+    : route_(std::move(route)), instructions_(std::move(instructions)), options_(options) {
+  for (const RouteLeg& leg : route_.legs) {
+    for (size_t k = 1; k < leg.points.size(); ++k) {
+      segments_.push_back({leg.floor, leg.points[k - 1], leg.points[k], length_m_});
+      length_m_ += (leg.points[k] - leg.points[k - 1]).norm();
+    }
+    if (leg.points.size() == 1) segments_.push_back({leg.floor, leg.points[0], leg.points[0], length_m_});
+  }
+}
+
+GuideState RouteGuide::Update(int64_t t_us, int floor, const Vec2& p, double uncertainty_m) {
+  GuideState s;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double nearest = kInf;      // to any segment on this floor
+  double best = kInf, best_along = along_m_;  // within the window
+  for (const Segment& seg : segments_) {
+    if (seg.floor != floor) continue;
+    const Vec2 q = ClosestPointOnSegment(p, seg.a, seg.b);
+    const double d = (q - p).norm();
+    const double along = seg.at_m + (q - seg.a).norm();
+    nearest = std::min(nearest, d);
+    if (along < along_m_ - options_.back_window_m) continue;
+    if (d < best - 1e-9 || (d <= best + 1e-9 && along > best_along)) best = d, best_along = along;
+  }
+  if (std::isfinite(best)) along_m_ = best_along;
+  const bool on_last_floor = !route_.legs.empty() && route_.legs.back().floor == floor;
+  if (!route_.legs.empty() && !route_.legs.back().points.empty() && on_last_floor &&
+      (p - route_.legs.back().points.back()).norm() <= options_.arrive_m) {
+    arrived_ = true;
+  }
+  while (fired_ < static_cast<int>(instructions_.size()) &&
+         instructions_[fired_].at_m <= along_m_ + options_.fire_ahead_m) {
+    ++fired_;
+  }
+  if (fired_ == static_cast<int>(instructions_.size())) arrived_ = true;
+  if (arrived_) fired_ = static_cast<int>(instructions_.size());
+  s.along_m = along_m_;
+  s.distance_left_m = arrived_ ? 0.0 : std::max(0.0, length_m_ - along_m_);
+  s.arrived = arrived_;
+  if (fired_ < static_cast<int>(instructions_.size())) {
+    s.next_instruction = fired_;
+    s.distance_to_next_m = std::max(0.0, instructions_[fired_].at_m - along_m_);
+  }
+  s.off_route_m = nearest;
+  const double u = std::isfinite(uncertainty_m) ? std::max(0.0, uncertainty_m) : kInf;
+  s.off_route = !arrived_ && nearest > options_.off_route_m && nearest > options_.sure_factor * u;
+  if (!s.off_route) {
+    off_since_us_ = std::numeric_limits<int64_t>::min();
+  } else {
+    if (off_since_us_ == std::numeric_limits<int64_t>::min()) off_since_us_ = t_us;
+    s.reroute = static_cast<double>(t_us - off_since_us_) >= options_.off_route_s * 1e6;
+  }
+  return s;
+}
+
+}  // namespace xins::engine
