@@ -9,7 +9,8 @@
 #       time bands, of the live estimates and of each session's final smoothed trajectory
 #       (e.g. --mode full --seed 1; --mode wifi_only)
 #   scripts/eval.sh covered [REPLAY ARGS...]
-#       accuracy on split-covered.tsv's test role (walks over surveyed ground)
+#       accuracy on split-covered.tsv's test role (walks over surveyed ground); with
+#       --destination (e.g. last-waypoint) also the replay's guidance counts
 #   scripts/eval.sh load N [REPLAY ARGS...]
 #       N real-time full-mode sessions for 60 s on the test traces (e.g. --ramp 10), prints the
 #       replay's summary line, xinsd's CPU seconds and peak RSS, and the client's CPU
@@ -97,6 +98,8 @@ case $cmd in
       --smoothed-out "$smoothed" "$@" "${tr[@]}" > "$out.log" 2>&1 \
       || { echo "eval: replay failed:" >&2; tail "$out.log" >&2; exit 1; }
     echo "xinsd_cpu_s=$(cpu_s) traces=${#tr[@]} estimates=$out smoothed=$smoothed"
+    # A guided replay (--destination) counts its guidance in the replay's summary.
+    grep -o '"guidance":{[^}]*}' "$out.log" || true
     xins_stop
     echo "live:"
     "$scorer" "$out" "$data/site2" --split "$split" --role "$role" --bands | tail -2

@@ -20,6 +20,7 @@ add_library(xins_server STATIC
   src/route_planner.cc
   src/redis.cc
   src/server.cc
+  src/session_guide.cc
   src/session_queue.cc
   src/session_registry.cc
   src/status.cc

@@ -9,7 +9,7 @@
 //   xins-replay --server HOST:PORT --venue ID [--concurrency N] [--speed max|realtime|FACTOR]
 //               [--batch-ms 200] [--out FILE.jsonl] [--mode full|pdr_wifi|wifi_only|pdr_only]
 //               [--seed N] [--duration S] [--ramp S] [--obey-scan-hints]
-//               [--min-particles N] [--max-particles N]
+//               [--min-particles N] [--max-particles N] [--destination TO [--accessible]]
 //               [--plot DIR [--admin-token-file FILE]] TRACE...
 //
 // --min-particles = --max-particles = N runs the filter with a fixed particle count (the KLD
@@ -40,6 +40,14 @@
 // the admin token (--admin-token-file); without it, or when a floor cannot be fetched, the plot
 // is drawn without its plan and a warning says why. A trace replayed again (--duration)
 // overwrites its plots.
+//
+// --destination TO guides every session (TrackStart.destination): TO is a place id,
+// category:NAME (the nearest of it), point:FLOOR,X,Y, or last-waypoint (each trace's last
+// waypoint). --out lines then carry each estimate's "guidance" (route_seq, rerouted,
+// distance_left, next_instruction, next, distance_to_next, off_route, off_route_m, arrived), and
+// the summary a "guidance" object: estimates guided, routes given, reroutes, instructions fired,
+// out_of_order (an instruction that came back on the same route: never, when guidance works),
+// off-route estimates, no_route warnings, and sessions that arrived.
 //
 // --obey-scan-hints drops the WiFi scans the server did not ask for: a scan is sent only when
 // at least next_wifi_scan_delay_ms (from the latest estimate) has passed since the last scan
@@ -77,6 +85,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "xins/client/channel.h"
 #include "xins/client/cli.h"
 #include "xins/client/ilc_trace.h"
@@ -122,6 +131,8 @@ struct Flags {
   std::string plot_dir;
   std::string admin_token_file;
   std::string device_id;  // --device-id; empty: replay-<trace id>
+  std::string destination;  // --destination; empty: not guided
+  bool accessible = false;
   std::vector<std::string> traces;
 };
 
@@ -130,6 +141,44 @@ struct PlotSample {
   int64_t t_ms = 0;
   std::string floor;
   double x = 0, y = 0, uncertainty_m = 0;
+};
+
+// A guided session's guidance (--destination), counted from its live estimates.
+struct GuidanceCount {
+  int64_t guided = 0;       // estimates with guidance
+  int64_t routes = 0;       // routes given (the first and each reroute)
+  int64_t reroutes = 0;
+  int64_t fired = 0;        // instructions fired: the next instruction moved on
+  int64_t out_of_order = 0; // ... moved back on the same route (never, if it works)
+  int64_t off_route = 0;    // estimates off the route
+  int64_t no_route = 0;     // REASON_NO_ROUTE warnings
+  bool arrived = false;
+  // The current route's number and next instruction (its count when all fired).
+  uint32_t route_seq = 0;
+  int next = 0;
+  int instructions = 0;
+
+  void Add(const v1::Guidance& g) {
+    ++guided;
+    if (g.has_route()) {
+      ++routes;
+      reroutes += g.rerouted();
+      route_seq = g.route_seq();
+      next = 0;
+      instructions = g.route().instructions_size();
+    }
+    if (g.route_seq() != route_seq) return;  // an answer from before the route it knows
+    const int n = g.next_instruction() < 0 ? instructions : g.next_instruction();
+    if (n < next) ++out_of_order;
+    if (n > next) fired += n - next, next = n;
+    off_route += g.off_route();
+    arrived |= g.arrived();
+  }
+  void Append(const GuidanceCount& o) {
+    guided += o.guided, routes += o.routes, reroutes += o.reroutes, fired += o.fired;
+    out_of_order += o.out_of_order, off_route += o.off_route, no_route += o.no_route;
+    arrived |= o.arrived;
+  }
 };
 
 struct SessionResult {
@@ -145,15 +194,30 @@ struct SessionResult {
   int reconnects = 0;                // resumes after a broken stream (xins/client/track_client.h)
   std::vector<double> resume_ms;     // each resume's time
   std::vector<std::string> plots;  // files written by --plot
+  // --destination: what the guidance said.
+  GuidanceCount guidance;
 };
 
-// One estimate as a line of --out / --smoothed-out (the contract in docs/design.md "Contracts").
-std::string EstimateLine(const std::string& trace_id, const v1::Estimate& e, uint64_t batch_seq) {
-  return absl::StrFormat(
+// One estimate as a line of --out / --smoothed-out (the contract in docs/design.md "Contracts"),
+// with a guided session's guidance when it has some.
+std::string EstimateLine(const std::string& trace_id, const v1::Estimate& e, uint64_t batch_seq,
+                         const v1::Guidance* g = nullptr) {
+  std::string line = absl::StrFormat(
       "{\"trace\":%s,\"t\":%d,\"floor\":%s,\"x\":%.3f,\"y\":%.3f,\"heading\":%.1f,"
-      "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d}",
+      "\"uncertainty\":%.2f,\"particles\":%d,\"next_scan_ms\":%d,\"batch_seq\":%d",
       sim::JsonString(trace_id), e.t_us() / 1000, sim::JsonString(e.floor()), e.x_m(), e.y_m(),
       e.heading_deg(), e.uncertainty_m(), e.particles(), e.next_wifi_scan_delay_ms(), batch_seq);
+  if (g != nullptr) {
+    absl::StrAppendFormat(
+        &line,
+        ",\"guidance\":{\"route_seq\":%d,\"rerouted\":%s,\"distance_left\":%.2f,"
+        "\"next_instruction\":%d,\"next\":%s,\"distance_to_next\":%.2f,\"off_route\":%s,"
+        "\"off_route_m\":%.2f,\"arrived\":%s}",
+        g->route_seq(), g->rerouted() ? "true" : "false", g->distance_left_m(),
+        g->next_instruction(), sim::JsonString(g->next().text()), g->distance_to_next_m(),
+        g->off_route() ? "true" : "false", g->off_route_m(), g->arrived() ? "true" : "false");
+  }
+  return line + "}";
 }
 
 // A JSON-lines file the flags asked for (--out, --latency-log), or nothing when the path is
@@ -346,6 +410,46 @@ std::vector<std::shared_ptr<const v1::TrackRequest>> Requests(std::vector<v1::Se
   return out;
 }
 
+// --destination's endpoint for a trace: "category:NAME", "point:FLOOR,X,Y", "last-waypoint"
+// (the trace's last waypoint on its floor), or a place id.
+absl::StatusOr<v1::RouteEndpoint> DestinationOf(const std::string& d, const Source& src) {
+  v1::RouteEndpoint to;
+  if (d.rfind("category:", 0) == 0) {
+    to.set_category(d.substr(9));
+  } else if (d.rfind("point:", 0) == 0) {
+    const std::vector<std::string> parts = absl::StrSplit(d.substr(6), ',');
+    double x = 0, y = 0;
+    if (parts.size() != 3 || parts[0].empty() || !absl::SimpleAtod(parts[1], &x) ||
+        !absl::SimpleAtod(parts[2], &y)) {
+      return absl::InvalidArgumentError("--destination point:FLOOR,X,Y, e.g. point:F1,10.5,20");
+    }
+    to.mutable_point()->set_floor(parts[0]);
+    to.mutable_point()->set_x_m(x);
+    to.mutable_point()->set_y_m(y);
+  } else if (d == "last-waypoint") {
+    if (src.waypoints.empty() || src.truth_floor.empty()) {
+      return absl::InvalidArgumentError(
+          "--destination last-waypoint needs a trace with waypoints and a floor");
+    }
+    to.mutable_point()->set_floor(src.truth_floor);
+    to.mutable_point()->set_x_m(src.waypoints.back().x);
+    to.mutable_point()->set_y_m(src.waypoints.back().y);
+  } else {
+    to.set_place(d);
+  }
+  return to;
+}
+
+// --destination on src's start.
+absl::Status Guide(const Flags& flags, const std::string& path, Source* src) {
+  if (flags.destination.empty()) return absl::OkStatus();
+  auto to = DestinationOf(flags.destination, *src);
+  if (!to.ok()) return absl::Status(to.status().code(), absl::StrCat(path, ": ", to.status().message()));
+  *src->start.mutable_destination() = *to;
+  src->start.set_accessible(flags.accessible);
+  return absl::OkStatus();
+}
+
 absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   Source src;
   if (xc::IsRecordingPath(path)) {
@@ -356,6 +460,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
     src.start = std::move(rec->start);
     if (!flags.venue.empty()) src.start.set_venue_id(flags.venue);
     src.requests = Requests(std::move(rec->batches));
+    if (absl::Status st = Guide(flags, path, &src); !st.ok()) return st;
     return src;
   }
   src.id = xc::TraceIdFromPath(path);
@@ -374,6 +479,7 @@ absl::StatusOr<Source> LoadSource(const Flags& flags, const std::string& path) {
   src.start.mutable_options()->set_min_particles(flags.min_particles);
   src.start.mutable_options()->set_max_particles(flags.max_particles);
   src.start.mutable_options()->set_smoothing_lag_s(flags.smoothing_lag_s);
+  if (absl::Status st = Guide(flags, path, &src); !st.ok()) return st;
   if (flags.start_at_first_waypoint) {
     if (src.waypoints.empty() || src.truth_floor.empty()) {
       return absl::InvalidArgumentError(
@@ -498,10 +604,18 @@ void OnEstimate(SessionState* s, const v1::TrackEstimate& te_proto) {
         "{\"trace\":%s,\"batch_seq\":%d,\"sent_unix_ms\":%.1f,\"latency_ms\":%.3f}",
         sim::JsonString(r.trace_id), te_proto.batch_seq(), unix_ms - *latency_ms, *latency_ms));
   }
-  if (s->ctx.out->wanted()) s->ctx.out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq()));
+  if (te_proto.has_guidance()) {
+    std::lock_guard<std::mutex> lock(s->mu);
+    r.guidance.Add(te_proto.guidance());
+  }
+  if (s->ctx.out->wanted()) {
+    s->ctx.out->Write(EstimateLine(r.trace_id, e, te_proto.batch_seq(),
+                                   te_proto.has_guidance() ? &te_proto.guidance() : nullptr));
+  }
 }
 
-// The session's callbacks: smoothed trajectories to --smoothed-out, estimates to OnEstimate.
+// The session's callbacks: smoothed trajectories to --smoothed-out, estimates to OnEstimate,
+// a guided session's no-route warnings counted.
 xc::TrackClient::Callbacks SessionCallbacks(SessionState* s) {
   xc::TrackClient::Callbacks callbacks;
   callbacks.on_smoothed = [s](const v1::TrackSmoothed& smoothed) {
@@ -511,6 +625,12 @@ xc::TrackClient::Callbacks SessionCallbacks(SessionState* s) {
     }
   };
   callbacks.on_estimate = [s](const v1::TrackEstimate& te_proto) { OnEstimate(s, te_proto); };
+  callbacks.on_warning = [s](const v1::TrackWarning& w) {
+    if (w.reason() != v1::TrackWarning::REASON_NO_ROUTE) return;
+    std::fprintf(stderr, "xins-replay: %s: %s\n", s->r->trace_id.c_str(), w.message().c_str());
+    std::lock_guard<std::mutex> lock(s->mu);
+    ++s->r->guidance.no_route;
+  };
   return callbacks;
 }
 
@@ -742,6 +862,12 @@ void AddFlags(CLI::App& app, Flags* f) {
                  "Every session as this one phone (default: replay-<trace> each)")
       ->type_name("ID")
       ->check(NonEmpty(128));
+  app.add_option("--destination", f->destination,
+                 "Guide every session there: a place id, category:NAME, point:FLOOR,X,Y or "
+                 "last-waypoint (each trace's own); the guidance goes into --out and the summary")
+      ->type_name("TO")
+      ->check(NonEmpty(256));
+  app.add_flag("--accessible", f->accessible, "With --destination: routes by elevator only");
   app.add_option("TRACE", f->traces,
                  "ILC 2.0 trace (.txt[.gz]) or xinsd recording (.xrec.gz); a session each")
       ->required();
@@ -906,8 +1032,12 @@ int PrintSummary(const RunState& run, bool plotting) {
   int reconnects = 0;
   bool any_waypoints = false;
   int plots = 0;
+  GuidanceCount guidance;
+  int arrived = 0;
   for (const auto& r : run.results) {
     plots += static_cast<int>(r.plots.size());
+    guidance.Append(r.guidance);
+    arrived += r.guidance.arrived;
     scores.Append(r.scores);
     latencies.insert(latencies.end(), r.latencies_ms.begin(), r.latencies_ms.end());
     scans_total += r.scans_total;
@@ -944,6 +1074,14 @@ int PrintSummary(const RunState& run, bool plotting) {
                           xc::Percentile(resumes, 1.0));
   }
   if (plotting) absl::StrAppendFormat(&summary, ",\"plots\":%d", plots);
+  if (guidance.guided > 0 || guidance.no_route > 0) {
+    absl::StrAppendFormat(
+        &summary,
+        ",\"guidance\":{\"estimates\":%d,\"routes\":%d,\"reroutes\":%d,\"fired\":%d,"
+        "\"out_of_order\":%d,\"off_route\":%d,\"no_route\":%d,\"arrived\":%d}",
+        guidance.guided, guidance.routes, guidance.reroutes, guidance.fired,
+        guidance.out_of_order, guidance.off_route, guidance.no_route, arrived);
+  }
   absl::StrAppendFormat(&summary, ",\"wall_s\":%.2f}\n",
                         std::chrono::duration<double>(Clock::now() - run.t0).count());
   std::fputs(summary.c_str(), stdout);

@@ -154,7 +154,8 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
   session->batched = true;
   engine::SensorBatchInput input;
   std::vector<v1::TrackWarning> warnings;
-  if (absl::Status st = core_->ConvertBatch(batch, &input, &warnings); !st.ok()) {
+  std::optional<DestinationChange> change;
+  if (absl::Status st = core_->ConvertBatch(batch, &input, &warnings, &change); !st.ok()) {
     done(st);
     return;
   }
@@ -169,7 +170,7 @@ void HttpSessions::Batch(const std::string& id, std::string_view authorization,
   std::optional<v1::SensorBatch> raw;
   if (core_->recording()) raw = batch;
   core_->PostBatch(
-      session->track, std::move(input), std::move(raw),
+      session->track, std::move(input), std::move(raw), std::move(change),
       [session, warnings = std::move(warnings), done = std::move(done)](BatchResult result) mutable {
         // Converter warnings first, as Track writes them.
         warnings.insert(warnings.end(), std::make_move_iterator(result.warnings.begin()),

@@ -198,6 +198,7 @@ absl::Status ValidateStart(const v1::TrackStart& start) {
         "start.options: particle bounds must be >= 0 and min_particles <= "
         "max_particles");
   }
+  if (start.has_destination()) return ValidateDestination(start.destination(), "start.destination");
   return absl::OkStatus();
 }
 
@@ -247,11 +248,20 @@ absl::StatusOr<StartedSession> LocatorCore::StartSession(const v1::TrackStart& s
   if (!engine_options.ok()) return engine_options.status();
   const engine::SessionOptions& options = *engine_options;
   const auto& o = start.options();
+  if (start.has_destination()) {
+    if (absl::Status st = ValidateDestination(start.destination(), "start.destination", venue.get());
+        !st.ok()) {
+      return st;
+    }
+  }
 
   StartedSession out;
   out.session =
       std::make_shared<TrackSession>(lanes_, store_, metrics_, venue, options,
                                      start.device_id(), start.device_model());
+  if (start.has_destination()) {
+    out.session->Guide(DestinationChange{start.destination(), start.accessible()});
+  }
   out.started.set_venue_id(venue->id());
   out.started.set_map_version(venue->version());
   out.started.set_mode(o.mode() == v1::TRACK_MODE_UNSPECIFIED ? v1::TRACK_MODE_FULL : o.mode());
@@ -290,7 +300,20 @@ void CountDropped(MetricsRegistry* metrics, const std::vector<v1::TrackWarning>&
 
 absl::Status LocatorCore::ConvertBatch(const v1::SensorBatch& batch,
                                        engine::SensorBatchInput* out,
-                                       std::vector<v1::TrackWarning>* warnings) {
+                                       std::vector<v1::TrackWarning>* warnings,
+                                       std::optional<DestinationChange>* change) {
+  change->reset();
+  if (batch.clear_destination() && batch.has_destination()) {
+    return absl::InvalidArgumentError("batch: set destination or clear_destination, not both");
+  }
+  if (batch.has_destination()) {
+    if (absl::Status st = ValidateDestination(batch.destination(), "batch.destination"); !st.ok()) {
+      return st;
+    }
+    *change = DestinationChange{batch.destination(), batch.accessible()};
+  } else if (batch.clear_destination()) {
+    *change = DestinationChange{};
+  }
   const size_t before = warnings->size();
   absl::Status st = ToEngineBatch(batch, limits_, out, warnings);
   CountDropped(metrics_, *warnings, before);
@@ -299,12 +322,15 @@ absl::Status LocatorCore::ConvertBatch(const v1::SensorBatch& batch,
 
 void LocatorCore::PostBatch(std::shared_ptr<TrackSession> session, engine::SensorBatchInput input,
                             std::optional<v1::SensorBatch> raw,
+                            std::optional<DestinationChange> change,
                             std::function<void(BatchResult)> done) {
   // The input is read by the queue's question (at the task's turn) and by the task.
   auto batch = std::make_shared<const engine::SensorBatchInput>(std::move(input));
   TrackSession* s = session.get();
   s->queue->Post(
-      [this, session = std::move(session), batch, raw = std::move(raw), done = std::move(done)] {
+      [this, session = std::move(session), batch, raw = std::move(raw), change = std::move(change),
+       done = std::move(done)] {
+        if (change.has_value()) session->Guide(*change);
         done(ProcessBatch(session.get(), *batch, raw ? &*raw : nullptr));
       },
       // Asked while the task above is queued, so the session is alive.
@@ -333,6 +359,9 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
   };
   for (const auto& e : estimates) add(e);
   CountDropped(metrics_, out.warnings, 0);
+  if (session->guide.has_value()) {
+    for (v1::TrackEstimate& te : out.estimates) session->guide->Guide(*session->venue, &te, &out.warnings);
+  }
   if (!out.estimates.empty()) {
     session->SetLastEstimate(out.estimates.back().estimate());
     metrics_->Observe(metric::kParticles, {}, out.estimates.back().estimate().particles());

@@ -282,7 +282,8 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
   void HandleBatch(const v1::SensorBatch& batch) {
     engine::SensorBatchInput input;
     std::vector<v1::TrackWarning> warnings;
-    absl::Status st = service_->core_->ConvertBatch(batch, &input, &warnings);
+    std::optional<DestinationChange> change;
+    absl::Status st = service_->core_->ConvertBatch(batch, &input, &warnings, &change);
     if (!st.ok()) {
       FinishOnce(ToGrpcStatus(st));
       return;
@@ -296,7 +297,7 @@ class TrackReactor final : public grpc::ServerBidiReactor<v1::TrackRequest, v1::
       WriteLocked(std::move(r));
     }
     ++pending_batches_;
-    service_->core_->PostBatch(session_, std::move(input), std::move(raw),
+    service_->core_->PostBatch(session_, std::move(input), std::move(raw), std::move(change),
                                [link = link_](BatchResult result) {
       std::vector<v1::TrackResponse> responses;
       responses.reserve(result.warnings.size() + result.estimates.size());

@@ -166,9 +166,10 @@ v1::Place PlaceProto(const engine::Venue& venue, const engine::Place& p) {
   return out;
 }
 
-absl::StatusOr<v1::RouteResponse> Plan(const engine::Venue& venue, const End& from,
-                                       const End& to, bool accessible, double speed_mps) {
-  engine::Route route;
+absl::StatusOr<PlannedRoute> Plan(const engine::Venue& venue, const End& from, const End& to,
+                                  bool accessible, double speed_mps) {
+  PlannedRoute planned;
+  engine::Route& route = planned.route;
   std::string why;
   switch (venue.routing()->FindRoute(from.at, to.at, accessible, &route, &why)) {
     case engine::RouteError::kOk:
@@ -180,7 +181,7 @@ absl::StatusOr<v1::RouteResponse> Plan(const engine::Venue& venue, const End& fr
     case engine::RouteError::kNoConnector:
       return absl::FailedPreconditionError(why);
   }
-  v1::RouteResponse out;
+  v1::RouteResponse& out = planned.response;
   for (const engine::RouteLeg& leg : route.legs) {
     const engine::Floor& floor = venue.floors()[leg.floor];
     v1::RouteLeg* l = out.add_legs();
@@ -196,7 +197,8 @@ absl::StatusOr<v1::RouteResponse> Plan(const engine::Venue& venue, const End& fr
       l->set_via_kind(engine::LandmarkKindName(leg.via_kind));
     }
   }
-  for (const engine::RouteInstruction& i : engine::DescribeRoute(route, venue)) {
+  planned.instructions = engine::DescribeRoute(route, venue);
+  for (const engine::RouteInstruction& i : planned.instructions) {
     v1::RouteInstruction* o = out.add_instructions();
     o->set_kind(i.kind);
     o->set_text(i.text);
@@ -211,7 +213,7 @@ absl::StatusOr<v1::RouteResponse> Plan(const engine::Venue& venue, const End& fr
   out.set_walking_speed_mps(speed_mps);
   out.set_eta_s(route.cost_m / speed_mps);
   out.set_map_version(venue.version());
-  return out;
+  return planned;
 }
 
 }  // namespace
@@ -232,10 +234,49 @@ absl::StatusOr<engine::RouteEnd> FloorPointOn(const engine::Venue& venue, const 
                                                  names, ")"));
 }
 
-absl::StatusOr<v1::RouteResponse> PlanRoute(const engine::Venue& venue,
-                                            const engine::RouteEnd& from,
-                                            const v1::RouteEndpoint& to, bool accessible,
-                                            double speed_mps) {
+absl::Status ValidateDestination(const v1::RouteEndpoint& to, const char* field,
+                                 const engine::Venue* venue) {
+  switch (to.kind_case()) {
+    case v1::RouteEndpoint::kPoint:
+      if (!std::isfinite(to.point().x_m()) || !std::isfinite(to.point().y_m())) {
+        return absl::InvalidArgumentError(absl::StrCat(field, ".point: x_m and y_m must be finite"));
+      }
+      if (venue != nullptr) return FloorPointOn(*venue, to.point(), field).status();
+      return absl::OkStatus();
+    case v1::RouteEndpoint::kPlace:
+      if (to.place().empty() || to.place().size() > kMaxQueryBytes) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(field, ".place: a place id, 1 to ", kMaxQueryBytes, " bytes"));
+      }
+      if (venue != nullptr && Navigable(*venue).ok() && venue->places()->FindById(to.place()) < 0) {
+        return absl::NotFoundError(absl::StrCat(field, ": venue '", venue->id(),
+                                                "' has no place '", to.place(), "'"));
+      }
+      return absl::OkStatus();
+    case v1::RouteEndpoint::kCategory: {
+      std::string c;
+      if (!engine::NormalizeCategory(to.category(), &c)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            field, ".category: a word of 1 to 64 letters, digits, '_' or '-'"));
+      }
+      if (venue != nullptr && Navigable(*venue).ok() && venue->places()->OfCategory(c).empty()) {
+        return absl::NotFoundError(absl::StrCat(field, ": venue '", venue->id(),
+                                                "' has no place of category '", c, "'"));
+      }
+      return absl::OkStatus();
+    }
+    case v1::RouteEndpoint::kSessionId:
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, ": a session is a start only; go to a point, a place or a category"));
+    case v1::RouteEndpoint::KIND_NOT_SET:
+      break;
+  }
+  return absl::InvalidArgumentError(absl::StrCat(field, ": set point, place or category"));
+}
+
+absl::StatusOr<PlannedRoute> PlanRoute(const engine::Venue& venue, const engine::RouteEnd& from,
+                                       const v1::RouteEndpoint& to, bool accessible,
+                                       double speed_mps) {
   if (absl::Status st = Navigable(venue); !st.ok()) return st;
   auto goal = GoalOf(venue, to, from, accessible);
   if (!goal.ok()) return goal.status();
@@ -253,7 +294,9 @@ absl::StatusOr<v1::RouteResponse> RoutePlanner::Route(const v1::RouteRequest& re
   if (!from.ok()) return from.status();
   auto to = GoalOf(venue, request.to(), from->at, request.accessible());
   if (!to.ok()) return to.status();
-  return Plan(venue, *from, *to, request.accessible(), kWalkingSpeedMps * walker_scale);
+  auto planned = Plan(venue, *from, *to, request.accessible(), kWalkingSpeedMps * walker_scale);
+  if (!planned.ok()) return planned.status();
+  return std::move(planned->response);
 }
 
 absl::StatusOr<v1::FindPlacesResponse> RoutePlanner::FindPlaces(

@@ -11,6 +11,7 @@
 
 #include "../mapstore/site2_venue.h"
 #include "benchmark/benchmark.h"
+#include "xins/engine/map/places.h"
 #include "xins/engine/map/routing.h"
 
 namespace {
@@ -93,7 +94,7 @@ BENCHMARK(BM_RouteWithinFloorSite2)->Unit(benchmark::kMillisecond);
 void BM_RouteBetweenFloorsSite2(benchmark::State& state) { RunRoutes(state, true); }
 BENCHMARK(BM_RouteBetweenFloorsSite2)->Unit(benchmark::kMillisecond);
 
-// Building the graph of all 9 floors (what a publish or a venue load adds).
+// Building the graph of all 9 floors (what a publish adds).
 void BM_BuildRoutingGraphSite2(benchmark::State& state) {
   const Site2& s = TheSite2();
   for (auto _ : state) {
@@ -103,5 +104,24 @@ void BM_BuildRoutingGraphSite2(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_BuildRoutingGraphSite2)->Unit(benchmark::kMillisecond);
+
+// Reading the stored graph back and deriving the places (what a venue load adds); the stored
+// size as a counter.
+void BM_LoadRoutingGraphSite2(benchmark::State& state) {
+  const Site2& s = TheSite2();
+  const std::string blob = s.graph.Serialize();
+  for (auto _ : state) {
+    RoutingGraph g;
+    std::string why;
+    if (!RoutingGraph::Deserialize(blob, s.venue, &g, &why)) {
+      state.SkipWithError(why.c_str());
+      return;
+    }
+    const auto places = xins::engine::PlaceIndex::Build(s.venue, g);
+    benchmark::DoNotOptimize(places.places().size());
+  }
+  state.counters["stored_mb"] = static_cast<double>(blob.size()) / 1e6;
+}
+BENCHMARK(BM_LoadRoutingGraphSite2)->Unit(benchmark::kMillisecond);
 
 }  // namespace

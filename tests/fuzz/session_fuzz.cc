@@ -22,14 +22,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   start.set_venue_id(xins::fuzz::kVenueId);
   if (!xins::server::ValidateStart(start).ok()) return 0;
   auto started = venue.locator->StartSession(start);
+  // A well-formed start fails only on a destination the venue does not have.
+  if (!started.ok() && start.has_destination()) return 0;
   XINS_FUZZ_CHECK(started.ok(), started.status().ToString());
   for (size_t i = 1; i < requests.size(); ++i) {
     if (!requests[i].has_batch()) break;  // the service ends the stream here
     xins::engine::SensorBatchInput input;
     std::vector<xins::v1::TrackWarning> warnings;
-    if (!venue.locator->ConvertBatch(requests[i].batch(), &input, &warnings).ok()) break;
+    std::optional<xins::server::DestinationChange> change;
+    if (!venue.locator->ConvertBatch(requests[i].batch(), &input, &warnings, &change).ok()) break;
     std::promise<xins::server::BatchResult> done;
-    venue.locator->PostBatch(started->session, std::move(input), std::nullopt,
+    venue.locator->PostBatch(started->session, std::move(input), std::nullopt, std::move(change),
                              [&](xins::server::BatchResult r) { done.set_value(std::move(r)); });
     const xins::server::BatchResult result = done.get_future().get();
     for (const auto& e : result.estimates) {

@@ -41,6 +41,20 @@ def waypoints_of(trace):
                 if len(p) >= 4 and p[1] == "TYPE_WAYPOINT"]
 
 
+def waypoints_with_time(trace):
+    with gzip.open(trace, "rt") as f:
+        return [(int(p[0]), float(p[2]), float(p[3])) for p in (line.split("\t") for line in f)
+                if len(p) >= 4 and p[1] == "TYPE_WAYPOINT"]
+
+
+def truth_track(wps, step_ms=100):
+    """The walker's true position every step_ms, linear between the waypoints."""
+    for (t0, x0, y0), (t1, x1, y1) in zip(wps, wps[1:]):
+        for t in range(t0, t1, step_ms):
+            a = (t - t0) / (t1 - t0)
+            yield t, x0 + a * (x1 - x0), y0 + a * (y1 - y0)
+
+
 class ReplayTest(base.XinsdFixture, unittest.TestCase):
     dir_prefix = "replay_test_"
 
@@ -59,6 +73,7 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         cmd = [os.path.join(base.ARGS.bin_dir, "xins-replay"), "--server", self.server.grpc,
                "--venue", "sim", *extra]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        self.last_stderr = r.stderr
         if ok:
             self.assertEqual(r.returncode, 0, f"{r.stdout}\n{r.stderr}")
         return r
@@ -216,6 +231,59 @@ class ReplayTest(base.XinsdFixture, unittest.TestCase):
         self.assertGreaterEqual(summary["sessions"], 3)
         # Every pass but the last (cut at the deadline) saw all of the trace's scans.
         self.assertGreaterEqual(summary["scans_total"], (summary["sessions"] - 1) * once["scans_total"])
+
+    def guided(self, destination, *extra):
+        """Replays the walk guided to `destination`; its guided estimates (--out) and summary."""
+        est = os.path.join(self.dir, "guided.jsonl")
+        r = self.replay("--destination", destination, "--out", est, *extra, self.walk)
+        summary = json.loads(r.stdout.strip().splitlines()[-1])
+        self.assertEqual(summary["failed"], 0, r.stdout + r.stderr)
+        with open(est) as f:
+            lines = [json.loads(line) for line in f]
+        return [e for e in lines if "guidance" in e], summary
+
+    def test_a_walker_who_turns_away_from_the_route_is_rerouted_within_three_seconds(self):
+        # The walk goes north from the block's south-west corner (0.9, 0.9), round the block
+        # clockwise. Guided to (6, 0.9), 5 m east along the south corridor, it turns away from
+        # the route at once: the session reroutes, and, once round the block, arrives.
+        guided, summary = self.guided("point:F1,6,0.9")
+        self.assertGreater(len(guided), 100)
+        g = summary["guidance"]
+        self.assertGreaterEqual(g["reroutes"], 1, g)
+        self.assertEqual(g["out_of_order"], 0, g)
+        self.assertEqual(g["arrived"], 1, g)
+        self.assertEqual(guided[0]["guidance"]["route_seq"], 1)
+        # Leaving the route: the walker (the trace's waypoints, the truth) more than 5 m from
+        # the first route, which runs along the south corridor (y 0.9) from x 0.9 to 6. The
+        # reroute comes within 3 s of sensor time of that.
+        wps = waypoints_with_time(self.walk)
+        left_t = next(t for t, x, y in truth_track(wps)
+                      if math.hypot(max(0.9 - x, 0, x - 6), y - 0.9) > 5.0)
+        rerouted = next(e for e in guided if e["guidance"]["rerouted"])
+        self.assertGreaterEqual(rerouted["t"], left_t)
+        self.assertLessEqual(rerouted["t"] - left_t, 3000, rerouted)
+        self.assertEqual(rerouted["guidance"]["route_seq"], 2)
+        # Arrived near the goal, and nothing left to walk then.
+        arrived = next(e for e in guided if e["guidance"]["arrived"])
+        self.assertLess(math.hypot(arrived["x"] - 6, arrived["y"] - 0.9), 4.0, (arrived, g, self.last_stderr))
+        self.assertEqual(arrived["guidance"]["distance_left"], 0)
+
+    def test_a_walk_guided_to_its_own_end_fires_its_instructions_in_order(self):
+        guided, summary = self.guided("last-waypoint")
+        g = summary["guidance"]
+        self.assertGreaterEqual(g["fired"], 2, g)
+        self.assertEqual(g["out_of_order"], 0, g)
+        self.assertEqual(g["no_route"], 0, g)
+        # The distance left shrinks as the walk goes, to the end.
+        self.assertLess(guided[-1]["guidance"]["distance_left"], 5.0)
+
+    def test_an_unknown_destination_is_refused_with_its_reason(self):
+        r = self.replay("--destination", "no-such-shop", self.walk, ok=False)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("no place 'no-such-shop'", r.stdout + r.stderr)
+        r = self.replay("--destination", "point:F1,x,2", self.walk, ok=False)
+        self.assertEqual(r.returncode, 1, r.stdout + r.stderr)
+        self.assertIn("point:FLOOR,X,Y", r.stdout + r.stderr)
 
     def test_pdr_only_starts_at_the_first_waypoint_when_asked(self):
         # pdr_only needs an initial position, which an ILC trace does not carry: refused with the

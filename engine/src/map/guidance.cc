@@ -16,6 +16,7 @@ bool GuidanceOptions::IsValid(std::string* why) const {
   if (!(off_route_s >= 0.0 && off_route_s <= 60.0)) return fail("off_route_s must be in [0, 60]");
   if (!(fire_ahead_m >= 0.0 && fire_ahead_m <= 100.0)) return fail("fire_ahead_m must be in [0, 100]");
   if (!(arrive_m >= 0.0 && arrive_m <= 100.0)) return fail("arrive_m must be in [0, 100]");
+  if (!(hold_back_m >= 0.0 && hold_back_m <= 100.0)) return fail("hold_back_m must be in [0, 100]");
   if (!(back_window_m >= 0.0 && back_window_m <= 1000.0)) {
     return fail("back_window_m must be in [0, 1000]");
   }
@@ -48,7 +49,12 @@ GuideState RouteGuide::Update(int64_t t_us, int floor, const Vec2& p, double unc
     if (along < along_m_ - options_.back_window_m) continue;
     if (d < best - 1e-9 || (d <= best + 1e-9 && along > best_along)) best = d, best_along = along;
   }
-  if (std::isfinite(best)) along_m_ = best_along;
+  // Only an estimate near the route moves the progress (one off it says nothing of it), and
+  // noise near a corner moves the projection back and forth: small steps back are held.
+  if (best <= options_.off_route_m &&
+      !(best_along < along_m_ && along_m_ - best_along < options_.hold_back_m)) {
+    along_m_ = best_along;
+  }
   const bool on_last_floor = !route_.legs.empty() && route_.legs.back().floor == floor;
   if (!route_.legs.empty() && !route_.legs.back().points.empty() && on_last_floor &&
       (p - route_.legs.back().points.back()).norm() <= options_.arrive_m) {
@@ -70,11 +76,15 @@ GuideState RouteGuide::Update(int64_t t_us, int floor, const Vec2& p, double unc
   s.off_route_m = nearest;
   const double u = std::isfinite(uncertainty_m) ? std::max(0.0, uncertainty_m) : kInf;
   s.off_route = !arrived_ && nearest > options_.off_route_m && nearest > options_.sure_factor * u;
-  if (!s.off_route) {
-    off_since_us_ = std::numeric_limits<int64_t>::min();
-  } else {
-    if (off_since_us_ == std::numeric_limits<int64_t>::min()) off_since_us_ = t_us;
-    s.reroute = static_cast<double>(t_us - off_since_us_) >= options_.off_route_s * 1e6;
+  // The clock is the newest time seen (a session's estimates may come a little out of time
+  // order: those aligned to a step carry the step's time). Back within off_route_m of the
+  // route, the walker is on it again; an estimate off it but not sure of it stops nothing.
+  now_us_ = std::max(now_us_, t_us);
+  if (nearest <= options_.off_route_m || arrived_) {
+    off_since_us_ = kOnRoute;
+  } else if (s.off_route) {
+    if (off_since_us_ == kOnRoute) off_since_us_ = now_us_;
+    s.reroute = static_cast<double>(now_us_ - off_since_us_) >= options_.off_route_s * 1e6;
   }
   return s;
 }

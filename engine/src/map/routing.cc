@@ -3,6 +3,7 @@
 #include "xins/engine/state_io.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <cstdint>
@@ -20,6 +21,31 @@ namespace {
 constexpr int kOffsets[16][2] = {{1, 0},  {1, 1},   {0, 1},  {-1, 1},  {-1, 0}, {-1, -1},
                                  {0, -1}, {1, -1},  {2, 1},  {1, 2},   {-1, 2}, {-2, 1},
                                  {-2, -1}, {-1, -2}, {1, -2}, {2, -1}};
+// Where a node may sit in its cell, in eighths of a step from its lattice point, nearest
+// first: the point itself, then 0.125 and 0.375 of a step each way (at most 0.25 step between
+// neighbouring candidates, within the cell and across cells).
+struct Nudge {
+  int8_t dx, dy;
+};
+constexpr std::array<Nudge, 25> kNudges = [] {
+  std::array<Nudge, 25> n{};
+  constexpr int8_t kSteps[5] = {0, -1, 1, -3, 3};
+  int k = 0;
+  for (int8_t a : kSteps) {
+    for (int8_t b : kSteps) n[k++] = {a, b};
+  }
+  // Nearest first (a stable insertion sort: constexpr).
+  for (int i = 1; i < 25; ++i) {
+    for (int j = i; j > 0 && n[j].dx * n[j].dx + n[j].dy * n[j].dy <
+                                 n[j - 1].dx * n[j - 1].dx + n[j - 1].dy * n[j - 1].dy;
+         --j) {
+      const Nudge t = n[j];
+      n[j] = n[j - 1];
+      n[j - 1] = t;
+    }
+  }
+  return n;
+}();
 // Edge k and edge kReverse[k] join the same two nodes.
 constexpr int kReverse[16] = {4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 11};
 // A segment's clearance is checked this often: half the clearance grid's cell, so that the
@@ -76,10 +102,7 @@ RoutingGraph::SolidWalls RoutingGraph::SolidWalls::Of(const FloorPlan& plan) {
   std::vector<std::vector<int32_t>> lists(static_cast<size_t>(s.nx) * s.ny);
   const auto& walls = plan.walls();
   for (size_t w = 0; w < walls.size(); ++w) {
-    if (walls[w].cross_possibility > 0.0) {
-      s.passable = true;
-      continue;
-    }
+    if (walls[w].cross_possibility > 0.0) continue;
     const Vec2 lo = walls[w].a.cwiseMin(walls[w].b) - s.origin;
     const Vec2 hi = walls[w].a.cwiseMax(walls[w].b) - s.origin;
     const int i0 = std::clamp(static_cast<int>(lo.x() / kBucketM), 0, s.nx - 1);
@@ -123,30 +146,33 @@ double RoutingGraph::SolidWalls::DistanceAtLeast(const FloorPlan& plan, const Ve
 
 bool RoutingGraph::Clear(int floor, const Vec2& p) const {
   const FloorPlan& plan = venue_->floors()[floor].plan;
-  // The plan's clearance grid counts every wall; only solid ones matter here (a route goes
-  // through a door), so a point the grid finds too near is measured against those.
+  // The plan's clearance grid is a lower bound that counts every wall; only solid ones matter
+  // here (a route goes through a door), so a point the grid finds too near is measured against
+  // those exactly.
   if (plan.ClearanceAt(p) >= options_.clearance_m) return true;
-  const SolidWalls& solid = solid_[floor];
-  return solid.passable && solid.DistanceAtLeast(plan, p, options_.clearance_m) >= options_.clearance_m;
+  return solid_[floor].DistanceAtLeast(plan, p, options_.clearance_m) >= options_.clearance_m;
 }
 
 bool RoutingGraph::SegmentOk(int floor, const Vec2& a, const Vec2& b, double* possibility) const {
   const FloorPlan& plan = venue_->floors()[floor].plan;
+  // The walls first: a segment through a solid one (most of those string pulling tries) is
+  // refused by the plan's index, before any clearance sample.
+  const double c = plan.GetCrossPossibility(a, b);
+  if (possibility != nullptr) *possibility = c;
+  if (c <= 0.0) return false;
   const double len = (b - a).norm();
   const int n = std::max(1, static_cast<int>(std::ceil(len / kSampleM)));
   for (int k = 0; k <= n; ++k) {
     const Vec2 p = a + (b - a) * (static_cast<double>(k) / n);
     if (!Clear(floor, p)) return false;
   }
-  const double c = plan.GetCrossPossibility(a, b);
-  if (possibility != nullptr) *possibility = c;
-  return c > 0.0;
+  return true;
 }
 
 Vec2 RoutingGraph::PointOf(int32_t node) const {
   const Node& n = nodes_[node];
   const FloorGrid& g = floors_[n.floor];
-  return Vec2(g.x0 + n.i * g.step, g.y0 + n.j * g.step);
+  return Vec2(g.x0 + (n.i + n.dx / 8.0) * g.step, g.y0 + (n.j + n.dy / 8.0) * g.step);
 }
 
 RoutingGraph::FloorGrid RoutingGraph::GridOf(const FloorPlan& plan, const RoutingOptions& options) {
@@ -181,10 +207,13 @@ bool RoutingGraph::Build(const Venue& venue, const RoutingOptions& options, Rout
     grid.node_at.assign(static_cast<size_t>(grid.nx) * grid.ny, -1);
     for (int j = 0; j < grid.ny; ++j) {
       for (int i = 0; i < grid.nx; ++i) {
-        const Vec2 p(grid.x0 + i * step, grid.y0 + j * step);
-        if (!plan.IsWalkable(p) || !g.Clear(static_cast<int>(f), p)) continue;
-        grid.node_at[static_cast<size_t>(j) * grid.nx + i] = static_cast<int32_t>(g.nodes_.size());
-        g.nodes_.push_back({static_cast<int32_t>(f), i, j, 0, 0});
+        for (const Nudge& d : kNudges) {
+          const Vec2 p(grid.x0 + (i + d.dx / 8.0) * step, grid.y0 + (j + d.dy / 8.0) * step);
+          if (!plan.IsWalkable(p) || !g.Clear(static_cast<int>(f), p)) continue;
+          grid.node_at[static_cast<size_t>(j) * grid.nx + i] = static_cast<int32_t>(g.nodes_.size());
+          g.nodes_.push_back({static_cast<int32_t>(f), i, j, 0, 0, d.dx, d.dy});
+          break;
+        }
       }
     }
   }
@@ -273,6 +302,22 @@ void RoutingGraph::IndexNodes() {
 void RoutingGraph::Finish() {
   IndexNodes();
   for (const Link& l : links_) nodes_[l.from_node].portal = 1;
+  // The searches' adjacency: each lattice edge with its cost (its length over its crossing
+  // possibility), in one array.
+  adj_begin_.assign(nodes_.size() + 1, 0);
+  adj_.clear();
+  for (size_t n = 0; n < nodes_.size(); ++n) {
+    const Node& node = nodes_[n];
+    const FloorGrid& grid = floors_[node.floor];
+    for (int k = 0; k < 16; ++k) {
+      if (!(node.edges & (1u << k))) continue;
+      const int32_t m = grid.node_at[static_cast<size_t>(node.j + kOffsets[k][1]) * grid.nx +
+                                     node.i + kOffsets[k][0]];
+      const double len = (PointOf(m) - PointOf(static_cast<int32_t>(n))).norm();
+      adj_.push_back({m, static_cast<float>(len * 255.0 / edge_possibility_[n * 16 + k])});
+    }
+    adj_begin_[n + 1] = static_cast<uint32_t>(adj_.size());
+  }
   // Connected parts, by a flood over the edges and links.
   component_.assign(nodes_.size(), -1);
   component_size_.clear();
@@ -291,12 +336,7 @@ void RoutingGraph::Finish() {
         if (component_[m] < 0) component_[m] = c, stack.push_back(m);
       };
       const Node& node = nodes_[n];
-      const FloorGrid& grid = floors_[node.floor];
-      for (int k = 0; k < 16; ++k) {
-        if (!(node.edges & (1u << k))) continue;
-        visit(grid.node_at[static_cast<size_t>(node.j + kOffsets[k][1]) * grid.nx + node.i +
-                           kOffsets[k][0]]);
-      }
+      for (uint32_t e = adj_begin_[n]; e < adj_begin_[n + 1]; ++e) visit(adj_[e].to);
       if (!node.portal) continue;
       auto it = std::lower_bound(links_.begin(), links_.end(), n,
                                  [](const Link& l, int32_t v) { return l.from_node < v; });
@@ -348,7 +388,7 @@ bool RoutingGraph::EntranceOf(int floor, const Polygon& area, const Vec2* door, 
 }
 
 namespace {
-constexpr char kGraphTag[5] = "XRG1";
+constexpr char kGraphTag[5] = "XRG2";
 // Walls and landmarks per floor, the map's fingerprint in a stored graph.
 void FloorCounts(const Floor& f, uint32_t* walls, uint32_t* landmarks) {
   *walls = static_cast<uint32_t>(f.plan.walls().size());
@@ -387,6 +427,8 @@ std::string RoutingGraph::Serialize() const {
     w.U32(static_cast<uint32_t>(node.j) * static_cast<uint32_t>(floors_[node.floor].nx) +
           static_cast<uint32_t>(node.i));
     w.U32(node.edges);
+    w.U8(static_cast<uint8_t>(node.dx));
+    w.U8(static_cast<uint8_t>(node.dy));
     for (int k = 0; k < 16; ++k) {
       if (node.edges & (1u << k)) w.U8(edge_possibility_[n * 16 + k]);
     }
@@ -454,18 +496,22 @@ bool RoutingGraph::Deserialize(std::string_view blob, const Venue& venue, Routin
   for (size_t f = 0; f < floors.size(); ++f) {
     const FloorGrid& grid = g.floors_[f];
     const uint64_t cells = static_cast<uint64_t>(grid.nx) * static_cast<uint64_t>(grid.ny);
-    if (per_floor[f] > cells || per_floor[f] > r.remaining() / 8) return fail("truncated");
+    if (per_floor[f] > cells || per_floor[f] > r.remaining() / 10) return fail("truncated");
     int64_t last = -1;
     for (uint32_t k = 0; k < per_floor[f]; ++k) {
       uint32_t cell = 0, edges = 0;
-      if (!r.U32(&cell) || !r.U32(&edges)) return fail("truncated");
-      if (cell >= cells || static_cast<int64_t>(cell) <= last || edges > 0xffff) {
+      uint8_t dx = 0, dy = 0;
+      if (!r.U32(&cell) || !r.U32(&edges) || !r.U8(&dx) || !r.U8(&dy)) return fail("truncated");
+      const auto nudge_ok = [](uint8_t v) { return static_cast<int8_t>(v) >= -3 && static_cast<int8_t>(v) <= 3; };
+      if (cell >= cells || static_cast<int64_t>(cell) <= last || edges > 0xffff ||
+          !nudge_ok(dx) || !nudge_ok(dy)) {
         return fail("a node off its floor's lattice");
       }
       last = cell;
       const size_t n = g.nodes_.size();
       g.nodes_.push_back({static_cast<int32_t>(f), static_cast<int32_t>(cell % grid.nx),
-                          static_cast<int32_t>(cell / grid.nx), static_cast<uint16_t>(edges), 0});
+                          static_cast<int32_t>(cell / grid.nx), static_cast<uint16_t>(edges), 0,
+                          static_cast<int8_t>(dx), static_cast<int8_t>(dy)});
       g.edge_possibility_.resize((n + 1) * 16, 0);
       for (int e = 0; e < 16; ++e) {
         if (!(edges & (1u << e))) continue;
@@ -576,6 +622,8 @@ size_t RoutingGraph::num_edges() const {
 
 size_t RoutingGraph::MemoryBytes() const {
   size_t b = sizeof(*this) + nodes_.capacity() * sizeof(Node) + edge_possibility_.capacity() +
+             adj_begin_.capacity() * sizeof(uint32_t) + adj_.capacity() * sizeof(Adjacent) +
+             (component_.capacity() + component_size_.capacity()) * sizeof(int32_t) +
              links_.capacity() * sizeof(Link);
   for (const FloorGrid& g : floors_) {
     b += sizeof(g) + g.node_at.capacity() * sizeof(int32_t) +
@@ -664,7 +712,6 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
       --left;
     }
     const Node& node = nodes_[n];
-    const FloorGrid& grid = floors_[node.floor];
     auto relax = [&](int32_t m, double cost, int32_t link) {
       const float gm = static_cast<float>(gn + cost);
       if (gm < s->Cost(m)) {
@@ -675,13 +722,7 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
         open.push({gm + heuristic(m), gm, m});
       }
     };
-    for (int k = 0; k < 16; ++k) {
-      if (!(node.edges & (1u << k))) continue;
-      const int i = node.i + kOffsets[k][0], j = node.j + kOffsets[k][1];
-      const int32_t m = grid.node_at[static_cast<size_t>(j) * grid.nx + i];
-      const double len = grid.step * std::hypot(kOffsets[k][0], kOffsets[k][1]);
-      relax(m, len * 255.0 / edge_possibility_[static_cast<size_t>(n) * 16 + k], -1);
-    }
+    for (uint32_t e = adj_begin_[n]; e < adj_begin_[n + 1]; ++e) relax(adj_[e].to, adj_[e].cost_m, -1);
     if (node.portal) {
       auto it = std::lower_bound(links_.begin(), links_.end(), n,
                                  [](const Link& l, int32_t v) { return l.from_node < v; });

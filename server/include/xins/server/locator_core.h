@@ -39,6 +39,7 @@
 #include "xins/server/metrics.h"
 #include "xins/server/recorder.h"
 #include "xins/server/route_planner.h"
+#include "xins/server/session_guide.h"
 #include "xins/server/session_queue.h"
 #include "xins/server/session_registry.h"
 #include "xins/v1/locator.pb.h"
@@ -61,6 +62,12 @@ using VenueLoader = std::function<absl::StatusOr<std::shared_ptr<const engine::V
 // with the stored ones and the calibration refit on them (engine OnlineCalibrator), and the
 // offset. Two sessions of one device at once: each merges its sets with what the other stored
 // (Store::UpdateDeviceCalibration); the last refit to end is the fit.
+// A batch's change of a guided session's destination: a new one, or none (to unset).
+struct DestinationChange {
+  std::optional<v1::RouteEndpoint> to;
+  bool accessible = false;
+};
+
 class TrackSession {
  public:
   // `metrics` (may be null) counts the device-state writes that fail.
@@ -80,6 +87,15 @@ class TrackSession {
   // The walker's step-length scale the session started from (learnt by the device's earlier
   // sessions): the pace of a route's ETA from this session.
   const double walker_scale;
+  // A guided session's guide (session_guide.h); used by `queue`'s tasks only.
+  std::optional<SessionGuide> guide;
+  void Guide(const DestinationChange& change) {
+    if (change.to.has_value()) {
+      guide.emplace(*change.to, change.accessible, kWalkingSpeedMps * walker_scale);
+    } else {
+      guide.reset();
+    }
+  }
 
   // The newest estimate and when it was made (Unix ms); nullopt before the
   // first. Any thread.
@@ -207,14 +223,19 @@ class LocatorCore {
   absl::StatusOr<StartedSession> RestoreSession(const std::string& session_id,
                                                 std::string_view resume_token);
 
-  // ToEngineBatch with this core's limits, counting the dropped samples in the metrics. Cheap:
-  // adapters call it on their own thread to refuse a bad batch before queueing it.
+  // ToEngineBatch with this core's limits, counting the dropped samples in the metrics, and the
+  // batch's change of destination (SensorBatch.destination, clear_destination; nullopt: none),
+  // checked. Cheap: adapters call it on their own thread to refuse a bad batch before queueing
+  // it.
   absl::Status ConvertBatch(const v1::SensorBatch& batch, engine::SensorBatchInput* out,
-                            std::vector<v1::TrackWarning>* warnings);
+                            std::vector<v1::TrackWarning>* warnings,
+                            std::optional<DestinationChange>* change);
 
-  // `raw` is the batch as received, for the recording (nullopt when !recording()).
+  // `raw` is the batch as received, for the recording (nullopt when !recording()); `change`
+  // takes effect before the batch's samples.
   void PostBatch(std::shared_ptr<TrackSession> session, engine::SensorBatchInput input,
-                 std::optional<v1::SensorBatch> raw, std::function<void(BatchResult)> done);
+                 std::optional<v1::SensorBatch> raw, std::optional<DestinationChange> change,
+                 std::function<void(BatchResult)> done);
 
   absl::StatusOr<v1::LocateResponse> Locate(const v1::LocateRequest& request);
   // Locator.Route and Locator.FindPlaces (route_planner.h) on the venue's published version;

@@ -21,6 +21,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "xins/engine/map/routing.h"
@@ -32,11 +33,23 @@ namespace xins::server {
 // The walking speed of an ETA (m/s), before the walker's learnt scale.
 inline constexpr double kWalkingSpeedMps = 1.2;
 
+// A planned route: the engine's, its instructions, and the answer made of them.
+struct PlannedRoute {
+  engine::Route route;
+  std::vector<engine::RouteInstruction> instructions;
+  v1::RouteResponse response;
+};
+
 // A route on `venue` from `from` (a guided session's estimate) to `to`, at `speed_mps`.
-absl::StatusOr<v1::RouteResponse> PlanRoute(const engine::Venue& venue,
-                                            const engine::RouteEnd& from,
-                                            const v1::RouteEndpoint& to, bool accessible,
-                                            double speed_mps);
+absl::StatusOr<PlannedRoute> PlanRoute(const engine::Venue& venue, const engine::RouteEnd& from,
+                                       const v1::RouteEndpoint& to, bool accessible,
+                                       double speed_mps);
+
+// A guided session's destination (`field`: "destination"), on its own: a point, a place or a
+// category, well formed (INVALID_ARGUMENT otherwise). With a venue, also that its floor, place
+// or category is there (INVALID_ARGUMENT, NOT_FOUND).
+absl::Status ValidateDestination(const v1::RouteEndpoint& to, const char* field,
+                                 const engine::Venue* venue = nullptr);
 
 // The floor index and point of a FloorPoint on `venue`, or INVALID_ARGUMENT naming `which`.
 absl::StatusOr<engine::RouteEnd> FloorPointOn(const engine::Venue& venue, const v1::FloorPoint& p,

@@ -4,7 +4,8 @@
 // Progress. Each estimate is projected onto the route's segments on its floor; of the
 // projections no more than back_window_m behind the progress so far (a walker does not jump
 // back along a route), the nearest is taken, ties to the farther along. Progress is that
-// projection's distance along the route.
+// projection's distance along the route, except that it does not go back by less than
+// hold_back_m (the estimate's noise near a corner swings its projection between the arms).
 //
 // Instructions fire in order, once each: an instruction fires when the progress comes within
 // fire_ahead_m of where it applies (its at_m), and so does every instruction before it; the
@@ -14,9 +15,11 @@
 // Off route. The estimate's distance to the route: to the nearest of its segments on the
 // estimate's floor (infinite on a floor the route does not cross). It is off route when that
 // distance is over off_route_m and over sure_factor times the estimate's uncertainty (its
-// calibrated 68% radius: a vague estimate a few meters off may well be on the route). Off route
-// for off_route_s of sensor time in a row, the guide asks for a reroute: the caller plans a new
-// route from the estimate and starts a new guide on it.
+// calibrated 68% radius: a vague estimate a few meters off may well be on the route); only an
+// estimate within off_route_m moves the progress. Off route for off_route_s of sensor time,
+// with no estimate back within off_route_m meanwhile, the guide asks for a reroute: the caller
+// plans a new route from the estimate and starts a new guide on it. The clock is the newest
+// estimate time seen: a session's estimates may come a little out of time order.
 #ifndef XINS_ENGINE_MAP_GUIDANCE_H_
 #define XINS_ENGINE_MAP_GUIDANCE_H_
 
@@ -32,11 +35,12 @@ namespace xins::engine {
 
 struct GuidanceOptions {
   double off_route_m = 5.0;
-  double sure_factor = 1.5;
-  double off_route_s = 1.0;
+  double sure_factor = 1.0;
+  double off_route_s = 0.5;
   double fire_ahead_m = 3.0;
   double arrive_m = 3.0;
   double back_window_m = 10.0;
+  double hold_back_m = 5.0;
   bool IsValid(std::string* why) const;
 };
 
@@ -76,7 +80,9 @@ class RouteGuide {
   double along_m_ = 0.0;
   int fired_ = 0;  // instructions fired so far
   bool arrived_ = false;
-  int64_t off_since_us_ = std::numeric_limits<int64_t>::min();  // min: on route
+  static constexpr int64_t kOnRoute = std::numeric_limits<int64_t>::min();
+  int64_t off_since_us_ = kOnRoute;  // when the walker left the route
+  int64_t now_us_ = std::numeric_limits<int64_t>::min();  // the newest time seen
 };
 
 }  // namespace xins::engine

@@ -3,9 +3,10 @@
 //
 // The graph. Each floor gets a lattice of nodes, step_m apart, at the walkable points whose
 // distance to every solid wall is at least clearance_m (a door or a screen, a wall one may
-// cross, needs no clearance: FloorPlan::ClearanceAt first, a lower bound, and on a floor with
-// such walls the solid walls near if that is too small). A
-// node is joined to its 16 neighbours (the 8 around it and the 8 a knight's move away, so that
+// cross, needs no clearance: FloorPlan::ClearanceAt first, a lower bound, and the solid walls
+// near when that is too small). A lattice point that is not clear moves within its cell, by
+// up to 3/8 of a step each way, to the nearest point that is: so a corridor or a gap narrower
+// than the lattice still gets its nodes wherever it runs. A node is joined to its 16 neighbours (the 8 around it and the 8 a knight's move away, so that
 // lattice paths bend in 22.5 degree steps) when the segment between them keeps the clearance
 // (checked every quarter meter) and crosses no solid wall. A segment that crosses walls whose
 // crossing possibility is above 0 (a door, an open counter: GetCrossPossibility > 0) is
@@ -159,6 +160,9 @@ class RoutingGraph {
     int32_t i, j;
     uint16_t edges;   // bit k: the lattice edge to offset k (routing.cc kOffsets) exists
     uint8_t portal;   // 1: links_ holds connector links from this node
+    // Where in its cell the node is, in eighths of a step from the lattice point (routing.cc
+    // kNudges): a lattice point too near a wall moves to the nearest clear point of its cell.
+    int8_t dx, dy;
   };
   struct Link {  // a connector between floors
     int32_t from_node, to_node;
@@ -172,7 +176,6 @@ class RoutingGraph {
     static constexpr double kBucketM = 2.0;
     Vec2 origin = Vec2::Zero();
     int nx = 0, ny = 0;
-    bool passable = false;        // the floor has walls one may cross (else the grid decides)
     std::vector<uint32_t> begin;  // CSR over buckets into walls
     std::vector<int32_t> walls;   // indices into FloorPlan::walls()
     static SolidWalls Of(const FloorPlan& plan);
@@ -202,6 +205,13 @@ class RoutingGraph {
   // [node * 16 + k]: the edge's crossing possibility, 1..255 for (0, 1] (255: no wall).
   std::vector<uint8_t> edge_possibility_;
   std::vector<Link> links_;  // sorted by from_node
+  // Per node, its lattice edges: adj_[adj_begin_[n] .. adj_begin_[n + 1]) (Finish).
+  struct Adjacent {
+    int32_t to;
+    float cost_m;
+  };
+  std::vector<uint32_t> adj_begin_;
+  std::vector<Adjacent> adj_;
   // Per node, its connected part (lattice edges and every link, whatever their kind), and per
   // part its node count.
   std::vector<int32_t> component_;
