@@ -101,6 +101,7 @@ absl::StatusOr<std::vector<engine::Floor>> BuildFloors(const MapContent& version
       lm.name = l.name;
       lm.area = *std::move(polygon);
       lm.connects_floors = l.connects_floors;
+      lm.category = l.category;
       landmarks.push_back(std::move(lm));
     }
     // Every aisle junction, from the GeoJSON or the admin API, gets its corridors here, once

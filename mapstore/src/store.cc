@@ -131,6 +131,9 @@ constexpr Migration kMigrations[] = {
      "    requests_per_s REAL NOT NULL, bytes_per_s REAL NOT NULL,"
      "    created_unix_ms INTEGER NOT NULL, revoked_unix_ms INTEGER NOT NULL);"
      "CREATE INDEX api_keys_by_venue ON api_keys(venue_id);"},
+    {7, 2,
+     "ALTER TABLE landmarks ADD COLUMN category TEXT NOT NULL DEFAULT '';"
+     "ALTER TABLE version_landmarks ADD COLUMN category TEXT NOT NULL DEFAULT '';"},
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
                   Store::kCurrentSchemaVersion,

@@ -17,6 +17,7 @@
 #include "sqlite_util.h"
 #include "store_internal.h"
 #include "xins/engine/map/landmarks.h"
+#include "xins/engine/map/places.h"
 #include "xins/mapstore/store.h"
 
 namespace xins::mapstore {
@@ -211,10 +212,10 @@ absl::StatusOr<std::vector<LandmarkRecord>> ReadLandmarks(
       Statement stmt,
       Statement::Prepare(
           db, version == 0
-                  ? "SELECT venue_id, id, floor, kind, geojson, name, connects "
+                  ? "SELECT venue_id, id, floor, kind, geojson, name, connects, category "
                     "FROM landmarks WHERE venue_id = ?1 AND "
                     "(?2 = '' OR floor = ?2) ORDER BY floor, id"
-                  : "SELECT venue_id, id, floor, kind, geojson, name, connects "
+                  : "SELECT venue_id, id, floor, kind, geojson, name, connects, category "
                     "FROM version_landmarks WHERE venue_id = ?1 AND "
                     "(?2 = '' OR floor = ?2) AND version = ?3 "
                     "ORDER BY floor, id"));
@@ -233,6 +234,7 @@ absl::StatusOr<std::vector<LandmarkRecord>> ReadLandmarks(
     landmark.geojson = stmt.ColumnText(4);
     landmark.name = stmt.ColumnText(5);
     landmark.connects_floors = SplitConnects(stmt.ColumnText(6));
+    landmark.category = stmt.ColumnText(7);
     landmarks.push_back(std::move(landmark));
   }
   return landmarks;
@@ -271,6 +273,12 @@ absl::Status ValidateLandmarkRecord(const LandmarkRecord& landmark) {
           absl::StrCat(prefix, "connects_floors: ", status.message()));
     }
   }
+  if (std::string c; !landmark.category.empty() &&
+                     (!engine::NormalizeCategory(landmark.category, &c) || c != landmark.category)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        prefix, "category '", Shown(landmark.category),
+        "' is not a lower-case word of 1 to 64 letters, digits, '_' or '-' (e.g. toilet)"));
+  }
   return absl::OkStatus();
 }
 
@@ -287,15 +295,16 @@ absl::Status BindFloorColumns(Statement& stmt, int first, const FloorRecord& f) 
   return stmt.BindDouble(first + 6, f.walkable_area_m2);
 }
 
-// A landmark's columns (id, floor, kind, geojson, name, connects), bound from parameter
-// `first` on: the draft's landmarks and a version's share them.
+// A landmark's columns (id, floor, kind, geojson, name, connects, category), bound from
+// parameter `first` on: the draft's landmarks and a version's share them.
 absl::Status BindLandmarkColumns(Statement& stmt, int first, const LandmarkRecord& l) {
   XINS_RETURN_IF_ERROR(stmt.BindText(first, l.id));
   XINS_RETURN_IF_ERROR(stmt.BindText(first + 1, l.floor));
   XINS_RETURN_IF_ERROR(stmt.BindInt64(first + 2, l.kind));
   XINS_RETURN_IF_ERROR(stmt.BindText(first + 3, l.geojson));
   XINS_RETURN_IF_ERROR(stmt.BindText(first + 4, l.name));
-  return stmt.BindText(first + 5, absl::StrJoin(l.connects_floors, ","));
+  XINS_RETURN_IF_ERROR(stmt.BindText(first + 5, absl::StrJoin(l.connects_floors, ",")));
+  return stmt.BindText(first + 6, l.category);
 }
 
 // ---- Fingerprints ---------------------------------------------------------
@@ -627,8 +636,8 @@ absl::StatusOr<LandmarkRecord> Store::PutLandmark(
       Statement stmt,
       Statement::Prepare(db_,
                          "INSERT OR REPLACE INTO landmarks(venue_id, id, "
-                         "floor, kind, geojson, name, connects) "
-                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)"));
+                         "floor, kind, geojson, name, connects, category) "
+                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
   XINS_RETURN_IF_ERROR(stmt.BindText(1, landmark.venue_id));
   XINS_RETURN_IF_ERROR(BindLandmarkColumns(stmt, 2, landmark));
   XINS_RETURN_IF_ERROR(stmt.Run());
@@ -877,8 +886,8 @@ absl::Status InsertVersion(sqlite3* db, const MapVersion& version,
            "floors.venue_id AND f.floor = floors.name) "
            "FROM floors WHERE venue_id = ?1",
            "INSERT INTO version_landmarks(venue_id, version, id, floor, kind, "
-           "geojson, name, connects) "
-           "SELECT venue_id, ?2, id, floor, kind, geojson, name, connects "
+           "geojson, name, connects, category) "
+           "SELECT venue_id, ?2, id, floor, kind, geojson, name, connects, category "
            "FROM landmarks WHERE venue_id = ?1",
        }) {
     XINS_ASSIGN_OR_RETURN(Statement copy, Statement::Prepare(db, sql));
@@ -912,7 +921,8 @@ absl::Status InsertVersionRecords(sqlite3* db, const MapVersion& version,
       Statement landmark,
       Statement::Prepare(db,
                          "INSERT INTO version_landmarks(venue_id, version, id, floor, kind, "
-                         "geojson, name, connects) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"));
+                         "geojson, name, connects, category) "
+                         "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"));
   for (const LandmarkRecord& l : content.landmarks) {
     landmark.Reset();
     XINS_RETURN_IF_ERROR(landmark.BindText(1, version.venue_id));

@@ -302,17 +302,23 @@ absl::StatusOr<v1::Landmark> AdminCore::PutLandmark(const v1::PutLandmarkRequest
     return absl::InvalidArgumentError(
         absl::StrCat("landmark '", in.id(), "' geojson: ", polygon.status().message()));
   }
+  auto stored = store_->PutLandmark(FromProto(in, in.venue_id()));
+  if (!stored.ok()) return stored.status();
+  return in;
+}
+
+mapstore::LandmarkRecord AdminCore::FromProto(const v1::Landmark& in,
+                                              const std::string& venue_id) {
   mapstore::LandmarkRecord r;
-  r.venue_id = in.venue_id();
+  r.venue_id = venue_id;
   r.id = in.id();
   r.floor = in.floor();
   r.kind = in.kind();
   r.geojson = in.geojson();
   r.name = in.name();
   r.connects_floors.assign(in.connects_floors().begin(), in.connects_floors().end());
-  auto stored = store_->PutLandmark(r);
-  if (!stored.ok()) return stored.status();
-  return in;
+  r.category = in.category();
+  return r;
 }
 
 v1::Landmark AdminCore::ToProto(const mapstore::LandmarkRecord& r) {
@@ -324,6 +330,7 @@ v1::Landmark AdminCore::ToProto(const mapstore::LandmarkRecord& r) {
   l.set_geojson(r.geojson);
   l.set_name(r.name);
   for (const auto& f : r.connects_floors) l.add_connects_floors(f);
+  l.set_category(r.category);
   return l;
 }
 
@@ -461,17 +468,7 @@ absl::Status AdminCore::ImportVersion(const v1::VersionExport& in) {
     r.fingerprints = f.fingerprints();
     content.floors.push_back(std::move(r));
   }
-  for (const v1::Landmark& l : in.landmarks()) {
-    mapstore::LandmarkRecord r;
-    r.venue_id = venue.id;
-    r.id = l.id();
-    r.floor = l.floor();
-    r.kind = l.kind();
-    r.geojson = l.geojson();
-    r.name = l.name();
-    r.connects_floors.assign(l.connects_floors().begin(), l.connects_floors().end());
-    content.landmarks.push_back(std::move(r));
-  }
+  for (const v1::Landmark& l : in.landmarks()) content.landmarks.push_back(FromProto(l, venue.id));
   content.models.insert(in.models().begin(), in.models().end());
   if (absl::Status st = store_->ImportVersion(venue, version, content); !st.ok()) return st;
   WarmSnapshot(venue.id, version.version, "imported version does not load");

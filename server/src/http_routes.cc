@@ -184,6 +184,7 @@ std::string SessionsJson(const SessionRegistry& registry, const std::string& ven
       if (auto last = s.session->LastEstimate()) {
         absl::StrAppend(&out, ",\"lastEstimateUnixMs\":\"", last->unix_ms,
                         "\",\"lastEstimate\":", ToJson(last->estimate));
+        if (last->guidance) absl::StrAppend(&out, ",\"guidance\":", ToJson(*last->guidance));
       }
     }
     out += "}";

@@ -170,9 +170,14 @@ std::optional<TrackSession::Last> TrackSession::LastEstimate() const {
   return last_;
 }
 
-void TrackSession::SetLastEstimate(const v1::Estimate& estimate) {
+void TrackSession::SetLastEstimate(const v1::TrackEstimate& estimate) {
+  Last last{estimate.estimate(), NowUnixMs(), std::nullopt};
+  if (estimate.has_guidance() && guide.has_value()) {
+    last.guidance = estimate.guidance();
+    if (const v1::RouteResponse* route = guide->route()) *last.guidance->mutable_route() = *route;
+  }
   std::lock_guard<std::mutex> lock(mu_);
-  last_ = Last{estimate, NowUnixMs()};
+  last_ = std::move(last);
 }
 
 absl::Status ValidateStart(const v1::TrackStart& start) {
@@ -363,7 +368,7 @@ BatchResult LocatorCore::ProcessBatch(TrackSession* session,
     for (v1::TrackEstimate& te : out.estimates) session->guide->Guide(*session->venue, &te, &out.warnings);
   }
   if (!out.estimates.empty()) {
-    session->SetLastEstimate(out.estimates.back().estimate());
+    session->SetLastEstimate(out.estimates.back());
     metrics_->Observe(metric::kParticles, {}, out.estimates.back().estimate().particles());
   }
   // The revisions (each marked revised by the engine) follow the batch's live estimates.

@@ -5,8 +5,9 @@
 //   BM_StoreLoad/N: what a server does on a version's first use (mapstore::VenueCache):
 //   LoadVersion (floors, landmarks and the WiFi model blob from SQLite) and BuildVenue (GeoJSON
 //   import into the FloorPlan, derived corridor junctions, WiFi model deserialisation).
-//   Counters: publish_s, Publish's wall time (the heat maps are built inside it) for that N, and
-//   model_mib, the serialised WiFi model.
+//   Counters: publish_s, Publish's wall time (the heat maps and the routing graph are built
+//   inside it) for that N, model_mib, the serialised WiFi model, and routing_mib, the
+//   serialised routing graph. BuildVenue reads the graph back and derives the places.
 // Links xins_mapstore (tests/bench/CMakeLists.txt).
 #include <chrono>
 #include <cmath>
@@ -56,6 +57,7 @@ struct Published {
   int64_t version = 0;
   double publish_s = 0;
   size_t model_bytes = 0;
+  size_t routing_bytes = 0;
 };
 
 // A store with site2 F1 and n fingerprints, published (built once per n).
@@ -120,6 +122,9 @@ const Published& StoreWith(int n) {
   p.model_bytes = content.models.count(mapstore::kWifiModelKind)
                       ? content.models.at(mapstore::kWifiModelKind).size()
                       : 0;
+  p.routing_bytes = content.models.count(mapstore::kRoutingModelKind)
+                        ? content.models.at(mapstore::kRoutingModelKind).size()
+                        : 0;
   std::atexit([] {
     for (auto& [k, v] : cache) {
       if (v) std::filesystem::remove_all(v->dir);
@@ -138,6 +143,7 @@ void BM_StoreLoad(benchmark::State& state) {
   }
   state.counters["publish_s"] = p.publish_s;
   state.counters["model_mib"] = p.model_bytes / 1048576.0;
+  state.counters["routing_mib"] = p.routing_bytes / 1048576.0;
 }
 BENCHMARK(BM_StoreLoad)->Arg(250)->Arg(1000)->Arg(4000)->Arg(16000)->Unit(benchmark::kMillisecond);
 

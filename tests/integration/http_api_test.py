@@ -17,7 +17,8 @@ import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_surveyed_venue, http_json, survey_points, wifi_scan  # noqa: E402
+from xins_fixture import (box, create_surveyed_venue, http_json, survey_points,  # noqa: E402
+                          wifi_scan)
 
 T0 = 1_700_000_000_000_000
 
@@ -502,9 +503,6 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         a, l = base.pb["admin_pb2"], base.pb["locator_pb2"]
         from google.protobuf import json_format, wrappers_pb2
 
-        def box(x0, y0, x1, y1):  # meters to the floor's lon/lat (1e-5 degrees a meter)
-            c = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]
-            return {"type": "Polygon", "coordinates": [[[x * 1e-5, y * 1e-5] for x, y in c]]}
         features = [
             {"type": "Feature", "properties": {"type": "floor"}, "geometry": box(0, 0, 20, 20)},
             {"type": "Feature", "id": "tea", "properties": {"name": "Tea House",
@@ -518,12 +516,24 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
             venue_id="arcade", name="F1", ordinal=wrappers_pb2.Int32Value(value=0),
             geojson=json.dumps({"type": "FeatureCollection", "features": features}),
             extent=a.FloorExtent(width_m=20, height_m=20))), metadata=self.auth(), timeout=10)
+        # A category set through MapAdmin, on a landmark; a bad one is refused.
+        self.admin.PutLandmark(a.PutLandmarkRequest(landmark=a.Landmark(
+            venue_id="arcade", id="atm", floor="F1", kind=a.Landmark.KIND_OTHER,
+            geojson=json.dumps(box(1, 1, 2, 2)), category="atm")), metadata=self.auth(),
+            timeout=10)
+        with self.assertRaises(self.grpc.RpcError) as err:
+            self.admin.PutLandmark(a.PutLandmarkRequest(landmark=a.Landmark(
+                venue_id="arcade", id="bad", floor="F1", kind=a.Landmark.KIND_OTHER,
+                geojson=json.dumps(box(1, 1, 2, 2)), category="Cash Point")),
+                metadata=self.auth(), timeout=10)
+        self.assertEqual(err.exception.code(), self.grpc.StatusCode.INVALID_ARGUMENT)
+        self.assertIn("category", err.exception.details())
         self.admin.Publish(a.PublishRequest(venue_id="arcade"), metadata=self.auth(), timeout=30)
 
         found = self.locator.FindPlaces(l.FindPlacesRequest(venue_id="arcade"), timeout=10)
-        self.assertEqual(sorted(p.id for p in found.places), ["tea", "wc-east", "wc-west"])
+        self.assertEqual(sorted(p.id for p in found.places), ["atm", "tea", "wc-east", "wc-west"])
         self.assertEqual([(c.category, c.places) for c in found.categories],
-                         [("cafe", 1), ("toilet", 2)])
+                         [("atm", 1), ("cafe", 1), ("toilet", 2)])
         tea = self.locator.FindPlaces(l.FindPlacesRequest(venue_id="arcade", name_prefix="TEA"),
                                       timeout=10).places
         self.assertEqual([(p.id, p.name, p.category, p.floor, p.kind) for p in tea],
@@ -567,8 +577,8 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         code_of = self.grpc.StatusCode
         cases = [
             (start, l.RouteEndpoint(place="nope"), code_of.NOT_FOUND, "no place 'nope'"),
-            (start, l.RouteEndpoint(category="atm"), code_of.NOT_FOUND,
-             "no place of category 'atm' (its categories: cafe, toilet)"),
+            (start, l.RouteEndpoint(category="bank"), code_of.NOT_FOUND,
+             "no place of category 'bank' (its categories: atm, cafe, toilet)"),
             (start, l.RouteEndpoint(category="two words"), code_of.INVALID_ARGUMENT, "a word"),
             (l.RouteEndpoint(category="toilet"), start, code_of.INVALID_ARGUMENT, "goal only"),
             (start, l.RouteEndpoint(session_id="abc"), code_of.INVALID_ARGUMENT, "start only"),
@@ -593,8 +603,8 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                 self.locator.FindPlaces(query, timeout=10)
             self.assertEqual(err.exception.code(), want, query)
             self.assertIn(says, err.exception.details())
-        self.assertError(self.http("GET", "/v1/venues/arcade/places?category=atm"), 404,
-                         "NOT_FOUND", "category 'atm'")
+        self.assertError(self.http("GET", "/v1/venues/arcade/places?category=bank"), 404,
+                         "NOT_FOUND", "category 'bank'")
         self.assertError(self.http("GET", "/v1/venues/arcade/places?limit=x"), 400,
                          "INVALID_ARGUMENT", "limit")
         self.assertError(self.http("GET", "/v1/venues/arcade/places?category=toilet&floor=F1"),

@@ -27,7 +27,7 @@ import urllib.request
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import xinsd_test as base  # noqa: E402
-from xins_fixture import create_surveyed_venue, wifi_scan  # noqa: E402
+from xins_fixture import create_surveyed_venue, create_two_floor_venue, wifi_scan  # noqa: E402
 
 SKIP = 77
 SKIPPED = None  # the reason, when Chromium cannot run
@@ -238,19 +238,89 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
         self.assertEqual(rows, 1)
         self.assertEqual(b.exceptions, [])
 
-        shot = b.send("Page.captureScreenshot", format="png")
+        self.screenshot("viewer.png")
+
+        requests.put(None)
+        list(stream)
+        self.assertNotIn(self.token, self.server.log())
+
+
+    def screenshot(self, name):
+        shot = self.browser.send("Page.captureScreenshot", format="png")
         png = base64.b64decode(shot["data"])
         self.assertTrue(png.startswith(b"\x89PNG\r\n\x1a\n"))
         os.makedirs(base.ARGS.out_dir, exist_ok=True)
-        path = os.path.join(base.ARGS.out_dir, "viewer.png")
+        path = os.path.join(base.ARGS.out_dir, name)
         with open(path, "wb") as f:
             f.write(png)
         print(f"screenshot: {path} ({len(png)} bytes)", flush=True)
         self.assertGreater(len(png), 10000)
 
+    def test_viewer_draws_a_route_on_every_floor_it_crosses_and_a_guided_session(self):
+        l = base.pb["locator_pb2"]
+        create_two_floor_venue(self, "tower")
+        b = self.browser
+        # A route given in the URL, from F1's south-east to the toilet upstairs: by the stairs.
+        b.send("Page.navigate", url=f"{self.server.http}/?venue=tower&floor=F1&poll_ms=250"
+                                    f"&from=F1,17,3&to=place:wc-up#token={self.token}")
+        b.wait_for("document.body && document.body.dataset.route === 'ready'", what="the route")
+        legs_js = """(() => [...document.querySelectorAll('#route-layer polyline.route')].map(
+            (p) => +p.dataset.leg))()"""
+        self.assertEqual(b.eval(legs_js), [0])  # F1's leg on F1
+        info = b.eval("""(() => ({
+            text: document.getElementById('route-info').textContent,
+            floors: [...document.querySelectorAll('#route-info button')].map((b) => b.dataset.floor),
+            steps: [...document.querySelectorAll('#route-steps li')].map((li) => li.textContent),
+            marks: ['route-start', 'route-goal', 'route-connector'].map(
+                (c) => document.querySelectorAll('#route-layer .' + c).length)}))()""")
+        self.assertEqual(info["floors"], ["F1", "F2"], info)
+        self.assertIn(" m, about ", info["text"])
+        self.assertTrue(any("take the stairs up to F2" in t for t in info["steps"]), info)
+        self.assertEqual(info["marks"], [1, 0, 1], info)  # the start and the stairs on F1
+        self.screenshot("viewer-route-F1.png")
+        # Its floor button shows the second leg on F2, ending at the goal.
+        b.eval("document.querySelector('#route-info button[data-floor=\"F2\"]').click()")
+        b.wait_for(f"JSON.stringify({legs_js}) === '[1]'", what="the F2 leg")
+        self.assertEqual(b.eval("document.querySelectorAll('#route-layer .route-goal').length"), 1)
+        self.screenshot("viewer-route-F2.png")
+
+        # Back on F1, a click on the tea house routes there from the start.
+        b.eval("""(() => { const f = document.getElementById('floor'); f.value = 'F1';
+                          f.dispatchEvent(new Event('change')); })()""")
+        b.wait_for(f"JSON.stringify({legs_js}) === '[0]' && "
+                   "document.querySelectorAll('#floor-layer path.obstacle').length === 1",
+                   what="F1 again")
+        b.eval("""(() => { const shop = document.querySelector('#floor-layer path.obstacle');
+            const r = shop.getBoundingClientRect();
+            shop.dispatchEvent(new MouseEvent('click', {bubbles: true,
+                clientX: r.x + r.width / 2, clientY: r.y + r.height / 2})); })()""")
+        b.wait_for("document.getElementById('route-info').textContent.includes('Tea House')",
+                   what="the route to the tea house")
+
+        # A guided session (WiFi only) to the toilet upstairs: its route and next instruction.
+        requests = queue.Queue()
+        requests.put(l.TrackRequest(start=l.TrackStart(
+            venue_id="tower", device_id="guided", device_model="Guided Phone",
+            options=l.TrackOptions(mode=l.TRACK_MODE_WIFI_ONLY),
+            destination=l.RouteEndpoint(place="wc-up"))))
+        stream = self.locator.Track(iter(requests.get, None), timeout=60)
+        sid = next(stream).started.session_id
+        requests.put(l.TrackRequest(batch=l.SensorBatch(seq=1, wifi=[wifi_scan(16, 4, T0)])))
+        for r in stream:
+            if r.HasField("estimate"):
+                self.assertTrue(r.estimate.HasField("guidance"), r)
+                self.assertEqual(r.estimate.guidance.route.legs[-1].floor, "F2")
+                break
+        b.wait_for(f"!!document.querySelector('#session-layer polyline.guided"
+                   f"[data-session-id=\"{sid}\"]')", what="the guided session's route")
+        row = b.wait_for("""(() => { const r = [...document.querySelectorAll('#sessions tbody tr')]
+            .find((tr) => tr.textContent.includes('Guided Phone'));
+            return r && r.lastChild.textContent; })()""", what="the guidance column")
+        self.assertIn("m left", row)
+        self.screenshot("viewer-guided.png")
+        self.assertEqual(b.exceptions, [])
         requests.put(None)
         list(stream)
-        self.assertNotIn(self.token, self.server.log())
 
 
 def main():

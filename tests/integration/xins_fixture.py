@@ -49,19 +49,66 @@ def create_surveyed_venue(test, vid, surveyed=True):
                 extent=a.FloorExtent(width_m=20, height_m=20))
     test.admin.PutFloor(a.PutFloorRequest(floor=f), metadata=test.auth(), timeout=10)
     if surveyed:
-        fps = []
-        t = 1_600_000_000_000_000
-        for i, (x, y) in enumerate(survey_points()):
-            for k in range(2):  # two scans per point
-                fps.append(a.Fingerprint(floor="F1", x_m=x, y_m=y, position_sigma_m=0.5,
-                                         wifi=wifi_scan(x, y, t + (2 * i + k) * 1_000_000)))
-        reqs = [a.UploadSurveyRequest(header=a.SurveyHeader(venue_id=vid, source="synthetic",
-                                                            device_model="Test Phone")),
-                a.UploadSurveyRequest(chunk=a.FingerprintChunk(fingerprints=fps))]
-        resp = test.admin.UploadSurvey(iter(reqs), metadata=test.auth(), timeout=30)
-        test.assertEqual(resp.fingerprints, len(fps))
+        upload_survey(test, vid)
     test.admin.Publish(a.PublishRequest(venue_id=vid, note="fixture"), metadata=test.auth(),
                        timeout=30)
+
+
+def box(x0, y0, x1, y1):
+    """A GeoJSON Polygon of the rectangle x0..x1, y0..y1 (meters) of a 20 x 20 m floor whose
+    outline is box(0, 0, 20, 20) (1e-5 degrees a meter, as SQUARE_FLOOR)."""
+    c = [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]
+    return {"type": "Polygon", "coordinates": [[[x * 1e-5, y * 1e-5] for x, y in c]]}
+
+
+def feature(geometry, **properties):
+    return {"type": "Feature", "properties": properties, "geometry": geometry}
+
+
+def create_two_floor_venue(test, vid):
+    """Creates vid with floors F1 and F2 (20 x 20 m each), stairs joining them in their
+    south-west corners (2..4 m), the WiFi survey of F1, and publishes. F1 has the "Tea House"
+    (place "tea", category cafe) at 8..12 m; F2 a toilet ("wc-up", 15..19 x 15..19 m)."""
+    import json
+    from google.protobuf import wrappers_pb2
+    a = base.pb["admin_pb2"]
+    test.create_venue(vid)
+    floors = {
+        "F1": [feature(box(0, 0, 20, 20), type="floor"),
+               feature(box(8, 8, 12, 12), name="Tea House", **{"xins:id": "tea",
+                                                                "xins:category": "cafe"})],
+        "F2": [feature(box(0, 0, 20, 20), type="floor"),
+               feature(box(15, 15, 19, 19), **{"xins:id": "wc-up", "xins:category": "toilet"})],
+    }
+    for ordinal, (name, fs) in enumerate(floors.items()):
+        test.admin.PutFloor(a.PutFloorRequest(floor=a.Floor(
+            venue_id=vid, name=name, ordinal=wrappers_pb2.Int32Value(value=ordinal),
+            geojson=json.dumps({"type": "FeatureCollection", "features": fs}),
+            extent=a.FloorExtent(width_m=20, height_m=20))), metadata=test.auth(), timeout=10)
+    for name, other in (("F1", "F2"), ("F2", "F1")):
+        test.admin.PutLandmark(a.PutLandmarkRequest(landmark=a.Landmark(
+            venue_id=vid, id="stairs-" + name, floor=name, kind=a.Landmark.KIND_STAIRS,
+            geojson=json.dumps(box(2, 2, 4, 4)), connects_floors=[other])),
+            metadata=test.auth(), timeout=10)
+    upload_survey(test, vid)
+    test.admin.Publish(a.PublishRequest(venue_id=vid, note="fixture"), metadata=test.auth(),
+                       timeout=30)
+
+
+def upload_survey(test, vid):
+    """Uploads two scans at each survey point of F1."""
+    a = base.pb["admin_pb2"]
+    fps = []
+    t = 1_600_000_000_000_000
+    for i, (x, y) in enumerate(survey_points()):
+        for k in range(2):  # two scans per point
+            fps.append(a.Fingerprint(floor="F1", x_m=x, y_m=y, position_sigma_m=0.5,
+                                     wifi=wifi_scan(x, y, t + (2 * i + k) * 1_000_000)))
+    reqs = [a.UploadSurveyRequest(header=a.SurveyHeader(venue_id=vid, source="synthetic",
+                                                        device_model="Test Phone")),
+            a.UploadSurveyRequest(chunk=a.FingerprintChunk(fingerprints=fps))]
+    resp = test.admin.UploadSurvey(iter(reqs), metadata=test.auth(), timeout=30)
+    test.assertEqual(resp.fingerprints, len(fps))
 
 
 def http_json(base_url, method, path, body=None, token=None, raw=None, source=None,

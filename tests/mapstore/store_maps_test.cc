@@ -1395,5 +1395,45 @@ TEST_F(StoreMapsTest, PublishStoresTheRoutingGraphAndTheVenueHasItsPlaces) {
   EXPECT_EQ((*rebuilt)->routing()->Serialize(), content->models.at(kRoutingModelKind));
 }
 
+
+// A landmark's place category, set through MapAdmin: kept in the draft and the version, read
+// into the venue's places; one that is not a lower-case word is refused.
+TEST_F(StoreMapsTest, ALandmarksCategoryIsKeptPublishedAndMadeAPlaceCategory) {
+  ASSERT_NO_FATAL_FAILURE(PutSquareFloor());
+  LandmarkRecord atm = MakeLandmark("atm-1", "F1", 6);
+  atm.geojson = R"({"type":"Polygon","coordinates":[[[0.00002,0.00002],[0.00004,0.00002],
+    [0.00004,0.00004],[0.00002,0.00004],[0.00002,0.00002]]]})";
+  atm.category = "atm";
+  ASSERT_TRUE(store_->PutLandmark(atm).ok());
+  auto listed = store_->ListLandmarks("mall", "", 0);
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->size(), 1u);
+  EXPECT_EQ((*listed)[0].category, "atm");
+  for (const char* bad : {"ATM", "two words", "caf\xc3\xa9"}) {
+    LandmarkRecord b = atm;
+    b.id = "bad";
+    b.category = bad;
+    auto put = store_->PutLandmark(b);
+    ASSERT_FALSE(put.ok()) << bad;
+    EXPECT_EQ(put.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(put.status().message().find("category"), std::string::npos) << put.status();
+  }
+  const SnapshotOptions options;
+  ASSERT_TRUE(store_
+                  ->Publish("mall", "with an atm",
+                            [&](const MapContent& draft) { return BuildModels(draft, options); })
+                  .ok());
+  auto content = store_->LoadVersion("mall", 1);
+  ASSERT_TRUE(content.ok()) << content.status();
+  ASSERT_EQ(content->landmarks.size(), 1u);
+  EXPECT_EQ(content->landmarks[0].category, "atm");
+  VenueCache cache(store_.get(), options);
+  auto venue = cache.Get("mall", 1);
+  ASSERT_TRUE(venue.ok()) << venue.status();
+  const auto atms = (*venue)->places()->OfCategory("atm");
+  ASSERT_EQ(atms.size(), 1u);
+  EXPECT_EQ((*venue)->places()->places()[atms[0]].id, "atm-1");
+}
+
 }  // namespace
 }  // namespace xins::mapstore

@@ -7,6 +7,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <queue>
 #include <tuple>
@@ -53,6 +54,16 @@ constexpr int kReverse[16] = {4, 5, 6, 7, 0, 1, 2, 3, 12, 13, 14, 15, 8, 9, 10, 
 constexpr double kSampleM = 0.125;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kMaxLatticePoints = 16e6;  // per floor
+
+// "3 m", "2.5 m": d rounded to `decimals`.
+std::string Meters(double d, int decimals) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.*f m", decimals, d);
+  std::string s = buf;
+  // "3.0 m" -> "3 m".
+  if (decimals > 0 && s.find(".0 m") == s.size() - 4) s.erase(s.size() - 4, 2);
+  return s;
+}
 
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;
@@ -635,13 +646,17 @@ size_t RoutingGraph::MemoryBytes() const {
   return b;
 }
 
-// One search's state: costs and parents per node, valid where stamp == generation (so that a
-// thread's arrays are reset by a counter, not rewritten, from query to query).
+// One search's state: cost and parents per node, valid where stamp == generation (so that a
+// thread's array is reset by a counter, not rewritten, from query to query); one 16-byte record
+// a node, so that relaxing an edge touches one cache line.
 struct RoutingGraph::Search {
-  std::vector<uint32_t> stamp;
-  std::vector<float> g;
-  std::vector<int32_t> parent;
-  std::vector<int32_t> parent_link;  // the link taken into the node, or -1
+  struct Label {
+    uint32_t stamp = 0;
+    float g = 0.0f;
+    int32_t parent = -1;
+    int32_t parent_link = -1;  // the link taken into the node, or -1
+  };
+  std::vector<Label> label;
   uint32_t generation = 0;
   int32_t start = -1;
   int goal_floor = -1;
@@ -650,20 +665,19 @@ struct RoutingGraph::Search {
   int32_t reached = -1;
 
   void Reset(size_t n) {
-    if (stamp.size() != n) {
-      stamp.assign(n, 0);
-      g.resize(n);
-      parent.resize(n);
-      parent_link.resize(n);
+    if (label.size() != n) {
+      label.assign(n, Label());
       generation = 0;
     }
     if (++generation == 0) {
-      std::fill(stamp.begin(), stamp.end(), 0);
+      for (Label& l : label) l.stamp = 0;
       generation = 1;
     }
   }
-  bool Seen(int32_t n) const { return stamp[n] == generation; }
-  float Cost(int32_t n) const { return Seen(n) ? g[n] : std::numeric_limits<float>::infinity(); }
+  bool Seen(int32_t n) const { return label[n].stamp == generation; }
+  float Cost(int32_t n) const {
+    return Seen(n) ? label[n].g : std::numeric_limits<float>::infinity();
+  }
 };
 
 void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool accessible) const {
@@ -691,17 +705,14 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
     bool operator>(const Entry& o) const { return f > o.f; }
   };
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
-  s->stamp[s->start] = s->generation;
-  s->g[s->start] = 0.0f;
-  s->parent[s->start] = -1;
-  s->parent_link[s->start] = -1;
+  s->label[s->start] = {s->generation, 0.0f, -1, -1};
   open.push({heuristic(s->start), 0.0f, s->start});
   while (!open.empty() && left > 0) {
     const Entry top = open.top();
     open.pop();
     const int32_t n = top.node;
-    if (top.g > s->g[n]) continue;  // a stale entry
-    const double gn = s->g[n];
+    if (top.g > s->label[n].g) continue;  // a stale entry
+    const double gn = s->label[n].g;
     if (s->single_goal) {
       if (n == goals[0]) {
         s->reached = n;
@@ -715,10 +726,7 @@ void RoutingGraph::RunSearch(Search* s, const std::vector<int32_t>& goals, bool 
     auto relax = [&](int32_t m, double cost, int32_t link) {
       const float gm = static_cast<float>(gn + cost);
       if (gm < s->Cost(m)) {
-        s->stamp[m] = s->generation;
-        s->g[m] = gm;
-        s->parent[m] = n;
-        s->parent_link[m] = link;
+        s->label[m] = {s->generation, gm, n, link};
         open.push({gm + heuristic(m), gm, m});
       }
     };
@@ -743,8 +751,8 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
              (e.floor >= 0 && e.floor < static_cast<int>(floors_.size())
                   ? " of floor " + venue_->floors()[e.floor].name
                   : std::string(" (no such floor)")) +
-             ": no route node within " + std::to_string(options_.max_snap_m) +
-             " m that a straight walk reaches";
+             ": no route node within " + Meters(options_.max_snap_m, 1) +
+             " that a straight walk reaches";
     }
     return RouteError::kOffMap;
   };
@@ -788,10 +796,10 @@ RouteError RoutingGraph::FindRoute(const RouteEnd& from, const RouteEnd& to, boo
   // The lattice path, goal first, split into floors at the links.
   std::vector<std::vector<int32_t>> runs(1);
   std::vector<int32_t> run_links;  // the link that ends each run but the last, reversed order
-  for (int32_t n = s.reached; n >= 0; n = s.parent[n]) {
+  for (int32_t n = s.reached; n >= 0; n = s.label[n].parent) {
     runs.back().push_back(n);
-    if (s.parent_link[n] >= 0) {
-      run_links.push_back(s.parent_link[n]);
+    if (s.label[n].parent_link >= 0) {
+      run_links.push_back(s.label[n].parent_link);
       runs.emplace_back();
     }
   }
@@ -856,16 +864,13 @@ std::vector<double> RoutingGraph::CostsTo(const RouteEnd& from, const std::vecto
   s.single_goal = false;
   RunSearch(&s, nodes, accessible);
   for (size_t k = 0; k < goals.size(); ++k) {
-    if (nodes[k] >= 0 && s.Seen(nodes[k])) out[k] = s.g[nodes[k]];
+    if (nodes[k] >= 0 && s.Seen(nodes[k])) out[k] = s.label[nodes[k]].g;
   }
   return out;
 }
 
 namespace {
 
-std::string Meters(double d) {
-  return std::to_string(static_cast<long>(std::lround(d))) + " m";
-}
 
 // Compass name of the direction of v (x east, y north).
 std::string Compass(const Vec2& v) {
@@ -888,7 +893,7 @@ std::vector<RouteInstruction> DescribeRoute(const Route& route, const Venue& ven
     i.point = point;
     i.at_m = walked;
     const double ahead = walked - last_at;
-    i.text = ahead >= 1.0 ? "In " + Meters(ahead) + ", " + action : action;
+    i.text = ahead >= 1.0 ? "In " + Meters(ahead, 0) + ", " + action : action;
     i.text[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(i.text[0])));
     last_at = walked;
     out.push_back(std::move(i));

@@ -1,7 +1,11 @@
 // xins web viewer: draws a venue's floor plan from its stored GeoJSON and the live sessions'
-// last estimates on it, polling GET /v1/sessions. Served by xinsd (no external resources).
+// last estimates on it, polling GET /v1/sessions; routes to a place (POST /v1/venues/ID/route,
+// the places from GET /v1/venues/ID/places), drawn on every floor they cross, and each guided
+// session's route and next instruction. Served by xinsd (no external resources).
 //
-// URL: /?venue=ID&floor=NAME&poll_ms=1000. The admin token (needed by /v1/venues and
+// URL: /?venue=ID&floor=NAME&poll_ms=1000[&from=FROM&to=TO]; FROM and TO are FLOOR,X,Y (meters),
+// place:ID, category:NAME (to only) or session:ID (from only), and route at once. A click on the
+// floor sets the start, a click on a shop the goal. The admin token (needed by /v1/venues and
 // /v1/sessions) is typed into the token field, or given in the fragment (#token=...: fragments
 // never reach the server, so it is never logged); it is kept in sessionStorage and sent as
 // `authorization: Bearer ...`.
@@ -19,7 +23,10 @@
   const pollMs = Math.max(200, Number(params.get("poll_ms")) || 1000);
   const $ = (id) => document.getElementById(id);
   const state = { venue: null, floors: [], floor: null, frame: null, polls: 0, timer: null,
-                  trails: new Map() };  // session id -> recent [x, y] on the shown floor
+                  trails: new Map(),  // session id -> recent [x, y] on the shown floor
+                  places: [], from: endpointOf(params.get("from")), to: endpointOf(params.get("to")),
+                  route: null };
+  const enc = encodeURIComponent;
 
   // ---- token ---------------------------------------------------------------------------
   const hash = new URLSearchParams(location.hash.slice(1));
@@ -40,9 +47,27 @@
     $("status").className = error ? "error" : "";
   }
 
-  async function api(path) {
-    const res = await fetch(path, { headers: { authorization: "Bearer " + token() },
-                                    cache: "no-store" });
+  // A route end from its URL form (see the top), or null.
+  function endpointOf(text) {
+    if (!text) return null;
+    if (text.startsWith("place:")) return { place: text.slice(6) };
+    if (text.startsWith("category:")) return { category: text.slice(9) };
+    if (text.startsWith("session:")) return { sessionId: text.slice(8) };
+    const [floor, x, y] = text.split(",");
+    if (floor && x !== undefined && y !== undefined && isFinite(+x) && isFinite(+y)) {
+      return { point: { floor, xM: +x, yM: +y } };
+    }
+    return null;
+  }
+
+  async function api(path, body) {
+    const init = { headers: { authorization: "Bearer " + token() }, cache: "no-store" };
+    if (body !== undefined) {
+      init.method = "POST";
+      init.headers["content-type"] = "application/json";
+      init.body = JSON.stringify(body);
+    }
+    const res = await fetch(path, init);
     const text = await res.text();
     if (!res.ok) {
       let msg = res.status + " " + res.statusText;
@@ -88,7 +113,9 @@
       document.body.dataset.state = "ready";
       return;
     }
+    await loadPlaces(id);
     await loadFloor(sel.value);
+    if (state.from && state.to) await route();
   }
 
   async function loadFloor(name) {
@@ -101,6 +128,7 @@
     state.trails.clear();
     state.frame = frameOf(geojson, floor.extent || {});
     drawFloor(geojson, state.frame);
+    drawRoute();
     document.body.dataset.state = "ready";
     setStatus("venue " + state.venue.id + " v" + version + ", floor " + name +
               " (" + state.frame.W.toFixed(1) + " x " + state.frame.H.toFixed(1) + " m)");
@@ -171,6 +199,7 @@
 
   function clearPlan() {
     $("floor-layer").replaceChildren();
+    $("route-layer").replaceChildren();
     $("session-layer").replaceChildren();
   }
 
@@ -197,6 +226,160 @@
       }
     }
   }
+
+  // ---- places and routes ----------------------------------------------------------------
+  async function loadPlaces(id) {
+    state.places = [];
+    state.route = null;
+    let body = { places: [], categories: [] };
+    try {
+      body = JSON.parse(await api("/v1/venues/" + enc(id) + "/places?limit=1000"));
+    } catch (e) { /* not published yet: no places, no routes */ }
+    state.places = body.places || [];
+    $("place-list").replaceChildren(...state.places.filter((p) => p.name).map((p) => new Option(p.name)));
+    $("category").replaceChildren(new Option("or the nearest\u2026", ""),
+        ...(body.categories || []).map((c) => new Option(c.category + " (" + c.places + ")", c.category)));
+  }
+
+  const placeName = (p) => p.name || p.id;
+  function endText(e) {
+    if (!e) return "not set";
+    if (e.point) return e.point.floor + " (" + e.point.xM.toFixed(1) + ", " + e.point.yM.toFixed(1) + ")";
+    if (e.place) {
+      const p = state.places.find((q) => q.id === e.place);
+      return p ? placeName(p) : e.place;
+    }
+    if (e.category) return "the nearest " + e.category;
+    return "session " + e.sessionId.slice(0, 8);
+  }
+  function showEnds() {
+    $("route-ends").textContent = "From " + endText(state.from) + " to " + endText(state.to) +
+        ". Click the floor to set the start; click a shop to go there.";
+  }
+
+  async function route() {
+    showEnds();
+    if (!state.from || !state.to || !state.venue) return;
+    document.body.dataset.route = "routing";
+    try {
+      state.route = JSON.parse(await api("/v1/venues/" + enc(state.venue.id) + "/route",
+          { from: state.from, to: state.to, accessible: $("accessible").checked }));
+      document.body.dataset.route = "ready";
+    } catch (e) {
+      state.route = null;
+      document.body.dataset.route = "error";
+      setStatus(e.message, true);
+    }
+    describeRoute();
+    drawRoute();
+  }
+
+  function describeRoute() {
+    const info = $("route-info"), steps = $("route-steps");
+    info.replaceChildren();
+    steps.replaceChildren();
+    const r = state.route;
+    if (!r) return;
+    const minutes = Math.max(1, Math.round((r.etaS || 0) / 60));
+    info.appendChild(document.createElement("div")).textContent =
+        (r.lengthM || 0).toFixed(0) + " m, about " + minutes + " min" +
+        (r.toPlace ? " to " + placeName(r.toPlace) : "");
+    // One button a floor the route crosses, in walking order.
+    for (const leg of r.legs || []) {
+      const b = info.appendChild(document.createElement("button"));
+      b.type = "button";
+      b.textContent = leg.floor + (leg.viaKind ? " \u2192 " + leg.viaKind : "");
+      b.dataset.floor = leg.floor;
+      b.addEventListener("click", () => {
+        $("floor").value = leg.floor;
+        loadFloor(leg.floor).catch((e) => setStatus(e.message, true));
+      });
+    }
+    for (const i of r.instructions || []) steps.appendChild(document.createElement("li")).textContent = i.text;
+  }
+
+  // The legs of `r` on the shown floor as polylines of class `cls` into `layer`; with markers
+  // (start, goal, connectors) when `marks`.
+  function drawLegs(layer, r, cls, attrs, marks) {
+    const f = state.frame;
+    const legs = r.legs || [];
+    const dotR = Math.max(0.3, Math.max(f.W, f.H) / 80);
+    legs.forEach((leg, k) => {
+      if (leg.floor !== state.floor.name) return;
+      const pts = (leg.points || []).map((p) => [sx(f, p.xM || 0), sy(f, p.yM || 0)]);
+      if (!pts.length) return;
+      layer.appendChild(el("polyline", Object.assign({ class: cls, "data-leg": k,
+          points: pts.map((p) => p.join(",")).join(" ") }, attrs)));
+      if (!marks) return;
+      const last = pts[pts.length - 1];
+      if (k === 0) layer.appendChild(el("circle", { class: "route-start", cx: pts[0][0], cy: pts[0][1], r: dotR }));
+      if (k === legs.length - 1) {
+        layer.appendChild(el("circle", { class: "route-goal", cx: last[0], cy: last[1], r: dotR }));
+      } else {
+        const c = el("rect", { class: "route-connector", x: last[0] - dotR, y: last[1] - dotR,
+                               width: 2 * dotR, height: 2 * dotR });
+        c.appendChild(el("title")).textContent = "take the " + leg.viaKind + " to " + legs[k + 1].floor;
+        layer.appendChild(c);
+      }
+    });
+  }
+
+  function drawRoute() {
+    const layer = $("route-layer");
+    layer.replaceChildren();
+    if (state.route && state.frame) drawLegs(layer, state.route, "route", {}, true);
+  }
+
+  // Floor meters of a click on the plan.
+  function metersAt(ev) {
+    const svg = $("plan");
+    const pt = svg.createSVGPoint();
+    pt.x = ev.clientX;
+    pt.y = ev.clientY;
+    const p = pt.matrixTransform(svg.getScreenCTM().inverse());
+    return [p.x, state.frame.H - p.y];
+  }
+
+  $("plan").addEventListener("click", (ev) => {
+    if (!state.frame || !state.floor) return;
+    const [x, y] = metersAt(ev);
+    const t = ev.target;
+    if (t.classList && (t.classList.contains("obstacle") || t.classList.contains("landmark"))) {
+      // The place whose centre is in the clicked shape's box, the nearest to the click.
+      const b = t.getBBox();
+      const inside = state.places.filter((p) => p.floor === state.floor.name && p.center &&
+          sx(state.frame, p.center.xM || 0) >= b.x && sx(state.frame, p.center.xM || 0) <= b.x + b.width &&
+          sy(state.frame, p.center.yM || 0) >= b.y && sy(state.frame, p.center.yM || 0) <= b.y + b.height);
+      inside.sort((p, q) => Math.hypot((p.center.xM || 0) - x, (p.center.yM || 0) - y) -
+                            Math.hypot((q.center.xM || 0) - x, (q.center.yM || 0) - y));
+      if (inside.length) {
+        state.to = { place: inside[0].id };
+        $("place-query").value = placeName(inside[0]);
+        route();
+        return;
+      }
+    }
+    state.from = { point: { floor: state.floor.name, xM: x, yM: y } };
+    route();
+  });
+
+  $("route-form").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    const q = $("place-query").value.trim().toLowerCase();
+    const category = $("category").value;
+    if (q) {
+      const p = state.places.find((p) => p.id.toLowerCase() === q || (p.name || "").toLowerCase() === q) ||
+                state.places.find((p) => (p.name || "").toLowerCase().startsWith(q));
+      if (!p) {
+        setStatus("no place named " + JSON.stringify(q), true);
+        return;
+      }
+      state.to = { place: p.id };
+    } else if (category) {
+      state.to = { category };
+    }
+    route();
+  });
 
   // ---- sessions ------------------------------------------------------------------------
   function hue(id) {
@@ -231,12 +414,20 @@
     for (const id of state.trails.keys()) if (!live.has(id)) state.trails.delete(id);
     for (const s of sessions) {
       const e = s.lastEstimate;
+      const guide = s.guidance;
       const age = s.lastEstimateUnixMs ? ((now - Number(s.lastEstimateUnixMs)) / 1000).toFixed(1) + " s" : "-";
+      const guidance = !guide ? "" : guide.arrived ? "arrived" :
+          ((guide.next && guide.next.text) || "") + " \u00b7 " + (guide.distanceLeftM || 0).toFixed(0) +
+          " m left" + (guide.offRoute ? " (off route)" : "") +
+          (guide.routeSeq > 1 ? " \u00b7 route " + guide.routeSeq : "");
       rows.push([s.sessionId.slice(0, 8), s.deviceModel || s.transport, e ? e.floor : "-",
-                 e ? e.xM.toFixed(1) + ", " + e.yM.toFixed(1) : "no fix yet",
-                 e ? e.uncertaintyM.toFixed(1) : "-", age]);
-      if (!e || e.floor !== state.floor.name) continue;
+                 e ? (e.xM || 0).toFixed(1) + ", " + (e.yM || 0).toFixed(1) : "no fix yet",
+                 e ? (e.uncertaintyM || 0).toFixed(1) : "-", age, guidance]);
       const color = "hsl(" + hue(s.sessionId) + ", 70%, 45%)";
+      if (guide && guide.route) {
+        drawLegs(layer, guide.route, "guided", { stroke: color, "data-session-id": s.sessionId }, false);
+      }
+      if (!e || e.floor !== state.floor.name) continue;
       const x = sx(f, e.xM), y = sy(f, e.yM);
       const trail = state.trails.get(s.sessionId) || [];
       const lastPoint = trail[trail.length - 1];

@@ -38,47 +38,42 @@ Landmark Mark(const std::string& id, LandmarkKind kind, Ring area) {
 //  - a feature without an id; stairs (a landmark place, category "stairs").
 // F2: an empty hall whose only place is a toilet reached by the stairs, and a feature whose id
 // is also on F1 ("cafe").
+// A 40 x 20 hall named `name` with `features` and `landmarks`, and stairs at 1..3 x 12..14 to
+// floor `stairs_to`.
+Floor Hall(const std::string& name, int ordinal, std::vector<MapFeature> features,
+           std::vector<WallLine> lines, std::vector<Landmark> landmarks,
+           const std::string& stairs_to) {
+  FloorPlanSpec spec;
+  spec.outline.push_back(Polygon{Rect(0, 0, 40, 20), {}});
+  spec.features = std::move(features);
+  spec.lines = std::move(lines);
+  Floor f;
+  f.name = name;
+  f.ordinal = ordinal;
+  std::string why;
+  EXPECT_TRUE(FloorPlan::Build(std::move(spec), FloorPlanOptions(), &f.plan, &why)) << why;
+  Landmark stairs = Mark("stairs-" + name, LandmarkKind::kStairs, Rect(1, 12, 3, 14));
+  stairs.connects_floors = {stairs_to};
+  landmarks.push_back(stairs);
+  EXPECT_TRUE(LandmarkIndex::Build(std::move(landmarks), LandmarkIndexOptions(), &f.landmarks, &why))
+      << why;
+  return f;
+}
+
 Venue Mall() {
   std::vector<Floor> floors;
-  {
-    FloorPlanSpec spec;
-    spec.outline.push_back(Polygon{Rect(0, 0, 40, 20), {}});
-    spec.features.push_back(Shop("cafe", "Blue Cafe", "cafe", Rect(10, 14, 16, 20)));
-    spec.features.push_back(Shop("corner", "Corner Shop", "shop", Rect(24, 14, 30, 20)));
-    spec.features.push_back(Shop("wc-near", "", "toilet", Rect(34, 0, 40, 4)));
-    spec.features.push_back(Shop("wc-shut", "", "toilet", Rect(4, 4, 6, 6)));
-    spec.features.push_back(Shop("", "Kiosk", "", Rect(18, 6, 20, 8)));
-    spec.lines.push_back(
-        WallLine{{Vec2(2, 2), Vec2(9, 2), Vec2(9, 9), Vec2(2, 9), Vec2(2, 2)}, 0.0, 9});
-    Floor f;
-    f.name = "F1";
-    f.ordinal = 0;
-    std::string why;
-    EXPECT_TRUE(FloorPlan::Build(std::move(spec), FloorPlanOptions(), &f.plan, &why)) << why;
-    Landmark stairs = Mark("stairs-1", LandmarkKind::kStairs, Rect(1, 12, 3, 14));
-    stairs.connects_floors = {"F2"};
-    EXPECT_TRUE(LandmarkIndex::Build({Mark("cafe-door", LandmarkKind::kDoor,
-                                           Rect(12.5, 13.5, 13.5, 14.5)),
-                                      stairs},
-                                     LandmarkIndexOptions(), &f.landmarks, &why))
-        << why;
-    floors.push_back(std::move(f));
-  }
-  {
-    FloorPlanSpec spec;
-    spec.outline.push_back(Polygon{Rect(0, 0, 40, 20), {}});
-    spec.features.push_back(Shop("wc-up", "", "Toilet", Rect(30, 16, 34, 20)));
-    spec.features.push_back(Shop("cafe", "Upper Cafe", "cafe", Rect(20, 16, 24, 20)));
-    Floor f;
-    f.name = "F2";
-    f.ordinal = 1;
-    std::string why;
-    EXPECT_TRUE(FloorPlan::Build(std::move(spec), FloorPlanOptions(), &f.plan, &why)) << why;
-    Landmark stairs = Mark("stairs-2", LandmarkKind::kStairs, Rect(1, 12, 3, 14));
-    stairs.connects_floors = {"F1"};
-    EXPECT_TRUE(LandmarkIndex::Build({stairs}, LandmarkIndexOptions(), &f.landmarks, &why)) << why;
-    floors.push_back(std::move(f));
-  }
+  floors.push_back(Hall(
+      "F1", 0,
+      {Shop("cafe", "Blue Cafe", "cafe", Rect(10, 14, 16, 20)),
+       Shop("corner", "Corner Shop", "shop", Rect(24, 14, 30, 20)),
+       Shop("wc-near", "", "toilet", Rect(34, 0, 40, 4)),
+       Shop("wc-shut", "", "toilet", Rect(4, 4, 6, 6)), Shop("", "Kiosk", "", Rect(18, 6, 20, 8))},
+      {WallLine{{Vec2(2, 2), Vec2(9, 2), Vec2(9, 9), Vec2(2, 9), Vec2(2, 2)}, 0.0, 9}},
+      {Mark("cafe-door", LandmarkKind::kDoor, Rect(12.5, 13.5, 13.5, 14.5))}, "F2"));
+  floors.push_back(Hall("F2", 1,
+                        {Shop("wc-up", "", "Toilet", Rect(30, 16, 34, 20)),
+                         Shop("cafe", "Upper Cafe", "cafe", Rect(20, 16, 24, 20))},
+                        {}, {}, "F1"));
   return Venue("mall", 1, std::move(floors));
 }
 
@@ -110,7 +105,7 @@ TEST(PlacesTest, EveryFeatureAndDeclaredLandmarkIsAPlaceWithAUniqueId) {
   EXPECT_EQ(ById("F1-feature-4").name, "Kiosk");
   EXPECT_EQ(ById("cafe").floor, 0);
   EXPECT_EQ(ById("F2/cafe").name, "Upper Cafe");  // a duplicate id, qualified by its floor
-  EXPECT_EQ(ById("stairs-1").category, "stairs");  // a landmark's kind when it has no category
+  EXPECT_EQ(ById("stairs-F1").category, "stairs");  // a landmark's kind when it has no category
   EXPECT_EQ(ById("cafe-door").kind, LandmarkKind::kDoor);
   EXPECT_EQ(F().places.FindById("nowhere"), -1);
 }

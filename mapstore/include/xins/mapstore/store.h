@@ -80,6 +80,7 @@
 //       id TEXT NOT NULL, floor TEXT NOT NULL, kind INTEGER NOT NULL,
 //       geojson TEXT NOT NULL, name TEXT NOT NULL DEFAULT '',
 //       connects TEXT NOT NULL DEFAULT '',  -- comma-separated floor names
+//       category TEXT NOT NULL DEFAULT '',  -- v7: its place category ('' = its kind)
 //       PRIMARY KEY(venue_id, id));
 //   CREATE TABLE fingerprints(
 //       id INTEGER PRIMARY KEY,
@@ -317,6 +318,9 @@ struct LandmarkRecord {
   // Floors a stair, elevator or escalator joins (valid floor names, which
   // need not exist yet); at most kMaxLandmarkConnects.
   std::vector<std::string> connects_floors;
+  // Its place category (engine/map/places.h NormalizeCategory: a lower-case word), "" for
+  // its kind's name.
+  std::string category;
 };
 
 // A survey fingerprint: a scan at a known position on a floor of the draft.
@@ -456,7 +460,7 @@ absl::Status ValidateFloorName(std::string_view name);
 class Store {
  public:
   // The schema version this code writes.
-  static constexpr int kCurrentSchemaVersion = 6;
+  static constexpr int kCurrentSchemaVersion = 7;
   // The oldest code (schema) version that can read what this code writes
   // (Chromium sql::MetaTable semantics). Stored as meta
   // 'last_compatible_version'. 2: see "Schema v3" to "Schema v6" above.

@@ -87,6 +87,8 @@ class AdminCore {
   static v1::Floor ToProto(const mapstore::FloorRecord& f);
   static v1::MapVersion ToProto(const mapstore::MapVersion& v);
   static v1::ApiKey ToProto(const mapstore::ApiKeyRecord& k);
+  // A landmark as the store keeps it, in `venue_id`.
+  static mapstore::LandmarkRecord FromProto(const v1::Landmark& in, const std::string& venue_id);
   static v1::Landmark ToProto(const mapstore::LandmarkRecord& r);
   // OK, or FAILED_PRECONDITION on a replica (SetReadOnly).
   absl::Status Writable() const;

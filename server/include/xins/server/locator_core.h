@@ -98,13 +98,15 @@ class TrackSession {
   }
 
   // The newest estimate and when it was made (Unix ms); nullopt before the
-  // first. Any thread.
+  // first. Any thread. A guided session's comes with its guidance, the route it follows in it
+  // (for the viewer).
   struct Last {
     v1::Estimate estimate;
     int64_t unix_ms = 0;
+    std::optional<v1::Guidance> guidance;
   };
   std::optional<Last> LastEstimate() const;
-  void SetLastEstimate(const v1::Estimate& estimate);
+  void SetLastEstimate(const v1::TrackEstimate& estimate);
   // The session's whole trajectory smoothed (engine::SessionEngine::SmoothedTrajectory); a
   // task of `queue`, like every use of the engine.
   v1::TrackSmoothed SmoothedTrack() const;

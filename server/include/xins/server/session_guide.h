@@ -30,6 +30,8 @@ class SessionGuide {
   // Sets estimate->guidance (a live estimate of this session's venue), or adds a warning.
   void Guide(const engine::Venue& venue, v1::TrackEstimate* estimate,
              std::vector<v1::TrackWarning>* warnings);
+  // The route followed, or nullptr before the first.
+  const v1::RouteResponse* route() const { return guide_.has_value() ? &route_ : nullptr; }
 
  private:
   // A route from the estimate; false (and a warning) when there is none.
