@@ -3,6 +3,7 @@
 #include <google/protobuf/util/json_util.h>
 
 #include <boost/asio/post.hpp>
+#include <atomic>
 #include <cctype>
 #include <iterator>
 #include <memory>
@@ -531,6 +532,33 @@ class Router {
     r.headers["Cache-Control"] = "no-store";
     respond(r);
   }
+  // GET /v1/sessions/stream[?venue_id=&interval_ms=]: ListSessions' answer as server-sent
+  // events, one every interval_ms (200 to 10000; default 1000), at most kMaxSessionStreams
+  // streams at once (503 beyond: poll /v1/sessions instead).
+  void StreamSessions(const HttpRequest& req, const RouteArgs&, HttpResponder respond) {
+    int interval_ms = 1000;
+    if (const std::string v = QueryParam(req.query, "interval_ms"); !v.empty()) {
+      if (!absl::SimpleAtoi(v, &interval_ms) || interval_ms < 200 || interval_ms > 10000) {
+        return respond(Error(absl::InvalidArgumentError("interval_ms must be 200 to 10000")));
+      }
+    }
+    if (streams_->fetch_add(1) >= kMaxSessionStreams) {
+      --*streams_;
+      return respond(Error(absl::UnavailableError(absl::StrCat(
+          "already ", kMaxSessionStreams, " session streams; poll GET /v1/sessions instead"))));
+    }
+    // Counts the stream while its source lives (as long as the connection streams).
+    auto held = std::shared_ptr<void>(nullptr, [streams = streams_](void*) { --*streams; });
+    HttpResponse r;
+    r.event_interval = std::chrono::milliseconds(interval_ms);
+    r.next_event = [registry = d_.registry, venue = QueryParam(req.query, "venue_id"),
+                    held]() -> std::optional<std::string> {
+      std::string json = SessionsJson(*registry, venue);
+      while (!json.empty() && json.back() == '\n') json.pop_back();
+      return json;
+    };
+    respond(std::move(r));
+  }
   void StartSession(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::TrackStart start;
     if (auto st = ParseBody(req, &start); !st.ok()) return respond(Error(st));
@@ -681,6 +709,9 @@ class Router {
   }
 
   const HttpRouteDeps d_;
+  static constexpr int kMaxSessionStreams = 64;
+  // Session event streams open now; shared with each stream's source, which may outlive this.
+  const std::shared_ptr<std::atomic<int>> streams_ = std::make_shared<std::atomic<int>>(0);
 };
 
 // Who may call a route, and what it costs the caller's quotas (peer_limits.h).
@@ -733,6 +764,7 @@ constexpr RouteRow kRoutes[] = {
     {"POST", "/v1/venues/{id}/keys", Access::kAdmin, &Router::CreateApiKey},
     {"DELETE", "/v1/venues/{id}/keys/{key}", Access::kAdmin, &Router::RevokeApiKey},
     {"GET", "/v1/sessions", Access::kAdmin, &Router::ListSessions},
+    {"GET", "/v1/sessions/stream", Access::kAdmin, &Router::StreamSessions},
     {"POST", "/v1/sessions", Access::kVisitor, &Router::StartSession},
     {"DELETE", "/v1/sessions/{id}", Access::kVisitor, &Router::EndSession},
     {"GET", "/v1/sessions/{id}/track", Access::kVisitor, &Router::SessionTrack},

@@ -3,6 +3,7 @@
 #include <optional>
 
 #include <boost/asio/dispatch.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/ip/address.hpp>
 #include <boost/asio/ssl.hpp>
 #include <boost/beast/core.hpp>
@@ -75,14 +76,20 @@ using TlsStream = beast::ssl_stream<beast::tcp_stream>;
 template <typename Stream>
 class Connection : public std::enable_shared_from_this<Connection<Stream>> {
  public:
-  Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits)
-      : peer_(PeerAddress(socket)), stream_(std::move(socket)), router_(router), limits_(limits) {}
+  Connection(tcp::socket socket, const AsyncHttpRouter* router, HttpServer::Limits limits,
+             std::shared_ptr<const std::atomic<bool>> stopping)
+      : peer_(PeerAddress(socket)),
+        stream_(std::move(socket)),
+        router_(router),
+        limits_(limits),
+        stopping_(std::move(stopping)) {}
   Connection(tcp::socket socket, boost::asio::ssl::context* tls, const AsyncHttpRouter* router,
-             HttpServer::Limits limits)
+             HttpServer::Limits limits, std::shared_ptr<const std::atomic<bool>> stopping)
       : peer_(PeerAddress(socket)),
         stream_(std::move(socket), *tls),
         router_(router),
-        limits_(limits) {}
+        limits_(limits),
+        stopping_(std::move(stopping)) {}
 
   void Start() {
     if constexpr (std::is_same_v<Stream, TlsStream>) {
@@ -140,6 +147,10 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
   }
 
   void Write(const HttpResponse& r, bool keep_alive, unsigned version) {
+    if (r.next_event) {
+      StartEvents(r, version);
+      return;
+    }
     auto res = std::make_shared<http::response<http::string_body>>(
         static_cast<http::status>(r.status), version);
     res->set(http::field::server, "xinsd");
@@ -160,6 +171,56 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
                       });
   }
 
+  // Server-sent events (HttpResponse::next_event): the header, then one chunk an event, until
+  // the source or the server ends it or a write fails; then the last chunk and the close.
+  void StartEvents(const HttpResponse& r, unsigned version) {
+    next_event_ = r.next_event;
+    event_interval_ = r.event_interval;
+    timer_.emplace(stream_.get_executor());
+    events_ = std::make_shared<http::response<http::empty_body>>(
+        static_cast<http::status>(r.status), version);
+    events_->set(http::field::server, "xinsd");
+    events_->set(http::field::content_type, "text/event-stream");
+    events_->set(http::field::cache_control, "no-cache");
+    for (const auto& [k, v] : r.headers) events_->set(k, v);
+    events_->keep_alive(false);
+    events_->chunked(true);
+    serializer_.emplace(*events_);
+    Expire();
+    http::async_write_header(stream_, *serializer_,
+                             [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
+                               if (ec) return self->Close();
+                               self->NextEvent();
+                             });
+  }
+
+  void NextEvent() {
+    std::optional<std::string> data;
+    if (!stopping_->load()) data = next_event_();
+    if (!data) {
+      chunk_.clear();
+      Expire();
+      boost::asio::async_write(stream_, http::make_chunk_last(),
+                               [self = this->shared_from_this()](beast::error_code, std::size_t) {
+                                 self->Close();
+                               });
+      return;
+    }
+    chunk_ = absl::StrCat("data: ", *data, "\n\n");
+    Expire();
+    boost::asio::async_write(
+        stream_, http::make_chunk(boost::asio::buffer(chunk_)),
+        [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
+          if (ec) return self->Close();
+          beast::get_lowest_layer(self->stream_).expires_never();
+          self->timer_->expires_after(self->event_interval_);
+          self->timer_->async_wait([self](beast::error_code wait) {
+            if (wait) return self->Close();
+            self->NextEvent();
+          });
+        });
+  }
+
   void Close() {
     beast::error_code ignored;
     auto& socket = beast::get_lowest_layer(stream_).socket();
@@ -173,6 +234,14 @@ class Connection : public std::enable_shared_from_this<Connection<Stream>> {
   std::optional<RequestParser> parser_;
   const AsyncHttpRouter* router_;
   HttpServer::Limits limits_;
+  const std::shared_ptr<const std::atomic<bool>> stopping_;
+  // An event stream's state (StartEvents).
+  std::function<std::optional<std::string>()> next_event_;
+  std::chrono::milliseconds event_interval_{1000};
+  std::optional<boost::asio::steady_timer> timer_;
+  std::shared_ptr<http::response<http::empty_body>> events_;
+  std::optional<http::response_serializer<http::empty_body>> serializer_;
+  std::string chunk_;
 };
 
 }  // namespace
@@ -265,10 +334,12 @@ void HttpServer::Accept() {
   acceptor_->async_accept([this](beast::error_code ec, tcp::socket socket) {
     if (ec == boost::asio::error::operation_aborted || !acceptor_->is_open()) return;
     if (!ec && tls_) {
-      std::make_shared<Connection<TlsStream>>(std::move(socket), tls_.get(), &router_, limits_)
+      std::make_shared<Connection<TlsStream>>(std::move(socket), tls_.get(), &router_, limits_,
+                                              stopping_)
           ->Start();
     } else if (!ec) {
-      std::make_shared<Connection<beast::tcp_stream>>(std::move(socket), &router_, limits_)
+      std::make_shared<Connection<beast::tcp_stream>>(std::move(socket), &router_, limits_,
+                                                      stopping_)
           ->Start();
     }
     Accept();
@@ -276,6 +347,7 @@ void HttpServer::Accept() {
 }
 
 void HttpServer::Stop() {
+  stopping_->store(true);
   if (!acceptor_) return;
   boost::asio::post(*io_, [this] {
     boost::system::error_code ignored;

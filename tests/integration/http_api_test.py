@@ -111,6 +111,17 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                           listed["deviceModel"]), (sid, "http", "mall", "HTTP Phone"))
         self.assertEqual(listed["lastEstimate"]["tUs"], str(T0 + 5_000_000))
         self.assertNotIn(token, json.dumps(body))
+        # The same as server-sent events, with the same auth.
+        self.assertError(self.http("GET", "/v1/sessions/stream"), 401, "UNAUTHENTICATED")
+        self.assertError(self.http("GET", "/v1/sessions/stream?interval_ms=5", token=self.token),
+                         400, "INVALID_ARGUMENT", "interval_ms")
+        events = self.read_events("/v1/sessions/stream?venue_id=mall&interval_ms=200", 2)
+        self.assertEqual(len(events), 2)
+        for e in events:
+            self.assertEqual([s["sessionId"] for s in e["sessions"]], [sid])
+            self.assertEqual(e["sessions"][0]["lastEstimate"]["tUs"], str(T0 + 5_000_000))
+        self.assertEqual(self.read_events("/v1/sessions/stream?venue_id=elsewhere", 1),
+                         [{"sessions": []}])
 
         # Wrong or missing resume token: 401, and the session is untouched.
         self.assertError(self.http("POST", path, {"seq": "4"}, token="0" * 32), 401,
@@ -495,6 +506,31 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
         self.assertIn('xins_http_requests_total{route="/v1/venues/{id}/route",code="200"} 1',
                       metrics)
         self.assertIn('xins_rpcs_total{method="xins.v1.Locator/Route",code="OK"} 2', metrics)
+
+    def read_events(self, path, n):
+        """The first n server-sent events of GET path (admin token), parsed as JSON; checks the
+        stream's headers."""
+        import http.client
+        import urllib.parse
+        u = urllib.parse.urlparse(self.server.http)
+        conn = http.client.HTTPConnection(u.hostname, u.port, timeout=10)
+        conn.request("GET", path, headers={"authorization": f"Bearer {self.token}"})
+        resp = conn.getresponse()
+        self.assertEqual(resp.status, 200)
+        self.assertEqual(resp.getheader("content-type"), "text/event-stream")
+        self.assertEqual(resp.getheader("cache-control"), "no-cache")
+        events, data = [], []
+        while len(events) < n:
+            line = resp.readline().decode()
+            self.assertTrue(line, "the stream ended early")
+            line = line.rstrip("\n")
+            if line.startswith("data: "):
+                data.append(line[6:])
+            elif not line and data:
+                events.append(json.loads("\n".join(data)))
+                data = []
+        conn.close()
+        return events
 
     def test_places_search_and_routes_to_them(self):
         """Locator.FindPlaces, GET /v1/venues/{id}/places, and routes to a place and to the

@@ -5,7 +5,9 @@ xinsd runs on port 0 with a surveyed venue; a Locator.Track session over gRPC (P
 moves between two WiFi positions. Chromium is driven through its own DevTools protocol
 (python3-websocket). The test loads the viewer page, checks that the floor plan is drawn in the
 floor's frame (outline 20 x 20 m, the 4 m shop at its place), sees the session's dot at the
-first estimate, then move to the second on the next poll, and saves a screenshot (PNG).
+first estimate, then move to the second on the next poll, and saves a screenshot (PNG). A
+second test draws a route across two floors (the URL's from/to, a floor button, a click on a
+shop) and a guided session's route, the sessions streamed as server-sent events; screenshots.
 
     viewer_browser_test.py --xinsd build/bin/xinsd --proto-dir proto --out-dir DIR
 
@@ -190,8 +192,9 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
         first = self.next_estimate(stream)
 
         b = self.browser
+        # Polling (the stream has its own test below).
         b.send("Page.navigate", url=f"{self.server.http}/?venue=mall&floor=F1&poll_ms=250"
-                                    f"#token={self.token}")
+                                    f"&transport=poll#token={self.token}")
         b.wait_for("document.body && document.body.dataset.state === 'ready'", what="the floor")
         # The floor plan, in the floor's frame: outline 20 x 20 m, the shop 4 x 4 m at (8, 8).
         plan = b.eval("""(() => {
@@ -236,6 +239,7 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
         self.assertLess(dot2["py"] - dot1["py"], -50, (dot1, dot2))
         rows = b.eval("document.querySelectorAll('#sessions tbody tr').length")
         self.assertEqual(rows, 1)
+        self.assertEqual(b.eval("document.body.dataset.transport"), "poll")
         self.assertEqual(b.exceptions, [])
 
         self.screenshot("viewer.png")
@@ -313,6 +317,10 @@ class ViewerBrowserTest(base.XinsdFixture, unittest.TestCase):
                 break
         b.wait_for(f"!!document.querySelector('#session-layer polyline.guided"
                    f"[data-session-id=\"{sid}\"]')", what="the guided session's route")
+        # The sessions come as server-sent events here, one every 250 ms.
+        self.assertEqual(b.eval("document.body.dataset.transport"), "sse")
+        events = b.eval("+document.body.dataset.polls")
+        b.wait_for(f"+document.body.dataset.polls >= {events + 2}", what="two more events")
         row = b.wait_for("""(() => { const r = [...document.querySelectorAll('#sessions tbody tr')]
             .find((tr) => tr.textContent.includes('Guided Phone'));
             return r && r.lastChild.textContent; })()""", what="the guidance column")

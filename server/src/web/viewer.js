@@ -1,9 +1,12 @@
 // xins web viewer: draws a venue's floor plan from its stored GeoJSON and the live sessions'
-// last estimates on it, polling GET /v1/sessions; routes to a place (POST /v1/venues/ID/route,
+// last estimates on it, from the server-sent events of GET /v1/sessions/stream (polling
+// GET /v1/sessions when the stream breaks); routes to a place (POST /v1/venues/ID/route,
 // the places from GET /v1/venues/ID/places), drawn on every floor they cross, and each guided
 // session's route and next instruction. Served by xinsd (no external resources).
 //
-// URL: /?venue=ID&floor=NAME&poll_ms=1000[&from=FROM&to=TO]; FROM and TO are FLOOR,X,Y (meters),
+// URL: /?venue=ID&floor=NAME&poll_ms=1000[&from=FROM&to=TO][&transport=poll] (poll_ms: the
+// stream's or the polling's interval; transport=poll: no stream, e.g. behind a proxy that
+// buffers responses); FROM and TO are FLOOR,X,Y (meters),
 // place:ID, category:NAME (to only) or session:ID (from only), and route at once. A click on the
 // floor sets the start, a click on a shop the goal. The admin token (needed by /v1/venues and
 // /v1/sessions) is typed into the token field, or given in the fragment (#token=...: fragments
@@ -132,7 +135,7 @@
     document.body.dataset.state = "ready";
     setStatus("venue " + state.venue.id + " v" + version + ", floor " + name +
               " (" + state.frame.W.toFixed(1) + " x " + state.frame.H.toFixed(1) + " m)");
-    poll();
+    stream();
   }
 
   $("venue").addEventListener("change", (ev) => loadVenue(ev.target.value).catch((e) => setStatus(e.message, true)));
@@ -388,9 +391,51 @@
     return h;
   }
 
+  // The live sessions as server-sent events (GET /v1/sessions/stream, read with fetch so that
+  // it carries the token); when the stream cannot be had or breaks, polling takes over.
+  async function stream() {
+    clearTimeout(state.timer);
+    if (state.abort) state.abort.abort();
+    if (!state.venue) return;
+    if (params.get("transport") === "poll") return poll();
+    const abort = new AbortController();
+    state.abort = abort;
+    try {
+      const res = await fetch("/v1/sessions/stream?interval_ms=" + pollMs + "&venue_id=" +
+                              enc(state.venue.id),
+                              { headers: { authorization: "Bearer " + token() },
+                                cache: "no-store", signal: abort.signal });
+      if (!res.ok || !res.body) throw new Error("no stream: " + res.status);
+      document.body.dataset.transport = "sse";
+      const reader = res.body.getReader();
+      const decoder = new TextDecoder();
+      let text = "";
+      for (;;) {
+        const { done, value } = await reader.read();
+        if (done) break;
+        text += decoder.decode(value, { stream: true });
+        let end;
+        while ((end = text.indexOf("\n\n")) >= 0) {
+          const event = text.slice(0, end);
+          text = text.slice(end + 2);
+          const data = event.split("\n").filter((l) => l.startsWith("data: "))
+                            .map((l) => l.slice(6)).join("\n");
+          if (!data) continue;
+          drawSessions(JSON.parse(data).sessions || []);
+          state.polls += 1;
+          document.body.dataset.polls = String(state.polls);
+        }
+      }
+    } catch (e) {
+      if (abort.signal.aborted) return;  // a new floor or venue opened its own
+    }
+    if (state.abort === abort) poll();
+  }
+
   async function poll() {
     clearTimeout(state.timer);
     if (!state.venue) return;
+    document.body.dataset.transport = "poll";
     try {
       const body = JSON.parse(await api("/v1/sessions?venue_id=" + encodeURIComponent(state.venue.id)));
       drawSessions(body.sessions || []);

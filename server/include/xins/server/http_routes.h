@@ -49,7 +49,10 @@
 //   GET /v1/sessions        live sessions (Track streams and HTTP sessions) with their last
 //                           estimate: {"sessions":[{"sessionId","venueId","mapVersion",
 //                           "transport","deviceModel","startedUnixMs","lastEstimateUnixMs",
-//                           "lastEstimate":Estimate}]}; query venue_id filters
+//                           "lastEstimate":Estimate, "guidance":Guidance}]} (guidance: a
+//                           guided session's, with its route); query venue_id filters
+//   GET /v1/sessions/stream the same as server-sent events: "data: {...}\n\n" every
+//                           interval_ms (200..10000, default 1000); at most 64 at once (503)
 // Positioning (no admin token; the same LocatorCore, limits and errors as Locator over gRPC).
 // Each call counts against its caller's quotas (peer_limits.h; the caller is its x-api-key's
 // app key, else the connection's peer, or the last X-Forwarded-For hop from a
@@ -57,6 +60,10 @@
 // and one live session. Past one: 429 with Retry-After (seconds). A bad key is 401, a key of
 // another venue 403; with --require-api-key a call without one is 401.
 //   POST   /v1/locate                 LocateRequest -> LocateResponse
+//   POST   /v1/venues/{id}/route      RouteRequest (no venueId) -> RouteResponse
+//   GET    /v1/venues/{id}/places     ?id= | name_prefix= | category= [&floor=&x_m=&y_m= |
+//                                     &place= | &session_id=] [&limit=&accessible=] ->
+//                                     FindPlacesResponse
 //   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
 //   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->
 //                                     {"estimates":[TrackEstimate...],"warnings":[TrackWarning...]}
@@ -71,6 +78,10 @@
 //        -d '{"seq":"1","wifi":[{"tUs":"1000000","aps":[{"bssid":"aa:bb:cc:dd:ee:01","rssiDbm":-50}]}]}'
 //   curl -s -XDELETE localhost:8080/v1/sessions/$ID -H "authorization: Bearer $TOKEN"
 //   curl -s -XPOST localhost:8080/v1/locate -d '{"venueId":"mall","wifi":{"aps":[...]}}'
+//   curl -s -XPOST localhost:8080/v1/venues/mall/route
+//        -d '{"from":{"point":{"floor":"F1","xM":3,"yM":10}},"to":{"category":"toilet"}}'
+//   curl -s 'localhost:8080/v1/venues/mall/places?name_prefix=tea'
+//   curl -sN -H "$A" localhost:8080/v1/sessions/stream
 //   A="authorization: Bearer $(cat var/admin-token)"
 //   curl -s -H "$A" -XPOST localhost:8080/v1/venues -d '{"id":"mall","name":"The Mall"}'
 //   curl -s -H "$A" -XPUT --data-binary @F1.geojson

@@ -12,9 +12,12 @@
 #ifndef XINS_SERVER_HTTP_SERVER_H_
 #define XINS_SERVER_HTTP_SERVER_H_
 
+#include <atomic>
+#include <chrono>
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -47,6 +50,13 @@ struct HttpResponse {
   std::string content_type = "application/json";
   std::string body;
   std::map<std::string, std::string> headers;
+  // Server-sent events instead of a body (text/event-stream, chunked): next_event is called on
+  // the connection's thread at once and then every event_interval, and each text it returns
+  // goes out as one event ("data: <text>\n\n"; the text must hold no newline). The stream
+  // ends when it returns nullopt, the client goes away or stops reading (a write that takes
+  // longer than the request timeout), or the server stops; the connection closes then.
+  std::function<std::optional<std::string>()> next_event;
+  std::chrono::milliseconds event_interval{1000};
 };
 
 using HttpRouter = std::function<HttpResponse(const HttpRequest&)>;
@@ -76,7 +86,8 @@ class HttpServer {
   // Binds and starts accepting. Returns the bound port (useful with port 0).
   absl::StatusOr<int> Listen(const std::string& host, int port);
 
-  // Stops accepting; open connections finish their current request and close.
+  // Stops accepting; open connections finish their current request and close (an event stream
+  // at its next event).
   void Stop();
 
  private:
@@ -87,6 +98,8 @@ class HttpServer {
   Limits limits_;
   std::shared_ptr<boost::asio::ssl::context> tls_;  // null: plain HTTP
   std::unique_ptr<boost::asio::ip::tcp::acceptor> acceptor_;
+  // Set by Stop; the connections' event streams end when they see it.
+  std::shared_ptr<std::atomic<bool>> stopping_ = std::make_shared<std::atomic<bool>>(false);
 };
 
 // A TLS server context (TLS 1.2 or newer) for this PEM certificate chain and private key;
