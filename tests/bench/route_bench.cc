@@ -13,6 +13,7 @@
 #include "benchmark/benchmark.h"
 #include "xins/engine/map/places.h"
 #include "xins/engine/map/routing.h"
+#include "xins/mapstore/snapshot.h"
 
 namespace {
 
@@ -123,5 +124,36 @@ void BM_LoadRoutingGraphSite2(benchmark::State& state) {
   state.counters["stored_mb"] = static_cast<double>(blob.size()) / 1e6;
 }
 BENCHMARK(BM_LoadRoutingGraphSite2)->Unit(benchmark::kMillisecond);
+
+// What navigation adds to a publish of site2's 9 floors: mapstore::BuildModels on a draft of
+// the floors without a survey (so no heat maps), which imports the floors and builds and
+// serialises the routing graph. Before graphs were stored it did nothing without a survey.
+void BM_PublishModelsSite2(benchmark::State& state) {
+  using xins::mapstore::testing::Site2Dir;
+  using xins::mapstore::testing::Site2ReadFile;
+  xins::mapstore::MapContent draft;
+  draft.venue_id = "site2";
+  for (const xins::engine::Floor& f : TheSite2().venue.floors()) {
+    xins::mapstore::FloorRecord r;
+    r.name = f.name;
+    r.ordinal = f.ordinal;
+    r.width_m = f.width_m;
+    r.height_m = f.height_m;
+    r.geojson = Site2ReadFile(Site2Dir() + "/" + f.name + "/geojson_map.json");
+    draft.floors.push_back(std::move(r));
+  }
+  const xins::mapstore::SnapshotOptions options;
+  size_t bytes = 0;
+  for (auto _ : state) {
+    auto models = xins::mapstore::BuildModels(draft, options);
+    if (!models.ok()) {
+      state.SkipWithError(std::string(models.status().message()).c_str());
+      return;
+    }
+    bytes = models->at(xins::mapstore::kRoutingModelKind).size();
+  }
+  state.counters["routing_mb"] = static_cast<double>(bytes) / 1e6;
+}
+BENCHMARK(BM_PublishModelsSite2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
