@@ -321,8 +321,11 @@ absl::Status ParseGeometry(const json& geometry, const std::string& where,
   return Invalid(absl::StrCat(where, ": unknown geometry type \"", t, "\""));
 }
 
-absl::Status ParseProperties(const json* properties, const std::string& where,
-                             RawFeature* f) {
+// Place properties (xins:id, xins:category) that are not well formed fail the import when
+// `strict` (an upload), and are dropped with a warning otherwise (stored content, which older
+// importers accepted with them ignored).
+absl::Status ParseProperties(const json* properties, const std::string& where, bool strict,
+                             RawFeature* f, ImportStats* stats) {
   if (properties == nullptr || properties->is_null()) return absl::OkStatus();
   if (!properties->is_object())
     return Invalid(absl::StrCat(where, ": \"properties\" must be an object ",
@@ -346,20 +349,35 @@ absl::Status ParseProperties(const json* properties, const std::string& where,
     f->name = name->get<std::string>();
     if (f->name.size() > 256) f->name.resize(256);
   }
+  auto place_property = [&](std::string message) {
+    if (strict) return Invalid(std::move(message));
+    stats->warnings.push_back(absl::StrCat(message, "; ignored"));
+    return absl::OkStatus();
+  };
   if (const json* id = Member(*properties, "xins:id"); id != nullptr) {
     f->xins_id = IdText(*id);
-    if (f->xins_id.empty() || f->xins_id.size() > 128)
-      return Invalid(absl::StrCat(where, ": \"xins:id\" must be a non-empty ",
-                                  "string (at most 128 bytes) or an integer"));
+    if (f->xins_id.empty() || f->xins_id.size() > 128) {
+      f->xins_id.clear();
+      if (absl::Status st = place_property(absl::StrCat(
+              where, ": \"xins:id\" must be a non-empty string (at most 128 bytes) or an integer"));
+          !st.ok()) {
+        return st;
+      }
+    }
   }
   if (const json* category = Member(*properties, "xins:category");
       category != nullptr) {
     if (!category->is_string() || !engine::NormalizeCategory(
-                                      category->get<std::string>(), &f->category))
-      return Invalid(absl::StrCat(
-          where, ": \"xins:category\" must be a word of 1 to 64 letters, digits, ",
-          "'_' or '-' (e.g. \"toilet\"), got ",
-          category->dump(-1, ' ', true, json::error_handler_t::replace).substr(0, 80)));
+                                      category->get<std::string>(), &f->category)) {
+      f->category.clear();
+      if (absl::Status st = place_property(absl::StrCat(
+              where, ": \"xins:category\" must be a word of 1 to 64 letters, digits, ",
+              "'_' or '-' (e.g. \"toilet\"), got ",
+              category->dump(-1, ' ', true, json::error_handler_t::replace).substr(0, 80)));
+          !st.ok()) {
+        return st;
+      }
+    }
   }
   if (const json* kind = Member(*properties, "xins:landmark");
       kind != nullptr) {
@@ -388,7 +406,7 @@ absl::Status ParseProperties(const json* properties, const std::string& where,
   return absl::OkStatus();
 }
 
-absl::Status ParseFeature(const json& feature, int index,
+absl::Status ParseFeature(const json& feature, int index, bool strict_places,
                           CoordinateParser* parser, RawFeature* f,
                           ImportStats* stats) {
   f->index = index;
@@ -405,7 +423,8 @@ absl::Status ParseFeature(const json& feature, int index,
       type == nullptr || !type->is_string() ||
       type->get<std::string>() != "Feature")
     return Invalid(absl::StrCat(f->label, ": \"type\" must be \"Feature\""));
-  absl::Status s = ParseProperties(Member(feature, "properties"), f->label, f);
+  absl::Status s =
+      ParseProperties(Member(feature, "properties"), f->label, strict_places, f, stats);
   if (!s.ok()) return s;
   const json* geometry = Member(feature, "geometry");
   if (geometry == nullptr || geometry->is_null()) {
@@ -491,8 +510,8 @@ absl::StatusOr<std::vector<RawFeature>> ParseFeatures(const std::string& geojson
   CoordinateParser parser(options, &stats);
   std::vector<RawFeature> raw(features->size());
   for (size_t i = 0; i < features->size(); ++i) {
-    absl::Status s = ParseFeature((*features)[i], static_cast<int>(i), &parser,
-                                  &raw[i], &stats);
+    absl::Status s = ParseFeature((*features)[i], static_cast<int>(i), options.strict_places,
+                                  &parser, &raw[i], &stats);
     if (!s.ok()) return s;
   }
   return raw;

@@ -252,6 +252,7 @@ absl::StatusOr<v1::Floor> AdminCore::PutFloor(const v1::PutFloorRequest& req) {
   }
   mapstore::ImportOptions import = snapshot_options_.import;
   import.derive_junctions = false;  // only counting here; publish derives them
+  import.strict_places = true;      // an upload's place properties must be well formed
   auto imported = mapstore::ImportFloorRecord(record, import);
   if (!imported.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("floor '", in.name(), "': ",

@@ -273,7 +273,8 @@ class Router {
   }
 
   // GET /v1/venues/{id}/places?id=|name_prefix=|category= [&limit=&accessible=], and with a
-  // category, near=: floor=&x_m=&y_m=, or place=, or session_id=.
+  // category, near: floor=&x_m=&y_m=, or place=. (Near a session: Locator.FindPlaces, whose
+  // near carries the resume token, which a URL would put in logs.)
   void FindPlaces(const HttpRequest& req, const RouteArgs& a, HttpResponder respond) {
     v1::FindPlacesRequest find;
     find.set_venue_id(a[0]);
@@ -302,8 +303,6 @@ class Router {
       p->set_y_m(y);
     } else if (const std::string place = QueryParam(req.query, "place"); !place.empty()) {
       find.mutable_near()->set_place(place);
-    } else if (const std::string session = QueryParam(req.query, "session_id"); !session.empty()) {
-      find.mutable_near()->set_session_id(session);
     }
     if (absl::Status venue = CheckVenue(a.caller, find.venue_id()); !venue.ok()) {
       return respond(Error(venue));

@@ -494,6 +494,11 @@ absl::StatusOr<StartedSession> LocatorCore::Restore(const std::string& session_i
                      "); start a new session"));
   }
   out.session->last_batch_seq = checkpoint->batch_seq();
+  // The start's destination comes back with it (a route from the restored estimate); one a
+  // batch set later is not in the checkpoint.
+  if (start.has_destination()) {
+    out.session->Guide(DestinationChange{start.destination(), start.accessible()});
+  }
   out.started = pinned;
   out.started.set_session_id(session_id);
   out.started.set_resume_token(std::string(resume_token));
@@ -505,13 +510,18 @@ absl::StatusOr<StartedSession> LocatorCore::Restore(const std::string& session_i
 }
 
 absl::StatusOr<RoutePlanner::SessionPosition> LocatorCore::SessionPosition(
-    const std::string& id) const {
-  std::optional<SessionRegistry::Listed> listed;
-  if (sessions_ != nullptr && !id.empty() && id.size() <= 128) listed = sessions_->Find(id);
-  if (!listed.has_value() || listed->session == nullptr) {
-    return absl::NotFoundError(absl::StrCat("no live session '", id.substr(0, 128),
-                                            "' here; start one with Track"));
+    const std::string& id, std::string_view resume_token) const {
+  absl::StatusOr<SessionRegistry::Listed> listed =
+      absl::NotFoundError(absl::StrCat("no live session '", id.substr(0, 64), "'"));
+  if (sessions_ != nullptr && !id.empty() && id.size() <= 128) {
+    listed = sessions_->Find(id, resume_token);
   }
+  if (!listed.ok()) {
+    return absl::Status(listed.status().code(),
+                        absl::StrCat(listed.status().message(), " here; a route from a session "
+                                     "needs its id and resume_token (TrackStarted)"));
+  }
+  if (listed->session == nullptr) return absl::NotFoundError("the session has no engine");
   RoutePlanner::SessionPosition out;
   out.venue_id = listed->venue_id;
   if (auto last = listed->session->LastEstimate()) out.estimate = last->estimate;

@@ -17,6 +17,15 @@ constexpr int kDefaultPlaces = 50;
 constexpr int kMaxPlaces = 1000;
 constexpr size_t kMaxQueryBytes = 256;
 
+// INVALID_ARGUMENT unless `end` is on the venue's routing graph (as FindRoute says kOffMap).
+absl::Status OnGraph(const engine::Venue& venue, const engine::RouteEnd& end, const char* which) {
+  if (venue.routing()->OnGraph(end)) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrCat(
+      "the ", which, " is off the walkable area of floor ", venue.floors()[end.floor].name,
+      ": no route node within ", venue.routing()->options().max_snap_m,
+      " m that a straight walk reaches"));
+}
+
 // A resolved end: where on the venue, and the place it stands for (-1: a bare point).
 struct End {
   engine::RouteEnd at;
@@ -60,9 +69,10 @@ absl::StatusOr<End> PlaceEnd(const engine::Venue& venue, const std::string& id, 
 }
 
 absl::StatusOr<End> SessionEnd(const engine::Venue& venue, const RoutePlanner::SessionOf& session_of,
-                               const std::string& id, double* walker_scale) {
+                               const v1::RouteEndpoint& e, double* walker_scale) {
   if (!session_of) return absl::NotFoundError("sessions are not routed from here");
-  auto s = session_of(id);
+  const std::string& id = e.session_id();
+  auto s = session_of(id, e.resume_token());
   if (!s.ok()) return s.status();
   if (s->venue_id != venue.id()) {
     return absl::InvalidArgumentError(absl::StrCat("session '", id, "' tracks venue '",
@@ -93,7 +103,7 @@ absl::StatusOr<End> StartOf(const engine::Venue& venue, const v1::RouteEndpoint&
     case v1::RouteEndpoint::kPlace:
       return PlaceEnd(venue, e.place(), "from");
     case v1::RouteEndpoint::kSessionId:
-      return SessionEnd(venue, session_of, e.session_id(), walker_scale);
+      return SessionEnd(venue, session_of, e, walker_scale);
     case v1::RouteEndpoint::kCategory:
       return absl::InvalidArgumentError(
           "route from: a category is a goal only; start at a point, a place or a session_id");
@@ -117,6 +127,7 @@ absl::StatusOr<End> NearestEnd(const engine::Venue& venue, const engine::RouteEn
     return absl::NotFoundError(absl::StrCat("venue '", venue.id(), "' has no place of category '",
                                             c, "' (its categories: ", CategoriesOf(places), ")"));
   }
+  if (absl::Status st = OnGraph(venue, from, "start"); !st.ok()) return st;
   const auto nearest =
       engine::NearestOfCategory(places, *venue.routing(), from, c, accessible, 1);
   if (nearest.empty()) {
@@ -361,6 +372,7 @@ absl::StatusOr<v1::FindPlacesResponse> RoutePlanner::FindPlaces(
       double unused = 1.0;
       auto from = StartOf(venue, request.near(), session_, &unused);
       if (!from.ok()) return from.status();
+      if (absl::Status st = OnGraph(venue, from->at, "near point"); !st.ok()) return st;
       for (const auto& [i, cost] : engine::NearestOfCategory(
                places, *venue.routing(), from->at, c, request.accessible(), limit)) {
         add(i, cost);

@@ -1,6 +1,7 @@
 #include "xins/server/session_guide.h"
 
 #include <cmath>
+#include <limits>
 #include <string>
 #include <utility>
 
@@ -12,7 +13,10 @@ namespace xins::server {
 bool SessionGuide::Plan(const engine::Venue& venue, const v1::TrackEstimate& estimate,
                         std::vector<v1::TrackWarning>* warnings) {
   const v1::Estimate& e = estimate.estimate();
-  next_try_us_ = e.t_us() + static_cast<int64_t>(kRetryS * 1e6);
+  const int64_t retry_us = static_cast<int64_t>(kRetryS * 1e6);
+  next_try_us_ = e.t_us() > std::numeric_limits<int64_t>::max() - retry_us
+                     ? std::numeric_limits<int64_t>::max()
+                     : e.t_us() + retry_us;
   v1::FloorPoint at;
   at.set_floor(e.floor());
   at.set_x_m(e.x_m());

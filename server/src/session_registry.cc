@@ -253,10 +253,16 @@ SessionRegistry::Listed SessionRegistry::ListedOf(const std::string& id, const R
           static_cast<bool>(r.entry.terminate), r.entry.session};
 }
 
-std::optional<SessionRegistry::Listed> SessionRegistry::Find(const std::string& id) const {
+absl::StatusOr<SessionRegistry::Listed> SessionRegistry::Find(const std::string& id,
+                                                             std::string_view token) const {
   std::lock_guard<std::mutex> lock(mu_);
   auto it = sessions_.find(id);
-  if (it == sessions_.end()) return std::nullopt;
+  if (it == sessions_.end()) {
+    return absl::NotFoundError(absl::StrCat("no live session '", id.substr(0, 64), "'"));
+  }
+  if (!ConstantTimeEquals(token, it->second.entry.started.resume_token())) {
+    return absl::UnauthenticatedError("wrong resume_token for this session");
+  }
   return ListedOf(id, it->second);
 }
 

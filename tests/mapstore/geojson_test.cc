@@ -308,6 +308,27 @@ TEST(GeoJsonImportTest, FeaturesKeepTheirPlaceIdNameAndCategory) {
   EXPECT_EQ(features[1].category, "");
 }
 
+// Stored content (strict_places false, as SnapshotOptions imports it) keeps loading with a
+// place property an older importer ignored: the value is dropped, with a warning.
+TEST(GeoJsonImportTest, ALenientImportDropsABadPlacePropertyWithAWarning) {
+  const std::string text = Collection(
+      kOutline + "," +
+      PolygonFeature("[[[120.0002,30.0002],[120.0004,30.0002],"
+                     "[120.0004,30.0004],[120.0002,30.0002]]]",
+                     R"({"xins:category":"Coffee Shop","xins:id":""})"));
+  ExpectInvalid(ImportStatus(text), {"feature 1"});
+  ImportOptions lenient;
+  lenient.strict_places = false;
+  auto f = ImportFloorGeoJson(text, std::nullopt, lenient);
+  ASSERT_TRUE(f.ok()) << f.status();
+  ASSERT_EQ(f->plan.spec().features.size(), 1u);
+  EXPECT_EQ(f->plan.spec().features[0].category, "");
+  EXPECT_EQ(f->plan.spec().features[0].id, "");
+  int warned = 0;
+  for (const std::string& w : f->stats.warnings) warned += w.find("ignored") != std::string::npos;
+  EXPECT_EQ(warned, 2);
+}
+
 TEST(GeoJsonImportTest, ValidSmallPlan) {
   const std::string text = Collection(
       kOutline + "," + kShop + "," +

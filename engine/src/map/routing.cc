@@ -107,26 +107,53 @@ RoutingGraph::SolidWalls RoutingGraph::SolidWalls::Of(const FloorPlan& plan) {
   const Box2& b = plan.bounds();
   if (b.IsEmpty()) return s;
   s.origin = b.min;
-  s.nx = static_cast<int>(std::ceil(b.Width() / kBucketM)) + 1;
-  s.ny = static_cast<int>(std::ceil(b.Height() / kBucketM)) + 1;
-  s.begin.assign(static_cast<size_t>(s.nx) * s.ny + 1, 0);
-  std::vector<std::vector<int32_t>> lists(static_cast<size_t>(s.nx) * s.ny);
   const auto& walls = plan.walls();
-  for (size_t w = 0; w < walls.size(); ++w) {
-    if (walls[w].cross_possibility > 0.0) continue;
-    const Vec2 lo = walls[w].a.cwiseMin(walls[w].b) - s.origin;
-    const Vec2 hi = walls[w].a.cwiseMax(walls[w].b) - s.origin;
-    const int i0 = std::clamp(static_cast<int>(lo.x() / kBucketM), 0, s.nx - 1);
-    const int i1 = std::clamp(static_cast<int>(hi.x() / kBucketM), 0, s.nx - 1);
-    const int j0 = std::clamp(static_cast<int>(lo.y() / kBucketM), 0, s.ny - 1);
-    const int j1 = std::clamp(static_cast<int>(hi.y() / kBucketM), 0, s.ny - 1);
+  // Each solid wall is listed in every bucket its box touches: 2 m buckets, coarser on a huge
+  // floor (at most kMaxBuckets), and coarser again while the lists would exceed kMaxEntries
+  // (long diagonal walls of a hostile upload).
+  s.bucket = std::max(kMinBucketM, std::sqrt((b.Width() + 1.0) * (b.Height() + 1.0) / kMaxBuckets));
+  auto span = [&](const WallSegment& w, int* i0, int* i1, int* j0, int* j1) {
+    const Vec2 lo = w.a.cwiseMin(w.b) - s.origin, hi = w.a.cwiseMax(w.b) - s.origin;
+    *i0 = std::clamp(static_cast<int>(lo.x() / s.bucket), 0, s.nx - 1);
+    *i1 = std::clamp(static_cast<int>(hi.x() / s.bucket), 0, s.nx - 1);
+    *j0 = std::clamp(static_cast<int>(lo.y() / s.bucket), 0, s.ny - 1);
+    *j1 = std::clamp(static_cast<int>(hi.y() / s.bucket), 0, s.ny - 1);
+  };
+  for (;;) {
+    s.nx = static_cast<int>(std::ceil(b.Width() / s.bucket)) + 1;
+    s.ny = static_cast<int>(std::ceil(b.Height() / s.bucket)) + 1;
+    double entries = 0.0;
+    for (const WallSegment& w : walls) {
+      if (w.cross_possibility > 0.0) continue;
+      int i0, i1, j0, j1;
+      span(w, &i0, &i1, &j0, &j1);
+      entries += static_cast<double>(i1 - i0 + 1) * (j1 - j0 + 1);
+    }
+    if (entries <= kMaxEntries) break;
+    s.bucket *= 2.0;
+  }
+  // Two passes into the CSR: the counts, then the walls.
+  s.begin.assign(static_cast<size_t>(s.nx) * s.ny + 1, 0);
+  for (const WallSegment& w : walls) {
+    if (w.cross_possibility > 0.0) continue;
+    int i0, i1, j0, j1;
+    span(w, &i0, &i1, &j0, &j1);
     for (int j = j0; j <= j1; ++j) {
-      for (int i = i0; i <= i1; ++i) lists[static_cast<size_t>(j) * s.nx + i].push_back(static_cast<int32_t>(w));
+      for (int i = i0; i <= i1; ++i) ++s.begin[static_cast<size_t>(j) * s.nx + i + 1];
     }
   }
-  for (size_t c = 0; c < lists.size(); ++c) {
-    s.begin[c + 1] = s.begin[c] + static_cast<uint32_t>(lists[c].size());
-    s.walls.insert(s.walls.end(), lists[c].begin(), lists[c].end());
+  for (size_t c = 1; c < s.begin.size(); ++c) s.begin[c] += s.begin[c - 1];
+  s.walls.resize(s.begin.back());
+  std::vector<uint32_t> fill(s.begin.begin(), s.begin.end() - 1);
+  for (size_t w = 0; w < walls.size(); ++w) {
+    if (walls[w].cross_possibility > 0.0) continue;
+    int i0, i1, j0, j1;
+    span(walls[w], &i0, &i1, &j0, &j1);
+    for (int j = j0; j <= j1; ++j) {
+      for (int i = i0; i <= i1; ++i) {
+        s.walls[fill[static_cast<size_t>(j) * s.nx + i]++] = static_cast<int32_t>(w);
+      }
+    }
   }
   return s;
 }
@@ -134,13 +161,13 @@ RoutingGraph::SolidWalls RoutingGraph::SolidWalls::Of(const FloorPlan& plan) {
 double RoutingGraph::SolidWalls::DistanceAtLeast(const FloorPlan& plan, const Vec2& p,
                                                  double limit) const {
   const Vec2 q = p - origin;
-  if (nx == 0 || !(q.x() > -limit && q.y() > -limit && q.x() < nx * kBucketM + limit &&
-                   q.y() < ny * kBucketM + limit)) {
+  if (nx == 0 || !(q.x() > -limit && q.y() > -limit && q.x() < nx * bucket + limit &&
+                   q.y() < ny * bucket + limit)) {
     return limit;
   }
-  const int r = static_cast<int>(std::ceil(limit / kBucketM));
-  const int ci = static_cast<int>(std::floor(q.x() / kBucketM));
-  const int cj = static_cast<int>(std::floor(q.y() / kBucketM));
+  const int r = static_cast<int>(std::ceil(limit / bucket));
+  const int ci = static_cast<int>(std::floor(q.x() / bucket));
+  const int cj = static_cast<int>(std::floor(q.y() / bucket));
   double best = limit;
   const auto& all = plan.walls();
   for (int j = std::max(0, cj - r); j <= std::min(ny - 1, cj + r); ++j) {

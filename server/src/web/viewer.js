@@ -7,7 +7,7 @@
 // URL: /?venue=ID&floor=NAME&poll_ms=1000[&from=FROM&to=TO][&transport=poll] (poll_ms: the
 // stream's or the polling's interval; transport=poll: no stream, e.g. behind a proxy that
 // buffers responses); FROM and TO are FLOOR,X,Y (meters),
-// place:ID, category:NAME (to only) or session:ID (from only), and route at once. A click on the
+// place:ID or category:NAME (to only), and route at once. A click on the
 // floor sets the start, a click on a shop the goal. The admin token (needed by /v1/venues and
 // /v1/sessions) is typed into the token field, or given in the fragment (#token=...: fragments
 // never reach the server, so it is never logged); it is kept in sessionStorage and sent as
@@ -55,7 +55,6 @@
     if (!text) return null;
     if (text.startsWith("place:")) return { place: text.slice(6) };
     if (text.startsWith("category:")) return { category: text.slice(9) };
-    if (text.startsWith("session:")) return { sessionId: text.slice(8) };
     const [floor, x, y] = text.split(",");
     if (floor && x !== undefined && y !== undefined && isFinite(+x) && isFinite(+y)) {
       return { point: { floor, xM: +x, yM: +y } };
@@ -252,8 +251,7 @@
       const p = state.places.find((q) => q.id === e.place);
       return p ? placeName(p) : e.place;
     }
-    if (e.category) return "the nearest " + e.category;
-    return "session " + e.sessionId.slice(0, 8);
+    return "the nearest " + e.category;
   }
   function showEnds() {
     $("route-ends").textContent = "From " + endText(state.from) + " to " + endText(state.to) +

@@ -1,6 +1,7 @@
 #include "xins/engine/map/guidance.h"
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -145,6 +146,48 @@ TEST(GuidanceTest, ProgressDoesNotJumpBackAcrossTheRouteToANearbyLaterPart) {
     along = s.along_m;
   }
   EXPECT_NEAR(along, 46.0, 1e-6);
+}
+
+Route Polyline(std::vector<Vec2> points) {
+  Route r;
+  RouteLeg leg;
+  leg.floor = 0;
+  leg.points = std::move(points);
+  r.legs.push_back(leg);
+  return r;
+}
+
+TEST(GuidanceTest, ProgressDoesNotJumpAheadToALaterPartThatPassesNearby) {
+  // A hairpin: out along y = 0, back along y = 4. At the start, an estimate a little nearer
+  // the way back is still at the start of the route, not 38 m along it.
+  RouteGuide guide(Polyline({Vec2(0, 0), Vec2(20, 0), Vec2(20, 4), Vec2(0, 4)}), {});
+  GuideState s = guide.Update(0, 0, Vec2(1, 2.1), 1.0);
+  EXPECT_LT(s.along_m, 5.0);
+  EXPECT_FALSE(s.arrived);
+  // Ten seconds of walking later it may be anywhere within 5 m + 3 m/s of that.
+  s = guide.Update(10000000, 0, Vec2(19, 0.5), 1.0);
+  EXPECT_NEAR(s.along_m, 19.0, 1e-6);
+}
+
+TEST(GuidanceTest, AGoalBesideTheStartThroughAWallIsNotArrivedAtOnce) {
+  // The route goes round a wall between x = 0 and x = 2: the goal is 2 m from the start, 42 m
+  // along the route.
+  RouteGuide guide(Polyline({Vec2(0, 0), Vec2(0, 20), Vec2(2, 20), Vec2(2, 0)}), {});
+  GuideState s = guide.Update(0, 0, Vec2(0, 0), 1.0);
+  EXPECT_FALSE(s.arrived);
+  EXPECT_NEAR(s.distance_left_m, 42.0, 1e-6);
+  for (int64_t t = 1; t <= 40; ++t) s = guide.Update(t * 1000000, 0, Along(Polyline(
+      {Vec2(0, 0), Vec2(0, 20), Vec2(2, 20), Vec2(2, 0)}), 1.05 * t), 1.0);
+  EXPECT_TRUE(s.arrived);
+}
+
+TEST(GuidanceTest, ExtremeTimesDoNotOverflow) {
+  RouteGuide guide(LRoute(), Instructions());
+  const int64_t lo = std::numeric_limits<int64_t>::min() + 1, hi = std::numeric_limits<int64_t>::max();
+  guide.Update(lo, 0, Vec2(0, 0), 1.0);
+  const GuideState s = guide.Update(hi, 0, Vec2(0, 30), 1.0);  // far off, at once sure
+  EXPECT_TRUE(s.off_route);
+  EXPECT_TRUE(guide.Update(hi, 1, Vec2(0, 30), 1.0).off_route);
 }
 
 TEST(GuidanceTest, RejectsBadOptions) {

@@ -113,6 +113,10 @@ struct ImportOptions {
   engine::FloorPlanOptions plan;
   // Also derive corridor-junction landmarks (engine DeriveCorridorJunctions),
   // with ids "<derived_id_prefix>junction-<k>".
+  // Place properties (xins:id, xins:category) that are not well formed fail the import (an
+  // upload), or, false, are dropped with a warning (stored content: older importers ignored
+  // them; mapstore::SnapshotOptions).
+  bool strict_places = true;
   bool derive_junctions = false;
   engine::JunctionDerivationOptions junctions;
   std::string derived_id_prefix;

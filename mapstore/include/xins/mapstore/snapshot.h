@@ -36,7 +36,11 @@ struct SnapshotOptions {
   engine::WifiModelOptions wifi;
   ImportOptions import;
   engine::RoutingOptions routing;
-  SnapshotOptions() { import.derive_junctions = true; }
+  // Stored content imports leniently: a version an older importer accepted still loads.
+  SnapshotOptions() {
+    import.derive_junctions = true;
+    import.strict_places = false;
+  }
 };
 
 // Model kinds stored in version_models.

@@ -62,7 +62,7 @@
 //   POST   /v1/locate                 LocateRequest -> LocateResponse
 //   POST   /v1/venues/{id}/route      RouteRequest (no venueId) -> RouteResponse
 //   GET    /v1/venues/{id}/places     ?id= | name_prefix= | category= [&floor=&x_m=&y_m= |
-//                                     &place= | &session_id=] [&limit=&accessible=] ->
+//                                     &place=] [&limit=&accessible=] ->
 //                                     FindPlacesResponse
 //   POST   /v1/sessions               TrackStart -> TrackStarted (sessionId, resumeToken)
 //   POST   /v1/sessions/{id}/batches  SensorBatch, authorization: Bearer <resumeToken> ->

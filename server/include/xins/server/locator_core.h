@@ -196,7 +196,9 @@ class LocatorCore {
         limits_(limits),
         record_dir_(std::move(record_dir)),
         routes_([this](const std::string& venue_id) { return Published(venue_id); },
-                [this](const std::string& id) { return SessionPosition(id); }) {}
+                [this](const std::string& id, std::string_view token) {
+                  return SessionPosition(id, token);
+                }) {}
 
   const BatchLimits& limits() const { return limits_; }
   boost::asio::thread_pool* pool() const { return lanes_->workers(); }
@@ -261,8 +263,10 @@ class LocatorCore {
 
   // The venue's published snapshot: NOT_FOUND unknown venue, FAILED_PRECONDITION unpublished.
   absl::StatusOr<std::shared_ptr<const engine::Venue>> Published(const std::string& venue_id);
-  // A live session's position for a route from it (NOT_FOUND when it is not live here).
-  absl::StatusOr<RoutePlanner::SessionPosition> SessionPosition(const std::string& id) const;
+  // A live session's position for a route from it: NOT_FOUND when it is not live here,
+  // UNAUTHENTICATED without its resume token.
+  absl::StatusOr<RoutePlanner::SessionPosition> SessionPosition(const std::string& id,
+                                                                std::string_view resume_token) const;
 
   mapstore::Store* store_;
   VenueLoader venues_;

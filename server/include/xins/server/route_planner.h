@@ -12,6 +12,7 @@
 //                        of another venue
 //   NOT_FOUND            unknown venue, place, category or session; a goal closed off from the
 //                        start (no route, a place no walkable point is near)
+//   UNAUTHENTICATED      a session start without its resume token
 //   FAILED_PRECONDITION  no published map; floors that no connector joins; a session with no
 //                        estimate yet
 #ifndef XINS_SERVER_ROUTE_PLANNER_H_
@@ -21,6 +22,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -60,13 +62,15 @@ class RoutePlanner {
   // The venue's published snapshot (NOT_FOUND, FAILED_PRECONDITION as LocatorCore gives them).
   using SnapshotOf =
       std::function<absl::StatusOr<std::shared_ptr<const engine::Venue>>(const std::string&)>;
-  // A live session, for a route or a search from it: NOT_FOUND when it is not live here.
+  // A live session, for a route or a search from it, given its id and resume token:
+  // NOT_FOUND when it is not live here, UNAUTHENTICATED for a wrong token.
   struct SessionPosition {
     std::string venue_id;
     std::optional<v1::Estimate> estimate;  // its newest, nullopt before the first
     double walker_scale = 1.0;
   };
-  using SessionOf = std::function<absl::StatusOr<SessionPosition>(const std::string&)>;
+  using SessionOf = std::function<absl::StatusOr<SessionPosition>(const std::string& id,
+                                                                   std::string_view token)>;
 
   RoutePlanner(SnapshotOf snapshot, SessionOf session)
       : snapshot_(std::move(snapshot)), session_(std::move(session)) {}

@@ -131,8 +131,9 @@ class SessionRegistry {
   int CountForVersion(const std::string& venue_id, int64_t version) const;
   // A copy of the live sessions (of one venue, or all when venue_id is empty), by id.
   std::vector<Listed> List(const std::string& venue_id = "") const;
-  // The live session `id` (attached or not), or nullopt.
-  std::optional<Listed> Find(const std::string& id) const;
+  // The live session `id` (attached or not, either transport) if `token` is its resume token:
+  // NOT_FOUND for no such session, UNAUTHENTICATED for a wrong token (constant-time compare).
+  absl::StatusOr<Listed> Find(const std::string& id, std::string_view token) const;
 
   // End sessions (attached ones through their terminate, detached ones at once); return how
   // many.

@@ -3,14 +3,17 @@
 //
 // Progress. Each estimate is projected onto the route's segments on its floor; of the
 // projections no more than back_window_m behind the progress so far (a walker does not jump
-// back along a route), the nearest is taken, ties to the farther along. Progress is that
-// projection's distance along the route, except that it does not go back by less than
-// hold_back_m (the estimate's noise near a corner swings its projection between the arms).
+// back along a route) and no farther ahead than off_route_m plus max_speed_mps times the time
+// since the progress last moved (nor forward: a route that doubles back near itself), the
+// nearest is taken, ties to the farther along. Progress is that projection's distance along
+// the route, except that it does not go back by less than hold_back_m (the estimate's noise
+// near a corner swings its projection between the arms).
 //
 // Instructions fire in order, once each: an instruction fires when the progress comes within
 // fire_ahead_m of where it applies (its at_m), and so does every instruction before it; the
-// next instruction is the first not fired. Arrival fires with the last instruction, or at
-// once when the estimate is within arrive_m of the goal.
+// next instruction is the first not fired. Arrival fires with the last instruction, or when the
+// estimate is within arrive_m of the goal with the progress within arrive_m + off_route_m of
+// the route's end (not beside the goal through a wall).
 //
 // Off route. The estimate's distance to the route: to the nearest of its segments on the
 // estimate's floor (infinite on a floor the route does not cross). It is off route when that
@@ -41,6 +44,7 @@ struct GuidanceOptions {
   double arrive_m = 3.0;
   double back_window_m = 10.0;
   double hold_back_m = 5.0;
+  double max_speed_mps = 3.0;
   bool IsValid(std::string* why) const;
 };
 
@@ -80,9 +84,10 @@ class RouteGuide {
   double along_m_ = 0.0;
   int fired_ = 0;  // instructions fired so far
   bool arrived_ = false;
-  static constexpr int64_t kOnRoute = std::numeric_limits<int64_t>::min();
-  int64_t off_since_us_ = kOnRoute;  // when the walker left the route
-  int64_t now_us_ = std::numeric_limits<int64_t>::min();  // the newest time seen
+  static constexpr int64_t kNever = std::numeric_limits<int64_t>::min();
+  int64_t off_since_us_ = kNever;  // when the walker left the route (kNever: on it)
+  int64_t now_us_ = kNever;        // the newest time seen
+  int64_t progress_us_ = kNever;   // when an estimate near the route last moved the progress
 };
 
 }  // namespace xins::engine

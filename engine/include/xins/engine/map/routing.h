@@ -120,6 +120,10 @@ class RoutingGraph {
   RouteError FindRoute(const RouteEnd& from, const RouteEnd& to, bool accessible, Route* out,
                        std::string* why) const;
 
+  // Whether `end` is on the graph: a node within max_snap_m that a straight walk reaches (what
+  // FindRoute asks of both ends; kOffMap otherwise).
+  bool OnGraph(const RouteEnd& end) const { return NearestNode(end) >= 0; }
+
   // Walking distance (route cost) from `from` to each of `goals`, in one search: +infinity for
   // an unreachable or off-map goal (for "the nearest of category C").
   std::vector<double> CostsTo(const RouteEnd& from, const std::vector<RouteEnd>& goals,
@@ -171,9 +175,12 @@ class RoutingGraph {
     float cost_m;
   };
 
-  // A floor's solid walls (crossing possibility 0) in 2 m buckets.
+  // A floor's solid walls (crossing possibility 0) in buckets of 2 m or more (Of).
   struct SolidWalls {
-    static constexpr double kBucketM = 2.0;
+    static constexpr double kMinBucketM = 2.0;
+    static constexpr double kMaxBuckets = 1 << 20;
+    static constexpr double kMaxEntries = 16 << 20;
+    double bucket = kMinBucketM;
     Vec2 origin = Vec2::Zero();
     int nx = 0, ny = 0;
     std::vector<uint32_t> begin;  // CSR over buckets into walls
