@@ -610,6 +610,33 @@ class HttpApiTest(base.XinsdFixture, unittest.TestCase):
                                               to=l.RouteEndpoint(place="wc-east")), timeout=10)
         self.assertEqual((r.from_place.id, r.to_place.id), ("wc-west", "wc-east"))
 
+        # From a live session: its estimate, with its resume token only.
+        code, started, _ = self.http("POST", "/v1/sessions", {
+            "venueId": "arcade", "deviceId": "router", "options": {
+                "mode": "TRACK_MODE_PDR_ONLY",
+                "initialPosition": {"floor": "F1", "xM": 3, "yM": 16, "uncertaintyM": 1}}})
+        self.assertEqual(code, 200, started)
+        sid, token = started["sessionId"], started["resumeToken"]
+        t0 = 1_700_000_000_000_000
+        acc = [{"tUs": str(t0 + k * 20_000), "x": 0, "y": 0, "z": 9.81} for k in range(25)]
+        code, body, _ = self.http("POST", f"/v1/sessions/{sid}/batches",
+                                  {"seq": "1", "accelerometer": acc, "gyroscope": [
+                                      dict(a, z=0) for a in acc]}, token=token)
+        self.assertEqual(code, 200, body)
+        self.assertTrue(body["estimates"], body)
+        r = self.locator.Route(l.RouteRequest(
+            venue_id="arcade", **{"from": l.RouteEndpoint(session_id=sid, resume_token=token)},
+            to=l.RouteEndpoint(category="toilet")), timeout=10)
+        first = r.legs[0].points[0]
+        self.assertLess(math.hypot(first.x_m - 3, first.y_m - 16), 2.0, r)
+        self.assertEqual(r.to_place.id, "wc-west")
+        with self.assertRaises(self.grpc.RpcError) as err:
+            self.locator.Route(l.RouteRequest(
+                venue_id="arcade", **{"from": l.RouteEndpoint(session_id=sid, resume_token="x")},
+                to=l.RouteEndpoint(category="toilet")), timeout=10)
+        self.assertEqual(err.exception.code(), self.grpc.StatusCode.UNAUTHENTICATED)
+        self.assertIn("resume_token", err.exception.details())
+
         code_of = self.grpc.StatusCode
         cases = [
             (start, l.RouteEndpoint(place="nope"), code_of.NOT_FOUND, "no place 'nope'"),
